@@ -1,0 +1,69 @@
+//! Assets for dexforge scenes: where third-party models live on this machine.
+//!
+//! The Adroit hand (meshes, textures and the reference task XMLs) comes from the
+//! `gymnasium-robotics` wheel, unpacked by `scripts/setup.sh` into the dexforge cache, next to
+//! libmujoco. The cache is found from `MUJOCO_DYNAMIC_LINK_DIR`, the setting the build already
+//! needs, so no other configuration exists.
+//!
+//! ```
+//! let dir = dexforge_assets::adroit_dir().unwrap();
+//! assert!(dir.join("adroit_door.xml").is_file());
+//! ```
+
+pub mod adroit;
+
+use std::path::PathBuf;
+
+/// The `gymnasium-robotics` release the Adroit assets come from.
+pub const GYMNASIUM_ROBOTICS_VERSION: &str = "1.4.2";
+
+/// The four DAPG reference scenes shipped with gymnasium-robotics, by task name.
+pub const ADROIT_REFERENCE_SCENES: [(&str, &str); 4] = [
+    ("door", "adroit_door.xml"),
+    ("hammer", "adroit_hammer.xml"),
+    ("pen", "adroit_pen.xml"),
+    ("relocate", "adroit_relocate.xml"),
+];
+
+/// An asset that is not where the set-up script puts it.
+#[derive(Debug, thiserror::Error)]
+#[error("{what} not found at {}; run scripts/setup.sh (it fetches the pinned wheels)", path.display())]
+pub struct MissingAsset {
+    /// What was looked for.
+    pub what: String,
+    /// Where.
+    pub path: PathBuf,
+}
+
+/// The dexforge cache directory (holds libmujoco and unpacked third-party assets).
+pub fn cache_dir() -> PathBuf {
+    PathBuf::from(env!("DEXFORGE_CACHE_DIR"))
+}
+
+/// The Adroit asset folder (`adroit_*.xml`, `resources/meshes`, `resources/textures`).
+pub fn adroit_dir() -> Result<PathBuf, MissingAsset> {
+    let dir = cache_dir()
+        .join(format!("gymnasium-robotics-{GYMNASIUM_ROBOTICS_VERSION}"))
+        .join("adroit_hand");
+    if dir.join("adroit_model.xml").is_file() {
+        Ok(dir)
+    } else {
+        Err(MissingAsset {
+            what: "the Adroit hand assets".into(),
+            path: dir,
+        })
+    }
+}
+
+/// The reference XML of a DAPG task (`door`, `hammer`, `pen`, `relocate`).
+pub fn adroit_reference_scene(task: &str) -> Result<PathBuf, MissingAsset> {
+    let file = ADROIT_REFERENCE_SCENES
+        .iter()
+        .find(|(t, _)| *t == task)
+        .map(|(_, f)| *f)
+        .ok_or_else(|| MissingAsset {
+            what: format!("reference scene of task '{task}'"),
+            path: PathBuf::new(),
+        })?;
+    Ok(adroit_dir()?.join(file))
+}

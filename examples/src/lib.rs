@@ -1,0 +1,1 @@
+//! Runnable examples: `cargo run --release -p dexforge-examples --example build_scene`.

@@ -1,0 +1,61 @@
+//! Compiling with MuJoCo from memory, and turning MuJoCo's messages into located errors.
+
+use crate::error::{Error, Result};
+use crate::write::Written;
+use mujoco_rs::prelude::MjModel;
+use mujoco_rs::wrappers::mj_auxiliary::MjVfs;
+
+/// The name the model XML has inside the virtual file system.
+const MODEL_FILE: &str = "__dexforge_model__.xml";
+
+/// Loads written XML plus asset files (VFS name, bytes) into a MuJoCo model.
+pub(crate) fn load(written: &Written, files: &[(String, Vec<u8>)]) -> Result<MjModel> {
+    let vfs_err = |name: &str, e: &dyn std::fmt::Display| Error::Compile {
+        at: None,
+        message: format!("cannot put '{name}' into MuJoCo's virtual file system: {e}"),
+    };
+    let mut vfs = MjVfs::new();
+    vfs.add_from_buffer(MODEL_FILE, written.xml.as_bytes())
+        .map_err(|e| vfs_err(MODEL_FILE, &e))?;
+    for (name, bytes) in files {
+        vfs.add_from_buffer(name, bytes)
+            .map_err(|e| vfs_err(name, &e))?;
+    }
+    MjModel::from_xml_vfs(MODEL_FILE, &vfs).map_err(|e| {
+        let raw = match e {
+            mujoco_rs::error::MjModelError::LoadFailed(m) => m,
+            other => other.to_string(),
+        };
+        located(written, &raw)
+    })
+}
+
+/// MuJoCo ends most compile errors with "line N" (of the XML it was given); that line is
+/// one element of ours, which knows where it came from.
+fn located(written: &Written, raw: &str) -> Error {
+    let message = raw
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with("Element") && !l.starts_with("Object name"))
+        .map(|l| {
+            l.trim_start_matches("XML Error: ")
+                .trim_start_matches("Error: ")
+        })
+        .collect::<Vec<_>>()
+        .join("; ");
+    let line = raw.rfind("line ").and_then(|i| {
+        raw[i + 5..]
+            .trim_start_matches(['=', ' '])
+            .split(|c: char| !c.is_ascii_digit())
+            .next()
+            .and_then(|d| d.parse::<usize>().ok())
+    });
+    Error::Compile {
+        at: line.and_then(|l| written.element_at(l).cloned()),
+        message: if message.is_empty() {
+            raw.trim().to_string()
+        } else {
+            message
+        },
+    }
+}

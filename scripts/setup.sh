@@ -1,0 +1,100 @@
+#!/usr/bin/env bash
+# Fetches everything dexforge needs to build and run, idempotently:
+#   - Debian packages for headless EGL rendering (and patchelf, see below)
+#   - libmujoco 3.17.0 from the PyPI `mujoco` wheel        -> .dexforge/mujoco-3.17.0/
+#   - the Adroit hand assets from `gymnasium-robotics`      -> .dexforge/gymnasium-robotics-1.4.2/
+# A second run downloads nothing. Usage: scripts/setup.sh [CACHE_DIR] (default: <repo>/.dexforge).
+set -euo pipefail
+
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+CACHE=${1:-"$ROOT/.dexforge"}
+MUJOCO_VERSION=3.17.0
+GYMROB_VERSION=1.4.2
+WHEELS="$CACHE/wheels"
+PY=${PYTHON:-python3}
+
+log() { printf 'setup: %s\n' "$*" >&2; }
+
+# --- Debian packages --------------------------------------------------------
+deb_packages=(libegl1 libegl-mesa0 libgl1-mesa-dri patchelf)
+missing=()
+for p in "${deb_packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed'; then
+    missing+=("$p")
+  fi
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  SUDO=""
+  [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  log "installing Debian packages: ${missing[*]}"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+# --- wheels from PyPI (pip only downloads; nothing is installed) ------------
+fetch_wheel() { # name version
+  local name=$1 version=$2 pattern
+  pattern=$(echo "$name" | tr '-' '_')-"$version"-*.whl
+  if ! compgen -G "$WHEELS/$pattern" >/dev/null; then
+    log "downloading $name==$version"
+    mkdir -p "$WHEELS"
+    "$PY" -m pip download -q --no-deps --only-binary=:all: \
+      --python-version 3.11 --platform manylinux_2_28_x86_64 \
+      -d "$WHEELS" "$name==$version"
+  fi
+  compgen -G "$WHEELS/$pattern" | head -n 1
+}
+
+unzip_into() { # wheel dest member-prefix...
+  local wheel=$1 dest=$2
+  shift 2
+  "$PY" - "$wheel" "$dest" "$@" <<'PYEOF'
+import sys, zipfile, os
+wheel, dest, prefixes = sys.argv[1], sys.argv[2], sys.argv[3:]
+with zipfile.ZipFile(wheel) as z:
+    for info in z.infolist():
+        if any(info.filename.startswith(p) for p in prefixes) and not info.is_dir():
+            z.extract(info, dest)
+PYEOF
+}
+
+# --- libmujoco --------------------------------------------------------------
+MJ="$CACHE/mujoco-$MUJOCO_VERSION"
+LIB="$MJ/lib/libmujoco.so.$MUJOCO_VERSION"
+# The library's SONAME is set to its own absolute path, so every binary linked
+# against it (ours and those of projects depending on dexforge) finds it at run
+# time without an rpath or LD_LIBRARY_PATH. A moved checkout is re-patched.
+if [ ! -f "$LIB" ] || [ "$(patchelf --print-soname "$LIB" 2>/dev/null)" != "$LIB" ]; then
+  wheel=$(fetch_wheel mujoco "$MUJOCO_VERSION")
+  tmp=$(mktemp -d)
+  unzip_into "$wheel" "$tmp" "mujoco/libmujoco" "mujoco/include/"
+  mkdir -p "$MJ/lib"
+  rm -rf "$MJ/include"
+  cp "$tmp/mujoco/libmujoco.so.$MUJOCO_VERSION" "$LIB.tmp"
+  cp -r "$tmp/mujoco/include" "$MJ/include"
+  rm -rf "$tmp"
+  patchelf --set-soname "$LIB" "$LIB.tmp"
+  mv "$LIB.tmp" "$LIB"
+  ln -sfn "libmujoco.so.$MUJOCO_VERSION" "$MJ/lib/libmujoco.so"
+  log "libmujoco ready in $MJ/lib"
+fi
+
+# --- Adroit assets ----------------------------------------------------------
+GR="$CACHE/gymnasium-robotics-$GYMROB_VERSION"
+if [ ! -f "$GR/.complete" ]; then
+  wheel=$(fetch_wheel gymnasium-robotics "$GYMROB_VERSION")
+  rm -rf "$GR"
+  tmp=$(mktemp -d)
+  unzip_into "$wheel" "$tmp" "gymnasium_robotics/envs/assets/adroit_hand/" "gymnasium_robotics-$GYMROB_VERSION.dist-info/"
+  mkdir -p "$GR"
+  mv "$tmp/gymnasium_robotics/envs/assets/adroit_hand" "$GR/adroit_hand"
+  find "$tmp/gymnasium_robotics-$GYMROB_VERSION.dist-info" -type f -iname 'LICENSE*' -exec cp {} "$GR/" \;
+  rm -rf "$tmp"
+  cat > "$GR/PROVENANCE.md" <<EOF
+Extracted by scripts/setup.sh from the PyPI wheel gymnasium-robotics==$GYMROB_VERSION
+(gymnasium_robotics/envs/assets/adroit_hand/). Licence: Apache-2.0, see LICENSE in this folder.
+Files are unchanged.
+EOF
+  touch "$GR/.complete"
+  log "Adroit assets ready in $GR/adroit_hand"
+fi

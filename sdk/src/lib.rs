@@ -1,0 +1,16 @@
+//! dexforge: scenes, environments and tools for dexterous manipulation on MuJoCo.
+//!
+//! This facade re-exports the workspace crates under short names:
+//! [`mjcf`] (typed MJCF), [`assets`] (asset locations), [`envs`] (tasks),
+//! [`retarget`] (hand-keypoint conventions and retargeting).
+//!
+//! ```
+//! let door = dexforge::assets::adroit_reference_scene("door").unwrap();
+//! let model = dexforge::mjcf::Mjcf::from_file(door).unwrap().compile().unwrap();
+//! assert_eq!(dexforge::mjcf::ModelSummary::of(&model).nu, 28);
+//! ```
+
+pub use dexforge_assets as assets;
+pub use dexforge_envs as envs;
+pub use dexforge_mjcf as mjcf;
+pub use dexforge_retarget as retarget;

@@ -1,0 +1,166 @@
+//! Bad MJCF input gives a clear error naming the file and line, never a panic.
+
+use dexforge_mjcf::{Error, Mjcf};
+use dexforge_tests::scratch;
+use std::path::{Path, PathBuf};
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Parses and compiles `file`, returning the error's message.
+fn error_of(file: &Path) -> (Error, String) {
+    let err = Mjcf::from_file(file)
+        .and_then(|m| m.compile().map(|_| m))
+        .expect_err("must fail");
+    let msg = err.to_string();
+    (err, msg)
+}
+
+#[test]
+fn empty_file() {
+    let d = scratch("bad_empty");
+    let f = write(&d, "empty.xml", "  \n");
+    let (e, msg) = error_of(&f);
+    assert!(matches!(e, Error::Empty { .. }), "{msg}");
+    assert!(msg.contains("empty.xml") && msg.contains("empty"), "{msg}");
+}
+
+#[test]
+fn not_xml() {
+    let d = scratch("bad_notxml");
+    let f = write(&d, "junk.xml", "<mujoco>\n  <worldbody>\n</mujoco>\n");
+    let (e, msg) = error_of(&f);
+    assert!(matches!(e, Error::Xml { line: 3, .. }), "{msg}");
+    assert!(msg.contains("junk.xml:3"), "{msg}");
+}
+
+#[test]
+fn unknown_element() {
+    let d = scratch("bad_unknown");
+    let f = write(
+        &d,
+        "u.xml",
+        "<mujoco>\n  <worldbody>\n    <gizmo size=\"1\"/>\n  </worldbody>\n</mujoco>\n",
+    );
+    let (e, msg) = error_of(&f);
+    assert!(matches!(e, Error::UnknownElement { .. }), "{msg}");
+    assert!(msg.contains("u.xml:3") && msg.contains("<gizmo>"), "{msg}");
+}
+
+#[test]
+fn wrong_attribute_type() {
+    let d = scratch("bad_attr");
+    let f = write(
+        &d,
+        "a.xml",
+        "<mujoco>\n  <worldbody>\n\n    <geom name=\"g\" size=\"a b\"/>\n  </worldbody>\n</mujoco>\n",
+    );
+    let (e, msg) = error_of(&f);
+    assert!(matches!(e, Error::BadAttribute { .. }), "{msg}");
+    assert!(
+        msg.contains("a.xml:4") && msg.contains("'size'") && msg.contains("'a' is not a number"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn missing_include() {
+    let d = scratch("bad_include");
+    let f = write(
+        &d,
+        "main.xml",
+        "<mujoco>\n  <include file=\"nowhere.xml\"/>\n</mujoco>\n",
+    );
+    let (e, msg) = error_of(&f);
+    assert!(matches!(e, Error::MissingInclude { .. }), "{msg}");
+    assert!(
+        msg.contains("main.xml:2") && msg.contains("nowhere.xml"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn include_cycle() {
+    let d = scratch("bad_cycle");
+    write(
+        &d,
+        "a.xml",
+        "<mujocoinclude>\n  <include file=\"b.xml\"/>\n</mujocoinclude>\n",
+    );
+    write(
+        &d,
+        "b.xml",
+        "<mujocoinclude>\n\n  <include file=\"a.xml\"/>\n</mujocoinclude>\n",
+    );
+    let f = write(
+        &d,
+        "main.xml",
+        "<mujoco>\n  <include file=\"a.xml\"/>\n</mujoco>\n",
+    );
+    let (e, msg) = error_of(&f);
+    assert!(matches!(e, Error::IncludeCycle { .. }), "{msg}");
+    assert!(
+        msg.contains("b.xml:3") && msg.contains("a.xml -> "),
+        "{msg}"
+    );
+}
+
+#[test]
+fn missing_mesh_file() {
+    let d = scratch("bad_mesh");
+    let f = write(
+        &d,
+        "m.xml",
+        "<mujoco>\n  <compiler meshdir=\"meshes\"/>\n  <asset>\n    <mesh name=\"m\" file=\"gone.stl\"/>\n  </asset>\n</mujoco>\n",
+    );
+    let (e, msg) = error_of(&f);
+    assert!(matches!(e, Error::MissingAsset { .. }), "{msg}");
+    assert!(
+        msg.contains("m.xml:4") && msg.contains("gone.stl") && msg.contains("meshes"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn name_used_twice() {
+    let d = scratch("bad_dup");
+    let f = write(
+        &d,
+        "d.xml",
+        "<mujoco>\n  <worldbody>\n    <geom name=\"g\" size=\"0.1\"/>\n    <body name=\"g\">\n      <geom name=\"g\" size=\"0.1\"/>\n    </body>\n  </worldbody>\n</mujoco>\n",
+    );
+    let (e, msg) = error_of(&f);
+    // A body may share a geom's name; a second geom may not.
+    assert!(matches!(e, Error::DuplicateName { .. }), "{msg}");
+    assert!(
+        msg.contains("d.xml:5") && msg.contains("d.xml:3") && msg.contains("geom name 'g'"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn mujoco_errors_point_at_the_element() {
+    // Dexforge accepts the reference to an unknown mesh; MuJoCo rejects it, and the error
+    // names the line of the geom in the original file.
+    let d = scratch("bad_ref");
+    let f = write(
+        &d,
+        "r.xml",
+        "<mujoco>\n  <worldbody>\n    <body>\n      <geom type=\"mesh\" mesh=\"nope\"/>\n    </body>\n  </worldbody>\n</mujoco>\n",
+    );
+    let (e, msg) = error_of(&f);
+    assert!(matches!(e, Error::Compile { at: Some(_), .. }), "{msg}");
+    assert!(msg.contains("r.xml:4") && msg.contains("nope"), "{msg}");
+}
+
+#[test]
+fn builder_values_are_checked_on_assignment() {
+    let mut g = dexforge_mjcf::Element::new(dexforge_mjcf::Kind::Geom);
+    let e = g.set("size", [1.0, 2.0, 3.0, 4.0]).unwrap_err().to_string();
+    assert!(e.contains("'size'") && e.contains("1 to 3"), "{e}");
+    let e = g.set("type", "blob").unwrap_err().to_string();
+    assert!(e.contains("not one of"), "{e}");
+}
