@@ -5,14 +5,13 @@
 use crate::adroit_dir;
 use dexforge_mjcf::{Mjcf, Result};
 
-/// Wraps the include-only hand fragment into a model of its own. The hand hangs in a body
-/// `adroit_mount`; the caller attaches the model where the forearm should be.
+/// Wraps the include-only hand fragment into a model of its own, rooted at body `wrist`; the
+/// caller attaches it where the forearm ends (0.396 m along the forearm body's z axis in the
+/// DAPG scenes, which the wrist body's own `pos` already carries).
 const WRAPPER: &str = r#"<mujoco model="adroit_hand">
   <include file="adroit_assets.xml"/>
   <worldbody>
-    <body name="adroit_mount">
-      <include file="adroit_model.xml"/>
-    </body>
+    <include file="adroit_model.xml"/>
   </worldbody>
 </mujoco>
 "#;

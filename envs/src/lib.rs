@@ -1,7 +1,124 @@
-//! dexforge environments.
+//! dexforge environments on the real MuJoCo.
 //!
-//! [`reference`] loads the published DAPG Adroit scenes (door, hammer, pen, relocate) as
-//! shipped by gymnasium-robotics and steps them with MuJoCo, the baseline every dexforge task
-//! is compared against.
+//! - The four DAPG Adroit tasks, built with dexforge's MJCF builder: [`dapg`]. Each task's
+//!   success rule lives in its module (`dapg::door`, `dapg::hammer`, ...), with its thresholds
+//!   as named constants.
+//! - [`Env`]: reset / step / state / render for one environment; [`Batch`]: N environments
+//!   stepped in parallel; [`replay`]: run a recorded action sequence.
+//! - [`reference`]: the unmodified gymnasium-robotics scenes, as a baseline.
+//!
+//! ```no_run
+//! use dexforge_envs::{Env, RenderOptions};
+//! let mut env = Env::new("relocate").unwrap();
+//! env.reset(1);
+//! for _ in 0..10 {
+//!     let step = env.step(&vec![0.1; env.spec().action_dim]).unwrap();
+//!     assert_eq!(step.obs.len(), 39);
+//! }
+//! let frame = env.render("top", 224, 224, RenderOptions::default()).unwrap();
+//! frame.save_png("relocate.png").unwrap();
+//! ```
 
+pub mod batch;
+pub mod dapg;
+pub mod env;
 pub mod reference;
+pub mod render;
+pub mod replay;
+pub mod rng;
+pub mod rotation;
+mod sim;
+pub mod task;
+
+pub use batch::{Batch, BatchStep};
+pub use env::{Env, EnvState, Step};
+pub use render::{Image, Quality, RenderOptions};
+pub use sim::StepInfo;
+pub use task::{Condition, TaskSpec};
+
+use dexforge_mjcf::Mjcf;
+use std::sync::Arc;
+
+/// Everything that can go wrong making or running an environment.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    /// A task name that does not exist.
+    #[error("unknown task '{0}'; known tasks: {known}", known = task_names().join(", "))]
+    UnknownTask(String),
+    /// A camera the task's scene does not have.
+    #[error("task '{task}' has no camera '{camera}'; its cameras: {known}")]
+    UnknownCamera {
+        /// The camera asked for.
+        camera: String,
+        /// The task.
+        task: String,
+        /// Its cameras.
+        known: String,
+    },
+    /// The scene could not be built or compiled.
+    #[error(transparent)]
+    Mjcf(#[from] dexforge_mjcf::Error),
+    /// The compiled model does not fit the task.
+    #[error("{0}")]
+    Model(String),
+    /// An action of the wrong size or with NaN values.
+    #[error("{0}")]
+    BadAction(String),
+    /// An episode state that does not fit the task.
+    #[error("{0}")]
+    BadState(String),
+    /// Rendering failed.
+    #[error("rendering: {0}")]
+    Render(String),
+    /// Reading or writing a file failed.
+    #[error("{0}")]
+    Io(String),
+}
+
+/// Names of all tasks.
+pub fn task_names() -> Vec<&'static str> {
+    SPECS.iter().map(|s| s.name).collect()
+}
+
+const SPECS: [&TaskSpec; 4] = [
+    &dapg::door::SPEC,
+    &dapg::hammer::SPEC,
+    &dapg::pen::SPEC,
+    &dapg::relocate::SPEC,
+];
+
+/// The numbers of task `name`.
+pub fn spec(name: &str) -> Result<&'static TaskSpec, EnvError> {
+    SPECS
+        .iter()
+        .copied()
+        .find(|s| s.name == name)
+        .ok_or_else(|| EnvError::UnknownTask(name.into()))
+}
+
+/// The MJCF scene of task `name`.
+pub fn scene(name: &str) -> Result<Mjcf, EnvError> {
+    Ok(match spec(name)?.name {
+        "door" => dapg::door::scene()?,
+        "hammer" => dapg::hammer::scene()?,
+        "pen" => dapg::pen::scene()?,
+        _ => dapg::relocate::scene()?,
+    })
+}
+
+/// Compiles task `name` and binds its logic.
+pub(crate) fn shared(name: &str) -> Result<sim::Shared, EnvError> {
+    let model = Arc::new(scene(name)?.compile()?);
+    let task: Box<dyn task::TaskLogic> = match name {
+        "door" => Box::new(dapg::door::Door::bind(&model)?),
+        "hammer" => Box::new(dapg::hammer::Hammer::bind(&model)?),
+        "pen" => Box::new(dapg::pen::Pen::bind(&model)?),
+        _ => Box::new(dapg::relocate::Relocate::bind(&model)?),
+    };
+    sim::Shared::new(task, model)
+}
+
+/// Euclidean distance.
+pub(crate) fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}

@@ -1,0 +1,160 @@
+//! [`Batch`]: N environments of one task stepped in parallel on all cores.
+//!
+//! All environments share one compiled model; each has its own `MjData` and scene parameters.
+//! Each worker thread owns a physics copy of the model into which it writes the parameters of
+//! the environment it is about to step (see [`crate::sim`]), so results do not depend on how
+//! environments are spread over threads.
+
+use crate::EnvError;
+use crate::env::check_action;
+use crate::rng::Rng;
+use crate::sim::{Shared, Slot};
+use crate::task::TaskSpec;
+use dexforge_mjcf::mujoco_rs::prelude::MjModel;
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// The outputs of one batched step, as contiguous arrays (env-major).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BatchStep {
+    /// Observations, `n * obs_dim`.
+    pub obs: Vec<f64>,
+    /// Sparse rewards (10 when the goal holds, else -0.1), `n`.
+    pub reward: Vec<f64>,
+    /// Per-step goal, `n`.
+    pub goal_achieved: Vec<bool>,
+    /// Episode ended by divergence, `n`.
+    pub terminated: Vec<bool>,
+    /// Episode reached the horizon, `n`.
+    pub truncated: Vec<bool>,
+    /// Episode success so far by the task's rule, `n`.
+    pub success: Vec<bool>,
+}
+
+/// N environments of one task.
+pub struct Batch {
+    shared: Arc<Shared>,
+    slots: Vec<Slot>,
+    physics: Vec<MjModel>,
+    pool: rayon::ThreadPool,
+}
+
+impl Batch {
+    /// `n` environments of task `name`, stepped on `threads` threads (default: all cores).
+    pub fn new(name: &str, n: usize, threads: Option<usize>) -> Result<Self, EnvError> {
+        if n == 0 {
+            return Err(EnvError::BadAction(
+                "a batch needs at least one environment".into(),
+            ));
+        }
+        let shared = Arc::new(crate::shared(name)?);
+        let threads = threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |p| p.get()))
+            .clamp(1, n);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| EnvError::Model(format!("cannot start {threads} threads: {e}")))?;
+        let physics = (0..threads).map(|_| shared.physics_copy()).collect();
+        let slots = (0..n).map(|_| Slot::new(&shared)).collect();
+        let mut b = Batch {
+            shared,
+            slots,
+            physics,
+            pool,
+        };
+        b.reset(0);
+        Ok(b)
+    }
+
+    /// Number of environments.
+    pub fn len(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// Always false: a batch has at least one environment.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// The task's numbers.
+    pub fn spec(&self) -> &'static TaskSpec {
+        self.shared.task.spec()
+    }
+
+    /// The seed environment `i` gets from batch seed `seed`.
+    pub fn env_seed(seed: u64, i: usize) -> u64 {
+        Rng::derive(seed, i as u64)
+    }
+
+    /// Resets every environment; environment `i` draws from [`Batch::env_seed`]`(seed, i)`.
+    /// Returns the observations (`n * obs_dim`).
+    pub fn reset(&mut self, seed: u64) -> Vec<f64> {
+        for i in 0..self.slots.len() {
+            self.reset_env(i, Self::env_seed(seed, i));
+        }
+        self.observations()
+    }
+
+    /// Resets environment `i` with its own `seed` (as [`crate::Env::reset`] would).
+    pub fn reset_env(&mut self, i: usize, seed: u64) {
+        let params = self.shared.task.randomise(&mut Rng::new(seed));
+        self.slots[i].reset(&self.shared, &mut self.physics[0], params);
+    }
+
+    /// All observations, `n * obs_dim`.
+    pub fn observations(&self) -> Vec<f64> {
+        self.slots
+            .iter()
+            .flat_map(|s| s.obs.iter().copied())
+            .collect()
+    }
+
+    /// Steps every environment with its action (`actions` is `n * action_dim`, env-major).
+    pub fn step(&mut self, actions: &[f64]) -> Result<BatchStep, EnvError> {
+        let spec = self.spec();
+        let a = spec.action_dim;
+        if actions.len() != a * self.slots.len() {
+            return Err(EnvError::BadAction(format!(
+                "{}: {} action values for {} environments of {a} actuators",
+                spec.name,
+                actions.len(),
+                self.slots.len()
+            )));
+        }
+        for (i, chunk) in actions.chunks(a).enumerate() {
+            check_action(spec, chunk, Some(i))?;
+        }
+        let per = self.slots.len().div_ceil(self.physics.len());
+        let shared = &self.shared;
+        let mut infos = Vec::with_capacity(self.slots.len());
+        let slots = &mut self.slots;
+        let physics = &mut self.physics;
+        self.pool.install(|| {
+            slots
+                .par_chunks_mut(per)
+                .zip(physics.par_iter_mut())
+                .zip(actions.par_chunks(per * a))
+                .map(|((slots, model), acts)| {
+                    slots
+                        .iter_mut()
+                        .zip(acts.chunks(a))
+                        .map(|(s, act)| s.step(shared, model, act))
+                        .collect::<Vec<_>>()
+                })
+                .collect_into_vec(&mut infos);
+        });
+        let infos: Vec<_> = infos.into_iter().flatten().collect();
+        Ok(BatchStep {
+            obs: self.observations(),
+            reward: infos
+                .iter()
+                .map(|i| if i.goal_achieved { 10.0 } else { -0.1 })
+                .collect(),
+            goal_achieved: infos.iter().map(|i| i.goal_achieved).collect(),
+            terminated: infos.iter().map(|i| i.terminated).collect(),
+            truncated: infos.iter().map(|i| i.truncated).collect(),
+            success: infos.iter().map(|i| i.success).collect(),
+        })
+    }
+}

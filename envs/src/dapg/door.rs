@@ -1,0 +1,228 @@
+//! Door: unlatch and swing open a door. Goal: the door hinge is open by at least
+//! [`OPEN_ANGLE`] rad. Episode success: the goal holds on more than 25 of 200 steps.
+
+use super::{ArmJoint, base_scene};
+use crate::EnvError;
+use crate::rng::Rng;
+use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
+use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
+use dexforge_mjcf::{Body, Geom, Inertial, Joint, Mjcf, Result, Site};
+
+/// Hinge angle (rad) at or above which the door counts as open.
+pub const OPEN_ANGLE: f64 = 1.35;
+
+/// The door task's numbers.
+pub const SPEC: TaskSpec = TaskSpec {
+    name: "door",
+    summary: "unlatch the handle and swing the door open",
+    action_dim: 28,
+    obs_dim: 39,
+    proprio_dim: 30,
+    horizon: 200,
+    success_steps: 25,
+    frame_skip: 5,
+    cameras: &["fixed", "vil_camera", "view_1", "view_4", "top"],
+};
+
+const STATE_KEYS: &[StateKey] = &[StateKey {
+    key: "door_body_pos",
+    target: Target::BodyPos("frame"),
+}];
+
+const ARM: [ArmJoint; 4] = [
+    ArmJoint {
+        name: "ARTz",
+        slide: true,
+        axis: [0.0, 0.0, 1.0],
+        range: [-0.3, 0.5],
+    },
+    ArmJoint {
+        name: "ARRx",
+        slide: false,
+        axis: [1.0, 0.0, 0.0],
+        range: [-0.75, 0.75],
+    },
+    ArmJoint {
+        name: "ARRy",
+        slide: false,
+        axis: [0.0, 1.0, 0.0],
+        range: [-0.75, 0.75],
+    },
+    ArmJoint {
+        name: "ARRz",
+        slide: false,
+        axis: [0.0, 0.0, 1.0],
+        range: [-1.0, 2.0],
+    },
+];
+
+/// The door scene.
+pub fn scene() -> Result<Mjcf> {
+    let mut m = base_scene("dexforge-door", [-1.57, 0.0, 3.14], &ARM, &[])?;
+    let post = |x: f64| {
+        Geom::cylinder(0.05, 0.25)
+            .pos([x, 0.0, 0.0])
+            .material("MatWood")
+            .rgba([1.0, 0.0, 0.0, 1.0])
+    };
+    let latch = Body::new("latch")
+        .pos([-0.15, 0.0, -0.025])
+        .add(
+            Inertial::new([-0.017762, 0.0138544, 0.0], 3.53743)
+                .quat([0.365653, 0.605347, -0.36522, 0.605365])
+                .diaginertia([0.0483771, 0.0410001, 0.0111013]),
+        )
+        .add(
+            Joint::hinge("latch")
+                .pos([0.0; 3])
+                .axis([0.0, 1.0, 0.0])
+                .range([0.0, 1.8])
+                .frictionloss(5.0),
+        )
+        .add(
+            Geom::cylinder(0.05, 0.15)
+                .quat([0.707388, 0.706825, 0.0, 0.0])
+                .material("MatFoil"),
+        )
+        .add(
+            Geom::capsule(0.02, 0.1)
+                .pos([0.1, -0.15, 0.0])
+                .quat([0.707388, 0.0, 0.706825, 0.0])
+                .material("MatFoil"),
+        )
+        .add(
+            Geom::capsule(0.04, 0.07)
+                .pos([-0.1, 0.1, 0.0])
+                .quat([0.707388, 0.0, 0.706825, 0.0])
+                .material("MatFoil"),
+        )
+        .add(
+            Site::new("S_handle")
+                .pos([0.15, -0.15, 0.0])
+                .size(&[0.025])
+                .group(3),
+        );
+    let door = Body::new("door")
+        .pos([0.29, 0.0, 0.0])
+        .add(
+            Inertial::new([0.0296816, -0.00152345, 0.0], 2.43455)
+                .quat([0.701072, 0.0, 0.0, 0.713091])
+                .diaginertia([0.0913751, 0.0521615, 0.043714]),
+        )
+        .add(
+            Joint::hinge("door_hinge")
+                .pos([0.31, 0.0, 0.0])
+                .axis([0.0, 0.0, 1.0])
+                .range([0.0, 1.57])
+                .damping(1.0)
+                .frictionloss(2.0),
+        )
+        .add(
+            Geom::cuboid([0.2, 0.05, 0.25])
+                .friction(&[1.0, 1.0, 1.0])
+                .material("MatWood"),
+        )
+        .add(
+            Geom::cylinder(0.05, 0.25)
+                .pos([0.2, 0.0, 0.0])
+                .material("MatWood"),
+        )
+        .add(
+            Geom::cylinder(0.05, 0.25)
+                .pos([-0.2, 0.0, 0.0])
+                .material("MatWood"),
+        )
+        .add(latch);
+    m.worldbody().add(
+        Body::new("frame")
+            .pos([-0.107339, 0.0435293, 0.447376])
+            .add(
+                Inertial::new([0.29, 0.0, 0.0], 7.85398)
+                    .quat([0.5, 0.5, 0.5, 0.5])
+                    .diaginertia([0.923301, 0.764585, 0.168533]),
+            )
+            .add(post(0.6))
+            .add(post(-0.02))
+            .add(
+                Site::new("S_handle_target")
+                    .pos([0.75, -0.5, -0.18])
+                    .size(&[0.025])
+                    .group(3),
+            )
+            .add(door),
+    );
+    Ok(m)
+}
+
+/// Door logic bound to a compiled scene.
+pub struct Door {
+    hinge: usize,
+    latch: usize,
+    grasp: usize,
+    handle: usize,
+}
+
+impl Door {
+    /// Resolves the ids the task reads.
+    pub fn bind(model: &MjModel) -> Result<Self, EnvError> {
+        let jnt =
+            |n| id(model, MjtObjBase::mjOBJ_JOINT, n).map(|j| model.jnt_qposadr()[j] as usize);
+        Ok(Door {
+            hinge: jnt("door_hinge")?,
+            latch: jnt("latch")?,
+            grasp: id(model, MjtObjBase::mjOBJ_SITE, "S_grasp")?,
+            handle: id(model, MjtObjBase::mjOBJ_SITE, "S_handle")?,
+        })
+    }
+}
+
+impl TaskLogic for Door {
+    fn spec(&self) -> &'static TaskSpec {
+        &SPEC
+    }
+
+    fn state_keys(&self) -> &'static [StateKey] {
+        STATE_KEYS
+    }
+
+    fn randomise(&self, rng: &mut Rng) -> Vec<Vec<f64>> {
+        vec![vec![
+            rng.uniform(-0.3, -0.2),
+            rng.uniform(0.25, 0.35),
+            rng.uniform(0.252, 0.35),
+        ]]
+    }
+
+    /// qpos[1:-2], latch, hinge, palm xyz, handle xyz, palm - handle, open flag (+1 if the
+    /// hinge is past 1.0 rad, else -1).
+    fn observe(&self, d: &Data, out: &mut [f64]) {
+        let q = d.qpos();
+        let n = q.len();
+        let palm = d.site_xpos()[self.grasp];
+        let handle = d.site_xpos()[self.handle];
+        let mut i = 0;
+        let mut put = |v: &[f64]| {
+            out[i..i + v.len()].copy_from_slice(v);
+            i += v.len();
+        };
+        put(&q[1..n - 2]);
+        put(&[q[self.latch], q[self.hinge]]);
+        put(&palm);
+        put(&handle);
+        put(&[
+            palm[0] - handle[0],
+            palm[1] - handle[1],
+            palm[2] - handle[2],
+        ]);
+        put(&[if q[self.hinge] > 1.0 { 1.0 } else { -1.0 }]);
+    }
+
+    fn conditions(&self, d: &Data) -> Vec<Condition> {
+        let angle = d.qpos()[self.hinge];
+        vec![Condition {
+            name: "door_open",
+            holds: angle >= OPEN_ANGLE,
+            value: angle,
+        }]
+    }
+}

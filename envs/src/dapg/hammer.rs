@@ -1,0 +1,224 @@
+//! Hammer: pick up the hammer and drive the nail into the board. Goal: the nail head is
+//! within [`NAIL_TOLERANCE`] m of its goal site. Episode success: more than 25 of 200 steps.
+
+use super::{ArmJoint, base_scene, object_joints, prepend};
+use crate::EnvError;
+use crate::rng::Rng;
+use crate::rotation::quat_to_euler;
+use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
+use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
+use dexforge_mjcf::{
+    Body, DefaultClass, Exclude, Geom, Inertial, Joint, Kind, Mjcf, Result, Sensor, Site, SiteType,
+};
+
+/// Distance (m) between the nail head and its goal below which the nail counts as driven.
+pub const NAIL_TOLERANCE: f64 = 0.01;
+
+/// The hammer task's numbers.
+pub const SPEC: TaskSpec = TaskSpec {
+    name: "hammer",
+    summary: "pick up the hammer and drive the nail into the board",
+    action_dim: 26,
+    obs_dim: 46,
+    proprio_dim: 30,
+    horizon: 200,
+    success_steps: 25,
+    frame_skip: 5,
+    cameras: &["fixed", "vil_camera", "view_1", "view_4", "top"],
+};
+
+const STATE_KEYS: &[StateKey] = &[StateKey {
+    key: "board_pos",
+    target: Target::BodyPos("nail_board"),
+}];
+
+const ARM: [ArmJoint; 2] = [
+    ArmJoint {
+        name: "ARRx",
+        slide: false,
+        axis: [1.0, 0.0, 0.0],
+        range: [-0.4, 0.25],
+    },
+    ArmJoint {
+        name: "ARRy",
+        slide: false,
+        axis: [0.0, 1.0, 0.0],
+        range: [-0.3, 0.3],
+    },
+];
+
+/// Nominal board position; resets draw its height.
+const BOARD_POS: [f64; 3] = [0.05, 0.0, 0.185245];
+
+/// The hammer scene.
+pub fn scene() -> Result<Mjcf> {
+    let mut m = base_scene("dexforge-hammer", [-1.57, 0.0, 3.14], &ARM, &[])?;
+    m.default()
+        .add(DefaultClass::new("board").add(Geom::cuboid([0.08, 0.08, 0.01]).material("MatWood")));
+    prepend(&mut m, Kind::Contact, Exclude::new("nail_board", "nail"));
+    prepend(&mut m, Kind::Sensor, Sensor::touch("S_nail", "S_target"));
+    let nail = Body::new("nail")
+        .pos([0.0; 3])
+        .add(
+            Inertial::new([0.0, 0.0, 0.0775281], 0.0699004).diaginertia([
+                8.23129e-05,
+                8.23129e-05,
+                2.51426e-05,
+            ]),
+        )
+        .add(
+            Joint::slide("nail_dir")
+                .pos([0.0; 3])
+                .axis([0.0, 0.0, -1.0])
+                .range([-0.01, 0.09])
+                .frictionloss(2.5),
+        )
+        .add(
+            Geom::cylinder(0.035, 0.005)
+                .pos([0.0, 0.0, 0.1])
+                .material("MatFoil"),
+        )
+        .add(
+            Geom::cylinder(0.01, 0.05)
+                .pos([0.0, 0.0, 0.05])
+                .material("MatFoil"),
+        )
+        .add(
+            Site::new("S_target")
+                .pos([0.0, 0.0, 0.101])
+                .size(&[0.034, 0.005])
+                .shape(SiteType::Cylinder)
+                .rgba([0.0, 1.0, 0.0, 0.2]),
+        );
+    m.worldbody().add(
+        Body::new("nail_board")
+            .pos(BOARD_POS)
+            .quat([0.583833, 0.583368, -0.399421, -0.399104])
+            .add(Inertial::new([0.0; 3], 0.512).diaginertia([0.00110933, 0.00110933, 0.00218453]))
+            .add(
+                Geom::cuboid([0.08, 0.08, 0.01])
+                    .name("board")
+                    .class("board"),
+            )
+            .add(
+                Site::new("nail_goal")
+                    .pos([0.0, 0.0, 0.01])
+                    .size(&[0.034, 0.005])
+                    .shape(SiteType::Cylinder)
+                    .rgba([1.0, 0.8, 0.8, 1.0])
+                    .attr("material", "MatWood")?,
+            )
+            .add(nail),
+    );
+    let capsule_x = [0.707388, 0.0, 0.706825, 0.0];
+    let hammer = object_joints(
+        Body::new("Object")
+            .pos([0.0, -0.2, 0.035])
+            .quat([0.707388, 0.706825, 0.0, 0.0]),
+        0.1,
+    )
+    .add(
+        Inertial::new([-0.11025, 0.0, 0.0], 0.253442)
+            .quat([0.50001, 0.49999, 0.49999, 0.50001])
+            .diaginertia([0.00349644, 0.00345287, 8.947e-05]),
+    )
+    .add(
+        Geom::capsule(0.025, 0.05)
+            .name("handle")
+            .quat(capsule_x)
+            .condim(4)
+            .material("MatWood"),
+    )
+    .add(
+        Geom::capsule(0.007, 0.085)
+            .name("neck")
+            .pos([-0.14, 0.0, 0.0])
+            .quat(capsule_x)
+            .condim(4)
+            .rgba([1.0; 4]),
+    )
+    .add(
+        Geom::cylinder(0.02, 0.04)
+            .name("head")
+            .pos([-0.24, 0.0, 0.0])
+            .condim(4)
+            .rgba([0.4, 0.4, 0.4, 1.0]),
+    )
+    .add(
+        Site::new("tool")
+            .pos([-0.2, 0.0, -0.04])
+            .size(&[0.01])
+            .group(4)
+            .rgba([0.4, 0.8, 0.4, 1.0]),
+    );
+    m.worldbody().add(hammer);
+    Ok(m)
+}
+
+/// Hammer logic bound to a compiled scene.
+pub struct Hammer {
+    object: usize,
+    grasp: usize,
+    nail: usize,
+    goal: usize,
+    touch: usize,
+}
+
+impl Hammer {
+    /// Resolves the ids the task reads.
+    pub fn bind(model: &MjModel) -> Result<Self, EnvError> {
+        let sensor = id(model, MjtObjBase::mjOBJ_SENSOR, "S_nail")?;
+        Ok(Hammer {
+            object: id(model, MjtObjBase::mjOBJ_BODY, "Object")?,
+            grasp: id(model, MjtObjBase::mjOBJ_SITE, "S_grasp")?,
+            nail: id(model, MjtObjBase::mjOBJ_SITE, "S_target")?,
+            goal: id(model, MjtObjBase::mjOBJ_SITE, "nail_goal")?,
+            touch: model.sensor_adr()[sensor] as usize,
+        })
+    }
+}
+
+impl TaskLogic for Hammer {
+    fn spec(&self) -> &'static TaskSpec {
+        &SPEC
+    }
+
+    fn state_keys(&self) -> &'static [StateKey] {
+        STATE_KEYS
+    }
+
+    fn randomise(&self, rng: &mut Rng) -> Vec<Vec<f64>> {
+        vec![vec![BOARD_POS[0], BOARD_POS[1], rng.uniform(0.1, 0.25)]]
+    }
+
+    /// qpos[:-6], clip(qvel[-6:], -1, 1), palm xyz, hammer xyz, hammer Euler angles, nail
+    /// xyz, clip(nail touch, -1, 1).
+    fn observe(&self, d: &Data, out: &mut [f64]) {
+        let (q, v) = (d.qpos(), d.qvel());
+        let mut i = 0;
+        let mut put = |v: &[f64]| {
+            out[i..i + v.len()].copy_from_slice(v);
+            i += v.len();
+        };
+        put(&q[..q.len() - 6]);
+        let vel: Vec<f64> = v[v.len() - 6..]
+            .iter()
+            .map(|x| x.clamp(-1.0, 1.0))
+            .collect();
+        put(&vel);
+        put(&d.site_xpos()[self.grasp]);
+        put(&d.xpos()[self.object]);
+        put(&quat_to_euler(d.xquat()[self.object]));
+        put(&d.site_xpos()[self.nail]);
+        put(&[d.sensordata()[self.touch].clamp(-1.0, 1.0)]);
+    }
+
+    fn conditions(&self, d: &Data) -> Vec<Condition> {
+        let dist = crate::dist(d.site_xpos()[self.nail], d.site_xpos()[self.goal]);
+        vec![Condition {
+            name: "nail_driven",
+            holds: dist < NAIL_TOLERANCE,
+            value: dist,
+        }]
+    }
+}

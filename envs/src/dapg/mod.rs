@@ -1,0 +1,230 @@
+//! The four DAPG Adroit tasks (door, hammer, pen, relocate), rebuilt with dexforge's builder
+//! API around the Adroit hand parsed from the gymnasium-robotics assets. Each task module holds
+//! its scene, its randomisation, its observation and its success rule; this module holds what
+//! they share: the table, lights, cameras, the forearm with its arm joints, and the hand.
+
+pub mod door;
+pub mod hammer;
+pub mod pen;
+pub mod relocate;
+
+use dexforge_mjcf::{
+    Actuator, Body, Camera, Geom, Inertial, Joint, Kind, Light, Mjcf, Orientation, Result, Value,
+};
+
+/// Cameras every DAPG task has (tasks.md): name, position, orientation.
+pub const CAMERAS: [(&str, [f64; 3], Orientation); 5] = [
+    (
+        "fixed",
+        [0.0, -0.7, 0.7],
+        Orientation::Quat([0.92388, 0.382683, 0.0, 0.0]),
+    ),
+    (
+        "vil_camera",
+        [0.0, -1.2, 1.2],
+        Orientation::Quat([0.92388, 0.382683, 0.0, 0.0]),
+    ),
+    (
+        "view_1",
+        [-0.8, -0.8, 0.8],
+        Orientation::Euler([0.785, -0.785, -0.785]),
+    ),
+    (
+        "view_4",
+        [0.8, -0.8, 0.8],
+        Orientation::Euler([0.785, 0.785, 0.785]),
+    ),
+    ("top", [0.0, 0.0, 1.5], Orientation::Euler([0.0, 0.0, 3.14])),
+];
+
+/// Wrist actuator gains the reference environments set at run time (baked into the MJCF).
+pub const WRIST_GAIN: f64 = 10.0;
+/// Finger actuator gains the reference environments set at run time (baked into the MJCF).
+pub const FINGER_GAIN: f64 = 1.0;
+
+/// One actuated joint of the forearm's arm ("ARTx" slides, "ARRx" hinges).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ArmJoint {
+    pub name: &'static str,
+    pub slide: bool,
+    pub axis: [f64; 3],
+    pub range: [f64; 2],
+}
+
+/// The shared part of a DAPG scene, in the order of the reference XMLs (which fixes the
+/// order of bodies, joints and actuators, and so the layout of qpos and ctrl).
+pub(crate) fn base_scene(
+    model: &str,
+    forearm_euler: [f64; 3],
+    arm: &[ArmJoint],
+    extra_cameras: &[(&str, [f64; 3], Orientation)],
+) -> Result<Mjcf> {
+    let mut m = Mjcf::new(model);
+    let wb = &mut m.worldbody();
+    wb.add(
+        Light::new([-1.0, -1.0, 4.0], [1.0, 1.0, -4.0])
+            .directional(false)
+            .diffuse([0.7, 0.7, 0.7])
+            .specular([0.03, 0.03, 0.03]),
+    );
+    wb.add(
+        Geom::plane([1.5, 1.5, 0.25])
+            .name("ground")
+            .pos([0.0, 0.0, -1.0])
+            .contype(1)
+            .conaffinity(0)
+            .material("groundplane"),
+    );
+    let mut cameras: Vec<(&str, [f64; 3], Orientation)> = CAMERAS[..2].to_vec();
+    cameras.extend_from_slice(extra_cameras);
+    for c in &CAMERAS[2..] {
+        if !cameras.iter().any(|e| e.0 == c.0) {
+            cameras.push(*c);
+        }
+    }
+    for (name, pos, o) in cameras {
+        wb.add(Camera::new(name).pos(pos).orientation(o));
+    }
+    let mut table = Body::new("table").add(
+        Geom::cuboid([0.45, 0.45, 0.025])
+            .pos([0.0, 0.0, -0.025])
+            .material("tablecube"),
+    );
+    for (x, y) in [(0.4, 0.4), (-0.4, 0.4), (0.4, -0.4), (-0.4, -0.4)] {
+        table = table.add(
+            Geom::cylinder(0.04, 0.5)
+                .pos([x, y, -0.501])
+                .quat([0.0, 1.0, 0.0, 0.0])
+                .contype(0)
+                .conaffinity(0),
+        );
+    }
+    wb.add(table);
+    wb.add(
+        Body::new("vive_tracker")
+            .pos([0.0, -0.35, 0.25])
+            .mocap(true)
+            .add(Inertial::new([0.0; 3], 0.064).diaginertia([1.70667e-05; 3]))
+            .add(
+                Geom::cylinder(0.03, 0.01)
+                    .contype(0)
+                    .conaffinity(0)
+                    .group(3)
+                    .rgba([0.3, 0.3, 0.3, 0.3]),
+            ),
+    );
+    let mut forearm = Body::new("forearm")
+        .pos([0.0, -0.7, 0.2])
+        .euler(forearm_euler)
+        .add(
+            Inertial::new([0.001, -0.002, 0.29], 4.0)
+                .quat([0.982037, -0.0160006, 0.0, -0.188007])
+                .diaginertia([0.01, 0.01, 0.0075]),
+        );
+    for j in arm {
+        let joint = if j.slide {
+            Joint::slide(j.name)
+        } else {
+            Joint::hinge(j.name)
+        };
+        forearm = forearm.add(
+            joint
+                .pos([0.0; 3])
+                .axis(j.axis)
+                .range(j.range)
+                .damping(20.0),
+        );
+    }
+    forearm = forearm
+        .add(
+            Geom::mesh("forearm_simple")
+                .name("V_forearm")
+                .class("D_Vizual")
+                .pos([0.0, -0.01, 0.181])
+                .euler([0.0, 0.0, -1.57]),
+        )
+        .add(
+            Geom::capsule(0.05, 0.033)
+                .name("C_forearm1")
+                .class("DC_Hand")
+                .pos([0.0, 0.0, 0.29])
+                .rgba([0.4, 0.5, 0.6, 0.1]),
+        );
+    wb.add(forearm);
+    for j in arm {
+        m.actuator().add(
+            Actuator::general(&format!("A_{}", j.name), j.name)
+                .ctrlrange(j.range)
+                .biastype("affine")?
+                .gainprm(&[500.0, 0.0, 0.0])
+                .biasprm(&[0.0, -200.0, 0.0]),
+        );
+    }
+    let hand = dexforge_assets::adroit::hand_model()?;
+    m.attach(&hand, "", Some("forearm"))?;
+    bake_hand_gains(&mut m)?;
+    Ok(m)
+}
+
+/// Writes the reference run-time gain overrides into the hand's actuators, so the MJCF file
+/// alone is the benchmark model.
+fn bake_hand_gains(m: &mut Mjcf) -> Result<()> {
+    let names: Vec<String> = m
+        .find_all(Kind::General)
+        .iter()
+        .filter_map(|a| a.name().map(str::to_string))
+        .collect();
+    let hand = ["WRJ", "FFJ", "MFJ", "RFJ", "LFJ", "THJ"];
+    for name in names {
+        let Some(joint) = name.strip_prefix("A_") else {
+            continue;
+        };
+        let Some(group) = hand.iter().find(|h| joint.starts_with(**h)) else {
+            continue;
+        };
+        let k = if *group == "WRJ" {
+            WRIST_GAIN
+        } else {
+            FINGER_GAIN
+        };
+        let a = m.find_mut(Kind::General, &name).expect("listed above");
+        a.set("biastype", "affine")?;
+        a.set("gainprm", Value::from([k, 0.0, 0.0]))?;
+        a.set("biasprm", Value::from([0.0, -k, 0.0]))?;
+    }
+    Ok(())
+}
+
+/// Inserts `el` as the first child of top-level section `kind` (the reference XMLs list
+/// their own sensors and contacts before the hand's).
+pub(crate) fn prepend(m: &mut Mjcf, kind: Kind, el: impl Into<dexforge_mjcf::Element>) {
+    m.section(kind).children_mut().insert(0, el.into());
+}
+
+/// A slide joint with no limit and no damping (the free-floating objects of the tasks).
+pub(crate) fn free_slide(name: &str, axis: [f64; 3]) -> Joint {
+    Joint::slide(name)
+        .pos([0.0; 3])
+        .axis(axis)
+        .limited(false)
+        .damping(0.0)
+}
+
+/// A hinge joint with no limit (the free-floating objects of the tasks).
+pub(crate) fn free_hinge(name: &str, axis: [f64; 3], damping: f64) -> Joint {
+    Joint::hinge(name)
+        .pos([0.0; 3])
+        .axis(axis)
+        .limited(false)
+        .damping(damping)
+}
+
+/// The six object joints OBJTx..OBJRz of hammer, pen and relocate.
+pub(crate) fn object_joints(body: Body, rot_damping: f64) -> Body {
+    body.add(free_slide("OBJTx", [1.0, 0.0, 0.0]))
+        .add(free_slide("OBJTy", [0.0, 1.0, 0.0]))
+        .add(free_slide("OBJTz", [0.0, 0.0, 1.0]))
+        .add(free_hinge("OBJRx", [1.0, 0.0, 0.0], rot_damping))
+        .add(free_hinge("OBJRy", [0.0, 1.0, 0.0], rot_damping))
+        .add(free_hinge("OBJRz", [0.0, 0.0, 1.0], rot_damping))
+}

@@ -1,0 +1,167 @@
+//! Relocate: pick up the ball and carry it to the target. Goal: the ball is within
+//! [`TARGET_TOLERANCE`] m of the target site. Episode success: more than 25 of 200 steps.
+
+use super::{ArmJoint, base_scene, object_joints};
+use crate::EnvError;
+use crate::rng::Rng;
+use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
+use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
+use dexforge_mjcf::{Body, Geom, Inertial, Mjcf, Result, Site};
+
+/// Ball-to-target distance (m) below which the ball counts as delivered.
+pub const TARGET_TOLERANCE: f64 = 0.1;
+/// Ball radius (m).
+pub const BALL_RADIUS: f64 = 0.035;
+
+/// The relocate task's numbers.
+pub const SPEC: TaskSpec = TaskSpec {
+    name: "relocate",
+    summary: "pick up the ball and carry it to the green target",
+    action_dim: 30,
+    obs_dim: 39,
+    proprio_dim: 30,
+    horizon: 200,
+    success_steps: 25,
+    frame_skip: 5,
+    cameras: &["fixed", "vil_camera", "view_1", "view_4", "top"],
+};
+
+const STATE_KEYS: &[StateKey] = &[
+    StateKey {
+        key: "obj_pos",
+        target: Target::BodyPos("Object"),
+    },
+    StateKey {
+        key: "target_pos",
+        target: Target::SitePos("target"),
+    },
+];
+
+const ARM: [ArmJoint; 6] = [
+    ArmJoint {
+        name: "ARTx",
+        slide: true,
+        axis: [1.0, 0.0, 0.0],
+        range: [-0.25, 0.25],
+    },
+    ArmJoint {
+        name: "ARTy",
+        slide: true,
+        axis: [0.0, 1.0, 0.0],
+        range: [0.0, 0.2],
+    },
+    ArmJoint {
+        name: "ARTz",
+        slide: true,
+        axis: [0.0, 0.0, 1.0],
+        range: [-0.3, 0.5],
+    },
+    ArmJoint {
+        name: "ARRx",
+        slide: false,
+        axis: [1.0, 0.0, 0.0],
+        range: [-0.75, 0.75],
+    },
+    ArmJoint {
+        name: "ARRy",
+        slide: false,
+        axis: [0.0, 1.0, 0.0],
+        range: [-0.75, 0.75],
+    },
+    ArmJoint {
+        name: "ARRz",
+        slide: false,
+        axis: [0.0, 0.0, 1.0],
+        range: [-0.75, 0.75],
+    },
+];
+
+/// The relocate scene.
+pub fn scene() -> Result<Mjcf> {
+    let mut m = base_scene("dexforge-relocate", [-1.57, 0.0, 3.14], &ARM, &[])?;
+    m.worldbody().add(
+        Site::new("target")
+            .pos([-0.007, 0.0, 0.2])
+            .size(&[0.07])
+            .rgba([0.0, 1.0, 0.0, 0.125]),
+    );
+    m.worldbody().add(
+        object_joints(Body::new("Object").pos([0.0, 0.0, 0.035]), 0.0)
+            .add(Inertial::new([0.0; 3], 0.179594).diaginertia([8.80012e-05; 3]))
+            .add(
+                Geom::sphere(BALL_RADIUS)
+                    .name("sphere")
+                    .condim(4)
+                    .material("MatWoodB"),
+            ),
+    );
+    Ok(m)
+}
+
+/// Relocate logic bound to a compiled scene.
+pub struct Relocate {
+    object: usize,
+    grasp: usize,
+    target: usize,
+}
+
+impl Relocate {
+    /// Resolves the ids the task reads.
+    pub fn bind(model: &MjModel) -> Result<Self, EnvError> {
+        Ok(Relocate {
+            object: id(model, MjtObjBase::mjOBJ_BODY, "Object")?,
+            grasp: id(model, MjtObjBase::mjOBJ_SITE, "S_grasp")?,
+            target: id(model, MjtObjBase::mjOBJ_SITE, "target")?,
+        })
+    }
+}
+
+impl TaskLogic for Relocate {
+    fn spec(&self) -> &'static TaskSpec {
+        &SPEC
+    }
+
+    fn state_keys(&self) -> &'static [StateKey] {
+        STATE_KEYS
+    }
+
+    /// Ball x in [-0.15, 0.15], y in [-0.15, 0.3] (on the table); target x, y in
+    /// [-0.2, 0.2], z in [0.15, 0.35].
+    fn randomise(&self, rng: &mut Rng) -> Vec<Vec<f64>> {
+        let ball = vec![
+            rng.uniform(-0.15, 0.15),
+            rng.uniform(-0.15, 0.3),
+            BALL_RADIUS,
+        ];
+        let target = vec![
+            rng.uniform(-0.2, 0.2),
+            rng.uniform(-0.2, 0.2),
+            rng.uniform(0.15, 0.35),
+        ];
+        vec![ball, target]
+    }
+
+    /// qpos[:-6], palm - ball, palm - target, ball - target.
+    fn observe(&self, d: &Data, out: &mut [f64]) {
+        let q = d.qpos();
+        let n = q.len() - 6;
+        out[..n].copy_from_slice(&q[..n]);
+        let ball = d.xpos()[self.object];
+        let palm = d.site_xpos()[self.grasp];
+        let target = d.site_xpos()[self.target];
+        for k in 0..3 {
+            out[n + k] = palm[k] - ball[k];
+            out[n + 3 + k] = palm[k] - target[k];
+            out[n + 6 + k] = ball[k] - target[k];
+        }
+    }
+
+    fn conditions(&self, d: &Data) -> Vec<Condition> {
+        let dist = crate::dist(d.xpos()[self.object], d.site_xpos()[self.target]);
+        vec![Condition {
+            name: "ball_at_target",
+            holds: dist < TARGET_TOLERANCE,
+            value: dist,
+        }]
+    }
+}

@@ -1,0 +1,234 @@
+//! [`Env`]: one environment of a task, with a Gymnasium-like surface (reset, step, state,
+//! render).
+
+use crate::EnvError;
+use crate::render::{Image, RenderOptions, Renderer};
+use crate::rng::Rng;
+use crate::sim::{Shared, Slot, StepInfo};
+use crate::task::TaskSpec;
+use dexforge_mjcf::mujoco_rs::prelude::MjModel;
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+/// An episode state that restores a scene exactly: joint positions and velocities plus the
+/// randomised scene quantities under the reference `get_env_state` keys (for door:
+/// `door_body_pos`; hammer: `board_pos`; pen: `desired_orien`; relocate: `obj_pos`,
+/// `target_pos`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EnvState {
+    /// Joint positions.
+    pub qpos: Vec<f64>,
+    /// Joint velocities.
+    pub qvel: Vec<f64>,
+    /// The task's scene quantities, by key.
+    #[serde(flatten)]
+    pub scene: BTreeMap<String, Vec<f64>>,
+}
+
+/// The result of one control step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Step {
+    /// The observation after the step (never NaN: after a divergence, the last finite one).
+    pub obs: Vec<f64>,
+    /// Sparse reward of the reference tasks: 10 when the goal holds, else -0.1.
+    pub reward: f64,
+    /// Goal, sub-conditions, episode flags.
+    pub info: StepInfo,
+}
+
+/// One environment.
+///
+/// ```no_run
+/// let mut env = dexforge_envs::Env::new("door").unwrap();
+/// let obs = env.reset(0).to_vec();
+/// assert_eq!(obs.len(), 39);
+/// let step = env.step(&vec![0.0; 28]).unwrap();
+/// assert!(!step.info.terminated);
+/// ```
+pub struct Env {
+    shared: Arc<Shared>,
+    physics: MjModel,
+    slot: Slot,
+    renderer: Option<Renderer>,
+}
+
+impl Env {
+    /// An environment of the task `name` (see [`crate::task_names`]).
+    pub fn new(name: &str) -> Result<Self, EnvError> {
+        Self::from_shared(Arc::new(crate::shared(name)?))
+    }
+
+    pub(crate) fn from_shared(shared: Arc<Shared>) -> Result<Self, EnvError> {
+        let mut physics = shared.physics_copy();
+        let mut slot = Slot::new(&shared);
+        let params = shared.default_params();
+        slot.reset(&shared, &mut physics, params);
+        Ok(Env {
+            shared,
+            physics,
+            slot,
+            renderer: None,
+        })
+    }
+
+    /// The task's numbers.
+    pub fn spec(&self) -> &'static TaskSpec {
+        self.shared.task.spec()
+    }
+
+    /// The compiled model (shared, never modified by resets).
+    pub fn model(&self) -> &MjModel {
+        &self.shared.model
+    }
+
+    /// The simulation data.
+    pub fn data(&self) -> &crate::task::Data {
+        &self.slot.data
+    }
+
+    /// Starts an episode: the reference randomisation drawn from `seed`, joints at rest.
+    pub fn reset(&mut self, seed: u64) -> &[f64] {
+        let params = self.shared.task.randomise(&mut Rng::new(seed));
+        self.slot.reset(&self.shared, &mut self.physics, params);
+        &self.slot.obs
+    }
+
+    /// The current observation vector.
+    pub fn observation(&self) -> &[f64] {
+        &self.slot.obs
+    }
+
+    /// The proprioceptive part of the observation fed to visual policies.
+    pub fn proprio(&self) -> &[f64] {
+        &self.slot.obs[..self.spec().proprio_dim]
+    }
+
+    /// One control step. `action` is in [-1, 1] per actuator (values outside are clipped);
+    /// ctrl = mid + action * half_range; the physics advances `frame_skip` steps.
+    pub fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
+        check_action(self.spec(), action, None)?;
+        let info = self.slot.step(&self.shared, &mut self.physics, action);
+        Ok(Step {
+            obs: self.slot.obs.clone(),
+            reward: if info.goal_achieved { 10.0 } else { -0.1 },
+            info,
+        })
+    }
+
+    /// The episode state (see [`EnvState`]).
+    pub fn get_state(&self) -> EnvState {
+        let scene = self
+            .shared
+            .state_keys()
+            .iter()
+            .zip(&self.slot.params)
+            .map(|(k, v)| (k.key.to_string(), v.clone()))
+            .collect();
+        EnvState {
+            qpos: self.slot.data.qpos().to_vec(),
+            qvel: self.slot.data.qvel().to_vec(),
+            scene,
+        }
+    }
+
+    /// Restores an episode state; the episode counters restart.
+    pub fn set_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
+        let (nq, nv) = (self.slot.data.qpos().len(), self.slot.data.qvel().len());
+        let bad = |what: String| EnvError::BadState(format!("{}: {what}", self.spec().name));
+        if state.qpos.len() != nq || state.qvel.len() != nv {
+            return Err(bad(format!(
+                "qpos/qvel have {}/{} values, the scene needs {nq}/{nv}",
+                state.qpos.len(),
+                state.qvel.len()
+            )));
+        }
+        let mut params = Vec::new();
+        for k in self.shared.state_keys() {
+            let v = state
+                .scene
+                .get(k.key)
+                .ok_or_else(|| bad(format!("missing key '{}'", k.key)))?;
+            if v.len() != k.target.len() {
+                return Err(bad(format!(
+                    "'{}' has {} values, expected {}",
+                    k.key,
+                    v.len(),
+                    k.target.len()
+                )));
+            }
+            params.push(v.clone());
+        }
+        let all = state
+            .qpos
+            .iter()
+            .chain(&state.qvel)
+            .chain(params.iter().flatten());
+        if let Some(i) = all.clone().position(|x| !x.is_finite()) {
+            return Err(bad(format!("value {i} of the state is not finite")));
+        }
+        self.slot.set_state(
+            &self.shared,
+            &mut self.physics,
+            &state.qpos,
+            &state.qvel,
+            params,
+        );
+        self.slot.steps = 0;
+        self.slot.goal_steps = 0;
+        Ok(())
+    }
+
+    /// Renders the current state from a named camera, offscreen (EGL, headless).
+    pub fn render(
+        &mut self,
+        camera: &str,
+        width: usize,
+        height: usize,
+        options: RenderOptions,
+    ) -> Result<Image, EnvError> {
+        let cam = crate::task::id(
+            &self.shared.model,
+            dexforge_mjcf::mujoco_rs::prelude::MjtObjBase::mjOBJ_CAMERA,
+            camera,
+        )
+        .map_err(|_| EnvError::UnknownCamera {
+            camera: camera.to_string(),
+            task: self.spec().name.to_string(),
+            known: self.spec().cameras.join(", "),
+        })?;
+        let reuse = self
+            .renderer
+            .as_ref()
+            .is_some_and(|r| r.fits(width, height, options));
+        if !reuse {
+            self.renderer = None; // release the old context first
+            self.renderer = Some(Renderer::new(&self.shared.model, width, height, options)?);
+        }
+        let r = self.renderer.as_mut().expect("created above");
+        r.render(&mut self.slot.data, cam)
+    }
+}
+
+/// Checks an action's length and values.
+pub(crate) fn check_action(
+    spec: &TaskSpec,
+    action: &[f64],
+    env: Option<usize>,
+) -> Result<(), EnvError> {
+    let at = env.map(|i| format!(" (env {i})")).unwrap_or_default();
+    if action.len() != spec.action_dim {
+        return Err(EnvError::BadAction(format!(
+            "{}{at}: action has {} values, the task has {} actuators",
+            spec.name,
+            action.len(),
+            spec.action_dim
+        )));
+    }
+    if let Some(i) = action.iter().position(|a| a.is_nan()) {
+        return Err(EnvError::BadAction(format!(
+            "{}{at}: action value {i} is NaN",
+            spec.name
+        )));
+    }
+    Ok(())
+}

@@ -1,0 +1,154 @@
+//! Offscreen rendering through EGL (headless; Mesa's software device works on machines
+//! without a GPU).
+//!
+//! Two quality presets:
+//! - [`Quality::Fast`] (default): no shadows, no multisampling, and an offscreen buffer sized to
+//!   the image. On llvmpipe these three dominate the cost of a frame.
+//! - [`Quality::Reference`]: the scene's own `<visual>` settings (for the Adroit scenes a 4096
+//!   shadow map, 8x MSAA and a 3024x1680 offscreen buffer), the look of the reference renders.
+
+use crate::EnvError;
+use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjvCamera};
+use dexforge_mjcf::mujoco_rs::renderer::MjRenderer;
+use std::path::Path;
+
+/// Rendering quality preset.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Quality {
+    /// No shadows, no MSAA, offscreen buffer of the image's size.
+    #[default]
+    Fast,
+    /// The scene's own visual settings.
+    Reference,
+}
+
+/// What to render.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RenderOptions {
+    /// Quality preset.
+    pub quality: Quality,
+    /// Also render depth (metres from the camera).
+    pub depth: bool,
+}
+
+/// A rendered frame: row-major, top row first.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// RGB, 3 bytes per pixel.
+    pub rgb: Vec<u8>,
+    /// Depth in metres, when requested.
+    pub depth: Option<Vec<f32>>,
+}
+
+impl Image {
+    /// Writes the RGB image as PNG.
+    pub fn save_png(&self, path: impl AsRef<Path>) -> Result<(), EnvError> {
+        let path = path.as_ref();
+        let io = |e: std::io::Error| EnvError::Io(format!("{}: {e}", path.display()));
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(io)?;
+        }
+        let file = std::fs::File::create(path).map_err(io)?;
+        let mut enc = png::Encoder::new(
+            std::io::BufWriter::new(file),
+            self.width as u32,
+            self.height as u32,
+        );
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let png_err = |e: png::EncodingError| EnvError::Io(format!("{}: {e}", path.display()));
+        let mut w = enc.write_header().map_err(png_err)?;
+        w.write_image_data(&self.rgb).map_err(png_err)
+    }
+
+    /// Mean of all RGB bytes (a quick check that a frame is not blank).
+    pub fn mean(&self) -> f64 {
+        self.rgb.iter().map(|&b| b as f64).sum::<f64>() / self.rgb.len().max(1) as f64
+    }
+}
+
+/// A renderer for one image size and preset.
+pub(crate) struct Renderer {
+    inner: MjRenderer,
+    width: usize,
+    height: usize,
+    options: RenderOptions,
+    /// The model whose visual settings created the context (kept alive with it).
+    _visual: MjModel,
+}
+
+impl Renderer {
+    pub fn new(
+        model: &MjModel,
+        width: usize,
+        height: usize,
+        options: RenderOptions,
+    ) -> Result<Self, EnvError> {
+        if width == 0 || height == 0 {
+            return Err(EnvError::Render(format!(
+                "image size {width}x{height} is empty"
+            )));
+        }
+        let mut visual = model.clone();
+        {
+            // SAFETY: `visual` is a private copy; nothing else references it.
+            let vis = unsafe { &mut visual.ffi_mut().vis };
+            match options.quality {
+                Quality::Fast => {
+                    vis.global.offwidth = width as i32;
+                    vis.global.offheight = height as i32;
+                    vis.quality.offsamples = 0;
+                    vis.quality.shadowsize = 0;
+                }
+                Quality::Reference => {
+                    vis.global.offwidth = vis.global.offwidth.max(width as i32);
+                    vis.global.offheight = vis.global.offheight.max(height as i32);
+                }
+            }
+        }
+        let inner = MjRenderer::builder()
+            .width(width as u32)
+            .height(height as u32)
+            .rgb(true)
+            .depth(options.depth)
+            .build(&visual)
+            .map_err(|e| EnvError::Render(format!("cannot open an offscreen EGL context: {e}")))?;
+        Ok(Renderer {
+            inner,
+            width,
+            height,
+            options,
+            _visual: visual,
+        })
+    }
+
+    pub fn fits(&self, width: usize, height: usize, options: RenderOptions) -> bool {
+        self.width == width && self.height == height && self.options == options
+    }
+
+    pub fn render(
+        &mut self,
+        data: &mut crate::task::Data,
+        camera: usize,
+    ) -> Result<Image, EnvError> {
+        let err =
+            |e: dexforge_mjcf::mujoco_rs::renderer::RendererError| EnvError::Render(e.to_string());
+        self.inner.set_camera(MjvCamera::new_fixed(camera));
+        self.inner.sync_data(data).map_err(err)?;
+        self.inner.render().map_err(err)?;
+        Ok(Image {
+            width: self.width,
+            height: self.height,
+            rgb: self
+                .inner
+                .rgb_flat()
+                .map(<[u8]>::to_vec)
+                .unwrap_or_default(),
+            depth: self.inner.depth_flat().map(<[f32]>::to_vec),
+        })
+    }
+}

@@ -1,0 +1,90 @@
+//! Replaying a recorded episode: `{"init_state": {<state keys>}, "actions": [[...], ...]}`
+//! with actions in normalised units (values outside [-1, 1] are clipped, as the reference
+//! does).
+
+use crate::EnvError;
+use crate::env::{Env, EnvState};
+use std::path::Path;
+
+/// A recorded episode.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct Demo {
+    /// The state to start from.
+    pub init_state: EnvState,
+    /// One action per control step.
+    pub actions: Vec<Vec<f64>>,
+}
+
+/// The outcome of a replay, as `dexforge replay` prints it.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ReplayResult {
+    /// Task name.
+    pub task: String,
+    /// Control steps taken.
+    pub steps: usize,
+    /// Steps on which the goal held.
+    pub goal_achieved_steps: usize,
+    /// Episode success by the task's rule.
+    pub success: bool,
+    /// The last observation.
+    pub final_obs: Vec<f64>,
+    /// Why the simulation diverged, if it did (the replay stops there).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub diverged: Option<String>,
+}
+
+/// Reads a demo file, naming the file and the offending entry on error.
+pub fn read_demo(path: &Path) -> Result<Demo, EnvError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
+    // JSON has no NaN; a file holding one (as Python writes it) fails here with its line.
+    serde_json::from_str(&text).map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))
+}
+
+/// Replays `demo` in `env` from its initial state.
+pub fn replay(env: &mut Env, demo: &Demo) -> Result<ReplayResult, EnvError> {
+    let spec = env.spec();
+    for (i, a) in demo.actions.iter().enumerate() {
+        if a.len() != spec.action_dim {
+            return Err(EnvError::BadAction(format!(
+                "action {i} has {} values, task '{}' has {} actuators",
+                a.len(),
+                spec.name,
+                spec.action_dim
+            )));
+        }
+        if let Some(j) = a.iter().position(|x| !x.is_finite()) {
+            return Err(EnvError::BadAction(format!(
+                "action {i}, value {j} is not finite"
+            )));
+        }
+    }
+    env.set_state(&demo.init_state)?;
+    let mut last = None;
+    for a in &demo.actions {
+        let step = env.step(a)?;
+        let stop = step.info.terminated;
+        last = Some(step.info);
+        if stop {
+            break;
+        }
+    }
+    let info = last.unwrap_or_else(|| crate::sim::StepInfo {
+        goal_achieved: false,
+        conditions: Vec::new(),
+        terminated: false,
+        truncated: false,
+        divergence: None,
+        steps: 0,
+        goal_steps: 0,
+        success: false,
+    });
+    Ok(ReplayResult {
+        task: spec.name.to_string(),
+        steps: info.steps,
+        goal_achieved_steps: info.goal_steps,
+        success: info.success,
+        final_obs: env.observation().to_vec(),
+        diverged: info.divergence,
+    })
+}
