@@ -68,7 +68,15 @@ fn dapg_tasks_match_the_reference_environments() {
             }
             env.set_state(&s).unwrap();
         }
-        let init = env.get_state();
+        let mut init = env.get_state();
+        // The reference state has no solver warm start; after a reset both are zero.
+        assert!(
+            init.qacc_warmstart
+                .take()
+                .unwrap()
+                .iter()
+                .all(|w| *w == 0.0)
+        );
         let obs0 = env.observation().to_vec();
         let mut rng = Rng::new(7 + k as u64);
         // Slightly beyond [-1, 1], so clipping is exercised too.

@@ -1,17 +1,17 @@
 //! [`Batch`]: N environments of one task stepped in parallel on all cores.
 //!
 //! All environments share one compiled model; each has its own `MjData` and scene parameters.
-//! Each worker thread owns a physics copy of the model into which it writes the parameters of
+//! Each stepping thread (the caller and the [`crate::pool`] workers) owns a physics copy of the model into which it writes the parameters of
 //! the environment it is about to step (see [`crate::sim`]), so results do not depend on how
 //! environments are spread over threads.
 
 use crate::EnvError;
 use crate::env::check_action;
+use crate::pool::Pool;
 use crate::rng::Rng;
-use crate::sim::{Shared, Slot};
+use crate::sim::{Shared, Slot, StepInfo};
 use crate::task::TaskSpec;
 use dexforge_mjcf::mujoco_rs::prelude::MjModel;
-use rayon::prelude::*;
 use std::sync::Arc;
 
 /// The outputs of one batched step, as contiguous arrays (env-major).
@@ -36,7 +36,7 @@ pub struct Batch {
     shared: Arc<Shared>,
     slots: Vec<Slot>,
     physics: Vec<MjModel>,
-    pool: rayon::ThreadPool,
+    pool: Pool,
 }
 
 impl Batch {
@@ -51,17 +51,13 @@ impl Batch {
         let threads = threads
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |p| p.get()))
             .clamp(1, n);
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| EnvError::Model(format!("cannot start {threads} threads: {e}")))?;
         let physics = (0..threads).map(|_| shared.physics_copy()).collect();
         let slots = (0..n).map(|_| Slot::new(&shared)).collect();
         let mut b = Batch {
             shared,
             slots,
             physics,
-            pool,
+            pool: Pool::new(threads - 1),
         };
         b.reset(0);
         Ok(b)
@@ -127,23 +123,32 @@ impl Batch {
         }
         let per = self.slots.len().div_ceil(self.physics.len());
         let shared = &self.shared;
-        let mut infos = Vec::with_capacity(self.slots.len());
-        let slots = &mut self.slots;
-        let physics = &mut self.physics;
-        self.pool.install(|| {
+        let step_chunk = |(slots, model): (&mut [Slot], &mut MjModel), acts: &[f64]| {
             slots
-                .par_chunks_mut(per)
-                .zip(physics.par_iter_mut())
-                .zip(actions.par_chunks(per * a))
-                .map(|((slots, model), acts)| {
-                    slots
-                        .iter_mut()
-                        .zip(acts.chunks(a))
-                        .map(|(s, act)| s.step(shared, model, act))
-                        .collect::<Vec<_>>()
-                })
-                .collect_into_vec(&mut infos);
-        });
+                .iter_mut()
+                .zip(acts.chunks(a))
+                .map(|(s, act)| s.step(shared, model, act))
+                .collect::<Vec<_>>()
+        };
+        let mut work: Vec<_> = self
+            .slots
+            .chunks_mut(per)
+            .zip(self.physics.iter_mut())
+            .zip(actions.chunks(per * a))
+            .collect();
+        // The calling thread steps the first chunk itself, the pool's workers the others.
+        let first = work.remove(0);
+        let mut outs: Vec<Vec<StepInfo>> = (0..work.len()).map(|_| Vec::new()).collect();
+        let mut mine = Vec::new();
+        let jobs: Vec<Box<dyn FnOnce() + Send + '_>> = work
+            .into_iter()
+            .zip(outs.iter_mut())
+            .map(|((chunk, acts), out)| {
+                Box::new(move || *out = step_chunk(chunk, acts)) as Box<dyn FnOnce() + Send + '_>
+            })
+            .collect();
+        self.pool.run(jobs, || mine = step_chunk(first.0, first.1));
+        let infos: Vec<Vec<StepInfo>> = std::iter::once(mine).chain(outs).collect();
         let infos: Vec<_> = infos.into_iter().flatten().collect();
         Ok(BatchStep {
             obs: self.observations(),

@@ -20,6 +20,11 @@ pub struct EnvState {
     pub qpos: Vec<f64>,
     /// Joint velocities.
     pub qvel: Vec<f64>,
+    /// MuJoCo's constraint-solver warm start. Not part of the reference state; with it a
+    /// restored episode continues bit for bit, without it (None: zeros, as after a reset) it
+    /// agrees to solver tolerance.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qacc_warmstart: Option<Vec<f64>>,
     /// The task's scene quantities, by key.
     #[serde(flatten)]
     pub scene: BTreeMap<String, Vec<f64>>,
@@ -127,6 +132,7 @@ impl Env {
         EnvState {
             qpos: self.slot.data.qpos().to_vec(),
             qvel: self.slot.data.qvel().to_vec(),
+            qacc_warmstart: Some(self.slot.data.qacc_warmstart().to_vec()),
             scene,
         }
     }
@@ -158,10 +164,21 @@ impl Env {
             }
             params.push(v.clone());
         }
+        let warm = match &state.qacc_warmstart {
+            Some(w) if w.len() != nv => {
+                return Err(bad(format!(
+                    "qacc_warmstart has {} values, expected {nv}",
+                    w.len()
+                )));
+            }
+            Some(w) => w.clone(),
+            None => vec![0.0; nv],
+        };
         let all = state
             .qpos
             .iter()
             .chain(&state.qvel)
+            .chain(&warm)
             .chain(params.iter().flatten());
         if let Some(i) = all.clone().position(|x| !x.is_finite()) {
             return Err(bad(format!("value {i} of the state is not finite")));
@@ -171,6 +188,7 @@ impl Env {
             &mut self.physics,
             &state.qpos,
             &state.qvel,
+            &warm,
             params,
         );
         self.slot.steps = 0;

@@ -22,6 +22,7 @@
 pub mod batch;
 pub mod dapg;
 pub mod env;
+mod pool;
 pub mod reference;
 pub mod render;
 pub mod replay;
@@ -104,6 +105,32 @@ pub fn scene(name: &str) -> Result<Mjcf, EnvError> {
         "pen" => dapg::pen::scene()?,
         _ => dapg::relocate::scene()?,
     })
+}
+
+/// The MJCF scene of task `name` with the reset randomisation of `seed` written into it
+/// (the door's position, the pen target's orientation, ...), as [`Env::reset`] would draw it.
+pub fn scene_for_seed(name: &str, seed: u64) -> Result<Mjcf, EnvError> {
+    let mut m = scene(name)?;
+    let shared = shared(name)?;
+    let values = shared.task.randomise(&mut rng::Rng::new(seed));
+    for (k, v) in shared.state_keys().iter().zip(values) {
+        use dexforge_mjcf::{Kind, Value};
+        let (kind, name, attr) = match k.target {
+            task::Target::BodyPos(n) => (Kind::Body, n, "pos"),
+            task::Target::BodyQuat(n) => (Kind::Body, n, "quat"),
+            task::Target::SitePos(n) => (Kind::Site, n, "pos"),
+        };
+        let el = m
+            .find_mut(kind, name)
+            .ok_or_else(|| EnvError::Model(format!("scene has no {} '{name}'", kind.tag())))?;
+        if attr == "quat" {
+            for o in ["euler", "axisangle", "xyaxes", "zaxis"] {
+                el.remove(o);
+            }
+        }
+        el.set(attr, Value::Reals(v))?;
+    }
+    Ok(m)
 }
 
 /// Compiles task `name` and binds its logic.

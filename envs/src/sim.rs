@@ -173,12 +173,14 @@ impl Slot {
         physics: &mut MjModel,
         qpos: &[f64],
         qvel: &[f64],
+        warmstart: &[f64],
         params: Vec<Vec<f64>>,
     ) {
         self.params = params;
         self.apply(shared, physics);
         self.data.qpos_mut().copy_from_slice(qpos);
         self.data.qvel_mut().copy_from_slice(qvel);
+        self.data.qacc_warmstart_mut().copy_from_slice(warmstart);
         unsafe { mj_forward(physics.ffi(), self.data.ffi_mut()) };
         self.diverged = None;
         self.observe(shared);

@@ -1,6 +1,9 @@
 //! The `dexforge` command line.
 
-use clap::{Parser, Subcommand};
+mod bench;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use dexforge::envs::{Env, Quality, RenderOptions};
 use dexforge::mjcf::{Mjcf, ModelSummary};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -11,6 +14,14 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum QualityArg {
+    /// No shadows, no MSAA, offscreen buffer sized to the image.
+    Fast,
+    /// The scene's own visual settings (shadows, 8x MSAA).
+    Reference,
 }
 
 #[derive(Subcommand)]
@@ -32,12 +43,73 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// The main job: load, compile and step the Adroit reference scenes; print a table.
-    Demo {
-        /// Physics steps per scene.
-        #[arg(long, default_value_t = 2000)]
-        steps: usize,
+    /// List every task with its action, observation and proprio sizes, horizon and cameras.
+    Tasks,
+    /// Write a task's scene, DIR/TASK.xml plus every file it references, loadable standalone.
+    Scene {
+        /// Task name (see `dexforge tasks`).
+        task: String,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Write the reset randomisation of this seed into the scene (default: nominal layout).
+        #[arg(long)]
+        seed: Option<u64>,
     },
+    /// Render one frame of a task after a reset, from a named camera, to a PNG file.
+    Render {
+        /// Task name.
+        task: String,
+        /// Camera name (see `dexforge tasks`).
+        #[arg(long)]
+        camera: String,
+        /// Image size, WIDTHxHEIGHT.
+        #[arg(long, default_value = "224x224", value_parser = parse_size)]
+        size: (usize, usize),
+        /// Reset seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Rendering quality preset.
+        #[arg(long, value_enum, default_value_t = QualityArg::Fast)]
+        quality: QualityArg,
+        /// Output PNG file.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Replay a recorded episode and print one JSON line with the outcome.
+    ///
+    /// DEMO is `{"init_state": {...task state keys...}, "actions": [[...], ...]}`, actions in
+    /// normalised units (clipped to [-1, 1]).
+    Replay {
+        /// Task name.
+        task: String,
+        /// The demo file.
+        demo: PathBuf,
+    },
+    /// The main job: generate, step and render every task; print a table of results.
+    Demo {
+        /// Where scenes and frames are written.
+        #[arg(long, default_value = "out/demo")]
+        out: PathBuf,
+        /// Reset seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Measure speed (see BENCHMARKS.md for the commands behind each table).
+    Bench(bench::BenchArgs),
+}
+
+fn parse_size(s: &str) -> Result<(usize, usize), String> {
+    let (w, h) = s
+        .split_once('x')
+        .ok_or_else(|| format!("'{s}' is not WIDTHxHEIGHT"))?;
+    let p = |v: &str| v.parse::<usize>().ok().filter(|n| (1..=8192).contains(n));
+    match (p(w), p(h)) {
+        (Some(w), Some(h)) => Ok((w, h)),
+        _ => Err(format!(
+            "'{s}': width and height must be integers in 1..=8192"
+        )),
+    }
 }
 
 fn main() -> ExitCode {
@@ -51,49 +123,156 @@ fn main() -> ExitCode {
     }
 }
 
+fn s<E: std::fmt::Display>(e: E) -> String {
+    e.to_string()
+}
+
 fn run(command: Command) -> Result<(), String> {
     match command {
         Command::Validate { file } => {
             let model = Mjcf::from_file(&file)
                 .and_then(|m| m.compile())
-                .map_err(|e| e.to_string())?;
+                .map_err(s)?;
             println!("{}: {}", file.display(), ModelSummary::of(&model));
-            Ok(())
         }
         Command::Fmt { file, out } => {
-            let m = Mjcf::from_file(&file).map_err(|e| e.to_string())?;
-            m.save(&out).map_err(|e| e.to_string())?;
+            Mjcf::from_file(&file).map_err(s)?.save(&out).map_err(s)?;
             println!("wrote {}", out.display());
-            Ok(())
         }
-        Command::Demo { steps } => demo(steps),
+        Command::Tasks => tasks(),
+        Command::Scene { task, out, seed } => {
+            let path = write_scene(&task, &out, seed)?;
+            println!("wrote {}", path.display());
+        }
+        Command::Render {
+            task,
+            camera,
+            size,
+            seed,
+            quality,
+            out,
+        } => {
+            let mut env = Env::new(&task).map_err(s)?;
+            env.reset(seed);
+            let quality = match quality {
+                QualityArg::Fast => Quality::Fast,
+                QualityArg::Reference => Quality::Reference,
+            };
+            let frame = env
+                .render(
+                    &camera,
+                    size.0,
+                    size.1,
+                    RenderOptions {
+                        quality,
+                        depth: false,
+                    },
+                )
+                .map_err(s)?;
+            frame.save_png(&out).map_err(s)?;
+            println!(
+                "wrote {} ({}x{}, {task}, camera {camera})",
+                out.display(),
+                size.0,
+                size.1
+            );
+        }
+        Command::Replay { task, demo } => {
+            let mut env = Env::new(&task).map_err(s)?;
+            let d = dexforge::envs::replay::read_demo(&demo).map_err(s)?;
+            let result = dexforge::envs::replay::replay(&mut env, &d)
+                .map_err(|e| format!("{}: {e}", demo.display()))?;
+            println!("{}", serde_json::to_string(&result).map_err(s)?);
+        }
+        Command::Demo { out, seed } => demo(&out, seed)?,
+        Command::Bench(args) => bench::run(args)?,
+    }
+    Ok(())
+}
+
+fn write_scene(task: &str, out: &std::path::Path, seed: Option<u64>) -> Result<PathBuf, String> {
+    let m = match seed {
+        Some(seed) => dexforge::envs::scene_for_seed(task, seed),
+        None => dexforge::envs::scene(task),
+    }
+    .map_err(s)?;
+    let path = out.join(format!("{task}.xml"));
+    m.save_with_assets(&path).map_err(s)?;
+    Ok(path)
+}
+
+fn tasks() {
+    println!(
+        "{:<10} {:>6} {:>5} {:>7} {:>7} {:>8}  cameras",
+        "task", "action", "obs", "proprio", "horizon", "success"
+    );
+    for name in dexforge::envs::task_names() {
+        let t = dexforge::envs::spec(name).expect("listed");
+        println!(
+            "{:<10} {:>6} {:>5} {:>7} {:>7} {:>8}  {}",
+            t.name,
+            t.action_dim,
+            t.obs_dim,
+            t.proprio_dim,
+            t.horizon,
+            format!(">{}", t.success_steps),
+            t.cameras.join(",")
+        );
     }
 }
 
-fn demo(steps: usize) -> Result<(), String> {
+fn demo(out: &std::path::Path, seed: u64) -> Result<(), String> {
     println!(
         "dexforge {} on MuJoCo {}",
         env!("CARGO_PKG_VERSION"),
         dexforge::mjcf::mujoco_version()
     );
     println!(
-        "{:<10} {:>4} {:>4} {:>4} {:>6} {:>6} {:>7} {:>9} {:>11}",
-        "task", "nq", "nv", "nu", "nbody", "ngeom", "steps", "sim s", "steps/s"
+        "{:<10} {:>4} {:>4} {:>6} {:>7} {:>10} {:>9} {:>9}  files",
+        "task", "nq", "nu", "steps", "goal", "success", "steps/s", "frame"
     );
-    for (task, _) in dexforge::assets::ADROIT_REFERENCE_SCENES {
-        let s = dexforge::envs::reference::step(task, steps).map_err(|e| e.to_string())?;
+    for task in dexforge::envs::task_names() {
+        let scene = write_scene(task, &out.join("scenes"), Some(seed))?;
+        // The written scene is the model: compile it back and check it matches the task.
+        let model = Mjcf::from_file(&scene)
+            .and_then(|m| m.compile())
+            .map_err(s)?;
+        let mut env = Env::new(task).map_err(s)?;
+        env.reset(seed);
+        let summary = ModelSummary::of(&model);
+        let spec = env.spec();
+        let mut rng = dexforge::envs::rng::Rng::new(seed);
+        let start = std::time::Instant::now();
+        let mut last = None;
+        for _ in 0..spec.horizon {
+            let a: Vec<f64> = (0..spec.action_dim)
+                .map(|_| rng.uniform(-1.0, 1.0))
+                .collect();
+            last = Some(env.step(&a).map_err(s)?.info);
+        }
+        let rate = spec.horizon as f64 / start.elapsed().as_secs_f64();
+        let info = last.expect("horizon > 0");
+        let frame = env
+            .render("top", 224, 224, RenderOptions::default())
+            .map_err(s)?;
+        let png = out.join("frames").join(format!("{task}_top.png"));
+        frame.save_png(&png).map_err(s)?;
         println!(
-            "{:<10} {:>4} {:>4} {:>4} {:>6} {:>6} {:>7} {:>9.3} {:>11.0}",
-            s.task,
-            s.summary.nq,
-            s.summary.nv,
-            s.summary.nu,
-            s.summary.nbody,
-            s.summary.ngeom,
-            s.steps,
-            s.sim_time,
-            s.steps as f64 / s.wall_seconds.max(1e-9)
+            "{:<10} {:>4} {:>4} {:>6} {:>7} {:>10} {:>9.0} {:>9}  {}, {}",
+            task,
+            summary.nq,
+            summary.nu,
+            info.steps,
+            info.goal_steps,
+            info.success,
+            rate,
+            format!("{:.0}", frame.mean()),
+            scene.display(),
+            png.display()
         );
     }
+    println!(
+        "(random actions; 'goal' counts steps with the goal achieved, 'frame' is the mean pixel value)"
+    );
     Ok(())
 }

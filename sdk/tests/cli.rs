@@ -74,7 +74,9 @@ fn fmt_output_loads_from_its_new_location() {
 fn help_explains_every_subcommand() {
     let (code, out, _) = dexforge(&["--help"]);
     assert_eq!(code, 0);
-    for sub in ["validate", "fmt", "demo"] {
+    for sub in [
+        "validate", "fmt", "tasks", "scene", "render", "replay", "demo", "bench",
+    ] {
         assert!(out.contains(sub), "{out}");
         let (code, sub_help, _) = dexforge(&[sub, "--help"]);
         assert_eq!(code, 0);
@@ -85,4 +87,156 @@ fn help_explains_every_subcommand() {
         fmt_help.contains("--out") && fmt_help.contains("Where to write"),
         "{fmt_help}"
     );
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("dexforge-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn tasks_lists_every_task_with_its_numbers() {
+    let (code, out, _) = dexforge(&["tasks"]);
+    assert_eq!(code, 0);
+    for row in [
+        ["door", "28", "39", "30", "200"],
+        ["hammer", "26", "46", "30", "200"],
+        ["pen", "24", "45", "24", "100"],
+        ["relocate", "30", "39", "30", "200"],
+    ] {
+        let line = out
+            .lines()
+            .find(|l| l.starts_with(row[0]))
+            .unwrap_or_else(|| panic!("{out}"));
+        let cols: Vec<&str> = line.split_whitespace().collect();
+        assert_eq!(&cols[..5], &row, "{line}");
+        assert!(line.contains("view_1") && line.contains("top"), "{line}");
+    }
+}
+
+#[test]
+fn scene_writes_a_standalone_folder_with_the_seeded_layout() {
+    let dir = tmp("scene");
+    let (code, _, err) = dexforge(&[
+        "scene",
+        "door",
+        "--out",
+        dir.to_str().unwrap(),
+        "--seed",
+        "3",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let xml = dir.join("door.xml");
+    assert!(dir.join("assets").join("palm.stl").is_file());
+    let (code, out, err) = dexforge(&["validate", xml.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("nq=30 nv=30 nu=28"), "{out}");
+    let m = dexforge::mjcf::Mjcf::from_file(&xml).unwrap();
+    let pos = m
+        .find(dexforge::mjcf::Kind::Body, "frame")
+        .unwrap()
+        .get_reals("pos")
+        .unwrap();
+    let mut env = dexforge::envs::Env::new("door").unwrap();
+    env.reset(3);
+    assert_eq!(pos, env.get_state().scene["door_body_pos"]);
+}
+
+#[test]
+fn render_writes_a_png_of_the_requested_size() {
+    let dir = tmp("render");
+    let png = dir.join("door.png");
+    let (code, _, err) = dexforge(&[
+        "render",
+        "door",
+        "--camera",
+        "view_4",
+        "--size",
+        "64x48",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+    let w = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+    let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+    assert_eq!((w, h), (64, 48));
+    let (code, _, err) = dexforge(&[
+        "render",
+        "door",
+        "--camera",
+        "nope",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("no camera 'nope'") && err.contains("vil_camera"),
+        "{err}"
+    );
+    let (code, _, err) = dexforge(&[
+        "render",
+        "doors",
+        "--camera",
+        "top",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("unknown task 'doors'"), "{err}");
+}
+
+#[test]
+fn replay_reproduces_a_recorded_episode_and_rejects_bad_files() {
+    let dir = tmp("replay");
+    let mut env = dexforge::envs::Env::new("pen").unwrap();
+    env.reset(5);
+    let init = env.get_state();
+    let mut rng = dexforge::envs::rng::Rng::new(1);
+    let actions: Vec<Vec<f64>> = (0..40)
+        .map(|_| (0..24).map(|_| rng.uniform(-1.5, 1.5)).collect())
+        .collect();
+    let mut goals = 0;
+    for a in &actions {
+        goals += env.step(a).unwrap().info.goal_achieved as usize;
+    }
+    let demo = serde_json::json!({"init_state": init, "actions": actions});
+    let file = dir.join("demo.json");
+    std::fs::write(&file, demo.to_string()).unwrap();
+    let (code, out, err) = dexforge(&["replay", "pen", file.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(out.lines().count(), 1);
+    let r: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(r["task"], "pen");
+    assert_eq!(r["steps"], 40);
+    assert_eq!(r["goal_achieved_steps"], goals);
+    let final_obs: Vec<f64> = serde_json::from_value(r["final_obs"].clone()).unwrap();
+    assert_eq!(final_obs, env.observation());
+
+    let mut bad = demo.clone();
+    bad["actions"][3] = serde_json::json!([0.0, 1.0]);
+    std::fs::write(&file, bad.to_string()).unwrap();
+    let (code, _, err) = dexforge(&["replay", "pen", file.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("action 3 has 2 values"), "{err}");
+
+    let mut bad = demo.clone();
+    bad["init_state"]
+        .as_object_mut()
+        .unwrap()
+        .remove("desired_orien");
+    std::fs::write(&file, bad.to_string()).unwrap();
+    let (code, _, err) = dexforge(&["replay", "pen", file.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("missing key 'desired_orien'"), "{err}");
+
+    let text = demo.to_string().replacen("[", "[NaN,", 3);
+    std::fs::write(&file, text).unwrap();
+    let (code, _, err) = dexforge(&["replay", "pen", file.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("demo.json") && err.contains("line 1"), "{err}");
+    assert!(!err.contains("panicked"));
 }

@@ -1,0 +1,254 @@
+//! `dexforge bench`: speed measurements, with the reference implementation run side by side
+//! in the same invocation when a Python interpreter with it is given (`--python`).
+//!
+//! Every figure is the median of `--rounds` timed rounds, after one warm-up round.
+
+use clap::{Args, Subcommand};
+use dexforge::envs::rng::Rng;
+use dexforge::envs::{Batch, Env, Quality, RenderOptions};
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::Instant;
+
+/// Speed measurements.
+#[derive(Args)]
+pub struct BenchArgs {
+    #[command(subcommand)]
+    what: What,
+    /// Python interpreter with the reference packages (mujoco, gymnasium-robotics); when
+    /// given, the reference is measured in the same run.
+    #[arg(long, global = true)]
+    python: Option<PathBuf>,
+    /// Timed rounds; the median is reported.
+    #[arg(long, global = true, default_value_t = 5)]
+    rounds: usize,
+}
+
+#[derive(Subcommand)]
+enum What {
+    /// One environment, no pixels: control steps/s of dexforge, of 5 raw mj_step calls on
+    /// the same model (the floor), and of gymnasium-robotics' env.step.
+    Step {
+        /// Control steps per round.
+        #[arg(long, default_value_t = 1000)]
+        steps: usize,
+    },
+    /// Batched, no pixels: aggregate control steps/s of a dexforge Batch and of gymnasium's
+    /// AsyncVectorEnv over the reference environment, for each N.
+    Batch {
+        /// Task.
+        #[arg(long, default_value = "door")]
+        task: String,
+        /// Batch sizes.
+        #[arg(long, value_delimiter = ',', default_value = "2,8,32")]
+        n: Vec<usize>,
+        /// Batched steps per round.
+        #[arg(long, default_value_t = 100)]
+        steps: usize,
+    },
+    /// Pixels: 224x224 RGB frames/s from one camera with both presets, and Python
+    /// mujoco.Renderer on the reference XML with its own settings.
+    Render {
+        /// Task.
+        #[arg(long, default_value = "door")]
+        task: String,
+        /// Camera.
+        #[arg(long, default_value = "top")]
+        camera: String,
+        /// Frames per round.
+        #[arg(long, default_value_t = 100)]
+        frames: usize,
+    },
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// Median rate (units per second) of `f`, which does `units` units of work per call.
+fn rate(
+    rounds: usize,
+    units: usize,
+    mut f: impl FnMut() -> Result<(), String>,
+) -> Result<f64, String> {
+    f()?; // warm-up
+    let mut rates = Vec::new();
+    for _ in 0..rounds.max(1) {
+        let t = Instant::now();
+        f()?;
+        rates.push(units as f64 / t.elapsed().as_secs_f64());
+    }
+    Ok(median(rates))
+}
+
+/// Runs the reference benchmark script and returns its median rate.
+fn reference(python: &Option<PathBuf>, args: &[String]) -> Result<Option<f64>, String> {
+    let Some(py) = python else { return Ok(None) };
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scripts/bench_reference.py");
+    let out = Command::new(py)
+        .arg(&script)
+        .args(args)
+        .output()
+        .map_err(|e| format!("{}: {e}", py.display()))?;
+    if !out.status.success() {
+        return Err(format!(
+            "reference benchmark failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    text.trim()
+        .parse::<f64>()
+        .map(Some)
+        .map_err(|_| format!("reference benchmark printed '{}'", text.trim()))
+}
+
+fn actions(n: usize, dim: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut rng = Rng::new(seed);
+    (0..n)
+        .map(|_| (0..dim).map(|_| rng.uniform(-1.0, 1.0)).collect())
+        .collect()
+}
+
+fn cell(x: Option<f64>) -> String {
+    x.map_or("-".into(), |v| format!("{v:.0}"))
+}
+
+pub fn run(args: BenchArgs) -> Result<(), String> {
+    let s = |e: dexforge::envs::EnvError| e.to_string();
+    let rounds = args.rounds;
+    match args.what {
+        What::Step { steps } => {
+            println!(
+                "| task | dexforge Env::step /s | 5 x mj_step floor /s | dexforge / floor | gymnasium-robotics env.step /s | dexforge / reference |"
+            );
+            println!("|---|---|---|---|---|---|");
+            for task in dexforge::envs::task_names() {
+                let mut env = Env::new(task).map_err(s)?;
+                let spec = env.spec();
+                let acts = actions(steps, spec.action_dim, 1);
+                let ours = rate(rounds, steps, || {
+                    env.reset(0);
+                    for (i, a) in acts.iter().enumerate() {
+                        if i % spec.horizon == 0 {
+                            env.reset(i as u64);
+                        }
+                        env.step(a).map_err(|e| e.to_string())?;
+                    }
+                    Ok(())
+                })?;
+                // The floor: the same compiled model, ctrl written directly, 5 raw steps.
+                let model = env.model().clone();
+                let mut data = model.make_data();
+                let floor = rate(rounds, steps, || {
+                    for a in &acts {
+                        data.ctrl_mut().copy_from_slice(a);
+                        for _ in 0..spec.frame_skip {
+                            data.step();
+                        }
+                    }
+                    Ok(())
+                })?;
+                let r = reference(
+                    &args.python,
+                    &[
+                        "step".into(),
+                        task.into(),
+                        steps.to_string(),
+                        rounds.to_string(),
+                    ],
+                )?;
+                println!(
+                    "| {task} | {ours:.0} | {floor:.0} | {:.3} | {} | {} |",
+                    ours / floor,
+                    cell(r),
+                    r.map_or("-".into(), |r| format!("{:.2}x", ours / r))
+                );
+            }
+        }
+        What::Batch { task, n, steps } => {
+            let mut env = Env::new(&task).map_err(s)?;
+            let spec = env.spec();
+            let acts = actions(steps, spec.action_dim, 2);
+            let single = rate(rounds, steps, || {
+                env.reset(0);
+                for a in &acts {
+                    env.step(a).map_err(|e| e.to_string())?;
+                }
+                Ok(())
+            })?;
+            println!("task {task}; dexforge single env: {single:.0} steps/s");
+            println!(
+                "| N | dexforge Batch steps/s | vs own single env | AsyncVectorEnv steps/s | dexforge / AsyncVectorEnv |"
+            );
+            println!("|---|---|---|---|---|");
+            for n in n {
+                let mut batch = Batch::new(&task, n, None).map_err(s)?;
+                let flat: Vec<Vec<f64>> = actions(steps, spec.action_dim * n, 3);
+                let ours = rate(rounds, steps * n, || {
+                    batch.reset(0);
+                    for a in &flat {
+                        batch.step(a).map_err(|e| e.to_string())?;
+                    }
+                    Ok(())
+                })?;
+                let r = reference(
+                    &args.python,
+                    &[
+                        "vector".into(),
+                        task.clone(),
+                        n.to_string(),
+                        steps.to_string(),
+                        rounds.to_string(),
+                    ],
+                )?;
+                println!(
+                    "| {n} | {ours:.0} | {:.2}x | {} | {} |",
+                    ours / single,
+                    cell(r),
+                    r.map_or("-".into(), |r| format!("{:.2}x", ours / r))
+                );
+            }
+        }
+        What::Render {
+            task,
+            camera,
+            frames,
+        } => {
+            let mut env = Env::new(&task).map_err(s)?;
+            env.reset(0);
+            let mut measure = |quality| {
+                let opts = RenderOptions {
+                    quality,
+                    depth: false,
+                };
+                rate(rounds, frames, || {
+                    for _ in 0..frames {
+                        env.render(&camera, 224, 224, opts)
+                            .map_err(|e| e.to_string())?;
+                    }
+                    Ok(())
+                })
+            };
+            let fast = measure(Quality::Fast)?;
+            let look = measure(Quality::Reference)?;
+            let r = reference(
+                &args.python,
+                &[
+                    "render".into(),
+                    task.clone(),
+                    camera.clone(),
+                    frames.to_string(),
+                    rounds.to_string(),
+                ],
+            )?;
+            println!("| renderer (224x224, task {task}, camera {camera}) | frames/s |");
+            println!("|---|---|");
+            println!("| dexforge, fast preset | {fast:.0} |");
+            println!("| dexforge, reference-look preset | {look:.0} |");
+            println!("| Python mujoco.Renderer, XML settings | {} |", cell(r));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,258 @@
+//! The environment API: determinism, exact replay from saved states, batches that match
+//! single environments, divergence handling, bad input, success rules, rendering.
+
+use dexforge_envs::{Batch, Env, EnvError, Quality, RenderOptions, rng::Rng};
+
+fn random_actions(n: usize, dim: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut rng = Rng::new(seed);
+    (0..n)
+        .map(|_| (0..dim).map(|_| rng.uniform(-1.0, 1.0)).collect())
+        .collect()
+}
+
+#[test]
+fn resets_follow_the_reference_randomisation_and_the_seed() {
+    let mut env = Env::new("door").unwrap();
+    let mut seen = Vec::new();
+    for seed in 0..20 {
+        env.reset(seed);
+        let p = env.get_state().scene["door_body_pos"].clone();
+        assert!(
+            (-0.3..-0.2).contains(&p[0])
+                && (0.25..0.35).contains(&p[1])
+                && (0.252..0.35).contains(&p[2]),
+            "{p:?}"
+        );
+        assert!(
+            env.data()
+                .qpos()
+                .iter()
+                .chain(env.data().qvel())
+                .all(|x| *x == 0.0)
+        );
+        seen.push(p);
+    }
+    seen.dedup();
+    assert_eq!(seen.len(), 20, "different seeds give different doors");
+    env.reset(5);
+    let a = env.get_state();
+    env.reset(6);
+    env.reset(5);
+    assert_eq!(a, env.get_state());
+
+    let mut pen = Env::new("pen").unwrap();
+    pen.reset(1);
+    let q = pen.get_state().scene["desired_orien"].clone();
+    let norm: f64 = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+    assert!((norm - 1.0).abs() < 1e-12);
+    let e = dexforge_envs::rotation::quat_to_euler([q[0], q[1], q[2], q[3]]);
+    assert!(
+        e[0].abs() <= 1.0 && e[1].abs() <= 1.0 && e[2].abs() < 1e-12,
+        "{e:?}"
+    );
+
+    let mut relocate = Env::new("relocate").unwrap();
+    relocate.reset(2);
+    let s = relocate.get_state();
+    let (b, t) = (&s.scene["obj_pos"], &s.scene["target_pos"]);
+    assert!((-0.15..0.15).contains(&b[0]) && (-0.15..0.3).contains(&b[1]));
+    assert!(
+        (-0.2..0.2).contains(&t[0]) && (-0.2..0.2).contains(&t[1]) && (0.15..0.35).contains(&t[2])
+    );
+}
+
+#[test]
+fn same_seed_and_actions_give_the_same_rollout() {
+    for task in dexforge_envs::task_names() {
+        let mut a = Env::new(task).unwrap();
+        let mut b = Env::new(task).unwrap();
+        let acts = random_actions(40, a.spec().action_dim, 9);
+        a.reset(4);
+        b.reset(4);
+        for act in &acts {
+            let (sa, sb) = (a.step(act).unwrap(), b.step(act).unwrap());
+            assert_eq!(sa, sb, "{task}");
+        }
+    }
+}
+
+#[test]
+fn a_saved_state_replays_the_episode_exactly() {
+    for task in dexforge_envs::task_names() {
+        let mut env = Env::new(task).unwrap();
+        env.reset(11);
+        let acts = random_actions(30, env.spec().action_dim, 3);
+        for act in &acts[..10] {
+            env.step(act).unwrap();
+        }
+        let saved = env.get_state();
+        let first: Vec<_> = acts[10..]
+            .iter()
+            .map(|a| env.step(a).unwrap().obs)
+            .collect();
+        // A fresh environment, reset with another seed, restored from the saved state.
+        let mut other = Env::new(task).unwrap();
+        other.reset(999);
+        other.set_state(&saved).unwrap();
+        let second: Vec<_> = acts[10..]
+            .iter()
+            .map(|a| other.step(a).unwrap().obs)
+            .collect();
+        assert_eq!(first, second, "{task}");
+        // The state survives a JSON round trip (what replay files hold).
+        let json = serde_json::to_string(&saved).unwrap();
+        assert_eq!(
+            serde_json::from_str::<dexforge_envs::EnvState>(&json).unwrap(),
+            saved
+        );
+    }
+}
+
+#[test]
+fn a_batch_matches_single_environments_on_any_thread_count() {
+    let n = 5;
+    let task = "relocate";
+    let spec = dexforge_envs::spec(task).unwrap();
+    let acts = random_actions(25, spec.action_dim * n, 21);
+    let mut results = Vec::new();
+    for threads in [1, 2, 3] {
+        let mut batch = Batch::new(task, n, Some(threads)).unwrap();
+        let obs0 = batch.reset(77);
+        let mut steps = vec![obs0];
+        for a in &acts {
+            steps.push(batch.step(a).unwrap().obs);
+        }
+        results.push(steps);
+    }
+    assert_eq!(results[0], results[1]);
+    assert_eq!(results[0], results[2]);
+    for i in 0..n {
+        let mut env = Env::new(task).unwrap();
+        env.reset(Batch::env_seed(77, i));
+        let d = spec.obs_dim;
+        assert_eq!(env.observation(), &results[0][0][i * d..(i + 1) * d]);
+        for (k, a) in acts.iter().enumerate() {
+            let s = env
+                .step(&a[i * spec.action_dim..(i + 1) * spec.action_dim])
+                .unwrap();
+            assert_eq!(
+                s.obs,
+                results[0][k + 1][i * d..(i + 1) * d],
+                "env {i} step {k}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_diverging_simulation_ends_the_episode_without_nan() {
+    let mut env = Env::new("relocate").unwrap();
+    env.reset(0);
+    let mut s = env.get_state();
+    for v in s.qvel.iter_mut() {
+        *v = 1e200;
+    }
+    env.set_state(&s).unwrap();
+    let step = env.step(&vec![0.0; 30]).unwrap();
+    assert!(step.info.terminated, "{:?}", step.info);
+    let why = step.info.divergence.clone().unwrap();
+    assert!(
+        why.contains("unstable") || why.contains("non-finite"),
+        "{why}"
+    );
+    assert!(step.obs.iter().all(|x| x.is_finite()));
+    assert!(!step.info.goal_achieved);
+}
+
+#[test]
+fn bad_input_gives_clear_errors() {
+    let e = Env::new("fly").err().unwrap().to_string();
+    assert!(
+        e.contains("unknown task 'fly'") && e.contains("door"),
+        "{e}"
+    );
+    let mut env = Env::new("hammer").unwrap();
+    let e = env.step(&[0.0; 3]).unwrap_err().to_string();
+    assert!(e.contains("3 values") && e.contains("26 actuators"), "{e}");
+    let mut a = vec![0.0; 26];
+    a[4] = f64::NAN;
+    let e = env.step(&a).unwrap_err().to_string();
+    assert!(e.contains("value 4 is NaN"), "{e}");
+    let mut s = env.get_state();
+    s.scene.clear();
+    let e = env.set_state(&s).unwrap_err().to_string();
+    assert!(e.contains("missing key 'board_pos'"), "{e}");
+    let e = env
+        .render("nope", 64, 64, RenderOptions::default())
+        .unwrap_err();
+    assert!(
+        matches!(e, EnvError::UnknownCamera { .. }) && e.to_string().contains("view_1"),
+        "{e}"
+    );
+    let e = Batch::new("door", 2, None)
+        .unwrap()
+        .step(&[0.0; 28])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("2 environments"), "{e}");
+}
+
+#[test]
+fn episode_success_needs_more_than_the_rule_s_goal_steps() {
+    // The door held open from the start: the goal holds every step; success needs > 25.
+    let mut env = Env::new("door").unwrap();
+    env.reset(0);
+    let mut s = env.get_state();
+    let nq = s.qpos.len();
+    s.qpos[nq - 2] = 1.5;
+    env.set_state(&s).unwrap();
+    let idle = vec![0.0; 28];
+    for k in 1..=env.spec().horizon {
+        let step = env.step(&idle).unwrap();
+        assert!(step.info.goal_achieved, "step {k}");
+        assert_eq!(step.info.success, k > 25, "step {k}");
+        assert_eq!(step.info.truncated, k == 200, "step {k}");
+        assert_eq!(step.info.conditions[0].name, "door_open");
+    }
+    // And closed, it never holds.
+    env.reset(0);
+    let step = env.step(&idle).unwrap();
+    assert!(!step.info.goal_achieved && !step.info.success);
+    assert_eq!(env.proprio().len(), 30);
+}
+
+#[test]
+fn rendering_shows_the_scene_from_each_camera() {
+    let mut env = Env::new("door").unwrap();
+    env.reset(0);
+    let top = env.render("top", 96, 64, RenderOptions::default()).unwrap();
+    assert_eq!(
+        (top.width, top.height, top.rgb.len()),
+        (96, 64, 96 * 64 * 3)
+    );
+    let spread = top.rgb.iter().max().unwrap() - top.rgb.iter().min().unwrap();
+    assert!(spread > 100, "an image with content, not a flat colour");
+    let side = env
+        .render("view_1", 96, 64, RenderOptions::default())
+        .unwrap();
+    assert_ne!(top.rgb, side.rgb);
+    let depth = env
+        .render(
+            "fixed",
+            64,
+            64,
+            RenderOptions {
+                quality: Quality::Reference,
+                depth: true,
+            },
+        )
+        .unwrap()
+        .depth
+        .unwrap();
+    assert!(depth.iter().all(|d| d.is_finite() && *d > 0.0));
+    // The door seen from 'fixed' is nearer than the far floor.
+    let (lo, hi) = depth
+        .iter()
+        .fold((f32::MAX, 0f32), |(a, b), d| (a.min(*d), b.max(*d)));
+    assert!(lo < 1.5 && hi > lo, "{lo} {hi}");
+}
