@@ -52,8 +52,8 @@ enum What {
         /// Task.
         #[arg(long, default_value = "door")]
         task: String,
-        /// Camera.
-        #[arg(long, default_value = "top")]
+        /// Camera (one the reference XML has too, so both render the same view).
+        #[arg(long, default_value = "fixed")]
         camera: String,
         /// Frames per round.
         #[arg(long, default_value_t = 100)]
@@ -80,6 +80,28 @@ fn rate(
         rates.push(units as f64 / t.elapsed().as_secs_f64());
     }
     Ok(median(rates))
+}
+
+/// Median rates of `f` and `g`, timed in alternating rounds so that machine noise (these
+/// are shared machines) affects both alike.
+fn rates_interleaved(
+    rounds: usize,
+    units: usize,
+    mut f: impl FnMut() -> Result<(), String>,
+    mut g: impl FnMut() -> Result<(), String>,
+) -> Result<(f64, f64), String> {
+    f()?;
+    g()?;
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for _ in 0..rounds.max(1) {
+        let t = Instant::now();
+        f()?;
+        a.push(units as f64 / t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        g()?;
+        b.push(units as f64 / t.elapsed().as_secs_f64());
+    }
+    Ok((median(a), median(b)))
 }
 
 /// Runs the reference benchmark script and returns its median rate.
@@ -128,28 +150,51 @@ pub fn run(args: BenchArgs) -> Result<(), String> {
                 let mut env = Env::new(task).map_err(s)?;
                 let spec = env.spec();
                 let acts = actions(steps, spec.action_dim, 1);
-                let ours = rate(rounds, steps, || {
-                    env.reset(0);
-                    for (i, a) in acts.iter().enumerate() {
-                        if i % spec.horizon == 0 {
-                            env.reset(i as u64);
-                        }
-                        env.step(a).map_err(|e| e.to_string())?;
-                    }
-                    Ok(())
-                })?;
-                // The floor: the same compiled model, ctrl written directly, 5 raw steps.
-                let model = env.model().clone();
+                // Both sides replay the same episodes: reset (seed 0) every `horizon` steps.
+                // The floor is the same scene (seed 0's layout compiled in) driven with the same
+                // controls written directly, 5 raw mj_step calls per control step.
+                let model = dexforge::envs::scene_for_seed(task, 0)
+                    .map_err(s)?
+                    .compile()
+                    .map_err(|e| e.to_string())?;
+                let ctrl: Vec<Vec<f64>> = acts
+                    .iter()
+                    .map(|a| {
+                        a.iter()
+                            .zip(model.actuator_ctrlrange())
+                            .map(|(x, r)| {
+                                0.5 * (r[0] + r[1]) + x.clamp(-1.0, 1.0) * 0.5 * (r[1] - r[0])
+                            })
+                            .collect()
+                    })
+                    .collect();
                 let mut data = model.make_data();
-                let floor = rate(rounds, steps, || {
-                    for a in &acts {
-                        data.ctrl_mut().copy_from_slice(a);
-                        for _ in 0..spec.frame_skip {
-                            data.step();
+                let (ours, floor) = rates_interleaved(
+                    rounds,
+                    steps,
+                    || {
+                        for (i, a) in acts.iter().enumerate() {
+                            if i % spec.horizon == 0 {
+                                env.reset(0);
+                            }
+                            env.step(a).map_err(|e| e.to_string())?;
                         }
-                    }
-                    Ok(())
-                })?;
+                        Ok(())
+                    },
+                    || {
+                        for (i, c) in ctrl.iter().enumerate() {
+                            if i % spec.horizon == 0 {
+                                data.reset();
+                                data.forward();
+                            }
+                            data.ctrl_mut().copy_from_slice(c);
+                            for _ in 0..spec.frame_skip {
+                                data.step();
+                            }
+                        }
+                        Ok(())
+                    },
+                )?;
                 let r = reference(
                     &args.python,
                     &[
@@ -178,21 +223,25 @@ pub fn run(args: BenchArgs) -> Result<(), String> {
                 }
                 Ok(())
             })?;
-            println!("task {task}; dexforge single env: {single:.0} steps/s");
+            println!("task {task}; dexforge single Env::step: {single:.0} steps/s");
             println!(
-                "| N | dexforge Batch steps/s | vs own single env | AsyncVectorEnv steps/s | dexforge / AsyncVectorEnv |"
+                "| N | dexforge Batch steps/s (all cores) | same batch on 1 thread | speedup | vs single Env | AsyncVectorEnv steps/s | dexforge / AsyncVectorEnv |"
             );
-            println!("|---|---|---|---|---|");
+            println!("|---|---|---|---|---|---|---|");
             for n in n {
-                let mut batch = Batch::new(&task, n, None).map_err(s)?;
                 let flat: Vec<Vec<f64>> = actions(steps, spec.action_dim * n, 3);
-                let ours = rate(rounds, steps * n, || {
+                // The same N environments (same seeds, same actions) on all cores and on one.
+                let mut all = Batch::new(&task, n, None).map_err(s)?;
+                let mut one = Batch::new(&task, n, Some(1)).map_err(s)?;
+                let run = |batch: &mut Batch| -> Result<(), String> {
                     batch.reset(0);
                     for a in &flat {
                         batch.step(a).map_err(|e| e.to_string())?;
                     }
                     Ok(())
-                })?;
+                };
+                let (ours, one) =
+                    rates_interleaved(rounds, steps * n, || run(&mut all), || run(&mut one))?;
                 let r = reference(
                     &args.python,
                     &[
@@ -204,7 +253,8 @@ pub fn run(args: BenchArgs) -> Result<(), String> {
                     ],
                 )?;
                 println!(
-                    "| {n} | {ours:.0} | {:.2}x | {} | {} |",
+                    "| {n} | {ours:.0} | {one:.0} | {:.2}x | {:.2}x | {} | {} |",
+                    ours / one,
                     ours / single,
                     cell(r),
                     r.map_or("-".into(), |r| format!("{:.2}x", ours / r))
