@@ -8,4 +8,6 @@ bash scripts/setup.sh
 bash scripts/test-env.sh
 cargo build --release --workspace --bins
 cargo test --release --workspace
+# The Python package, built from this checkout into the test virtualenv (README: Python).
+PATH="$ROOT/.dexforge/venv/bin:$PATH" .dexforge/venv/bin/pip install -q --no-build-isolation ./sdk/python
 DEXFORGE_BIN="$ROOT/target/release/dexforge" .dexforge/venv/bin/python -m pytest -q tests/python

@@ -29,9 +29,11 @@ pub struct BatchStep {
     pub truncated: Vec<bool>,
     /// Episode success so far by the task's rule, `n`.
     pub success: Vec<bool>,
+    /// Everything each environment's step reported (sub-conditions, divergence), `n`.
+    pub info: Vec<StepInfo>,
 }
 
-/// N environments of one task.
+/// N environments of one task. A batch is `Send`: it can be stepped from any thread.
 pub struct Batch {
     shared: Arc<Shared>,
     slots: Vec<Slot>,
@@ -95,7 +97,56 @@ impl Batch {
     /// Resets environment `i` with its own `seed` (as [`crate::Env::reset`] would).
     pub fn reset_env(&mut self, i: usize, seed: u64) {
         let params = self.shared.task.randomise(&mut Rng::new(seed));
+        self.slots[i].noise = Rng::new(crate::env::noise_seed(seed));
         self.slots[i].reset(&self.shared, &mut self.physics[0], params);
+    }
+
+    /// Adds Gaussian action noise of standard deviation `sigma` in every environment (see
+    /// [`crate::Env::set_action_noise`]).
+    pub fn set_action_noise(&mut self, sigma: f64) -> Result<(), EnvError> {
+        if !(sigma.is_finite() && sigma >= 0.0) {
+            return Err(EnvError::BadAction(format!(
+                "action noise must be a finite sigma >= 0, got {sigma}"
+            )));
+        }
+        self.slots.iter_mut().for_each(|s| s.noise_sigma = sigma);
+        Ok(())
+    }
+
+    /// The observation of environment `i`.
+    pub fn observation(&self, i: usize) -> &[f64] {
+        &self.slots[i].obs
+    }
+
+    /// Renders environment `i` from a named camera, with `renderer` (created or replaced to
+    /// fit the size and preset). The renderer stays outside the batch because it holds a GL
+    /// context bound to one thread, while a batch may move between threads.
+    pub fn render(
+        &mut self,
+        renderer: &mut Option<crate::render::Renderer>,
+        i: usize,
+        camera: &str,
+        width: usize,
+        height: usize,
+        options: crate::RenderOptions,
+    ) -> Result<crate::Image, EnvError> {
+        let cam = crate::render::camera_id(&self.shared, camera)?;
+        if !renderer
+            .as_ref()
+            .is_some_and(|r| r.fits(width, height, options))
+        {
+            *renderer = None;
+            *renderer = Some(crate::render::Renderer::new(
+                &self.shared.model,
+                width,
+                height,
+                options,
+            )?);
+        }
+        renderer
+            .as_mut()
+            .expect("created above")
+            .render(&mut self.slots[i].data, cam)
     }
 
     /// All observations, `n * obs_dim`.
@@ -108,7 +159,28 @@ impl Batch {
 
     /// Steps every environment with its action (`actions` is `n * action_dim`, env-major).
     pub fn step(&mut self, actions: &[f64]) -> Result<BatchStep, EnvError> {
+        self.step_masked(actions, None)
+    }
+
+    /// Like [`Batch::step`], but environments whose `active` entry is false are not stepped
+    /// (their action is ignored and their outputs describe their current state); used for
+    /// autoreset, where an environment that just reset must not also step.
+    pub fn step_masked(
+        &mut self,
+        actions: &[f64],
+        active: Option<&[bool]>,
+    ) -> Result<BatchStep, EnvError> {
         let spec = self.spec();
+        let all = vec![true; self.slots.len()];
+        let active = active.unwrap_or(&all);
+        if active.len() != self.slots.len() {
+            return Err(EnvError::BadAction(format!(
+                "{}: mask has {} entries for {} environments",
+                spec.name,
+                active.len(),
+                self.slots.len()
+            )));
+        }
         let a = spec.action_dim;
         if actions.len() != a * self.slots.len() {
             return Err(EnvError::BadAction(format!(
@@ -119,22 +191,32 @@ impl Batch {
             )));
         }
         for (i, chunk) in actions.chunks(a).enumerate() {
-            check_action(spec, chunk, Some(i))?;
+            if active[i] {
+                check_action(spec, chunk, Some(i))?;
+            }
         }
         let per = self.slots.len().div_ceil(self.physics.len());
         let shared = &self.shared;
-        let step_chunk = |(slots, model): (&mut [Slot], &mut MjModel), acts: &[f64]| {
+        let step_chunk = |(slots, model): (&mut [Slot], &mut MjModel),
+                          (acts, on): (&[f64], &[bool])| {
             slots
                 .iter_mut()
                 .zip(acts.chunks(a))
-                .map(|(s, act)| s.step(shared, model, act))
+                .zip(on)
+                .map(|((s, act), on)| {
+                    if *on {
+                        s.step(shared, model, act)
+                    } else {
+                        s.idle_info(shared)
+                    }
+                })
                 .collect::<Vec<_>>()
         };
         let mut work: Vec<_> = self
             .slots
             .chunks_mut(per)
             .zip(self.physics.iter_mut())
-            .zip(actions.chunks(per * a))
+            .zip(actions.chunks(per * a).zip(active.chunks(per)))
             .collect();
         // The calling thread steps the first chunk itself, the pool's workers the others.
         let first = work.remove(0);
@@ -160,6 +242,7 @@ impl Batch {
             terminated: infos.iter().map(|i| i.terminated).collect(),
             truncated: infos.iter().map(|i| i.truncated).collect(),
             success: infos.iter().map(|i| i.success).collect(),
+            info: infos,
         })
     }
 }

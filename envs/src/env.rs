@@ -94,8 +94,26 @@ impl Env {
     /// Starts an episode: the reference randomisation drawn from `seed`, joints at rest.
     pub fn reset(&mut self, seed: u64) -> &[f64] {
         let params = self.shared.task.randomise(&mut Rng::new(seed));
+        self.slot.noise = Rng::new(noise_seed(seed));
         self.slot.reset(&self.shared, &mut self.physics, params);
         &self.slot.obs
+    }
+
+    /// Adds Gaussian noise of standard deviation `sigma` (normalised units) to every action
+    /// before clipping; the noise stream is seeded by each [`Env::reset`]. 0 turns it off.
+    pub fn set_action_noise(&mut self, sigma: f64) -> Result<(), EnvError> {
+        if !(sigma.is_finite() && sigma >= 0.0) {
+            return Err(EnvError::BadAction(format!(
+                "action noise must be a finite sigma >= 0, got {sigma}"
+            )));
+        }
+        self.slot.noise_sigma = sigma;
+        Ok(())
+    }
+
+    /// The action noise standard deviation.
+    pub fn action_noise(&self) -> f64 {
+        self.slot.noise_sigma
     }
 
     /// The current observation vector.
@@ -204,16 +222,7 @@ impl Env {
         height: usize,
         options: RenderOptions,
     ) -> Result<Image, EnvError> {
-        let cam = crate::task::id(
-            &self.shared.model,
-            dexforge_mjcf::mujoco_rs::prelude::MjtObjBase::mjOBJ_CAMERA,
-            camera,
-        )
-        .map_err(|_| EnvError::UnknownCamera {
-            camera: camera.to_string(),
-            task: self.spec().name.to_string(),
-            known: self.spec().cameras.join(", "),
-        })?;
+        let cam = crate::render::camera_id(&self.shared, camera)?;
         let reuse = self
             .renderer
             .as_ref()
@@ -225,6 +234,11 @@ impl Env {
         let r = self.renderer.as_mut().expect("created above");
         r.render(&mut self.slot.data, cam)
     }
+}
+
+/// The noise stream's seed for an episode seed (a stream separate from the reset's).
+pub(crate) fn noise_seed(seed: u64) -> u64 {
+    Rng::derive(seed, 0x6e6f_6973_65)
 }
 
 /// Checks an action's length and values.

@@ -71,8 +71,24 @@ impl Image {
     }
 }
 
-/// A renderer for one image size and preset.
-pub(crate) struct Renderer {
+/// The id of a named camera, or an error listing the task's cameras.
+pub(crate) fn camera_id(shared: &crate::sim::Shared, camera: &str) -> Result<usize, EnvError> {
+    let spec = shared.task.spec();
+    crate::task::id(
+        &shared.model,
+        dexforge_mjcf::mujoco_rs::prelude::MjtObjBase::mjOBJ_CAMERA,
+        camera,
+    )
+    .map_err(|_| EnvError::UnknownCamera {
+        camera: camera.to_string(),
+        task: spec.name.to_string(),
+        known: spec.cameras.join(", "),
+    })
+}
+
+/// An offscreen renderer for one image size and preset. It owns a GL context, which is bound
+/// to the thread that made it, so it is not `Send`.
+pub struct Renderer {
     inner: MjRenderer,
     width: usize,
     height: usize,
@@ -82,6 +98,7 @@ pub(crate) struct Renderer {
 }
 
 impl Renderer {
+    /// A renderer of `width` x `height` images of `model`'s scenes.
     pub fn new(
         model: &MjModel,
         width: usize,
@@ -126,10 +143,12 @@ impl Renderer {
         })
     }
 
+    /// Does this renderer make images of this size and preset?
     pub fn fits(&self, width: usize, height: usize, options: RenderOptions) -> bool {
         self.width == width && self.height == height && self.options == options
     }
 
+    /// Renders `data` from camera id `camera`.
     pub fn render(
         &mut self,
         data: &mut crate::task::Data,

@@ -59,6 +59,9 @@ pub fn replay(env: &mut Env, demo: &Demo) -> Result<ReplayResult, EnvError> {
             )));
         }
     }
+    // A replay reproduces the recorded actions exactly: no exploration noise.
+    let sigma = env.action_noise();
+    env.set_action_noise(0.0)?;
     env.set_state(&demo.init_state)?;
     let mut last = None;
     for a in &demo.actions {
@@ -69,6 +72,7 @@ pub fn replay(env: &mut Env, demo: &Demo) -> Result<ReplayResult, EnvError> {
             break;
         }
     }
+    env.set_action_noise(sigma)?;
     let info = last.unwrap_or_else(|| crate::sim::StepInfo {
         goal_achieved: false,
         conditions: Vec::new(),

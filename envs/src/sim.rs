@@ -91,6 +91,10 @@ pub(crate) struct Slot {
     pub diverged: Option<String>,
     /// The last finite observation, returned again after a divergence.
     pub obs: Vec<f64>,
+    /// Standard deviation of Gaussian noise added to normalised actions (0: none).
+    pub noise_sigma: f64,
+    /// The noise stream, reseeded from the episode seed at every seeded reset.
+    pub noise: crate::rng::Rng,
 }
 
 /// What one control step produced.
@@ -123,6 +127,8 @@ impl Slot {
             goal_steps: 0,
             diverged: None,
             obs: vec![0.0; shared.task.spec().obs_dim],
+            noise_sigma: 0.0,
+            noise: crate::rng::Rng::new(0),
         }
     }
 
@@ -199,12 +205,34 @@ impl Slot {
         }
     }
 
+    /// The step outputs of a slot that was not stepped: its current state.
+    pub fn idle_info(&self, shared: &Shared) -> StepInfo {
+        let spec = shared.task.spec();
+        StepInfo {
+            goal_achieved: false,
+            conditions: Vec::new(),
+            terminated: self.diverged.is_some(),
+            truncated: false,
+            divergence: self.diverged.clone(),
+            steps: self.steps,
+            goal_steps: self.goal_steps,
+            success: spec.episode_success(self.goal_steps),
+        }
+    }
+
     /// One control step with a normalised action already checked for length and NaN.
     pub fn step(&mut self, shared: &Shared, physics: &mut MjModel, action: &[f64]) -> StepInfo {
         let spec = shared.task.spec();
         {
+            let sigma = self.noise_sigma;
+            let noise = &mut self.noise;
             let ctrl = self.data.ctrl_mut();
             for (i, a) in action.iter().enumerate() {
+                let a = if sigma > 0.0 {
+                    a + sigma * noise.normal()
+                } else {
+                    *a
+                };
                 ctrl[i] = shared.ctrl_mid[i] + a.clamp(-1.0, 1.0) * shared.ctrl_half[i];
             }
         }

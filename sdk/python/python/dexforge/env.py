@@ -1,0 +1,131 @@
+"""The Gymnasium environment of a dexforge task."""
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from ._native import Env, task_spec
+
+
+def observation_space(spec: dict, obs_mode: str, cameras: Sequence[str], width: int, height: int) -> spaces.Space:
+    """The observation space of a task in `state` or `pixels` mode."""
+    if obs_mode == "state":
+        return spaces.Box(-np.inf, np.inf, shape=(spec["obs_dim"],), dtype=np.float64)
+    parts: dict[str, spaces.Space] = {
+        "proprio": spaces.Box(-np.inf, np.inf, shape=(spec["proprio_dim"],), dtype=np.float64)
+    }
+    for cam in cameras:
+        parts[cam] = spaces.Box(0, 255, shape=(height, width, 3), dtype=np.uint8)
+    return spaces.Dict(parts)
+
+
+def check_options(spec: dict, obs_mode: str, cameras: Sequence[str] | None, width: int, height: int) -> list[str]:
+    """Validates the keyword arguments shared by the single and vector environments."""
+    if obs_mode not in ("state", "pixels"):
+        raise ValueError(f"obs_mode must be 'state' or 'pixels', got {obs_mode!r}")
+    cams = list(cameras) if cameras is not None else ([spec["cameras"][0]] if obs_mode == "pixels" else [])
+    for cam in cams:
+        if cam not in spec["cameras"]:
+            raise ValueError(f"task '{spec['name']}' has no camera '{cam}'; its cameras: {', '.join(spec['cameras'])}")
+    if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
+        raise ValueError(f"width and height must be positive integers, got {width}x{height}")
+    return cams
+
+
+def check_action(action: Any, space: spaces.Box) -> np.ndarray:
+    """The action as float64, or a ValueError saying what is wrong with it."""
+    a = np.asarray(action)
+    if a.shape != space.shape:
+        raise ValueError(f"action has shape {a.shape}, expected {space.shape}")
+    if not np.issubdtype(a.dtype, np.floating):
+        raise ValueError(f"action has dtype {a.dtype}, expected a floating-point dtype (float32)")
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    if np.isnan(a).any():
+        raise ValueError(f"action contains NaN at index {int(np.flatnonzero(np.isnan(a))[0])}")
+    return a
+
+
+class DexforgeEnv(gymnasium.Env):
+    """A dexforge task as a Gymnasium environment.
+
+    Args:
+        task: task name (see ``dexforge.task_names()``).
+        obs_mode: ``"state"`` (the task's observation vector) or ``"pixels"`` (a dict with
+            ``proprio`` and one uint8 HxWx3 image per camera).
+        cameras: cameras rendered in pixels mode (default: the task's first camera).
+        width, height: image size.
+        action_noise: standard deviation of Gaussian noise added to actions (normalised units).
+        render_mode: ``None`` or ``"rgb_array"`` (renders ``render_camera``).
+        render_camera: camera for ``render()`` (default: the first of ``cameras``, else ``fixed``).
+        quality: ``"fast"`` or ``"reference"`` rendering preset.
+
+    ``info`` holds ``goal_achieved``, the task's sub-conditions, ``success`` (the episode
+    success rule, final at the episode's end), ``goal_steps`` and ``diverged``.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        task: str,
+        obs_mode: str = "state",
+        cameras: Sequence[str] | None = None,
+        width: int = 224,
+        height: int = 224,
+        action_noise: float = 0.0,
+        render_mode: str | None = None,
+        render_camera: str | None = None,
+        quality: str = "fast",
+    ):
+        self.spec_dict = task_spec(task)
+        self.obs_mode = obs_mode
+        self.cameras = check_options(self.spec_dict, obs_mode, cameras, width, height)
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self.render_camera = render_camera or (self.cameras[0] if self.cameras else self.spec_dict["cameras"][0])
+        check_options(self.spec_dict, "state", [self.render_camera], width, height)
+        self.width, self.height, self.quality = width, height, quality
+        self._env = Env(task)
+        self._env.set_action_noise(float(action_noise))
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(self.spec_dict["action_dim"],), dtype=np.float32)
+        self.observation_space = observation_space(self.spec_dict, obs_mode, self.cameras, width, height)
+
+    def _obs(self, obs: np.ndarray):
+        if self.obs_mode == "state":
+            return obs
+        out = {"proprio": obs[: self.spec_dict["proprio_dim"]].copy()}
+        for cam in self.cameras:
+            out[cam] = self._env.render(cam, self.width, self.height, self.quality)
+        return out
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        episode_seed = int(seed) if seed is not None else int(self.np_random.integers(0, 2**63 - 1))
+        obs = self._env.reset(episode_seed)
+        if options and "initial_state_dict" in options:
+            self._env.set_state(dict(options["initial_state_dict"]))
+            obs = self._env.observation()
+        return self._obs(obs), {}
+
+    def step(self, action):
+        a = check_action(action, self.action_space)
+        obs, reward, terminated, truncated, info = self._env.step(a)
+        # The horizon is enforced by the TimeLimit wrapper that gymnasium.make adds.
+        return self._obs(obs), reward, terminated, False, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        return self._env.render(self.render_camera, self.width, self.height, self.quality)
+
+    def get_state(self) -> dict:
+        """The episode state (qpos, qvel and the task's scene keys), for exact replay."""
+        return self._env.get_state()
+
+    def set_state(self, state: dict) -> None:
+        """Restores an episode state returned by :meth:`get_state`."""
+        self._env.set_state(dict(state))

@@ -1,0 +1,116 @@
+"""The native vectorised environment: N dexforge environments in one Rust batch."""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv as GymVectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ._native import Batch, task_spec
+from .env import check_action, check_options, observation_space
+
+
+class VectorEnv(GymVectorEnv):
+    """N environments of one task, stepped in parallel on all cores with the GIL released.
+
+    Follows Gymnasium's ``VectorEnv`` API with ``AutoresetMode.NEXT_STEP``: the step after an
+    episode ends resets that environment (its action is ignored) and returns its first
+    observation with reward 0. Environment ``i`` of ``reset(seed=s)`` is seeded ``s + i``, like
+    a ``SyncVectorEnv`` of single environments.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        task: str,
+        num_envs: int = 1,
+        obs_mode: str = "state",
+        cameras: Sequence[str] | None = None,
+        width: int = 224,
+        height: int = 224,
+        action_noise: float = 0.0,
+        max_episode_steps: int | None = None,
+        threads: int | None = None,
+        quality: str = "fast",
+        render_mode: str | None = None,
+        **_ignored,
+    ):
+        self.spec_dict = task_spec(task)
+        self.obs_mode = obs_mode
+        self.cameras = check_options(self.spec_dict, obs_mode, cameras, width, height)
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
+        self.num_envs = num_envs
+        self.width, self.height, self.quality = width, height, quality
+        self.render_mode = render_mode
+        self.max_episode_steps = max_episode_steps or self.spec_dict["horizon"]
+        self._batch = Batch(task, num_envs, threads)
+        self._batch.set_action_noise(float(action_noise))
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.spec_dict["action_dim"],), dtype=np.float32)
+        self.single_observation_space = observation_space(self.spec_dict, obs_mode, self.cameras, width, height)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self._steps = np.zeros(num_envs, dtype=np.int64)
+        self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._rng = np.random.default_rng()
+
+    def _obs(self, obs: np.ndarray):
+        if self.obs_mode == "state":
+            return obs
+        out = {"proprio": obs[:, : self.spec_dict["proprio_dim"]].copy()}
+        for cam in self.cameras:
+            out[cam] = np.stack([self._batch.render(i, cam, self.width, self.height, self.quality) for i in range(self.num_envs)])
+        return out
+
+    def _seed(self) -> int:
+        return int(self._rng.integers(0, 2**63 - 1))
+
+    def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
+        if seed is None:
+            seeds = [self._seed() for _ in range(self.num_envs)]
+        elif isinstance(seed, (int, np.integer)):
+            self._rng = np.random.default_rng(int(seed))
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = [int(s) if s is not None else self._seed() for s in seed]
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments")
+        for i, s in enumerate(seeds):
+            self._batch.reset_env(i, s)
+        self._steps[:] = 0
+        self._autoreset[:] = False
+        return self._obs(self._batch.observations()), {}
+
+    def step(self, actions):
+        a = np.asarray(actions)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"actions have shape {a.shape}, expected {self.action_space.shape}")
+        for i in range(self.num_envs):
+            if not self._autoreset[i]:
+                check_action(a[i], self.single_action_space)
+        a = np.ascontiguousarray(a, dtype=np.float64)
+        resetting = self._autoreset.copy()
+        for i in np.flatnonzero(resetting):
+            self._batch.reset_env(int(i), self._seed())
+            self._steps[i] = 0
+        obs, reward, terminated, _, goal, success, infos = self._batch.step(a, list(~resetting))
+        self._steps[~resetting] += 1
+        truncated = (self._steps >= self.max_episode_steps) & ~resetting & ~terminated
+        reward = np.where(resetting, 0.0, reward)
+        terminated = terminated & ~resetting
+        self._autoreset = terminated | truncated
+        info = {
+            "goal_achieved": goal & ~resetting,
+            "success": success & ~resetting,
+            "diverged": np.array([d["diverged"] for d in infos]) & ~resetting,
+        }
+        return self._obs(obs), reward, terminated, truncated, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        cam = self.cameras[0] if self.cameras else self.spec_dict["cameras"][0]
+        return tuple(self._batch.render(i, cam, self.width, self.height, self.quality) for i in range(self.num_envs))

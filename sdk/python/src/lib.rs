@@ -1,0 +1,346 @@
+//! `dexforge._native`: the Rust environments, exposed to Python. The Gymnasium classes in the
+//! `dexforge` Python package wrap these.
+//!
+//! Arrays handed to Python are Rust buffers moved into NumPy (no copy); errors become Python
+//! exceptions carrying the Rust message (`ValueError` for bad arguments).
+
+use dexforge_envs::{Batch, Env, EnvError, EnvState, Quality, RenderOptions};
+use numpy::ndarray::{Array2, Array3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::collections::BTreeMap;
+
+fn err(e: EnvError) -> PyErr {
+    match e {
+        EnvError::UnknownTask(_)
+        | EnvError::UnknownCamera { .. }
+        | EnvError::BadAction(_)
+        | EnvError::BadState(_) => PyValueError::new_err(e.to_string()),
+        _ => PyRuntimeError::new_err(e.to_string()),
+    }
+}
+
+fn quality(name: &str) -> PyResult<Quality> {
+    match name {
+        "fast" => Ok(Quality::Fast),
+        "reference" => Ok(Quality::Reference),
+        q => Err(PyValueError::new_err(format!(
+            "unknown quality '{q}'; use 'fast' or 'reference'"
+        ))),
+    }
+}
+
+/// A read-only 1-D float64 array as a slice, or a ValueError naming what was expected.
+fn as_f64<'a>(a: &'a PyReadonlyArray1<'_, f64>, what: &str) -> PyResult<&'a [f64]> {
+    a.as_slice().map_err(|_| {
+        PyValueError::new_err(format!("{what} must be a contiguous 1-D float64 array"))
+    })
+}
+
+fn image<'py>(py: Python<'py>, img: dexforge_envs::Image) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let a = Array3::from_shape_vec((img.height, img.width, 3), img.rgb)
+        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    Ok(a.into_pyarray(py))
+}
+
+fn spec_dict<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
+    let s = dexforge_envs::spec(name).map_err(err)?;
+    let d = PyDict::new(py);
+    d.set_item("name", s.name)?;
+    d.set_item("summary", s.summary)?;
+    d.set_item("action_dim", s.action_dim)?;
+    d.set_item("obs_dim", s.obs_dim)?;
+    d.set_item("proprio_dim", s.proprio_dim)?;
+    d.set_item("horizon", s.horizon)?;
+    d.set_item("success_steps", s.success_steps)?;
+    d.set_item("frame_skip", s.frame_skip)?;
+    d.set_item("cameras", s.cameras.to_vec())?;
+    Ok(d)
+}
+
+/// Names of all tasks.
+#[pyfunction]
+fn task_names() -> Vec<&'static str> {
+    dexforge_envs::task_names()
+}
+
+/// The numbers of a task, as a dict.
+#[pyfunction]
+fn task_spec<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
+    spec_dict(py, name)
+}
+
+/// One environment.
+#[pyclass(name = "Env", unsendable)]
+struct PyEnv {
+    env: Env,
+}
+
+#[pymethods]
+impl PyEnv {
+    #[new]
+    fn new(task: &str) -> PyResult<Self> {
+        Ok(PyEnv {
+            env: Env::new(task).map_err(err)?,
+        })
+    }
+
+    /// The task's numbers.
+    fn spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        spec_dict(py, self.env.spec().name)
+    }
+
+    /// Starts an episode; returns the observation.
+    fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> Bound<'py, PyArray1<f64>> {
+        self.env.reset(seed).to_vec().into_pyarray(py)
+    }
+
+    /// The current observation.
+    fn observation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.env.observation().to_vec().into_pyarray(py)
+    }
+
+    /// One control step: (obs, reward, terminated, truncated, info).
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<(
+        Bound<'py, PyArray1<f64>>,
+        f64,
+        bool,
+        bool,
+        Bound<'py, PyDict>,
+    )> {
+        let a = as_f64(&action, "action")?;
+        let s = self.env.step(a).map_err(err)?;
+        let info = info_dict(py, &s.info)?;
+        Ok((
+            s.obs.into_pyarray(py),
+            s.reward,
+            s.info.terminated,
+            s.info.truncated,
+            info,
+        ))
+    }
+
+    /// Sets Gaussian action noise (standard deviation in normalised units).
+    fn set_action_noise(&mut self, sigma: f64) -> PyResult<()> {
+        self.env.set_action_noise(sigma).map_err(err)
+    }
+
+    /// The episode state as a dict of float64 arrays.
+    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        state_dict(py, &self.env.get_state())
+    }
+
+    /// Restores an episode state (a dict as `get_state` returns).
+    fn set_state(&mut self, state: &Bound<'_, PyDict>) -> PyResult<()> {
+        let mut qpos = None;
+        let mut qvel = None;
+        let mut warm = None;
+        let mut scene = BTreeMap::new();
+        for (k, v) in state.iter() {
+            let key: String = k.extract()?;
+            let vals: Vec<f64> = v.extract().map_err(|_| {
+                PyValueError::new_err(format!("state '{key}' must be a sequence of floats"))
+            })?;
+            match key.as_str() {
+                "qpos" => qpos = Some(vals),
+                "qvel" => qvel = Some(vals),
+                "qacc_warmstart" => warm = Some(vals),
+                _ => {
+                    scene.insert(key, vals);
+                }
+            }
+        }
+        let missing = |k: &str| PyValueError::new_err(format!("state is missing '{k}'"));
+        let s = EnvState {
+            qpos: qpos.ok_or_else(|| missing("qpos"))?,
+            qvel: qvel.ok_or_else(|| missing("qvel"))?,
+            qacc_warmstart: warm,
+            scene,
+        };
+        self.env.set_state(&s).map_err(err)
+    }
+
+    /// Renders the current state: an HxWx3 uint8 array.
+    #[pyo3(signature = (camera, width=224, height=224, quality="fast"))]
+    fn render<'py>(
+        &mut self,
+        py: Python<'py>,
+        camera: &str,
+        width: usize,
+        height: usize,
+        quality: &str,
+    ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let opts = RenderOptions {
+            quality: self::quality(quality)?,
+            depth: false,
+        };
+        let img = self.env.render(camera, width, height, opts).map_err(err)?;
+        image(py, img)
+    }
+}
+
+fn info_dict<'py>(py: Python<'py>, i: &dexforge_envs::StepInfo) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("goal_achieved", i.goal_achieved)?;
+    d.set_item("success", i.success)?;
+    d.set_item("goal_steps", i.goal_steps)?;
+    d.set_item("diverged", i.divergence.is_some())?;
+    if let Some(why) = &i.divergence {
+        d.set_item("divergence", why)?;
+    }
+    for c in &i.conditions {
+        d.set_item(c.name, c.holds)?;
+    }
+    Ok(d)
+}
+
+fn state_dict<'py>(py: Python<'py>, s: &EnvState) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("qpos", s.qpos.clone().into_pyarray(py))?;
+    d.set_item("qvel", s.qvel.clone().into_pyarray(py))?;
+    if let Some(w) = &s.qacc_warmstart {
+        d.set_item("qacc_warmstart", w.clone().into_pyarray(py))?;
+    }
+    for (k, v) in &s.scene {
+        d.set_item(k, v.clone().into_pyarray(py))?;
+    }
+    Ok(d)
+}
+
+/// N environments stepped in parallel (the GIL is released while stepping).
+#[pyclass(name = "Batch", unsendable)]
+struct PyBatch {
+    batch: Batch,
+    renderer: Option<dexforge_envs::render::Renderer>,
+}
+
+#[pymethods]
+impl PyBatch {
+    #[new]
+    #[pyo3(signature = (task, n, threads=None))]
+    fn new(task: &str, n: usize, threads: Option<usize>) -> PyResult<Self> {
+        Ok(PyBatch {
+            batch: Batch::new(task, n, threads).map_err(err)?,
+            renderer: None,
+        })
+    }
+
+    /// Number of environments.
+    fn __len__(&self) -> usize {
+        self.batch.len()
+    }
+
+    /// Resets environment `i` with `seed`.
+    fn reset_env(&mut self, i: usize, seed: u64) -> PyResult<()> {
+        if i >= self.batch.len() {
+            return Err(PyValueError::new_err(format!(
+                "env {i} out of range (batch of {})",
+                self.batch.len()
+            )));
+        }
+        self.batch.reset_env(i, seed);
+        Ok(())
+    }
+
+    /// All observations, (n, obs_dim).
+    fn observations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (n, d) = (self.batch.len(), self.batch.spec().obs_dim);
+        let a = Array2::from_shape_vec((n, d), self.batch.observations())
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        Ok(a.into_pyarray(py))
+    }
+
+    /// Sets Gaussian action noise in every environment.
+    fn set_action_noise(&mut self, sigma: f64) -> PyResult<()> {
+        self.batch.set_action_noise(sigma).map_err(err)
+    }
+
+    /// Steps the environments whose `active` entry is true (all when omitted); returns
+    /// (obs (n, d), reward, terminated, truncated, goal_achieved, success, infos).
+    #[pyo3(signature = (actions, active=None))]
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f64>,
+        active: Option<Vec<bool>>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+        Vec<Bound<'py, PyDict>>,
+    )> {
+        let flat = actions.as_slice().map_err(|_| {
+            PyValueError::new_err("actions must be a C-contiguous (n, action_dim) float64 array")
+        })?;
+        let batch = &mut self.batch;
+        let out = py
+            .detach(|| batch.step_masked(flat, active.as_deref()))
+            .map_err(err)?;
+        let (n, d) = (self.batch.len(), self.batch.spec().obs_dim);
+        let obs = Array2::from_shape_vec((n, d), out.obs)
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        let infos = out
+            .info
+            .iter()
+            .map(|i| info_dict(py, i))
+            .collect::<PyResult<Vec<_>>>()?;
+        Ok((
+            obs.into_pyarray(py),
+            out.reward.into_pyarray(py),
+            out.terminated.into_pyarray(py),
+            out.truncated.into_pyarray(py),
+            out.goal_achieved.into_pyarray(py),
+            out.success.into_pyarray(py),
+            infos,
+        ))
+    }
+
+    /// Renders environment `i`: an HxWx3 uint8 array.
+    #[pyo3(signature = (i, camera, width=224, height=224, quality="fast"))]
+    fn render<'py>(
+        &mut self,
+        py: Python<'py>,
+        i: usize,
+        camera: &str,
+        width: usize,
+        height: usize,
+        quality: &str,
+    ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        if i >= self.batch.len() {
+            return Err(PyValueError::new_err(format!(
+                "env {i} out of range (batch of {})",
+                self.batch.len()
+            )));
+        }
+        let opts = RenderOptions {
+            quality: self::quality(quality)?,
+            depth: false,
+        };
+        let img = self
+            .batch
+            .render(&mut self.renderer, i, camera, width, height, opts)
+            .map_err(err)?;
+        image(py, img)
+    }
+}
+
+/// The native module.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(task_names, m)?)?;
+    m.add_function(wrap_pyfunction!(task_spec, m)?)?;
+    m.add_class::<PyEnv>()?;
+    m.add_class::<PyBatch>()?;
+    Ok(())
+}
