@@ -98,6 +98,15 @@ pub trait TaskLogic: Send + Sync {
     fn conditions(&self, data: &Data) -> Vec<Condition>;
 }
 
+/// A closure that appends slices to `out` in turn (observation vectors are concatenations).
+pub(crate) fn writer(out: &mut [f64]) -> impl FnMut(&[f64]) + '_ {
+    let mut i = 0;
+    move |v: &[f64]| {
+        out[i..i + v.len()].copy_from_slice(v);
+        i += v.len();
+    }
+}
+
 /// Resolves a name to an id, or explains which name is missing.
 pub(crate) fn id(
     model: &MjModel,

@@ -200,11 +200,7 @@ impl TaskLogic for Door {
         let n = q.len();
         let palm = d.site_xpos()[self.grasp];
         let handle = d.site_xpos()[self.handle];
-        let mut i = 0;
-        let mut put = |v: &[f64]| {
-            out[i..i + v.len()].copy_from_slice(v);
-            i += v.len();
-        };
+        let mut put = crate::task::writer(out);
         put(&q[1..n - 2]);
         put(&[q[self.latch], q[self.hinge]]);
         put(&palm);

@@ -195,11 +195,7 @@ impl TaskLogic for Hammer {
     /// xyz, clip(nail touch, -1, 1).
     fn observe(&self, d: &Data, out: &mut [f64]) {
         let (q, v) = (d.qpos(), d.qvel());
-        let mut i = 0;
-        let mut put = |v: &[f64]| {
-            out[i..i + v.len()].copy_from_slice(v);
-            i += v.len();
-        };
+        let mut put = crate::task::writer(out);
         put(&q[..q.len() - 6]);
         let vel: Vec<f64> = v[v.len() - 6..]
             .iter()

@@ -215,11 +215,7 @@ impl TaskLogic for Pen {
         let home = d.site_xpos()[self.eps_ball];
         let a = Self::axis(d, self.obj_top, self.obj_bottom);
         let t = Self::axis(d, self.tar_top, self.tar_bottom);
-        let mut i = 0;
-        let mut put = |v: &[f64]| {
-            out[i..i + v.len()].copy_from_slice(v);
-            i += v.len();
-        };
+        let mut put = crate::task::writer(out);
         put(&q[..q.len() - 6]);
         put(&pos);
         put(&v[v.len() - 6..]);
