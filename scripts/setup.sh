@@ -3,9 +3,16 @@
 #   - Debian packages for headless EGL rendering (and patchelf, see below)
 #   - libmujoco 3.17.0 from the PyPI `mujoco` wheel        -> .dexforge/mujoco-3.17.0/
 #   - the Adroit hand assets from `gymnasium-robotics`      -> .dexforge/gymnasium-robotics-1.4.2/
-# A second run downloads nothing. Usage: scripts/setup.sh [CACHE_DIR] (default: <repo>/.dexforge).
+#   - with --coacd: CoACD's C library from the PyPI `coacd` wheel -> .dexforge/coacd-1.0.14/
+# A second run downloads nothing. Usage: scripts/setup.sh [--coacd] [CACHE_DIR]
+# (default CACHE_DIR: <repo>/.dexforge).
 set -euo pipefail
 
+WITH_COACD=0
+if [ "${1:-}" = "--coacd" ]; then
+  WITH_COACD=1
+  shift
+fi
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 CACHE=${1:-"$ROOT/.dexforge"}
 MUJOCO_VERSION=3.17.0
@@ -39,7 +46,7 @@ fetch_wheel() { # name version
     log "downloading $name==$version"
     mkdir -p "$WHEELS"
     "$PY" -m pip download -q --no-deps --only-binary=:all: \
-      --python-version 3.11 --platform manylinux_2_28_x86_64 \
+      --python-version 3.11 --platform manylinux_2_28_x86_64 --platform manylinux2014_x86_64 \
       -d "$WHEELS" "$name==$version"
   fi
   compgen -G "$WHEELS/$pattern" | head -n 1
@@ -97,4 +104,20 @@ Files are unchanged.
 EOF
   touch "$GR/.complete"
   log "Adroit assets ready in $GR/adroit_hand"
+fi
+
+# --- CoACD (optional) ---------------------------------------------------------
+COACD_VERSION=1.0.14
+CO="$CACHE/coacd-$COACD_VERSION"
+if [ "$WITH_COACD" = 1 ] && [ ! -f "$CO/coacd/lib_coacd.so" ]; then
+  wheel=$(fetch_wheel coacd "$COACD_VERSION")
+  tmp=$(mktemp -d)
+  # lib_coacd.so finds its bundled OpenMP through $ORIGIN/../coacd.libs: keep that layout.
+  unzip_into "$wheel" "$tmp" "coacd/lib_coacd.so" "coacd.libs/" "coacd-$COACD_VERSION.dist-info/"
+  rm -rf "$CO"
+  mkdir -p "$CO"
+  mv "$tmp/coacd" "$tmp/coacd.libs" "$CO/"
+  find "$tmp/coacd-$COACD_VERSION.dist-info" -type f -iname 'LICENSE*' -exec cp {} "$CO/" \;
+  rm -rf "$tmp"
+  log "CoACD ready in $CO"
 fi

@@ -4,7 +4,7 @@
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$ROOT"
-bash scripts/setup.sh
+bash scripts/setup.sh --coacd
 bash scripts/test-env.sh
 cargo build --release --workspace --bins
 cargo test --release --workspace

@@ -11,6 +11,9 @@
 //! ```
 
 pub mod adroit;
+pub mod decompose;
+pub mod mesh;
+pub mod tools;
 
 use std::path::PathBuf;
 

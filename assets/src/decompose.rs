@@ -1,0 +1,193 @@
+//! Convex decomposition of arbitrary meshes, for collision geometry of user meshes.
+//!
+//! - [`vhacd`]: parry3d's V-HACD (fast: a fraction of a second for a few thousand triangles).
+//! - [`coacd`]: CoACD through the C library shipped in the `coacd` wheel (`lib_coacd.so`),
+//!   loaded at run time when present (`scripts/setup.sh --coacd` fetches it). Slower, tighter.
+
+use crate::mesh::Mesh;
+use parry3d_f64::math::Vector;
+use parry3d_f64::transformation::vhacd::{VHACD, VHACDParameters};
+use std::path::{Path, PathBuf};
+
+/// V-HACD with voxel `resolution` (64 is coarse and fast, 128 finer). Returns closed convex
+/// hulls.
+pub fn vhacd(mesh: &Mesh, resolution: u32) -> Vec<Mesh> {
+    let points: Vec<Vector> = mesh
+        .vertices
+        .iter()
+        .map(|p| Vector::new(p[0], p[1], p[2]))
+        .collect();
+    let params = VHACDParameters {
+        resolution,
+        ..VHACDParameters::default()
+    };
+    let d = VHACD::decompose(&params, &points, &mesh.faces, true);
+    d.compute_exact_convex_hulls(&points, &mesh.faces)
+        .into_iter()
+        .filter(|(v, f)| v.len() >= 4 && !f.is_empty())
+        .map(|(v, f)| Mesh {
+            vertices: v.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            faces: f,
+        })
+        .collect()
+}
+
+/// Why CoACD could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum CoacdError {
+    /// The library is not installed.
+    #[error("CoACD library not found at {}; run `scripts/setup.sh --coacd` to fetch it from the coacd==1.0.14 wheel", .0.display())]
+    Missing(PathBuf),
+    /// The library could not be loaded or lacks the expected functions.
+    #[error("cannot use {}: {}", .0.display(), .1)]
+    Load(PathBuf, String),
+}
+
+/// Where `scripts/setup.sh --coacd` puts `lib_coacd.so`.
+pub fn coacd_library() -> PathBuf {
+    crate::cache_dir()
+        .join("coacd-1.0.14")
+        .join("coacd")
+        .join("lib_coacd.so")
+}
+
+#[repr(C)]
+struct CMesh {
+    vertices: *mut f64,
+    vertices_count: u64,
+    triangles: *mut i32,
+    triangles_count: u64,
+}
+
+#[repr(C)]
+struct CMeshArray {
+    meshes: *mut CMesh,
+    count: u64,
+}
+
+type RunFn = unsafe extern "C" fn(
+    *const CMesh,
+    f64,
+    i32,
+    i32,
+    i32,
+    i32,
+    i32,
+    i32,
+    i32,
+    bool,
+    bool,
+    bool,
+    i32,
+    bool,
+    f64,
+    i32,
+    u32,
+    bool,
+) -> CMeshArray;
+type FreeFn = unsafe extern "C" fn(CMeshArray);
+type LogFn = unsafe extern "C" fn(*const std::ffi::c_char);
+
+/// CoACD with concavity `threshold` (0.05 is CoACD's default), using the library at `lib`.
+pub fn coacd(mesh: &Mesh, threshold: f64, lib: &Path) -> Result<Vec<Mesh>, CoacdError> {
+    if !lib.is_file() {
+        return Err(CoacdError::Missing(lib.to_path_buf()));
+    }
+    let load = |e: libloading::Error| CoacdError::Load(lib.to_path_buf(), e.to_string());
+    // SAFETY: the signatures are those of CoACD 1.0.14's C API (as its Python wrapper declares
+    // them); the input buffers outlive the call and the result is freed by the library.
+    unsafe {
+        let l = libloading::Library::new(lib).map_err(load)?;
+        let run: libloading::Symbol<RunFn> = l.get(b"CoACD_run\0").map_err(load)?;
+        let free: libloading::Symbol<FreeFn> = l.get(b"CoACD_freeMeshArray\0").map_err(load)?;
+        let log: libloading::Symbol<LogFn> = l.get(b"CoACD_setLogLevel\0").map_err(load)?;
+        log(c"error".as_ptr());
+        let mut v: Vec<f64> = mesh.vertices.iter().flatten().copied().collect();
+        let mut t: Vec<i32> = mesh.faces.iter().flatten().map(|i| *i as i32).collect();
+        let input = CMesh {
+            vertices: v.as_mut_ptr(),
+            vertices_count: mesh.vertices.len() as u64,
+            triangles: t.as_mut_ptr(),
+            triangles_count: mesh.faces.len() as u64,
+        };
+        // Defaults of CoACD's Python API: auto preprocessing at 50, 2000 samples, MCTS 20/150/3,
+        // merge on, 256 vertices per hull, convex-hull approximation, seed 0.
+        let out = run(
+            &input, threshold, -1, 0, 50, 2000, 20, 150, 3, false, true, false, 256, false, 0.01,
+            0, 0, false,
+        );
+        let parts = std::slice::from_raw_parts(out.meshes, out.count as usize);
+        let hulls = parts
+            .iter()
+            .map(|p| {
+                let v = std::slice::from_raw_parts(p.vertices, 3 * p.vertices_count as usize);
+                let t = std::slice::from_raw_parts(p.triangles, 3 * p.triangles_count as usize);
+                Mesh {
+                    vertices: v.chunks(3).map(|c| [c[0], c[1], c[2]]).collect(),
+                    faces: t
+                        .chunks(3)
+                        .map(|c| [c[0] as u32, c[1] as u32, c[2] as u32])
+                        .collect(),
+                }
+            })
+            .collect();
+        free(out);
+        Ok(hulls)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An L-shaped solid: not convex, two boxes' worth of volume.
+    fn l_shape() -> Mesh {
+        // Two boxes sharing a face region; their union is an L (the shared faces are inside).
+        let a = Mesh::cuboid([0.1, 0.05, 0.025]).translated([0.1, 0.0, 0.025]);
+        let b = Mesh::cuboid([0.025, 0.05, 0.075]).translated([0.025, 0.0, 0.125]);
+        let n = a.vertices.len() as u32;
+        Mesh {
+            vertices: a.vertices.iter().chain(&b.vertices).copied().collect(),
+            faces: a
+                .faces
+                .iter()
+                .copied()
+                .chain(b.faces.iter().map(|f| f.map(|i| i + n)))
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn vhacd_splits_a_non_convex_solid_into_closed_convex_hulls() {
+        let hulls = vhacd(&l_shape(), 64);
+        assert!(hulls.len() >= 2, "{} hulls", hulls.len());
+        let total: f64 = hulls.iter().map(|h| h.volume()).sum();
+        let exact = 0.2 * 0.1 * 0.05 + 0.05 * 0.1 * 0.15;
+        assert!((total - exact).abs() / exact < 0.35, "{total} vs {exact}");
+        for h in &hulls {
+            h.check().unwrap();
+        }
+    }
+
+    #[test]
+    fn coacd_without_its_library_says_how_to_get_it() {
+        let e = coacd(&l_shape(), 0.05, Path::new("/nonexistent/lib_coacd.so"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("setup.sh --coacd"), "{e}");
+    }
+
+    #[test]
+    fn coacd_decomposes_when_installed() {
+        let lib = coacd_library();
+        if !lib.is_file() {
+            // Fetched by `scripts/setup.sh --coacd`, which scripts/test.sh runs.
+            panic!("{} missing", lib.display());
+        }
+        let hulls = coacd(&l_shape(), 0.05, &lib).unwrap();
+        assert!(hulls.len() >= 2, "{} hulls", hulls.len());
+        let total: f64 = hulls.iter().map(|h| h.volume().abs()).sum();
+        let exact = 0.2 * 0.1 * 0.05 + 0.05 * 0.1 * 0.15;
+        assert!((total - exact).abs() / exact < 0.35, "{total} vs {exact}");
+    }
+}

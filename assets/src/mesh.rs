@@ -1,0 +1,376 @@
+//! Triangle meshes: convex solid primitives, rigid transforms, binary STL and OBJ output,
+//! validity checks, and mass properties (through parry3d) at a given density.
+
+use parry3d_f64::mass_properties::MassProperties;
+use parry3d_f64::math::Vector;
+use std::collections::HashMap;
+use std::f64::consts::TAU;
+
+/// A triangle mesh; triangles are counter-clockwise seen from outside.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mesh {
+    /// Vertex positions, metres.
+    pub vertices: Vec<[f64; 3]>,
+    /// Triangles as vertex indices.
+    pub faces: Vec<[u32; 3]>,
+}
+
+/// What [`Mesh::check`] found wrong.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum MeshDefect {
+    /// An edge is not shared by exactly two triangles in opposite directions.
+    #[error("not watertight: edge {0}-{1} is used {2} times in this direction")]
+    Open(u32, u32, usize),
+    /// A triangle with (near) zero area.
+    #[error("degenerate triangle {0} (area {1:e} m^2)")]
+    Degenerate(usize, f64),
+    /// The enclosed volume is negative: normals point inwards.
+    #[error("normals point inwards (signed volume {0:e} m^3)")]
+    Inward(f64),
+    /// A face index refers to a missing vertex.
+    #[error("triangle {0} refers to vertex {1}, but there are {2} vertices")]
+    BadIndex(usize, u32, usize),
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+impl Mesh {
+    /// A box with half sizes `h`, centred at the origin.
+    pub fn cuboid(h: [f64; 3]) -> Mesh {
+        let v: Vec<[f64; 3]> = (0..8)
+            .map(|i| {
+                [
+                    if i & 1 == 0 { -h[0] } else { h[0] },
+                    if i & 2 == 0 { -h[1] } else { h[1] },
+                    if i & 4 == 0 { -h[2] } else { h[2] },
+                ]
+            })
+            .collect();
+        let quads = [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ];
+        let mut faces = Vec::new();
+        for q in quads {
+            faces.push([q[0], q[1], q[2]]);
+            faces.push([q[0], q[2], q[3]]);
+        }
+        Mesh { vertices: v, faces }
+    }
+
+    /// A prism: the convex polygon `outline` (x, y, counter-clockwise) extruded over
+    /// z in [z0, z1].
+    pub fn prism(outline: &[[f64; 2]], z0: f64, z1: f64) -> Mesh {
+        let n = outline.len() as u32;
+        let mut vertices: Vec<[f64; 3]> = outline.iter().map(|p| [p[0], p[1], z0]).collect();
+        vertices.extend(outline.iter().map(|p| [p[0], p[1], z1]));
+        let mut faces = Vec::new();
+        for i in 1..n - 1 {
+            faces.push([0, i + 1, i]); // bottom, facing -z
+            faces.push([n, n + i, n + i + 1]); // top, facing +z
+        }
+        for i in 0..n {
+            let j = (i + 1) % n;
+            faces.push([i, j, n + j]);
+            faces.push([i, n + j, n + i]);
+        }
+        Mesh { vertices, faces }
+    }
+
+    /// A cylinder of radius `r` along z over [z0, z1], with `segments` sides.
+    pub fn cylinder(r: f64, z0: f64, z1: f64, segments: usize) -> Mesh {
+        Mesh::prism(&circle(r, segments), z0, z1)
+    }
+
+    /// A frustum (truncated cone) along z: radius `r0` at z0, `r1` at z1.
+    pub fn frustum(r0: f64, r1: f64, z0: f64, z1: f64, segments: usize) -> Mesh {
+        let mut m = Mesh::cylinder(1.0, z0, z1, segments);
+        let n = segments;
+        for (i, v) in m.vertices.iter_mut().enumerate() {
+            let r = if i < n { r0 } else { r1 };
+            v[0] *= r;
+            v[1] *= r;
+        }
+        m
+    }
+
+    /// One convex segment of a ring (inner radius `r_in`, outer `r_out`) between angles a0
+    /// and a1 (radians, a1 - a0 < pi), over z in [z0, z1]. A ring is `k` of these.
+    pub fn ring_segment(r_in: f64, r_out: f64, a0: f64, a1: f64, z0: f64, z1: f64) -> Mesh {
+        let p = |r: f64, a: f64| [r * a.cos(), r * a.sin()];
+        Mesh::prism(
+            &[p(r_in, a0), p(r_out, a0), p(r_out, a1), p(r_in, a1)],
+            z0,
+            z1,
+        )
+    }
+
+    /// The mesh moved by rotation `rot` (row-major) then translation `t`.
+    pub fn transformed(&self, rot: [[f64; 3]; 3], t: [f64; 3]) -> Mesh {
+        let vertices = self
+            .vertices
+            .iter()
+            .map(|v| {
+                let r = [dot(rot[0], *v), dot(rot[1], *v), dot(rot[2], *v)];
+                [r[0] + t[0], r[1] + t[1], r[2] + t[2]]
+            })
+            .collect();
+        Mesh {
+            vertices,
+            faces: self.faces.clone(),
+        }
+    }
+
+    /// The mesh translated by `t`.
+    pub fn translated(&self, t: [f64; 3]) -> Mesh {
+        self.transformed(IDENTITY, t)
+    }
+
+    /// Signed enclosed volume (positive for outward normals).
+    pub fn volume(&self) -> f64 {
+        self.faces
+            .iter()
+            .map(|f| {
+                let [a, b, c] = f.map(|i| self.vertices[i as usize]);
+                dot(a, cross(b, c)) / 6.0
+            })
+            .sum()
+    }
+
+    /// Axis-aligned bounds (min, max).
+    pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
+        let mut lo = [f64::MAX; 3];
+        let mut hi = [f64::MIN; 3];
+        for v in &self.vertices {
+            for k in 0..3 {
+                lo[k] = lo[k].min(v[k]);
+                hi[k] = hi[k].max(v[k]);
+            }
+        }
+        (lo, hi)
+    }
+
+    /// Checks that the mesh is a valid closed solid: indices in range, no degenerate
+    /// triangle, every edge shared by two triangles in opposite directions, outward normals.
+    pub fn check(&self) -> Result<(), MeshDefect> {
+        let n = self.vertices.len();
+        let mut edges: HashMap<(u32, u32), usize> = HashMap::new();
+        for (t, f) in self.faces.iter().enumerate() {
+            if let Some(&i) = f.iter().find(|&&i| i as usize >= n) {
+                return Err(MeshDefect::BadIndex(t, i, n));
+            }
+            let [a, b, c] = f.map(|i| self.vertices[i as usize]);
+            let area = 0.5 * dot(cross(sub(b, a), sub(c, a)), cross(sub(b, a), sub(c, a))).sqrt();
+            if area < 1e-12 {
+                return Err(MeshDefect::Degenerate(t, area));
+            }
+            for k in 0..3 {
+                *edges.entry((f[k], f[(k + 1) % 3])).or_default() += 1;
+            }
+        }
+        for (&(a, b), &count) in &edges {
+            if count != 1 || edges.get(&(b, a)) != Some(&1) {
+                return Err(MeshDefect::Open(a, b, count));
+            }
+        }
+        let v = self.volume();
+        if v <= 0.0 {
+            return Err(MeshDefect::Inward(v));
+        }
+        Ok(())
+    }
+
+    /// Mass properties of the solid at `density` (kg/m^3), about the mesh origin's frame.
+    pub fn mass_properties(&self, density: f64) -> MassProperties {
+        let v: Vec<Vector> = self
+            .vertices
+            .iter()
+            .map(|p| Vector::new(p[0], p[1], p[2]))
+            .collect();
+        MassProperties::from_convex_polyhedron(density, &v, &self.faces)
+    }
+
+    /// Binary STL bytes.
+    pub fn to_stl(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(84 + 50 * self.faces.len());
+        let mut header = [0u8; 80];
+        header[..21].copy_from_slice(b"dexforge binary STL \0");
+        out.extend_from_slice(&header);
+        out.extend_from_slice(&(self.faces.len() as u32).to_le_bytes());
+        for f in &self.faces {
+            let [a, b, c] = f.map(|i| self.vertices[i as usize]);
+            let nrm = cross(sub(b, a), sub(c, a));
+            let len = dot(nrm, nrm).sqrt().max(1e-300);
+            for x in nrm.iter().map(|x| x / len).chain(a).chain(b).chain(c) {
+                out.extend_from_slice(&(x as f32).to_le_bytes());
+            }
+            out.extend_from_slice(&[0, 0]);
+        }
+        out
+    }
+
+    /// Wavefront OBJ text.
+    pub fn to_obj(&self) -> String {
+        let mut s = String::from("# dexforge mesh\n");
+        for v in &self.vertices {
+            s.push_str(&format!("v {} {} {}\n", v[0], v[1], v[2]));
+        }
+        for f in &self.faces {
+            s.push_str(&format!("f {} {} {}\n", f[0] + 1, f[1] + 1, f[2] + 1));
+        }
+        s
+    }
+
+    /// Parses binary STL bytes (vertices are merged by exact position).
+    pub fn from_stl(bytes: &[u8]) -> Result<Mesh, String> {
+        if bytes.len() < 84 {
+            return Err(format!(
+                "{} bytes is too short for a binary STL",
+                bytes.len()
+            ));
+        }
+        let n = u32::from_le_bytes(bytes[80..84].try_into().expect("4 bytes")) as usize;
+        if bytes.len() < 84 + 50 * n {
+            return Err(format!(
+                "header says {n} triangles, the file holds {}",
+                (bytes.len() - 84) / 50
+            ));
+        }
+        let mut index: HashMap<[u32; 3], u32> = HashMap::new();
+        let mut m = Mesh {
+            vertices: Vec::new(),
+            faces: Vec::new(),
+        };
+        for t in 0..n {
+            let base = 84 + 50 * t + 12;
+            let mut f = [0u32; 3];
+            for (k, fk) in f.iter_mut().enumerate() {
+                let at = base + 12 * k;
+                let bits: [u32; 3] = std::array::from_fn(|j| {
+                    u32::from_le_bytes(
+                        bytes[at + 4 * j..at + 4 * j + 4]
+                            .try_into()
+                            .expect("4 bytes"),
+                    )
+                });
+                *fk = *index.entry(bits).or_insert_with(|| {
+                    m.vertices.push(bits.map(|b| f32::from_bits(b) as f64));
+                    (m.vertices.len() - 1) as u32
+                });
+            }
+            m.faces.push(f);
+        }
+        Ok(m)
+    }
+}
+
+/// The identity rotation.
+pub const IDENTITY: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+/// Rotation about z by `a` radians.
+pub fn rot_z(a: f64) -> [[f64; 3]; 3] {
+    let (s, c) = a.sin_cos();
+    [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+}
+
+/// Rotation about y by `a` radians.
+pub fn rot_y(a: f64) -> [[f64; 3]; 3] {
+    let (s, c) = a.sin_cos();
+    [[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]
+}
+
+/// Rotation about x by `a` radians.
+pub fn rot_x(a: f64) -> [[f64; 3]; 3] {
+    let (s, c) = a.sin_cos();
+    [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]
+}
+
+/// A counter-clockwise regular polygon of `n` corners on a circle of radius `r`.
+pub fn circle(r: f64, n: usize) -> Vec<[f64; 2]> {
+    (0..n)
+        .map(|i| {
+            let a = TAU * i as f64 / n as f64;
+            [r * a.cos(), r * a.sin()]
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn primitives_are_closed_outward_solids_with_the_right_volume() {
+        let b = Mesh::cuboid([0.1, 0.2, 0.3]);
+        b.check().unwrap();
+        assert!((b.volume() - 0.2 * 0.4 * 0.6).abs() < 1e-12);
+        let c = Mesh::cylinder(0.05, 0.0, 0.1, 64);
+        c.check().unwrap();
+        let exact = std::f64::consts::PI * 0.05f64.powi(2) * 0.1;
+        assert!((c.volume() - exact).abs() / exact < 0.01);
+        Mesh::frustum(0.1, 0.05, 0.0, 0.2, 24).check().unwrap();
+        Mesh::ring_segment(0.08, 0.1, 0.0, 0.5, 0.0, 0.05)
+            .check()
+            .unwrap();
+        b.transformed(rot_x(0.3), [1.0, 2.0, 3.0]).check().unwrap();
+    }
+
+    #[test]
+    fn defects_are_found() {
+        let mut m = Mesh::cuboid([0.1; 3]);
+        m.faces.pop();
+        assert!(matches!(m.check(), Err(MeshDefect::Open(..))));
+        let mut m = Mesh::cuboid([0.1; 3]);
+        for f in &mut m.faces {
+            f.swap(1, 2);
+        }
+        assert!(matches!(m.check(), Err(MeshDefect::Inward(_))));
+        let mut m = Mesh::cuboid([0.1; 3]);
+        m.faces[0] = [0, 0, 1];
+        assert!(matches!(m.check(), Err(MeshDefect::Degenerate(..))));
+    }
+
+    #[test]
+    fn mass_properties_match_closed_forms_and_stl_round_trips() {
+        let h = [0.1, 0.2, 0.3];
+        let mp = Mesh::cuboid(h).mass_properties(1000.0);
+        let m = 1000.0 * 8.0 * h[0] * h[1] * h[2];
+        assert!((mp.mass() - m).abs() < 1e-9);
+        let i = mp.principal_inertia();
+        let mut got = [i.x, i.y, i.z];
+        got.sort_by(f64::total_cmp);
+        let mut want = [
+            m / 3.0 * (h[1] * h[1] + h[2] * h[2]),
+            m / 3.0 * (h[0] * h[0] + h[2] * h[2]),
+            m / 3.0 * (h[0] * h[0] + h[1] * h[1]),
+        ];
+        want.sort_by(f64::total_cmp);
+        for k in 0..3 {
+            assert!(
+                (got[k] - want[k]).abs() / want[k] < 1e-9,
+                "{got:?} {want:?}"
+            );
+        }
+        let c = Mesh::cylinder(0.05, 0.0, 0.1, 16);
+        let back = Mesh::from_stl(&c.to_stl()).unwrap();
+        assert_eq!(back.faces.len(), c.faces.len());
+        back.check().unwrap();
+        assert!(c.to_obj().lines().filter(|l| l.starts_with("f ")).count() == c.faces.len());
+    }
+}
