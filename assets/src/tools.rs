@@ -286,7 +286,9 @@ impl Asset {
             let mesh_name = format!("{}_{}", self.name, p.name);
             let file = format!("{mesh_name}.stl");
             m.add_file(&file, p.mesh.to_stl());
-            m.asset().add(MjMesh::file(&mesh_name, &file));
+            // Explicit unit scale: scenes that hold the Adroit hand default meshes to mm.
+            m.asset()
+                .add(MjMesh::file(&mesh_name, &file).scale([1.0; 3]));
             if !materials.contains(&p.material) {
                 materials.push(p.material);
             }

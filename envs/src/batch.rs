@@ -96,9 +96,10 @@ impl Batch {
 
     /// Resets environment `i` with its own `seed` (as [`crate::Env::reset`] would).
     pub fn reset_env(&mut self, i: usize, seed: u64) {
-        let params = self.shared.task.randomise(&mut Rng::new(seed));
+        let mut rng = Rng::new(seed);
+        let params = self.shared.task.randomise(&mut rng);
         self.slots[i].noise = Rng::new(crate::env::noise_seed(seed));
-        self.slots[i].reset(&self.shared, &mut self.physics[0], params);
+        self.slots[i].reset(&self.shared, &mut self.physics[0], params, &mut rng);
     }
 
     /// Adds Gaussian action noise of standard deviation `sigma` in every environment (see

@@ -25,6 +25,12 @@ pub struct EnvState {
     /// agrees to solver tolerance.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub qacc_warmstart: Option<Vec<f64>>,
+    /// The action-noise stream's state, so a restored noisy episode draws the same noise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_state: Option<[u64; 4]>,
+    /// The task's episode memory (the iron task's visited markers); empty for most tasks.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub task_memory: Vec<f64>,
     /// The task's scene quantities, by key.
     #[serde(flatten)]
     pub scene: BTreeMap<String, Vec<f64>>,
@@ -64,16 +70,16 @@ impl Env {
     }
 
     pub(crate) fn from_shared(shared: Arc<Shared>) -> Result<Self, EnvError> {
-        let mut physics = shared.physics_copy();
-        let mut slot = Slot::new(&shared);
-        let params = shared.default_params();
-        slot.reset(&shared, &mut physics, params);
-        Ok(Env {
+        let physics = shared.physics_copy();
+        let slot = Slot::new(&shared);
+        let mut env = Env {
             shared,
             physics,
             slot,
             renderer: None,
-        })
+        };
+        env.reset(0);
+        Ok(env)
     }
 
     /// The task's numbers.
@@ -93,9 +99,11 @@ impl Env {
 
     /// Starts an episode: the reference randomisation drawn from `seed`, joints at rest.
     pub fn reset(&mut self, seed: u64) -> &[f64] {
-        let params = self.shared.task.randomise(&mut Rng::new(seed));
+        let mut rng = Rng::new(seed);
+        let params = self.shared.task.randomise(&mut rng);
         self.slot.noise = Rng::new(noise_seed(seed));
-        self.slot.reset(&self.shared, &mut self.physics, params);
+        self.slot
+            .reset(&self.shared, &mut self.physics, params, &mut rng);
         &self.slot.obs
     }
 
@@ -151,6 +159,8 @@ impl Env {
             qpos: self.slot.data.qpos().to_vec(),
             qvel: self.slot.data.qvel().to_vec(),
             qacc_warmstart: Some(self.slot.data.qacc_warmstart().to_vec()),
+            noise_state: (self.slot.noise_sigma > 0.0).then(|| self.slot.noise.state()),
+            task_memory: self.slot.memory.clone(),
             scene,
         }
     }
@@ -211,7 +221,81 @@ impl Env {
         );
         self.slot.steps = 0;
         self.slot.goal_steps = 0;
+        self.slot.memory = state.task_memory.clone();
+        if let Some(n) = state.noise_state {
+            self.slot.noise = Rng::from_state(n);
+        }
         Ok(())
+    }
+
+    /// The task's sub-conditions on the current state, as a step would judge them (the
+    /// episode memory, such as the iron's visited markers, is updated).
+    pub fn evaluate(&mut self) -> Vec<crate::Condition> {
+        self.slot.conditions(&self.shared)
+    }
+
+    /// Moves `joints` kinematically (within their ranges; no physics step) so that site `site`
+    /// comes as close as it can to `target`, by damped least squares on the site's Jacobian.
+    /// Velocities are zeroed. Returns the remaining distance. For scripted checks and
+    /// reachability studies.
+    pub fn reach(
+        &mut self,
+        site: &str,
+        target: [f64; 3],
+        joints: &[&str],
+    ) -> Result<f64, EnvError> {
+        use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase as O;
+        let model = &self.shared.model;
+        let site = crate::task::id(model, O::mjOBJ_SITE, site)?;
+        let mut dofs = Vec::new();
+        for j in joints {
+            let id = crate::task::id(model, O::mjOBJ_JOINT, j)?;
+            let limited = model.jnt_limited()[id];
+            let range = if limited {
+                model.jnt_range()[id]
+            } else {
+                [f64::MIN, f64::MAX]
+            };
+            dofs.push((
+                model.jnt_qposadr()[id] as usize,
+                model.jnt_dofadr()[id] as usize,
+                range,
+            ));
+        }
+        let nv = self.slot.data.qvel().len();
+        let lambda2 = 1e-4;
+        let mut err = f64::MAX;
+        for _ in 0..300 {
+            self.slot.forward(&self.shared, &mut self.physics);
+            let p = self.slot.data.site_xpos()[site];
+            let e = [target[0] - p[0], target[1] - p[1], target[2] - p[2]];
+            err = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+            if err < 1e-5 {
+                break;
+            }
+            let (jacp, _) = self.slot.data.jac_site(true, false, site);
+            // J is 3 x k over the chosen dofs; dq = J^T (J J^T + lambda^2 I)^-1 e.
+            let col = |r: usize, d: usize| jacp[r * nv + d];
+            let mut a = [[0.0; 3]; 3];
+            for (r, row) in a.iter_mut().enumerate() {
+                for (c, x) in row.iter_mut().enumerate() {
+                    *x = dofs
+                        .iter()
+                        .map(|&(_, d, _)| col(r, d) * col(c, d))
+                        .sum::<f64>();
+                }
+                row[r] += lambda2;
+            }
+            let y = solve3(a, e);
+            let q = self.slot.data.qpos_mut();
+            for &(qa, d, range) in &dofs {
+                let dq: f64 = (0..3).map(|r| col(r, d) * y[r]).sum();
+                q[qa] = (q[qa] + dq.clamp(-0.05, 0.05)).clamp(range[0], range[1]);
+            }
+        }
+        self.slot.data.qvel_mut().iter_mut().for_each(|v| *v = 0.0);
+        self.slot.forward(&self.shared, &mut self.physics);
+        Ok(err)
     }
 
     /// Renders the current state from a named camera, offscreen (EGL, headless).
@@ -234,6 +318,23 @@ impl Env {
         let r = self.renderer.as_mut().expect("created above");
         r.render(&mut self.slot.data, cam)
     }
+}
+
+/// Solves a symmetric positive definite 3x3 system by Cramer's rule.
+fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> [f64; 3] {
+    let det = |m: [[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(a);
+    std::array::from_fn(|k| {
+        let mut m = a;
+        for r in 0..3 {
+            m[r][k] = b[r];
+        }
+        det(m) / d
+    })
 }
 
 /// The noise stream's seed for an episode seed (a stream separate from the reset's).

@@ -28,8 +28,10 @@ pub mod render;
 pub mod replay;
 pub mod rng;
 pub mod rotation;
+mod scene;
 mod sim;
 pub mod task;
+pub mod tools;
 
 pub use batch::{Batch, BatchStep};
 pub use env::{Env, EnvState, Step};
@@ -81,11 +83,15 @@ pub fn task_names() -> Vec<&'static str> {
     SPECS.iter().map(|s| s.name).collect()
 }
 
-const SPECS: [&TaskSpec; 4] = [
+const SPECS: [&TaskSpec; 8] = [
     &dapg::door::SPEC,
     &dapg::hammer::SPEC,
     &dapg::pen::SPEC,
     &dapg::relocate::SPEC,
+    &tools::pan::SPEC,
+    &tools::brush::SPEC,
+    &tools::drill::SPEC,
+    &tools::iron::SPEC,
 ];
 
 /// The numbers of task `name`.
@@ -103,7 +109,11 @@ pub fn scene(name: &str) -> Result<Mjcf, EnvError> {
         "door" => dapg::door::scene()?,
         "hammer" => dapg::hammer::scene()?,
         "pen" => dapg::pen::scene()?,
-        _ => dapg::relocate::scene()?,
+        "relocate" => dapg::relocate::scene()?,
+        "pan" => tools::pan::scene()?,
+        "brush" => tools::brush::scene()?,
+        "drill" => tools::drill::scene()?,
+        _ => tools::iron::scene()?,
     })
 }
 
@@ -140,7 +150,11 @@ pub(crate) fn shared(name: &str) -> Result<sim::Shared, EnvError> {
         "door" => Box::new(dapg::door::Door::bind(&model)?),
         "hammer" => Box::new(dapg::hammer::Hammer::bind(&model)?),
         "pen" => Box::new(dapg::pen::Pen::bind(&model)?),
-        _ => Box::new(dapg::relocate::Relocate::bind(&model)?),
+        "relocate" => Box::new(dapg::relocate::Relocate::bind(&model)?),
+        "pan" => Box::new(tools::pan::Pan::bind(&model)?),
+        "brush" => Box::new(tools::brush::Brush::bind(&model)?),
+        "drill" => Box::new(tools::drill::Drill::bind(&model)?),
+        _ => Box::new(tools::iron::Iron::bind(&model)?),
     };
     sim::Shared::new(task, model)
 }

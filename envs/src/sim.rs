@@ -95,6 +95,8 @@ pub(crate) struct Slot {
     pub noise_sigma: f64,
     /// The noise stream, reseeded from the episode seed at every seeded reset.
     pub noise: crate::rng::Rng,
+    /// The task's per-episode memory (see [`TaskLogic::conditions`]).
+    pub memory: Vec<f64>,
 }
 
 /// What one control step produced.
@@ -127,8 +129,9 @@ impl Slot {
             goal_steps: 0,
             diverged: None,
             obs: vec![0.0; shared.task.spec().obs_dim],
-            noise_sigma: 0.0,
+            noise_sigma: shared.task.spec().action_noise,
             noise: crate::rng::Rng::new(0),
+            memory: Vec::new(),
         }
     }
 
@@ -158,17 +161,23 @@ impl Slot {
     }
 
     /// Resets to the model's initial pose with these scene parameters.
-    pub fn reset(&mut self, shared: &Shared, physics: &mut MjModel, params: Vec<Vec<f64>>) {
+    pub fn reset(
+        &mut self,
+        shared: &Shared,
+        physics: &mut MjModel,
+        params: Vec<Vec<f64>>,
+        rng: &mut crate::rng::Rng,
+    ) {
         self.params = params;
         self.apply(shared, physics);
         // SAFETY: the data was made for a model of identical layout; both pointers are live.
-        unsafe {
-            mj_resetData(physics.ffi(), self.data.ffi_mut());
-            mj_forward(physics.ffi(), self.data.ffi_mut());
-        }
+        unsafe { mj_resetData(physics.ffi(), self.data.ffi_mut()) };
+        shared.task.initial_qpos(rng, self.data.qpos_mut());
+        unsafe { mj_forward(physics.ffi(), self.data.ffi_mut()) };
         self.steps = 0;
         self.goal_steps = 0;
         self.diverged = None;
+        self.memory.clear();
         self.observe(shared);
     }
 
@@ -187,9 +196,23 @@ impl Slot {
         self.data.qpos_mut().copy_from_slice(qpos);
         self.data.qvel_mut().copy_from_slice(qvel);
         self.data.qacc_warmstart_mut().copy_from_slice(warmstart);
+        self.memory.clear();
         unsafe { mj_forward(physics.ffi(), self.data.ffi_mut()) };
         self.diverged = None;
         self.observe(shared);
+    }
+
+    /// Recomputes everything derived from the state (kinematics, contacts, sensors), with
+    /// this slot's scene parameters, and the observation.
+    pub fn forward(&mut self, shared: &Shared, physics: &mut MjModel) {
+        self.apply(shared, physics);
+        unsafe { mj_forward(physics.ffi(), self.data.ffi_mut()) };
+        self.observe(shared);
+    }
+
+    /// The task's sub-conditions on the current state (updates the episode memory).
+    pub fn conditions(&mut self, shared: &Shared) -> Vec<Condition> {
+        shared.task.conditions(&self.data, &mut self.memory)
     }
 
     fn observe(&mut self, shared: &Shared) {
@@ -266,7 +289,7 @@ impl Slot {
         let conditions = if self.diverged.is_some() {
             Vec::new()
         } else {
-            shared.task.conditions(&self.data)
+            shared.task.conditions(&self.data, &mut self.memory)
         };
         let goal = !conditions.is_empty() && conditions.iter().all(|c| c.holds);
         if self.diverged.is_none() {

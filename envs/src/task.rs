@@ -26,6 +26,8 @@ pub struct TaskSpec {
     pub frame_skip: usize,
     /// Named cameras.
     pub cameras: &'static [&'static str],
+    /// Default standard deviation of Gaussian noise added to actions (normalised units).
+    pub action_noise: f64,
 }
 
 impl TaskSpec {
@@ -92,10 +94,15 @@ pub trait TaskLogic: Send + Sync {
     fn state_keys(&self) -> &'static [StateKey];
     /// Draws values for every state key, in order.
     fn randomise(&self, rng: &mut Rng) -> Vec<Vec<f64>>;
+    /// Sets the initial joint positions of an episode (tool poses); `qpos` holds the
+    /// model's defaults. Draws from the same stream as [`TaskLogic::randomise`], after it.
+    fn initial_qpos(&self, _rng: &mut Rng, _qpos: &mut [f64]) {}
     /// Writes the observation vector (length `spec().obs_dim`).
     fn observe(&self, data: &Data, out: &mut [f64]);
     /// The per-step goal's sub-conditions; the goal is achieved when all hold.
-    fn conditions(&self, data: &Data) -> Vec<Condition>;
+    /// `memory` is the episode's own state (cleared at every reset), for rules that count
+    /// events over an episode.
+    fn conditions(&self, data: &Data, memory: &mut Vec<f64>) -> Vec<Condition>;
 }
 
 /// A closure that appends slices to `out` in turn (observation vectors are concatenations).

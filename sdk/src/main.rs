@@ -97,6 +97,43 @@ enum Command {
     },
     /// Measure speed (see BENCHMARKS.md for the commands behind each table).
     Bench(bench::BenchArgs),
+    /// List the procedural assets, or write one (meshes + MJCF of the asset alone).
+    Asset {
+        /// Asset name (see `--list`).
+        name: Option<String>,
+        /// List every asset with its parameters and defaults.
+        #[arg(long)]
+        list: bool,
+        /// Output folder (NAME.xml and assets/*.stl).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a parameter, key=value (metres, repeatable).
+        #[arg(long = "param", value_parser = parse_param)]
+        params: Vec<(String, f64)>,
+    },
+    /// Render every tool task from its three cameras into one image (rows: pan, brush,
+    /// drill, iron; columns: left, right, top).
+    ContactSheet {
+        /// Output PNG.
+        #[arg(long, default_value = "docs/contact_sheet.png")]
+        out: PathBuf,
+        /// Size of each tile in pixels.
+        #[arg(long, default_value_t = 224)]
+        size: usize,
+        /// Reset seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+}
+
+fn parse_param(s: &str) -> Result<(String, f64), String> {
+    let (k, v) = s
+        .split_once('=')
+        .ok_or_else(|| format!("'{s}' is not key=value"))?;
+    let v: f64 = v
+        .parse()
+        .map_err(|_| format!("'{v}' (parameter {k}) is not a number"))?;
+    Ok((k.to_string(), v))
 }
 
 fn parse_size(s: &str) -> Result<(usize, usize), String> {
@@ -186,6 +223,13 @@ fn run(command: Command) -> Result<(), String> {
         }
         Command::Demo { out, seed } => demo(&out, seed)?,
         Command::Bench(args) => bench::run(args)?,
+        Command::Asset {
+            name,
+            list,
+            out,
+            params,
+        } => asset(name, list, out, params)?,
+        Command::ContactSheet { out, size, seed } => contact_sheet(&out, size, seed)?,
     }
     Ok(())
 }
@@ -273,6 +317,81 @@ fn demo(out: &std::path::Path, seed: u64) -> Result<(), String> {
     }
     println!(
         "(random actions; 'goal' counts steps with the goal achieved, 'frame' is the mean pixel value)"
+    );
+    Ok(())
+}
+
+fn asset(
+    name: Option<String>,
+    list: bool,
+    out: Option<PathBuf>,
+    params: Vec<(String, f64)>,
+) -> Result<(), String> {
+    use dexforge::assets::tools;
+    if list || name.is_none() {
+        for k in tools::list() {
+            println!("{:<8} {}", k.name, k.summary);
+            for (p, d, what) in k.params {
+                println!("    {p}={d}  {what}");
+            }
+        }
+        return Ok(());
+    }
+    let name = name.expect("checked above");
+    let out = out.ok_or("give --out DIR to write the asset")?;
+    let params: Vec<(&str, f64)> = params.iter().map(|(k, v)| (k.as_str(), *v)).collect();
+    let a = tools::build(&name, &params).map_err(s)?;
+    let path = out.join(format!("{name}.xml"));
+    a.to_mjcf().map_err(s)?.save_with_assets(&path).map_err(s)?;
+    let (mass, _, inertia, _) = a.mass_properties();
+    println!(
+        "wrote {} ({} convex parts, {:.3} kg, principal inertia {:.2e} {:.2e} {:.2e} kg m^2, sites {})",
+        path.display(),
+        a.parts.len(),
+        mass,
+        inertia[0],
+        inertia[1],
+        inertia[2],
+        a.sites
+            .iter()
+            .map(|s| s.0.as_str())
+            .collect::<Vec<_>>()
+            .join(",")
+    );
+    Ok(())
+}
+
+fn contact_sheet(out: &std::path::Path, size: usize, seed: u64) -> Result<(), String> {
+    let tasks = ["pan", "brush", "drill", "iron"];
+    let cams = dexforge::envs::tools::CAMERAS;
+    let (w, h) = (size * cams.len(), size * tasks.len());
+    let mut rgb = vec![0u8; w * h * 3];
+    for (r, task) in tasks.iter().enumerate() {
+        let mut env = Env::new(task).map_err(s)?;
+        env.reset(seed);
+        for (c, cam) in cams.iter().enumerate() {
+            let tile = env
+                .render(cam, size, size, RenderOptions::default())
+                .map_err(s)?;
+            for y in 0..size {
+                let src = &tile.rgb[y * size * 3..(y + 1) * size * 3];
+                let at = ((r * size + y) * w + c * size) * 3;
+                rgb[at..at + size * 3].copy_from_slice(src);
+            }
+        }
+    }
+    let sheet = dexforge::envs::Image {
+        width: w,
+        height: h,
+        rgb,
+        depth: None,
+    };
+    sheet.save_png(out).map_err(s)?;
+    println!(
+        "wrote {} (rows: {}; columns: {})",
+        out.display(),
+        tasks.join(", "),
+        cams.join(", ")
     );
     Ok(())
 }

@@ -4,6 +4,7 @@ import shutil
 import subprocess
 
 import mujoco
+import numpy as np
 import pytest
 
 from conftest import ADROIT
@@ -28,3 +29,18 @@ def test_scene_folder_loads_standalone(task, dexforge_bin, tmp_path):
     d = mujoco.MjData(m)
     mujoco.mj_step(m, d, nstep=50)
     assert abs(d.time - 0.1) < 1e-9
+
+
+@pytest.mark.parametrize("task", ["pan", "brush", "drill", "iron"])
+def test_tool_scene_folder_loads_standalone(task, dexforge_bin, tmp_path):
+    out = tmp_path / "tool"
+    subprocess.run([dexforge_bin, "scene", task, "--out", str(out), "--seed", "1"], check=True, capture_output=True)
+    moved = tmp_path / "moved"
+    shutil.move(str(out), str(moved))
+    m = mujoco.MjModel.from_xml_path(str(moved / f"{task}.xml"))
+    assert m.nu == 30 and m.nq >= 37  # 6 base + 24 hand joints, then the tool's free joint
+    for name in ["left", "right", "top"]:
+        assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, name) >= 0, name
+    d = mujoco.MjData(m)
+    mujoco.mj_step(m, d, nstep=100)
+    assert np.isfinite(d.qpos).all()

@@ -21,6 +21,7 @@ pub const SPEC: TaskSpec = TaskSpec {
     horizon: 200,
     success_steps: 25,
     frame_skip: 5,
+    action_noise: 0.0,
     cameras: &["fixed", "vil_camera", "view_1", "view_4", "top"],
 };
 
@@ -213,7 +214,7 @@ impl TaskLogic for Door {
         put(&[if q[self.hinge] > 1.0 { 1.0 } else { -1.0 }]);
     }
 
-    fn conditions(&self, d: &Data) -> Vec<Condition> {
+    fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
         let angle = d.qpos()[self.hinge];
         vec![Condition {
             name: "door_open",

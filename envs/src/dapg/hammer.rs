@@ -24,6 +24,7 @@ pub const SPEC: TaskSpec = TaskSpec {
     horizon: 200,
     success_steps: 25,
     frame_skip: 5,
+    action_noise: 0.0,
     cameras: &["fixed", "vil_camera", "view_1", "view_4", "top"],
 };
 
@@ -209,7 +210,7 @@ impl TaskLogic for Hammer {
         put(&[d.sensordata()[self.touch].clamp(-1.0, 1.0)]);
     }
 
-    fn conditions(&self, d: &Data) -> Vec<Condition> {
+    fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
         let dist = crate::dist(d.site_xpos()[self.nail], d.site_xpos()[self.goal]);
         vec![Condition {
             name: "nail_driven",

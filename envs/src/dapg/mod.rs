@@ -8,8 +8,9 @@ pub mod hammer;
 pub mod pen;
 pub mod relocate;
 
+use crate::scene::{self, ArmJoint};
 use dexforge_mjcf::{
-    Actuator, Body, Camera, Geom, Inertial, Joint, Kind, Light, Mjcf, Orientation, Result, Value,
+    Actuator, Body, Camera, Geom, Inertial, Joint, Kind, Mjcf, Orientation, Result, Value,
 };
 
 /// Cameras every DAPG task has (tasks.md): name, position, orientation.
@@ -42,15 +43,6 @@ pub const WRIST_GAIN: f64 = 10.0;
 /// Finger actuator gains the reference environments set at run time (baked into the MJCF).
 pub const FINGER_GAIN: f64 = 1.0;
 
-/// One actuated joint of the forearm's arm ("ARTx" slides, "ARRx" hinges).
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct ArmJoint {
-    pub name: &'static str,
-    pub slide: bool,
-    pub axis: [f64; 3],
-    pub range: [f64; 2],
-}
-
 /// The shared part of a DAPG scene, in the order of the reference XMLs (which fixes the
 /// order of bodies, joints and actuators, and so the layout of qpos and ctrl).
 pub(crate) fn base_scene(
@@ -60,21 +52,7 @@ pub(crate) fn base_scene(
     extra_cameras: &[(&str, [f64; 3], Orientation)],
 ) -> Result<Mjcf> {
     let mut m = Mjcf::new(model);
-    let wb = &mut m.worldbody();
-    wb.add(
-        Light::new([-1.0, -1.0, 4.0], [1.0, 1.0, -4.0])
-            .directional(false)
-            .diffuse([0.7, 0.7, 0.7])
-            .specular([0.03, 0.03, 0.03]),
-    );
-    wb.add(
-        Geom::plane([1.5, 1.5, 0.25])
-            .name("ground")
-            .pos([0.0, 0.0, -1.0])
-            .contype(1)
-            .conaffinity(0)
-            .material("groundplane"),
-    );
+    scene::add_light_and_ground(&mut m);
     let mut cameras: Vec<(&str, [f64; 3], Orientation)> = CAMERAS[..2].to_vec();
     cameras.extend_from_slice(extra_cameras);
     for c in &CAMERAS[2..] {
@@ -83,24 +61,10 @@ pub(crate) fn base_scene(
         }
     }
     for (name, pos, o) in cameras {
-        wb.add(Camera::new(name).pos(pos).orientation(o));
+        m.worldbody().add(Camera::new(name).pos(pos).orientation(o));
     }
-    let mut table = Body::new("table").add(
-        Geom::cuboid([0.45, 0.45, 0.025])
-            .pos([0.0, 0.0, -0.025])
-            .material("tablecube"),
-    );
-    for (x, y) in [(0.4, 0.4), (-0.4, 0.4), (0.4, -0.4), (-0.4, -0.4)] {
-        table = table.add(
-            Geom::cylinder(0.04, 0.5)
-                .pos([x, y, -0.501])
-                .quat([0.0, 1.0, 0.0, 0.0])
-                .contype(0)
-                .conaffinity(0),
-        );
-    }
-    wb.add(table);
-    wb.add(
+    m.worldbody().add(scene::table());
+    m.worldbody().add(
         Body::new("vive_tracker")
             .pos([0.0, -0.35, 0.25])
             .mocap(true)
@@ -113,44 +77,8 @@ pub(crate) fn base_scene(
                     .rgba([0.3, 0.3, 0.3, 0.3]),
             ),
     );
-    let mut forearm = Body::new("forearm")
-        .pos([0.0, -0.7, 0.2])
-        .euler(forearm_euler)
-        .add(
-            Inertial::new([0.001, -0.002, 0.29], 4.0)
-                .quat([0.982037, -0.0160006, 0.0, -0.188007])
-                .diaginertia([0.01, 0.01, 0.0075]),
-        );
-    for j in arm {
-        let joint = if j.slide {
-            Joint::slide(j.name)
-        } else {
-            Joint::hinge(j.name)
-        };
-        forearm = forearm.add(
-            joint
-                .pos([0.0; 3])
-                .axis(j.axis)
-                .range(j.range)
-                .damping(20.0),
-        );
-    }
-    forearm = forearm
-        .add(
-            Geom::mesh("forearm_simple")
-                .name("V_forearm")
-                .class("D_Vizual")
-                .pos([0.0, -0.01, 0.181])
-                .euler([0.0, 0.0, -1.57]),
-        )
-        .add(
-            Geom::capsule(0.05, 0.033)
-                .name("C_forearm1")
-                .class("DC_Hand")
-                .pos([0.0, 0.0, 0.29])
-                .rgba([0.4, 0.5, 0.6, 0.1]),
-        );
-    wb.add(forearm);
+    m.worldbody()
+        .add(scene::forearm([0.0, -0.7, 0.2], forearm_euler, arm));
     for j in arm {
         m.actuator().add(
             Actuator::general(&format!("A_{}", j.name), j.name)
@@ -160,15 +88,14 @@ pub(crate) fn base_scene(
                 .biasprm(&[0.0, -200.0, 0.0]),
         );
     }
-    let hand = dexforge_assets::adroit::hand_model()?;
-    m.attach(&hand, "", Some("forearm"))?;
+    scene::attach_hand(&mut m)?;
     bake_hand_gains(&mut m)?;
     Ok(m)
 }
 
 /// Writes the reference run-time gain overrides into the hand's actuators, so the MJCF file
 /// alone is the benchmark model.
-fn bake_hand_gains(m: &mut Mjcf) -> Result<()> {
+pub(crate) fn bake_hand_gains(m: &mut Mjcf) -> Result<()> {
     let names: Vec<String> = m
         .find_all(Kind::General)
         .iter()

@@ -25,6 +25,7 @@ pub const SPEC: TaskSpec = TaskSpec {
     horizon: 100,
     success_steps: 20,
     frame_skip: 5,
+    action_noise: 0.0,
     cameras: &[
         "fixed",
         "vil_camera",
@@ -225,7 +226,7 @@ impl TaskLogic for Pen {
         put(&[a[0] - t[0], a[1] - t[1], a[2] - t[2]]);
     }
 
-    fn conditions(&self, d: &Data) -> Vec<Condition> {
+    fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
         let dist = crate::dist(d.xpos()[self.object], d.site_xpos()[self.eps_ball]);
         let a = Self::axis(d, self.obj_top, self.obj_bottom);
         let t = Self::axis(d, self.tar_top, self.tar_bottom);

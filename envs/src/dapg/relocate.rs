@@ -23,6 +23,7 @@ pub const SPEC: TaskSpec = TaskSpec {
     horizon: 200,
     success_steps: 25,
     frame_skip: 5,
+    action_noise: 0.0,
     cameras: &["fixed", "vil_camera", "view_1", "view_4", "top"],
 };
 
@@ -156,7 +157,7 @@ impl TaskLogic for Relocate {
         }
     }
 
-    fn conditions(&self, d: &Data) -> Vec<Condition> {
+    fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
         let dist = crate::dist(d.xpos()[self.object], d.site_xpos()[self.target]);
         vec![Condition {
             name: "ball_at_target",

@@ -142,9 +142,20 @@ impl PyEnv {
         let mut qpos = None;
         let mut qvel = None;
         let mut warm = None;
+        let mut memory = Vec::new();
+        let mut noise = None;
         let mut scene = BTreeMap::new();
         for (k, v) in state.iter() {
             let key: String = k.extract()?;
+            if key == "noise_state" {
+                let n: Vec<u64> = v.extract().map_err(|_| {
+                    PyValueError::new_err("state 'noise_state' must be 4 unsigned integers")
+                })?;
+                noise = Some(<[u64; 4]>::try_from(n).map_err(|_| {
+                    PyValueError::new_err("state 'noise_state' must be 4 integers")
+                })?);
+                continue;
+            }
             let vals: Vec<f64> = v.extract().map_err(|_| {
                 PyValueError::new_err(format!("state '{key}' must be a sequence of floats"))
             })?;
@@ -152,6 +163,7 @@ impl PyEnv {
                 "qpos" => qpos = Some(vals),
                 "qvel" => qvel = Some(vals),
                 "qacc_warmstart" => warm = Some(vals),
+                "task_memory" => memory = vals,
                 _ => {
                     scene.insert(key, vals);
                 }
@@ -162,6 +174,8 @@ impl PyEnv {
             qpos: qpos.ok_or_else(|| missing("qpos"))?,
             qvel: qvel.ok_or_else(|| missing("qvel"))?,
             qacc_warmstart: warm,
+            noise_state: noise,
+            task_memory: memory,
             scene,
         };
         self.env.set_state(&s).map_err(err)
@@ -207,6 +221,12 @@ fn state_dict<'py>(py: Python<'py>, s: &EnvState) -> PyResult<Bound<'py, PyDict>
     d.set_item("qvel", s.qvel.clone().into_pyarray(py))?;
     if let Some(w) = &s.qacc_warmstart {
         d.set_item("qacc_warmstart", w.clone().into_pyarray(py))?;
+    }
+    if let Some(n) = s.noise_state {
+        d.set_item("noise_state", n.to_vec())?;
+    }
+    if !s.task_memory.is_empty() {
+        d.set_item("task_memory", s.task_memory.clone().into_pyarray(py))?;
     }
     for (k, v) in &s.scene {
         d.set_item(k, v.clone().into_pyarray(py))?;

@@ -1,0 +1,134 @@
+//! Iron: grasp the clothes iron by the handle and slide it along the right leg of the pants.
+//! A leg marker counts as visited when the iron's bottom site passes within
+//! [`MARKER_DISTANCE`] m of it while the palm site is within [`super::PALM_NEAR_HANDLE`] m of
+//! the handle site. Per-step goal: at least [`MARKERS_NEEDED`] of the 8 markers visited so far
+//! in the episode. Episode success: the third distinct marker is reached while grasped (the
+//! goal holds on at least one step).
+
+use super::pan::asset_err;
+use super::{ACTION_NOISE, CAMERAS, Common, HORIZON, OBS_DIM, PALM_NEAR_HANDLE, jitter, set_free};
+use crate::EnvError;
+use crate::rng::Rng;
+use crate::task::{Condition, Data, StateKey, TaskLogic, TaskSpec, id};
+use dexforge_assets::tools::{self, LEG_MARKERS};
+use dexforge_mjcf::Mjcf;
+use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
+
+/// Iron-bottom to marker distance (m) that counts as passing over the marker.
+pub const MARKER_DISTANCE: f64 = 0.03;
+/// Distinct markers to visit.
+pub const MARKERS_NEEDED: usize = 3;
+/// Nominal iron position (xy).
+pub const IRON_XY: [f64; 2] = [-0.2, -0.1];
+/// Nominal iron yaw: nose towards +y.
+pub const IRON_YAW: f64 = std::f64::consts::FRAC_PI_2;
+/// Pants position (xy).
+pub const PANTS_XY: [f64; 2] = [0.08, 0.08];
+
+/// The iron task's numbers.
+pub const SPEC: TaskSpec = TaskSpec {
+    name: "iron",
+    summary: "grasp the iron by the handle and slide it along the right leg of the pants",
+    action_dim: 30,
+    obs_dim: OBS_DIM,
+    proprio_dim: 30,
+    horizon: HORIZON,
+    success_steps: 0,
+    frame_skip: 5,
+    action_noise: ACTION_NOISE,
+    cameras: CAMERAS,
+};
+
+/// The iron scene.
+pub fn scene() -> Result<Mjcf, EnvError> {
+    let mut m = super::base_scene("dexforge-iron")?;
+    let pants = tools::build("pants", &[]).map_err(asset_err)?;
+    pants
+        .add_to(&mut m, [PANTS_XY[0], PANTS_XY[1], 0.0], 0.0)
+        .map_err(asset_err)?;
+    let iron = tools::build("iron", &[]).map_err(asset_err)?;
+    iron.add_to(&mut m, [IRON_XY[0], IRON_XY[1], 0.0], IRON_YAW)
+        .map_err(asset_err)?;
+    Ok(m)
+}
+
+/// Iron logic bound to a compiled scene.
+pub struct Iron {
+    common: Common,
+    markers: Vec<usize>,
+    free: usize,
+}
+
+impl Iron {
+    /// Resolves the ids the task reads.
+    pub fn bind(model: &MjModel) -> Result<Self, EnvError> {
+        let markers = (0..LEG_MARKERS)
+            .map(|k| id(model, MjtObjBase::mjOBJ_SITE, &format!("leg_marker_{k}")))
+            .collect::<Result<_, _>>()?;
+        Ok(Iron {
+            common: Common::bind(model, "iron", "iron_handle", "iron_bottom")?,
+            markers,
+            free: super::free_adr(model, "iron_free")?,
+        })
+    }
+
+    fn nearest_marker(&self, d: &Data) -> (usize, f64) {
+        let bottom = d.site_xpos()[self.common.tool_point];
+        self.markers
+            .iter()
+            .enumerate()
+            .map(|(k, &m)| (k, crate::dist(bottom, d.site_xpos()[m])))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .expect("8 markers")
+    }
+}
+
+impl TaskLogic for Iron {
+    fn spec(&self) -> &'static TaskSpec {
+        &SPEC
+    }
+
+    fn state_keys(&self) -> &'static [StateKey] {
+        &[]
+    }
+
+    fn randomise(&self, _rng: &mut Rng) -> Vec<Vec<f64>> {
+        Vec::new()
+    }
+
+    fn initial_qpos(&self, rng: &mut Rng, qpos: &mut [f64]) {
+        let (xy, yaw) = jitter(rng, IRON_XY, IRON_YAW);
+        set_free(qpos, self.free, [xy[0], xy[1], 0.0], yaw);
+    }
+
+    fn observe(&self, d: &Data, out: &mut [f64]) {
+        let (k, _) = self.nearest_marker(d);
+        self.common.observe(d, d.site_xpos()[self.markers[k]], out);
+    }
+
+    /// `memory` holds one visited flag per marker.
+    fn conditions(&self, d: &Data, memory: &mut Vec<f64>) -> Vec<Condition> {
+        memory.resize(LEG_MARKERS, 0.0);
+        let palm = self.common.palm_to_handle(d);
+        let grasped = palm < PALM_NEAR_HANDLE;
+        let bottom = d.site_xpos()[self.common.tool_point];
+        for (k, &m) in self.markers.iter().enumerate() {
+            if grasped && crate::dist(bottom, d.site_xpos()[m]) < MARKER_DISTANCE {
+                memory[k] = 1.0;
+            }
+        }
+        let visited = memory.iter().filter(|v| **v > 0.0).count();
+        vec![
+            Condition {
+                name: "palm_near_handle",
+                holds: grasped,
+                value: palm,
+            },
+            Condition {
+                name: "markers_visited",
+                holds: visited >= MARKERS_NEEDED,
+                value: visited as f64,
+            },
+        ]
+    }
+}

@@ -1,0 +1,231 @@
+//! The four tool tasks of the MAPLE benchmark (pan, brush, drill, iron), on dexforge's own
+//! procedural assets. No public scene files exist; every number here is a dexforge design,
+//! named and documented in the task's module, which also holds the task's success rule.
+//!
+//! Shared design: the Adroit hand on a free-moving 6-DoF base (slides ARTx, ARTy, ARTz and
+//! hinges ARRx, ARRy, ARRz, position servos), gravity-compensated like a hand carried by an
+//! arm; the DAPG table with its top at z = 0; cameras `left`, `right`, `top`; horizon 750
+//! control steps; Gaussian action noise of sigma 0.05 by default; tool pose randomised at
+//! reset (xy within +/-0.08 m of nominal, yaw within +/-30 degrees).
+
+pub mod brush;
+pub mod drill;
+pub mod iron;
+pub mod pan;
+
+use crate::rng::Rng;
+use crate::scene::{self, ArmJoint};
+use dexforge_mjcf::{Actuator, Camera, Kind, Mjcf, Result, Value};
+
+/// Half range of the tool's initial xy offset from its nominal position (m).
+pub const POSITION_JITTER: f64 = 0.08;
+/// Half range of the tool's initial yaw offset (rad): 30 degrees.
+pub const YAW_JITTER: f64 = 30.0 * std::f64::consts::PI / 180.0;
+/// Episode length in control steps.
+pub const HORIZON: usize = 750;
+/// Default action noise (normalised units).
+pub const ACTION_NOISE: f64 = 0.05;
+/// Cameras of every tool task.
+pub const CAMERAS: &[&str] = &["left", "right", "top"];
+
+/// The base joints, in the forearm's frame: forearm x is world -x, forearm y is world +z
+/// (up), forearm z is world +y (towards the far side of the table).
+pub(crate) const ARM: [ArmJoint; 6] = [
+    ArmJoint {
+        name: "ARTx",
+        slide: true,
+        axis: [1.0, 0.0, 0.0],
+        range: [-0.4, 0.4],
+    },
+    ArmJoint {
+        name: "ARTy",
+        slide: true,
+        axis: [0.0, 1.0, 0.0],
+        range: [-0.25, 0.15],
+    },
+    ArmJoint {
+        name: "ARTz",
+        slide: true,
+        axis: [0.0, 0.0, 1.0],
+        range: [-0.1, 0.6],
+    },
+    ArmJoint {
+        name: "ARRx",
+        slide: false,
+        axis: [1.0, 0.0, 0.0],
+        range: [-1.2, 1.2],
+    },
+    ArmJoint {
+        name: "ARRy",
+        slide: false,
+        axis: [0.0, 1.0, 0.0],
+        range: [-1.2, 1.2],
+    },
+    ArmJoint {
+        name: "ARRz",
+        slide: false,
+        axis: [0.0, 0.0, 1.0],
+        range: [-1.6, 1.6],
+    },
+];
+
+/// Position-servo stiffness of the base slides (N/m) and hinges (N m/rad).
+pub const SLIDE_KP: f64 = 2000.0;
+/// Position-servo stiffness of the base hinges (N m / rad).
+pub const HINGE_KP: f64 = 300.0;
+
+/// Where the forearm's base sits (world), as in the DAPG relocate scene but higher.
+const FOREARM_POS: [f64; 3] = [0.0, -0.7, 0.3];
+
+/// A camera at `pos` looking at `target`, image up towards world +z.
+fn look_at(name: &str, pos: [f64; 3], target: [f64; 3]) -> Camera {
+    let z = normalize([pos[0] - target[0], pos[1] - target[1], pos[2] - target[2]]);
+    let up = if z[2].abs() > 0.99 {
+        [0.0, 1.0, 0.0]
+    } else {
+        [0.0, 0.0, 1.0]
+    };
+    let x = normalize(cross(up, z));
+    let y = cross(z, x);
+    Camera::new(name)
+        .pos(pos)
+        .xyaxes([x[0], x[1], x[2], y[0], y[1], y[2]])
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn normalize(v: [f64; 3]) -> [f64; 3] {
+    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    [v[0] / n, v[1] / n, v[2] / n]
+}
+
+/// The shared part of every tool-task scene.
+pub(crate) fn base_scene(model: &str) -> Result<Mjcf> {
+    let mut m = Mjcf::new(model);
+    scene::add_light_and_ground(&mut m);
+    let focus = [0.0, 0.05, 0.05];
+    m.worldbody()
+        .add(look_at("left", [-0.75, -0.6, 0.65], focus));
+    m.worldbody()
+        .add(look_at("right", [0.75, -0.6, 0.65], focus));
+    m.worldbody().add(look_at("top", [0.0, 0.05, 1.2], focus));
+    m.worldbody().add(scene::table());
+    m.worldbody()
+        .add(scene::forearm(FOREARM_POS, [-1.57, 0.0, 3.14], &ARM));
+    for j in &ARM {
+        let kp = if j.slide { SLIDE_KP } else { HINGE_KP };
+        m.actuator()
+            .add(Actuator::position(&format!("A_{}", j.name), j.name, kp).ctrlrange(j.range));
+    }
+    scene::attach_hand(&mut m)?;
+    crate::dapg::bake_hand_gains(&mut m)?;
+    // The hand and forearm are carried as by an arm: gravity-compensated.
+    let hand_bodies: Vec<String> = m
+        .find(Kind::Body, "forearm")
+        .map(|f| {
+            f.find_all(Kind::Body)
+                .iter()
+                .filter_map(|b| b.name().map(str::to_string))
+                .collect()
+        })
+        .unwrap_or_default();
+    for b in hand_bodies {
+        m.find_mut(Kind::Body, &b)
+            .expect("listed")
+            .set("gravcomp", Value::Real(1.0))?;
+    }
+    Ok(m)
+}
+
+/// Draws a tool pose: nominal xy plus uniform jitter, nominal yaw plus uniform jitter.
+pub(crate) fn jitter(rng: &mut Rng, xy: [f64; 2], yaw: f64) -> ([f64; 2], f64) {
+    let dx = rng.uniform(-POSITION_JITTER, POSITION_JITTER);
+    let dy = rng.uniform(-POSITION_JITTER, POSITION_JITTER);
+    let dyaw = rng.uniform(-YAW_JITTER, YAW_JITTER);
+    ([xy[0] + dx, xy[1] + dy], yaw + dyaw)
+}
+
+/// Writes a free joint's qpos: position and a yaw rotation.
+pub(crate) fn set_free(qpos: &mut [f64], adr: usize, pos: [f64; 3], yaw: f64) {
+    let (s, c) = (yaw / 2.0).sin_cos();
+    qpos[adr..adr + 7].copy_from_slice(&[pos[0], pos[1], pos[2], c, 0.0, 0.0, s]);
+}
+
+/// Ids every tool task reads, for the shared observation.
+pub(crate) struct Common {
+    pub grasp: usize,
+    pub tool: usize,
+    pub handle: usize,
+    pub tool_point: usize,
+}
+
+impl Common {
+    pub fn bind(
+        model: &dexforge_mjcf::mujoco_rs::prelude::MjModel,
+        tool: &str,
+        handle: &str,
+        point: &str,
+    ) -> std::result::Result<Self, crate::EnvError> {
+        use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase as O;
+        Ok(Common {
+            grasp: crate::task::id(model, O::mjOBJ_SITE, "S_grasp")?,
+            tool: crate::task::id(model, O::mjOBJ_BODY, tool)?,
+            handle: crate::task::id(model, O::mjOBJ_SITE, handle)?,
+            tool_point: crate::task::id(model, O::mjOBJ_SITE, point)?,
+        })
+    }
+
+    /// The tool tasks' observation (52 values): qpos of the base and hand (30), palm xyz,
+    /// tool xyz, tool quaternion, handle xyz, palm - handle, goal point xyz, tool point -
+    /// goal point. The tool point and goal point are task-specific (pan bottom and plate
+    /// centre, brush tip and board face, bit tip and board face, iron bottom and nearest
+    /// leg marker).
+    pub fn observe(&self, d: &crate::task::Data, goal: [f64; 3], out: &mut [f64]) {
+        let mut put = crate::task::writer(out);
+        put(&d.qpos()[..30]);
+        let palm = d.site_xpos()[self.grasp];
+        let handle = d.site_xpos()[self.handle];
+        let point = d.site_xpos()[self.tool_point];
+        put(&palm);
+        put(&d.xpos()[self.tool]);
+        put(&d.xquat()[self.tool]);
+        put(&handle);
+        put(&sub(palm, handle));
+        put(&goal);
+        put(&sub(point, goal));
+    }
+
+    /// Distance from the palm site to the handle site.
+    pub fn palm_to_handle(&self, d: &crate::task::Data) -> f64 {
+        crate::dist(d.site_xpos()[self.grasp], d.site_xpos()[self.handle])
+    }
+}
+
+pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// Observation length of every tool task.
+pub const OBS_DIM: usize = 52;
+
+/// Palm-to-handle distance (m) within which the hand counts as holding the tool.
+pub const PALM_NEAR_HANDLE: f64 = 0.08;
+
+/// The qpos address of a body's free joint.
+pub(crate) fn free_adr(
+    model: &dexforge_mjcf::mujoco_rs::prelude::MjModel,
+    joint: &str,
+) -> std::result::Result<usize, crate::EnvError> {
+    let j = crate::task::id(
+        model,
+        dexforge_mjcf::mujoco_rs::prelude::MjtObjBase::mjOBJ_JOINT,
+        joint,
+    )?;
+    Ok(model.jnt_qposadr()[j] as usize)
+}

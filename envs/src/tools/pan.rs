@@ -1,0 +1,116 @@
+//! Pan: lift the frying pan and place it on the stove's induction plate. Per-step goal: the
+//! pan-bottom site within [`PLATE_XY`] m (horizontally) of the plate centre and between
+//! [`BELOW_TOLERANCE`] below and [`PLATE_ABOVE`] m above the plate surface; the hand need not
+//! touch the handle (a slight drop counts). Episode success: the goal holds on at least 10 steps.
+
+use super::{ACTION_NOISE, CAMERAS, Common, HORIZON, OBS_DIM, jitter, set_free};
+use crate::EnvError;
+use crate::rng::Rng;
+use crate::task::{Condition, Data, StateKey, TaskLogic, TaskSpec, id};
+use dexforge_assets::tools;
+use dexforge_mjcf::Mjcf;
+use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
+
+/// Horizontal distance (m) from pan bottom to plate centre within which the pan is on target.
+pub const PLATE_XY: f64 = 0.05;
+/// Height (m) above the plate surface within which the pan counts as placed.
+pub const PLATE_ABOVE: f64 = 0.02;
+/// Depth (m) below the plate surface still accepted (contact penetration).
+pub const BELOW_TOLERANCE: f64 = 0.005;
+/// Nominal pan position (xy) and yaw (handle towards -x).
+pub const PAN_XY: [f64; 2] = [-0.08, -0.1];
+/// Nominal pan yaw (rad).
+pub const PAN_YAW: f64 = std::f64::consts::PI;
+/// Stove position (xy).
+pub const STOVE_XY: [f64; 2] = [0.22, 0.25];
+
+/// The pan task's numbers.
+pub const SPEC: TaskSpec = TaskSpec {
+    name: "pan",
+    summary: "lift the pan and place it on the stove's induction plate",
+    action_dim: 30,
+    obs_dim: OBS_DIM,
+    proprio_dim: 30,
+    horizon: HORIZON,
+    success_steps: 9,
+    frame_skip: 5,
+    action_noise: ACTION_NOISE,
+    cameras: CAMERAS,
+};
+
+/// The pan scene.
+pub fn scene() -> Result<Mjcf, EnvError> {
+    let mut m = super::base_scene("dexforge-pan")?;
+    let stove = tools::build("stove", &[]).map_err(asset_err)?;
+    stove
+        .add_to(&mut m, [STOVE_XY[0], STOVE_XY[1], 0.0], 0.0)
+        .map_err(asset_err)?;
+    let pan = tools::build("pan", &[]).map_err(asset_err)?;
+    pan.add_to(&mut m, [PAN_XY[0], PAN_XY[1], 0.0], PAN_YAW)
+        .map_err(asset_err)?;
+    Ok(m)
+}
+
+pub(crate) fn asset_err(e: tools::AssetError) -> EnvError {
+    EnvError::Model(e.to_string())
+}
+
+/// Pan logic bound to a compiled scene.
+pub struct Pan {
+    common: Common,
+    plate: usize,
+    free: usize,
+}
+
+impl Pan {
+    /// Resolves the ids the task reads.
+    pub fn bind(model: &MjModel) -> Result<Self, EnvError> {
+        Ok(Pan {
+            common: Common::bind(model, "pan", "pan_handle", "pan_bottom")?,
+            plate: id(model, MjtObjBase::mjOBJ_SITE, "plate_center")?,
+            free: super::free_adr(model, "pan_free")?,
+        })
+    }
+}
+
+impl TaskLogic for Pan {
+    fn spec(&self) -> &'static TaskSpec {
+        &SPEC
+    }
+
+    fn state_keys(&self) -> &'static [StateKey] {
+        &[]
+    }
+
+    fn randomise(&self, _rng: &mut Rng) -> Vec<Vec<f64>> {
+        Vec::new()
+    }
+
+    fn initial_qpos(&self, rng: &mut Rng, qpos: &mut [f64]) {
+        let (xy, yaw) = jitter(rng, PAN_XY, PAN_YAW);
+        set_free(qpos, self.free, [xy[0], xy[1], 0.0], yaw);
+    }
+
+    fn observe(&self, d: &Data, out: &mut [f64]) {
+        self.common.observe(d, d.site_xpos()[self.plate], out);
+    }
+
+    fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
+        let bottom = d.site_xpos()[self.common.tool_point];
+        let plate = d.site_xpos()[self.plate];
+        let xy = ((bottom[0] - plate[0]).powi(2) + (bottom[1] - plate[1]).powi(2)).sqrt();
+        let dz = bottom[2] - plate[2];
+        vec![
+            Condition {
+                name: "pan_over_plate",
+                holds: xy < PLATE_XY,
+                value: xy,
+            },
+            Condition {
+                name: "pan_on_plate",
+                holds: (-BELOW_TOLERANCE..=PLATE_ABOVE).contains(&dz),
+                value: dz,
+            },
+        ]
+    }
+}
