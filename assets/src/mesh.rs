@@ -110,6 +110,53 @@ impl Mesh {
         m
     }
 
+    /// A solid of revolution about z: `profile` lists (radius, z) from the bottom pole
+    /// (radius 0) to the top pole (radius 0), z increasing; convex profiles give convex solids.
+    pub fn lathe(profile: &[(f64, f64)], segments: usize) -> Mesh {
+        let inner = &profile[1..profile.len() - 1];
+        let mut vertices = vec![[0.0, 0.0, profile[0].1]];
+        for &(r, z) in inner {
+            for p in circle(r, segments) {
+                vertices.push([p[0], p[1], z]);
+            }
+        }
+        let top = vertices.len() as u32;
+        vertices.push([0.0, 0.0, profile[profile.len() - 1].1]);
+        let n = segments as u32;
+        let ring = |k: u32, i: u32| 1 + k * n + (i % n);
+        let mut faces = Vec::new();
+        for i in 0..n {
+            faces.push([0, ring(0, i + 1), ring(0, i)]);
+        }
+        for k in 0..inner.len() as u32 - 1 {
+            for i in 0..n {
+                faces.push([ring(k, i), ring(k, i + 1), ring(k + 1, i + 1)]);
+                faces.push([ring(k, i), ring(k + 1, i + 1), ring(k + 1, i)]);
+            }
+        }
+        let last = inner.len() as u32 - 1;
+        for i in 0..n {
+            faces.push([top, ring(last, i), ring(last, i + 1)]);
+        }
+        Mesh { vertices, faces }
+    }
+
+    /// A capsule along z: radius `r`, cylinder part from z0 to z1, hemispherical ends.
+    pub fn capsule(r: f64, z0: f64, z1: f64, segments: usize) -> Mesh {
+        let k = 4;
+        let mut profile = vec![(0.0, z0 - r)];
+        for i in 1..=k {
+            let a = std::f64::consts::FRAC_PI_2 * i as f64 / k as f64;
+            profile.push((r * a.sin(), z0 - r * a.cos()));
+        }
+        for i in 0..k {
+            let a = std::f64::consts::FRAC_PI_2 * i as f64 / k as f64;
+            profile.push((r * a.cos(), z1 + r * a.sin()));
+        }
+        profile.push((0.0, z1 + r));
+        Mesh::lathe(&profile, segments)
+    }
+
     /// One convex segment of a ring (inner radius `r_in`, outer `r_out`) between angles a0
     /// and a1 (radians, a1 - a0 < pi), over z in [z0, z1]. A ring is `k` of these.
     pub fn ring_segment(r_in: f64, r_out: f64, a0: f64, a1: f64, z0: f64, z1: f64) -> Mesh {
@@ -328,6 +375,14 @@ mod tests {
         Mesh::ring_segment(0.08, 0.1, 0.0, 0.5, 0.0, 0.05)
             .check()
             .unwrap();
+        let cap = Mesh::capsule(0.01, 0.0, 0.1, 32);
+        cap.check().unwrap();
+        let exact = std::f64::consts::PI * 1e-4 * 0.1 + 4.0 / 3.0 * std::f64::consts::PI * 1e-6;
+        assert!(
+            (cap.volume() - exact).abs() / exact < 0.03,
+            "{} vs {exact}",
+            cap.volume()
+        );
         b.transformed(rot_x(0.3), [1.0, 2.0, 3.0]).check().unwrap();
     }
 

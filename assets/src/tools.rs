@@ -12,7 +12,7 @@
 //! assert!(mass > 1.0 && inertia.iter().all(|i| *i > 0.0));
 //! ```
 
-use crate::mesh::{IDENTITY, Mesh, MeshDefect, rot_x, rot_y, rot_z};
+use crate::mesh::{IDENTITY, Mesh, MeshDefect, rot_y, rot_z};
 use dexforge_mjcf::{
     Body, Freejoint, Geom, Inertial, Material as MjMaterial, Mesh as MjMesh, Mjcf, Site,
 };
@@ -90,15 +90,35 @@ pub const DENIM: Material = Material {
     rgba: [0.2, 0.3, 0.55, 1.0],
 };
 
+/// How a part reaches MuJoCo: as its own primitive where it is one (cheap, exact collisions),
+/// otherwise as a convex mesh.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Shape {
+    /// The part's mesh (convex).
+    Mesh,
+    /// A box with these half sizes, at the part's pose.
+    Box([f64; 3]),
+    /// A cylinder of this radius and half length along the part's z axis, at its pose.
+    Cylinder(f64, f64),
+    /// A capsule of this radius and cylinder half length along the part's z axis.
+    Capsule(f64, f64),
+}
+
 /// One convex solid part of an asset.
 #[derive(Clone, Debug)]
 pub struct Part {
     /// Part name, unique in the asset (geom `<asset>_<part>`).
     pub name: String,
-    /// The convex solid, in asset coordinates.
+    /// The convex solid, in asset coordinates (used for mass properties, checks and STL).
     pub mesh: Mesh,
     /// Its material.
     pub material: Material,
+    /// How the part is handed to MuJoCo.
+    pub shape: Shape,
+    /// Centre of a primitive shape, in asset coordinates.
+    pub pos: [f64; 3],
+    /// Orientation of a primitive shape (row-major rotation).
+    pub rot: [[f64; 3]; 3],
 }
 
 /// A generated asset.
@@ -114,6 +134,9 @@ pub struct Asset {
     pub free: bool,
     /// The parameters it was built with.
     pub params: Vec<(String, f64)>,
+    /// Contact stiffness (MuJoCo solref: time constant, damping ratio) of its geoms, when
+    /// stiffer than MuJoCo's default is needed (thin, light tools gripped by fingers).
+    pub solref: Option<[f64; 2]>,
 }
 
 /// An asset the library can build, with its parameters and their defaults.
@@ -283,22 +306,33 @@ impl Asset {
         }
         let mut materials: Vec<Material> = Vec::new();
         for p in &self.parts {
-            let mesh_name = format!("{}_{}", self.name, p.name);
-            let file = format!("{mesh_name}.stl");
-            m.add_file(&file, p.mesh.to_stl());
-            // Explicit unit scale: scenes that hold the Adroit hand default meshes to mm.
-            m.asset()
-                .add(MjMesh::file(&mesh_name, &file).scale([1.0; 3]));
+            let geom_name = format!("{}_{}", self.name, p.name);
             if !materials.contains(&p.material) {
                 materials.push(p.material);
             }
             let mat = format!("{}_{}", self.name, p.material.name);
-            body = body.add(
-                Geom::mesh(&mesh_name)
-                    .name(&mesh_name)
-                    .material(&mat)
-                    .condim(4),
-            );
+            let geom = match p.shape {
+                Shape::Mesh => {
+                    let file = format!("{geom_name}.stl");
+                    m.add_file(&file, p.mesh.to_stl());
+                    // Explicit unit scale: scenes that hold the Adroit hand default meshes to mm.
+                    m.asset()
+                        .add(MjMesh::file(&geom_name, &file).scale([1.0; 3]));
+                    Geom::mesh(&geom_name)
+                }
+                Shape::Box(half) => Geom::cuboid(half).pos(p.pos).quat(mat_to_quat(p.rot)),
+                Shape::Cylinder(r, half) => {
+                    Geom::cylinder(r, half).pos(p.pos).quat(mat_to_quat(p.rot))
+                }
+                Shape::Capsule(r, half) => {
+                    Geom::capsule(r, half).pos(p.pos).quat(mat_to_quat(p.rot))
+                }
+            };
+            let geom = geom.name(&geom_name).material(&mat).condim(3);
+            body = body.add(match self.solref {
+                Some(r) => geom.solref(r),
+                None => geom,
+            });
         }
         for mat in materials {
             m.asset().add(
@@ -337,26 +371,152 @@ impl Asset {
     }
 }
 
+/// A convex mesh part.
 fn part(name: &str, mesh: Mesh, material: Material) -> Part {
     Part {
         name: name.into(),
         mesh,
         material,
+        shape: Shape::Mesh,
+        pos: [0.0; 3],
+        rot: IDENTITY,
     }
 }
 
-/// A ring (hollow cylinder wall) as `k` convex segments.
+/// A box part with half sizes `half` centred at `pos`, rotated by `rot`.
+fn boxed(
+    name: &str,
+    half: [f64; 3],
+    pos: [f64; 3],
+    rot: [[f64; 3]; 3],
+    material: Material,
+) -> Part {
+    let mesh = Mesh::cuboid(half).transformed(rot, pos);
+    Part {
+        name: name.into(),
+        mesh,
+        material,
+        shape: Shape::Box(half),
+        pos,
+        rot,
+    }
+}
+
+/// An axis-aligned box part.
+fn block(name: &str, half: [f64; 3], pos: [f64; 3], material: Material) -> Part {
+    boxed(name, half, pos, IDENTITY, material)
+}
+
+/// A cylinder part of radius `r` whose axis runs from `pos` (the base centre) along the
+/// rotated z axis for `length`.
+fn cyl(
+    name: &str,
+    r: f64,
+    length: f64,
+    pos: [f64; 3],
+    rot: [[f64; 3]; 3],
+    material: Material,
+) -> Part {
+    let mesh = Mesh::cylinder(r, 0.0, length, SEG).transformed(rot, pos);
+    let axis = [rot[0][2], rot[1][2], rot[2][2]];
+    let centre = [
+        pos[0] + axis[0] * length / 2.0,
+        pos[1] + axis[1] * length / 2.0,
+        pos[2] + axis[2] * length / 2.0,
+    ];
+    Part {
+        name: name.into(),
+        mesh,
+        material,
+        shape: Shape::Cylinder(r, length / 2.0),
+        pos: centre,
+        rot,
+    }
+}
+
+/// A capsule part of radius `r` whose cylinder runs from `pos` along the rotated z axis for
+/// `length` (the rounded ends extend `r` beyond).
+fn capsule(
+    name: &str,
+    r: f64,
+    length: f64,
+    pos: [f64; 3],
+    rot: [[f64; 3]; 3],
+    material: Material,
+) -> Part {
+    let mesh = Mesh::capsule(r, 0.0, length, SEG).transformed(rot, pos);
+    let axis = [rot[0][2], rot[1][2], rot[2][2]];
+    let centre = [
+        pos[0] + axis[0] * length / 2.0,
+        pos[1] + axis[1] * length / 2.0,
+        pos[2] + axis[2] * length / 2.0,
+    ];
+    Part {
+        name: name.into(),
+        mesh,
+        material,
+        shape: Shape::Capsule(r, length / 2.0),
+        pos: centre,
+        rot,
+    }
+}
+
+/// A ring (hollow cylinder wall) as `k` boxes around the axis, each as wide as the wall and
+/// as long as its share of the mid-circle; one box is centred on the +x axis.
 fn ring(prefix: &str, r_in: f64, r_out: f64, z0: f64, z1: f64, k: usize, m: Material) -> Vec<Part> {
+    let r_mid = 0.5 * (r_in + r_out);
+    let half = [
+        0.5 * (r_out - r_in),
+        r_mid * (std::f64::consts::PI / k as f64).tan(),
+        0.5 * (z1 - z0),
+    ];
     (0..k)
         .map(|i| {
-            let (a0, a1) = (TAU * i as f64 / k as f64, TAU * (i + 1) as f64 / k as f64);
-            part(
-                &format!("{prefix}{i}"),
-                Mesh::ring_segment(r_in, r_out, a0, a1, z0, z1),
-                m,
-            )
+            let a = TAU * i as f64 / k as f64;
+            let pos = [r_mid * a.cos(), r_mid * a.sin(), 0.5 * (z0 + z1)];
+            boxed(&format!("{prefix}{i}"), half, pos, rot_z(a), m)
         })
         .collect()
+}
+
+/// Quaternion (w, x, y, z) of a rotation matrix.
+fn mat_to_quat(m: [[f64; 3]; 3]) -> [f64; 4] {
+    let t = m[0][0] + m[1][1] + m[2][2];
+    let q = if t > 0.0 {
+        let s = 0.5 / (t + 1.0).sqrt();
+        [
+            0.25 / s,
+            (m[2][1] - m[1][2]) * s,
+            (m[0][2] - m[2][0]) * s,
+            (m[1][0] - m[0][1]) * s,
+        ]
+    } else if m[0][0] > m[1][1] && m[0][0] > m[2][2] {
+        let s = 2.0 * (1.0 + m[0][0] - m[1][1] - m[2][2]).sqrt();
+        [
+            (m[2][1] - m[1][2]) / s,
+            0.25 * s,
+            (m[0][1] + m[1][0]) / s,
+            (m[0][2] + m[2][0]) / s,
+        ]
+    } else if m[1][1] > m[2][2] {
+        let s = 2.0 * (1.0 + m[1][1] - m[0][0] - m[2][2]).sqrt();
+        [
+            (m[0][2] - m[2][0]) / s,
+            (m[0][1] + m[1][0]) / s,
+            0.25 * s,
+            (m[1][2] + m[2][1]) / s,
+        ]
+    } else {
+        let s = 2.0 * (1.0 + m[2][2] - m[0][0] - m[1][1]).sqrt();
+        [
+            (m[1][0] - m[0][1]) / s,
+            (m[0][2] + m[2][0]) / s,
+            (m[1][2] + m[2][1]) / s,
+            0.25 * s,
+        ]
+    };
+    let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+    q.map(|x| x / n)
 }
 
 fn asset(name: &str, p: &P, free: bool, parts: Vec<Part>, sites: Vec<(&str, [f64; 3])>) -> Asset {
@@ -366,6 +526,7 @@ fn asset(name: &str, p: &P, free: bool, parts: Vec<Part>, sites: Vec<(&str, [f64
         sites: sites.into_iter().map(|(n, s)| (n.to_string(), s)).collect(),
         free,
         params: p.values.clone(),
+        solref: None,
     }
 }
 
@@ -374,12 +535,15 @@ const SEG: usize = 24;
 fn pan(p: &P) -> Asset {
     let (r, depth, wall) = (p.get("radius"), p.get("depth"), p.get("wall"));
     let (len, hr) = (p.get("handle_length"), p.get("handle_thickness"));
-    let mut parts = vec![part("bottom", Mesh::cylinder(r, 0.0, wall, SEG), STEEL)];
-    parts.extend(ring("wall", r - wall, r, wall, depth, 12, STEEL));
+    let mut parts = vec![cyl("bottom", r, wall, [0.0; 3], IDENTITY, STEEL)];
+    parts.extend(ring("wall", r - wall, r, wall, depth, 16, STEEL));
     let hz = depth - hr;
-    let handle =
-        Mesh::cuboid([len / 2.0, hr, hr * 0.6]).translated([r + len / 2.0 - wall, 0.0, hz]);
-    parts.push(part("handle", handle, PLASTIC));
+    parts.push(block(
+        "handle",
+        [len / 2.0, hr, hr * 0.6],
+        [r + len / 2.0 - wall, 0.0, hz],
+        PLASTIC,
+    ));
     asset(
         "pan",
         p,
@@ -395,12 +559,8 @@ fn pan(p: &P) -> Asset {
 fn stove(p: &P) -> Asset {
     let (half, h, pr) = (p.get("half_width"), p.get("height"), p.get("plate_radius"));
     let parts = vec![
-        part(
-            "body",
-            Mesh::cuboid([half, half, h / 2.0]).translated([0.0, 0.0, h / 2.0]),
-            HOUSING,
-        ),
-        part("plate", Mesh::cylinder(pr, h, h + 0.004, SEG), GLASS),
+        block("body", [half, half, h / 2.0], [0.0, 0.0, h / 2.0], HOUSING),
+        cyl("plate", pr, 0.004, [0.0, 0.0, h], IDENTITY, GLASS),
     ];
     asset(
         "stove",
@@ -413,8 +573,8 @@ fn stove(p: &P) -> Asset {
 
 fn cup(p: &P) -> Asset {
     let (r, h, wall) = (p.get("radius"), p.get("height"), p.get("wall"));
-    let mut parts = vec![part("bottom", Mesh::cylinder(r, 0.0, wall, SEG), CERAMIC)];
-    parts.extend(ring("wall", r - wall, r, wall, h, 12, CERAMIC));
+    let mut parts = vec![cyl("bottom", r, wall, [0.0; 3], IDENTITY, CERAMIC)];
+    parts.extend(ring("wall", r - wall, r, wall, h, 8, CERAMIC));
     asset("cup", p, true, parts, vec![("cup_mouth", [0.0, 0.0, h])])
 }
 
@@ -423,23 +583,17 @@ fn brush(p: &P) -> Asset {
     let (fl, bl) = (p.get("ferrule_length"), p.get("bristle_length"));
     let (bw, bt) = (p.get("bristle_width"), p.get("bristle_thickness"));
     let parts = vec![
-        part("handle", Mesh::cylinder(r, 0.0, len, 16), WOOD),
-        part(
-            "ferrule",
-            Mesh::cylinder(r * 1.3, len, len + fl, 16),
-            ALUMINIUM,
-        ),
-        part(
+        // Capsules: MuJoCo collides them analytically, which keeps a light, thin tool stable.
+        capsule("handle", r, len - 2.0 * r, [0.0, 0.0, r], IDENTITY, WOOD),
+        capsule("ferrule", r * 1.3, fl, [0.0, 0.0, len], IDENTITY, ALUMINIUM),
+        block(
             "tip",
-            Mesh::cuboid([bw / 2.0, bt / 2.0, bl / 2.0]).translated([
-                0.0,
-                0.0,
-                len + fl + bl / 2.0,
-            ]),
+            [bw / 2.0, bt / 2.0, bl / 2.0],
+            [0.0, 0.0, len + fl + bl / 2.0],
             BRISTLE,
         ),
     ];
-    asset(
+    let mut a = asset(
         "brush",
         p,
         true,
@@ -448,7 +602,11 @@ fn brush(p: &P) -> Asset {
             ("brush_handle", [0.0, 0.0, len * 0.45]),
             ("brush_tip", [0.0, 0.0, len + fl + bl]),
         ],
-    )
+    );
+    // Fingers closing on a thin, 50 g handle would sink into MuJoCo's default soft contact
+    // and squeeze the brush out: stiffer contacts (time constant 5 ms, 2.5 physics steps).
+    a.solref = Some([0.005, 1.0]);
+    a
 }
 
 fn board(p: &P) -> Asset {
@@ -456,47 +614,27 @@ fn board(p: &P) -> Asset {
     let lift = p.get("lift");
     let zc = lift + h / 2.0;
     // The board stands upright, its front face towards -y (towards the hand).
+    let (xl, xr) = (-w / 2.0 + 0.03, w / 2.0 - 0.03);
     let parts = vec![
-        part(
-            "panel",
-            Mesh::cuboid([w / 2.0, t / 2.0, h / 2.0]).translated([0.0, 0.0, zc]),
-            WOOD,
-        ),
-        part(
+        block("panel", [w / 2.0, t / 2.0, h / 2.0], [0.0, 0.0, zc], WOOD),
+        block(
             "front",
-            Mesh::cuboid([w / 2.0 - 0.005, 0.001, h / 2.0 - 0.005]).translated([
-                0.0,
-                -t / 2.0 - 0.001,
-                zc,
-            ]),
+            [w / 2.0 - 0.005, 0.001, h / 2.0 - 0.005],
+            [0.0, -t / 2.0 - 0.001, zc],
             CANVAS,
         ),
-        part(
-            "foot_left",
-            Mesh::cuboid([0.02, 0.08, 0.01]).translated([-w / 2.0 + 0.03, 0.0, 0.01]),
-            WOOD,
-        ),
-        part(
-            "foot_right",
-            Mesh::cuboid([0.02, 0.08, 0.01]).translated([w / 2.0 - 0.03, 0.0, 0.01]),
-            WOOD,
-        ),
-        part(
+        block("foot_left", [0.02, 0.08, 0.01], [xl, 0.0, 0.01], WOOD),
+        block("foot_right", [0.02, 0.08, 0.01], [xr, 0.0, 0.01], WOOD),
+        block(
             "post_left",
-            Mesh::cuboid([0.01, 0.01, lift / 2.0]).translated([
-                -w / 2.0 + 0.03,
-                t / 2.0 + 0.011,
-                lift / 2.0 + 0.02,
-            ]),
+            [0.01, 0.01, lift / 2.0],
+            [xl, t / 2.0 + 0.011, lift / 2.0 + 0.02],
             WOOD,
         ),
-        part(
+        block(
             "post_right",
-            Mesh::cuboid([0.01, 0.01, lift / 2.0]).translated([
-                w / 2.0 - 0.03,
-                t / 2.0 + 0.011,
-                lift / 2.0 + 0.02,
-            ]),
+            [0.01, 0.01, lift / 2.0],
+            [xr, t / 2.0 + 0.011, lift / 2.0 + 0.02],
             WOOD,
         ),
     ];
@@ -516,40 +654,39 @@ fn drill(p: &P) -> Asset {
     let base_h = 0.035;
     let grip_top = base_h + gh;
     let body_z = grip_top + hh / 2.0;
+    let along_x = rot_y(FRAC_PI_2);
     // Bit axis along +x; the grip hangs below the rear of the housing onto a battery base.
     let parts = vec![
-        part(
+        block(
             "battery",
-            Mesh::cuboid([0.05, 0.04, base_h / 2.0]).translated([-0.02, 0.0, base_h / 2.0]),
+            [0.05, 0.04, base_h / 2.0],
+            [-0.02, 0.0, base_h / 2.0],
             PLASTIC,
         ),
-        part(
+        block(
             "grip",
-            Mesh::cuboid([0.022, 0.02, gh / 2.0]).translated([-0.02, 0.0, base_h + gh / 2.0]),
+            [0.022, 0.02, gh / 2.0],
+            [-0.02, 0.0, base_h + gh / 2.0],
             HOUSING,
         ),
-        part(
+        block(
             "trigger",
-            Mesh::cuboid([0.008, 0.008, 0.012]).translated([0.008, 0.0, grip_top - 0.016]),
+            [0.008, 0.008, 0.012],
+            [0.008, 0.0, grip_top - 0.016],
             PLASTIC,
         ),
-        part(
+        block(
             "body",
-            Mesh::cuboid([l / 2.0, 0.03, hh / 2.0]).translated([l / 2.0 - 0.06, 0.0, body_z]),
+            [l / 2.0, 0.03, hh / 2.0],
+            [l / 2.0 - 0.06, 0.0, body_z],
             HOUSING,
         ),
         part(
             "chuck",
-            Mesh::frustum(0.02, 0.014, 0.0, 0.04, 16)
-                .transformed(rot_y(FRAC_PI_2), [l - 0.06, 0.0, body_z]),
+            Mesh::frustum(0.02, 0.014, 0.0, 0.04, 16).transformed(along_x, [l - 0.06, 0.0, body_z]),
             ALUMINIUM,
         ),
-        part(
-            "bit",
-            Mesh::cylinder(0.003, 0.0, bit, 8)
-                .transformed(rot_y(FRAC_PI_2), [l - 0.02, 0.0, body_z]),
-            STEEL,
-        ),
+        cyl("bit", 0.003, bit, [l - 0.02, 0.0, body_z], along_x, STEEL),
     ];
     asset(
         "drill",
@@ -580,19 +717,22 @@ fn iron(p: &P) -> Asset {
     let parts = vec![
         part("soleplate", Mesh::prism(&outline, 0.0, t), ALUMINIUM),
         part("body", Mesh::prism(&body_outline, t, t + 0.04), HOUSING),
-        part(
+        block(
             "post_rear",
-            Mesh::cuboid([0.01, 0.012, 0.02]).translated([-l * 0.35, 0.0, t + 0.06]),
+            [0.01, 0.012, 0.02],
+            [-l * 0.35, 0.0, t + 0.06],
             PLASTIC,
         ),
-        part(
+        block(
             "post_front",
-            Mesh::cuboid([0.01, 0.012, 0.02]).translated([l * 0.15, 0.0, t + 0.06]),
+            [0.01, 0.012, 0.02],
+            [l * 0.15, 0.0, t + 0.06],
             PLASTIC,
         ),
-        part(
+        block(
             "handle",
-            Mesh::cuboid([l * 0.3, 0.014, 0.012]).translated([-l * 0.1, 0.0, hz]),
+            [l * 0.3, 0.014, 0.012],
+            [-l * 0.1, 0.0, hz],
             PLASTIC,
         ),
     ];
@@ -615,15 +755,26 @@ fn pants(p: &P) -> Asset {
     let (leg_l, leg_w, t) = (p.get("leg_length"), p.get("leg_width"), p.get("thickness"));
     let waist_w = 2.0 * leg_w + 0.02;
     // Lying flat, waist at +y, legs towards -y; the right leg is the one at +x.
-    let waist =
-        Mesh::cuboid([waist_w / 2.0, 0.06, t / 2.0]).translated([0.0, leg_l / 2.0 + 0.06, t / 2.0]);
-    let leg =
-        |x: f64| Mesh::cuboid([leg_w / 2.0, leg_l / 2.0, t / 2.0]).translated([x, 0.0, t / 2.0]);
     let xr = leg_w / 2.0 + 0.01;
     let parts = vec![
-        part("waist", waist, DENIM),
-        part("leg_left", leg(-xr), DENIM),
-        part("leg_right", leg(xr), DENIM),
+        block(
+            "waist",
+            [waist_w / 2.0, 0.06, t / 2.0],
+            [0.0, leg_l / 2.0 + 0.06, t / 2.0],
+            DENIM,
+        ),
+        block(
+            "leg_left",
+            [leg_w / 2.0, leg_l / 2.0, t / 2.0],
+            [-xr, 0.0, t / 2.0],
+            DENIM,
+        ),
+        block(
+            "leg_right",
+            [leg_w / 2.0, leg_l / 2.0, t / 2.0],
+            [xr, 0.0, t / 2.0],
+            DENIM,
+        ),
     ];
     let sites: Vec<(String, [f64; 3])> = (0..LEG_MARKERS)
         .map(|k| {
@@ -637,6 +788,7 @@ fn pants(p: &P) -> Asset {
         sites,
         free: false,
         params: p.values.clone(),
+        solref: None,
     }
 }
 
@@ -646,21 +798,23 @@ fn table(p: &P) -> Asset {
         p.get("top_thickness"),
         p.get("leg_length"),
     );
-    let mut parts = vec![part(
+    let mut parts = vec![block(
         "top",
-        Mesh::cuboid([half, half, t / 2.0]).translated([0.0, 0.0, -t / 2.0]),
+        [half, half, t / 2.0],
+        [0.0, 0.0, -t / 2.0],
         WOOD,
     )];
     for (i, (x, y)) in [(1.0, 1.0), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)]
         .iter()
         .enumerate()
     {
-        let m = Mesh::cuboid([0.03, 0.03, leg / 2.0]).translated([
-            x * (half - 0.05),
-            y * (half - 0.05),
-            -t - leg / 2.0,
-        ]);
-        parts.push(part(&format!("leg{i}"), m, WOOD));
+        let pos = [x * (half - 0.05), y * (half - 0.05), -t - leg / 2.0];
+        parts.push(block(
+            &format!("leg{i}"),
+            [0.03, 0.03, leg / 2.0],
+            pos,
+            WOOD,
+        ));
     }
     asset(
         "table",
@@ -670,12 +824,6 @@ fn table(p: &P) -> Asset {
         vec![("table_top", [0.0, 0.0, 0.0])],
     )
 }
-
-// Keep rotation helpers referenced for asset authors building new parts.
-#[allow(dead_code)]
-const _ROTATIONS: [fn(f64) -> [[f64; 3]; 3]; 3] = [rot_x, rot_y, rot_z];
-#[allow(dead_code)]
-const _IDENTITY: [[f64; 3]; 3] = IDENTITY;
 
 static KINDS: [AssetKind; 9] = [
     AssetKind {
@@ -708,9 +856,13 @@ static KINDS: [AssetKind; 9] = [
         name: "cup",
         summary: "cup that holds the paint brush",
         params: &[
-            ("radius", 0.04, "outer radius (m)"),
+            (
+                "radius",
+                0.027,
+                "outer radius (m); a narrow brush jar, so the brush leans little",
+            ),
             ("height", 0.1, "height (m)"),
-            ("wall", 0.005, "wall thickness (m)"),
+            ("wall", 0.004, "wall thickness (m)"),
         ],
         build: cup,
     },
@@ -719,7 +871,7 @@ static KINDS: [AssetKind; 9] = [
         summary: "paint brush: handle, ferrule, bristle head",
         params: &[
             ("handle_length", 0.16, "handle length (m)"),
-            ("handle_radius", 0.006, "handle radius (m)"),
+            ("handle_radius", 0.008, "handle radius (m)"),
             ("ferrule_length", 0.02, "ferrule length (m)"),
             ("bristle_length", 0.025, "bristle length (m)"),
             ("bristle_width", 0.022, "bristle head width (m)"),
@@ -789,12 +941,51 @@ static KINDS: [AssetKind; 9] = [
 mod tests {
     use super::*;
 
+    fn dexforge_mjcf_quat_to_mat(q: [f64; 4]) -> [[f64; 3]; 3] {
+        let [w, x, y, z] = q;
+        [
+            [
+                1.0 - 2.0 * (y * y + z * z),
+                2.0 * (x * y - w * z),
+                2.0 * (x * z + w * y),
+            ],
+            [
+                2.0 * (x * y + w * z),
+                1.0 - 2.0 * (x * x + z * z),
+                2.0 * (y * z - w * x),
+            ],
+            [
+                2.0 * (x * z - w * y),
+                2.0 * (y * z + w * x),
+                1.0 - 2.0 * (x * x + y * y),
+            ],
+        ]
+    }
+
     #[test]
     fn every_asset_builds_checks_and_compiles_alone() {
         for k in list() {
             let a = build(k.name, &[]).unwrap();
             for p in &a.parts {
                 p.mesh.check().unwrap();
+                if let Shape::Box(h) = p.shape {
+                    let want = 8.0 * h[0] * h[1] * h[2];
+                    assert!(
+                        (p.mesh.volume() - want).abs() < 1e-12,
+                        "{}: mesh and primitive agree",
+                        p.name
+                    );
+                }
+            }
+            // Primitive poses survive the quaternion conversion.
+            for p in a.parts.iter().filter(|p| p.shape != Shape::Mesh) {
+                let q = mat_to_quat(p.rot);
+                let back = dexforge_mjcf_quat_to_mat(q);
+                for r in 0..3 {
+                    for c in 0..3 {
+                        assert!((back[r][c] - p.rot[r][c]).abs() < 1e-12);
+                    }
+                }
             }
             let (mass, _, inertia, _) = a.mass_properties();
             assert!(mass > 0.0, "{}", k.name);

@@ -161,6 +161,7 @@ impl Env {
             qacc_warmstart: Some(self.slot.data.qacc_warmstart().to_vec()),
             noise_state: (self.slot.noise_sigma > 0.0).then(|| self.slot.noise.state()),
             task_memory: self.slot.memory.clone(),
+
             scene,
         }
     }
@@ -168,7 +169,8 @@ impl Env {
     /// Restores an episode state; the episode counters restart.
     pub fn set_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
         let (nq, nv) = (self.slot.data.qpos().len(), self.slot.data.qvel().len());
-        let bad = |what: String| EnvError::BadState(format!("{}: {what}", self.spec().name));
+        let task = self.spec().name;
+        let bad = |what: String| EnvError::BadState(format!("{task}: {what}"));
         if state.qpos.len() != nq || state.qvel.len() != nv {
             return Err(bad(format!(
                 "qpos/qvel have {}/{} values, the scene needs {nq}/{nv}",
@@ -222,6 +224,7 @@ impl Env {
         self.slot.steps = 0;
         self.slot.goal_steps = 0;
         self.slot.memory = state.task_memory.clone();
+
         if let Some(n) = state.noise_state {
             self.slot.noise = Rng::from_state(n);
         }

@@ -172,7 +172,9 @@ impl Slot {
         self.apply(shared, physics);
         // SAFETY: the data was made for a model of identical layout; both pointers are live.
         unsafe { mj_resetData(physics.ffi(), self.data.ffi_mut()) };
-        shared.task.initial_qpos(rng, self.data.qpos_mut());
+        shared
+            .task
+            .initial_qpos(rng, &self.params, self.data.qpos_mut());
         unsafe { mj_forward(physics.ffi(), self.data.ffi_mut()) };
         self.steps = 0;
         self.goal_steps = 0;

@@ -95,8 +95,9 @@ pub trait TaskLogic: Send + Sync {
     /// Draws values for every state key, in order.
     fn randomise(&self, rng: &mut Rng) -> Vec<Vec<f64>>;
     /// Sets the initial joint positions of an episode (tool poses); `qpos` holds the
-    /// model's defaults. Draws from the same stream as [`TaskLogic::randomise`], after it.
-    fn initial_qpos(&self, _rng: &mut Rng, _qpos: &mut [f64]) {}
+    /// model's defaults and `params` the scene values [`TaskLogic::randomise`] drew. Draws
+    /// from the same stream, after it.
+    fn initial_qpos(&self, _rng: &mut Rng, _params: &[Vec<f64>], _qpos: &mut [f64]) {}
     /// Writes the observation vector (length `spec().obs_dim`).
     fn observe(&self, data: &Data, out: &mut [f64]);
     /// The per-step goal's sub-conditions; the goal is achieved when all hold.

@@ -613,6 +613,7 @@ fn attrs(kind: Kind) -> &'static [(&'static str, AttrType)] {
             ("invdiscrete", ENABLE),
             ("multiccd", ENABLE),
             ("island", ENABLE),
+            ("sleep", ENABLE),
         ],
         K::Size => &[
             ("njmax", Int),

@@ -195,8 +195,17 @@ pub fn run(args: BenchArgs) -> Result<(), String> {
                         Ok(())
                     },
                 )?;
+                // Only the DAPG tasks have a gymnasium-robotics counterpart.
+                let has_reference = dexforge::assets::ADROIT_REFERENCE_SCENES
+                    .iter()
+                    .any(|(t, _)| *t == task);
+                let python = if has_reference {
+                    args.python.clone()
+                } else {
+                    None
+                };
                 let r = reference(
-                    &args.python,
+                    &python,
                     &[
                         "step".into(),
                         task.into(),

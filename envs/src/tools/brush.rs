@@ -1,16 +1,28 @@
 //! Brush: take the paint brush out of the cup and stroke it onto the board. Per-step goal: a
 //! contact between the brush-tip geom and the board's front-face geom, with the palm site
 //! within [`super::PALM_NEAR_HANDLE`] m of the brush-handle site. Episode success: the goal
-//! holds on at least 10 steps.
+//! holds on at least 10 steps. The cup is heavy and stays where it stands (a fixture, its
+//! pose randomised at reset); the brush rests in it, leaning on the rim.
 
 use super::pan::asset_err;
 use super::{ACTION_NOISE, CAMERAS, Common, HORIZON, OBS_DIM, PALM_NEAR_HANDLE, jitter};
 use crate::EnvError;
 use crate::rng::Rng;
-use crate::task::{Condition, Data, StateKey, TaskLogic, TaskSpec, id};
+use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_assets::tools;
 use dexforge_mjcf::Mjcf;
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
+
+const STATE_KEYS: &[StateKey] = &[
+    StateKey {
+        key: "cup_pos",
+        target: Target::BodyPos("cup"),
+    },
+    StateKey {
+        key: "cup_quat",
+        target: Target::BodyQuat("cup"),
+    },
+];
 
 /// Nominal cup position (xy); the brush rests in it.
 pub const CUP_XY: [f64; 2] = [-0.12, -0.05];
@@ -46,15 +58,16 @@ pub fn resting_pose(cup: &tools::Asset, brush: &tools::Asset) -> (f64, [f64; 3])
     let r = p(brush, "handle_radius");
     let r_in = r_cup - wall;
     let gap = 0.0005;
-    // Origin (base centre) for a lean `t`: the base's lowest corner just above the floor and
-    // its -x corner just off the wall.
-    let origin = |t: f64| [-r_in + r * t.cos() + gap, 0.0, wall + r * t.sin() + gap];
-    // Distance from the rim point to the handle's axis minus the handle radius.
+    // The handle is a capsule: its bottom sphere (centre r above the brush origin) sits in
+    // the corner of floor and wall at -x, whatever the lean.
+    let c0 = [-r_in + r + gap, 0.0, wall + r + gap];
+    let origin = |t: f64| [c0[0] - r * t.sin(), 0.0, c0[2] - r * t.cos()];
+    // Signed distance from the rim point at +x to the handle's axis (positive while the rim
+    // is still beside the handle), minus the handle radius.
     let clearance = |t: f64| {
-        let o = origin(t);
         let a = [t.sin(), 0.0, t.cos()];
-        let v = [r_in - o[0], 0.0, h - o[2]];
-        (v[0] * a[2] - v[2] * a[0]).abs() - r
+        let v = [r_in - c0[0], 0.0, h - c0[2]];
+        v[0] * a[2] - v[2] * a[0] - r
     };
     // The largest lean that still clears the rim (clearance falls as the lean grows): the
     // brush then rests on it.
@@ -77,7 +90,8 @@ pub fn scene() -> Result<Mjcf, EnvError> {
     board
         .add_to(&mut m, [BOARD_XY[0], BOARD_XY[1], 0.0], 0.0)
         .map_err(asset_err)?;
-    let cup = tools::build("cup", &[]).map_err(asset_err)?;
+    let mut cup = tools::build("cup", &[]).map_err(asset_err)?;
+    cup.free = false;
     cup.add_to(&mut m, [CUP_XY[0], CUP_XY[1], 0.0], 0.0)
         .map_err(asset_err)?;
     let brush = tools::build("brush", &[]).map_err(asset_err)?;
@@ -98,7 +112,6 @@ pub struct Brush {
     face: usize,
     tip_geom: usize,
     front_geom: usize,
-    cup_free: usize,
     brush_free: usize,
     /// The brush's resting pose in the cup's frame: lean and origin.
     rest: (f64, [f64; 3]),
@@ -114,7 +127,6 @@ impl Brush {
             face: id(model, MjtObjBase::mjOBJ_SITE, "board_face")?,
             tip_geom: id(model, MjtObjBase::mjOBJ_GEOM, "brush_tip")?,
             front_geom: id(model, MjtObjBase::mjOBJ_GEOM, "board_front")?,
-            cup_free: super::free_adr(model, "cup_free")?,
             brush_free: super::free_adr(model, "brush_free")?,
             rest: resting_pose(&cup, &brush),
         })
@@ -135,17 +147,22 @@ impl TaskLogic for Brush {
     }
 
     fn state_keys(&self) -> &'static [StateKey] {
-        &[]
+        STATE_KEYS
     }
 
-    fn randomise(&self, _rng: &mut Rng) -> Vec<Vec<f64>> {
-        Vec::new()
-    }
-
-    /// The cup (with the brush resting in it) moves and turns as one.
-    fn initial_qpos(&self, rng: &mut Rng, qpos: &mut [f64]) {
+    /// The cup's pose: position jittered in xy, yaw jittered.
+    fn randomise(&self, rng: &mut Rng) -> Vec<Vec<f64>> {
         let (xy, yaw) = jitter(rng, CUP_XY, 0.0);
-        super::set_free(qpos, self.cup_free, [xy[0], xy[1], 0.0], yaw);
+        vec![
+            vec![xy[0], xy[1], 0.0],
+            vec![(yaw / 2.0).cos(), 0.0, 0.0, (yaw / 2.0).sin()],
+        ]
+    }
+
+    /// The brush rests in the cup wherever the cup stands.
+    fn initial_qpos(&self, _rng: &mut Rng, params: &[Vec<f64>], qpos: &mut [f64]) {
+        let xy = [params[0][0], params[0][1]];
+        let yaw = 2.0 * params[1][3].atan2(params[1][0]);
         let (lean, o) = self.rest;
         let (s, c) = yaw.sin_cos();
         let pos = [

@@ -69,10 +69,18 @@ pub(crate) const ARM: [ArmJoint; 6] = [
     },
 ];
 
-/// Position-servo stiffness of the base slides (N/m) and hinges (N m/rad).
-pub const SLIDE_KP: f64 = 2000.0;
-/// Position-servo stiffness of the base hinges (N m / rad).
-pub const HINGE_KP: f64 = 300.0;
+/// Position-servo stiffness of the base slides (N/m).
+pub const SLIDE_KP: f64 = 800.0;
+/// Velocity gain of the base slides (N s/m): near critical damping of the ~5 kg hand.
+pub const SLIDE_KV: f64 = 120.0;
+/// Force limit of the base slides (N), the push of a person's arm.
+pub const SLIDE_FORCE: f64 = 150.0;
+/// Position-servo stiffness of the base hinges (N m/rad).
+pub const HINGE_KP: f64 = 150.0;
+/// Velocity gain of the base hinges (N m s/rad).
+pub const HINGE_KV: f64 = 10.0;
+/// Torque limit of the base hinges (N m).
+pub const HINGE_FORCE: f64 = 30.0;
 
 /// Where the forearm's base sits (world), as in the DAPG relocate scene but higher.
 const FOREARM_POS: [f64; 3] = [0.0, -0.7, 0.3];
@@ -119,12 +127,22 @@ pub(crate) fn base_scene(model: &str) -> Result<Mjcf> {
     m.worldbody()
         .add(scene::forearm(FOREARM_POS, [-1.57, 0.0, 3.14], &ARM));
     for j in &ARM {
-        let kp = if j.slide { SLIDE_KP } else { HINGE_KP };
-        m.actuator()
-            .add(Actuator::position(&format!("A_{}", j.name), j.name, kp).ctrlrange(j.range));
+        let (kp, kv, f) = if j.slide {
+            (SLIDE_KP, SLIDE_KV, SLIDE_FORCE)
+        } else {
+            (HINGE_KP, HINGE_KV, HINGE_FORCE)
+        };
+        m.actuator().add(
+            Actuator::position(&format!("A_{}", j.name), j.name, kp)
+                .ctrlrange(j.range)
+                .forcerange([-f, f])
+                .attr("kv", kv)?,
+        );
     }
     scene::attach_hand(&mut m)?;
     crate::dapg::bake_hand_gains(&mut m)?;
+    // MuJoCo's island sleeping would make resting tools nearly free, but its state is not
+    // all in mjData's saved state (restored episodes then diverge), so it stays off.
     // The hand and forearm are carried as by an arm: gravity-compensated.
     let hand_bodies: Vec<String> = m
         .find(Kind::Body, "forearm")

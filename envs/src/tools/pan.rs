@@ -86,7 +86,7 @@ impl TaskLogic for Pan {
         Vec::new()
     }
 
-    fn initial_qpos(&self, rng: &mut Rng, qpos: &mut [f64]) {
+    fn initial_qpos(&self, rng: &mut Rng, _params: &[Vec<f64>], qpos: &mut [f64]) {
         let (xy, yaw) = jitter(rng, PAN_XY, PAN_YAW);
         set_free(qpos, self.free, [xy[0], xy[1], 0.0], yaw);
     }
