@@ -304,3 +304,24 @@ fn iron_rule_counts_distinct_markers_passed_while_grasped() {
     let (ok, why) = visit(&mut env, 5, true);
     assert!(ok && why[1].2 == 3.0, "the third marker: {why:?}");
 }
+
+#[test]
+fn random_flailing_never_makes_a_tool_task_diverge() {
+    let mut rng = dexforge_envs::rng::Rng::new(1);
+    for (task, _, _) in TASKS {
+        let mut env = Env::new(task).unwrap();
+        for ep in 0..3 {
+            env.reset(ep);
+            for _ in 0..750 {
+                let a: Vec<f64> = (0..30).map(|_| rng.uniform(-1.0, 1.0)).collect();
+                let s = env.step(&a).unwrap();
+                assert!(
+                    !s.info.terminated,
+                    "{task} episode {ep}: {:?}",
+                    s.info.divergence
+                );
+                assert!(s.obs.iter().all(|x| x.is_finite()));
+            }
+        }
+    }
+}

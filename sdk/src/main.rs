@@ -111,6 +111,23 @@ enum Command {
         #[arg(long = "param", value_parser = parse_param)]
         params: Vec<(String, f64)>,
     },
+    /// Convex decomposition of a mesh (binary STL) into convex hulls, written as STL files.
+    Decompose {
+        /// The mesh to decompose.
+        mesh: PathBuf,
+        /// Output folder (hull_000.stl, ...).
+        #[arg(long)]
+        out: PathBuf,
+        /// vhacd (parry3d, fast) or coacd (CoACD's library; `scripts/setup.sh --coacd`).
+        #[arg(long, default_value = "vhacd")]
+        method: String,
+        /// V-HACD voxel resolution.
+        #[arg(long, default_value_t = 64)]
+        resolution: u32,
+        /// CoACD concavity threshold.
+        #[arg(long, default_value_t = 0.05)]
+        threshold: f64,
+    },
     /// Render every tool task from its three cameras into one image (rows: pan, brush,
     /// drill, iron; columns: left, right, top).
     ContactSheet {
@@ -230,6 +247,35 @@ fn run(command: Command) -> Result<(), String> {
             params,
         } => asset(name, list, out, params)?,
         Command::ContactSheet { out, size, seed } => contact_sheet(&out, size, seed)?,
+        Command::Decompose {
+            mesh,
+            out,
+            method,
+            resolution,
+            threshold,
+        } => {
+            use dexforge::assets::{decompose, mesh::Mesh};
+            let bytes = std::fs::read(&mesh).map_err(|e| format!("{}: {e}", mesh.display()))?;
+            let m = Mesh::from_stl(&bytes).map_err(|e| format!("{}: {e}", mesh.display()))?;
+            let hulls = match method.as_str() {
+                "vhacd" => decompose::vhacd(&m, resolution),
+                "coacd" => {
+                    decompose::coacd(&m, threshold, &decompose::coacd_library()).map_err(s)?
+                }
+                other => return Err(format!("unknown method '{other}'; use vhacd or coacd")),
+            };
+            std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+            for (i, h) in hulls.iter().enumerate() {
+                let p = out.join(format!("hull_{i:03}.stl"));
+                std::fs::write(&p, h.to_stl()).map_err(|e| format!("{}: {e}", p.display()))?;
+            }
+            println!(
+                "{}: {} convex hulls ({method}) -> {}",
+                mesh.display(),
+                hulls.len(),
+                out.display()
+            );
+        }
     }
     Ok(())
 }

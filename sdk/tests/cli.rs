@@ -240,3 +240,53 @@ fn replay_reproduces_a_recorded_episode_and_rejects_bad_files() {
     assert!(err.contains("demo.json") && err.contains("line 1"), "{err}");
     assert!(!err.contains("panicked"));
 }
+
+#[test]
+fn asset_lists_writes_and_rejects_bad_parameters() {
+    let (code, out, _) = dexforge(&["asset", "--list"]);
+    assert_eq!(code, 0);
+    for name in [
+        "pan", "stove", "cup", "brush", "board", "drill", "iron", "pants", "table",
+    ] {
+        assert!(out.lines().any(|l| l.starts_with(name)), "{name}: {out}");
+    }
+    let dir = tmp("asset");
+    let (code, out, err) = dexforge(&[
+        "asset",
+        "iron",
+        "--out",
+        dir.to_str().unwrap(),
+        "--param",
+        "length=0.28",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("iron_bottom") && out.contains("kg"), "{out}");
+    let xml = dir.join("iron.xml");
+    let (code, out, err) = dexforge(&["validate", xml.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("nq=7"), "{out}");
+    let (code, _, err) = dexforge(&[
+        "asset",
+        "iron",
+        "--out",
+        dir.to_str().unwrap(),
+        "--param",
+        "lenght=0.28",
+    ]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("no parameter 'lenght'") && err.contains("length"),
+        "{err}"
+    );
+    // The soleplate mesh (a convex prism) decomposes into convex hulls.
+    let stl = dir.join("assets").join("iron_soleplate.stl");
+    let (code, out, err) = dexforge(&[
+        "decompose",
+        stl.to_str().unwrap(),
+        "--out",
+        dir.join("hulls").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("convex hulls"), "{out}");
+    assert!(dir.join("hulls").join("hull_000.stl").is_file());
+}

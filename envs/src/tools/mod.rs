@@ -25,6 +25,8 @@ pub const YAW_JITTER: f64 = 30.0 * std::f64::consts::PI / 180.0;
 pub const HORIZON: usize = 750;
 /// Default action noise (normalised units).
 pub const ACTION_NOISE: f64 = 0.05;
+/// Ratio of frictional to normal contact impedance (MuJoCo `impratio`).
+pub const IMPRATIO: f64 = 10.0;
 /// Cameras of every tool task.
 pub const CAMERAS: &[&str] = &["left", "right", "top"];
 
@@ -141,8 +143,15 @@ pub(crate) fn base_scene(model: &str) -> Result<Mjcf> {
     }
     scene::attach_hand(&mut m)?;
     crate::dapg::bake_hand_gains(&mut m)?;
-    // MuJoCo's island sleeping would make resting tools nearly free, but its state is not
-    // all in mjData's saved state (restored episodes then diverge), so it stays off.
+    // Friction for grasping tools: elliptic cones with impratio 10 (MuJoCo's recommended
+    // setting against slip in grasps) instead of the DAPG scenes' 20 no-slip iterations, which
+    // cost a quarter of every step once tools rest on the table with 3-4 contacts each.
+    // (MuJoCo's island sleeping would also save that cost, but its state is not all in
+    // mjData's saved state, so restored episodes would not replay exactly; it stays off.)
+    let option = m.section(Kind::Option);
+    option.set("cone", "elliptic")?;
+    option.set("impratio", IMPRATIO)?;
+    option.set("noslip_iterations", 0)?;
     // The hand and forearm are carried as by an arm: gravity-compensated.
     let hand_bodies: Vec<String> = m
         .find(Kind::Body, "forearm")
