@@ -1,4 +1,10 @@
-//! Human hand keypoints and their conventions, the input side of retargeting.
+//! Retargeting human hand motion onto robot hands.
+//!
+//! - [`keypoints`]: 21-keypoint sequences (MediaPipe/OpenPose order) from `.npy`, `.csv`, `.json`.
+//! - [`kinematics`]: a robot hand's joint tree from a compiled MuJoCo model (MJCF) or a URDF,
+//!   with forward kinematics and analytic Jacobians of link and site frames.
+//! - [`vector`]: vector retargeting (Huber loss on robot-vs-human vectors, joint limits as
+//!   bounds, warm start, smoothness term, low-pass filter).
 //!
 //! Hand-pose estimators emit 21 keypoints in the MediaPipe/OpenPose order (wrist, then four
 //! joints per finger from thumb to little finger). MANO-based pipelines use another order;
@@ -8,6 +14,10 @@
 //! use dexforge_retarget::{Finger, keypoint_index};
 //! assert_eq!(keypoint_index(Finger::Index, 3), 8); // index fingertip
 //! ```
+
+pub mod keypoints;
+pub mod kinematics;
+pub mod vector;
 
 /// Number of hand keypoints in the MediaPipe/OpenPose convention.
 pub const NUM_KEYPOINTS: usize = 21;

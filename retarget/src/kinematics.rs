@@ -1,0 +1,436 @@
+//! Kinematics of a robot hand: a tree of links and 1-DoF joints, with forward kinematics and
+//! analytic Jacobians of link and site frames.
+//!
+//! Two front ends build the same [`Kinematics`]: a compiled MuJoCo model (so an MJCF hand gets
+//! exactly MuJoCo's conventions and defaults) and a URDF file (via `urdf-rs`).
+
+use dexforge_mjcf::mujoco_rs::prelude as mj;
+use std::collections::HashMap;
+
+/// A rigid transform: rotation (row-major) and translation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pose {
+    /// Rotation.
+    pub rot: [[f64; 3]; 3],
+    /// Translation.
+    pub pos: [f64; 3],
+}
+
+impl Pose {
+    /// The identity.
+    pub const IDENTITY: Pose = Pose {
+        rot: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        pos: [0.0; 3],
+    };
+
+    /// A pose from a position and a unit quaternion (w, x, y, z).
+    pub fn from_quat(pos: [f64; 3], q: [f64; 4]) -> Pose {
+        let [w, x, y, z] = q;
+        Pose {
+            rot: [
+                [
+                    1.0 - 2.0 * (y * y + z * z),
+                    2.0 * (x * y - w * z),
+                    2.0 * (x * z + w * y),
+                ],
+                [
+                    2.0 * (x * y + w * z),
+                    1.0 - 2.0 * (x * x + z * z),
+                    2.0 * (y * z - w * x),
+                ],
+                [
+                    2.0 * (x * z - w * y),
+                    2.0 * (y * z + w * x),
+                    1.0 - 2.0 * (x * x + y * y),
+                ],
+            ],
+            pos,
+        }
+    }
+
+    /// A pose from a position and roll-pitch-yaw (URDF: R = Rz(yaw) Ry(pitch) Rx(roll)).
+    pub fn from_rpy(pos: [f64; 3], rpy: [f64; 3]) -> Pose {
+        let (sr, cr) = rpy[0].sin_cos();
+        let (sp, cp) = rpy[1].sin_cos();
+        let (sy, cy) = rpy[2].sin_cos();
+        Pose {
+            rot: [
+                [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                [-sp, cp * sr, cp * cr],
+            ],
+            pos,
+        }
+    }
+
+    /// Rotation by `angle` about unit `axis` through point `at`.
+    pub fn about(axis: [f64; 3], angle: f64, at: [f64; 3]) -> Pose {
+        let (s, c) = angle.sin_cos();
+        let [x, y, z] = axis;
+        let t = 1.0 - c;
+        let rot = [
+            [c + x * x * t, x * y * t - z * s, x * z * t + y * s],
+            [y * x * t + z * s, c + y * y * t, y * z * t - x * s],
+            [z * x * t - y * s, z * y * t + x * s, c + z * z * t],
+        ];
+        // p -> R (p - at) + at
+        let ra = mul_vec(&rot, at);
+        Pose {
+            rot,
+            pos: [at[0] - ra[0], at[1] - ra[1], at[2] - ra[2]],
+        }
+    }
+
+    /// `self` then `other` (other expressed in self's frame).
+    pub fn then(&self, other: &Pose) -> Pose {
+        let mut rot = [[0.0; 3]; 3];
+        for (r, row) in rot.iter_mut().enumerate() {
+            for (c, x) in row.iter_mut().enumerate() {
+                *x = (0..3).map(|k| self.rot[r][k] * other.rot[k][c]).sum();
+            }
+        }
+        let p = mul_vec(&self.rot, other.pos);
+        Pose {
+            rot,
+            pos: [p[0] + self.pos[0], p[1] + self.pos[1], p[2] + self.pos[2]],
+        }
+    }
+
+    /// A point of this frame in the parent frame.
+    pub fn apply(&self, p: [f64; 3]) -> [f64; 3] {
+        let r = mul_vec(&self.rot, p);
+        [r[0] + self.pos[0], r[1] + self.pos[1], r[2] + self.pos[2]]
+    }
+}
+
+fn mul_vec(m: &[[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|r| m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2])
+}
+
+/// A joint's motion.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JointKind {
+    /// Rotation about the axis.
+    Hinge,
+    /// Translation along the axis.
+    Slide,
+}
+
+/// A 1-DoF joint, expressed in the frame of the link it moves.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Joint {
+    /// Name.
+    pub name: String,
+    /// Hinge or slide.
+    pub kind: JointKind,
+    /// Unit axis in the link frame.
+    pub axis: [f64; 3],
+    /// Anchor point in the link frame (hinges rotate about it).
+    pub anchor: [f64; 3],
+    /// Lower and upper limit.
+    pub range: [f64; 2],
+}
+
+/// A link of the tree.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Link {
+    /// Name.
+    pub name: String,
+    /// Parent link (None for the root).
+    pub parent: Option<usize>,
+    /// Pose in the parent's frame at zero joint values.
+    pub offset: Pose,
+    /// Joints moving this link relative to its parent, applied in order.
+    pub joints: Vec<usize>,
+}
+
+/// A hand's kinematic tree, with named frames (sites) on links.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Kinematics {
+    /// Links; parents come before children.
+    pub links: Vec<Link>,
+    /// Joints; the joint vector q is in this order.
+    pub joints: Vec<Joint>,
+    /// Named frames: link and pose in it (links are frames too, at identity).
+    pub frames: HashMap<String, (usize, Pose)>,
+}
+
+/// Why a kinematic model could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum KinematicsError {
+    /// A joint type that has no single degree of freedom.
+    #[error(
+        "joint '{0}': only hinge/revolute and slide/prismatic joints are supported (found {1})"
+    )]
+    Unsupported(String, String),
+    /// A URDF problem.
+    #[error("{0}")]
+    Urdf(String),
+    /// A name the model lacks.
+    #[error("no link or site named '{0}'")]
+    UnknownFrame(String),
+}
+
+impl Kinematics {
+    /// Number of joints.
+    pub fn dof(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// The index of joint `name`.
+    pub fn joint_index(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+
+    /// The frame `name` (a link or site): link index and offset.
+    pub fn frame(&self, name: &str) -> Result<(usize, Pose), KinematicsError> {
+        self.frames
+            .get(name)
+            .copied()
+            .ok_or_else(|| KinematicsError::UnknownFrame(name.into()))
+    }
+
+    /// World poses of every link for joint values `q`.
+    pub fn forward(&self, q: &[f64]) -> Vec<Pose> {
+        let mut out: Vec<Pose> = Vec::with_capacity(self.links.len());
+        for l in &self.links {
+            let mut x = match l.parent {
+                Some(p) => out[p].then(&l.offset),
+                None => l.offset,
+            };
+            for &j in &l.joints {
+                let jt = &self.joints[j];
+                let motion = match jt.kind {
+                    JointKind::Hinge => Pose::about(jt.axis, q[j], jt.anchor),
+                    JointKind::Slide => Pose {
+                        rot: Pose::IDENTITY.rot,
+                        pos: [jt.axis[0] * q[j], jt.axis[1] * q[j], jt.axis[2] * q[j]],
+                    },
+                };
+                x = x.then(&motion);
+            }
+            out.push(x);
+        }
+        out
+    }
+
+    /// World position of frame `(link, offset)` given link poses from [`Kinematics::forward`].
+    pub fn position(&self, poses: &[Pose], frame: (usize, Pose)) -> [f64; 3] {
+        poses[frame.0].apply(frame.1.pos)
+    }
+
+    /// The 3 x dof position Jacobian (row-major) of a point fixed to `link` at world position
+    /// `point`, given link poses from [`Kinematics::forward`] at `q`.
+    pub fn jacobian(
+        &self,
+        poses: &[Pose],
+        q: &[f64],
+        link: usize,
+        point: [f64; 3],
+    ) -> Vec<[f64; 3]> {
+        let mut jac = vec![[0.0; 3]; self.dof()];
+        let mut l = Some(link);
+        while let Some(i) = l {
+            let link = &self.links[i];
+            // Frame of the link before each of its joints: rebuild them in order.
+            let mut x = match link.parent {
+                Some(p) => poses[p].then(&link.offset),
+                None => link.offset,
+            };
+            for &j in &link.joints {
+                let jt = &self.joints[j];
+                let axis = mul_vec(&x.rot, jt.axis);
+                match jt.kind {
+                    JointKind::Hinge => {
+                        let a = x.apply(jt.anchor);
+                        let r = [point[0] - a[0], point[1] - a[1], point[2] - a[2]];
+                        jac[j] = [
+                            axis[1] * r[2] - axis[2] * r[1],
+                            axis[2] * r[0] - axis[0] * r[2],
+                            axis[0] * r[1] - axis[1] * r[0],
+                        ];
+                        x = x.then(&Pose::about(jt.axis, q[j], jt.anchor));
+                    }
+                    JointKind::Slide => {
+                        jac[j] = axis;
+                        x = x.then(&Pose {
+                            rot: Pose::IDENTITY.rot,
+                            pos: jt.axis.map(|c| c * q[j]),
+                        });
+                    }
+                }
+            }
+            l = link.parent;
+        }
+        jac
+    }
+
+    /// The tree of a compiled MuJoCo model below body `root` (the root's own pose is the
+    /// origin), with every body and site as a frame.
+    pub fn from_mujoco(model: &mj::MjModel, root: &str) -> Result<Kinematics, KinematicsError> {
+        use mj::MjtObjBase as O;
+        let f = model.ffi();
+        let nbody = f.nbody as usize;
+        let root_id = model
+            .name_to_id(O::mjOBJ_BODY, root)
+            .ok_or_else(|| KinematicsError::UnknownFrame(root.into()))?;
+        let parent = model.body_parentid();
+        // Bodies of the subtree, in MuJoCo's order (parents first).
+        let mut inside = vec![false; nbody];
+        let mut index = vec![usize::MAX; nbody];
+        let mut k = Kinematics {
+            links: Vec::new(),
+            joints: Vec::new(),
+            frames: HashMap::new(),
+        };
+        for b in root_id..nbody {
+            let p = parent[b] as usize;
+            if b != root_id && !inside[p] {
+                continue;
+            }
+            inside[b] = true;
+            index[b] = k.links.len();
+            let name = model.id_to_name(O::mjOBJ_BODY, b).unwrap_or("").to_string();
+            let offset = if b == root_id {
+                Pose::IDENTITY
+            } else {
+                Pose::from_quat(model.body_pos()[b], model.body_quat()[b])
+            };
+            let mut joints = Vec::new();
+            let (start, num) = (model.body_jntadr()[b], model.body_jntnum()[b]);
+            for j in start.max(0) as usize..(start.max(0) + num) as usize {
+                let jname = model
+                    .id_to_name(O::mjOBJ_JOINT, j)
+                    .unwrap_or("")
+                    .to_string();
+                let kind = match model.jnt_type()[j] {
+                    mj::MjtJoint::mjJNT_HINGE => JointKind::Hinge,
+                    mj::MjtJoint::mjJNT_SLIDE => JointKind::Slide,
+                    other => return Err(KinematicsError::Unsupported(jname, format!("{other:?}"))),
+                };
+                let range = if model.jnt_limited()[j] {
+                    model.jnt_range()[j]
+                } else {
+                    [f64::MIN, f64::MAX]
+                };
+                joints.push(k.joints.len());
+                k.joints.push(Joint {
+                    name: jname,
+                    kind,
+                    axis: model.jnt_axis()[j],
+                    anchor: model.jnt_pos()[j],
+                    range,
+                });
+            }
+            let link = k.links.len();
+            k.links.push(Link {
+                name: name.clone(),
+                parent: (b != root_id).then(|| index[p]),
+                offset,
+                joints,
+            });
+            k.frames.insert(name, (link, Pose::IDENTITY));
+        }
+        for s in 0..f.nsite as usize {
+            let b = model.site_bodyid()[s] as usize;
+            if inside[b] {
+                let name = model.id_to_name(O::mjOBJ_SITE, s).unwrap_or("").to_string();
+                k.frames.insert(
+                    name,
+                    (
+                        index[b],
+                        Pose::from_quat(model.site_pos()[s], model.site_quat()[s]),
+                    ),
+                );
+            }
+        }
+        Ok(k)
+    }
+
+    /// The tree of a URDF robot (revolute, continuous and prismatic joints move; fixed joints
+    /// join links rigidly).
+    pub fn from_urdf(robot: &urdf_rs::Robot) -> Result<Kinematics, KinematicsError> {
+        let mut k = Kinematics {
+            links: Vec::new(),
+            joints: Vec::new(),
+            frames: HashMap::new(),
+        };
+        let child_of: HashMap<&str, &urdf_rs::Joint> = robot
+            .joints
+            .iter()
+            .map(|j| (j.child.link.as_str(), j))
+            .collect();
+        let roots: Vec<&str> = robot
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .filter(|n| !child_of.contains_key(n))
+            .collect();
+        if roots.len() != 1 {
+            return Err(KinematicsError::Urdf(format!(
+                "expected one root link, found {}: {roots:?}",
+                roots.len()
+            )));
+        }
+        // Breadth-first from the root so parents come first.
+        let mut queue = std::collections::VecDeque::from([(roots[0].to_string(), None::<usize>)]);
+        while let Some((name, parent)) = queue.pop_front() {
+            let link = k.links.len();
+            let (offset, joints) = match child_of.get(name.as_str()) {
+                None => (Pose::IDENTITY, Vec::new()),
+                Some(j) => {
+                    let o = &j.origin;
+                    let offset = Pose::from_rpy(
+                        [o.xyz[0], o.xyz[1], o.xyz[2]],
+                        [o.rpy[0], o.rpy[1], o.rpy[2]],
+                    );
+                    let axis = [j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]];
+                    let n = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
+                        .sqrt()
+                        .max(1e-12);
+                    let axis = axis.map(|a| a / n);
+                    let range = [j.limit.lower, j.limit.upper];
+                    let kind = match j.joint_type {
+                        urdf_rs::JointType::Revolute => Some((JointKind::Hinge, range)),
+                        urdf_rs::JointType::Continuous => {
+                            Some((JointKind::Hinge, [f64::MIN, f64::MAX]))
+                        }
+                        urdf_rs::JointType::Prismatic => Some((JointKind::Slide, range)),
+                        urdf_rs::JointType::Fixed => None,
+                        ref other => {
+                            return Err(KinematicsError::Unsupported(
+                                j.name.clone(),
+                                format!("{other:?}"),
+                            ));
+                        }
+                    };
+                    let joints = match kind {
+                        Some((kind, range)) => {
+                            k.joints.push(Joint {
+                                name: j.name.clone(),
+                                kind,
+                                axis,
+                                anchor: [0.0; 3],
+                                range,
+                            });
+                            vec![k.joints.len() - 1]
+                        }
+                        None => Vec::new(),
+                    };
+                    (offset, joints)
+                }
+            };
+            k.links.push(Link {
+                name: name.clone(),
+                parent,
+                offset,
+                joints,
+            });
+            k.frames.insert(name.clone(), (link, Pose::IDENTITY));
+            for j in robot.joints.iter().filter(|j| j.parent.link == name) {
+                queue.push_back((j.child.link.clone(), Some(link)));
+            }
+        }
+        Ok(k)
+    }
+}

@@ -1,0 +1,342 @@
+//! Vector retargeting: find robot joint values whose origin-to-task frame vectors match scaled
+//! human keypoint vectors, under a Huber (smooth-L1) loss, within joint limits.
+//!
+//! Loss for joint values q (what [`VectorRetargeter::retarget`] minimises and reports):
+//!
+//! ```text
+//! L(q) = mean_i smoothL1(|e_i(q)|, delta) + norm_delta * |q - q_prev|^2
+//! e_i(q) = (p_task_i(q) - p_origin_i(q)) - scaling * (h_task_i - h_origin_i)
+//! smoothL1(d, b) = 0.5 d^2 / b if d < b, else d - 0.5 b
+//! ```
+//!
+//! Solved by projected, damped Gauss-Newton with the Huber weights re-computed each iteration,
+//! warm-started from the previous frame; joint limits are box constraints.
+
+use crate::kinematics::{Kinematics, Pose};
+
+/// What to match.
+#[derive(Clone, Debug)]
+pub struct VectorConfig {
+    /// Robot frames (links or sites) at the start of each vector.
+    pub origin_frames: Vec<String>,
+    /// Robot frames at the end of each vector.
+    pub task_frames: Vec<String>,
+    /// Human keypoint indices (origin, task) of each vector.
+    pub human_pairs: Vec<(usize, usize)>,
+    /// Human-to-robot scale.
+    pub scaling: f64,
+    /// Huber threshold (m).
+    pub huber_delta: f64,
+    /// Weight of the smoothness term.
+    pub norm_delta: f64,
+    /// Output low-pass filter: y <- y + alpha (x - y); 1 disables it.
+    pub low_pass_alpha: f64,
+}
+
+/// Per-frame diagnostics.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameReport {
+    /// The loss minimised (see the module docs), at the solution.
+    pub loss: f64,
+    /// Per-vector error |e_i| in millimetres.
+    pub vector_error_mm: Vec<f64>,
+    /// Joints within 1e-3 of a limit at the solution.
+    pub at_limits: Vec<String>,
+    /// Solver iterations used.
+    pub iterations: usize,
+}
+
+/// A retargeter for one robot hand and one set of vectors.
+pub struct VectorRetargeter {
+    kin: Kinematics,
+    origins: Vec<(usize, Pose)>,
+    tasks: Vec<(usize, Pose)>,
+    cfg: VectorConfig,
+    q_prev: Vec<f64>,
+    filtered: Option<Vec<f64>>,
+}
+
+/// Why a retargeter could not be set up or run.
+#[derive(Debug, thiserror::Error)]
+pub enum RetargetError {
+    /// A frame name not in the robot.
+    #[error(transparent)]
+    Kinematics(#[from] crate::kinematics::KinematicsError),
+    /// Inconsistent configuration.
+    #[error("{0}")]
+    Config(String),
+    /// A keypoint that is not finite.
+    #[error("keypoint {index} is not finite ({value:?})")]
+    BadKeypoint {
+        /// The keypoint.
+        index: usize,
+        /// Its value.
+        value: [f64; 3],
+    },
+}
+
+fn huber(d: f64, b: f64) -> f64 {
+    if d < b { 0.5 * d * d / b } else { d - 0.5 * b }
+}
+
+impl VectorRetargeter {
+    /// A retargeter; the first frame starts from the joint-range midpoints.
+    pub fn new(kin: Kinematics, cfg: VectorConfig) -> Result<Self, RetargetError> {
+        let n = cfg.origin_frames.len();
+        if cfg.task_frames.len() != n || cfg.human_pairs.len() != n {
+            return Err(RetargetError::Config(format!(
+                "{} origin frames, {} task frames and {} human pairs: they must match",
+                n,
+                cfg.task_frames.len(),
+                cfg.human_pairs.len()
+            )));
+        }
+        let origins = cfg
+            .origin_frames
+            .iter()
+            .map(|f| kin.frame(f))
+            .collect::<Result<_, _>>()?;
+        let tasks = cfg
+            .task_frames
+            .iter()
+            .map(|f| kin.frame(f))
+            .collect::<Result<_, _>>()?;
+        let q_prev = kin
+            .joints
+            .iter()
+            .map(|j| {
+                if j.range[0] > f64::MIN && j.range[1] < f64::MAX {
+                    0.5 * (j.range[0] + j.range[1])
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        Ok(VectorRetargeter {
+            kin,
+            origins,
+            tasks,
+            cfg,
+            q_prev,
+            filtered: None,
+        })
+    }
+
+    /// The robot's kinematics.
+    pub fn kinematics(&self) -> &Kinematics {
+        &self.kin
+    }
+
+    /// Restarts the warm start (and the output filter) from `q`.
+    pub fn reset(&mut self, q: &[f64]) {
+        self.q_prev = q.to_vec();
+        self.filtered = None;
+    }
+
+    /// The robot vectors at `q`.
+    pub fn robot_vectors(&self, q: &[f64]) -> Vec<[f64; 3]> {
+        let poses = self.kin.forward(q);
+        self.origins
+            .iter()
+            .zip(&self.tasks)
+            .map(|(o, t)| {
+                let (a, b) = (self.kin.position(&poses, *o), self.kin.position(&poses, *t));
+                [b[0] - a[0], b[1] - a[1], b[2] - a[2]]
+            })
+            .collect()
+    }
+
+    fn targets(&self, keypoints: &[[f64; 3]]) -> Result<Vec<[f64; 3]>, RetargetError> {
+        self.cfg
+            .human_pairs
+            .iter()
+            .map(|&(o, t)| {
+                for i in [o, t] {
+                    let p = keypoints.get(i).copied().ok_or_else(|| {
+                        RetargetError::Config(format!(
+                            "keypoint {i} asked for, {} given",
+                            keypoints.len()
+                        ))
+                    })?;
+                    if !p.iter().all(|x| x.is_finite()) {
+                        return Err(RetargetError::BadKeypoint { index: i, value: p });
+                    }
+                }
+                let (a, b) = (keypoints[o], keypoints[t]);
+                Ok(std::array::from_fn(|k| self.cfg.scaling * (b[k] - a[k])))
+            })
+            .collect()
+    }
+
+    fn loss(&self, q: &[f64], targets: &[[f64; 3]]) -> f64 {
+        let v = self.robot_vectors(q);
+        let n = v.len().max(1) as f64;
+        let fit: f64 = v
+            .iter()
+            .zip(targets)
+            .map(|(r, t)| {
+                huber(
+                    ((r[0] - t[0]).powi(2) + (r[1] - t[1]).powi(2) + (r[2] - t[2]).powi(2)).sqrt(),
+                    self.cfg.huber_delta,
+                )
+            })
+            .sum::<f64>()
+            / n;
+        let smooth: f64 = q
+            .iter()
+            .zip(&self.q_prev)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum();
+        fit + self.cfg.norm_delta * smooth
+    }
+
+    /// Retargets one frame of keypoints; returns the joint values (low-pass filtered when
+    /// configured) and the frame's diagnostics.
+    pub fn retarget(
+        &mut self,
+        keypoints: &[[f64; 3]],
+    ) -> Result<(Vec<f64>, FrameReport), RetargetError> {
+        let targets = self.targets(keypoints)?;
+        let n = self.kin.dof();
+        let nv = targets.len().max(1) as f64;
+        let (b, lam) = (self.cfg.huber_delta, self.cfg.norm_delta);
+        let mut q = self.q_prev.clone();
+        let mut f = self.loss(&q, &targets);
+        let mut mu = 1e-4;
+        let mut iterations = 0;
+        for _ in 0..100 {
+            iterations += 1;
+            let poses = self.kin.forward(&q);
+            // Normal equations of the Huber-weighted least squares plus the smoothness term.
+            let mut h = vec![0.0; n * n];
+            let mut g = vec![0.0; n];
+            for ((o, t), tgt) in self.origins.iter().zip(&self.tasks).zip(&targets) {
+                let (pa, pb) = (self.kin.position(&poses, *o), self.kin.position(&poses, *t));
+                let e: [f64; 3] = std::array::from_fn(|k| (pb[k] - pa[k]) - tgt[k]);
+                let d = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+                // d/de of smoothL1(|e|): e / b inside the threshold, e / |e| outside.
+                let w = if d < b { 1.0 / b } else { 1.0 / d.max(1e-12) } / nv;
+                let ja = self.kin.jacobian(&poses, &q, o.0, pa);
+                let jb = self.kin.jacobian(&poses, &q, t.0, pb);
+                let jd: Vec<[f64; 3]> = ja
+                    .iter()
+                    .zip(&jb)
+                    .map(|(a, c)| [c[0] - a[0], c[1] - a[1], c[2] - a[2]])
+                    .collect();
+                for r in 0..n {
+                    g[r] += w * (jd[r][0] * e[0] + jd[r][1] * e[1] + jd[r][2] * e[2]);
+                    for c in r..n {
+                        h[r * n + c] +=
+                            w * (jd[r][0] * jd[c][0] + jd[r][1] * jd[c][1] + jd[r][2] * jd[c][2]);
+                    }
+                }
+            }
+            for r in 0..n {
+                g[r] += 2.0 * lam * (q[r] - self.q_prev[r]);
+                h[r * n + r] += 2.0 * lam;
+                for c in 0..r {
+                    h[r * n + c] = h[c * n + r];
+                }
+            }
+            // Damped step, projected onto the joint limits; accept if the loss falls.
+            let mut improved = false;
+            for _ in 0..8 {
+                let mut a = h.clone();
+                for r in 0..n {
+                    a[r * n + r] += mu * (1.0 + h[r * n + r]);
+                }
+                let Some(step) = solve_spd(&a, &g, n) else {
+                    mu *= 10.0;
+                    continue;
+                };
+                let cand: Vec<f64> = q
+                    .iter()
+                    .zip(&step)
+                    .zip(&self.kin.joints)
+                    .map(|((x, s), j)| (x - s).clamp(j.range[0], j.range[1]))
+                    .collect();
+                let fc = self.loss(&cand, &targets);
+                if fc < f {
+                    let gain = f - fc;
+                    q = cand;
+                    f = fc;
+                    mu = (mu * 0.3).max(1e-9);
+                    improved = gain > 1e-12 * f.max(1e-12);
+                    break;
+                }
+                mu *= 10.0;
+            }
+            if !improved {
+                break;
+            }
+        }
+        let vector_error_mm = self
+            .robot_vectors(&q)
+            .iter()
+            .zip(&targets)
+            .map(|(r, t)| {
+                1e3 * ((r[0] - t[0]).powi(2) + (r[1] - t[1]).powi(2) + (r[2] - t[2]).powi(2)).sqrt()
+            })
+            .collect();
+        let at_limits = self
+            .kin
+            .joints
+            .iter()
+            .zip(&q)
+            .filter(|(j, x)| (**x - j.range[0]).abs() < 1e-3 || (j.range[1] - **x).abs() < 1e-3)
+            .map(|(j, _)| j.name.clone())
+            .collect();
+        self.q_prev = q.clone();
+        let out = match &mut self.filtered {
+            Some(y) if self.cfg.low_pass_alpha < 1.0 => {
+                for (yi, xi) in y.iter_mut().zip(&q) {
+                    *yi += self.cfg.low_pass_alpha * (xi - *yi);
+                }
+                y.clone()
+            }
+            _ => {
+                self.filtered = Some(q.clone());
+                q
+            }
+        };
+        Ok((
+            out,
+            FrameReport {
+                loss: f,
+                vector_error_mm,
+                at_limits,
+                iterations,
+            },
+        ))
+    }
+}
+
+/// Solves the symmetric positive definite system `a x = b` (Cholesky); None if not SPD.
+fn solve_spd(a: &[f64], b: &[f64], n: usize) -> Option<Vec<f64>> {
+    let mut l = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..=i {
+            let mut s = a[i * n + j];
+            for k in 0..j {
+                s -= l[i * n + k] * l[j * n + k];
+            }
+            if i == j {
+                if s <= 0.0 {
+                    return None;
+                }
+                l[i * n + i] = s.sqrt();
+            } else {
+                l[i * n + j] = s / l[j * n + j];
+            }
+        }
+    }
+    let mut y = vec![0.0; n];
+    for i in 0..n {
+        y[i] = (b[i] - (0..i).map(|k| l[i * n + k] * y[k]).sum::<f64>()) / l[i * n + i];
+    }
+    let mut x = vec![0.0; n];
+    for i in (0..n).rev() {
+        x[i] = (y[i] - (i + 1..n).map(|k| l[k * n + i] * x[k]).sum::<f64>()) / l[i * n + i];
+    }
+    Some(x)
+}
