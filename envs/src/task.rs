@@ -90,10 +90,15 @@ pub type Data = MjData<Arc<MjModel>>;
 pub trait TaskLogic: Send + Sync {
     /// The task's numbers.
     fn spec(&self) -> &'static TaskSpec;
-    /// The scene quantities a reset randomises (and an episode state records).
-    fn state_keys(&self) -> &'static [StateKey];
+    /// The scene quantities a reset randomises (and an episode state records); none by
+    /// default (tasks whose randomisation is all in joint positions).
+    fn state_keys(&self) -> &'static [StateKey] {
+        &[]
+    }
     /// Draws values for every state key, in order.
-    fn randomise(&self, rng: &mut Rng) -> Vec<Vec<f64>>;
+    fn randomise(&self, _rng: &mut Rng) -> Vec<Vec<f64>> {
+        Vec::new()
+    }
     /// Sets the initial joint positions of an episode (tool poses); `qpos` holds the
     /// model's defaults and `params` the scene values [`TaskLogic::randomise`] drew. Draws
     /// from the same stream, after it.

@@ -182,6 +182,21 @@ impl Kinematics {
         self.joints.iter().position(|j| j.name == name)
     }
 
+    /// Fixes every joint not named in `names` at its value closest to zero (within its
+    /// limits), so only the named joints move.
+    pub fn freeze_except(&mut self, names: &[String]) -> Result<(), KinematicsError> {
+        if let Some(missing) = names.iter().find(|n| self.joint_index(n).is_none()) {
+            return Err(KinematicsError::UnknownFrame(format!("joint {missing}")));
+        }
+        for j in &mut self.joints {
+            if !names.contains(&j.name) {
+                let v = 0.0f64.clamp(j.range[0], j.range[1]);
+                j.range = [v, v];
+            }
+        }
+        Ok(())
+    }
+
     /// The frame `name` (a link or site): link index and offset.
     pub fn frame(&self, name: &str) -> Result<(usize, Pose), KinematicsError> {
         self.frames

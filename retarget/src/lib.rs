@@ -3,6 +3,7 @@
 //! - [`keypoints`]: 21-keypoint sequences (MediaPipe/OpenPose order) from `.npy`, `.csv`, `.json`.
 //! - [`kinematics`]: a robot hand's joint tree from a compiled MuJoCo model (MJCF) or a URDF,
 //!   with forward kinematics and analytic Jacobians of link and site frames.
+//! - [`config`]: retargeting configs in dex-retargeting's YAML schema (an Adroit config ships).
 //! - [`vector`]: vector retargeting (Huber loss on robot-vs-human vectors, joint limits as
 //!   bounds, warm start, smoothness term, low-pass filter).
 //!
@@ -15,6 +16,7 @@
 //! assert_eq!(keypoint_index(Finger::Index, 3), 8); // index fingertip
 //! ```
 
+pub mod config;
 pub mod keypoints;
 pub mod kinematics;
 pub mod vector;

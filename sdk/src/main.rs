@@ -128,6 +128,23 @@ enum Command {
         #[arg(long, default_value_t = 0.05)]
         threshold: f64,
     },
+    /// Retarget a 21-keypoint sequence (.npy/.csv/.json, MediaPipe/OpenPose order, metres, in
+    /// the hand's root frame) onto a robot hand; writes the joint trajectory as .npy
+    /// (frames x joints) and prints per-sequence diagnostics.
+    Retarget {
+        /// The keypoint file.
+        input: PathBuf,
+        /// `adroit`, or a robot description: PATH.urdf or PATH.xml (MJCF).
+        #[arg(long, default_value = "adroit")]
+        hand: String,
+        /// Retargeting config in dex-retargeting's YAML schema (default for adroit: the
+        /// shipped one).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Output trajectory (.npy).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Render every tool task from its three cameras into one image (rows: pan, brush,
     /// drill, iron; columns: left, right, top).
     ContactSheet {
@@ -247,6 +264,12 @@ fn run(command: Command) -> Result<(), String> {
             params,
         } => asset(name, list, out, params)?,
         Command::ContactSheet { out, size, seed } => contact_sheet(&out, size, seed)?,
+        Command::Retarget {
+            input,
+            hand,
+            config,
+            out,
+        } => retarget(&input, &hand, config.as_deref(), &out)?,
         Command::Decompose {
             mesh,
             out,
@@ -438,6 +461,86 @@ fn contact_sheet(out: &std::path::Path, size: usize, seed: u64) -> Result<(), St
         out.display(),
         tasks.join(", "),
         cams.join(", ")
+    );
+    Ok(())
+}
+
+fn retarget(
+    input: &std::path::Path,
+    hand: &str,
+    config: Option<&std::path::Path>,
+    out: &std::path::Path,
+) -> Result<(), String> {
+    use dexforge::retarget::{
+        config as cfg, keypoints, kinematics::Kinematics, vector::VectorRetargeter,
+    };
+    let mut kin = if hand == "adroit" {
+        let model = dexforge::assets::adroit::hand_model()
+            .and_then(|m| m.compile())
+            .map_err(s)?;
+        Kinematics::from_mujoco(&model, "wrist").map_err(s)?
+    } else if hand.ends_with(".urdf") {
+        let robot = urdf_rs::read_file(hand).map_err(|e| format!("{hand}: {e}"))?;
+        Kinematics::from_urdf(&robot).map_err(|e| format!("{hand}: {e}"))?
+    } else if hand.ends_with(".xml") {
+        let model = Mjcf::from_file(hand).and_then(|m| m.compile()).map_err(s)?;
+        let root = model
+            .id_to_name(
+                dexforge::mjcf::mujoco_rs::prelude::MjtObjBase::mjOBJ_BODY,
+                1,
+            )
+            .unwrap_or("")
+            .to_string();
+        Kinematics::from_mujoco(&model, &root).map_err(|e| format!("{hand}: {e}"))?
+    } else {
+        return Err(format!(
+            "--hand '{hand}': use adroit, a .urdf or a .xml (MJCF) file"
+        ));
+    };
+    let config = match (config, hand) {
+        (Some(c), _) => cfg::read(c).map_err(s)?,
+        (None, "adroit") => {
+            cfg::parse(cfg::ADROIT, std::path::Path::new("adroit.yml")).map_err(s)?
+        }
+        (None, _) => return Err("give --config CFG.yml for this hand".into()),
+    };
+    if let Some(names) = &config.target_joints {
+        kin.freeze_except(names).map_err(s)?;
+    }
+    let frames = keypoints::read(input).map_err(s)?;
+    let dof = kin.dof();
+    let names: Vec<String> = kin.joints.iter().map(|j| j.name.clone()).collect();
+    let mut r = VectorRetargeter::new(kin, config.vector).map_err(s)?;
+    let (mut traj, mut losses, mut times, mut worst, mut limits) =
+        (Vec::new(), Vec::new(), Vec::new(), 0.0f64, 0usize);
+    for (t, f) in frames.iter().enumerate() {
+        let start = std::time::Instant::now();
+        let (q, report) = r
+            .retarget(f)
+            .map_err(|e| format!("{}: frame {t}: {e}", input.display()))?;
+        times.push(start.elapsed().as_secs_f64() * 1e3);
+        losses.push(report.loss);
+        worst = report.vector_error_mm.iter().fold(worst, |a, b| a.max(*b));
+        limits += report.at_limits.len();
+        traj.extend(q);
+    }
+    std::fs::write(out, keypoints::npy_f64(&traj, &[frames.len(), dof]))
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    times.sort_by(f64::total_cmp);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    println!(
+        "wrote {} ({} frames x {dof} joints: {})",
+        out.display(),
+        frames.len(),
+        names.join(",")
+    );
+    println!(
+        "loss mean {:.3e}, max vector error {:.1} mm, joints at a limit {:.1} per frame, {:.3} ms per frame (p95 {:.3})",
+        mean(&losses),
+        worst,
+        limits as f64 / frames.len() as f64,
+        mean(&times),
+        times[(times.len() * 95 / 100).min(times.len() - 1)]
     );
     Ok(())
 }

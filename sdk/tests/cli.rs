@@ -290,3 +290,77 @@ fn asset_lists_writes_and_rejects_bad_parameters() {
     assert!(out.contains("convex hulls"), "{out}");
     assert!(dir.join("hulls").join("hull_000.stl").is_file());
 }
+
+#[test]
+fn retarget_writes_a_joint_trajectory_and_names_bad_frames() {
+    use dexforge::retarget::{keypoints, kinematics::Kinematics};
+    let dir = tmp("retarget");
+    // Keypoints from the Adroit hand's own kinematics, at human scale (the config's 1.2).
+    let model = dexforge::assets::adroit::hand_model()
+        .unwrap()
+        .compile()
+        .unwrap();
+    let k = Kinematics::from_mujoco(&model, "wrist").unwrap();
+    let tasks = [
+        "S_thtip", "S_fftip", "S_mftip", "S_rftip", "S_lftip", "thmiddle", "ffmiddle", "mfmiddle",
+        "rfmiddle", "lfmiddle",
+    ];
+    let human = [4usize, 8, 12, 16, 20, 2, 6, 10, 14, 18];
+    let frames: Vec<keypoints::Frame> = (0..20)
+        .map(|t| {
+            let q: Vec<f64> = k
+                .joints
+                .iter()
+                .map(|j| j.range[0] + (j.range[1] - j.range[0]) * (0.3 + 0.02 * t as f64))
+                .collect();
+            let poses = k.forward(&q);
+            let palm = k.position(&poses, k.frame("palm").unwrap());
+            let mut f = [[0.0; 3]; 21];
+            for (name, h) in tasks.iter().zip(human) {
+                let p = k.position(&poses, k.frame(name).unwrap());
+                f[h] = [0, 1, 2].map(|c| (p[c] - palm[c]) / 1.2);
+            }
+            f
+        })
+        .collect();
+    let input = dir.join("kp.npy");
+    std::fs::write(&input, keypoints::npy_bytes(&frames)).unwrap();
+    let out = dir.join("traj.npy");
+    let (code, stdout, err) = dexforge(&[
+        "retarget",
+        input.to_str().unwrap(),
+        "--hand",
+        "adroit",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        stdout.contains("20 frames x 24 joints") && stdout.contains("ms per frame"),
+        "{stdout}"
+    );
+    let bytes = std::fs::read(&out).unwrap();
+    assert!(String::from_utf8_lossy(&bytes[..128]).contains("'shape': (20, 24)"));
+
+    let mut bad = frames.clone();
+    bad[13][8][0] = f64::NAN;
+    std::fs::write(&input, keypoints::npy_bytes(&bad)).unwrap();
+    let (code, _, err) = dexforge(&[
+        "retarget",
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("frame 13, keypoint 8"), "{err}");
+    let (code, _, err) = dexforge(&[
+        "retarget",
+        input.to_str().unwrap(),
+        "--hand",
+        "robot.stl",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("use adroit"), "{err}");
+}

@@ -7,7 +7,7 @@ use super::pan::asset_err;
 use super::{ACTION_NOISE, CAMERAS, Common, HORIZON, OBS_DIM, jitter, set_free};
 use crate::EnvError;
 use crate::rng::Rng;
-use crate::task::{Condition, Data, StateKey, TaskLogic, TaskSpec, id};
+use crate::task::{Condition, Data, TaskLogic, TaskSpec, id};
 use dexforge_assets::tools;
 use dexforge_mjcf::Mjcf;
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
@@ -112,14 +112,6 @@ impl Drill {
 impl TaskLogic for Drill {
     fn spec(&self) -> &'static TaskSpec {
         &SPEC
-    }
-
-    fn state_keys(&self) -> &'static [StateKey] {
-        &[]
-    }
-
-    fn randomise(&self, _rng: &mut Rng) -> Vec<Vec<f64>> {
-        Vec::new()
     }
 
     fn initial_qpos(&self, rng: &mut Rng, _params: &[Vec<f64>], qpos: &mut [f64]) {

@@ -9,7 +9,7 @@ use super::pan::asset_err;
 use super::{ACTION_NOISE, CAMERAS, Common, HORIZON, OBS_DIM, PALM_NEAR_HANDLE, jitter, set_free};
 use crate::EnvError;
 use crate::rng::Rng;
-use crate::task::{Condition, Data, StateKey, TaskLogic, TaskSpec, id};
+use crate::task::{Condition, Data, TaskLogic, TaskSpec, id};
 use dexforge_assets::tools::{self, LEG_MARKERS};
 use dexforge_mjcf::Mjcf;
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
@@ -86,14 +86,6 @@ impl Iron {
 impl TaskLogic for Iron {
     fn spec(&self) -> &'static TaskSpec {
         &SPEC
-    }
-
-    fn state_keys(&self) -> &'static [StateKey] {
-        &[]
-    }
-
-    fn randomise(&self, _rng: &mut Rng) -> Vec<Vec<f64>> {
-        Vec::new()
     }
 
     fn initial_qpos(&self, rng: &mut Rng, _params: &[Vec<f64>], qpos: &mut [f64]) {

@@ -1,0 +1,168 @@
+//! Retargeting configs in the YAML schema of dex-retargeting (`retargeting:` with `type`,
+//! `urdf_path`, `target_joint_names`, `target_origin_link_names`, `target_task_link_names`,
+//! `target_link_human_indices`, `scaling_factor`, `low_pass_alpha`, ...), so configs users
+//! already hold work unchanged. Only the `vector` type is supported.
+
+use crate::vector::VectorConfig;
+use std::path::{Path, PathBuf};
+
+/// The config shipped for the Adroit hand.
+pub const ADROIT: &str = include_str!("../configs/adroit.yml");
+
+#[derive(serde::Deserialize)]
+struct File {
+    retargeting: Raw,
+}
+
+#[derive(serde::Deserialize)]
+struct Raw {
+    #[serde(rename = "type")]
+    kind: String,
+    #[serde(default)]
+    urdf_path: Option<String>,
+    #[serde(default)]
+    target_joint_names: Option<Vec<String>>,
+    #[serde(default)]
+    target_origin_link_names: Vec<String>,
+    #[serde(default)]
+    target_task_link_names: Vec<String>,
+    #[serde(default)]
+    target_link_human_indices: Vec<Vec<usize>>,
+    #[serde(default = "one")]
+    scaling_factor: f64,
+    #[serde(default = "alpha")]
+    low_pass_alpha: f64,
+    #[serde(default = "delta")]
+    huber_delta: f64,
+    #[serde(default = "norm", alias = "norm_delta")]
+    normal_delta: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn alpha() -> f64 {
+    0.1
+}
+fn delta() -> f64 {
+    0.02
+}
+fn norm() -> f64 {
+    4e-3
+}
+
+/// A parsed retargeting config.
+#[derive(Clone, Debug)]
+pub struct Config {
+    /// The robot description the config names (relative paths resolved against the config's
+    /// folder), if any.
+    pub urdf_path: Option<PathBuf>,
+    /// Joints to optimise (None: all).
+    pub target_joints: Option<Vec<String>>,
+    /// The vectors and solver settings.
+    pub vector: VectorConfig,
+}
+
+/// Why a config could not be used.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {message}")]
+pub struct ConfigError {
+    /// The config file.
+    pub file: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// Parses config text; `path` names it in messages and anchors `urdf_path`.
+pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
+    let err = |message: String| ConfigError {
+        file: path.display().to_string(),
+        message,
+    };
+    let f: File = serde_yaml::from_str(text).map_err(|e| err(e.to_string()))?;
+    let r = f.retargeting;
+    if r.kind != "vector" {
+        return Err(err(format!(
+            "retargeting type '{}' is not supported (only 'vector')",
+            r.kind
+        )));
+    }
+    let n = r.target_task_link_names.len();
+    if r.target_origin_link_names.len() != n {
+        return Err(err(format!(
+            "{} origin links for {} task links",
+            r.target_origin_link_names.len(),
+            n
+        )));
+    }
+    let pairs = match r.target_link_human_indices.as_slice() {
+        [o, t] if o.len() == n && t.len() == n => {
+            o.iter().copied().zip(t.iter().copied()).collect()
+        }
+        _ => {
+            return Err(err(format!(
+                "target_link_human_indices must be two rows of {n} indices"
+            )));
+        }
+    };
+    if let Some(bad) = r
+        .target_link_human_indices
+        .iter()
+        .flatten()
+        .find(|i| **i >= crate::NUM_KEYPOINTS)
+    {
+        return Err(err(format!(
+            "human keypoint index {bad} is out of range (0-20)"
+        )));
+    }
+    let dir = path.parent().unwrap_or(Path::new("."));
+    Ok(Config {
+        urdf_path: r.urdf_path.map(|u| dir.join(u)),
+        target_joints: r.target_joint_names,
+        vector: VectorConfig {
+            origin_frames: r.target_origin_link_names,
+            task_frames: r.target_task_link_names,
+            human_pairs: pairs,
+            scaling: r.scaling_factor,
+            huber_delta: r.huber_delta,
+            norm_delta: r.normal_delta,
+            low_pass_alpha: r.low_pass_alpha,
+        },
+    })
+}
+
+/// Reads a config file.
+pub fn read(path: &Path) -> Result<Config, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+        file: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    parse(&text, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_adroit_config_parses_and_bad_ones_are_explained() {
+        let c = parse(ADROIT, Path::new("adroit.yml")).unwrap();
+        assert_eq!(c.vector.task_frames.len(), 10);
+        assert_eq!(c.vector.human_pairs[0], (0, 4));
+        assert_eq!(c.vector.scaling, 1.2);
+        let e = parse("retargeting:\n  type: position\n", Path::new("p.yml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("p.yml") && e.contains("'position' is not supported"),
+            "{e}"
+        );
+        let e = parse(
+            &ADROIT.replace("[4, 8, 12, 16, 20, 2, 6, 10, 14, 18]", "[4, 8]"),
+            Path::new("a.yml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("two rows of 10"), "{e}");
+    }
+}
