@@ -151,6 +151,28 @@ pub fn read(path: &Path) -> Result<Vec<Frame>, KeypointError> {
     check(&file, frames)
 }
 
+/// Parses a little-endian float32/float64 `.npy` array: its shape and its values.
+pub fn read_npy_shaped(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f64>), String> {
+    let values = read_npy(bytes)?;
+    let header = String::from_utf8_lossy(&bytes[..bytes.len().min(256)]);
+    let shape: Vec<usize> = header
+        .split("'shape': (")
+        .nth(1)
+        .and_then(|s| s.split(')').next())
+        .ok_or("no shape in the .npy header")?
+        .split(',')
+        .filter(|s| !s.trim().is_empty())
+        .map(|s| s.trim().parse::<usize>().map_err(|e| e.to_string()))
+        .collect::<Result<_, _>>()?;
+    if shape.iter().product::<usize>() != values.len() {
+        return Err(format!(
+            "shape {shape:?} does not match {} values",
+            values.len()
+        ));
+    }
+    Ok((shape, values))
+}
+
 /// Parses a little-endian float32/float64 `.npy` array (any shape) into its values.
 fn read_npy(bytes: &[u8]) -> Result<Vec<f64>, String> {
     if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {

@@ -4,6 +4,7 @@
 //! - [`kinematics`]: a robot hand's joint tree from a compiled MuJoCo model (MJCF) or a URDF,
 //!   with forward kinematics and analytic Jacobians of link and site frames.
 //! - [`config`]: retargeting configs in dex-retargeting's YAML schema (an Adroit config ships).
+//! - [`dataset`]: demonstration datasets in Diffusion Policy's zarr replay-buffer layout.
 //! - [`vector`]: vector retargeting (Huber loss on robot-vs-human vectors, joint limits as
 //!   bounds, warm start, smoothness term, low-pass filter).
 //!
@@ -17,6 +18,7 @@
 //! ```
 
 pub mod config;
+pub mod dataset;
 pub mod keypoints;
 pub mod kinematics;
 pub mod vector;

@@ -25,6 +25,15 @@ enum QualityArg {
 }
 
 #[derive(Subcommand)]
+enum DatasetCmd {
+    /// Episodes, steps and arrays of a dataset.
+    Info {
+        /// The dataset folder (.zarr).
+        path: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
 enum Command {
     /// Parse an MJCF file, compile it with MuJoCo and print its sizes on one line.
     ///
@@ -145,6 +154,33 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Record one episode into a dataset: replay a hand trajectory (a joint trajectory .npy
+    /// from `dexforge retarget`, frames x 24 Adroit joints, or a 21-keypoint file, retargeted
+    /// first) in a task with PID joint controllers; appends actions (normalised), proprio,
+    /// state, success flags and camera frames to a zarr dataset.
+    Record {
+        /// Task name.
+        task: String,
+        /// Joint trajectory (.npy, frames x 24) or keypoints (.npy/.csv/.json).
+        input: PathBuf,
+        /// The dataset (created when missing; episodes are appended).
+        #[arg(long)]
+        out: PathBuf,
+        /// Cameras to record, comma-separated.
+        #[arg(long, value_delimiter = ',')]
+        cameras: Vec<String>,
+        /// Image size (square), pixels.
+        #[arg(long, default_value_t = 84)]
+        size: usize,
+        /// Reset seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Inspect a dataset.
+    Dataset {
+        #[command(subcommand)]
+        what: DatasetCmd,
+    },
     /// Render every tool task from its three cameras into one image (rows: pan, brush,
     /// drill, iron; columns: left, right, top).
     ContactSheet {
@@ -264,6 +300,29 @@ fn run(command: Command) -> Result<(), String> {
             params,
         } => asset(name, list, out, params)?,
         Command::ContactSheet { out, size, seed } => contact_sheet(&out, size, seed)?,
+        Command::Record {
+            task,
+            input,
+            out,
+            cameras,
+            size,
+            seed,
+        } => record(&task, &input, &out, &cameras, size, seed)?,
+        Command::Dataset {
+            what: DatasetCmd::Info { path },
+        } => {
+            let d = dexforge::retarget::dataset::Dataset::open(&path).map_err(s)?;
+            println!(
+                "{}: {} episodes, {} steps, episode ends {:?}",
+                path.display(),
+                d.episodes(),
+                d.len(),
+                d.episode_ends()
+            );
+            for (name, tail, dtype) in d.arrays() {
+                println!("  data/{name}: per step {tail:?} {dtype}");
+            }
+        }
         Command::Retarget {
             input,
             hand,
@@ -541,6 +600,204 @@ fn retarget(
         limits as f64 / frames.len() as f64,
         mean(&times),
         times[(times.len() * 95 / 100).min(times.len() - 1)]
+    );
+    Ok(())
+}
+
+/// PID gains of the recording controllers, on every hand and base joint: the controller's
+/// output is the servo's position target, `target + KP * e + KI * integral(e) - KD * qdot`.
+const PID_KP: f64 = 0.5;
+/// Integral gain (1/s).
+const PID_KI: f64 = 2.0;
+/// Derivative gain (s).
+const PID_KD: f64 = 0.01;
+
+/// One actuator of the recording controller: the joint it drives and its servo gains.
+struct Servo {
+    qadr: usize,
+    dadr: usize,
+    gain: f64,
+    bias: f64,
+    mid: f64,
+    half: f64,
+    column: Option<usize>,
+}
+
+fn read_trajectory(
+    input: &std::path::Path,
+    names: &[String],
+    hand: &dexforge::retarget::kinematics::Kinematics,
+) -> Result<Vec<Vec<f64>>, String> {
+    use dexforge::retarget::{keypoints, vector::VectorRetargeter};
+    let bytes = std::fs::read(input).map_err(|e| format!("{}: {e}", input.display()))?;
+    let shaped = keypoints::read_npy_shaped(&bytes)
+        .ok()
+        .filter(|(shape, _)| shape.len() == 2);
+    if input.extension().is_some_and(|e| e == "npy") {
+        if let Some((shape, v)) = shaped {
+            if shape[1] != names.len() {
+                return Err(format!(
+                    "{}: {} columns, the Adroit hand has {} joints",
+                    input.display(),
+                    shape[1],
+                    names.len()
+                ));
+            }
+            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                return Err(format!(
+                    "{}: frame {}, joint {} is not finite",
+                    input.display(),
+                    i / shape[1],
+                    names[i % shape[1]]
+                ));
+            }
+            return Ok(v.chunks(shape[1]).map(<[f64]>::to_vec).collect());
+        }
+    }
+    let cfg = dexforge::retarget::config::parse(
+        dexforge::retarget::config::ADROIT,
+        std::path::Path::new("adroit.yml"),
+    )
+    .map_err(s)?;
+    let mut r = VectorRetargeter::new(hand.clone(), cfg.vector).map_err(s)?;
+    let frames = keypoints::read(input).map_err(s)?;
+    let mut t = Vec::new();
+    for (i, f) in frames.iter().enumerate() {
+        t.push(
+            r.retarget(f)
+                .map_err(|e| format!("{}: frame {i}: {e}", input.display()))?
+                .0,
+        );
+    }
+    Ok(t)
+}
+
+fn record(
+    task: &str,
+    input: &std::path::Path,
+    out: &std::path::Path,
+    cameras: &[String],
+    size: usize,
+    seed: u64,
+) -> Result<(), String> {
+    use dexforge::mjcf::mujoco_rs::prelude::MjtObjBase as O;
+    use dexforge::retarget::dataset::{Column, Dataset};
+    use dexforge::retarget::kinematics::Kinematics;
+    let hand_model = dexforge::assets::adroit::hand_model()
+        .and_then(|m| m.compile())
+        .map_err(s)?;
+    let hand = Kinematics::from_mujoco(&hand_model, "wrist").map_err(s)?;
+    let names: Vec<String> = hand.joints.iter().map(|j| j.name.clone()).collect();
+    let traj = read_trajectory(input, &names, &hand)?;
+    let mut env = Env::new(task).map_err(s)?;
+    env.set_action_noise(0.0).map_err(s)?;
+    env.reset(seed);
+    for cam in cameras {
+        if !env.spec().cameras.contains(&cam.as_str()) {
+            return Err(format!(
+                "task '{task}' has no camera '{cam}'; its cameras: {}",
+                env.spec().cameras.join(", ")
+            ));
+        }
+    }
+    let model = env.model();
+    let nu = model.ffi().nu as usize;
+    let mut servos = Vec::new();
+    for a in 0..nu {
+        let j = model.actuator_trnid()[a][0] as usize;
+        let jname = model.id_to_name(O::mjOBJ_JOINT, j).unwrap_or("");
+        let r = model.actuator_ctrlrange()[a];
+        servos.push(Servo {
+            qadr: model.jnt_qposadr()[j] as usize,
+            dadr: model.jnt_dofadr()[j] as usize,
+            gain: model.actuator_gainprm()[a][0],
+            bias: model.actuator_biasprm()[a][1],
+            mid: 0.5 * (r[0] + r[1]),
+            half: 0.5 * (r[1] - r[0]),
+            column: names.iter().position(|n| n == jname),
+        });
+    }
+    let hold: Vec<f64> = servos.iter().map(|sv| env.data().qpos()[sv.qadr]).collect();
+    let dt = env.model().opt().timestep * env.spec().frame_skip as f64;
+    let mut integral = vec![0.0; nu];
+    let mut cols: std::collections::BTreeMap<String, (Vec<usize>, Vec<f64>)> = Default::default();
+    let mut images: std::collections::BTreeMap<String, Vec<u8>> = Default::default();
+    let mut last = None;
+    for frame in &traj {
+        let (q, qd) = (env.data().qpos().to_vec(), env.data().qvel().to_vec());
+        let action: Vec<f64> = servos
+            .iter()
+            .enumerate()
+            .map(|(i, sv)| {
+                let target = sv.column.map(|c| frame[c]).unwrap_or(hold[i]);
+                let e = target - q[sv.qadr];
+                integral[i] += e * dt;
+                let u = target + PID_KP * e + PID_KI * integral[i] - PID_KD * qd[sv.dadr];
+                // The servo holds position u when gain * ctrl + bias * u = 0.
+                let ctrl = if sv.gain != 0.0 {
+                    -sv.bias * u / sv.gain
+                } else {
+                    u
+                };
+                ((ctrl - sv.mid) / sv.half).clamp(-1.0, 1.0)
+            })
+            .collect();
+        let proprio = env.proprio().to_vec();
+        let step = env.step(&action).map_err(s)?;
+        let mut push = |k: &str, tail: Vec<usize>, v: &[f64]| {
+            cols.entry(k.to_string())
+                .or_insert((tail, Vec::new()))
+                .1
+                .extend_from_slice(v)
+        };
+        push("action", vec![nu], &action);
+        push("proprio", vec![proprio.len()], &proprio);
+        push("state", vec![q.len() + qd.len()], &[q, qd].concat());
+        push(
+            "goal_achieved",
+            vec![],
+            &[step.info.goal_achieved as u8 as f64],
+        );
+        push("success", vec![], &[step.info.success as u8 as f64]);
+        for cam in cameras {
+            let img = env
+                .render(cam, size, size, RenderOptions::default())
+                .map_err(s)?;
+            images
+                .entry(format!("img_{cam}"))
+                .or_default()
+                .extend(img.rgb);
+        }
+        let stop = step.info.terminated;
+        last = Some(step.info);
+        if stop {
+            break;
+        }
+    }
+    let mut columns: std::collections::BTreeMap<String, Column> = cols
+        .into_iter()
+        .map(|(k, (tail, data))| (k, Column::F64 { tail, data }))
+        .collect();
+    for (k, data) in images {
+        columns.insert(
+            k,
+            Column::U8 {
+                tail: vec![size, size, 3],
+                data,
+            },
+        );
+    }
+    let mut d = Dataset::open(out).map_err(s)?;
+    d.append_episode(&columns).map_err(s)?;
+    let info = last.ok_or("the trajectory has no frames")?;
+    println!(
+        "{}: episode {} of {} steps (goal on {}, success {}), dataset now {} steps",
+        out.display(),
+        d.episodes(),
+        info.steps,
+        info.goal_steps,
+        info.success,
+        d.len()
     );
     Ok(())
 }

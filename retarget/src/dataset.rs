@@ -1,0 +1,343 @@
+//! Demonstration datasets in Diffusion Policy's replay-buffer layout, as a zarr (v2) store:
+//! `data/<key>` holds all episodes concatenated on axis 0, `meta/episode_ends` the cumulative
+//! episode ends (int64). Python `zarr.open(path)` reads it.
+//!
+//! Appending writes the new episode's chunks, then each array's `.zarray` (new shape), then
+//! `meta/episode_ends`, every file through a temporary file and a rename. A recording killed
+//! before the last step leaves the store describing the episodes completed before it: the
+//! next open ignores data past the last episode end, and the next append overwrites it. Only
+//! the one chunk an episode shares with its predecessor is rewritten on append (chunks of
+//! `CHUNK` steps; images are chunked one step at a time, so never).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Steps per chunk of non-image arrays.
+pub const CHUNK: usize = 256;
+
+/// One column of an episode: `steps x tail` values.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Column {
+    /// Real values (stored as float64).
+    F64 {
+        /// Shape of one step.
+        tail: Vec<usize>,
+        /// Values, step-major.
+        data: Vec<f64>,
+    },
+    /// Bytes (images, stored as uint8).
+    U8 {
+        /// Shape of one step.
+        tail: Vec<usize>,
+        /// Values, step-major.
+        data: Vec<u8>,
+    },
+}
+
+impl Column {
+    fn tail(&self) -> &[usize] {
+        match self {
+            Column::F64 { tail, .. } | Column::U8 { tail, .. } => tail,
+        }
+    }
+    fn step_len(&self) -> usize {
+        self.tail().iter().product::<usize>().max(1)
+    }
+    fn steps(&self) -> usize {
+        let n = match self {
+            Column::F64 { data, .. } => data.len(),
+            Column::U8 { data, .. } => data.len(),
+        };
+        n / self.step_len()
+    }
+    fn dtype(&self) -> &'static str {
+        match self {
+            Column::F64 { .. } => "<f8",
+            Column::U8 { .. } => "|u1",
+        }
+    }
+    fn item(&self) -> usize {
+        match self {
+            Column::F64 { .. } => 8,
+            Column::U8 { .. } => 1,
+        }
+    }
+    /// Bytes of steps `a..b`.
+    fn bytes(&self, a: usize, b: usize) -> Vec<u8> {
+        let s = self.step_len();
+        match self {
+            Column::F64 { data, .. } => data[a * s..b * s]
+                .iter()
+                .flat_map(|v| v.to_le_bytes())
+                .collect(),
+            Column::U8 { data, .. } => data[a * s..b * s].to_vec(),
+        }
+    }
+}
+
+/// Why a dataset could not be read or written.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {message}")]
+pub struct DatasetError {
+    /// The file or folder.
+    pub path: String,
+    /// What went wrong.
+    pub message: String,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+struct ArrayInfo {
+    tail: Vec<usize>,
+    dtype: String,
+    chunk: usize,
+    item: usize,
+}
+
+/// An open dataset.
+pub struct Dataset {
+    root: PathBuf,
+    arrays: BTreeMap<String, ArrayInfo>,
+    episode_ends: Vec<i64>,
+}
+
+fn err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
+    DatasetError {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file and a rename.
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DatasetError> {
+    let tmp = path.with_extension("dexforge-tmp");
+    std::fs::write(&tmp, bytes).map_err(|e| err(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| err(path, e))
+}
+
+fn zarray(shape: &[usize], chunks: &[usize], dtype: &str) -> String {
+    let fill = if dtype == "|u1" || dtype == "<i8" {
+        "0"
+    } else {
+        "0.0"
+    };
+    let list = |v: &[usize]| {
+        v.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    format!(
+        "{{\"chunks\": [{}], \"compressor\": null, \"dimension_separator\": \".\", \"dtype\": \"{dtype}\", \"fill_value\": {fill}, \"filters\": null, \"order\": \"C\", \"shape\": [{}], \"zarr_format\": 2}}",
+        list(chunks),
+        list(shape)
+    )
+}
+
+impl Dataset {
+    /// Opens the dataset at `path`, creating an empty one if there is none.
+    pub fn open(path: &Path) -> Result<Dataset, DatasetError> {
+        let mut d = Dataset {
+            root: path.to_path_buf(),
+            arrays: BTreeMap::new(),
+            episode_ends: Vec::new(),
+        };
+        if !path.join(".zgroup").is_file() {
+            for g in ["", "data", "meta"] {
+                let dir = path.join(g);
+                std::fs::create_dir_all(&dir).map_err(|e| err(&dir, e))?;
+                write_atomic(&dir.join(".zgroup"), b"{\"zarr_format\": 2}")?;
+            }
+            d.write_episode_ends()?;
+            return Ok(d);
+        }
+        let ends = path.join("meta").join("episode_ends");
+        let meta = Self::read_meta(&ends)?;
+        let n = meta.0[0];
+        if n > 0 {
+            let bytes = std::fs::read(ends.join("0")).map_err(|e| err(&ends, e))?;
+            d.episode_ends = bytes
+                .chunks(8)
+                .take(n)
+                .map(|c| i64::from_le_bytes(c.try_into().expect("8")))
+                .collect();
+        }
+        let data = path.join("data");
+        for entry in std::fs::read_dir(&data).map_err(|e| err(&data, e))? {
+            let entry = entry.map_err(|e| err(&data, e))?;
+            if entry.path().join(".zarray").is_file() {
+                let (shape, chunks, dtype) = Self::read_meta(&entry.path())?;
+                let item = if dtype == "|u1" { 1 } else { 8 };
+                let name = entry.file_name().to_string_lossy().to_string();
+                d.arrays.insert(
+                    name,
+                    ArrayInfo {
+                        tail: shape[1..].to_vec(),
+                        dtype,
+                        chunk: chunks[0],
+                        item,
+                    },
+                );
+            }
+        }
+        Ok(d)
+    }
+
+    fn read_meta(dir: &Path) -> Result<(Vec<usize>, Vec<usize>, String), DatasetError> {
+        let p = dir.join(".zarray");
+        let text = std::fs::read_to_string(&p).map_err(|e| err(&p, e))?;
+        let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| err(&p, e))?;
+        let list = |k: &str| -> Result<Vec<usize>, DatasetError> {
+            v[k].as_array()
+                .ok_or_else(|| err(&p, format!("no '{k}'")))?
+                .iter()
+                .map(|x| {
+                    x.as_u64()
+                        .map(|x| x as usize)
+                        .ok_or_else(|| err(&p, format!("bad '{k}'")))
+                })
+                .collect()
+        };
+        Ok((
+            list("shape")?,
+            list("chunks")?,
+            v["dtype"].as_str().unwrap_or("").to_string(),
+        ))
+    }
+
+    /// Number of complete episodes.
+    pub fn episodes(&self) -> usize {
+        self.episode_ends.len()
+    }
+
+    /// Total steps of the complete episodes.
+    pub fn len(&self) -> usize {
+        self.episode_ends.last().copied().unwrap_or(0) as usize
+    }
+
+    /// True when the dataset holds no episode.
+    pub fn is_empty(&self) -> bool {
+        self.episode_ends.is_empty()
+    }
+
+    /// The cumulative episode ends.
+    pub fn episode_ends(&self) -> &[i64] {
+        &self.episode_ends
+    }
+
+    /// Array names with their per-step shapes and dtypes.
+    pub fn arrays(&self) -> Vec<(String, Vec<usize>, String)> {
+        self.arrays
+            .iter()
+            .map(|(k, a)| (k.clone(), a.tail.clone(), a.dtype.clone()))
+            .collect()
+    }
+
+    /// Writes the chunks of an episode, without committing it (what a killed recording leaves).
+    #[doc(hidden)]
+    pub fn write_chunks(
+        &mut self,
+        columns: &BTreeMap<String, Column>,
+    ) -> Result<usize, DatasetError> {
+        let steps = columns.values().next().map(Column::steps).unwrap_or(0);
+        if steps == 0 {
+            return Err(err(&self.root, "an episode needs at least one step"));
+        }
+        if !self.arrays.is_empty() && self.arrays.keys().ne(columns.keys()) {
+            return Err(err(
+                &self.root,
+                format!(
+                    "episode keys {:?} differ from the dataset's {:?}",
+                    columns.keys().collect::<Vec<_>>(),
+                    self.arrays.keys().collect::<Vec<_>>()
+                ),
+            ));
+        }
+        let start = self.len();
+        for (name, col) in columns {
+            if col.steps() != steps {
+                return Err(err(
+                    &self.root,
+                    format!("column '{name}' has {} steps, others {steps}", col.steps()),
+                ));
+            }
+            let chunk = if col.dtype() == "|u1" { 1 } else { CHUNK };
+            let info = self
+                .arrays
+                .entry(name.clone())
+                .or_insert_with(|| ArrayInfo {
+                    tail: col.tail().to_vec(),
+                    dtype: col.dtype().into(),
+                    chunk,
+                    item: col.item(),
+                })
+                .clone();
+            if info.tail != col.tail() || info.dtype != col.dtype() {
+                return Err(err(
+                    &self.root,
+                    format!("column '{name}' changes shape or dtype"),
+                ));
+            }
+            let dir = self.root.join("data").join(name);
+            std::fs::create_dir_all(&dir).map_err(|e| err(&dir, e))?;
+            let step_bytes = col.step_len() * info.item;
+            let suffix: String = info.tail.iter().map(|_| ".0").collect();
+            let (first, last) = (start / info.chunk, (start + steps - 1) / info.chunk);
+            for c in first..=last {
+                let file = dir.join(format!("{c}{suffix}"));
+                let c0 = c * info.chunk;
+                // Keep what earlier episodes put in this chunk.
+                let mut bytes = if c0 < start {
+                    std::fs::read(&file).unwrap_or_default()
+                } else {
+                    Vec::new()
+                };
+                bytes.resize((start.max(c0) - c0) * step_bytes, 0);
+                let (a, b) = (
+                    start.max(c0) - start,
+                    ((c + 1) * info.chunk).min(start + steps) - start,
+                );
+                bytes.extend(col.bytes(a, b));
+                bytes.resize(info.chunk * step_bytes, 0);
+                write_atomic(&file, &bytes)?;
+            }
+        }
+        Ok(steps)
+    }
+
+    fn write_episode_ends(&self) -> Result<(), DatasetError> {
+        let dir = self.root.join("meta").join("episode_ends");
+        std::fs::create_dir_all(&dir).map_err(|e| err(&dir, e))?;
+        let n = self.episode_ends.len();
+        let cap = n.max(1).next_power_of_two().max(1024);
+        let mut bytes: Vec<u8> = self
+            .episode_ends
+            .iter()
+            .flat_map(|e| e.to_le_bytes())
+            .collect();
+        bytes.resize(cap * 8, 0);
+        write_atomic(&dir.join("0"), &bytes)?;
+        write_atomic(&dir.join(".zarray"), zarray(&[n], &[cap], "<i8").as_bytes())
+    }
+
+    /// Appends one episode (every column with the same number of steps) and commits it.
+    pub fn append_episode(
+        &mut self,
+        columns: &BTreeMap<String, Column>,
+    ) -> Result<(), DatasetError> {
+        let steps = self.write_chunks(columns)?;
+        let total = self.len() + steps;
+        for (name, info) in &self.arrays {
+            let mut shape = vec![total];
+            shape.extend(&info.tail);
+            let mut chunks = vec![info.chunk];
+            chunks.extend(&info.tail);
+            let dir = self.root.join("data").join(name);
+            write_atomic(
+                &dir.join(".zarray"),
+                zarray(&shape, &chunks, &info.dtype).as_bytes(),
+            )?;
+        }
+        self.episode_ends.push(total as i64);
+        self.write_episode_ends()
+    }
+}
