@@ -1,5 +1,6 @@
 //! Retargeting human hand motion onto robot hands.
 //!
+//! - [`glove`]: Rokoko Studio JSON (v3/v2) and BVH glove recordings as keypoints.
 //! - [`keypoints`]: 21-keypoint sequences (MediaPipe/OpenPose order) from `.npy`, `.csv`, `.json`.
 //! - [`kinematics`]: a robot hand's joint tree from a compiled MuJoCo model (MJCF) or a URDF,
 //!   with forward kinematics and analytic Jacobians of link and site frames.
@@ -19,6 +20,7 @@
 
 pub mod config;
 pub mod dataset;
+pub mod glove;
 pub mod keypoints;
 pub mod kinematics;
 pub mod vector;

@@ -137,8 +137,9 @@ enum Command {
         #[arg(long, default_value_t = 0.05)]
         threshold: f64,
     },
-    /// Retarget a 21-keypoint sequence (.npy/.csv/.json, MediaPipe/OpenPose order, metres, in
-    /// the hand's root frame) onto a robot hand; writes the joint trajectory as .npy
+    /// Retarget hand motion onto a robot hand: a 21-keypoint sequence (.npy/.csv/.json,
+    /// MediaPipe/OpenPose order, metres, in the hand's root frame), a Rokoko Studio JSON
+    /// recording or a BVH export (centimetres; right hand). Writes the joint trajectory as .npy
     /// (frames x joints) and prints per-sequence diagnostics.
     Retarget {
         /// The keypoint file.
@@ -566,7 +567,8 @@ fn retarget(
     if let Some(names) = &config.target_joints {
         kin.freeze_except(names).map_err(s)?;
     }
-    let frames = keypoints::read(input).map_err(s)?;
+    let frames =
+        dexforge::retarget::glove::read_any(input, dexforge::retarget::glove::Side::Right, 0.01)?;
     let dof = kin.dof();
     let names: Vec<String> = kin.joints.iter().map(|j| j.name.clone()).collect();
     let mut r = VectorRetargeter::new(kin, config.vector).map_err(s)?;
@@ -660,7 +662,8 @@ fn read_trajectory(
     )
     .map_err(s)?;
     let mut r = VectorRetargeter::new(hand.clone(), cfg.vector).map_err(s)?;
-    let frames = keypoints::read(input).map_err(s)?;
+    let frames =
+        dexforge::retarget::glove::read_any(input, dexforge::retarget::glove::Side::Right, 0.01)?;
     let mut t = Vec::new();
     for (i, f) in frames.iter().enumerate() {
         t.push(

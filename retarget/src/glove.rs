@@ -1,0 +1,406 @@
+//! Glove recordings as 21-keypoint sequences: Rokoko Studio JSON (v3, and v2 where it
+//! differs) and BVH with finger joints (as Studio exports it).
+//!
+//! Frames and units: Rokoko and BVH use y up; both readers convert to dexforge's z-up,
+//! right-handed frame by `(x, y, z) -> (x, z, y)` (Rokoko's frame is left-handed with z
+//! forward, so swapping y and z gives a right-handed one). Positions are metres; BVH offsets are
+//! multiplied by `scale` (Studio's BVH is in centimetres: scale 0.01). A hand whose wrist to
+//! middle-finger base distance is not between 3 and 20 cm is refused as having the wrong units.
+//!
+//! Keypoints from bones: per finger, the proximal, medial and distal bone origins give the
+//! base, middle and end joints (for the thumb: CMC, MCP, IP); the tip is the distal bone's end
+//! (BVH `End Site`), or, for Rokoko JSON, which has no tip, the distal origin plus
+//! [`TIP_EXTENSION`] times the medial-to-distal bone.
+
+use crate::keypoints::Frame;
+use std::collections::HashMap;
+use std::path::Path;
+
+/// Fraction of the medial-to-distal bone that extends the distal joint to the fingertip.
+pub const TIP_EXTENSION: f64 = 0.8;
+
+/// Which hand.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Side {
+    /// The left hand (`left...` bones).
+    Left,
+    /// The right hand (`right...` bones).
+    Right,
+}
+
+impl Side {
+    fn prefix(self) -> &'static str {
+        match self {
+            Side::Left => "left",
+            Side::Right => "right",
+        }
+    }
+}
+
+const FINGERS: [&str; 5] = ["Thumb", "Index", "Middle", "Ring", "Little"];
+const SEGMENTS: [&str; 3] = ["Proximal", "Medial", "Distal"];
+
+/// Why a glove file could not be read.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {message}")]
+pub struct GloveError {
+    /// The file.
+    pub file: String,
+    /// What is wrong, with frame and bone where it applies.
+    pub message: String,
+}
+
+fn yup_to_zup(p: [f64; 3]) -> [f64; 3] {
+    [p[0], p[2], p[1]]
+}
+
+/// Builds 21 keypoints from named bone positions; `tips` gives fingertip positions when known.
+fn keypoints_from_bones(
+    bone: &dyn Fn(&str) -> Option<[f64; 3]>,
+    tip: &dyn Fn(&str) -> Option<[f64; 3]>,
+    side: Side,
+) -> Result<Frame, String> {
+    let s = side.prefix();
+    let get = |name: String| bone(&name).ok_or_else(|| format!("bone '{name}' missing"));
+    let mut f = [[0.0; 3]; 21];
+    f[0] = get(format!("{s}Hand"))?;
+    for (i, finger) in FINGERS.iter().enumerate() {
+        let joints: Vec<[f64; 3]> = SEGMENTS
+            .iter()
+            .map(|seg| get(format!("{s}{finger}{seg}")))
+            .collect::<Result<_, _>>()?;
+        for (k, p) in joints.iter().enumerate() {
+            f[1 + 4 * i + k] = *p;
+        }
+        let distal = format!("{s}{finger}Distal");
+        f[4 + 4 * i] = match tip(&distal) {
+            Some(t) => t,
+            None => std::array::from_fn(|c| {
+                joints[2][c] + TIP_EXTENSION * (joints[2][c] - joints[1][c])
+            }),
+        };
+    }
+    Ok(f)
+}
+
+/// Refuses sequences whose hand size says the units are not metres.
+pub fn check_units(file: &str, frames: &[Frame]) -> Result<(), GloveError> {
+    let mut d: Vec<f64> = frames
+        .iter()
+        .map(|f| {
+            ((f[9][0] - f[0][0]).powi(2)
+                + (f[9][1] - f[0][1]).powi(2)
+                + (f[9][2] - f[0][2]).powi(2))
+            .sqrt()
+        })
+        .collect();
+    d.sort_by(f64::total_cmp);
+    let median = d.get(d.len() / 2).copied().unwrap_or(0.0);
+    if !(0.03..=0.2).contains(&median) {
+        return Err(GloveError {
+            file: file.into(),
+            message: format!(
+                "wrist to middle-finger base is {median:.4} (median over frames); a human hand measures 0.03-0.2 m, so the units are wrong (BVH in centimetres needs scale 0.01)"
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Reads a Rokoko Studio JSON recording: one packet, an array of packets, or one packet per
+/// line. Takes the first actor (or the one named `actor`) and the given hand.
+pub fn read_rokoko(path: &Path, side: Side, actor: Option<&str>) -> Result<Vec<Frame>, GloveError> {
+    let file = path.display().to_string();
+    let err = |message: String| GloveError {
+        file: file.clone(),
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+    let packets: Vec<serde_json::Value> = match serde_json::from_str::<serde_json::Value>(&text) {
+        Ok(serde_json::Value::Array(a)) => a,
+        Ok(v) => vec![v],
+        Err(_) => text
+            .lines()
+            .filter(|l| !l.trim().is_empty())
+            .enumerate()
+            .map(|(i, l)| serde_json::from_str(l).map_err(|e| err(format!("line {}: {e}", i + 1))))
+            .collect::<Result<_, _>>()?,
+    };
+    let frames = packets
+        .iter()
+        .enumerate()
+        .map(|(t, p)| rokoko_frame(p, side, actor).map_err(|m| err(format!("frame {t}: {m}"))))
+        .collect::<Result<Vec<_>, _>>()?;
+    if frames.is_empty() {
+        return Err(err("no frames".into()));
+    }
+    check_units(&file, &frames)?;
+    Ok(frames)
+}
+
+/// Decodes one Rokoko packet (v3: `scene.actors[].body.<bone>`; v2: `actors[].<bone>`).
+pub fn rokoko_frame(
+    p: &serde_json::Value,
+    side: Side,
+    actor: Option<&str>,
+) -> Result<Frame, String> {
+    let version = p.get("version").and_then(|v| v.as_i64()).unwrap_or(3);
+    let actors = if version >= 3 {
+        &p["scene"]["actors"]
+    } else {
+        &p["actors"]
+    };
+    let actors = actors.as_array().ok_or("no actors")?;
+    let a = match actor {
+        Some(n) => actors
+            .iter()
+            .find(|a| a["name"] == n)
+            .ok_or_else(|| format!("no actor named '{n}'"))?,
+        None => actors.first().ok_or("no actors")?,
+    };
+    let meta = &a["meta"];
+    let (has_left, has_right) = (
+        meta["hasLeftGlove"].as_bool(),
+        meta["hasRightGlove"].as_bool(),
+    );
+    match (side, has_left, has_right) {
+        (Side::Right, Some(true), Some(false)) => {
+            return Err(
+                "the actor wears only a left glove; this is a right-hand retargeting".into(),
+            );
+        }
+        (Side::Left, Some(false), Some(true)) => {
+            return Err(
+                "the actor wears only a right glove; this is a left-hand retargeting".into(),
+            );
+        }
+        _ => {}
+    }
+    let bones = if version >= 3 { &a["body"] } else { a };
+    let bone = |name: &str| -> Option<[f64; 3]> {
+        let b = bones.get(name)?.get("position")?;
+        let v = [b["x"].as_f64()?, b["y"].as_f64()?, b["z"].as_f64()?];
+        v.iter().all(|x| x.is_finite()).then_some(yup_to_zup(v))
+    };
+    keypoints_from_bones(&bone, &|_| None, side)
+}
+
+struct BvhJoint {
+    name: String,
+    parent: Option<usize>,
+    offset: [f64; 3],
+    channels: Vec<String>,
+    end: Option<[f64; 3]>,
+}
+
+/// Reads a BVH file (positions of every joint by forward kinematics, offsets times `scale`)
+/// and builds the given hand's keypoints from bones named like Rokoko's (`RightHand`,
+/// `RightIndexProximal`, ...; the case of the first letter is ignored).
+pub fn read_bvh(path: &Path, side: Side, scale: f64) -> Result<Vec<Frame>, GloveError> {
+    let file = path.display().to_string();
+    let err = |message: String| GloveError {
+        file: file.clone(),
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+    let mut tokens = text.split_whitespace().peekable();
+    let mut joints: Vec<BvhJoint> = Vec::new();
+    let mut stack: Vec<Option<usize>> = Vec::new();
+    let num = |t: Option<&str>, what: &str| -> Result<f64, GloveError> {
+        t.and_then(|s| s.parse::<f64>().ok())
+            .ok_or_else(|| err(format!("expected a number for {what}")))
+    };
+    if tokens.next() != Some("HIERARCHY") {
+        return Err(err("not a BVH file (no HIERARCHY)".into()));
+    }
+    let mut in_end = false;
+    loop {
+        let Some(t) = tokens.next() else {
+            return Err(err("file ends inside the hierarchy".into()));
+        };
+        match t {
+            "ROOT" | "JOINT" => {
+                let name = tokens
+                    .next()
+                    .ok_or_else(|| err("joint without a name".into()))?
+                    .to_string();
+                let parent = stack.last().copied().flatten();
+                joints.push(BvhJoint {
+                    name,
+                    parent,
+                    offset: [0.0; 3],
+                    channels: Vec::new(),
+                    end: None,
+                });
+                stack.push(Some(joints.len() - 1));
+            }
+            "End" => {
+                tokens.next(); // "Site"
+                in_end = true;
+                stack.push(None);
+            }
+            "{" => {}
+            "}" => {
+                stack.pop();
+                in_end = false;
+            }
+            "OFFSET" => {
+                let o = [
+                    num(tokens.next(), "OFFSET")?,
+                    num(tokens.next(), "OFFSET")?,
+                    num(tokens.next(), "OFFSET")?,
+                ]
+                .map(|x| x * scale);
+                if in_end {
+                    let owner = stack
+                        .iter()
+                        .rev()
+                        .flatten()
+                        .next()
+                        .copied()
+                        .ok_or_else(|| err("End Site outside a joint".into()))?;
+                    joints[owner].end = Some(o);
+                } else if let Some(j) = joints.last_mut() {
+                    j.offset = o;
+                }
+            }
+            "CHANNELS" => {
+                let n = num(tokens.next(), "CHANNELS")? as usize;
+                let chans: Vec<String> = (0..n)
+                    .filter_map(|_| tokens.next().map(str::to_string))
+                    .collect();
+                joints
+                    .last_mut()
+                    .ok_or_else(|| err("CHANNELS before any joint".into()))?
+                    .channels = chans;
+            }
+            "MOTION" => break,
+            other => return Err(err(format!("unexpected '{other}' in the hierarchy"))),
+        }
+    }
+    if tokens.next() != Some("Frames:") {
+        return Err(err("MOTION without 'Frames:'".into()));
+    }
+    let nframes = num(tokens.next(), "Frames")? as usize;
+    let _ = (tokens.next(), tokens.next()); // "Frame Time:"
+    tokens.next(); // frame time value
+    let nchan: usize = joints.iter().map(|j| j.channels.len()).sum();
+    let values: Vec<&str> = tokens.collect();
+    if values.len() < nframes * nchan {
+        return Err(err(format!(
+            "{} frames of {nchan} channels need {} values, the file has {} (truncated?)",
+            nframes,
+            nframes * nchan,
+            values.len()
+        )));
+    }
+    let lookup: HashMap<String, usize> = joints
+        .iter()
+        .enumerate()
+        .map(|(i, j)| (j.name.to_ascii_lowercase(), i))
+        .collect();
+    let mut frames = Vec::with_capacity(nframes);
+    for t in 0..nframes {
+        let row = &values[t * nchan..(t + 1) * nchan];
+        let mut world: Vec<([[f64; 3]; 3], [f64; 3])> = Vec::with_capacity(joints.len());
+        let mut k = 0;
+        for j in &joints {
+            let mut pos = j.offset;
+            let mut rot = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+            for c in &j.channels {
+                let v: f64 = row[k].parse().map_err(|_| {
+                    err(format!(
+                        "frame {t}, joint {}: '{}' is not a number",
+                        j.name, row[k]
+                    ))
+                })?;
+                if !v.is_finite() {
+                    return Err(err(format!(
+                        "frame {t}, joint {}: value is not finite",
+                        j.name
+                    )));
+                }
+                k += 1;
+                match c.as_str() {
+                    "Xposition" => pos[0] = v * scale,
+                    "Yposition" => pos[1] = v * scale,
+                    "Zposition" => pos[2] = v * scale,
+                    "Xrotation" | "Yrotation" | "Zrotation" => {
+                        let axis = ["Xrotation", "Yrotation", "Zrotation"]
+                            .iter()
+                            .position(|a| a == c)
+                            .expect("matched");
+                        rot = matmul(rot, axis_rot(axis, v.to_radians()));
+                    }
+                    other => {
+                        return Err(err(format!("joint {}: unknown channel '{other}'", j.name)));
+                    }
+                }
+            }
+            let (prot, ppos) = j.parent.map(|p| world[p]).unwrap_or((
+                [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                [0.0; 3],
+            ));
+            let wpos = add(ppos, mulv(prot, pos));
+            world.push((matmul(prot, rot), wpos));
+        }
+        let bone = |name: &str| {
+            lookup
+                .get(&name.to_ascii_lowercase())
+                .map(|&i| yup_to_zup(world[i].1))
+        };
+        let tip = |name: &str| {
+            let &i = lookup.get(&name.to_ascii_lowercase())?;
+            let end = joints[i].end?;
+            Some(yup_to_zup(add(world[i].1, mulv(world[i].0, end))))
+        };
+        frames.push(
+            keypoints_from_bones(&bone, &tip, side).map_err(|m| err(format!("frame {t}: {m}")))?,
+        );
+    }
+    check_units(&file, &frames)?;
+    Ok(frames)
+}
+
+fn axis_rot(axis: usize, a: f64) -> [[f64; 3]; 3] {
+    let (s, c) = a.sin_cos();
+    match axis {
+        0 => [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]],
+        1 => [[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]],
+        _ => [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]],
+    }
+}
+
+fn matmul(a: [[f64; 3]; 3], b: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    std::array::from_fn(|r| std::array::from_fn(|c| (0..3).map(|k| a[r][k] * b[k][c]).sum()))
+}
+
+fn mulv(a: [[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|r| a[r][0] * v[0] + a[r][1] * v[1] + a[r][2] * v[2])
+}
+
+fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// Reads any supported hand-motion file as keypoints: `.bvh` (scale `bvh_scale`), Rokoko
+/// Studio `.json` (recognised by its `version` and actors), or a keypoint file
+/// (see [`crate::keypoints::read`]).
+pub fn read_any(path: &Path, side: Side, bvh_scale: f64) -> Result<Vec<Frame>, String> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    if ext == "bvh" {
+        return read_bvh(path, side, bvh_scale).map_err(|e| e.to_string());
+    }
+    if ext == "json" {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let head = text.trim_start();
+        if head.contains("\"actors\"") && (head.starts_with('{') || head.starts_with("[{")) {
+            return read_rokoko(path, side, None).map_err(|e| e.to_string());
+        }
+    }
+    crate::keypoints::read(path).map_err(|e| e.to_string())
+}
