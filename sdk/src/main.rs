@@ -154,6 +154,9 @@ enum Command {
         /// Output trajectory (.npy).
         #[arg(long)]
         out: PathBuf,
+        /// The keypoints are in MANO joint order (reordered to OpenPose order on reading).
+        #[arg(long)]
+        mano: bool,
     },
     /// Record one episode into a dataset: replay a hand trajectory (a joint trajectory .npy
     /// from `dexforge retarget`, frames x 24 Adroit joints, or a 21-keypoint file, retargeted
@@ -329,7 +332,8 @@ fn run(command: Command) -> Result<(), String> {
             hand,
             config,
             out,
-        } => retarget(&input, &hand, config.as_deref(), &out)?,
+            mano,
+        } => retarget(&input, &hand, config.as_deref(), &out, mano)?,
         Command::Decompose {
             mesh,
             out,
@@ -530,6 +534,7 @@ fn retarget(
     hand: &str,
     config: Option<&std::path::Path>,
     out: &std::path::Path,
+    mano: bool,
 ) -> Result<(), String> {
     use dexforge::retarget::{
         config as cfg, keypoints, kinematics::Kinematics, vector::VectorRetargeter,
@@ -567,8 +572,14 @@ fn retarget(
     if let Some(names) = &config.target_joints {
         kin.freeze_except(names).map_err(s)?;
     }
-    let frames =
+    let mut frames =
         dexforge::retarget::glove::read_any(input, dexforge::retarget::glove::Side::Right, 0.01)?;
+    if mano {
+        frames = frames
+            .iter()
+            .map(dexforge::retarget::mano_to_openpose)
+            .collect();
+    }
     let dof = kin.dof();
     let names: Vec<String> = kin.joints.iter().map(|j| j.name.clone()).collect();
     let mut r = VectorRetargeter::new(kin, config.vector).map_err(s)?;
