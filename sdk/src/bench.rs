@@ -46,6 +46,23 @@ enum What {
         #[arg(long, default_value_t = 100)]
         steps: usize,
     },
+    /// Retargeting: ms per frame of dexforge's vector retargeting of a keypoint sequence onto
+    /// a URDF hand with a dex-retargeting config; writes the joint trajectory (.npy) and the
+    /// joint names (.json beside it) for the side-by-side comparison (scripts/bench_retarget.py).
+    Retarget {
+        /// The robot hand (URDF).
+        #[arg(long)]
+        urdf: PathBuf,
+        /// The retargeting config (dex-retargeting YAML schema).
+        #[arg(long)]
+        config: PathBuf,
+        /// The keypoint sequence (.npy, frames x 21 x 3).
+        #[arg(long)]
+        input: PathBuf,
+        /// Where to write the trajectory.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Pixels: 224x224 RGB frames/s from one camera with both presets, and Python
     /// mujoco.Renderer on the reference XML with its own settings.
     Render {
@@ -269,6 +286,51 @@ pub fn run(args: BenchArgs) -> Result<(), String> {
                     r.map_or("-".into(), |r| format!("{:.2}x", ours / r))
                 );
             }
+        }
+        What::Retarget {
+            urdf,
+            config,
+            input,
+            out,
+        } => {
+            use dexforge::retarget::{
+                config as cfg, keypoints, kinematics::Kinematics, vector::VectorRetargeter,
+            };
+            let c = cfg::read(&config).map_err(|e| e.to_string())?;
+            let robot =
+                urdf_rs::read_file(&urdf).map_err(|e| format!("{}: {e}", urdf.display()))?;
+            let mut kin = Kinematics::from_urdf(&robot).map_err(|e| e.to_string())?;
+            if let Some(names) = &c.target_joints {
+                kin.freeze_except(names).map_err(|e| e.to_string())?;
+            }
+            let names: Vec<String> = kin.joints.iter().map(|j| j.name.clone()).collect();
+            let frames = keypoints::read(&input).map_err(|e| e.to_string())?;
+            let mut r = VectorRetargeter::new(kin, c.vector).map_err(|e| e.to_string())?;
+            let (mut times, mut traj) = (Vec::new(), Vec::new());
+            for f in &frames {
+                let t = Instant::now();
+                let (q, _) = r.retarget(f).map_err(|e| e.to_string())?;
+                times.push(t.elapsed().as_secs_f64() * 1e3);
+                traj.extend(q);
+            }
+            std::fs::write(
+                &out,
+                keypoints::npy_f64(&traj, &[frames.len(), names.len()]),
+            )
+            .map_err(|e| e.to_string())?;
+            let names_file = out.with_extension("json");
+            std::fs::write(
+                &names_file,
+                serde_json::to_string(&names).map_err(|e| e.to_string())?,
+            )
+            .map_err(|e| e.to_string())?;
+            let mean = times.iter().sum::<f64>() / times.len() as f64;
+            times.sort_by(f64::total_cmp);
+            let p95 = times[(times.len() * 95 / 100).min(times.len() - 1)];
+            println!(
+                "{{\"frames\": {}, \"ms_mean\": {mean:.4}, \"ms_p95\": {p95:.4}}}",
+                frames.len()
+            );
         }
         What::Render {
             task,
