@@ -69,7 +69,16 @@ def main():
     task_links = [robot.get_link_index(n) for n in opt.task_link_names]
     scaling, beta = opt.scaling, opt.huber_loss.beta
 
-    def loss(qs):
+    alpha, lam = cfg.low_pass_alpha, opt.norm_delta
+
+    def unfiltered(ys):
+        # Both retargeters low-pass their output (y += alpha (q - y), first frame passed through);
+        # inverting the filter recovers each frame's solution of the optimisation.
+        qs = ys.copy()
+        qs[1:] = ys[:-1] + (ys[1:] - ys[:-1]) / alpha
+        return qs
+
+    def fit(qs):
         out = []
         for q, frame in zip(qs, kp):
             full = np.zeros(robot.dof)
@@ -79,19 +88,28 @@ def main():
             vec = np.array([pos(t) - pos(o) for o, t in zip(origin_links, task_links)])
             ref = scaling * (frame[task_idx] - frame[origin_idx])
             out.append(smooth_l1(np.linalg.norm(vec - ref, axis=1), beta).mean())
-        return float(np.mean(out))
+        return np.array(out)
+
+    def losses(ys):
+        qs = unfiltered(ys)
+        f = fit(qs)
+        smooth = np.concatenate([[0.0], lam * np.sum((qs[1:] - qs[:-1]) ** 2, axis=1)])
+        return float(f.mean()), float((f + smooth).mean()), float(fit(ys).mean())
 
     t = np.array(times)
     rows = [
-        ("dex-retargeting 0.5.0 (NLopt SLSQP)", float(t.mean()), float(np.percentile(t, 95)), loss(theirs)),
-        ("dexforge (projected Gauss-Newton)", ours_timing["ms_mean"], ours_timing["ms_p95"], loss(ours)),
+        ("dex-retargeting 0.5.0 (NLopt SLSQP)", float(t.mean()), float(np.percentile(t, 95)), *losses(theirs)),
+        ("dexforge (projected Gauss-Newton)", ours_timing["ms_mean"], ours_timing["ms_p95"], *losses(ours)),
     ]
     print(f"{len(kp)} frames, Allegro hand ({robot.dof} joints), config {config.name}")
-    print("| retargeter | ms/frame mean | ms/frame p95 | mean per-frame loss |")
-    print("|---|---|---|---|")
-    for name, mean, p95, l in rows:
-        print(f"| {name} | {mean:.3f} | {p95:.3f} | {l:.3e} |")
-    print(f"speed-up: {rows[0][1] / rows[1][1]:.1f}x (mean), loss ratio dexforge/dex-retargeting: {rows[1][3] / rows[0][3]:.3f}")
+    print("| retargeter | ms/frame mean | ms/frame p95 | Huber loss of the solve | "
+          "loss + smoothness term | Huber loss of the filtered output |")
+    print("|---|---|---|---|---|---|")
+    for name, mean, p95, a, b, c in rows:
+        print(f"| {name} | {mean:.3f} | {p95:.3f} | {a:.4e} | {b:.4e} | {c:.4e} |")
+    print(f"speed-up: {rows[0][1] / rows[1][1]:.1f}x (mean); loss ratios dexforge/dex-retargeting: "
+          f"solve {rows[1][3] / rows[0][3]:.3f}, with smoothness {rows[1][4] / rows[0][4]:.3f}, "
+          f"filtered output {rows[1][5] / rows[0][5]:.3f}")
 
 
 if __name__ == "__main__":

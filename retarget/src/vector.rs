@@ -75,6 +75,10 @@ pub enum RetargetError {
     },
 }
 
+/// The solver stops when an iteration lowers the loss by less than this (absolute; the
+/// reference solver's `ftol_abs`) and by less than 1 % of the loss.
+pub const FTOL_ABS: f64 = 1e-6;
+
 fn huber(d: f64, b: f64) -> f64 {
     if d < b { 0.5 * d * d / b } else { d - 0.5 * b }
 }
@@ -190,18 +194,13 @@ impl VectorRetargeter {
         fit + self.cfg.norm_delta * smooth
     }
 
-    /// Retargets one frame of keypoints; returns the joint values (low-pass filtered when
-    /// configured) and the frame's diagnostics.
-    pub fn retarget(
-        &mut self,
-        keypoints: &[[f64; 3]],
-    ) -> Result<(Vec<f64>, FrameReport), RetargetError> {
-        let targets = self.targets(keypoints)?;
+    /// Minimises the loss from `q` by damped, projected Gauss-Newton; returns the solution,
+    /// its loss and the number of iterations.
+    fn descend(&self, mut q: Vec<f64>, targets: &[[f64; 3]]) -> (Vec<f64>, f64, usize) {
         let n = self.kin.dof();
         let nv = targets.len().max(1) as f64;
         let (b, lam) = (self.cfg.huber_delta, self.cfg.norm_delta);
-        let mut q = self.q_prev.clone();
-        let mut f = self.loss(&q, &targets);
+        let mut f = self.loss(&q, targets);
         let mut mu = 1e-4;
         let mut iterations = 0;
         for _ in 0..100 {
@@ -210,7 +209,7 @@ impl VectorRetargeter {
             // Normal equations of the Huber-weighted least squares plus the smoothness term.
             let mut h = vec![0.0; n * n];
             let mut g = vec![0.0; n];
-            for ((o, t), tgt) in self.origins.iter().zip(&self.tasks).zip(&targets) {
+            for ((o, t), tgt) in self.origins.iter().zip(&self.tasks).zip(targets) {
                 let (pa, pb) = (self.kin.position(&poses, *o), self.kin.position(&poses, *t));
                 let e: [f64; 3] = std::array::from_fn(|k| (pb[k] - pa[k]) - tgt[k]);
                 let d = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
@@ -238,6 +237,23 @@ impl VectorRetargeter {
                     h[r * n + c] = h[c * n + r];
                 }
             }
+            // Joints at a limit whose gradient pushes further out are held (projected Newton):
+            // clamping their step instead would stall the other joints' progress.
+            let held: Vec<bool> = (0..n)
+                .map(|r| {
+                    let [lo, hi] = self.kin.joints[r].range;
+                    (q[r] <= lo + 1e-9 && g[r] > 0.0) || (q[r] >= hi - 1e-9 && g[r] < 0.0)
+                })
+                .collect();
+            let mut g = g;
+            for r in (0..n).filter(|&r| held[r]) {
+                g[r] = 0.0;
+                for c in 0..n {
+                    h[r * n + c] = 0.0;
+                    h[c * n + r] = 0.0;
+                }
+                h[r * n + r] = 1.0;
+            }
             // Damped step, projected onto the joint limits; accept if the loss falls.
             let mut improved = false;
             for _ in 0..8 {
@@ -255,13 +271,13 @@ impl VectorRetargeter {
                     .zip(&self.kin.joints)
                     .map(|((x, s), j)| (x - s).clamp(j.range[0], j.range[1]))
                     .collect();
-                let fc = self.loss(&cand, &targets);
+                let fc = self.loss(&cand, targets);
                 if fc < f {
                     let gain = f - fc;
                     q = cand;
                     f = fc;
                     mu = (mu * 0.3).max(1e-9);
-                    improved = gain > 1e-12 * f.max(1e-12);
+                    improved = gain > FTOL_ABS || gain > 1e-2 * f;
                     break;
                 }
                 mu *= 10.0;
@@ -270,6 +286,18 @@ impl VectorRetargeter {
                 break;
             }
         }
+        (q, f, iterations)
+    }
+
+    /// Retargets one frame of keypoints; returns the joint values (low-pass filtered when
+    /// configured) and the frame's diagnostics.
+    pub fn retarget(
+        &mut self,
+        keypoints: &[[f64; 3]],
+    ) -> Result<(Vec<f64>, FrameReport), RetargetError> {
+        let targets = self.targets(keypoints)?;
+        // Warm start from the previous frame's solution.
+        let (q, f, iterations) = self.descend(self.q_prev.clone(), &targets);
         let vector_error_mm = self
             .robot_vectors(&q)
             .iter()

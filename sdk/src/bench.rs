@@ -306,12 +306,13 @@ pub fn run(args: BenchArgs) -> Result<(), String> {
             let names: Vec<String> = kin.joints.iter().map(|j| j.name.clone()).collect();
             let frames = keypoints::read(&input).map_err(|e| e.to_string())?;
             let mut r = VectorRetargeter::new(kin, c.vector).map_err(|e| e.to_string())?;
-            let (mut times, mut traj) = (Vec::new(), Vec::new());
+            let (mut times, mut traj, mut loss) = (Vec::new(), Vec::new(), 0.0);
             for f in &frames {
                 let t = Instant::now();
-                let (q, _) = r.retarget(f).map_err(|e| e.to_string())?;
+                let (q, report) = r.retarget(f).map_err(|e| e.to_string())?;
                 times.push(t.elapsed().as_secs_f64() * 1e3);
                 traj.extend(q);
+                loss += report.loss / frames.len() as f64;
             }
             std::fs::write(
                 &out,
@@ -328,7 +329,7 @@ pub fn run(args: BenchArgs) -> Result<(), String> {
             times.sort_by(f64::total_cmp);
             let p95 = times[(times.len() * 95 / 100).min(times.len() - 1)];
             println!(
-                "{{\"frames\": {}, \"ms_mean\": {mean:.4}, \"ms_p95\": {p95:.4}}}",
+                "{{\"frames\": {}, \"ms_mean\": {mean:.4}, \"ms_p95\": {p95:.4}, \"loss_mean\": {loss:.6e}}}",
                 frames.len()
             );
         }
