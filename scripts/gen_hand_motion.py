@@ -1,7 +1,8 @@
 """Generates the benchmark's hand-motion sequence: 21 keypoints (MediaPipe/OpenPose order) of
 a human-sized hand doing slow, natural open/close, pinch and spread motions, 1,200 frames at
-30 fps, in a wrist frame with the fingers along +z and the palm facing -y, saved as
-retarget/bench/hand_motion.npy. Deterministic (fixed seed): rerunning it gives the same file.
+30 fps, saved as retarget/bench/hand_motion.npy in the wrist frame that dex-retargeting's robot
+hands are built for (fingers along +z, palm facing +x, thumb side +y), so that the vectors are
+ones the robot can reach. Deterministic (fixed seed): rerunning it gives the same file.
 
     python3 scripts/gen_hand_motion.py
 """
@@ -43,7 +44,7 @@ def rot_y(a):
 def finger(base, lengths, spread, flex, thumb=False):
     """Joint positions of one finger: base, then each phalanx end."""
     pts = [base]
-    # Fingers curl about x (towards -y, the palm side); the thumb is tilted across the palm.
+    # Fingers curl about x (towards +y, the palm side); the thumb is tilted across the palm.
     r = rot_y(spread)
     if thumb:
         r = rot_y(0.9 + spread) @ rot_x(-0.4)
@@ -70,11 +71,15 @@ for i in range(T):
         curl = grasp * (0.9 + 0.1 * np.sin(phase[f] + t[i]))
         if name in ("thumb", "index"):
             curl = max(curl, 0.6 * pinch)
-        flex = -np.array([0.9, 1.1, 0.7]) * curl  # negative: towards the palm (-y)
+        flex = -np.array([0.9, 1.1, 0.7]) * curl  # rot_x of a negative angle turns +z towards +y, the palm
         spread = (0.12 * (2 - f)) * (1 - grasp) * (0 if name == "thumb" else 1)
         pts = finger(BASES[name], LENGTHS[name], spread, flex, thumb=(name == "thumb"))
         kp.extend(pts)
     frames[i] = np.array(kp) + rng.normal(0, 0.0005, size=(21, 3))
+
+# Built with the fingers curling towards +y and the thumb side +x; swapping x and y gives
+# the saved frame (and makes it a right hand there).
+frames = np.stack([frames[..., 1], frames[..., 0], frames[..., 2]], axis=-1)
 
 out = ROOT / "retarget" / "bench" / "hand_motion.npy"
 out.parent.mkdir(parents=True, exist_ok=True)
