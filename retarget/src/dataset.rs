@@ -134,6 +134,14 @@ fn zarray(shape: &[usize], chunks: &[usize], dtype: &str) -> String {
 }
 
 impl Dataset {
+    /// Opens the dataset at `path`; an error if there is none (nothing is created).
+    pub fn open_existing(path: &Path) -> Result<Dataset, DatasetError> {
+        if !path.join(".zgroup").is_file() {
+            return Err(err(path, "not a dataset (no .zgroup)"));
+        }
+        Self::open(path)
+    }
+
     /// Opens the dataset at `path`, creating an empty one if there is none.
     pub fn open(path: &Path) -> Result<Dataset, DatasetError> {
         let mut d = Dataset {
@@ -222,6 +230,60 @@ impl Dataset {
     /// The cumulative episode ends.
     pub fn episode_ends(&self) -> &[i64] {
         &self.episode_ends
+    }
+
+    /// The store's root attributes (`.zattrs`; `dexforge record` keeps the task and fps there),
+    /// an empty object when there are none.
+    pub fn attrs(&self) -> Result<serde_json::Value, DatasetError> {
+        let p = self.root.join(".zattrs");
+        match std::fs::read_to_string(&p) {
+            Ok(text) => serde_json::from_str(&text).map_err(|e| err(&p, e)),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(serde_json::json!({})),
+            Err(e) => Err(err(&p, e)),
+        }
+    }
+
+    /// Replaces the store's root attributes.
+    pub fn set_attrs(&self, attrs: &serde_json::Value) -> Result<(), DatasetError> {
+        write_atomic(&self.root.join(".zattrs"), attrs.to_string().as_bytes())
+    }
+
+    /// Reads one array (every complete episode) back as a column.
+    pub fn read(&self, name: &str) -> Result<Column, DatasetError> {
+        let dir = self.root.join("data").join(name);
+        let info = self
+            .arrays
+            .get(name)
+            .ok_or_else(|| err(&dir, "no such array"))?;
+        let step = info.tail.iter().product::<usize>().max(1) * info.item;
+        let suffix: String = info.tail.iter().map(|_| ".0").collect();
+        let mut bytes = Vec::with_capacity(self.len() * step);
+        for c in 0..self.len().div_ceil(info.chunk) {
+            let file = dir.join(format!("{c}{suffix}"));
+            let chunk = std::fs::read(&file).map_err(|e| err(&file, e))?;
+            if chunk.len() < info.chunk * step {
+                return Err(err(
+                    &file,
+                    format!(
+                        "chunk has {} bytes, expected {}",
+                        chunk.len(),
+                        info.chunk * step
+                    ),
+                ));
+            }
+            bytes.extend_from_slice(&chunk);
+        }
+        bytes.truncate(self.len() * step);
+        let tail = info.tail.clone();
+        Ok(if info.item == 1 {
+            Column::U8 { tail, data: bytes }
+        } else {
+            let data = bytes
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+                .collect();
+            Column::F64 { tail, data }
+        })
     }
 
     /// Array names with their per-step shapes and dtypes.

@@ -6,6 +6,7 @@
 //!   with forward kinematics and analytic Jacobians of link and site frames.
 //! - [`config`]: retargeting configs in dex-retargeting's YAML schema (an Adroit config ships).
 //! - [`dataset`]: demonstration datasets in Diffusion Policy's zarr replay-buffer layout.
+//! - [`lerobot`]: export of a dataset to LeRobot's v3.0 layout (parquet and JSON).
 //! - [`vector`]: vector retargeting (Huber loss on robot-vs-human vectors, joint limits as
 //!   bounds, warm start, smoothness term, low-pass filter).
 //!
@@ -23,6 +24,7 @@ pub mod dataset;
 pub mod glove;
 pub mod keypoints;
 pub mod kinematics;
+pub mod lerobot;
 pub mod vector;
 
 /// Number of hand keypoints in the MediaPipe/OpenPose convention.

@@ -118,3 +118,78 @@ fn mismatched_episodes_are_refused() {
             .contains("steps")
     );
 }
+
+#[test]
+fn read_returns_every_committed_step_across_chunks() {
+    let dir = std::env::temp_dir().join(format!("dexforge-read-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut d = Dataset::open(&dir).unwrap();
+    let (a, b) = (CHUNK + 7, 40);
+    d.append_episode(&episode(a, 0.0)).unwrap();
+    d.append_episode(&episode(b, 1e6)).unwrap();
+    let d = Dataset::open_existing(&dir).unwrap();
+    let Column::F64 { tail, data } = d.read("action").unwrap() else {
+        panic!("action is f64")
+    };
+    assert_eq!(tail, vec![3]);
+    let want: Vec<f64> = (0..a * 3)
+        .map(|i| i as f64)
+        .chain((0..b * 3).map(|i| 1e6 + i as f64))
+        .collect();
+    assert_eq!(data, want);
+    let Column::U8 { data, .. } = d.read("img").unwrap() else {
+        panic!("img is u8")
+    };
+    assert_eq!(data.len(), (a + b) * 12);
+    assert_eq!(data[a * 12 + 5], 5);
+    assert!(
+        d.read("nope")
+            .unwrap_err()
+            .to_string()
+            .contains("no such array")
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn lerobot_export_refuses_empty_datasets_bad_fps_and_existing_exports() {
+    use dexforge_retarget::lerobot::{LeRobotOptions, export};
+    let root = std::env::temp_dir().join(format!("dexforge-lerobot-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let opts = |fps| LeRobotOptions {
+        fps,
+        task: "door".into(),
+        robot_type: "adroit".into(),
+    };
+    let mut d = Dataset::open(&root.join("d.zarr")).unwrap();
+    let out = root.join("lerobot");
+    let e = export(&d, &out, &opts(100.0)).unwrap_err();
+    assert!(e.to_string().contains("no episode"), "{e}");
+    d.append_episode(&episode(5, 0.0)).unwrap();
+    for fps in [0.0, f64::NAN] {
+        assert!(
+            export(&d, &out, &opts(fps))
+                .unwrap_err()
+                .to_string()
+                .contains("fps")
+        );
+    }
+    let r = export(&d, &out, &opts(50.0)).unwrap();
+    assert_eq!((r.episodes, r.frames, r.data_files), (1, 5, 1));
+    assert!(r.features.contains(&"action".to_string()));
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("meta/info.json")).unwrap())
+            .unwrap();
+    assert_eq!(info["total_frames"], 5);
+    assert_eq!(info["fps"], 50.0);
+    let before = std::fs::read(out.join("data/chunk-000/file-000.parquet")).unwrap();
+    let e = export(&d, &out, &opts(50.0)).unwrap_err();
+    assert!(e.to_string().contains("already holds"), "{e}");
+    assert_eq!(
+        std::fs::read(out.join("data/chunk-000/file-000.parquet")).unwrap(),
+        before
+    );
+    assert!(Dataset::open_existing(&root.join("missing.zarr")).is_err());
+    assert!(!root.join("missing.zarr").exists());
+    std::fs::remove_dir_all(&root).unwrap();
+}

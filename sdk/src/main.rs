@@ -31,6 +31,20 @@ enum DatasetCmd {
         /// The dataset folder (.zarr).
         path: PathBuf,
     },
+    /// Export to LeRobot's v3.0 layout (parquet data and episode tables, JSON metadata).
+    Export {
+        /// The dataset folder (.zarr).
+        path: PathBuf,
+        /// The LeRobot dataset folder to create.
+        #[arg(long)]
+        lerobot: PathBuf,
+        /// Instruction text for the episodes (default: the recorded task's name).
+        #[arg(long)]
+        task: Option<String>,
+        /// Steps per second (default: the recorded control rate).
+        #[arg(long)]
+        fps: Option<f64>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -313,9 +327,39 @@ fn run(command: Command) -> Result<(), String> {
             seed,
         } => record(&task, &input, &out, &cameras, size, seed)?,
         Command::Dataset {
+            what:
+                DatasetCmd::Export {
+                    path,
+                    lerobot,
+                    task,
+                    fps,
+                },
+        } => {
+            let d = dexforge::retarget::dataset::Dataset::open_existing(&path).map_err(s)?;
+            let attrs = d.attrs().map_err(s)?;
+            let opts = dexforge::retarget::lerobot::LeRobotOptions {
+                fps: fps
+                    .or(attrs["fps"].as_f64())
+                    .ok_or_else(|| format!("{}: no recorded fps; pass --fps", path.display()))?,
+                task: task
+                    .or(attrs["task"].as_str().map(String::from))
+                    .ok_or_else(|| format!("{}: no recorded task; pass --task", path.display()))?,
+                robot_type: attrs["robot"].as_str().unwrap_or("unknown").to_string(),
+            };
+            let r = dexforge::retarget::lerobot::export(&d, &lerobot, &opts).map_err(s)?;
+            println!(
+                "{}: {} episodes, {} frames in {} data file(s); features {}",
+                lerobot.display(),
+                r.episodes,
+                r.frames,
+                r.data_files,
+                r.features.join(", ")
+            );
+        }
+        Command::Dataset {
             what: DatasetCmd::Info { path },
         } => {
-            let d = dexforge::retarget::dataset::Dataset::open(&path).map_err(s)?;
+            let d = dexforge::retarget::dataset::Dataset::open_existing(&path).map_err(s)?;
             println!(
                 "{}: {} episodes, {} steps, episode ends {:?}",
                 path.display(),
@@ -686,6 +730,20 @@ fn read_trajectory(
     Ok(t)
 }
 
+/// A dataset holds one task's episodes: refuses to record `task` into a store of another.
+fn check_dataset_task(out: &std::path::Path, task: &str) -> Result<(), String> {
+    let Ok(d) = dexforge::retarget::dataset::Dataset::open_existing(out) else {
+        return Ok(());
+    };
+    match d.attrs().map_err(|e| e.to_string())?["task"].as_str() {
+        Some(t) if t != task => Err(format!(
+            "{}: records task '{t}', not '{task}'; record into another folder",
+            out.display()
+        )),
+        _ => Ok(()),
+    }
+}
+
 fn record(
     task: &str,
     input: &std::path::Path,
@@ -703,6 +761,8 @@ fn record(
     let hand = Kinematics::from_mujoco(&hand_model, "wrist").map_err(s)?;
     let names: Vec<String> = hand.joints.iter().map(|j| j.name.clone()).collect();
     let traj = read_trajectory(input, &names, &hand)?;
+    // Before the rollout, so that a wrong folder costs nothing.
+    check_dataset_task(out, task)?;
     let mut env = Env::new(task).map_err(s)?;
     env.set_action_noise(0.0).map_err(s)?;
     env.reset(seed);
@@ -802,6 +862,11 @@ fn record(
         );
     }
     let mut d = Dataset::open(out).map_err(s)?;
+    check_dataset_task(out, task)?;
+    if d.attrs().map_err(s)?["task"].is_null() {
+        d.set_attrs(&serde_json::json!({"task": task, "fps": 1.0 / dt, "robot": "adroit"}))
+            .map_err(s)?;
+    }
     d.append_episode(&columns).map_err(s)?;
     let info = last.ok_or("the trajectory has no frames")?;
     println!(
