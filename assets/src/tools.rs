@@ -941,27 +941,6 @@ static KINDS: [AssetKind; 9] = [
 mod tests {
     use super::*;
 
-    fn dexforge_mjcf_quat_to_mat(q: [f64; 4]) -> [[f64; 3]; 3] {
-        let [w, x, y, z] = q;
-        [
-            [
-                1.0 - 2.0 * (y * y + z * z),
-                2.0 * (x * y - w * z),
-                2.0 * (x * z + w * y),
-            ],
-            [
-                2.0 * (x * y + w * z),
-                1.0 - 2.0 * (x * x + z * z),
-                2.0 * (y * z - w * x),
-            ],
-            [
-                2.0 * (x * z - w * y),
-                2.0 * (y * z + w * x),
-                1.0 - 2.0 * (x * x + y * y),
-            ],
-        ]
-    }
-
     #[test]
     fn every_asset_builds_checks_and_compiles_alone() {
         for k in list() {
@@ -980,7 +959,7 @@ mod tests {
             // Primitive poses survive the quaternion conversion.
             for p in a.parts.iter().filter(|p| p.shape != Shape::Mesh) {
                 let q = mat_to_quat(p.rot);
-                let back = dexforge_mjcf_quat_to_mat(q);
+                let back = dexforge_mjcf::quat_to_mat(q);
                 for r in 0..3 {
                     for c in 0..3 {
                         assert!((back[r][c] - p.rot[r][c]).abs() < 1e-12);

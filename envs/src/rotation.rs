@@ -4,21 +4,7 @@
 //! `euler="a b c"` with the default `eulerseq="xyz"`, and the convention of the DAPG
 //! reference environments' observations and pen targets.
 
-/// Rotation matrix (row-major) of a quaternion; the identity for a zero quaternion.
-pub fn quat_to_mat(q: [f64; 4]) -> [[f64; 3]; 3] {
-    let [w, x, y, z] = q;
-    let n = w * w + x * x + y * y + z * z;
-    if n <= f64::EPSILON {
-        return [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    }
-    let s = 2.0 / n;
-    let (sx, sy, sz) = (x * s, y * s, z * s);
-    [
-        [1.0 - (y * sy + z * sz), x * sy - w * sz, x * sz + w * sy],
-        [x * sy + w * sz, 1.0 - (x * sx + z * sz), y * sz - w * sx],
-        [x * sz - w * sy, y * sz + w * sx, 1.0 - (x * sx + y * sy)],
-    ]
-}
+pub use dexforge_mjcf::quat_to_mat;
 
 /// Intrinsic x-y-z Euler angles of a rotation matrix (the inverse of [`euler_to_quat`]).
 pub fn mat_to_euler(m: [[f64; 3]; 3]) -> [f64; 3] {

@@ -12,6 +12,27 @@ pub(crate) struct ArmJoint {
     pub range: [f64; 2],
 }
 
+impl ArmJoint {
+    /// A slide joint along `axis`.
+    pub(crate) const fn slide(name: &'static str, axis: [f64; 3], range: [f64; 2]) -> Self {
+        ArmJoint {
+            name,
+            slide: true,
+            axis,
+            range,
+        }
+    }
+    /// A hinge joint about `axis`.
+    pub(crate) const fn hinge(name: &'static str, axis: [f64; 3], range: [f64; 2]) -> Self {
+        ArmJoint {
+            name,
+            slide: false,
+            axis,
+            range,
+        }
+    }
+}
+
 /// The DAPG scenes' light and ground plane.
 pub(crate) fn add_light_and_ground(m: &mut Mjcf) {
     m.worldbody().add(

@@ -26,6 +26,7 @@ mod element;
 mod error;
 mod model;
 mod parse;
+mod rotation;
 pub mod schema;
 mod value;
 mod write;
@@ -34,6 +35,7 @@ pub use builder::*;
 pub use element::{Element, Orientation};
 pub use error::{Error, Location, Origin, Result};
 pub use model::Mjcf;
+pub use rotation::quat_to_mat;
 pub use schema::{AttrType, Kind, Namespace};
 pub use value::{Value, fmt_real};
 

@@ -25,25 +25,8 @@ impl Pose {
 
     /// A pose from a position and a unit quaternion (w, x, y, z).
     pub fn from_quat(pos: [f64; 3], q: [f64; 4]) -> Pose {
-        let [w, x, y, z] = q;
         Pose {
-            rot: [
-                [
-                    1.0 - 2.0 * (y * y + z * z),
-                    2.0 * (x * y - w * z),
-                    2.0 * (x * z + w * y),
-                ],
-                [
-                    2.0 * (x * y + w * z),
-                    1.0 - 2.0 * (x * x + z * z),
-                    2.0 * (y * z - w * x),
-                ],
-                [
-                    2.0 * (x * z - w * y),
-                    2.0 * (y * z + w * x),
-                    1.0 - 2.0 * (x * x + y * y),
-                ],
-            ],
+            rot: dexforge_mjcf::quat_to_mat(q),
             pos,
         }
     }

@@ -126,6 +126,7 @@ pub fn export(
     }
     let ends: Vec<usize> = ds.episode_ends().iter().map(|&e| e as usize).collect();
     let starts: Vec<usize> = std::iter::once(0).chain(ends.iter().copied()).collect();
+    let index = index_values(&starts, opts.fps);
 
     // Data files: whole episodes, one row group each.
     let schema = Arc::new(parse_message_type(&data_schema(&features)).map_err(|e| perr(out, e))?);
@@ -137,7 +138,7 @@ pub fn export(
     let mut episode_file = Vec::new();
     let mut file_no = 0;
     let mut writer: Option<(SerializedFileWriter<std::fs::File>, usize)> = None;
-    for (ep, (&a, &b)) in starts.iter().zip(&ends).enumerate() {
+    for (&a, &b) in starts.iter().zip(&ends) {
         if writer
             .as_ref()
             .is_some_and(|(_, bytes)| *bytes > FILE_MB << 20)
@@ -158,8 +159,7 @@ pub fn export(
         let (w, bytes) = writer.as_mut().expect("open");
         let path = out.join(rel_path("data", file_no));
         let mut rg = w.next_row_group().map_err(|e| perr(&path, e))?;
-        *bytes +=
-            write_episode(&mut rg, &features, ep, a, b, opts.fps).map_err(|e| perr(&path, e))?;
+        *bytes += write_episode(&mut rg, &features, &index, a, b).map_err(|e| perr(&path, e))?;
         rg.close().map_err(|e| perr(&path, e))?;
         episode_file.push(file_no);
     }
@@ -170,7 +170,7 @@ pub fn export(
     write_episodes(out, &starts, &ends, &episode_file, &opts.task)?;
     write_tasks(out, &opts.task)?;
     let meta = out.join("meta");
-    let stats = stats_json(&features, &starts, opts.fps);
+    let stats = stats_json(&features, &index, ds.len());
     let info = info_json(&features, ds, opts, file_no + 1);
     for (name, v) in [("info.json", info), ("stats.json", stats)] {
         let p = meta.join(name);
@@ -245,10 +245,9 @@ fn data_schema(features: &[Feature]) -> String {
 fn write_episode(
     rg: &mut SerializedRowGroupWriter<'_, std::fs::File>,
     features: &[Feature],
-    ep: usize,
+    index: &[(&'static str, Vec<f64>)],
     a: usize,
     b: usize,
-    fps: f64,
 ) -> parquet::errors::Result<usize> {
     let n = b - a;
     let mut bytes = 0;
@@ -287,19 +286,15 @@ fn write_episode(
             }
         }
     }
+    let (timestamp, ints) = index.split_first().expect("index columns");
     let mut col = rg.next_column()?.expect("timestamp");
-    let t: Vec<f32> = (0..n).map(|i| (i as f64 / fps) as f32).collect();
+    let t: Vec<f32> = timestamp.1[a..b].iter().map(|&x| x as f32).collect();
     col.typed::<FloatType>().write_batch(&t, None, None)?;
     col.close()?;
-    let ints: [Vec<i64>; 4] = [
-        (0..n as i64).collect(),
-        vec![ep as i64; n],
-        (a as i64..b as i64).collect(),
-        vec![0; n],
-    ];
-    for v in &ints {
+    for (_, v) in ints {
+        let v: Vec<i64> = v[a..b].iter().map(|&x| x as i64).collect();
         let mut col = rg.next_column()?.expect("index column");
-        col.typed::<Int64Type>().write_batch(v, None, None)?;
+        col.typed::<Int64Type>().write_batch(&v, None, None)?;
         col.close()?;
     }
     Ok(bytes + n * 36)
@@ -471,8 +466,11 @@ fn info_json(
 }
 
 /// Per-dimension min, max, mean, std and count; images per channel, scaled to [0, 1].
-fn stats_json(features: &[Feature], starts: &[usize], fps: f64) -> serde_json::Value {
-    let frames = *starts.last().expect("episode starts and the end");
+fn stats_json(
+    features: &[Feature],
+    index: &[(&'static str, Vec<f64>)],
+    frames: usize,
+) -> serde_json::Value {
     let summary = |cols: Vec<Vec<f64>>, count: usize| {
         let mut m = BTreeMap::new();
         let (mut lo, mut hi, mut mean, mut std) = (vec![], vec![], vec![], vec![]);
@@ -530,8 +528,11 @@ fn stats_json(features: &[Feature], starts: &[usize], fps: f64) -> serde_json::V
         };
         all.insert(f.name.clone(), v);
     }
-    for (name, v) in index_values(starts, fps) {
-        all.insert(name.into(), serde_json::json!(summary(vec![v], frames)));
+    for (name, v) in index {
+        all.insert(
+            name.to_string(),
+            serde_json::json!(summary(vec![v.clone()], frames)),
+        );
     }
     serde_json::Value::Object(all)
 }

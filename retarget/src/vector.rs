@@ -245,7 +245,6 @@ impl VectorRetargeter {
                     (q[r] <= lo + 1e-9 && g[r] > 0.0) || (q[r] >= hi - 1e-9 && g[r] < 0.0)
                 })
                 .collect();
-            let mut g = g;
             for r in (0..n).filter(|&r| held[r]) {
                 g[r] = 0.0;
                 for c in 0..n {

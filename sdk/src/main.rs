@@ -862,7 +862,6 @@ fn record(
         );
     }
     let mut d = Dataset::open(out).map_err(s)?;
-    check_dataset_task(out, task)?;
     if d.attrs().map_err(s)?["task"].is_null() {
         d.set_attrs(&serde_json::json!({"task": task, "fps": 1.0 / dt, "robot": "adroit"}))
             .map_err(s)?;

@@ -31,30 +31,10 @@ const STATE_KEYS: &[StateKey] = &[StateKey {
 }];
 
 const ARM: [ArmJoint; 4] = [
-    ArmJoint {
-        name: "ARTz",
-        slide: true,
-        axis: [0.0, 0.0, 1.0],
-        range: [-0.3, 0.5],
-    },
-    ArmJoint {
-        name: "ARRx",
-        slide: false,
-        axis: [1.0, 0.0, 0.0],
-        range: [-0.75, 0.75],
-    },
-    ArmJoint {
-        name: "ARRy",
-        slide: false,
-        axis: [0.0, 1.0, 0.0],
-        range: [-0.75, 0.75],
-    },
-    ArmJoint {
-        name: "ARRz",
-        slide: false,
-        axis: [0.0, 0.0, 1.0],
-        range: [-1.0, 2.0],
-    },
+    ArmJoint::slide("ARTz", [0.0, 0.0, 1.0], [-0.3, 0.5]),
+    ArmJoint::hinge("ARRx", [1.0, 0.0, 0.0], [-0.75, 0.75]),
+    ArmJoint::hinge("ARRy", [0.0, 1.0, 0.0], [-0.75, 0.75]),
+    ArmJoint::hinge("ARRz", [0.0, 0.0, 1.0], [-1.0, 2.0]),
 ];
 
 /// The door scene.

@@ -34,18 +34,8 @@ const STATE_KEYS: &[StateKey] = &[StateKey {
 }];
 
 const ARM: [ArmJoint; 2] = [
-    ArmJoint {
-        name: "ARRx",
-        slide: false,
-        axis: [1.0, 0.0, 0.0],
-        range: [-0.4, 0.25],
-    },
-    ArmJoint {
-        name: "ARRy",
-        slide: false,
-        axis: [0.0, 1.0, 0.0],
-        range: [-0.3, 0.3],
-    },
+    ArmJoint::hinge("ARRx", [1.0, 0.0, 0.0], [-0.4, 0.25]),
+    ArmJoint::hinge("ARRy", [0.0, 1.0, 0.0], [-0.3, 0.3]),
 ];
 
 /// Nominal board position; resets draw its height.

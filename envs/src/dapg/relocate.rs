@@ -39,42 +39,12 @@ const STATE_KEYS: &[StateKey] = &[
 ];
 
 const ARM: [ArmJoint; 6] = [
-    ArmJoint {
-        name: "ARTx",
-        slide: true,
-        axis: [1.0, 0.0, 0.0],
-        range: [-0.25, 0.25],
-    },
-    ArmJoint {
-        name: "ARTy",
-        slide: true,
-        axis: [0.0, 1.0, 0.0],
-        range: [0.0, 0.2],
-    },
-    ArmJoint {
-        name: "ARTz",
-        slide: true,
-        axis: [0.0, 0.0, 1.0],
-        range: [-0.3, 0.5],
-    },
-    ArmJoint {
-        name: "ARRx",
-        slide: false,
-        axis: [1.0, 0.0, 0.0],
-        range: [-0.75, 0.75],
-    },
-    ArmJoint {
-        name: "ARRy",
-        slide: false,
-        axis: [0.0, 1.0, 0.0],
-        range: [-0.75, 0.75],
-    },
-    ArmJoint {
-        name: "ARRz",
-        slide: false,
-        axis: [0.0, 0.0, 1.0],
-        range: [-0.75, 0.75],
-    },
+    ArmJoint::slide("ARTx", [1.0, 0.0, 0.0], [-0.25, 0.25]),
+    ArmJoint::slide("ARTy", [0.0, 1.0, 0.0], [0.0, 0.2]),
+    ArmJoint::slide("ARTz", [0.0, 0.0, 1.0], [-0.3, 0.5]),
+    ArmJoint::hinge("ARRx", [1.0, 0.0, 0.0], [-0.75, 0.75]),
+    ArmJoint::hinge("ARRy", [0.0, 1.0, 0.0], [-0.75, 0.75]),
+    ArmJoint::hinge("ARRz", [0.0, 0.0, 1.0], [-0.75, 0.75]),
 ];
 
 /// The relocate scene.

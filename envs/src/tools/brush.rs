@@ -5,7 +5,7 @@
 //! pose randomised at reset); the brush rests in it, leaning on the rim.
 
 use super::pan::asset_err;
-use super::{ACTION_NOISE, CAMERAS, Common, HORIZON, OBS_DIM, PALM_NEAR_HANDLE, jitter};
+use super::{Common, PALM_NEAR_HANDLE, jitter};
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
@@ -30,18 +30,11 @@ pub const CUP_XY: [f64; 2] = [-0.12, -0.05];
 pub const BOARD_XY: [f64; 2] = [0.12, 0.22];
 
 /// The brush task's numbers.
-pub const SPEC: TaskSpec = TaskSpec {
-    name: "brush",
-    summary: "take the brush out of the cup and stroke it onto the board",
-    action_dim: 30,
-    obs_dim: OBS_DIM,
-    proprio_dim: 30,
-    horizon: HORIZON,
-    success_steps: 9,
-    frame_skip: 5,
-    action_noise: ACTION_NOISE,
-    cameras: CAMERAS,
-};
+pub const SPEC: TaskSpec = super::tool_spec(
+    "brush",
+    "take the brush out of the cup and stroke it onto the board",
+    9,
+);
 
 /// How the brush rests in the cup: its base on the cup's floor against the wall, leaning
 /// onto the opposite rim. Returns (lean angle about y, position of the brush origin) in the

@@ -4,7 +4,7 @@
 //! front face (and inside its outline). Episode success: the goal holds on at least 10 steps.
 
 use super::pan::asset_err;
-use super::{ACTION_NOISE, CAMERAS, Common, HORIZON, OBS_DIM, jitter, set_free};
+use super::{Common, jitter, set_free};
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, TaskLogic, TaskSpec, id};
@@ -26,18 +26,11 @@ pub const DRILL_YAW: f64 = std::f64::consts::FRAC_PI_2;
 pub const BOARD_XY: [f64; 2] = [0.0, 0.25];
 
 /// The drill task's numbers.
-pub const SPEC: TaskSpec = TaskSpec {
-    name: "drill",
-    summary: "lift the drill and bring the bit against the board, finger on the trigger",
-    action_dim: 30,
-    obs_dim: OBS_DIM,
-    proprio_dim: 30,
-    horizon: HORIZON,
-    success_steps: 9,
-    frame_skip: 5,
-    action_noise: ACTION_NOISE,
-    cameras: CAMERAS,
-};
+pub const SPEC: TaskSpec = super::tool_spec(
+    "drill",
+    "lift the drill and bring the bit against the board, finger on the trigger",
+    9,
+);
 
 /// The drill scene.
 pub fn scene() -> Result<Mjcf, EnvError> {

@@ -6,7 +6,7 @@
 //! goal holds on at least one step).
 
 use super::pan::asset_err;
-use super::{ACTION_NOISE, CAMERAS, Common, HORIZON, OBS_DIM, PALM_NEAR_HANDLE, jitter, set_free};
+use super::{Common, PALM_NEAR_HANDLE, jitter, set_free};
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, TaskLogic, TaskSpec, id};
@@ -26,18 +26,11 @@ pub const IRON_YAW: f64 = std::f64::consts::FRAC_PI_2;
 pub const PANTS_XY: [f64; 2] = [0.08, 0.08];
 
 /// The iron task's numbers.
-pub const SPEC: TaskSpec = TaskSpec {
-    name: "iron",
-    summary: "grasp the iron by the handle and slide it along the right leg of the pants",
-    action_dim: 30,
-    obs_dim: OBS_DIM,
-    proprio_dim: 30,
-    horizon: HORIZON,
-    success_steps: 0,
-    frame_skip: 5,
-    action_noise: ACTION_NOISE,
-    cameras: CAMERAS,
-};
+pub const SPEC: TaskSpec = super::tool_spec(
+    "iron",
+    "grasp the iron by the handle and slide it along the right leg of the pants",
+    0,
+);
 
 /// The iron scene.
 pub fn scene() -> Result<Mjcf, EnvError> {

@@ -33,42 +33,12 @@ pub const CAMERAS: &[&str] = &["left", "right", "top"];
 /// The base joints, in the forearm's frame: forearm x is world -x, forearm y is world +z
 /// (up), forearm z is world +y (towards the far side of the table).
 pub(crate) const ARM: [ArmJoint; 6] = [
-    ArmJoint {
-        name: "ARTx",
-        slide: true,
-        axis: [1.0, 0.0, 0.0],
-        range: [-0.4, 0.4],
-    },
-    ArmJoint {
-        name: "ARTy",
-        slide: true,
-        axis: [0.0, 1.0, 0.0],
-        range: [-0.25, 0.15],
-    },
-    ArmJoint {
-        name: "ARTz",
-        slide: true,
-        axis: [0.0, 0.0, 1.0],
-        range: [-0.1, 0.6],
-    },
-    ArmJoint {
-        name: "ARRx",
-        slide: false,
-        axis: [1.0, 0.0, 0.0],
-        range: [-1.2, 1.2],
-    },
-    ArmJoint {
-        name: "ARRy",
-        slide: false,
-        axis: [0.0, 1.0, 0.0],
-        range: [-1.2, 1.2],
-    },
-    ArmJoint {
-        name: "ARRz",
-        slide: false,
-        axis: [0.0, 0.0, 1.0],
-        range: [-1.6, 1.6],
-    },
+    ArmJoint::slide("ARTx", [1.0, 0.0, 0.0], [-0.4, 0.4]),
+    ArmJoint::slide("ARTy", [0.0, 1.0, 0.0], [-0.25, 0.15]),
+    ArmJoint::slide("ARTz", [0.0, 0.0, 1.0], [-0.1, 0.6]),
+    ArmJoint::hinge("ARRx", [1.0, 0.0, 0.0], [-1.2, 1.2]),
+    ArmJoint::hinge("ARRy", [0.0, 1.0, 0.0], [-1.2, 1.2]),
+    ArmJoint::hinge("ARRz", [0.0, 0.0, 1.0], [-1.6, 1.6]),
 ];
 
 /// Position-servo stiffness of the base slides (N/m).
@@ -240,6 +210,27 @@ pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 
 /// Observation length of every tool task.
 pub const OBS_DIM: usize = 52;
+
+/// A tool task's numbers: what differs between the four is the name, the summary and how many
+/// consecutive successful steps count (0: the rule keeps its own memory).
+pub(crate) const fn tool_spec(
+    name: &'static str,
+    summary: &'static str,
+    success_steps: usize,
+) -> crate::task::TaskSpec {
+    crate::task::TaskSpec {
+        name,
+        summary,
+        action_dim: 30,
+        obs_dim: OBS_DIM,
+        proprio_dim: 30,
+        horizon: HORIZON,
+        success_steps,
+        frame_skip: 5,
+        action_noise: ACTION_NOISE,
+        cameras: CAMERAS,
+    }
+}
 
 /// Palm-to-handle distance (m) within which the hand counts as holding the tool.
 pub const PALM_NEAR_HANDLE: f64 = 0.08;

@@ -3,7 +3,7 @@
 //! [`BELOW_TOLERANCE`] below and [`PLATE_ABOVE`] m above the plate surface; the hand need not
 //! touch the handle (a slight drop counts). Episode success: the goal holds on at least 10 steps.
 
-use super::{ACTION_NOISE, CAMERAS, Common, HORIZON, OBS_DIM, jitter, set_free};
+use super::{Common, jitter, set_free};
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, TaskLogic, TaskSpec, id};
@@ -25,18 +25,11 @@ pub const PAN_YAW: f64 = std::f64::consts::PI;
 pub const STOVE_XY: [f64; 2] = [0.22, 0.25];
 
 /// The pan task's numbers.
-pub const SPEC: TaskSpec = TaskSpec {
-    name: "pan",
-    summary: "lift the pan and place it on the stove's induction plate",
-    action_dim: 30,
-    obs_dim: OBS_DIM,
-    proprio_dim: 30,
-    horizon: HORIZON,
-    success_steps: 9,
-    frame_skip: 5,
-    action_noise: ACTION_NOISE,
-    cameras: CAMERAS,
-};
+pub const SPEC: TaskSpec = super::tool_spec(
+    "pan",
+    "lift the pan and place it on the stove's induction plate",
+    9,
+);
 
 /// The pan scene.
 pub fn scene() -> Result<Mjcf, EnvError> {
