@@ -15,6 +15,7 @@
 use crate::mesh::{IDENTITY, Mesh, MeshDefect, rot_y, rot_z};
 use dexforge_mjcf::{
     Body, Freejoint, Geom, Inertial, Material as MjMaterial, Mesh as MjMesh, Mjcf, Site,
+    mat_to_quat,
 };
 use std::f64::consts::{FRAC_PI_2, TAU};
 
@@ -477,46 +478,6 @@ fn ring(prefix: &str, r_in: f64, r_out: f64, z0: f64, z1: f64, k: usize, m: Mate
             boxed(&format!("{prefix}{i}"), half, pos, rot_z(a), m)
         })
         .collect()
-}
-
-/// Quaternion (w, x, y, z) of a rotation matrix.
-fn mat_to_quat(m: [[f64; 3]; 3]) -> [f64; 4] {
-    let t = m[0][0] + m[1][1] + m[2][2];
-    let q = if t > 0.0 {
-        let s = 0.5 / (t + 1.0).sqrt();
-        [
-            0.25 / s,
-            (m[2][1] - m[1][2]) * s,
-            (m[0][2] - m[2][0]) * s,
-            (m[1][0] - m[0][1]) * s,
-        ]
-    } else if m[0][0] > m[1][1] && m[0][0] > m[2][2] {
-        let s = 2.0 * (1.0 + m[0][0] - m[1][1] - m[2][2]).sqrt();
-        [
-            (m[2][1] - m[1][2]) / s,
-            0.25 * s,
-            (m[0][1] + m[1][0]) / s,
-            (m[0][2] + m[2][0]) / s,
-        ]
-    } else if m[1][1] > m[2][2] {
-        let s = 2.0 * (1.0 + m[1][1] - m[0][0] - m[2][2]).sqrt();
-        [
-            (m[0][2] - m[2][0]) / s,
-            (m[0][1] + m[1][0]) / s,
-            0.25 * s,
-            (m[1][2] + m[2][1]) / s,
-        ]
-    } else {
-        let s = 2.0 * (1.0 + m[2][2] - m[0][0] - m[1][1]).sqrt();
-        [
-            (m[1][0] - m[0][1]) / s,
-            (m[0][2] + m[2][0]) / s,
-            (m[1][2] + m[2][1]) / s,
-            0.25 * s,
-        ]
-    };
-    let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
-    q.map(|x| x / n)
 }
 
 fn asset(name: &str, p: &P, free: bool, parts: Vec<Part>, sites: Vec<(&str, [f64; 3])>) -> Asset {

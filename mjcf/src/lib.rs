@@ -35,7 +35,7 @@ pub use builder::*;
 pub use element::{Element, Orientation};
 pub use error::{Error, Location, Origin, Result};
 pub use model::Mjcf;
-pub use rotation::quat_to_mat;
+pub use rotation::{mat_to_quat, quat_to_mat};
 pub use schema::{AttrType, Kind, Namespace};
 pub use value::{Value, fmt_real};
 
