@@ -2,6 +2,10 @@
 //! `urdf_path`, `target_joint_names`, `target_origin_link_names`, `target_task_link_names`,
 //! `target_link_human_indices`, `scaling_factor`, `low_pass_alpha`, ...), so configs users
 //! already hold work unchanged. Only the `vector` type is supported.
+//!
+//! One key is dexforge's own: `wrist_to_robot`, a 3 x 3 rotation (rows) from the human wrist
+//! frame into the robot hand's base frame (see [`crate::wrist`]). It defaults to the identity,
+//! which suits hands built like dex-retargeting's: fingers +z, palm normal +x, thumb side +y.
 
 use crate::vector::VectorConfig;
 use std::path::{Path, PathBuf};
@@ -36,6 +40,8 @@ struct Raw {
     huber_delta: f64,
     #[serde(default = "norm", alias = "norm_delta")]
     normal_delta: f64,
+    #[serde(default)]
+    wrist_to_robot: Option<[[f64; 3]; 3]>,
 }
 
 fn one() -> f64 {
@@ -61,6 +67,8 @@ pub struct Config {
     pub target_joints: Option<Vec<String>>,
     /// The vectors and solver settings.
     pub vector: VectorConfig,
+    /// Rotation from the human wrist frame into the robot hand's base frame.
+    pub wrist_to_robot: crate::wrist::Rotation,
 }
 
 /// Why a config could not be used.
@@ -115,6 +123,9 @@ pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
             "human keypoint index {bad} is out of range (0-20)"
         )));
     }
+    let wrist_to_robot = r.wrist_to_robot.unwrap_or(crate::wrist::IDENTITY);
+    crate::wrist::check_rotation(&wrist_to_robot)
+        .map_err(|m| err(format!("wrist_to_robot is not a rotation: {m}")))?;
     let dir = path.parent().unwrap_or(Path::new("."));
     Ok(Config {
         urdf_path: r.urdf_path.map(|u| dir.join(u)),
@@ -128,6 +139,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
             norm_delta: r.normal_delta,
             low_pass_alpha: r.low_pass_alpha,
         },
+        wrist_to_robot,
     })
 }
 
@@ -164,5 +176,20 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("two rows of 10"), "{e}");
+        // dexforge's own key: Adroit's palm normal is -y; a mirror is refused.
+        assert_eq!(c.wrist_to_robot[1], [-1.0, 0.0, 0.0]);
+        let e = parse(
+            &ADROIT.replace("[-1, 0, 0]", "[1, 0, 0]"),
+            Path::new("a.yml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("wrist_to_robot is not a rotation"), "{e}");
+        let plain = ADROIT
+            .lines()
+            .filter(|l| !l.contains("wrist_to_robot"))
+            .collect::<Vec<_>>();
+        let c = parse(&plain.join("\n"), Path::new("a.yml")).unwrap();
+        assert_eq!(c.wrist_to_robot, crate::wrist::IDENTITY);
     }
 }

@@ -79,6 +79,16 @@ impl Pose {
         }
     }
 
+    /// The inverse transform: `x.inverse().then(&x)` is the identity.
+    pub fn inverse(&self) -> Pose {
+        let rot: [[f64; 3]; 3] = std::array::from_fn(|r| std::array::from_fn(|c| self.rot[c][r]));
+        let p = mul_vec(&rot, self.pos);
+        Pose {
+            rot,
+            pos: [-p[0], -p[1], -p[2]],
+        }
+    }
+
     /// A point of this frame in the parent frame.
     pub fn apply(&self, p: [f64; 3]) -> [f64; 3] {
         let r = mul_vec(&self.rot, p);

@@ -9,6 +9,8 @@
 //! - [`lerobot`]: export of a dataset to LeRobot's v3.0 layout (parquet and JSON).
 //! - [`vector`]: vector retargeting (Huber loss on robot-vs-human vectors, joint limits as
 //!   bounds, warm start, smoothness term, low-pass filter).
+//! - [`wrist`]: the wrist frame, the one transform from a reader's frame into the robot hand's,
+//!   and the wrist pose that drives the hand's base joints.
 //!
 //! Hand-pose estimators emit 21 keypoints in the MediaPipe/OpenPose order (wrist, then four
 //! joints per finger from thumb to little finger). MANO-based pipelines use another order;
@@ -26,6 +28,7 @@ pub mod keypoints;
 pub mod kinematics;
 pub mod lerobot;
 pub mod vector;
+pub mod wrist;
 
 /// Number of hand keypoints in the MediaPipe/OpenPose convention.
 pub const NUM_KEYPOINTS: usize = 21;

@@ -338,8 +338,84 @@ impl VectorRetargeter {
     }
 }
 
+/// A retargeted sequence, from [`VectorRetargeter::retarget_sequence`].
+#[derive(Clone, Debug)]
+pub struct Sequence {
+    /// Joint values per frame.
+    pub q: Vec<Vec<f64>>,
+    /// Each frame's wrist pose, in the reader's frame (see [`crate::wrist`]).
+    pub wrists: Vec<Pose>,
+    /// Per-frame diagnostics.
+    pub reports: Vec<FrameReport>,
+    /// Time per frame (ms): the wrist transform and the solve.
+    pub ms: Vec<f64>,
+}
+
+impl Sequence {
+    /// How far the wrist got from where it was in the first frame: the largest distance (m)
+    /// and the largest turn (rad).
+    pub fn wrist_travel(&self) -> (f64, f64) {
+        let Some(first) = self.wrists.first() else {
+            return (0.0, 0.0);
+        };
+        self.wrists.iter().fold((0.0f64, 0.0f64), |(d, a), w| {
+            let dist = (0..3)
+                .map(|c| (w.pos[c] - first.pos[c]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            (
+                d.max(dist),
+                a.max(crate::wrist::angle_between(&first.rot, &w.rot)),
+            )
+        })
+    }
+}
+
+/// The frame of a sequence that could not be retargeted, and why.
+#[derive(Debug, thiserror::Error)]
+#[error("frame {frame}: {message}")]
+pub struct SequenceError {
+    /// Frame index.
+    pub frame: usize,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl VectorRetargeter {
+    /// Retargets a keypoint sequence given in a reader's frame: each frame goes into the
+    /// robot's frame through its wrist pose and `wrist_to_robot` (see [`crate::wrist`]), then
+    /// through [`VectorRetargeter::retarget`], warm-started frame to frame.
+    pub fn retarget_sequence(
+        &mut self,
+        frames: &[crate::keypoints::Frame],
+        wrist_to_robot: &crate::wrist::Rotation,
+    ) -> Result<Sequence, SequenceError> {
+        let mut out = Sequence {
+            q: Vec::with_capacity(frames.len()),
+            wrists: Vec::with_capacity(frames.len()),
+            reports: Vec::with_capacity(frames.len()),
+            ms: Vec::with_capacity(frames.len()),
+        };
+        for (t, f) in frames.iter().enumerate() {
+            let err = |message: String| SequenceError { frame: t, message };
+            if let Some(k) = f.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
+                return Err(err(format!("keypoint {k} is not finite ({:?})", f[k])));
+            }
+            let start = std::time::Instant::now();
+            let w = crate::wrist::wrist_pose(f).map_err(|e| err(e.to_string()))?;
+            let seen = crate::wrist::to_robot_frame(f, &w, wrist_to_robot);
+            let (q, report) = self.retarget(&seen).map_err(|e| err(e.to_string()))?;
+            out.ms.push(start.elapsed().as_secs_f64() * 1e3);
+            out.q.push(q);
+            out.wrists.push(w);
+            out.reports.push(report);
+        }
+        Ok(out)
+    }
+}
+
 /// Solves the symmetric positive definite system `a x = b` (Cholesky); None if not SPD.
-fn solve_spd(a: &[f64], b: &[f64], n: usize) -> Option<Vec<f64>> {
+pub(crate) fn solve_spd(a: &[f64], b: &[f64], n: usize) -> Option<Vec<f64>> {
     let mut l = vec![0.0; n * n];
     for i in 0..n {
         for j in 0..=i {

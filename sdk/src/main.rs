@@ -152,9 +152,11 @@ enum Command {
         threshold: f64,
     },
     /// Retarget hand motion onto a robot hand: a 21-keypoint sequence (.npy/.csv/.json,
-    /// MediaPipe/OpenPose order, metres, in the hand's root frame), a Rokoko Studio JSON
-    /// recording or a BVH export (centimetres; right hand). Writes the joint trajectory as .npy
-    /// (frames x joints) and prints per-sequence diagnostics.
+    /// MediaPipe/OpenPose order, metres, any frame), a Rokoko Studio JSON recording or a BVH
+    /// export (centimetres; right hand). Each frame enters the robot hand's frame through its
+    /// wrist frame (keypoints 0, 5, 9) and the config's wrist_to_robot rotation. Writes the
+    /// joint trajectory as .npy (frames x joints), the wrist poses beside it as NAME.wrist.npy
+    /// (frames x 7: x, y, z, qw, qx, qy, qz) and prints per-sequence diagnostics.
     Retarget {
         /// The keypoint file.
         input: PathBuf,
@@ -173,9 +175,11 @@ enum Command {
         mano: bool,
     },
     /// Record one episode into a dataset: replay a hand trajectory (a joint trajectory .npy
-    /// from `dexforge retarget`, frames x 24 Adroit joints, or a 21-keypoint file, retargeted
-    /// first) in a task with PID joint controllers; appends actions (normalised), proprio,
-    /// state, success flags and camera frames to a zarr dataset.
+    /// from `dexforge retarget`, frames x 24 Adroit joints, with its NAME.wrist.npy when
+    /// present, or a keypoint or glove file, retargeted first) in a task with PID joint
+    /// controllers. The task's base joints follow the wrist's motion since the first frame.
+    /// Appends actions (normalised), proprio, state, success flags and camera frames to a zarr
+    /// dataset.
     Record {
         /// Task name.
         task: String,
@@ -193,6 +197,9 @@ enum Command {
         /// Reset seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Keep the base (the arm's joints) at its reset pose instead of following the wrist.
+        #[arg(long)]
+        hold_base: bool,
     },
     /// Inspect a dataset.
     Dataset {
@@ -325,7 +332,8 @@ fn run(command: Command) -> Result<(), String> {
             cameras,
             size,
             seed,
-        } => record(&task, &input, &out, &cameras, size, seed)?,
+            hold_base,
+        } => record(&task, &input, &out, &cameras, size, seed, hold_base)?,
         Command::Dataset {
             what:
                 DatasetCmd::Export {
@@ -581,7 +589,7 @@ fn retarget(
     mano: bool,
 ) -> Result<(), String> {
     use dexforge::retarget::{
-        config as cfg, keypoints, kinematics::Kinematics, vector::VectorRetargeter,
+        config as cfg, keypoints, kinematics::Kinematics, vector::VectorRetargeter, wrist,
     };
     let mut kin = if hand == "adroit" {
         let model = dexforge::assets::adroit::hand_model()
@@ -627,28 +635,40 @@ fn retarget(
     let dof = kin.dof();
     let names: Vec<String> = kin.joints.iter().map(|j| j.name.clone()).collect();
     let mut r = VectorRetargeter::new(kin, config.vector).map_err(s)?;
-    let (mut traj, mut losses, mut times, mut worst, mut limits) =
-        (Vec::new(), Vec::new(), Vec::new(), 0.0f64, 0usize);
-    for (t, f) in frames.iter().enumerate() {
-        let start = std::time::Instant::now();
-        let (q, report) = r
-            .retarget(f)
-            .map_err(|e| format!("{}: frame {t}: {e}", input.display()))?;
-        times.push(start.elapsed().as_secs_f64() * 1e3);
-        losses.push(report.loss);
-        worst = report.vector_error_mm.iter().fold(worst, |a, b| a.max(*b));
-        limits += report.at_limits.len();
-        traj.extend(q);
-    }
+    let seq = r
+        .retarget_sequence(&frames, &config.wrist_to_robot)
+        .map_err(|e| format!("{}: {e}", input.display()))?;
+    let traj: Vec<f64> = seq.q.concat();
     std::fs::write(out, keypoints::npy_f64(&traj, &[frames.len(), dof]))
         .map_err(|e| format!("{}: {e}", out.display()))?;
+    let wrist_out = wrist_file(out);
+    std::fs::write(
+        &wrist_out,
+        keypoints::npy_f64(&wrist::pose_rows(&seq.wrists), &[frames.len(), 7]),
+    )
+    .map_err(|e| format!("{}: {e}", wrist_out.display()))?;
+    let mut times = seq.ms.clone();
     times.sort_by(f64::total_cmp);
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let losses: Vec<f64> = seq.reports.iter().map(|r| r.loss).collect();
+    let worst = seq
+        .reports
+        .iter()
+        .flat_map(|r| r.vector_error_mm.iter().copied())
+        .fold(0.0f64, f64::max);
+    let limits: usize = seq.reports.iter().map(|r| r.at_limits.len()).sum();
     println!(
         "wrote {} ({} frames x {dof} joints: {})",
         out.display(),
         frames.len(),
         names.join(",")
+    );
+    let (travel, turn) = seq.wrist_travel();
+    println!(
+        "wrote {} (wrist pose per frame: x, y, z, qw, qx, qy, qz in the input's frame; it moved up to {:.3} m and {:.1} deg from the first frame)",
+        wrist_out.display(),
+        travel,
+        turn.to_degrees()
     );
     println!(
         "loss mean {:.3e}, max vector error {:.1} mm, joints at a limit {:.1} per frame, {:.3} ms per frame (p95 {:.3})",
@@ -659,6 +679,12 @@ fn retarget(
         times[(times.len() * 95 / 100).min(times.len() - 1)]
     );
     Ok(())
+}
+
+/// Where `dexforge retarget` writes the wrist poses of trajectory `out`: `NAME.wrist.npy`
+/// next to `NAME.npy`.
+fn wrist_file(out: &std::path::Path) -> PathBuf {
+    out.with_extension("wrist.npy")
 }
 
 /// PID gains of the recording controllers, on every hand and base joint: the controller's
@@ -677,15 +703,34 @@ struct Servo {
     bias: f64,
     mid: f64,
     half: f64,
-    column: Option<usize>,
+    drive: Drive,
+}
+
+/// What sets a servo's target.
+enum Drive {
+    /// A column of the hand trajectory.
+    Hand(usize),
+    /// A base joint, following the wrist (index into the follower's joints).
+    Base(usize),
+    /// Nothing: the joint holds its reset value.
+    Hold,
+}
+
+/// A hand trajectory to replay: joint targets per frame and, when known, the wrist pose of
+/// each frame (which drives the task's base joints).
+struct Replay {
+    joints: Vec<Vec<f64>>,
+    wrists: Option<Vec<dexforge::retarget::kinematics::Pose>>,
+    /// Where the wrist poses came from, for the summary line.
+    wrist_source: String,
 }
 
 fn read_trajectory(
     input: &std::path::Path,
     names: &[String],
     hand: &dexforge::retarget::kinematics::Kinematics,
-) -> Result<Vec<Vec<f64>>, String> {
-    use dexforge::retarget::{keypoints, vector::VectorRetargeter};
+) -> Result<Replay, String> {
+    use dexforge::retarget::{keypoints, vector::VectorRetargeter, wrist};
     let bytes = std::fs::read(input).map_err(|e| format!("{}: {e}", input.display()))?;
     let shaped = keypoints::read_npy_shaped(&bytes)
         .ok()
@@ -708,7 +753,32 @@ fn read_trajectory(
                     names[i % shape[1]]
                 ));
             }
-            return Ok(v.chunks(shape[1]).map(<[f64]>::to_vec).collect());
+            let joints: Vec<Vec<f64>> = v.chunks(shape[1]).map(<[f64]>::to_vec).collect();
+            // The wrist poses `dexforge retarget` wrote beside the trajectory, if any.
+            let wf = wrist_file(input);
+            let wrists = match std::fs::read(&wf) {
+                Err(_) => None,
+                Ok(b) => {
+                    let bad = |m: String| format!("{}: {m}", wf.display());
+                    let (shape, rows) = keypoints::read_npy_shaped(&b).map_err(bad)?;
+                    if shape != [joints.len(), 7] {
+                        return Err(bad(format!(
+                            "shape {shape:?}; the trajectory needs ({}, 7)",
+                            joints.len()
+                        )));
+                    }
+                    Some(wrist::poses_from_rows(&rows).map_err(bad)?)
+                }
+            };
+            let wrist_source = match &wrists {
+                Some(_) => wf.display().to_string(),
+                None => format!("none ({} not found)", wf.display()),
+            };
+            return Ok(Replay {
+                joints,
+                wrists,
+                wrist_source,
+            });
         }
     }
     let cfg = dexforge::retarget::config::parse(
@@ -719,15 +789,14 @@ fn read_trajectory(
     let mut r = VectorRetargeter::new(hand.clone(), cfg.vector).map_err(s)?;
     let frames =
         dexforge::retarget::glove::read_any(input, dexforge::retarget::glove::Side::Right, 0.01)?;
-    let mut t = Vec::new();
-    for (i, f) in frames.iter().enumerate() {
-        t.push(
-            r.retarget(f)
-                .map_err(|e| format!("{}: frame {i}: {e}", input.display()))?
-                .0,
-        );
-    }
-    Ok(t)
+    let seq = r
+        .retarget_sequence(&frames, &cfg.wrist_to_robot)
+        .map_err(|e| format!("{}: {e}", input.display()))?;
+    Ok(Replay {
+        joints: seq.q,
+        wrists: Some(seq.wrists),
+        wrist_source: format!("the wrist keypoints of {}", input.display()),
+    })
 }
 
 /// A dataset holds one task's episodes: refuses to record `task` into a store of another.
@@ -744,6 +813,83 @@ fn check_dataset_task(out: &std::path::Path, task: &str) -> Result<(), String> {
     }
 }
 
+/// Follows the replay's wrist poses with the task's base joints (those above the hand's
+/// `wrist` body that are not hand joints); None, with the reason, when it cannot.
+fn base_follower(
+    env: &Env,
+    names: &[String],
+    replay: &Replay,
+    hold_base: bool,
+) -> Result<
+    (
+        Option<dexforge::retarget::wrist::BaseFollower>,
+        Vec<String>,
+        String,
+    ),
+    String,
+> {
+    use dexforge::mjcf::mujoco_rs::prelude::MjtObjBase as O;
+    use dexforge::retarget::{kinematics::Kinematics, wrist::BaseFollower};
+    if hold_base {
+        return Ok((None, vec![], "held at the reset pose (--hold-base)".into()));
+    }
+    if replay.wrists.is_none() {
+        return Ok((
+            None,
+            vec![],
+            format!(
+                "held at the reset pose; wrist poses: {}",
+                replay.wrist_source
+            ),
+        ));
+    }
+    let model = env.model();
+    let mut b = model
+        .name_to_id(O::mjOBJ_BODY, "wrist")
+        .ok_or("the task's scene has no 'wrist' body")?;
+    while model.body_parentid()[b] != 0 {
+        b = model.body_parentid()[b] as usize;
+    }
+    let root = model.id_to_name(O::mjOBJ_BODY, b).unwrap_or("");
+    let kin = Kinematics::from_mujoco(model, root).map_err(s)?;
+    let base: Vec<String> = kin
+        .joints
+        .iter()
+        .map(|j| j.name.clone())
+        .filter(|n| !names.contains(n))
+        .collect();
+    if base.is_empty() {
+        return Ok((
+            None,
+            vec![],
+            format!(
+                "task '{}' has no base joints; the wrist poses are not used",
+                env.spec().name
+            ),
+        ));
+    }
+    let q0: Vec<f64> = kin
+        .joints
+        .iter()
+        .map(|j| {
+            let id = model.name_to_id(O::mjOBJ_JOINT, &j.name).unwrap_or(0);
+            env.data().qpos()[model.jnt_qposadr()[id] as usize]
+        })
+        .collect();
+    let cfg = dexforge::retarget::config::parse(
+        dexforge::retarget::config::ADROIT,
+        std::path::Path::new("adroit.yml"),
+    )
+    .map_err(s)?;
+    let f = BaseFollower::new(kin, "wrist", &base, &q0, cfg.wrist_to_robot).map_err(s)?;
+    let why = format!(
+        "follows the wrist ({}) with {}",
+        replay.wrist_source,
+        base.join(", ")
+    );
+    Ok((Some(f), base, why))
+}
+
 fn record(
     task: &str,
     input: &std::path::Path,
@@ -751,6 +897,7 @@ fn record(
     cameras: &[String],
     size: usize,
     seed: u64,
+    hold_base: bool,
 ) -> Result<(), String> {
     use dexforge::mjcf::mujoco_rs::prelude::MjtObjBase as O;
     use dexforge::retarget::dataset::{Column, Dataset};
@@ -760,7 +907,7 @@ fn record(
         .map_err(s)?;
     let hand = Kinematics::from_mujoco(&hand_model, "wrist").map_err(s)?;
     let names: Vec<String> = hand.joints.iter().map(|j| j.name.clone()).collect();
-    let traj = read_trajectory(input, &names, &hand)?;
+    let replay = read_trajectory(input, &names, &hand)?;
     // Before the rollout, so that a wrong folder costs nothing.
     check_dataset_task(out, task)?;
     let mut env = Env::new(task).map_err(s)?;
@@ -774,6 +921,7 @@ fn record(
             ));
         }
     }
+    let (mut follower, base, base_note) = base_follower(&env, &names, &replay, hold_base)?;
     let model = env.model();
     let nu = model.ffi().nu as usize;
     let mut servos = Vec::new();
@@ -781,6 +929,14 @@ fn record(
         let j = model.actuator_trnid()[a][0] as usize;
         let jname = model.id_to_name(O::mjOBJ_JOINT, j).unwrap_or("");
         let r = model.actuator_ctrlrange()[a];
+        let drive = match (
+            names.iter().position(|n| n == jname),
+            base.iter().position(|n| n == jname),
+        ) {
+            (Some(c), _) => Drive::Hand(c),
+            (None, Some(b)) => Drive::Base(b),
+            (None, None) => Drive::Hold,
+        };
         servos.push(Servo {
             qadr: model.jnt_qposadr()[j] as usize,
             dadr: model.jnt_dofadr()[j] as usize,
@@ -788,7 +944,7 @@ fn record(
             bias: model.actuator_biasprm()[a][1],
             mid: 0.5 * (r[0] + r[1]),
             half: 0.5 * (r[1] - r[0]),
-            column: names.iter().position(|n| n == jname),
+            drive,
         });
     }
     let hold: Vec<f64> = servos.iter().map(|sv| env.data().qpos()[sv.qadr]).collect();
@@ -797,13 +953,27 @@ fn record(
     let mut cols: std::collections::BTreeMap<String, (Vec<usize>, Vec<f64>)> = Default::default();
     let mut images: std::collections::BTreeMap<String, Vec<u8>> = Default::default();
     let mut last = None;
-    for frame in &traj {
+    let (mut base_err_mm, mut base_err_deg) = (0.0f64, 0.0f64);
+    for (t, frame) in replay.joints.iter().enumerate() {
+        let base_q = match (&mut follower, &replay.wrists) {
+            (Some(f), Some(w)) => {
+                let b = f.follow(&w[t]);
+                base_err_mm = base_err_mm.max(1e3 * b.position_error);
+                base_err_deg = base_err_deg.max(b.rotation_error.to_degrees());
+                b.q
+            }
+            _ => vec![],
+        };
         let (q, qd) = (env.data().qpos().to_vec(), env.data().qvel().to_vec());
         let action: Vec<f64> = servos
             .iter()
             .enumerate()
             .map(|(i, sv)| {
-                let target = sv.column.map(|c| frame[c]).unwrap_or(hold[i]);
+                let target = match sv.drive {
+                    Drive::Hand(c) => frame[c],
+                    Drive::Base(b) => base_q[b],
+                    Drive::Hold => hold[i],
+                };
                 let e = target - q[sv.qadr];
                 integral[i] += e * dt;
                 let u = target + PID_KP * e + PID_KI * integral[i] - PID_KD * qd[sv.dadr];
@@ -877,5 +1047,12 @@ fn record(
         info.success,
         d.len()
     );
+    if follower.is_some() {
+        println!(
+            "base: {base_note}; worst fit {base_err_mm:.1} mm, {base_err_deg:.2} deg (joint limits and missing degrees of freedom)"
+        );
+    } else {
+        println!("base: {base_note}");
+    }
     Ok(())
 }

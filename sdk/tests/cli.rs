@@ -291,22 +291,31 @@ fn asset_lists_writes_and_rejects_bad_parameters() {
     assert!(dir.join("hulls").join("hull_000.stl").is_file());
 }
 
-#[test]
-fn retarget_writes_a_joint_trajectory_and_names_bad_frames() {
-    use dexforge::retarget::{keypoints, kinematics::Kinematics};
-    let dir = tmp("retarget");
-    // Keypoints from the Adroit hand's own kinematics, at human scale (the config's 1.2).
+/// Keypoints from the Adroit hand's own kinematics at human scale (the config's 1.2), in the
+/// hand's base frame: the palm as the wrist, the index and middle knuckles as the finger bases.
+fn adroit_keypoints(frames: usize) -> Vec<dexforge::retarget::keypoints::Frame> {
+    use dexforge::retarget::kinematics::Kinematics;
     let model = dexforge::assets::adroit::hand_model()
         .unwrap()
         .compile()
         .unwrap();
     let k = Kinematics::from_mujoco(&model, "wrist").unwrap();
-    let tasks = [
-        "S_thtip", "S_fftip", "S_mftip", "S_rftip", "S_lftip", "thmiddle", "ffmiddle", "mfmiddle",
-        "rfmiddle", "lfmiddle",
+    let named = [
+        (0, "palm"),
+        (5, "ffknuckle"),
+        (9, "mfknuckle"),
+        (4, "S_thtip"),
+        (8, "S_fftip"),
+        (12, "S_mftip"),
+        (16, "S_rftip"),
+        (20, "S_lftip"),
+        (2, "thmiddle"),
+        (6, "ffmiddle"),
+        (10, "mfmiddle"),
+        (14, "rfmiddle"),
+        (18, "lfmiddle"),
     ];
-    let human = [4usize, 8, 12, 16, 20, 2, 6, 10, 14, 18];
-    let frames: Vec<keypoints::Frame> = (0..20)
+    (0..frames)
         .map(|t| {
             let q: Vec<f64> = k
                 .joints
@@ -316,43 +325,103 @@ fn retarget_writes_a_joint_trajectory_and_names_bad_frames() {
             let poses = k.forward(&q);
             let palm = k.position(&poses, k.frame("palm").unwrap());
             let mut f = [[0.0; 3]; 21];
-            for (name, h) in tasks.iter().zip(human) {
+            for (h, name) in named {
                 let p = k.position(&poses, k.frame(name).unwrap());
                 f[h] = [0, 1, 2].map(|c| (p[c] - palm[c]) / 1.2);
             }
             f
         })
+        .collect()
+}
+
+fn read_npy(path: &std::path::Path) -> (Vec<usize>, Vec<f64>) {
+    dexforge::retarget::keypoints::read_npy_shaped(&std::fs::read(path).unwrap()).unwrap()
+}
+
+#[test]
+fn retarget_writes_a_joint_trajectory_and_names_bad_frames() {
+    use dexforge::retarget::{keypoints, kinematics::Pose};
+    let dir = tmp("retarget");
+    let still = adroit_keypoints(20);
+    // The same hand carried through the room: turning and moving from frame to frame.
+    let motion = |t: usize| {
+        let mut m = Pose::about([0.0, 0.6, 0.8], 0.05 * t as f64, [0.0; 3]);
+        m.pos = [0.3 + 0.01 * t as f64, -0.2, 1.0];
+        m
+    };
+    let frames: Vec<keypoints::Frame> = still
+        .iter()
+        .enumerate()
+        .map(|(t, f)| f.map(|p| motion(t).apply(p)))
         .collect();
-    let input = dir.join("kp.npy");
-    std::fs::write(&input, keypoints::npy_bytes(&frames)).unwrap();
-    let out = dir.join("traj.npy");
-    let (code, stdout, err) = dexforge(&[
-        "retarget",
-        input.to_str().unwrap(),
-        "--hand",
-        "adroit",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{err}");
+    let run = |name: &str, frames: &[keypoints::Frame]| {
+        let input = dir.join(format!("{name}.npy"));
+        std::fs::write(&input, keypoints::npy_bytes(frames)).unwrap();
+        let out = dir.join(format!("{name}_traj.npy"));
+        let (code, stdout, err) = dexforge(&[
+            "retarget",
+            input.to_str().unwrap(),
+            "--hand",
+            "adroit",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        (stdout, out)
+    };
+    let (stdout, out) = run("moving", &frames);
     assert!(
         stdout.contains("20 frames x 24 joints") && stdout.contains("ms per frame"),
         "{stdout}"
     );
-    let bytes = std::fs::read(&out).unwrap();
-    assert!(String::from_utf8_lossy(&bytes[..128]).contains("'shape': (20, 24)"));
+    let (shape, moving) = read_npy(&out);
+    assert_eq!(shape, [20, 24]);
+    // Where the hand is does not change how its fingers are retargeted.
+    let (_, fixed) = read_npy(&run("still", &still).1);
+    let worst = moving
+        .iter()
+        .zip(&fixed)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "moving and still hands differ by {worst} rad");
+    // The wrist poses beside the trajectory are where the hand went.
+    let (shape, rows) = read_npy(&dir.join("moving_traj.wrist.npy"));
+    assert_eq!(shape, [20, 7]);
+    assert!(
+        stdout.contains("moving_traj.wrist.npy") && stdout.contains("moved up to 0.190 m"),
+        "{stdout}"
+    );
+    for t in [0, 19] {
+        let want = motion(t).pos;
+        assert!(
+            (0..3).all(|c| (rows[7 * t + c] - want[c]).abs() < 1e-12),
+            "frame {t}"
+        );
+    }
 
-    let mut bad = frames.clone();
-    bad[13][8][0] = f64::NAN;
-    std::fs::write(&input, keypoints::npy_bytes(&bad)).unwrap();
-    let (code, _, err) = dexforge(&[
-        "retarget",
-        input.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 1);
-    assert!(err.contains("frame 13, keypoint 8"), "{err}");
+    // A NaN, and a frame whose wrist, index and middle bases give no wrist frame, are named.
+    let input = dir.join("kp.npy");
+    let mut nan = frames.clone();
+    nan[13][8][0] = f64::NAN;
+    let mut flat = frames.clone();
+    flat[4][9] = flat[4][0];
+    for (bad, want) in [
+        (nan, "frame 13, keypoint 8"),
+        (
+            flat,
+            "kp.npy: frame 4: no wrist frame: the middle finger's base (keypoint 9)",
+        ),
+    ] {
+        std::fs::write(&input, keypoints::npy_bytes(&bad)).unwrap();
+        let (code, _, err) = dexforge(&[
+            "retarget",
+            input.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 1);
+        assert!(err.contains(want), "{err}");
+    }
     let (code, _, err) = dexforge(&[
         "retarget",
         input.to_str().unwrap(),
@@ -363,4 +432,135 @@ fn retarget_writes_a_joint_trajectory_and_names_bad_frames() {
     ]);
     assert_eq!(code, 1);
     assert!(err.contains("use adroit"), "{err}");
+}
+
+#[test]
+fn record_moves_the_base_as_the_wrist_moved() {
+    use dexforge::mjcf::mujoco_rs::prelude::MjtObjBase;
+    use dexforge::retarget::{
+        config,
+        dataset::{Column, Dataset},
+        keypoints,
+        kinematics::Pose,
+    };
+    let dir = tmp("record_wrist");
+    // The hand, held turned in the room, moves 8 cm along its fingers over a second, then
+    // stays for a second (the arm is heavy: its servos need the time).
+    let room = Pose::about([1.0, 0.0, 0.0], 0.7, [0.0; 3]);
+    let hand = adroit_keypoints(1)[0];
+    let w0 = dexforge::retarget::wrist::wrist_pose(&hand).unwrap();
+    let fingers = [0, 1, 2].map(|r| {
+        room.rot[r][0] * w0.rot[0][2]
+            + room.rot[r][1] * w0.rot[1][2]
+            + room.rot[r][2] * w0.rot[2][2]
+    });
+    let frames: Vec<keypoints::Frame> = (0..200)
+        .map(|t| {
+            let s = 0.08 * (t.min(100) as f64 / 100.0);
+            hand.map(|p| {
+                let q = room.apply(p);
+                [0, 1, 2].map(|c| q[c] + s * fingers[c])
+            })
+        })
+        .collect();
+    let input = dir.join("kp.json");
+    let json: Vec<Vec<[f64; 3]>> = frames.iter().map(|f| f.to_vec()).collect();
+    std::fs::write(&input, serde_json::to_string(&json).unwrap()).unwrap();
+    let wrist_travel = |ds: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "record",
+            "relocate",
+            input.to_str().unwrap(),
+            "--out",
+            ds.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let (code, stdout, err) = dexforge(&args);
+        assert_eq!(code, 0, "{err}");
+        let d = Dataset::open_existing(ds).unwrap();
+        let Column::F64 { tail, data } = d.read("state").unwrap() else {
+            panic!("state is not f64")
+        };
+        // The wrist body's world position at the first and last step, placed by MuJoCo.
+        let env = dexforge::envs::Env::new("relocate").unwrap();
+        let model = env.model();
+        let wrist = model.name_to_id(MjtObjBase::mjOBJ_BODY, "wrist").unwrap();
+        let nq = model.ffi().nq as usize;
+        let mut data_mj = model.make_data();
+        let mut at = |row: usize| {
+            data_mj
+                .qpos_mut()
+                .copy_from_slice(&data[row * tail[0]..row * tail[0] + nq]);
+            data_mj.forward();
+            data_mj.xpos()[wrist]
+        };
+        let (a, b) = (at(0), at(d.len() - 1));
+        (stdout, [0, 1, 2].map(|c| b[c] - a[c]))
+    };
+    let (stdout, moved) = wrist_travel(&dir.join("follow.zarr"), &[]);
+    assert!(
+        stdout.contains("base: follows the wrist") && stdout.contains("ARTx"),
+        "{stdout}"
+    );
+    // Expected: 8 cm along what the config maps the human fingers to (the base frame's
+    // A·z), in the world as the reset placed the base frame (the wrist body, its joint at 0).
+    let mut env = dexforge::envs::Env::new("relocate").unwrap();
+    env.reset(0);
+    let model = env.model();
+    let mut placed = model.make_data();
+    placed.qpos_mut().copy_from_slice(env.data().qpos());
+    let wrj1 = model.name_to_id(MjtObjBase::mjOBJ_JOINT, "WRJ1").unwrap();
+    placed.qpos_mut()[model.jnt_qposadr()[wrj1] as usize] = 0.0;
+    placed.forward();
+    let wrist = model.name_to_id(MjtObjBase::mjOBJ_BODY, "wrist").unwrap();
+    let r = dexforge::mjcf::quat_to_mat(placed.xquat()[wrist]);
+    let a = config::parse(config::ADROIT, std::path::Path::new("a.yml"))
+        .unwrap()
+        .wrist_to_robot;
+    let along = [0, 1, 2].map(|i| (0..3).map(|k| r[i][k] * a[k][2]).sum::<f64>() * 0.08);
+    let off = (0..3)
+        .map(|c| (moved[c] - along[c]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(off < 0.01, "wrist moved {moved:?}, expected {along:?}");
+    // Held: the base stays near where the reset put it (it settles by a few millimetres).
+    let (stdout, held) = wrist_travel(&dir.join("held.zarr"), &["--hold-base"]);
+    assert!(stdout.contains("base: held"), "{stdout}");
+    assert!(
+        held.iter().map(|x| x * x).sum::<f64>().sqrt() < 0.02,
+        "{held:?}"
+    );
+    // A trajectory from `dexforge retarget` brings its wrist poses along.
+    let traj = dir.join("traj.npy");
+    let (code, _, err) = dexforge(&[
+        "retarget",
+        input.to_str().unwrap(),
+        "--out",
+        traj.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let record = |task: &str, file: &std::path::Path, ds: &str| {
+        dexforge(&[
+            "record",
+            task,
+            file.to_str().unwrap(),
+            "--out",
+            dir.join(ds).to_str().unwrap(),
+        ])
+    };
+    let (code, stdout, err) = record("door", &traj, "door.zarr");
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        stdout.contains("traj.wrist.npy) with ARTz, ARRx, ARRy, ARRz"),
+        "{stdout}"
+    );
+    // Pen's hand has no base; a wrist file that does not fit the trajectory is refused.
+    let (code, stdout, err) = record("pen", &input, "pen.zarr");
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("task 'pen' has no base joints"), "{stdout}");
+    let wf = dir.join("traj.wrist.npy");
+    std::fs::write(&wf, keypoints::npy_f64(&vec![0.0; 200 * 6], &[200, 6])).unwrap();
+    let (code, _, err) = record("door", &traj, "door2.zarr");
+    assert_eq!(code, 1);
+    assert!(err.contains("traj.wrist.npy: shape [200, 6]"), "{err}");
 }

@@ -1,0 +1,440 @@
+//! The wrist: the one transform that takes keypoints from a reader's frame into the robot
+//! hand's frame, and the wrist pose that drives the hand's base joints.
+//!
+//! # The wrist frame
+//! Readers hand over keypoints in metres in their own frame (a keypoint file's frame is
+//! whatever its producer used; the glove readers give z up, see [`crate::glove`]). The wrist
+//! frame of a right hand is built from three keypoints, whatever frame they come in:
+//! - origin: keypoint 0, the wrist;
+//! - z: from the wrist towards keypoint 9, the middle finger's base (along the fingers);
+//! - y: the part of the wrist-to-keypoint-5 vector (the index finger's base) perpendicular to
+//!   z, which points to the thumb side;
+//! - x = y × z: the palm normal, out of the palm.
+//!
+//! # Into the robot's frame
+//! The retargeter sees each keypoint p as `A Rᵀ (p - p0)` ([`to_robot_frame`]). Here R holds
+//! the wrist frame's axes as columns, p0 is keypoint 0 and A is the config's `wrist_to_robot`
+//! rotation, which gives the wrist frame's axes in the robot's base frame. A is the identity
+//! for hands whose base frame has fingers along +z, the palm normal along +x and the thumb side
+//! along +y, as dex-retargeting's hands (Allegro, Shadow, ...) do. The Adroit hand's base frame
+//! has fingers +z, thumb side +x and palm normal -y, so its config turns by -90° about z (and
+//! 6.3° about the palm normal: its config holds the wrist frame of the hand's own knuckles).
+//!
+//! # The wrist pose and the base
+//! The wrist pose (R, p0) of each frame is where the tracked hand is. For Rokoko, that is the
+//! hand bone, which a Coil Pro tracker places when one is worn. For BVH, it is the hand joint
+//! after the skeleton root's motion. For keypoint files, it is keypoint 0. [`BaseFollower`]
+//! turns these poses into values of a scene's base joints. The robot's wrist moves as the human
+//! wrist has moved since the first frame, 1:1 in metres and expressed in the hand's own frame,
+//! so where the person stood in the tracker's room does not matter. It starts from where the
+//! task's reset put it.
+//!
+//! ```
+//! use dexforge_retarget::wrist::{to_robot_frame, wrist_pose, IDENTITY};
+//! let mut f = [[0.0; 3]; 21];
+//! f[5] = [0.0, 0.02, 0.09]; // index base: thumb side (+y), up the fingers
+//! f[9] = [0.0, 0.0, 0.09]; // middle base: straight up the fingers (+z)
+//! f[8] = [0.01, 0.02, 0.17]; // index tip, slightly out of the palm (+x)
+//! // The same hand moved 1 m along x: the keypoints the retargeter sees do not change.
+//! let moved = f.map(|p| [p[0] + 1.0, p[1], p[2]]);
+//! let w = wrist_pose(&moved).unwrap();
+//! assert_eq!(w.pos, [1.0, 0.0, 0.0]);
+//! let seen = to_robot_frame(&moved, &w, &IDENTITY);
+//! assert!((0..3).all(|c| (seen[8][c] - f[8][c]).abs() < 1e-12));
+//! ```
+
+use crate::keypoints::Frame;
+use crate::kinematics::{Kinematics, KinematicsError, Pose};
+
+/// A rotation matrix, row-major.
+pub type Rotation = [[f64; 3]; 3];
+
+/// The identity rotation.
+pub const IDENTITY: Rotation = Pose::IDENTITY.rot;
+
+/// Smallest distance (m) of the index finger's base from the wrist-to-middle-finger axis for
+/// which the wrist frame is defined.
+pub const MIN_WIDTH: f64 = 1e-4;
+
+/// Why no wrist frame could be built, or the base could not be set up.
+#[derive(Debug, thiserror::Error)]
+pub enum WristError {
+    /// Keypoints 0, 5 and 9 span no frame.
+    #[error("no wrist frame: {0}")]
+    Degenerate(String),
+    /// A frame or joint the scene lacks.
+    #[error(transparent)]
+    Kinematics(#[from] KinematicsError),
+    /// Inconsistent setup.
+    #[error("{0}")]
+    Setup(String),
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
+    a.map(|x| x * s)
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn mat_vec(m: &Rotation, v: [f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|r| dot(m[r], v))
+}
+
+/// The wrist frame of one keypoint frame (see the module docs), in the reader's frame: the
+/// rotation's columns are the frame's axes and the position is keypoint 0.
+pub fn wrist_pose(f: &Frame) -> Result<Pose, WristError> {
+    let (w, index, middle) = (f[0], f[5], f[9]);
+    let along = sub(middle, w);
+    let length = dot(along, along).sqrt();
+    if length < MIN_WIDTH {
+        return Err(WristError::Degenerate(format!(
+            "the middle finger's base (keypoint 9) is {:.2} mm from the wrist (keypoint 0)",
+            1e3 * length
+        )));
+    }
+    let z = scale(along, 1.0 / length);
+    let v = sub(index, w);
+    let side = sub(v, scale(z, dot(v, z)));
+    let width = dot(side, side).sqrt();
+    if width < MIN_WIDTH {
+        return Err(WristError::Degenerate(format!(
+            "the index finger's base (keypoint 5) is {:.2} mm off the line from the wrist (keypoint 0) to the middle finger's base (keypoint 9)",
+            1e3 * width
+        )));
+    }
+    let y = scale(side, 1.0 / width);
+    let x = cross(y, z);
+    Ok(Pose {
+        rot: std::array::from_fn(|r| [x[r], y[r], z[r]]),
+        pos: w,
+    })
+}
+
+/// The keypoints of `f` as the retargeter sees them: `wrist_to_robot · Rᵀ (p - p0)` for the
+/// wrist pose `wrist = (R, p0)` of the same frame.
+pub fn to_robot_frame(f: &Frame, wrist: &Pose, wrist_to_robot: &Rotation) -> Frame {
+    let local = wrist.inverse();
+    f.map(|p| mat_vec(wrist_to_robot, local.apply(p)))
+}
+
+/// Checks that `m` is a rotation (orthonormal rows, determinant +1) to within 1e-6.
+pub fn check_rotation(m: &Rotation) -> Result<(), String> {
+    for r in 0..3 {
+        for c in 0..3 {
+            let want = if r == c { 1.0 } else { 0.0 };
+            if (dot(m[r], m[c]) - want).abs() > 1e-6 {
+                return Err(format!("rows {r} and {c} are not orthonormal"));
+            }
+        }
+    }
+    if dot(cross(m[0], m[1]), m[2]) < 0.0 {
+        return Err("its determinant is -1 (a mirror, not a rotation)".into());
+    }
+    Ok(())
+}
+
+/// Angle (rad) of the rotation taking `a` to `b` (accurate near zero, unlike an arccosine).
+pub fn angle_between(a: &Rotation, b: &Rotation) -> f64 {
+    // r = aᵀ b; cos from its trace, sin from its skew part.
+    let r: Rotation =
+        std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| a[k][i] * b[k][j]).sum()));
+    let cos = 0.5 * (r[0][0] + r[1][1] + r[2][2] - 1.0);
+    let skew = [r[2][1] - r[1][2], r[0][2] - r[2][0], r[1][0] - r[0][1]];
+    (0.5 * dot(skew, skew).sqrt()).atan2(cos)
+}
+
+/// Base joint values for one frame, from [`BaseFollower::follow`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct BaseTarget {
+    /// Values of the base joints, in the order they were named.
+    pub q: Vec<f64>,
+    /// Distance (m) between the wrist's target position and where the joints put it (joint
+    /// limits and missing degrees of freedom leave some motion unreachable).
+    pub position_error: f64,
+    /// Angle (rad) between the wrist's target orientation and the one reached.
+    pub rotation_error: f64,
+}
+
+/// Lever (m) of the points that stand for the wrist's orientation in the base fit: an error
+/// of 1 rad weighs as much as 0.1 m.
+const LEVER: f64 = 0.1;
+
+/// Drives a scene's base joints so that the frame carrying the hand follows the human wrist.
+pub struct BaseFollower {
+    kin: Kinematics,
+    parent: usize,
+    offset: Pose,
+    base: Vec<usize>,
+    q: Vec<f64>,
+    start: Pose,
+    first: Option<Pose>,
+    to_robot: Rotation,
+}
+
+impl BaseFollower {
+    /// A follower for the scene tree `kin` (e.g. [`Kinematics::from_mujoco`] from the body
+    /// that holds the arm's joints). The hand hangs from `link` (Adroit: `wrist`), and what
+    /// follows the wrist is that link's placement, before its own joints: the hand's base
+    /// frame. The joints in `base` are driven. `q0` holds every joint's value at the start (the
+    /// task's reset), and the joints not in `base` stay there. `wrist_to_robot` is the config's
+    /// rotation (see the module docs).
+    pub fn new(
+        kin: Kinematics,
+        link: &str,
+        base: &[String],
+        q0: &[f64],
+        wrist_to_robot: Rotation,
+    ) -> Result<BaseFollower, WristError> {
+        let (index, _) = kin.frame(link)?;
+        let l = &kin.links[index];
+        let parent = l.parent.ok_or_else(|| {
+            WristError::Setup(format!(
+                "'{link}' is the root of the tree; nothing above it moves it"
+            ))
+        })?;
+        if q0.len() != kin.dof() {
+            return Err(WristError::Setup(format!(
+                "{} start values for {} joints",
+                q0.len(),
+                kin.dof()
+            )));
+        }
+        let base = base
+            .iter()
+            .map(|n| {
+                kin.joint_index(n)
+                    .ok_or_else(|| KinematicsError::UnknownFrame(format!("joint {n}")))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        check_rotation(&wrist_to_robot)
+            .map_err(|m| WristError::Setup(format!("wrist_to_robot: {m}")))?;
+        let offset = l.offset;
+        let start = kin.forward(q0)[parent].then(&offset);
+        Ok(BaseFollower {
+            kin,
+            parent,
+            offset,
+            base,
+            q: q0.to_vec(),
+            start,
+            first: None,
+            to_robot: wrist_to_robot,
+        })
+    }
+
+    /// Where the hand's base frame is at the start.
+    pub fn start(&self) -> Pose {
+        self.start
+    }
+
+    /// The hand's base frame for joint values `q`.
+    pub fn frame_at(&self, q: &[f64]) -> Pose {
+        self.kin.forward(q)[self.parent].then(&self.offset)
+    }
+
+    /// Where the hand's base frame should be for wrist pose `wrist`: the start, moved as the
+    /// wrist has moved since the first pose followed.
+    pub fn target(&mut self, wrist: &Pose) -> Pose {
+        let first = *self.first.get_or_insert(*wrist);
+        let a = Pose {
+            rot: self.to_robot,
+            pos: [0.0; 3],
+        };
+        let moved = a.then(&first.inverse().then(wrist)).then(&a.inverse());
+        self.start.then(&moved)
+    }
+
+    /// Base joint values that bring the hand's base frame to [`BaseFollower::target`] for
+    /// `wrist`: a damped Gauss-Newton fit of the frame's origin and two points a lever away
+    /// along its x and y axes, within the joints' limits, warm-started from the previous frame.
+    pub fn follow(&mut self, wrist: &Pose) -> BaseTarget {
+        let target = self.target(wrist);
+        let points = [[0.0, 0.0, 0.0], [LEVER, 0.0, 0.0], [0.0, LEVER, 0.0]];
+        let goal = points.map(|p| target.apply(p));
+        let n = self.base.len();
+        for _ in 0..50 {
+            if n == 0 {
+                break;
+            }
+            let poses = self.kin.forward(&self.q);
+            let frame = poses[self.parent].then(&self.offset);
+            let (mut jtj, mut jtr) = (vec![0.0; n * n], vec![0.0; n]);
+            for (p, g) in points.iter().zip(&goal) {
+                let at = frame.apply(*p);
+                let r = sub(*g, at);
+                let jac = self.kin.jacobian(&poses, &self.q, self.parent, at);
+                let cols: Vec<[f64; 3]> = self.base.iter().map(|&j| jac[j]).collect();
+                for a in 0..n {
+                    jtr[a] += dot(cols[a], r);
+                    for b in 0..n {
+                        jtj[a * n + b] += dot(cols[a], cols[b]);
+                    }
+                }
+            }
+            for a in 0..n {
+                jtj[a * n + a] += 1e-9;
+            }
+            let Some(dq) = crate::vector::solve_spd(&jtj, &jtr, n) else {
+                break;
+            };
+            let mut moved = 0.0f64;
+            for (&j, d) in self.base.iter().zip(&dq) {
+                let range = self.kin.joints[j].range;
+                let next = (self.q[j] + d).clamp(range[0], range[1]);
+                moved = moved.max((next - self.q[j]).abs());
+                self.q[j] = next;
+            }
+            if moved < 1e-12 {
+                break;
+            }
+        }
+        let reached = self.frame_at(&self.q);
+        BaseTarget {
+            q: self.base.iter().map(|&j| self.q[j]).collect(),
+            position_error: dot(sub(reached.pos, target.pos), sub(reached.pos, target.pos)).sqrt(),
+            rotation_error: angle_between(&target.rot, &reached.rot),
+        }
+    }
+}
+
+/// Writes wrist poses as rows of (x, y, z, qw, qx, qy, qz).
+pub fn pose_rows(poses: &[Pose]) -> Vec<f64> {
+    poses
+        .iter()
+        .flat_map(|p| {
+            let q = dexforge_mjcf::mat_to_quat(p.rot);
+            [p.pos[0], p.pos[1], p.pos[2], q[0], q[1], q[2], q[3]]
+        })
+        .collect()
+}
+
+/// Reads wrist poses from rows of (x, y, z, qw, qx, qy, qz); refuses non-finite values and
+/// quaternions far from unit length, naming the row.
+pub fn poses_from_rows(rows: &[f64]) -> Result<Vec<Pose>, String> {
+    if rows.len() % 7 != 0 {
+        return Err(format!(
+            "{} values is not a whole number of 7-value poses",
+            rows.len()
+        ));
+    }
+    rows.chunks(7)
+        .enumerate()
+        .map(|(t, r)| {
+            if let Some(v) = r.iter().find(|v| !v.is_finite()) {
+                return Err(format!("frame {t}: value {v} is not finite"));
+            }
+            let q = [r[3], r[4], r[5], r[6]];
+            let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if (n - 1.0).abs() > 1e-3 {
+                return Err(format!(
+                    "frame {t}: quaternion of length {n:.4}, not a unit quaternion"
+                ));
+            }
+            Ok(Pose::from_quat([r[0], r[1], r[2]], q))
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hand() -> Frame {
+        // A right hand with fingers along +z and the thumb side +y, so the palm faces +x; the
+        // fingers curl a little out of the palm.
+        let mut f = [[0.0; 3]; 21];
+        let across = [0.04, 0.02, 0.0, -0.02, -0.035]; // thumb to little finger
+        for (finger, y) in across.iter().enumerate() {
+            let base = if finger == 0 { 0.02 } else { 0.09 };
+            for j in 0..4 {
+                f[1 + 4 * finger + j] = [0.005 * j as f64, *y, base + 0.025 * j as f64];
+            }
+        }
+        f
+    }
+
+    fn turned(f: &Frame, m: &Pose) -> Frame {
+        f.map(|p| m.apply(p))
+    }
+
+    #[test]
+    fn the_wrist_frame_follows_the_hand_and_the_seen_keypoints_do_not() {
+        let f = hand();
+        let w = wrist_pose(&f).unwrap();
+        assert!(angle_between(&w.rot, &IDENTITY) < 1e-12, "{:?}", w.rot);
+        let n = (0.3f64 * 0.3 + 0.5 * 0.5 + 0.8 * 0.8).sqrt();
+        let m = Pose::about([0.3 / n, -0.5 / n, 0.8 / n], 1.1, [0.2, 0.1, 0.0]).then(&Pose {
+            rot: IDENTITY,
+            pos: [0.4, -1.0, 0.7],
+        });
+        let moved = turned(&f, &m);
+        let wm = wrist_pose(&moved).unwrap();
+        let expect = m.then(&w);
+        assert!(angle_between(&wm.rot, &expect.rot) < 1e-12);
+        assert!((0..3).all(|c| (wm.pos[c] - expect.pos[c]).abs() < 1e-12));
+        let a = [[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+        let (seen, seen_moved) = (to_robot_frame(&f, &w, &a), to_robot_frame(&moved, &wm, &a));
+        for k in 0..21 {
+            for c in 0..3 {
+                assert!((seen[k][c] - seen_moved[k][c]).abs() < 1e-12);
+            }
+        }
+        // A: thumb side (+y) to +x, palm normal (+x) to -y, fingers stay +z.
+        assert!((seen[4][0] - 0.04).abs() < 1e-12, "{:?}", seen[4]);
+        assert!((seen[12][1] + 0.015).abs() < 1e-12 && (seen[12][2] - 0.165).abs() < 1e-12);
+    }
+
+    #[test]
+    fn degenerate_hands_and_bad_rotations_are_explained() {
+        let mut f = hand();
+        f[9] = f[0];
+        let e = wrist_pose(&f).unwrap_err().to_string();
+        assert!(e.contains("keypoint 9") && e.contains("0.00 mm"), "{e}");
+        let mut f = hand();
+        f[5] = [0.0, 0.0, 0.05];
+        let e = wrist_pose(&f).unwrap_err().to_string();
+        assert!(
+            e.contains("keypoint 5") && e.contains("off the line"),
+            "{e}"
+        );
+        let mirror = [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        assert!(check_rotation(&mirror).unwrap_err().contains("determinant"));
+        assert!(check_rotation(&[[2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]).is_err());
+    }
+
+    #[test]
+    fn pose_rows_round_trip_and_refuse_bad_rows() {
+        let p = Pose::about([0.0, 0.6, 0.8], 0.7, [0.1, 0.2, 0.3]);
+        let back = poses_from_rows(&pose_rows(&[p, Pose::IDENTITY])).unwrap();
+        assert!(angle_between(&back[0].rot, &p.rot) < 1e-12);
+        assert!((0..3).all(|c| (back[0].pos[c] - p.pos[c]).abs() < 1e-15));
+        let mut rows = pose_rows(&[p, p]);
+        rows[10] = 3.0;
+        assert!(
+            poses_from_rows(&rows)
+                .unwrap_err()
+                .contains("frame 1: quaternion")
+        );
+        rows[10] = f64::NAN;
+        assert!(poses_from_rows(&rows).unwrap_err().contains("frame 1"));
+        assert!(
+            poses_from_rows(&rows[..9])
+                .unwrap_err()
+                .contains("whole number")
+        );
+    }
+}
