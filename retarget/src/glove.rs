@@ -11,6 +11,12 @@
 //! base, middle and end joints (for the thumb: CMC, MCP, IP); the tip is the distal bone's end
 //! (BVH `End Site`), or, for Rokoko JSON, which has no tip, the distal origin plus
 //! [`TIP_EXTENSION`] times the medial-to-distal bone.
+//!
+//! The wrist: keypoint 0 is the hand bone (`leftHand`/`rightHand`), in world coordinates. In
+//! Rokoko data it is where Studio puts the hand, from the Coil Pro tracker when one is worn; in
+//! BVH it is the hand joint after the root's motion and every parent's channels. Together with
+//! the finger bases it gives the wrist pose that [`crate::wrist`] turns into the robot's frame
+//! and base motion.
 
 use crate::keypoints::Frame;
 use std::collections::HashMap;

@@ -144,6 +144,42 @@ fn bvh_forward_kinematics_gives_tips_from_end_sites_and_honours_rotations() {
 }
 
 #[test]
+fn the_bvh_root_s_motion_is_the_wrist_pose_and_leaves_the_hand_unchanged() {
+    use dexforge_retarget::kinematics::Pose;
+    use dexforge_retarget::wrist::{IDENTITY, angle_between, to_robot_frame, wrist_pose};
+    let d = dir("bvh_root");
+    // Frame 1: the root moved by (10, -5, 20) cm and turned Z 30, X -20, Y 45 degrees.
+    std::fs::write(
+        d.join("h.bvh"),
+        bvh(&[[0.0; 6], [10.0, -5.0, 20.0, 30.0, -20.0, 45.0]]),
+    )
+    .unwrap();
+    let f = glove::read_bvh(&d.join("h.bvh"), Side::Right, 0.01).unwrap();
+    let (w0, w1) = (wrist_pose(&f[0]).unwrap(), wrist_pose(&f[1]).unwrap());
+    // y-up (10, -5, 20) cm is z-up (0.10, 0.20, -0.05) m.
+    for (c, want) in [0.10, 0.20, -0.05].iter().enumerate() {
+        assert!((w1.pos[c] - w0.pos[c] - want).abs() < 1e-12, "{:?}", w1.pos);
+    }
+    // The turn is the root's (the frame swap keeps a rotation's angle).
+    let deg = std::f64::consts::PI / 180.0;
+    let turn = Pose::about([0.0, 0.0, 1.0], 30.0 * deg, [0.0; 3])
+        .then(&Pose::about([1.0, 0.0, 0.0], -20.0 * deg, [0.0; 3]))
+        .then(&Pose::about([0.0, 1.0, 0.0], 45.0 * deg, [0.0; 3]));
+    let want = angle_between(&IDENTITY, &turn.rot);
+    assert!((angle_between(&w0.rot, &w1.rot) - want).abs() < 1e-9);
+    // In the wrist frame, the hand is the same hand.
+    let (a, b) = (
+        to_robot_frame(&f[0], &w0, &IDENTITY),
+        to_robot_frame(&f[1], &w1, &IDENTITY),
+    );
+    for k in 0..21 {
+        for c in 0..3 {
+            assert!((a[k][c] - b[k][c]).abs() < 1e-9, "keypoint {k}");
+        }
+    }
+}
+
+#[test]
 fn bvh_errors_are_explained() {
     let d = dir("bvh_bad");
     let good = bvh(&[[0.0; 6]; 3]);
