@@ -143,6 +143,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
     })
 }
 
+/// The config shipped for the Adroit hand ([`ADROIT`]), parsed.
+pub fn adroit() -> Result<Config, ConfigError> {
+    parse(ADROIT, Path::new("adroit.yml"))
+}
+
 /// Reads a config file.
 pub fn read(path: &Path) -> Result<Config, ConfigError> {
     let text = std::fs::read_to_string(path).map_err(|e| ConfigError {

@@ -8,7 +8,6 @@ use dexforge_retarget::keypoints::Frame;
 use dexforge_retarget::kinematics::{Kinematics, Pose};
 use dexforge_retarget::vector::VectorRetargeter;
 use dexforge_retarget::wrist::{self, BaseFollower, angle_between};
-use std::path::Path;
 
 fn adroit() -> Kinematics {
     let model = dexforge_assets::adroit::hand_model()
@@ -57,7 +56,7 @@ fn random_motion(s: &mut u64) -> Pose {
 }
 
 fn adroit_config() -> config::Config {
-    config::parse(config::ADROIT, Path::new("adroit.yml")).unwrap()
+    config::adroit().unwrap()
 }
 
 #[test]

@@ -616,9 +616,7 @@ fn retarget(
     };
     let config = match (config, hand) {
         (Some(c), _) => cfg::read(c).map_err(s)?,
-        (None, "adroit") => {
-            cfg::parse(cfg::ADROIT, std::path::Path::new("adroit.yml")).map_err(s)?
-        }
+        (None, "adroit") => cfg::adroit().map_err(s)?,
         (None, _) => return Err("give --config CFG.yml for this hand".into()),
     };
     if let Some(names) = &config.target_joints {
@@ -781,11 +779,7 @@ fn read_trajectory(
             });
         }
     }
-    let cfg = dexforge::retarget::config::parse(
-        dexforge::retarget::config::ADROIT,
-        std::path::Path::new("adroit.yml"),
-    )
-    .map_err(s)?;
+    let cfg = dexforge::retarget::config::adroit().map_err(s)?;
     let mut r = VectorRetargeter::new(hand.clone(), cfg.vector).map_err(s)?;
     let frames =
         dexforge::retarget::glove::read_any(input, dexforge::retarget::glove::Side::Right, 0.01)?;
@@ -813,35 +807,44 @@ fn check_dataset_task(out: &std::path::Path, task: &str) -> Result<(), String> {
     }
 }
 
+/// How a recording drives the task's base joints.
+struct Base {
+    /// The follower, when the base follows the wrist.
+    follower: Option<dexforge::retarget::wrist::BaseFollower>,
+    /// The joints it drives.
+    joints: Vec<String>,
+    /// What the base does, for the summary line.
+    note: String,
+}
+
+impl Base {
+    fn held(note: String) -> Base {
+        Base {
+            follower: None,
+            joints: vec![],
+            note,
+        }
+    }
+}
+
 /// Follows the replay's wrist poses with the task's base joints (those above the hand's
-/// `wrist` body that are not hand joints); None, with the reason, when it cannot.
+/// `wrist` body that are not hand joints), or says why the base is held.
 fn base_follower(
     env: &Env,
     names: &[String],
     replay: &Replay,
     hold_base: bool,
-) -> Result<
-    (
-        Option<dexforge::retarget::wrist::BaseFollower>,
-        Vec<String>,
-        String,
-    ),
-    String,
-> {
+) -> Result<Base, String> {
     use dexforge::mjcf::mujoco_rs::prelude::MjtObjBase as O;
     use dexforge::retarget::{kinematics::Kinematics, wrist::BaseFollower};
     if hold_base {
-        return Ok((None, vec![], "held at the reset pose (--hold-base)".into()));
+        return Ok(Base::held("held at the reset pose (--hold-base)".into()));
     }
     if replay.wrists.is_none() {
-        return Ok((
-            None,
-            vec![],
-            format!(
-                "held at the reset pose; wrist poses: {}",
-                replay.wrist_source
-            ),
-        ));
+        return Ok(Base::held(format!(
+            "held at the reset pose; wrist poses: {}",
+            replay.wrist_source
+        )));
     }
     let model = env.model();
     let mut b = model
@@ -859,14 +862,10 @@ fn base_follower(
         .filter(|n| !names.contains(n))
         .collect();
     if base.is_empty() {
-        return Ok((
-            None,
-            vec![],
-            format!(
-                "task '{}' has no base joints; the wrist poses are not used",
-                env.spec().name
-            ),
-        ));
+        return Ok(Base::held(format!(
+            "task '{}' has no base joints; the wrist poses are not used",
+            env.spec().name
+        )));
     }
     let q0: Vec<f64> = kin
         .joints
@@ -876,18 +875,17 @@ fn base_follower(
             env.data().qpos()[model.jnt_qposadr()[id] as usize]
         })
         .collect();
-    let cfg = dexforge::retarget::config::parse(
-        dexforge::retarget::config::ADROIT,
-        std::path::Path::new("adroit.yml"),
-    )
-    .map_err(s)?;
+    let cfg = dexforge::retarget::config::adroit().map_err(s)?;
     let f = BaseFollower::new(kin, "wrist", &base, &q0, cfg.wrist_to_robot).map_err(s)?;
-    let why = format!(
-        "follows the wrist ({}) with {}",
-        replay.wrist_source,
-        base.join(", ")
-    );
-    Ok((Some(f), base, why))
+    Ok(Base {
+        follower: Some(f),
+        note: format!(
+            "follows the wrist ({}) with {}",
+            replay.wrist_source,
+            base.join(", ")
+        ),
+        joints: base,
+    })
 }
 
 fn record(
@@ -921,7 +919,7 @@ fn record(
             ));
         }
     }
-    let (mut follower, base, base_note) = base_follower(&env, &names, &replay, hold_base)?;
+    let mut base = base_follower(&env, &names, &replay, hold_base)?;
     let model = env.model();
     let nu = model.ffi().nu as usize;
     let mut servos = Vec::new();
@@ -931,7 +929,7 @@ fn record(
         let r = model.actuator_ctrlrange()[a];
         let drive = match (
             names.iter().position(|n| n == jname),
-            base.iter().position(|n| n == jname),
+            base.joints.iter().position(|n| n == jname),
         ) {
             (Some(c), _) => Drive::Hand(c),
             (None, Some(b)) => Drive::Base(b),
@@ -955,7 +953,7 @@ fn record(
     let mut last = None;
     let (mut base_err_mm, mut base_err_deg) = (0.0f64, 0.0f64);
     for (t, frame) in replay.joints.iter().enumerate() {
-        let base_q = match (&mut follower, &replay.wrists) {
+        let base_q = match (&mut base.follower, &replay.wrists) {
             (Some(f), Some(w)) => {
                 let b = f.follow(&w[t]);
                 base_err_mm = base_err_mm.max(1e3 * b.position_error);
@@ -1047,12 +1045,13 @@ fn record(
         info.success,
         d.len()
     );
-    if follower.is_some() {
+    if base.follower.is_some() {
         println!(
-            "base: {base_note}; worst fit {base_err_mm:.1} mm, {base_err_deg:.2} deg (joint limits and missing degrees of freedom)"
+            "base: {}; worst fit {base_err_mm:.1} mm, {base_err_deg:.2} deg (joint limits and missing degrees of freedom)",
+            base.note
         );
     } else {
-        println!("base: {base_note}");
+        println!("base: {}", base.note);
     }
     Ok(())
 }

@@ -514,9 +514,7 @@ fn record_moves_the_base_as_the_wrist_moved() {
     placed.forward();
     let wrist = model.name_to_id(MjtObjBase::mjOBJ_BODY, "wrist").unwrap();
     let r = dexforge::mjcf::quat_to_mat(placed.xquat()[wrist]);
-    let a = config::parse(config::ADROIT, std::path::Path::new("a.yml"))
-        .unwrap()
-        .wrist_to_robot;
+    let a = config::adroit().unwrap().wrist_to_robot;
     let along = [0, 1, 2].map(|i| (0..3).map(|k| r[i][k] * a[k][2]).sum::<f64>() * 0.08);
     let off = (0..3)
         .map(|c| (moved[c] - along[c]).powi(2))
