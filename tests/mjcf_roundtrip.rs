@@ -53,3 +53,36 @@ fn every_element_remembers_its_file_and_line() {
     let palm = m.find(dexforge_mjcf::Kind::Geom, "C_palm0").unwrap();
     assert!(palm.origin().unwrap().file.ends_with("adroit_model.xml"));
 }
+
+#[test]
+fn an_include_beside_an_attached_model_keeps_every_file_s_directory() {
+    use dexforge_mjcf::{Body, Geom, Include, Kind};
+    // The scene's included file names a mesh beside the scene; the attached part's mesh sits
+    // beside the part's own file, in another folder.
+    let (scene_dir, part_dir) = (scratch("include_scene"), scratch("include_part"));
+    let stl = dexforge_assets::mesh::Mesh::cuboid([0.02; 3]).to_stl();
+    std::fs::write(scene_dir.join("inc.stl"), &stl).unwrap();
+    std::fs::write(
+        scene_dir.join("inc.xml"),
+        "<mujocoinclude>\n  <mesh name=\"inc\" file=\"inc.stl\"/>\n</mujocoinclude>\n",
+    )
+    .unwrap();
+    std::fs::write(part_dir.join("part.stl"), &stl).unwrap();
+    let part = Mjcf::from_xml(
+        "<mujoco model=\"part\">\n  <asset>\n    <mesh name=\"part\" file=\"part.stl\"/>\n  </asset>\n  <worldbody>\n    <body name=\"p\">\n      <geom type=\"mesh\" mesh=\"part\"/>\n    </body>\n  </worldbody>\n</mujoco>\n",
+        part_dir.join("part.xml"),
+    )
+    .unwrap();
+    let mut scene = Mjcf::new("scene");
+    scene.set_dir(&scene_dir);
+    scene.asset().add(Include::file("inc.xml"));
+    scene.worldbody().add(Body::new("b").add(Geom::mesh("inc")));
+    scene.attach(&part, "part/", None).unwrap();
+    let model = scene.compile().unwrap();
+    assert_eq!(model.ffi().nmesh, 2);
+    // Elements written in code keep their origin (none) through the flattening.
+    let flat = scene.flattened().unwrap();
+    assert!(flat.find(Kind::Body, "b").unwrap().origin().is_none());
+    let inc = flat.find(Kind::Mesh, "inc").unwrap();
+    assert!(inc.origin().unwrap().file.ends_with("inc.xml"));
+}

@@ -390,8 +390,7 @@ impl Mjcf {
             }
         ));
         let mut root = parse::parse_text(&self.to_xml(), &path)?;
-        // Keep anchors of elements that had them (the re-parse anchored only new ones).
-        copy_anchors(&self.root, &mut root);
+        restore_provenance(&self.root, &mut root, &path);
         m.root = root;
         Ok(m)
     }
@@ -671,21 +670,33 @@ fn merge_global(mine: &mut Element, theirs: &Element) -> std::result::Result<(),
     Ok(())
 }
 
-fn copy_anchors(from: &Element, to: &mut Element) {
-    // Structures match element for element except where includes were spliced; copy
-    // anchors by walking both in document order over elements that have file attributes.
-    let mut anchors = Vec::new();
+/// After [`Mjcf::flattened`]'s re-parse, every element of the written tree names the made-up
+/// file `main` and resolves files against its folder, while the elements spliced from includes
+/// name their own file. The former line up one to one, in document order, with the elements of
+/// `from` other than its includes: give them back their origin and their asset directory.
+fn restore_provenance(from: &Element, to: &mut Element, main: &Path) {
+    let mut old = Vec::new();
     from.visit(&mut |e| {
-        if FILE_ATTRS.iter().any(|a| e.get(a).is_some()) && e.kind() != Kind::Include {
-            anchors.push(e.asset_base_arc());
+        if e.kind() != Kind::Include {
+            old.push((e.kind(), e.origin().cloned(), e.asset_base_arc()));
         }
     });
-    let mut it = anchors.into_iter();
+    let mut old = old.into_iter();
+    let mut aligned = true;
     to.visit_mut(&mut |e| {
-        if FILE_ATTRS.iter().any(|a| e.get(a).is_some()) {
-            if let Some(Some(a)) = it.next() {
-                e.set_asset_base_arc(Some(a));
+        let written = e.origin().is_none_or(|o| &*o.file == main);
+        if !aligned || !written {
+            return;
+        }
+        match old.next() {
+            Some((kind, origin, base)) if kind == e.kind() => {
+                e.set_origin(origin);
+                if base.is_some() {
+                    e.set_asset_base_arc(base);
+                }
             }
+            // The writer left something out: stop rather than mislabel what follows.
+            _ => aligned = false,
         }
     });
 }
