@@ -44,7 +44,7 @@
 //! ```
 
 use crate::keypoints::Frame;
-use crate::kinematics::{Kinematics, KinematicsError, Pose};
+use crate::kinematics::{Kinematics, KinematicsError, Pose, mul_vec};
 
 /// A rotation matrix, row-major.
 pub type Rotation = [[f64; 3]; 3];
@@ -90,10 +90,6 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     ]
 }
 
-fn mat_vec(m: &Rotation, v: [f64; 3]) -> [f64; 3] {
-    std::array::from_fn(|r| dot(m[r], v))
-}
-
 /// The wrist frame of one keypoint frame (see the module docs), in the reader's frame: the
 /// rotation's columns are the frame's axes and the position is keypoint 0.
 pub fn wrist_pose(f: &Frame) -> Result<Pose, WristError> {
@@ -128,7 +124,7 @@ pub fn wrist_pose(f: &Frame) -> Result<Pose, WristError> {
 /// wrist pose `wrist = (R, p0)` of the same frame.
 pub fn to_robot_frame(f: &Frame, wrist: &Pose, wrist_to_robot: &Rotation) -> Frame {
     let local = wrist.inverse();
-    f.map(|p| mat_vec(wrist_to_robot, local.apply(p)))
+    f.map(|p| mul_vec(wrist_to_robot, local.apply(p)))
 }
 
 /// Checks that `m` is a rotation (orthonormal rows, determinant +1) to within 1e-6.
@@ -234,6 +230,55 @@ impl BaseFollower {
             first: None,
             to_robot: wrist_to_robot,
         })
+    }
+
+    /// A follower for a compiled scene in the state `qpos` (e.g. right after a task's reset).
+    /// The tree is the one under the top body above `link`, below the world. It drives every
+    /// joint of that tree that is not one of the hand's `hand_joints`: the scene's base joints,
+    /// which may be none ([`BaseFollower::joints`] is then empty).
+    pub fn for_scene(
+        model: &dexforge_mjcf::mujoco_rs::prelude::MjModel,
+        qpos: &[f64],
+        link: &str,
+        hand_joints: &[String],
+        wrist_to_robot: Rotation,
+    ) -> Result<BaseFollower, WristError> {
+        use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase as O;
+        let body = model
+            .name_to_id(O::mjOBJ_BODY, link)
+            .ok_or_else(|| KinematicsError::UnknownFrame(link.into()))?;
+        let top = model.body_rootid()[body] as usize;
+        let root = model.id_to_name(O::mjOBJ_BODY, top).unwrap_or("");
+        let kin = Kinematics::from_mujoco(model, root)?;
+        let mut q0 = Vec::with_capacity(kin.dof());
+        for j in &kin.joints {
+            let id = model
+                .name_to_id(O::mjOBJ_JOINT, &j.name)
+                .ok_or_else(|| KinematicsError::UnknownFrame(format!("joint {}", j.name)))?;
+            let adr = model.jnt_qposadr()[id] as usize;
+            q0.push(*qpos.get(adr).ok_or_else(|| {
+                WristError::Setup(format!(
+                    "qpos has {} values, joint {} needs {adr}",
+                    qpos.len(),
+                    j.name
+                ))
+            })?);
+        }
+        let base: Vec<String> = kin
+            .joints
+            .iter()
+            .map(|j| j.name.clone())
+            .filter(|n| !hand_joints.contains(n))
+            .collect();
+        BaseFollower::new(kin, link, &base, &q0, wrist_to_robot)
+    }
+
+    /// The joints it drives, in the order of [`BaseTarget::q`].
+    pub fn joints(&self) -> Vec<String> {
+        self.base
+            .iter()
+            .map(|&j| self.kin.joints[j].name.clone())
+            .collect()
     }
 
     /// Where the hand's base frame is at the start.

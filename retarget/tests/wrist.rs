@@ -148,26 +148,16 @@ fn the_base_follows_the_wrist_in_a_scene_as_mujoco_places_it() {
     let model = env.model();
     let root = top_of(model, "wrist");
     let root_name = model.id_to_name(MjtObjBase::mjOBJ_BODY, root).unwrap();
-    let kin = Kinematics::from_mujoco(model, root_name).unwrap();
     let qadr = |name: &str| {
         let j = model.name_to_id(MjtObjBase::mjOBJ_JOINT, name).unwrap();
         model.jnt_qposadr()[j] as usize
     };
-    let q0: Vec<f64> = kin
-        .joints
-        .iter()
-        .map(|j| env.data().qpos()[qadr(&j.name)])
-        .collect();
-    let hand = adroit();
-    let base: Vec<String> = kin
-        .joints
-        .iter()
-        .map(|j| j.name.clone())
-        .filter(|n| hand.joint_index(n).is_none())
-        .collect();
-    assert_eq!(base, ["ARTx", "ARTy", "ARTz", "ARRx", "ARRy", "ARRz"]);
+    let hand: Vec<String> = adroit().joints.iter().map(|j| j.name.clone()).collect();
     let a = adroit_config().wrist_to_robot;
-    let mut follower = BaseFollower::new(kin, "wrist", &base, &q0, a).unwrap();
+    let mut follower =
+        BaseFollower::for_scene(model, env.data().qpos(), "wrist", &hand, a).unwrap();
+    let base = follower.joints();
+    assert_eq!(base, ["ARTx", "ARTy", "ARTz", "ARRx", "ARRy", "ARRz"]);
     // The person stands anywhere; the first pose only anchors the motion.
     let first = Pose::about([0.0, 0.6, 0.8], 0.9, [0.0; 3]).then(&Pose {
         rot: wrist::IDENTITY,

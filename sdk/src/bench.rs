@@ -293,13 +293,8 @@ pub fn run(args: BenchArgs) -> Result<(), String> {
             input,
             out,
         } => {
-            use dexforge::retarget::{
-                config as cfg, keypoints, kinematics::Kinematics, vector::VectorRetargeter,
-            };
-            let c = cfg::read(&config).map_err(|e| e.to_string())?;
-            let robot =
-                urdf_rs::read_file(&urdf).map_err(|e| format!("{}: {e}", urdf.display()))?;
-            let mut kin = Kinematics::from_urdf(&robot).map_err(|e| e.to_string())?;
+            use dexforge::retarget::{keypoints, vector::VectorRetargeter};
+            let (mut kin, c) = super::load_hand(&urdf.display().to_string(), Some(&config))?;
             if let Some(names) = &c.target_joints {
                 kin.freeze_except(names).map_err(|e| e.to_string())?;
             }
@@ -325,9 +320,7 @@ pub fn run(args: BenchArgs) -> Result<(), String> {
                 serde_json::to_string(&names).map_err(|e| e.to_string())?,
             )
             .map_err(|e| e.to_string())?;
-            let mean = times.iter().sum::<f64>() / times.len() as f64;
-            times.sort_by(f64::total_cmp);
-            let p95 = times[(times.len() * 95 / 100).min(times.len() - 1)];
+            let (mean, p95) = super::mean_p95(&mut times);
             println!(
                 "{{\"frames\": {}, \"ms_mean\": {mean:.4}, \"ms_p95\": {p95:.4}, \"loss_mean\": {loss:.6e}}}",
                 frames.len()

@@ -581,17 +581,20 @@ fn contact_sheet(out: &std::path::Path, size: usize, seed: u64) -> Result<(), St
     Ok(())
 }
 
-fn retarget(
-    input: &std::path::Path,
+/// A robot hand for `--hand` (`adroit`, PATH.urdf or PATH.xml) and its retargeting config
+/// (`config`, or the shipped one for adroit).
+pub(crate) fn load_hand(
     hand: &str,
     config: Option<&std::path::Path>,
-    out: &std::path::Path,
-    mano: bool,
-) -> Result<(), String> {
-    use dexforge::retarget::{
-        config as cfg, keypoints, kinematics::Kinematics, vector::VectorRetargeter, wrist,
-    };
-    let mut kin = if hand == "adroit" {
+) -> Result<
+    (
+        dexforge::retarget::kinematics::Kinematics,
+        dexforge::retarget::config::Config,
+    ),
+    String,
+> {
+    use dexforge::retarget::{config as cfg, kinematics::Kinematics};
+    let kin = if hand == "adroit" {
         let model = dexforge::assets::adroit::hand_model()
             .and_then(|m| m.compile())
             .map_err(s)?;
@@ -619,36 +622,45 @@ fn retarget(
         (None, "adroit") => cfg::adroit().map_err(s)?,
         (None, _) => return Err("give --config CFG.yml for this hand".into()),
     };
-    if let Some(names) = &config.target_joints {
-        kin.freeze_except(names).map_err(s)?;
-    }
-    let mut frames =
-        dexforge::retarget::glove::read_any(input, dexforge::retarget::glove::Side::Right, 0.01)?;
-    if mano {
-        frames = frames
-            .iter()
-            .map(dexforge::retarget::mano_to_openpose)
-            .collect();
-    }
+    Ok((kin, config))
+}
+
+/// Mean and 95th percentile of per-frame times (sorts them).
+pub(crate) fn mean_p95(times: &mut [f64]) -> (f64, f64) {
+    let mean = times.iter().sum::<f64>() / times.len().max(1) as f64;
+    times.sort_by(f64::total_cmp);
+    let p95 = times
+        .get((times.len() * 95 / 100).min(times.len().saturating_sub(1)))
+        .copied()
+        .unwrap_or(0.0);
+    (mean, p95)
+}
+
+fn retarget(
+    input: &std::path::Path,
+    hand: &str,
+    config: Option<&std::path::Path>,
+    out: &std::path::Path,
+    mano: bool,
+) -> Result<(), String> {
+    use dexforge::retarget::{keypoints, wrist};
+    let (kin, config) = load_hand(hand, config)?;
     let dof = kin.dof();
     let names: Vec<String> = kin.joints.iter().map(|j| j.name.clone()).collect();
-    let mut r = VectorRetargeter::new(kin, config.vector).map_err(s)?;
-    let seq = r
-        .retarget_sequence(&frames, &config.wrist_to_robot)
-        .map_err(|e| format!("{}: {e}", input.display()))?;
+    let seq = retarget_file(input, kin, &config, mano)?;
+    let frames = seq.q.len();
     let traj: Vec<f64> = seq.q.concat();
-    std::fs::write(out, keypoints::npy_f64(&traj, &[frames.len(), dof]))
+    std::fs::write(out, keypoints::npy_f64(&traj, &[frames, dof]))
         .map_err(|e| format!("{}: {e}", out.display()))?;
     let wrist_out = wrist_file(out);
     std::fs::write(
         &wrist_out,
-        keypoints::npy_f64(&wrist::pose_rows(&seq.wrists), &[frames.len(), 7]),
+        keypoints::npy_f64(&wrist::pose_rows(&seq.wrists), &[frames, 7]),
     )
     .map_err(|e| format!("{}: {e}", wrist_out.display()))?;
     let mut times = seq.ms.clone();
-    times.sort_by(f64::total_cmp);
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let losses: Vec<f64> = seq.reports.iter().map(|r| r.loss).collect();
+    let (ms_mean, ms_p95) = mean_p95(&mut times);
+    let loss_mean = seq.reports.iter().map(|r| r.loss).sum::<f64>() / frames as f64;
     let worst = seq
         .reports
         .iter()
@@ -658,7 +670,7 @@ fn retarget(
     println!(
         "wrote {} ({} frames x {dof} joints: {})",
         out.display(),
-        frames.len(),
+        frames,
         names.join(",")
     );
     let (travel, turn) = seq.wrist_travel();
@@ -670,13 +682,39 @@ fn retarget(
     );
     println!(
         "loss mean {:.3e}, max vector error {:.1} mm, joints at a limit {:.1} per frame, {:.3} ms per frame (p95 {:.3})",
-        mean(&losses),
+        loss_mean,
         worst,
-        limits as f64 / frames.len() as f64,
-        mean(&times),
-        times[(times.len() * 95 / 100).min(times.len() - 1)]
+        limits as f64 / frames as f64,
+        ms_mean,
+        ms_p95
     );
     Ok(())
+}
+
+/// Reads a keypoint or glove file (a right hand; BVH in centimetres) and retargets it onto
+/// `kin` with `config` (only its target joints move), through the wrist transform; `mano`:
+/// the keypoints are in MANO order.
+fn retarget_file(
+    input: &std::path::Path,
+    mut kin: dexforge::retarget::kinematics::Kinematics,
+    config: &dexforge::retarget::config::Config,
+    mano: bool,
+) -> Result<dexforge::retarget::vector::Sequence, String> {
+    use dexforge::retarget::{glove, vector::VectorRetargeter};
+    if let Some(names) = &config.target_joints {
+        kin.freeze_except(names).map_err(s)?;
+    }
+    let mut frames = glove::read_any(input, glove::Side::Right, 0.01)?;
+    if mano {
+        frames = frames
+            .iter()
+            .map(dexforge::retarget::mano_to_openpose)
+            .collect();
+    }
+    VectorRetargeter::new(kin, config.vector.clone())
+        .map_err(s)?
+        .retarget_sequence(&frames, &config.wrist_to_robot)
+        .map_err(|e| format!("{}: {e}", input.display()))
 }
 
 /// Where `dexforge retarget` writes the wrist poses of trajectory `out`: `NAME.wrist.npy`
@@ -725,16 +763,18 @@ struct Replay {
 
 fn read_trajectory(
     input: &std::path::Path,
-    names: &[String],
-    hand: &dexforge::retarget::kinematics::Kinematics,
+    hand: dexforge::retarget::kinematics::Kinematics,
+    cfg: &dexforge::retarget::config::Config,
 ) -> Result<Replay, String> {
-    use dexforge::retarget::{keypoints, vector::VectorRetargeter, wrist};
-    let bytes = std::fs::read(input).map_err(|e| format!("{}: {e}", input.display()))?;
-    let shaped = keypoints::read_npy_shaped(&bytes)
-        .ok()
-        .filter(|(shape, _)| shape.len() == 2);
+    use dexforge::retarget::{keypoints, wrist};
+    let names: Vec<String> = hand.joints.iter().map(|j| j.name.clone()).collect();
     if input.extension().is_some_and(|e| e == "npy") {
-        if let Some((shape, v)) = shaped {
+        let bytes = std::fs::read(input).map_err(|e| format!("{}: {e}", input.display()))?;
+        // A 2-D array is a joint trajectory; anything else is read as keypoints below.
+        if let Some((shape, v)) = keypoints::read_npy_shaped(&bytes)
+            .ok()
+            .filter(|(shape, _)| shape.len() == 2)
+        {
             if shape[1] != names.len() {
                 return Err(format!(
                     "{}: {} columns, the Adroit hand has {} joints",
@@ -779,13 +819,7 @@ fn read_trajectory(
             });
         }
     }
-    let cfg = dexforge::retarget::config::adroit().map_err(s)?;
-    let mut r = VectorRetargeter::new(hand.clone(), cfg.vector).map_err(s)?;
-    let frames =
-        dexforge::retarget::glove::read_any(input, dexforge::retarget::glove::Side::Right, 0.01)?;
-    let seq = r
-        .retarget_sequence(&frames, &cfg.wrist_to_robot)
-        .map_err(|e| format!("{}: {e}", input.display()))?;
+    let seq = retarget_file(input, hand, cfg, false)?;
     Ok(Replay {
         joints: seq.q,
         wrists: Some(seq.wrists),
@@ -811,8 +845,6 @@ fn check_dataset_task(out: &std::path::Path, task: &str) -> Result<(), String> {
 struct Base {
     /// The follower, when the base follows the wrist.
     follower: Option<dexforge::retarget::wrist::BaseFollower>,
-    /// The joints it drives.
-    joints: Vec<String>,
     /// What the base does, for the summary line.
     note: String,
 }
@@ -821,7 +853,6 @@ impl Base {
     fn held(note: String) -> Base {
         Base {
             follower: None,
-            joints: vec![],
             note,
         }
     }
@@ -834,9 +865,9 @@ fn base_follower(
     names: &[String],
     replay: &Replay,
     hold_base: bool,
+    wrist_to_robot: dexforge::retarget::wrist::Rotation,
 ) -> Result<Base, String> {
-    use dexforge::mjcf::mujoco_rs::prelude::MjtObjBase as O;
-    use dexforge::retarget::{kinematics::Kinematics, wrist::BaseFollower};
+    use dexforge::retarget::wrist::BaseFollower;
     if hold_base {
         return Ok(Base::held("held at the reset pose (--hold-base)".into()));
     }
@@ -846,37 +877,21 @@ fn base_follower(
             replay.wrist_source
         )));
     }
-    let model = env.model();
-    let mut b = model
-        .name_to_id(O::mjOBJ_BODY, "wrist")
-        .ok_or("the task's scene has no 'wrist' body")?;
-    while model.body_parentid()[b] != 0 {
-        b = model.body_parentid()[b] as usize;
-    }
-    let root = model.id_to_name(O::mjOBJ_BODY, b).unwrap_or("");
-    let kin = Kinematics::from_mujoco(model, root).map_err(s)?;
-    let base: Vec<String> = kin
-        .joints
-        .iter()
-        .map(|j| j.name.clone())
-        .filter(|n| !names.contains(n))
-        .collect();
+    let f = BaseFollower::for_scene(
+        env.model(),
+        env.data().qpos(),
+        "wrist",
+        names,
+        wrist_to_robot,
+    )
+    .map_err(s)?;
+    let base = f.joints();
     if base.is_empty() {
         return Ok(Base::held(format!(
             "task '{}' has no base joints; the wrist poses are not used",
             env.spec().name
         )));
     }
-    let q0: Vec<f64> = kin
-        .joints
-        .iter()
-        .map(|j| {
-            let id = model.name_to_id(O::mjOBJ_JOINT, &j.name).unwrap_or(0);
-            env.data().qpos()[model.jnt_qposadr()[id] as usize]
-        })
-        .collect();
-    let cfg = dexforge::retarget::config::adroit().map_err(s)?;
-    let f = BaseFollower::new(kin, "wrist", &base, &q0, cfg.wrist_to_robot).map_err(s)?;
     Ok(Base {
         follower: Some(f),
         note: format!(
@@ -884,7 +899,6 @@ fn base_follower(
             replay.wrist_source,
             base.join(", ")
         ),
-        joints: base,
     })
 }
 
@@ -900,15 +914,14 @@ fn record(
     use dexforge::mjcf::mujoco_rs::prelude::MjtObjBase as O;
     use dexforge::retarget::dataset::{Column, Dataset};
     use dexforge::retarget::kinematics::Kinematics;
-    let hand_model = dexforge::assets::adroit::hand_model()
-        .and_then(|m| m.compile())
-        .map_err(s)?;
-    let hand = Kinematics::from_mujoco(&hand_model, "wrist").map_err(s)?;
+    let mut env = Env::new(task).map_err(s)?;
+    // The hand as the task simulates it: the tree below its wrist body.
+    let hand = Kinematics::from_mujoco(env.model(), "wrist").map_err(s)?;
     let names: Vec<String> = hand.joints.iter().map(|j| j.name.clone()).collect();
-    let replay = read_trajectory(input, &names, &hand)?;
+    let cfg = dexforge::retarget::config::adroit().map_err(s)?;
+    let replay = read_trajectory(input, hand, &cfg)?;
     // Before the rollout, so that a wrong folder costs nothing.
     check_dataset_task(out, task)?;
-    let mut env = Env::new(task).map_err(s)?;
     env.set_action_noise(0.0).map_err(s)?;
     env.reset(seed);
     for cam in cameras {
@@ -919,7 +932,12 @@ fn record(
             ));
         }
     }
-    let mut base = base_follower(&env, &names, &replay, hold_base)?;
+    let mut base = base_follower(&env, &names, &replay, hold_base, cfg.wrist_to_robot)?;
+    let base_joints = base
+        .follower
+        .as_ref()
+        .map(|f| f.joints())
+        .unwrap_or_default();
     let model = env.model();
     let nu = model.ffi().nu as usize;
     let mut servos = Vec::new();
@@ -929,7 +947,7 @@ fn record(
         let r = model.actuator_ctrlrange()[a];
         let drive = match (
             names.iter().position(|n| n == jname),
-            base.joints.iter().position(|n| n == jname),
+            base_joints.iter().position(|n| n == jname),
         ) {
             (Some(c), _) => Drive::Hand(c),
             (None, Some(b)) => Drive::Base(b),
