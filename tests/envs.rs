@@ -189,12 +189,27 @@ fn bad_input_gives_clear_errors() {
         matches!(e, EnvError::UnknownCamera { .. }) && e.to_string().contains("view_1"),
         "{e}"
     );
-    let e = Batch::new("door", 2, None)
-        .unwrap()
-        .step(&[0.0; 28])
-        .unwrap_err()
-        .to_string();
+    let mut batch = Batch::new("door", 2, None).unwrap();
+    let e = batch.step(&[0.0; 28]).unwrap_err().to_string();
     assert!(e.contains("2 environments"), "{e}");
+    // An index past the batch is an error, not a panic.
+    for e in [
+        batch.reset_env(2, 0).unwrap_err(),
+        batch.observation(5).unwrap_err(),
+    ] {
+        assert!(
+            matches!(
+                e,
+                EnvError::NoSuchEnv {
+                    index: 2 | 5,
+                    len: 2
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("out of range (batch of 2)"), "{e}");
+    }
+    assert_eq!(batch.observation(1).unwrap().len(), 39);
 }
 
 #[test]
@@ -255,4 +270,20 @@ fn rendering_shows_the_scene_from_each_camera() {
         .iter()
         .fold((f32::MAX, 0f32), |(a, b), d| (a.min(*d), b.max(*d)));
     assert!(lo < 1.5 && hi > lo, "{lo} {hi}");
+}
+
+#[test]
+fn a_replay_that_fails_leaves_the_env_s_noise_level_as_it_was() {
+    let mut env = Env::new("pen").unwrap();
+    env.reset(0);
+    env.set_action_noise(0.1).unwrap();
+    let mut init_state = env.get_state();
+    init_state.qpos.pop(); // one value short: set_state refuses it
+    let demo = dexforge_envs::replay::Demo {
+        init_state,
+        actions: vec![vec![0.0; 24]; 3],
+    };
+    let e = dexforge_envs::replay::replay(&mut env, &demo).unwrap_err();
+    assert!(matches!(e, EnvError::BadState(_)), "{e}");
+    assert_eq!(env.action_noise(), 0.1);
 }

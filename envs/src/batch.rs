@@ -89,13 +89,31 @@ impl Batch {
     /// Returns the observations (`n * obs_dim`).
     pub fn reset(&mut self, seed: u64) -> Vec<f64> {
         for i in 0..self.slots.len() {
-            self.reset_env(i, Self::env_seed(seed, i));
+            self.reset_slot(i, Self::env_seed(seed, i));
         }
         self.observations()
     }
 
+    /// `i` if the batch has an environment `i`.
+    fn index(&self, i: usize) -> Result<usize, EnvError> {
+        if i < self.slots.len() {
+            Ok(i)
+        } else {
+            Err(EnvError::NoSuchEnv {
+                index: i,
+                len: self.slots.len(),
+            })
+        }
+    }
+
     /// Resets environment `i` with its own `seed` (as [`crate::Env::reset`] would).
-    pub fn reset_env(&mut self, i: usize, seed: u64) {
+    pub fn reset_env(&mut self, i: usize, seed: u64) -> Result<(), EnvError> {
+        let i = self.index(i)?;
+        self.reset_slot(i, seed);
+        Ok(())
+    }
+
+    fn reset_slot(&mut self, i: usize, seed: u64) {
         let mut rng = Rng::new(seed);
         let params = self.shared.task.randomise(&mut rng);
         self.slots[i].noise = Rng::new(crate::env::noise_seed(seed));
@@ -115,8 +133,8 @@ impl Batch {
     }
 
     /// The observation of environment `i`.
-    pub fn observation(&self, i: usize) -> &[f64] {
-        &self.slots[i].obs
+    pub fn observation(&self, i: usize) -> Result<&[f64], EnvError> {
+        Ok(&self.slots[self.index(i)?].obs)
     }
 
     /// Renders environment `i` from a named camera, with `renderer` (created or replaced to
@@ -131,6 +149,7 @@ impl Batch {
         height: usize,
         options: crate::RenderOptions,
     ) -> Result<crate::Image, EnvError> {
+        let i = self.index(i)?;
         let cam = crate::render::camera_id(&self.shared, camera)?;
         if !renderer
             .as_ref()

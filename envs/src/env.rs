@@ -351,19 +351,22 @@ pub(crate) fn check_action(
     action: &[f64],
     env: Option<usize>,
 ) -> Result<(), EnvError> {
-    let at = env.map(|i| format!(" (env {i})")).unwrap_or_default();
+    // Built only on error: batches check every environment's action on every step.
+    let at = || env.map(|i| format!(" (env {i})")).unwrap_or_default();
     if action.len() != spec.action_dim {
         return Err(EnvError::BadAction(format!(
-            "{}{at}: action has {} values, the task has {} actuators",
+            "{}{}: action has {} values, the task has {} actuators",
             spec.name,
+            at(),
             action.len(),
             spec.action_dim
         )));
     }
     if let Some(i) = action.iter().position(|a| a.is_nan()) {
         return Err(EnvError::BadAction(format!(
-            "{}{at}: action value {i} is NaN",
-            spec.name
+            "{}{}: action value {i} is NaN",
+            spec.name,
+            at()
         )));
     }
     Ok(())

@@ -70,6 +70,14 @@ pub enum EnvError {
     /// An episode state that does not fit the task.
     #[error("{0}")]
     BadState(String),
+    /// An environment index past the end of a batch.
+    #[error("env {index} out of range (batch of {len})")]
+    NoSuchEnv {
+        /// The index asked for.
+        index: usize,
+        /// How many environments the batch has.
+        len: usize,
+    },
     /// Rendering failed.
     #[error("rendering: {0}")]
     Render(String),

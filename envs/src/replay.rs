@@ -62,17 +62,23 @@ pub fn replay(env: &mut Env, demo: &Demo) -> Result<ReplayResult, EnvError> {
     // A replay reproduces the recorded actions exactly: no exploration noise.
     let sigma = env.action_noise();
     env.set_action_noise(0.0)?;
-    env.set_state(&demo.init_state)?;
-    let mut last = None;
-    for a in &demo.actions {
-        let step = env.step(a)?;
-        let stop = step.info.terminated;
-        last = Some(step.info);
-        if stop {
-            break;
+    let rollout = |env: &mut Env| -> Result<Option<crate::sim::StepInfo>, EnvError> {
+        env.set_state(&demo.init_state)?;
+        let mut last = None;
+        for a in &demo.actions {
+            let step = env.step(a)?;
+            let stop = step.info.terminated;
+            last = Some(step.info);
+            if stop {
+                break;
+            }
         }
-    }
+        Ok(last)
+    };
+    let last = rollout(env);
+    // The env's own noise level comes back whether or not the replay went through.
     env.set_action_noise(sigma)?;
+    let last = last?;
     let info = last.unwrap_or_else(|| crate::sim::StepInfo {
         goal_achieved: false,
         conditions: Vec::new(),

@@ -17,7 +17,8 @@ fn err(e: EnvError) -> PyErr {
         EnvError::UnknownTask(_)
         | EnvError::UnknownCamera { .. }
         | EnvError::BadAction(_)
-        | EnvError::BadState(_) => PyValueError::new_err(e.to_string()),
+        | EnvError::BadState(_)
+        | EnvError::NoSuchEnv { .. } => PyValueError::new_err(e.to_string()),
         _ => PyRuntimeError::new_err(e.to_string()),
     }
 }
@@ -259,14 +260,7 @@ impl PyBatch {
 
     /// Resets environment `i` with `seed`.
     fn reset_env(&mut self, i: usize, seed: u64) -> PyResult<()> {
-        if i >= self.batch.len() {
-            return Err(PyValueError::new_err(format!(
-                "env {i} out of range (batch of {})",
-                self.batch.len()
-            )));
-        }
-        self.batch.reset_env(i, seed);
-        Ok(())
+        self.batch.reset_env(i, seed).map_err(err)
     }
 
     /// All observations, (n, obs_dim).
@@ -337,12 +331,6 @@ impl PyBatch {
         height: usize,
         quality: &str,
     ) -> PyResult<Bound<'py, PyArray3<u8>>> {
-        if i >= self.batch.len() {
-            return Err(PyValueError::new_err(format!(
-                "env {i} out of range (batch of {})",
-                self.batch.len()
-            )));
-        }
         let opts = RenderOptions {
             quality: self::quality(quality)?,
             depth: false,
