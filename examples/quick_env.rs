@@ -1,4 +1,5 @@
-//! Step each DAPG task with random actions and render one frame per task.
+//! Step every task (the four DAPG tasks and the four tool tasks) with random actions and
+//! render one frame per task.
 //!
 //! `cargo run --release -p dexforge-examples --example quick_env -- OUT_DIR`
 

@@ -266,6 +266,12 @@ impl Asset {
         self.sites.iter().find(|(n, _)| n == name).map(|(_, p)| *p)
     }
 
+    /// The value of parameter `name` the asset was built with (every parameter of its kind,
+    /// defaults included).
+    pub fn param(&self, name: &str) -> Option<f64> {
+        self.params.iter().find(|(k, _)| k == name).map(|(_, v)| *v)
+    }
+
     /// Mass (kg), centre of mass, principal moments and the principal frame as a quaternion
     /// (w, x, y, z), all in asset coordinates.
     pub fn mass_properties(&self) -> (f64, [f64; 3], [f64; 3], [f64; 4]) {

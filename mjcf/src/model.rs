@@ -270,7 +270,7 @@ impl Mjcf {
                 return Err(fail(format!("parent body '{b}' not found")));
             }
         }
-        let mut croot = child.flattened()?.root;
+        let mut croot = child.flattened_root()?;
         child.anchor_files(&mut croot);
         let main_class = format!("{prefix}main");
         scope_names(&mut croot, &prefix);
@@ -297,10 +297,9 @@ impl Mjcf {
             defaults.put("class", Value::Str(main_class.clone()));
             frame.put("childclass", Value::Str(main_class.clone()));
         }
-        for section in std::mem::take(croot.children_mut()) {
+        for mut section in std::mem::take(croot.children_mut()) {
             match section.kind() {
                 k if GLOBAL_SECTIONS.contains(&k) => {
-                    let mut section = section;
                     if k == Kind::Compiler {
                         for d in ["meshdir", "texturedir", "assetdir"] {
                             section.remove(d);
@@ -322,7 +321,7 @@ impl Mjcf {
                     }
                     defaults
                         .children_mut()
-                        .extend(section.children().iter().cloned());
+                        .extend(std::mem::take(section.children_mut()));
                     if shared_main {
                         // The child's main-class defaults must agree with the parent's.
                         let mine = self.section(Kind::Default);
@@ -338,11 +337,12 @@ impl Mjcf {
                         }
                     }
                 }
-                Kind::Worldbody => frame
-                    .children_mut()
-                    .extend(section.children().iter().cloned()),
+                Kind::Worldbody => {
+                    frame
+                        .children_mut()
+                        .extend(std::mem::take(section.children_mut()));
+                }
                 k => {
-                    let mut section = section;
                     if !shared_main
                         && matches!(
                             k,
@@ -376,9 +376,17 @@ impl Mjcf {
 
     /// A copy with every `<include>` replaced by the file's contents.
     pub fn flattened(&self) -> Result<Mjcf> {
+        let root = self.flattened_root()?;
         let mut m = self.clone();
-        if m.root.find_all(Kind::Include).is_empty() {
-            return Ok(m);
+        m.root = root;
+        Ok(m)
+    }
+
+    /// The element tree with every `<include>` replaced by the file's contents (without
+    /// copying the model's in-memory files, as [`Mjcf::flattened`] does).
+    fn flattened_root(&self) -> Result<Element> {
+        if self.root.find_all(Kind::Include).is_empty() {
+            return Ok(self.root.clone());
         }
         // Re-parse through the writer so includes resolve with the usual rules and checks.
         let path = self.dir.join(format!(
@@ -391,8 +399,7 @@ impl Mjcf {
         ));
         let mut root = parse::parse_text(&self.to_xml(), &path)?;
         restore_provenance(&self.root, &mut root, &path);
-        m.root = root;
-        Ok(m)
+        Ok(root)
     }
 
     /// Checks that no name is used twice in one namespace.
@@ -457,7 +464,7 @@ impl Mjcf {
         &self,
         mut place: impl FnMut(FileSource<'_>) -> Result<String>,
     ) -> Result<Element> {
-        let mut root = self.flattened()?.root;
+        let mut root = self.flattened_root()?;
         self.anchor_files(&mut root);
         let mut result = Ok(());
         root.visit_mut(&mut |e| {

@@ -469,6 +469,13 @@ fn demo(out: &std::path::Path, seed: u64) -> Result<(), String> {
         let mut env = Env::new(task).map_err(s)?;
         env.reset(seed);
         let summary = ModelSummary::of(&model);
+        if summary != ModelSummary::of(env.model()) {
+            return Err(format!(
+                "{}: compiles to {summary}, but task '{task}' simulates {}",
+                scene.display(),
+                ModelSummary::of(env.model())
+            ));
+        }
         let spec = env.spec();
         let mut rng = dexforge::envs::rng::Rng::new(seed);
         let start = std::time::Instant::now();

@@ -40,13 +40,8 @@ pub const SPEC: TaskSpec = super::tool_spec(
 /// onto the opposite rim. Returns (lean angle about y, position of the brush origin) in the
 /// cup's frame.
 pub fn resting_pose(cup: &tools::Asset, brush: &tools::Asset) -> (f64, [f64; 3]) {
-    let p = |a: &tools::Asset, n: &str| {
-        a.params
-            .iter()
-            .find(|(k, _)| k == n)
-            .map(|(_, v)| *v)
-            .expect("param")
-    };
+    // Built assets carry every parameter of their kind.
+    let p = |a: &tools::Asset, n: &str| a.param(n).expect("a built asset has all its parameters");
     let (r_cup, wall, h) = (p(cup, "radius"), p(cup, "wall"), p(cup, "height"));
     let r = p(brush, "handle_radius");
     let r_in = r_cup - wall;

@@ -66,13 +66,11 @@ pub(crate) fn in_front_of_face(
 
 /// Half width and half height of the board's front face.
 pub(crate) fn face_half(board: &tools::Asset) -> [f64; 2] {
+    // Built assets carry every parameter of their kind.
     let p = |n: &str| {
         board
-            .params
-            .iter()
-            .find(|(k, _)| k == n)
-            .map(|(_, v)| *v)
-            .expect("param")
+            .param(n)
+            .expect("a built asset has all its parameters")
     };
     [p("width") / 2.0, p("height") / 2.0]
 }
