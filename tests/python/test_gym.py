@@ -118,6 +118,12 @@ def test_bad_arguments_raise_clear_exceptions():
         venv.step(np.zeros((3, 28), np.float32))
     with pytest.raises(ValueError, match="NaN"):
         venv.step(np.full((2, 28), np.nan, np.float32))
+    one = np.zeros((2, 28), np.float32)
+    one[1, 7] = np.nan
+    with pytest.raises(ValueError, match="env 1: action contains NaN at index 7"):
+        venv.step(one)
+    with pytest.raises(ValueError, match="dtype"):
+        venv.step(np.zeros((2, 28), np.int64))
 
 
 def test_quickstart_example_runs_and_saves_a_frame(tmp_path):

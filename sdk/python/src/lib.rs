@@ -277,7 +277,8 @@ impl PyBatch {
     }
 
     /// Steps the environments whose `active` entry is true (all when omitted); returns
-    /// (obs (n, d), reward, terminated, truncated, goal_achieved, success, infos).
+    /// (obs (n, d), reward, terminated, truncated, goal_achieved, success). The tasks
+    /// terminate only when the simulation diverges.
     #[pyo3(signature = (actions, active=None))]
     #[allow(clippy::type_complexity)]
     fn step<'py>(
@@ -292,7 +293,6 @@ impl PyBatch {
         Bound<'py, PyArray1<bool>>,
         Bound<'py, PyArray1<bool>>,
         Bound<'py, PyArray1<bool>>,
-        Vec<Bound<'py, PyDict>>,
     )> {
         let flat = actions.as_slice().map_err(|_| {
             PyValueError::new_err("actions must be a C-contiguous (n, action_dim) float64 array")
@@ -304,11 +304,6 @@ impl PyBatch {
         let (n, d) = (self.batch.len(), self.batch.spec().obs_dim);
         let obs = Array2::from_shape_vec((n, d), out.obs)
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-        let infos = out
-            .info
-            .iter()
-            .map(|i| info_dict(py, i))
-            .collect::<PyResult<Vec<_>>>()?;
         Ok((
             obs.into_pyarray(py),
             out.reward.into_pyarray(py),
@@ -316,7 +311,6 @@ impl PyBatch {
             out.truncated.into_pyarray(py),
             out.goal_achieved.into_pyarray(py),
             out.success.into_pyarray(py),
-            infos,
         ))
     }
 

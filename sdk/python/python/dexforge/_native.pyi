@@ -33,6 +33,5 @@ class Batch:
         npt.NDArray[np.bool_],
         npt.NDArray[np.bool_],
         npt.NDArray[np.bool_],
-        list[dict[str, Any]],
     ]: ...
     def render(self, i: int, camera: str, width: int = 224, height: int = 224, quality: str = "fast") -> npt.NDArray[np.uint8]: ...

@@ -9,7 +9,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv as GymVectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ._native import Batch, task_spec
-from .env import check_action, check_options, observation_space
+from .env import check_options, observation_space
 
 
 class VectorEnv(GymVectorEnv):
@@ -88,15 +88,19 @@ class VectorEnv(GymVectorEnv):
         a = np.asarray(actions)
         if a.shape != self.action_space.shape:
             raise ValueError(f"actions have shape {a.shape}, expected {self.action_space.shape}")
-        for i in range(self.num_envs):
-            if not self._autoreset[i]:
-                check_action(a[i], self.single_action_space)
+        if not np.issubdtype(a.dtype, np.floating):
+            raise ValueError(f"actions have dtype {a.dtype}, expected a floating-point dtype (float32)")
         a = np.ascontiguousarray(a, dtype=np.float64)
         resetting = self._autoreset.copy()
+        # Environments about to reset ignore their action, so only the others must be finite.
+        nan = np.isnan(a) & ~resetting[:, None]
+        if nan.any():
+            i, j = (int(k[0]) for k in np.nonzero(nan))
+            raise ValueError(f"env {i}: action contains NaN at index {j}")
         for i in np.flatnonzero(resetting):
             self._batch.reset_env(int(i), self._seed())
             self._steps[i] = 0
-        obs, reward, terminated, _, goal, success, infos = self._batch.step(a, list(~resetting))
+        obs, reward, terminated, _, goal, success = self._batch.step(a, list(~resetting))
         self._steps[~resetting] += 1
         truncated = (self._steps >= self.max_episode_steps) & ~resetting & ~terminated
         reward = np.where(resetting, 0.0, reward)
@@ -105,7 +109,8 @@ class VectorEnv(GymVectorEnv):
         info = {
             "goal_achieved": goal & ~resetting,
             "success": success & ~resetting,
-            "diverged": np.array([d["diverged"] for d in infos]) & ~resetting,
+            # The tasks end early only when the simulation diverges.
+            "diverged": terminated,
         }
         return self._obs(obs), reward, terminated, truncated, info
 
