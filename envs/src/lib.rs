@@ -125,8 +125,11 @@ pub fn scene(name: &str) -> Result<Mjcf, EnvError> {
     })
 }
 
-/// The MJCF scene of task `name` with the reset randomisation of `seed` written into it
-/// (the door's position, the pen target's orientation, ...), as [`Env::reset`] would draw it.
+/// The MJCF scene of task `name` with the scene parameters of `seed`'s reset written into it
+/// (the door's position, the pen target's orientation, the brush's cup, ...), as
+/// [`Env::reset`] would draw them. The joint state a reset draws on top (a tool's starting pose
+/// on its free joint, the brush resting in its cup) is not part of the file: the scene holds
+/// the tools at their nominal places.
 pub fn scene_for_seed(name: &str, seed: u64) -> Result<Mjcf, EnvError> {
     let mut m = scene(name)?;
     let shared = shared(name)?;
