@@ -146,6 +146,12 @@ impl Env {
         })
     }
 
+    /// The last action as applied by [`Env::step`]: after the action noise and clipping to
+    /// [-1, 1]. Replaying these actions with the noise off reproduces the episode.
+    pub fn last_action(&self) -> &[f64] {
+        &self.slot.applied
+    }
+
     /// The episode state (see [`EnvState`]).
     pub fn get_state(&self) -> EnvState {
         let scene = self

@@ -97,6 +97,8 @@ pub(crate) struct Slot {
     pub noise: crate::rng::Rng,
     /// The task's per-episode memory (see [`TaskLogic::conditions`]).
     pub memory: Vec<f64>,
+    /// The last action as applied: after noise and clipping, in normalised units.
+    pub applied: Vec<f64>,
 }
 
 /// What one control step produced.
@@ -132,6 +134,7 @@ impl Slot {
             noise_sigma: shared.task.spec().action_noise,
             noise: crate::rng::Rng::new(0),
             memory: Vec::new(),
+            applied: vec![0.0; shared.task.spec().action_dim],
         }
     }
 
@@ -258,7 +261,9 @@ impl Slot {
                 } else {
                     *a
                 };
-                ctrl[i] = shared.ctrl_mid[i] + a.clamp(-1.0, 1.0) * shared.ctrl_half[i];
+                let a = a.clamp(-1.0, 1.0);
+                self.applied[i] = a;
+                ctrl[i] = shared.ctrl_mid[i] + a * shared.ctrl_half[i];
             }
         }
         self.apply(shared, physics);
