@@ -8,6 +8,8 @@ bash scripts/setup.sh --coacd
 bash scripts/test-env.sh
 cargo build --release --workspace --bins
 cargo test --release --workspace
+# A task registered from outside the envs crate, used like a built-in one (README: Tasks).
+cargo run --release --quiet -p dexforge-examples --example external_task -- "$ROOT/target/external-task"
 # The Python package, built from this checkout into the test virtualenv (README: Python).
 PATH="$ROOT/.dexforge/venv/bin:$PATH" .dexforge/venv/bin/pip install -q --no-build-isolation ./sdk/python
 DEXFORGE_BIN="$ROOT/target/release/dexforge" .dexforge/venv/bin/python -m pytest -q tests/python

@@ -287,3 +287,49 @@ fn a_replay_that_fails_leaves_the_env_s_noise_level_as_it_was() {
     assert!(matches!(e, EnvError::BadState(_)), "{e}");
     assert_eq!(env.action_noise(), 0.1);
 }
+
+#[test]
+fn batch_state_moves_between_environments_and_replays_exactly() {
+    let mut batch = Batch::new("relocate", 3, Some(2)).unwrap();
+    batch.reset(4);
+    let mut rng = dexforge_envs::rng::Rng::new(2);
+    let acts: Vec<f64> = (0..3 * 30).map(|_| rng.uniform(-1.0, 1.0)).collect();
+    batch.step(&acts).unwrap();
+    // Environment 2's state, restored into environment 0, continues exactly as 2 does.
+    let state = batch.get_state(2).unwrap();
+    batch.set_state(0, &state).unwrap();
+    let same: Vec<f64> = [&acts[60..], &acts[30..60], &acts[60..]].concat();
+    let out = batch.step(&same).unwrap();
+    assert_eq!(out.obs[..39], out.obs[78..]);
+    // And into a single environment.
+    let mut env = Env::new("relocate").unwrap();
+    env.set_state(&state).unwrap();
+    assert_eq!(env.step(&acts[60..]).unwrap().obs, out.obs[78..]);
+    let mut bad = state.clone();
+    bad.qpos.pop();
+    let e = batch.set_state(1, &bad).unwrap_err().to_string();
+    assert!(e.contains("env 1") && e.contains("qpos/qvel"), "{e}");
+    assert!(batch.get_state(3).is_err());
+}
+
+#[test]
+fn one_action_rule_everywhere_names_env_and_index() {
+    let mut env = Env::new("door").unwrap();
+    let mut a = vec![0.0; 28];
+    a[3] = f64::INFINITY;
+    let e = env.step(&a).unwrap_err().to_string();
+    assert!(e.contains("action value 3 is inf"), "{e}");
+    let mut batch = Batch::new("door", 2, Some(1)).unwrap();
+    let mut acts = vec![0.0; 56];
+    acts[28 + 5] = f64::NEG_INFINITY;
+    let e = batch.step(&acts).unwrap_err().to_string();
+    assert!(e.contains("env 1: action value 5 is -inf"), "{e}");
+    let demo = dexforge_envs::replay::Demo {
+        init_state: env.get_state(),
+        actions: vec![vec![0.0; 28], a],
+    };
+    let e = dexforge_envs::replay::replay(&mut env, &demo)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("action 1 value 3 is inf"), "{e}");
+}

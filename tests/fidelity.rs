@@ -45,7 +45,7 @@ fn dapg_tasks_match_the_reference_environments() {
     // Each task twice: from a random reset, and from a state where the goal holds at first
     // (door open, nail driven, ball at the target), so both values of the goal flag are
     // compared.
-    let tasks = ["door", "hammer", "pen", "relocate"];
+    let tasks = dexforge_envs::reference::tasks();
     for (k, (task, at_goal)) in tasks
         .iter()
         .flat_map(|t| [(*t, false), (*t, true)])

@@ -15,7 +15,7 @@ const EXPECTED: [(&str, i64, i64, i64); 4] = [
 fn adroit_scenes_round_trip_through_the_typed_model() {
     let out = scratch("roundtrip");
     for (task, nq, nv, nu) in EXPECTED {
-        let path = dexforge_assets::adroit_reference_scene(task).unwrap();
+        let path = dexforge_envs::reference::scene_path(task).unwrap();
         let reference = MjModel::from_xml(&path).unwrap();
         let f = reference.ffi();
         assert_eq!((f.nq, f.nv, f.nu), (nq, nv, nu), "{task}: reference sizes");
@@ -41,7 +41,7 @@ fn adroit_scenes_round_trip_through_the_typed_model() {
 
 #[test]
 fn every_element_remembers_its_file_and_line() {
-    let path = dexforge_assets::adroit_reference_scene("door").unwrap();
+    let path = dexforge_envs::reference::scene_path("door").unwrap();
     let m = Mjcf::from_file(&path).unwrap();
     let handle = m.find(dexforge_mjcf::Kind::Site, "S_handle").unwrap();
     let o = handle.origin().unwrap();

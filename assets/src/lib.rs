@@ -20,14 +20,6 @@ use std::path::PathBuf;
 /// The `gymnasium-robotics` release the Adroit assets come from.
 pub const GYMNASIUM_ROBOTICS_VERSION: &str = "1.4.2";
 
-/// The four DAPG reference scenes shipped with gymnasium-robotics, by task name.
-pub const ADROIT_REFERENCE_SCENES: [(&str, &str); 4] = [
-    ("door", "adroit_door.xml"),
-    ("hammer", "adroit_hammer.xml"),
-    ("pen", "adroit_pen.xml"),
-    ("relocate", "adroit_relocate.xml"),
-];
-
 /// An asset that is not where the set-up script puts it.
 #[derive(Debug, thiserror::Error)]
 #[error("{what} not found at {}; run scripts/setup.sh (it fetches the pinned wheels)", path.display())]
@@ -58,15 +50,16 @@ pub fn adroit_dir() -> Result<PathBuf, MissingAsset> {
     }
 }
 
-/// The reference XML of a DAPG task (`door`, `hammer`, `pen`, `relocate`).
-pub fn adroit_reference_scene(task: &str) -> Result<PathBuf, MissingAsset> {
-    let file = ADROIT_REFERENCE_SCENES
-        .iter()
-        .find(|(t, _)| *t == task)
-        .map(|(_, f)| *f)
-        .ok_or_else(|| MissingAsset {
-            what: format!("reference scene of task '{task}'"),
-            path: PathBuf::new(),
-        })?;
-    Ok(adroit_dir()?.join(file))
+/// A scene file of the gymnasium-robotics Adroit assets (`adroit_door.xml`; the task
+/// registry names each DAPG task's reference scene).
+pub fn adroit_reference_scene(file: &str) -> Result<PathBuf, MissingAsset> {
+    let path = adroit_dir()?.join(file);
+    if path.is_file() {
+        Ok(path)
+    } else {
+        Err(MissingAsset {
+            what: format!("reference scene '{file}'"),
+            path,
+        })
+    }
 }

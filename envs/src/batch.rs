@@ -1,15 +1,16 @@
 //! [`Batch`]: N environments of one task stepped in parallel on all cores.
 //!
 //! All environments share one compiled model; each has its own `MjData` and scene parameters.
-//! Each stepping thread (the caller and the [`crate::pool`] workers) owns a physics copy of the model into which it writes the parameters of
-//! the environment it is about to step (see [`crate::sim`]), so results do not depend on how
-//! environments are spread over threads.
+//! Each stepping thread (the caller and the [`crate::pool`] workers) owns a physics copy of
+//! the model into which it writes the parameters of the environment it is about to step (see
+//! [`crate::episode`]), so results do not depend on how environments are spread over threads.
+//! Every environment runs the same episode core as [`crate::Env`].
 
 use crate::EnvError;
-use crate::env::check_action;
+use crate::episode::{
+    ActionAt, EnvState, Shared, Slot, StepInfo, check_action, check_horizon, check_noise,
+};
 use crate::pool::Pool;
-use crate::rng::Rng;
-use crate::sim::{Shared, Slot, StepInfo};
 use crate::task::TaskSpec;
 use dexforge_mjcf::mujoco_rs::prelude::MjModel;
 use std::sync::Arc;
@@ -19,11 +20,11 @@ use std::sync::Arc;
 pub struct BatchStep {
     /// Observations, `n * obs_dim`.
     pub obs: Vec<f64>,
-    /// Sparse rewards (10 when the goal holds, else -0.1), `n`.
+    /// Rewards, `n` (0 for an environment that was not stepped).
     pub reward: Vec<f64>,
     /// Per-step goal, `n`.
     pub goal_achieved: Vec<bool>,
-    /// Episode ended by divergence, `n`.
+    /// Episode ended early (divergence or abort), `n`.
     pub terminated: Vec<bool>,
     /// Episode reached the horizon, `n`.
     pub truncated: Vec<bool>,
@@ -49,7 +50,7 @@ impl Batch {
                 "a batch needs at least one environment".into(),
             ));
         }
-        let shared = Arc::new(crate::shared(name)?);
+        let shared = Arc::new(Shared::of(crate::registry::get(name)?)?);
         let threads = threads
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |p| p.get()))
             .clamp(1, n);
@@ -77,19 +78,32 @@ impl Batch {
 
     /// The task's numbers.
     pub fn spec(&self) -> &'static TaskSpec {
-        self.shared.task.spec()
+        self.shared.spec()
     }
 
-    /// The seed environment `i` gets from batch seed `seed`.
+    /// The compiled model every environment shares.
+    pub fn model(&self) -> &MjModel {
+        &self.shared.model
+    }
+
+    /// The simulation data of environment `i`.
+    pub fn data(&self, i: usize) -> Result<&crate::task::Data, EnvError> {
+        Ok(&self.slots[self.index(i)?].data)
+    }
+
+    /// The seed environment `i` gets from batch seed `seed`: `seed + i` (wrapping), as
+    /// Gymnasium's vector environments seed theirs; [`crate::Env::reset`] with it reproduces
+    /// that environment alone. (Neighbouring seeds give unrelated streams: the generator
+    /// scrambles its seed.)
     pub fn env_seed(seed: u64, i: usize) -> u64 {
-        Rng::derive(seed, i as u64)
+        seed.wrapping_add(i as u64)
     }
 
     /// Resets every environment; environment `i` draws from [`Batch::env_seed`]`(seed, i)`.
     /// Returns the observations (`n * obs_dim`).
     pub fn reset(&mut self, seed: u64) -> Vec<f64> {
-        for i in 0..self.slots.len() {
-            self.reset_slot(i, Self::env_seed(seed, i));
+        for (i, slot) in self.slots.iter_mut().enumerate() {
+            slot.reset_seeded(&self.shared, &mut self.physics[0], Self::env_seed(seed, i));
         }
         self.observations()
     }
@@ -109,32 +123,45 @@ impl Batch {
     /// Resets environment `i` with its own `seed` (as [`crate::Env::reset`] would).
     pub fn reset_env(&mut self, i: usize, seed: u64) -> Result<(), EnvError> {
         let i = self.index(i)?;
-        self.reset_slot(i, seed);
+        self.slots[i].reset_seeded(&self.shared, &mut self.physics[0], seed);
         Ok(())
     }
 
-    fn reset_slot(&mut self, i: usize, seed: u64) {
-        let mut rng = Rng::new(seed);
-        let params = self.shared.task.randomise(&mut rng);
-        self.slots[i].noise = Rng::new(crate::env::noise_seed(seed));
-        self.slots[i].reset(&self.shared, &mut self.physics[0], params, &mut rng);
+    /// The episode state of environment `i` (see [`EnvState`]).
+    pub fn get_state(&self, i: usize) -> Result<EnvState, EnvError> {
+        Ok(self.slots[self.index(i)?].get_state(&self.shared))
+    }
+
+    /// Restores an episode state in environment `i`; its episode counters restart.
+    pub fn set_state(&mut self, i: usize, state: &EnvState) -> Result<(), EnvError> {
+        let i = self.index(i)?;
+        self.slots[i].set_state(&self.shared, &mut self.physics[0], state, Some(i))
     }
 
     /// Adds Gaussian action noise of standard deviation `sigma` in every environment (see
     /// [`crate::Env::set_action_noise`]).
     pub fn set_action_noise(&mut self, sigma: f64) -> Result<(), EnvError> {
-        if !(sigma.is_finite() && sigma >= 0.0) {
-            return Err(EnvError::BadAction(format!(
-                "action noise must be a finite sigma >= 0, got {sigma}"
-            )));
-        }
+        check_noise(sigma)?;
         self.slots.iter_mut().for_each(|s| s.noise_sigma = sigma);
+        Ok(())
+    }
+
+    /// Truncates every environment's episodes after `horizon` control steps (see
+    /// [`crate::Env::set_horizon`]).
+    pub fn set_horizon(&mut self, horizon: usize) -> Result<(), EnvError> {
+        check_horizon(horizon)?;
+        self.slots.iter_mut().for_each(|s| s.horizon = horizon);
         Ok(())
     }
 
     /// The observation of environment `i`.
     pub fn observation(&self, i: usize) -> Result<&[f64], EnvError> {
         Ok(&self.slots[self.index(i)?].obs)
+    }
+
+    /// The last action environment `i` applied (see [`crate::Env::last_action`]).
+    pub fn last_action(&self, i: usize) -> Result<&[f64], EnvError> {
+        Ok(&self.slots[self.index(i)?].applied)
     }
 
     /// Renders environment `i` from a named camera, with `renderer` (created or replaced to
@@ -150,23 +177,15 @@ impl Batch {
         options: crate::RenderOptions,
     ) -> Result<crate::Image, EnvError> {
         let i = self.index(i)?;
-        let cam = crate::render::camera_id(&self.shared, camera)?;
-        if !renderer
-            .as_ref()
-            .is_some_and(|r| r.fits(width, height, options))
-        {
-            *renderer = None;
-            *renderer = Some(crate::render::Renderer::new(
-                &self.shared.model,
-                width,
-                height,
-                options,
-            )?);
-        }
-        renderer
-            .as_mut()
-            .expect("created above")
-            .render(&mut self.slots[i].data, cam)
+        crate::render::render_with(
+            renderer,
+            &self.shared,
+            &mut self.slots[i].data,
+            camera,
+            width,
+            height,
+            options,
+        )
     }
 
     /// All observations, `n * obs_dim`.
@@ -212,7 +231,7 @@ impl Batch {
         }
         for (i, chunk) in actions.chunks(a).enumerate() {
             if active[i] {
-                check_action(spec, chunk, Some(i))?;
+                check_action(spec, chunk, ActionAt::Env(i))?;
             }
         }
         let per = self.slots.len().div_ceil(self.physics.len());
@@ -250,14 +269,10 @@ impl Batch {
             })
             .collect();
         self.pool.run(jobs, || mine = step_chunk(first.0, first.1));
-        let infos: Vec<Vec<StepInfo>> = std::iter::once(mine).chain(outs).collect();
-        let infos: Vec<_> = infos.into_iter().flatten().collect();
+        let infos: Vec<StepInfo> = std::iter::once(mine).chain(outs).flatten().collect();
         Ok(BatchStep {
             obs: self.observations(),
-            reward: infos
-                .iter()
-                .map(|i| if i.goal_achieved { 10.0 } else { -0.1 })
-                .collect(),
+            reward: infos.iter().map(|i| i.reward).collect(),
             goal_achieved: infos.iter().map(|i| i.goal_achieved).collect(),
             terminated: infos.iter().map(|i| i.terminated).collect(),
             truncated: infos.iter().map(|i| i.truncated).collect(),

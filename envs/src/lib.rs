@@ -19,35 +19,41 @@
 //! frame.save_png("relocate.png").unwrap();
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod batch;
 pub mod dapg;
 pub mod env;
+pub mod episode;
 mod pool;
 pub mod reference;
+pub mod registry;
 pub mod render;
 pub mod replay;
 pub mod rng;
 pub mod rotation;
 mod scene;
-mod sim;
 pub mod task;
 pub mod tools;
 
 pub use batch::{Batch, BatchStep};
 pub use env::{Env, EnvState, Step};
+pub use episode::StepInfo;
+pub use registry::TaskEntry;
 pub use render::{Image, Quality, RenderOptions};
-pub use sim::StepInfo;
-pub use task::{Condition, TaskSpec};
+pub use task::{Condition, Family, SuccessRule, TaskSpec};
 
 use dexforge_mjcf::Mjcf;
-use std::sync::Arc;
 
 /// Everything that can go wrong making or running an environment.
 #[derive(Debug, thiserror::Error)]
 pub enum EnvError {
-    /// A task name that does not exist.
-    #[error("unknown task '{0}'; known tasks: {known}", known = task_names().join(", "))]
+    /// A task name that is not registered.
+    #[error("unknown task '{0}'{hint}; known tasks: {known}", hint = suggest(.0), known = task_names().join(", "))]
     UnknownTask(String),
+    /// A task that cannot be registered.
+    #[error("{0}")]
+    Registry(String),
     /// A camera the task's scene does not have.
     #[error("task '{task}' has no camera '{camera}'; its cameras: {known}")]
     UnknownCamera {
@@ -86,43 +92,28 @@ pub enum EnvError {
     Io(String),
 }
 
-/// Names of all tasks.
+/// Names of every registered task.
 pub fn task_names() -> Vec<&'static str> {
-    SPECS.iter().map(|s| s.name).collect()
+    registry::names()
 }
 
-const SPECS: [&TaskSpec; 8] = [
-    &dapg::door::SPEC,
-    &dapg::hammer::SPEC,
-    &dapg::pen::SPEC,
-    &dapg::relocate::SPEC,
-    &tools::pan::SPEC,
-    &tools::brush::SPEC,
-    &tools::drill::SPEC,
-    &tools::iron::SPEC,
-];
+/// ` (did you mean 'door'?)` when a registered name differs from `name` only in case.
+fn suggest(name: &str) -> String {
+    registry::names()
+        .into_iter()
+        .find(|n| n.eq_ignore_ascii_case(name))
+        .map(|n| format!(" (did you mean '{n}'?)"))
+        .unwrap_or_default()
+}
 
 /// The numbers of task `name`.
 pub fn spec(name: &str) -> Result<&'static TaskSpec, EnvError> {
-    SPECS
-        .iter()
-        .copied()
-        .find(|s| s.name == name)
-        .ok_or_else(|| EnvError::UnknownTask(name.into()))
+    Ok(&registry::get(name)?.spec)
 }
 
 /// The MJCF scene of task `name`.
 pub fn scene(name: &str) -> Result<Mjcf, EnvError> {
-    Ok(match spec(name)?.name {
-        "door" => dapg::door::scene()?,
-        "hammer" => dapg::hammer::scene()?,
-        "pen" => dapg::pen::scene()?,
-        "relocate" => dapg::relocate::scene()?,
-        "pan" => tools::pan::scene()?,
-        "brush" => tools::brush::scene()?,
-        "drill" => tools::drill::scene()?,
-        _ => tools::iron::scene()?,
-    })
+    (registry::get(name)?.scene)()
 }
 
 /// The MJCF scene of task `name` with the scene parameters of `seed`'s reset written into it
@@ -131,8 +122,9 @@ pub fn scene(name: &str) -> Result<Mjcf, EnvError> {
 /// on its free joint, the brush resting in its cup) is not part of the file: the scene holds
 /// the tools at their nominal places.
 pub fn scene_for_seed(name: &str, seed: u64) -> Result<Mjcf, EnvError> {
-    let mut m = scene(name)?;
-    let shared = shared(name)?;
+    let entry = registry::get(name)?;
+    let mut m = (entry.scene)()?;
+    let shared = episode::Shared::of(entry)?;
     let values = shared.task.randomise(&mut rng::Rng::new(seed));
     for (k, v) in shared.state_keys().iter().zip(values) {
         use dexforge_mjcf::{Kind, Value};
@@ -152,22 +144,6 @@ pub fn scene_for_seed(name: &str, seed: u64) -> Result<Mjcf, EnvError> {
         el.set(attr, Value::Reals(v))?;
     }
     Ok(m)
-}
-
-/// Compiles task `name` and binds its logic.
-pub(crate) fn shared(name: &str) -> Result<sim::Shared, EnvError> {
-    let model = Arc::new(scene(name)?.compile()?);
-    let task: Box<dyn task::TaskLogic> = match name {
-        "door" => Box::new(dapg::door::Door::bind(&model)?),
-        "hammer" => Box::new(dapg::hammer::Hammer::bind(&model)?),
-        "pen" => Box::new(dapg::pen::Pen::bind(&model)?),
-        "relocate" => Box::new(dapg::relocate::Relocate::bind(&model)?),
-        "pan" => Box::new(tools::pan::Pan::bind(&model)?),
-        "brush" => Box::new(tools::brush::Brush::bind(&model)?),
-        "drill" => Box::new(tools::drill::Drill::bind(&model)?),
-        _ => Box::new(tools::iron::Iron::bind(&model)?),
-    };
-    sim::Shared::new(task, model)
 }
 
 /// Euclidean distance.

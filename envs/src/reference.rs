@@ -10,6 +10,12 @@ pub enum ReferenceError {
     /// The assets are not installed.
     #[error(transparent)]
     Missing(#[from] dexforge_assets::MissingAsset),
+    /// The task is not registered.
+    #[error(transparent)]
+    Task(#[from] crate::EnvError),
+    /// The task has no reference implementation.
+    #[error("task '{0}' has no reference scene")]
+    NoReference(String),
     /// The scene failed to parse or compile.
     #[error(transparent)]
     Mjcf(#[from] dexforge_mjcf::Error),
@@ -40,10 +46,27 @@ pub struct SteppedScene {
     pub max_abs_qpos: f64,
 }
 
+/// The reference scene file of a registered task that has one (the DAPG tasks).
+pub fn scene_path(task: &str) -> Result<std::path::PathBuf, ReferenceError> {
+    let spec = crate::spec(task)?;
+    let reference = spec
+        .reference
+        .ok_or_else(|| ReferenceError::NoReference(task.to_string()))?;
+    Ok(dexforge_assets::adroit_reference_scene(reference.scene)?)
+}
+
+/// The registered tasks that have a reference scene, in registry order.
+pub fn tasks() -> Vec<&'static str> {
+    crate::registry::entries()
+        .iter()
+        .filter(|e| e.spec.reference.is_some())
+        .map(|e| e.spec.name)
+        .collect()
+}
+
 /// Compiles the reference scene of `task` through the dexforge MJCF model.
 pub fn compile(task: &str) -> Result<MjModel, ReferenceError> {
-    let path = dexforge_assets::adroit_reference_scene(task)?;
-    Ok(Mjcf::from_file(path)?.compile()?)
+    Ok(Mjcf::from_file(scene_path(task)?)?.compile()?)
 }
 
 /// Compiles `task`'s reference scene and takes `steps` physics steps with zero controls.
@@ -75,7 +98,7 @@ pub fn step(task: &str, steps: usize) -> Result<SteppedScene, ReferenceError> {
 mod tests {
     #[test]
     fn every_reference_scene_steps_to_a_finite_state() {
-        for (task, _) in dexforge_assets::ADROIT_REFERENCE_SCENES {
+        for task in super::tasks() {
             let s = super::step(task, 200).unwrap();
             assert!(
                 (s.sim_time - 200.0 * 0.002).abs() < 1e-9,

@@ -72,8 +72,8 @@ impl Image {
 }
 
 /// The id of a named camera, or an error listing the task's cameras.
-pub(crate) fn camera_id(shared: &crate::sim::Shared, camera: &str) -> Result<usize, EnvError> {
-    let spec = shared.task.spec();
+fn camera_id(shared: &crate::episode::Shared, camera: &str) -> Result<usize, EnvError> {
+    let spec = shared.spec();
     crate::task::id(
         &shared.model,
         dexforge_mjcf::mujoco_rs::prelude::MjtObjBase::mjOBJ_CAMERA,
@@ -84,6 +84,29 @@ pub(crate) fn camera_id(shared: &crate::sim::Shared, camera: &str) -> Result<usi
         task: spec.name.to_string(),
         known: spec.cameras.join(", "),
     })
+}
+
+/// Renders `data` of a task from a named camera with `renderer`, which is created, or
+/// replaced, to fit the size and preset (a renderer holds a GL context: it is reused across
+/// frames and released before a new one is made).
+pub(crate) fn render_with(
+    renderer: &mut Option<Renderer>,
+    shared: &crate::episode::Shared,
+    data: &mut crate::task::Data,
+    camera: &str,
+    width: usize,
+    height: usize,
+    options: RenderOptions,
+) -> Result<Image, EnvError> {
+    let cam = camera_id(shared, camera)?;
+    if !renderer
+        .as_ref()
+        .is_some_and(|r| r.fits(width, height, options))
+    {
+        *renderer = None;
+        *renderer = Some(Renderer::new(&shared.model, width, height, options)?);
+    }
+    renderer.as_mut().expect("created above").render(data, cam)
 }
 
 /// An offscreen renderer for one image size and preset. It owns a GL context, which is bound

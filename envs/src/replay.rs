@@ -44,25 +44,14 @@ pub fn read_demo(path: &Path) -> Result<Demo, EnvError> {
 /// Replays `demo` in `env` from its initial state.
 pub fn replay(env: &mut Env, demo: &Demo) -> Result<ReplayResult, EnvError> {
     let spec = env.spec();
+    // Every action is checked before the first step, so a bad demo changes nothing.
     for (i, a) in demo.actions.iter().enumerate() {
-        if a.len() != spec.action_dim {
-            return Err(EnvError::BadAction(format!(
-                "action {i} has {} values, task '{}' has {} actuators",
-                a.len(),
-                spec.name,
-                spec.action_dim
-            )));
-        }
-        if let Some(j) = a.iter().position(|x| !x.is_finite()) {
-            return Err(EnvError::BadAction(format!(
-                "action {i}, value {j} is not finite"
-            )));
-        }
+        crate::episode::check_action(spec, a, crate::episode::ActionAt::Step(i))?;
     }
     // A replay reproduces the recorded actions exactly: no exploration noise.
     let sigma = env.action_noise();
     env.set_action_noise(0.0)?;
-    let rollout = |env: &mut Env| -> Result<Option<crate::sim::StepInfo>, EnvError> {
+    let rollout = |env: &mut Env| -> Result<Option<crate::episode::StepInfo>, EnvError> {
         env.set_state(&demo.init_state)?;
         let mut last = None;
         for a in &demo.actions {
@@ -79,22 +68,16 @@ pub fn replay(env: &mut Env, demo: &Demo) -> Result<ReplayResult, EnvError> {
     // The env's own noise level comes back whether or not the replay went through.
     env.set_action_noise(sigma)?;
     let last = last?;
-    let info = last.unwrap_or_else(|| crate::sim::StepInfo {
-        goal_achieved: false,
-        conditions: Vec::new(),
-        terminated: false,
-        truncated: false,
-        divergence: None,
-        steps: 0,
-        goal_steps: 0,
-        success: false,
-    });
+    let (steps, goal_steps, success, diverged) = match last {
+        Some(i) => (i.steps, i.goal_steps, i.success, i.divergence),
+        None => (0, 0, false, None),
+    };
     Ok(ReplayResult {
         task: spec.name.to_string(),
-        steps: info.steps,
-        goal_achieved_steps: info.goal_steps,
-        success: info.success,
+        steps,
+        goal_achieved_steps: goal_steps,
+        success,
         final_obs: env.observation().to_vec(),
-        diverged: info.divergence,
+        diverged,
     })
 }

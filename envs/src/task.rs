@@ -5,14 +5,72 @@ use crate::rng::Rng;
 use dexforge_mjcf::mujoco_rs::prelude::{MjData, MjModel};
 use std::sync::Arc;
 
-/// The published numbers of a task.
-#[derive(Clone, Debug, PartialEq)]
+/// Which group of tasks a task belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Family {
+    /// The four DAPG Adroit tasks (bit-exact with gymnasium-robotics).
+    Dapg,
+    /// MAPLE's tool tasks on dexforge's procedural assets.
+    Tool,
+    /// The ORCA-hand-on-Franka digital twin.
+    Twin,
+    /// A task registered by a user of the library.
+    User,
+}
+
+/// How an episode's per-step goal count becomes episode success.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(tag = "kind", content = "steps", rename_all = "snake_case")]
+pub enum SuccessRule {
+    /// The goal held on more than this many steps (the R3M/DAPG rule).
+    MoreThan(usize),
+    /// The goal held on at least this many steps.
+    AtLeast(usize),
+    /// The goal held on at least one step.
+    Once,
+}
+
+impl SuccessRule {
+    /// Whether an episode whose goal held on `goal_steps` steps is a success.
+    pub fn judge(self, goal_steps: usize) -> bool {
+        match self {
+            SuccessRule::MoreThan(n) => goal_steps > n,
+            SuccessRule::AtLeast(n) => goal_steps >= n,
+            SuccessRule::Once => goal_steps >= 1,
+        }
+    }
+}
+
+impl std::fmt::Display for SuccessRule {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SuccessRule::MoreThan(n) => write!(f, ">{n}"),
+            SuccessRule::AtLeast(n) => write!(f, ">={n}"),
+            SuccessRule::Once => write!(f, "once"),
+        }
+    }
+}
+
+/// The reference implementation a task reproduces.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Reference {
+    /// Its Gymnasium id (`AdroitHandDoor-v1`).
+    pub gym_id: &'static str,
+    /// Its scene file in the gymnasium-robotics Adroit assets (`adroit_door.xml`).
+    pub scene: &'static str,
+}
+
+/// The numbers of a task: one record per task, held by the [`crate::registry`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct TaskSpec {
     /// Task name (`door`, `pen`, ...).
     pub name: &'static str,
     /// One line on what the task is.
     pub summary: &'static str,
-    /// Action dimension (= number of actuators).
+    /// The group it belongs to.
+    pub family: Family,
+    /// Action dimension.
     pub action_dim: usize,
     /// Observation vector length.
     pub obs_dim: usize,
@@ -20,20 +78,22 @@ pub struct TaskSpec {
     pub proprio_dim: usize,
     /// Episode length in control steps.
     pub horizon: usize,
-    /// Episode success: the per-step goal holds on more than this many steps.
-    pub success_steps: usize,
+    /// How the per-step goal count becomes episode success.
+    pub success: SuccessRule,
     /// Physics steps per control step.
     pub frame_skip: usize,
     /// Named cameras.
     pub cameras: &'static [&'static str],
     /// Default standard deviation of Gaussian noise added to actions (normalised units).
     pub action_noise: f64,
+    /// The reference implementation, where one exists.
+    pub reference: Option<Reference>,
 }
 
 impl TaskSpec {
-    /// Episode success by the R3M/DAPG rule.
+    /// Episode success by the task's rule.
     pub fn episode_success(&self, goal_steps: usize) -> bool {
-        goal_steps > self.success_steps
+        self.success.judge(goal_steps)
     }
 }
 
@@ -83,13 +143,24 @@ pub struct Condition {
     pub value: f64,
 }
 
+impl Condition {
+    /// A sub-condition that holds when `value` passes `test`.
+    pub fn new(name: &'static str, value: f64, test: impl FnOnce(f64) -> bool) -> Self {
+        Condition {
+            name,
+            holds: test(value),
+            value,
+        }
+    }
+}
+
 /// The data a task reads: the simulation state after a step.
 pub type Data = MjData<Arc<MjModel>>;
 
-/// A task's logic, bound to the ids of one compiled model.
+/// A task's logic, bound to the ids of one compiled model: the hooks the one episode loop
+/// ([`crate::episode`]) calls. Only [`TaskLogic::observe`] and [`TaskLogic::conditions`] have
+/// no default.
 pub trait TaskLogic: Send + Sync {
-    /// The task's numbers.
-    fn spec(&self) -> &'static TaskSpec;
     /// The scene quantities a reset randomises (and an episode state records); none by
     /// default (tasks whose randomisation is all in joint positions).
     fn state_keys(&self) -> &'static [StateKey] {
@@ -109,6 +180,25 @@ pub trait TaskLogic: Send + Sync {
     /// `memory` is the episode's own state (cleared at every reset), for rules that count
     /// events over an episode.
     fn conditions(&self, data: &Data, memory: &mut Vec<f64>) -> Vec<Condition>;
+    /// The step's reward; by default the reference tasks' sparse reward: 10 when the goal
+    /// holds, else -0.1.
+    fn reward(&self, _data: &Data, _conditions: &[Condition], goal: bool) -> f64 {
+        if goal { 10.0 } else { -0.1 }
+    }
+    /// True for tasks with their own action interface (an end-effector pose through a
+    /// controller, say): the episode core then hands each action, after the action noise and
+    /// unclipped, to [`TaskLogic::write_ctrl`]. False (the default): the normalised rule, clip
+    /// to [-1, 1] and ctrl = mid + a * half_range per actuator, with one action per actuator.
+    fn custom_actions(&self) -> bool {
+        false
+    }
+    /// Writes `data.ctrl` from an action; called only when [`TaskLogic::custom_actions`].
+    fn write_ctrl(&self, _action: &[f64], _data: &mut Data) {}
+    /// Checked after every control step: a reason ends the episode (`terminated`) with the
+    /// reason in the step info (a safety abort of a real robot's controller).
+    fn abort(&self, _data: &Data, _memory: &mut Vec<f64>) -> Option<String> {
+        None
+    }
 }
 
 /// A closure that appends slices to `out` in turn (observation vectors are concatenations).
@@ -121,7 +211,7 @@ pub(crate) fn writer(out: &mut [f64]) -> impl FnMut(&[f64]) + '_ {
 }
 
 /// Resolves a name to an id, or explains which name is missing.
-pub(crate) fn id(
+pub fn id(
     model: &MjModel,
     ty: dexforge_mjcf::mujoco_rs::prelude::MjtObjBase,
     name: &str,

@@ -213,9 +213,7 @@ pub fn run(args: BenchArgs) -> Result<(), String> {
                     },
                 )?;
                 // Only the DAPG tasks have a gymnasium-robotics counterpart.
-                let has_reference = dexforge::assets::ADROIT_REFERENCE_SCENES
-                    .iter()
-                    .any(|(t, _)| *t == task);
+                let has_reference = spec.reference.is_some();
                 let python = if has_reference {
                     args.python.clone()
                 } else {

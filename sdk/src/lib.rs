@@ -2,15 +2,16 @@
 //!
 //! This facade re-exports the workspace crates under short names:
 //! [`mjcf`] (typed MJCF), [`assets`] (asset locations), [`envs`] (tasks),
-//! [`retarget`] (hand-keypoint conventions and retargeting).
+//! [`retarget`] (hand-keypoint conventions and retargeting), [`demos`] (expert demonstrations).
 //!
 //! ```
-//! let door = dexforge::assets::adroit_reference_scene("door").unwrap();
+//! let door = dexforge::envs::reference::scene_path("door").unwrap();
 //! let model = dexforge::mjcf::Mjcf::from_file(door).unwrap().compile().unwrap();
 //! assert_eq!(dexforge::mjcf::ModelSummary::of(&model).nu, 28);
 //! ```
 
 pub use dexforge_assets as assets;
+pub use dexforge_demos as demos;
 pub use dexforge_envs as envs;
 pub use dexforge_mjcf as mjcf;
 pub use dexforge_retarget as retarget;

@@ -66,8 +66,14 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// List every task with its action, observation and proprio sizes, horizon and cameras.
-    Tasks,
+    /// List every registered task with its action, observation and proprio sizes, horizon,
+    /// success rule and cameras.
+    Tasks {
+        /// Print every registry record as JSON (family, dims, horizon, noise, success rule,
+        /// cameras, reference id): the values Python's `dexforge.spec(name)` returns.
+        #[arg(long)]
+        json: bool,
+    },
     /// Write a task's scene, DIR/TASK.xml plus every file it references, loadable standalone.
     Scene {
         /// Task name (see `dexforge tasks`).
@@ -271,7 +277,7 @@ fn run(command: Command) -> Result<(), String> {
             Mjcf::from_file(&file).map_err(s)?.save(&out).map_err(s)?;
             println!("wrote {}", out.display());
         }
-        Command::Tasks => tasks(),
+        Command::Tasks { json } => tasks(json)?,
         Command::Scene { task, out, seed } => {
             let path = write_scene(&task, &out, seed)?;
             println!("wrote {}", path.display());
@@ -430,7 +436,15 @@ fn write_scene(task: &str, out: &std::path::Path, seed: Option<u64>) -> Result<P
     Ok(path)
 }
 
-fn tasks() {
+fn tasks(json: bool) -> Result<(), String> {
+    if json {
+        let specs: Vec<_> = dexforge::envs::registry::entries()
+            .iter()
+            .map(|e| &e.spec)
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&specs).map_err(s)?);
+        return Ok(());
+    }
     println!(
         "{:<10} {:>6} {:>5} {:>7} {:>7} {:>8}  cameras",
         "task", "action", "obs", "proprio", "horizon", "success"
@@ -444,10 +458,11 @@ fn tasks() {
             t.obs_dim,
             t.proprio_dim,
             t.horizon,
-            format!(">{}", t.success_steps),
+            t.success.to_string(),
             t.cameras.join(",")
         );
     }
+    Ok(())
 }
 
 fn demo(out: &std::path::Path, seed: u64) -> Result<(), String> {
@@ -554,7 +569,11 @@ fn asset(
 }
 
 fn contact_sheet(out: &std::path::Path, size: usize, seed: u64) -> Result<(), String> {
-    let tasks = ["pan", "brush", "drill", "iron"];
+    let tasks: Vec<&str> = dexforge::envs::registry::entries()
+        .iter()
+        .filter(|e| e.spec.family == dexforge::envs::Family::Tool)
+        .map(|e| e.spec.name)
+        .collect();
     let cams = dexforge::envs::tools::CAMERAS;
     let (w, h) = (size * cams.len(), size * tasks.len());
     let mut rgb = vec![0u8; w * h * 3];

@@ -16,7 +16,7 @@ fn dexforge(args: &[&str]) -> (i32, String, String) {
 }
 
 fn scene(task: &str) -> String {
-    dexforge::assets::adroit_reference_scene(task)
+    dexforge::envs::reference::scene_path(task)
         .unwrap()
         .display()
         .to_string()

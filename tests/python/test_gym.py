@@ -108,7 +108,7 @@ def test_bad_arguments_raise_clear_exceptions():
         env.step(np.zeros(28, np.int64))
     bad = np.zeros(28, np.float32)
     bad[7] = np.nan
-    with pytest.raises(ValueError, match="NaN at index 7"):
+    with pytest.raises(ValueError, match="action value 7 is NaN"):
         env.step(bad)
     with pytest.raises(ValueError, match="missing key 'door_body_pos'"):
         env.unwrapped.set_state({"qpos": np.zeros(30), "qvel": np.zeros(30)})
@@ -120,7 +120,7 @@ def test_bad_arguments_raise_clear_exceptions():
         venv.step(np.full((2, 28), np.nan, np.float32))
     one = np.zeros((2, 28), np.float32)
     one[1, 7] = np.nan
-    with pytest.raises(ValueError, match="env 1: action contains NaN at index 7"):
+    with pytest.raises(ValueError, match="env 1: action value 7 is NaN"):
         venv.step(one)
     with pytest.raises(ValueError, match="dtype"):
         venv.step(np.zeros((2, 28), np.int64))
@@ -133,3 +133,59 @@ def test_quickstart_example_runs_and_saves_a_frame(tmp_path):
     from PIL import Image
     img = np.asarray(Image.open(out))
     assert img.shape == (224, 224, 3) and img.std() > 10
+
+
+def test_spec_is_the_registry_record_the_cli_prints():
+    import json
+    import os
+
+    out = subprocess.run([os.environ["DEXFORGE_BIN"], "tasks", "--json"], check=True, capture_output=True, text=True)
+    records = json.loads(out.stdout)
+    assert [r["name"] for r in records] == dexforge.task_names()
+    for r in records:
+        assert dexforge.spec(r["name"]) == r
+
+
+@pytest.mark.parametrize("task", ["pan", "door"])
+def test_gymnasium_make_runs_with_the_spec_action_noise(task):
+    sigma = dexforge.spec(task)["action_noise"]
+    env = gymnasium.make(dexforge.env_id(task)).unwrapped
+    assert env._env.action_noise() == sigma
+    env.reset(seed=0)
+    env.step(np.zeros(dexforge.spec(task)["action_dim"], np.float32))
+    applied = env._env.last_action()
+    # A zero action comes out perturbed exactly when the task's spec has noise.
+    assert bool(np.any(applied != 0)) == (sigma > 0)
+    quiet = gymnasium.make(dexforge.env_id(task), action_noise=0.0).unwrapped
+    assert quiet._env.action_noise() == 0.0
+
+
+def test_vector_env_i_is_a_single_env_reset_with_the_derived_seed():
+    n, seed = 2, 11
+    venv = dexforge.VectorEnv("pan", num_envs=n)
+    vobs, _ = venv.reset(seed=seed)
+    rng = np.random.default_rng(3)
+    acts = rng.uniform(-1, 1, (5, n, 30)).astype(np.float32)
+    for i in range(n):
+        single = gymnasium.make("dexforge/Pan-v0")
+        obs, _ = single.reset(seed=dexforge.env_seed(seed, i))
+        np.testing.assert_array_equal(vobs[i], obs)
+    singles = [gymnasium.make("dexforge/Pan-v0") for _ in range(n)]
+    for i, e in enumerate(singles):
+        e.reset(seed=dexforge.env_seed(seed, i))
+    for a in acts:
+        vobs, vrew, _, _, _ = venv.step(a)
+        for i, e in enumerate(singles):
+            obs, rew, _, _, _ = e.step(a[i])
+            # Same seed, same noise stream: identical, noise included.
+            np.testing.assert_array_equal(vobs[i], obs)
+            assert vrew[i] == rew
+
+
+def test_truncation_comes_from_the_episode_core():
+    env = gymnasium.make("dexforge/Pen-v0")
+    env.reset(seed=0)
+    horizon = dexforge.spec("pen")["horizon"]
+    for t in range(1, horizon + 1):
+        _, _, term, trunc, _ = env.step(np.zeros(24, np.float32))
+        assert trunc == (t == horizon) and not term

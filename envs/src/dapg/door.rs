@@ -12,18 +12,21 @@ use dexforge_mjcf::{Body, Geom, Inertial, Joint, Mjcf, Result, Site};
 pub const OPEN_ANGLE: f64 = 1.35;
 
 /// The door task's numbers.
-pub const SPEC: TaskSpec = TaskSpec {
-    name: "door",
-    summary: "unlatch the handle and swing the door open",
-    action_dim: 28,
-    obs_dim: 39,
-    proprio_dim: 30,
-    horizon: 200,
-    success_steps: 25,
-    frame_skip: 5,
-    action_noise: 0.0,
-    cameras: &["fixed", "vil_camera", "view_1", "view_4", "top"],
-};
+pub const SPEC: TaskSpec = super::dapg_spec(
+    "door",
+    "unlatch the handle and swing the door open",
+    [28, 39, 30],
+    200,
+    25,
+    super::TASK_CAMERAS,
+    "AdroitHandDoor-v1",
+    "adroit_door.xml",
+);
+
+/// The door task's registry entry.
+pub fn entry() -> crate::registry::TaskEntry {
+    crate::registry::TaskEntry::new(SPEC, || Ok(scene()?), Door::bind)
+}
 
 const STATE_KEYS: &[StateKey] = &[StateKey {
     key: "door_body_pos",
@@ -158,10 +161,6 @@ impl Door {
 }
 
 impl TaskLogic for Door {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
-    }
-
     fn state_keys(&self) -> &'static [StateKey] {
         STATE_KEYS
     }

@@ -15,18 +15,21 @@ use dexforge_mjcf::{
 pub const NAIL_TOLERANCE: f64 = 0.01;
 
 /// The hammer task's numbers.
-pub const SPEC: TaskSpec = TaskSpec {
-    name: "hammer",
-    summary: "pick up the hammer and drive the nail into the board",
-    action_dim: 26,
-    obs_dim: 46,
-    proprio_dim: 30,
-    horizon: 200,
-    success_steps: 25,
-    frame_skip: 5,
-    action_noise: 0.0,
-    cameras: &["fixed", "vil_camera", "view_1", "view_4", "top"],
-};
+pub const SPEC: TaskSpec = super::dapg_spec(
+    "hammer",
+    "pick up the hammer and drive the nail into the board",
+    [26, 46, 30],
+    200,
+    25,
+    super::TASK_CAMERAS,
+    "AdroitHandHammer-v1",
+    "adroit_hammer.xml",
+);
+
+/// The hammer task's registry entry.
+pub fn entry() -> crate::registry::TaskEntry {
+    crate::registry::TaskEntry::new(SPEC, || Ok(scene()?), Hammer::bind)
+}
 
 const STATE_KEYS: &[StateKey] = &[StateKey {
     key: "board_pos",
@@ -170,10 +173,6 @@ impl Hammer {
 }
 
 impl TaskLogic for Hammer {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
-    }
-
     fn state_keys(&self) -> &'static [StateKey] {
         STATE_KEYS
     }

@@ -9,6 +9,7 @@ pub mod pen;
 pub mod relocate;
 
 use crate::scene::{self, ArmJoint};
+use crate::task::{Family, Reference, SuccessRule, TaskSpec};
 use dexforge_mjcf::{
     Actuator, Body, Camera, Geom, Inertial, Joint, Kind, Mjcf, Orientation, Result, Value,
 };
@@ -37,6 +38,40 @@ pub const CAMERAS: [(&str, [f64; 3], Orientation); 5] = [
     ),
     ("top", [0.0, 0.0, 1.5], Orientation::Euler([0.0, 0.0, 3.14])),
 ];
+
+/// The cameras of door, hammer and relocate (pen adds its own views).
+pub const TASK_CAMERAS: &[&str] = &["fixed", "vil_camera", "view_1", "view_4", "top"];
+
+/// A DAPG task's numbers: what differs between the four is the name, summary, dimensions,
+/// horizon, success count, cameras and the reference environment (tasks.md); every DAPG task
+/// steps 5 physics steps per control step, has no action noise and judges success by the
+/// R3M/DAPG rule (the goal held on more than `success_more_than` steps).
+#[allow(clippy::too_many_arguments)]
+pub(crate) const fn dapg_spec(
+    name: &'static str,
+    summary: &'static str,
+    [action_dim, obs_dim, proprio_dim]: [usize; 3],
+    horizon: usize,
+    success_more_than: usize,
+    cameras: &'static [&'static str],
+    gym_id: &'static str,
+    scene: &'static str,
+) -> TaskSpec {
+    TaskSpec {
+        name,
+        summary,
+        family: Family::Dapg,
+        action_dim,
+        obs_dim,
+        proprio_dim,
+        horizon,
+        success: SuccessRule::MoreThan(success_more_than),
+        frame_skip: 5,
+        cameras,
+        action_noise: 0.0,
+        reference: Some(Reference { gym_id, scene }),
+    }
+}
 
 /// Wrist actuator gains the reference environments set at run time (baked into the MJCF).
 pub const WRIST_GAIN: f64 = 10.0;

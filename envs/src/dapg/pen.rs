@@ -15,28 +15,34 @@ pub const POSITION_TOLERANCE: f64 = 0.075;
 /// Cosine between pen and target axes above which the pen counts as aligned.
 pub const ALIGNMENT: f64 = 0.95;
 
+/// The pen task's cameras: the DAPG ones plus its own views.
+const CAMERAS: &[&str] = &[
+    "fixed",
+    "vil_camera",
+    "view_1",
+    "view_2",
+    "view_3",
+    "view_4",
+    "view_5",
+    "top",
+];
+
 /// The pen task's numbers.
-pub const SPEC: TaskSpec = TaskSpec {
-    name: "pen",
-    summary: "reorient the pen in hand to the target orientation",
-    action_dim: 24,
-    obs_dim: 45,
-    proprio_dim: 24,
-    horizon: 100,
-    success_steps: 20,
-    frame_skip: 5,
-    action_noise: 0.0,
-    cameras: &[
-        "fixed",
-        "vil_camera",
-        "view_1",
-        "view_2",
-        "view_3",
-        "view_4",
-        "view_5",
-        "top",
-    ],
-};
+pub const SPEC: TaskSpec = super::dapg_spec(
+    "pen",
+    "reorient the pen in hand to the target orientation",
+    [24, 45, 24],
+    100,
+    20,
+    CAMERAS,
+    "AdroitHandPen-v1",
+    "adroit_pen.xml",
+);
+
+/// The pen task's registry entry.
+pub fn entry() -> crate::registry::TaskEntry {
+    crate::registry::TaskEntry::new(SPEC, || Ok(scene()?), Pen::bind)
+}
 
 const STATE_KEYS: &[StateKey] = &[StateKey {
     key: "desired_orien",
@@ -193,10 +199,6 @@ impl Pen {
 }
 
 impl TaskLogic for Pen {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
-    }
-
     fn state_keys(&self) -> &'static [StateKey] {
         STATE_KEYS
     }

@@ -14,18 +14,21 @@ pub const TARGET_TOLERANCE: f64 = 0.1;
 pub const BALL_RADIUS: f64 = 0.035;
 
 /// The relocate task's numbers.
-pub const SPEC: TaskSpec = TaskSpec {
-    name: "relocate",
-    summary: "pick up the ball and carry it to the green target",
-    action_dim: 30,
-    obs_dim: 39,
-    proprio_dim: 30,
-    horizon: 200,
-    success_steps: 25,
-    frame_skip: 5,
-    action_noise: 0.0,
-    cameras: &["fixed", "vil_camera", "view_1", "view_4", "top"],
-};
+pub const SPEC: TaskSpec = super::dapg_spec(
+    "relocate",
+    "pick up the ball and carry it to the green target",
+    [30, 39, 30],
+    200,
+    25,
+    super::TASK_CAMERAS,
+    "AdroitHandRelocate-v1",
+    "adroit_relocate.xml",
+);
+
+/// The relocate task's registry entry.
+pub fn entry() -> crate::registry::TaskEntry {
+    crate::registry::TaskEntry::new(SPEC, || Ok(scene()?), Relocate::bind)
+}
 
 const STATE_KEYS: &[StateKey] = &[
     StateKey {
@@ -88,10 +91,6 @@ impl Relocate {
 }
 
 impl TaskLogic for Relocate {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
-    }
-
     fn state_keys(&self) -> &'static [StateKey] {
         STATE_KEYS
     }

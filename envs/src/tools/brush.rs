@@ -4,6 +4,7 @@
 //! holds on at least 10 steps. The cup is heavy and stays where it stands (a fixture, its
 //! pose randomised at reset); the brush rests in it, leaning on the rim.
 
+use super::GOAL_STEPS;
 use super::pan::asset_err;
 use super::{Common, PALM_NEAR_HANDLE, jitter};
 use crate::EnvError;
@@ -33,8 +34,13 @@ pub const BOARD_XY: [f64; 2] = [0.12, 0.22];
 pub const SPEC: TaskSpec = super::tool_spec(
     "brush",
     "take the brush out of the cup and stroke it onto the board",
-    9,
+    crate::task::SuccessRule::AtLeast(GOAL_STEPS),
 );
+
+/// The brush task's registry entry.
+pub fn entry() -> crate::registry::TaskEntry {
+    crate::registry::TaskEntry::new(SPEC, scene, Brush::bind)
+}
 
 /// How the brush rests in the cup: its base on the cup's floor against the wall, leaning
 /// onto the opposite rim. Returns (lean angle about y, position of the brush origin) in the
@@ -130,10 +136,6 @@ pub(crate) fn touching(d: &Data, a: usize, b: usize) -> bool {
 }
 
 impl TaskLogic for Brush {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
-    }
-
     fn state_keys(&self) -> &'static [StateKey] {
         STATE_KEYS
     }

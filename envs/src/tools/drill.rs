@@ -3,6 +3,7 @@
 //! trigger site, and the bit-tip site within [`BIT_DISTANCE`] m in front of the board's
 //! front face (and inside its outline). Episode success: the goal holds on at least 10 steps.
 
+use super::GOAL_STEPS;
 use super::pan::asset_err;
 use super::{Common, jitter, set_free};
 use crate::EnvError;
@@ -29,8 +30,13 @@ pub const BOARD_XY: [f64; 2] = [0.0, 0.25];
 pub const SPEC: TaskSpec = super::tool_spec(
     "drill",
     "lift the drill and bring the bit against the board, finger on the trigger",
-    9,
+    crate::task::SuccessRule::AtLeast(GOAL_STEPS),
 );
+
+/// The drill task's registry entry.
+pub fn entry() -> crate::registry::TaskEntry {
+    crate::registry::TaskEntry::new(SPEC, scene, Drill::bind)
+}
 
 /// The drill scene.
 pub fn scene() -> Result<Mjcf, EnvError> {
@@ -101,10 +107,6 @@ impl Drill {
 }
 
 impl TaskLogic for Drill {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
-    }
-
     fn initial_qpos(&self, rng: &mut Rng, _params: &[Vec<f64>], qpos: &mut [f64]) {
         let (xy, yaw) = jitter(rng, DRILL_XY, DRILL_YAW);
         set_free(qpos, self.free, [xy[0], xy[1], 0.0], yaw);

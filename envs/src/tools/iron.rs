@@ -29,8 +29,13 @@ pub const PANTS_XY: [f64; 2] = [0.08, 0.08];
 pub const SPEC: TaskSpec = super::tool_spec(
     "iron",
     "grasp the iron by the handle and slide it along the right leg of the pants",
-    0,
+    crate::task::SuccessRule::Once,
 );
+
+/// The iron task's registry entry.
+pub fn entry() -> crate::registry::TaskEntry {
+    crate::registry::TaskEntry::new(SPEC, scene, Iron::bind)
+}
 
 /// The iron scene.
 pub fn scene() -> Result<Mjcf, EnvError> {
@@ -77,10 +82,6 @@ impl Iron {
 }
 
 impl TaskLogic for Iron {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
-    }
-
     fn initial_qpos(&self, rng: &mut Rng, _params: &[Vec<f64>], qpos: &mut [f64]) {
         let (xy, yaw) = jitter(rng, IRON_XY, IRON_YAW);
         set_free(qpos, self.free, [xy[0], xy[1], 0.0], yaw);

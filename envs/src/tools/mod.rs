@@ -211,26 +211,31 @@ pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 /// Observation length of every tool task.
 pub const OBS_DIM: usize = 52;
 
-/// A tool task's numbers: what differs between the four is the name, the summary and how many
-/// consecutive successful steps count (0: the rule keeps its own memory).
+/// A tool task's numbers: what differs between the four is the name, the summary and the
+/// episode success rule.
 pub(crate) const fn tool_spec(
     name: &'static str,
     summary: &'static str,
-    success_steps: usize,
+    success: crate::task::SuccessRule,
 ) -> crate::task::TaskSpec {
     crate::task::TaskSpec {
         name,
         summary,
+        family: crate::task::Family::Tool,
         action_dim: 30,
         obs_dim: OBS_DIM,
         proprio_dim: 30,
         horizon: HORIZON,
-        success_steps,
+        success,
         frame_skip: 5,
         action_noise: ACTION_NOISE,
         cameras: CAMERAS,
+        reference: None,
     }
 }
+
+/// Steps on which the goal must hold for episode success (pan, brush, drill).
+pub const GOAL_STEPS: usize = 10;
 
 /// Palm-to-handle distance (m) within which the hand counts as holding the tool.
 pub const PALM_NEAR_HANDLE: f64 = 0.08;

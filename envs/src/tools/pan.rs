@@ -3,6 +3,7 @@
 //! [`BELOW_TOLERANCE`] below and [`PLATE_ABOVE`] m above the plate surface; the hand need not
 //! touch the handle (a slight drop counts). Episode success: the goal holds on at least 10 steps.
 
+use super::GOAL_STEPS;
 use super::{Common, jitter, set_free};
 use crate::EnvError;
 use crate::rng::Rng;
@@ -28,8 +29,13 @@ pub const STOVE_XY: [f64; 2] = [0.22, 0.25];
 pub const SPEC: TaskSpec = super::tool_spec(
     "pan",
     "lift the pan and place it on the stove's induction plate",
-    9,
+    crate::task::SuccessRule::AtLeast(GOAL_STEPS),
 );
+
+/// The pan task's registry entry.
+pub fn entry() -> crate::registry::TaskEntry {
+    crate::registry::TaskEntry::new(SPEC, scene, Pan::bind)
+}
 
 /// The pan scene.
 pub fn scene() -> Result<Mjcf, EnvError> {
@@ -67,10 +73,6 @@ impl Pan {
 }
 
 impl TaskLogic for Pan {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
-    }
-
     fn initial_qpos(&self, rng: &mut Rng, _params: &[Vec<f64>], qpos: &mut [f64]) {
         let (xy, yaw) = jitter(rng, PAN_XY, PAN_YAW);
         set_free(qpos, self.free, [xy[0], xy[1], 0.0], yaw);

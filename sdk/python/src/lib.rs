@@ -46,31 +46,24 @@ fn image<'py>(py: Python<'py>, img: dexforge_envs::Image) -> PyResult<Bound<'py,
     Ok(a.into_pyarray(py))
 }
 
-fn spec_dict<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
+/// The registry record of a task as JSON: the same text `dexforge tasks --json` prints for it.
+#[pyfunction]
+fn task_spec_json(name: &str) -> PyResult<String> {
     let s = dexforge_envs::spec(name).map_err(err)?;
-    let d = PyDict::new(py);
-    d.set_item("name", s.name)?;
-    d.set_item("summary", s.summary)?;
-    d.set_item("action_dim", s.action_dim)?;
-    d.set_item("obs_dim", s.obs_dim)?;
-    d.set_item("proprio_dim", s.proprio_dim)?;
-    d.set_item("horizon", s.horizon)?;
-    d.set_item("success_steps", s.success_steps)?;
-    d.set_item("frame_skip", s.frame_skip)?;
-    d.set_item("cameras", s.cameras.to_vec())?;
-    Ok(d)
+    serde_json::to_string(s).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
-/// Names of all tasks.
+/// Names of all registered tasks.
 #[pyfunction]
 fn task_names() -> Vec<&'static str> {
     dexforge_envs::task_names()
 }
 
-/// The numbers of a task, as a dict.
+/// The seed environment `i` of a batch reset with `seed` gets (a single `Env.reset` with it
+/// reproduces that environment).
 #[pyfunction]
-fn task_spec<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
-    spec_dict(py, name)
+fn env_seed(seed: u64, i: usize) -> u64 {
+    Batch::env_seed(seed, i)
 }
 
 /// One environment.
@@ -86,11 +79,6 @@ impl PyEnv {
         Ok(PyEnv {
             env: Env::new(task).map_err(err)?,
         })
-    }
-
-    /// The task's numbers.
-    fn spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        spec_dict(py, self.env.spec().name)
     }
 
     /// Starts an episode; returns the observation.
@@ -133,6 +121,26 @@ impl PyEnv {
         self.env.set_action_noise(sigma).map_err(err)
     }
 
+    /// The action noise standard deviation in force.
+    fn action_noise(&self) -> f64 {
+        self.env.action_noise()
+    }
+
+    /// Truncates episodes after `horizon` control steps.
+    fn set_horizon(&mut self, horizon: usize) -> PyResult<()> {
+        self.env.set_horizon(horizon).map_err(err)
+    }
+
+    /// Seconds of simulated time per control step.
+    fn dt(&self) -> f64 {
+        self.env.dt()
+    }
+
+    /// The last action as applied (after noise and clipping).
+    fn last_action<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.env.last_action().to_vec().into_pyarray(py)
+    }
+
     /// The episode state as a dict of float64 arrays.
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         state_dict(py, &self.env.get_state())
@@ -140,46 +148,7 @@ impl PyEnv {
 
     /// Restores an episode state (a dict as `get_state` returns).
     fn set_state(&mut self, state: &Bound<'_, PyDict>) -> PyResult<()> {
-        let mut qpos = None;
-        let mut qvel = None;
-        let mut warm = None;
-        let mut memory = Vec::new();
-        let mut noise = None;
-        let mut scene = BTreeMap::new();
-        for (k, v) in state.iter() {
-            let key: String = k.extract()?;
-            if key == "noise_state" {
-                let n: Vec<u64> = v.extract().map_err(|_| {
-                    PyValueError::new_err("state 'noise_state' must be 4 unsigned integers")
-                })?;
-                noise = Some(<[u64; 4]>::try_from(n).map_err(|_| {
-                    PyValueError::new_err("state 'noise_state' must be 4 integers")
-                })?);
-                continue;
-            }
-            let vals: Vec<f64> = v.extract().map_err(|_| {
-                PyValueError::new_err(format!("state '{key}' must be a sequence of floats"))
-            })?;
-            match key.as_str() {
-                "qpos" => qpos = Some(vals),
-                "qvel" => qvel = Some(vals),
-                "qacc_warmstart" => warm = Some(vals),
-                "task_memory" => memory = vals,
-                _ => {
-                    scene.insert(key, vals);
-                }
-            }
-        }
-        let missing = |k: &str| PyValueError::new_err(format!("state is missing '{k}'"));
-        let s = EnvState {
-            qpos: qpos.ok_or_else(|| missing("qpos"))?,
-            qvel: qvel.ok_or_else(|| missing("qvel"))?,
-            qacc_warmstart: warm,
-            noise_state: noise,
-            task_memory: memory,
-            scene,
-        };
-        self.env.set_state(&s).map_err(err)
+        self.env.set_state(&state_from_dict(state)?).map_err(err)
     }
 
     /// Renders the current state: an HxWx3 uint8 array.
@@ -201,6 +170,51 @@ impl PyEnv {
     }
 }
 
+/// An episode state from a dict as `get_state` returns it.
+fn state_from_dict(state: &Bound<'_, PyDict>) -> PyResult<EnvState> {
+    let mut qpos = None;
+    let mut qvel = None;
+    let mut warm = None;
+    let mut memory = Vec::new();
+    let mut noise = None;
+    let mut scene = BTreeMap::new();
+    for (k, v) in state.iter() {
+        let key: String = k.extract()?;
+        if key == "noise_state" {
+            let n: Vec<u64> = v.extract().map_err(|_| {
+                PyValueError::new_err("state 'noise_state' must be 4 unsigned integers")
+            })?;
+            noise =
+                Some(<[u64; 4]>::try_from(n).map_err(|_| {
+                    PyValueError::new_err("state 'noise_state' must be 4 integers")
+                })?);
+            continue;
+        }
+        let vals: Vec<f64> = v.extract().map_err(|_| {
+            PyValueError::new_err(format!("state '{key}' must be a sequence of floats"))
+        })?;
+        match key.as_str() {
+            "qpos" => qpos = Some(vals),
+            "qvel" => qvel = Some(vals),
+            "qacc_warmstart" => warm = Some(vals),
+            "task_memory" => memory = vals,
+            _ => {
+                scene.insert(key, vals);
+            }
+        }
+    }
+    let missing = |k: &str| PyValueError::new_err(format!("state is missing '{k}'"));
+    let s = EnvState {
+        qpos: qpos.ok_or_else(|| missing("qpos"))?,
+        qvel: qvel.ok_or_else(|| missing("qvel"))?,
+        qacc_warmstart: warm,
+        noise_state: noise,
+        task_memory: memory,
+        scene,
+    };
+    Ok(s)
+}
+
 fn info_dict<'py>(py: Python<'py>, i: &dexforge_envs::StepInfo) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("goal_achieved", i.goal_achieved)?;
@@ -209,6 +223,9 @@ fn info_dict<'py>(py: Python<'py>, i: &dexforge_envs::StepInfo) -> PyResult<Boun
     d.set_item("diverged", i.divergence.is_some())?;
     if let Some(why) = &i.divergence {
         d.set_item("divergence", why)?;
+    }
+    if let Some(why) = &i.abort {
+        d.set_item("abort", why)?;
     }
     for c in &i.conditions {
         d.set_item(c.name, c.holds)?;
@@ -276,9 +293,27 @@ impl PyBatch {
         self.batch.set_action_noise(sigma).map_err(err)
     }
 
+    /// Truncates every environment's episodes after `horizon` control steps.
+    fn set_horizon(&mut self, horizon: usize) -> PyResult<()> {
+        self.batch.set_horizon(horizon).map_err(err)
+    }
+
+    /// The episode state of environment `i`.
+    fn get_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
+        state_dict(py, &self.batch.get_state(i).map_err(err)?)
+    }
+
+    /// Restores an episode state in environment `i`.
+    fn set_state(&mut self, i: usize, state: &Bound<'_, PyDict>) -> PyResult<()> {
+        self.batch
+            .set_state(i, &state_from_dict(state)?)
+            .map_err(err)
+    }
+
     /// Steps the environments whose `active` entry is true (all when omitted); returns
-    /// (obs (n, d), reward, terminated, truncated, goal_achieved, success). The tasks
-    /// terminate only when the simulation diverges.
+    /// (obs (n, d), reward, terminated, truncated, goal_achieved, success, infos), `infos`
+    /// one dict per environment as `Env.step` gives it. The tasks terminate only when the
+    /// simulation diverges or a controller aborts.
     #[pyo3(signature = (actions, active=None))]
     #[allow(clippy::type_complexity)]
     fn step<'py>(
@@ -293,6 +328,7 @@ impl PyBatch {
         Bound<'py, PyArray1<bool>>,
         Bound<'py, PyArray1<bool>>,
         Bound<'py, PyArray1<bool>>,
+        Vec<Bound<'py, PyDict>>,
     )> {
         let flat = actions.as_slice().map_err(|_| {
             PyValueError::new_err("actions must be a C-contiguous (n, action_dim) float64 array")
@@ -304,6 +340,11 @@ impl PyBatch {
         let (n, d) = (self.batch.len(), self.batch.spec().obs_dim);
         let obs = Array2::from_shape_vec((n, d), out.obs)
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        let infos = out
+            .info
+            .iter()
+            .map(|i| info_dict(py, i))
+            .collect::<PyResult<Vec<_>>>()?;
         Ok((
             obs.into_pyarray(py),
             out.reward.into_pyarray(py),
@@ -311,6 +352,7 @@ impl PyBatch {
             out.truncated.into_pyarray(py),
             out.goal_achieved.into_pyarray(py),
             out.success.into_pyarray(py),
+            infos,
         ))
     }
 
@@ -341,7 +383,8 @@ impl PyBatch {
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(task_names, m)?)?;
-    m.add_function(wrap_pyfunction!(task_spec, m)?)?;
+    m.add_function(wrap_pyfunction!(task_spec_json, m)?)?;
+    m.add_function(wrap_pyfunction!(env_seed, m)?)?;
     m.add_class::<PyEnv>()?;
     m.add_class::<PyBatch>()?;
     Ok(())

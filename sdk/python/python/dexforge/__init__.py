@@ -1,23 +1,40 @@
 """dexforge: dexterous manipulation environments on MuJoCo, with a Rust core.
 
-Importing the package registers Gymnasium environments ``dexforge/<Task>-v0`` for every task
-(``Door``, ``Hammer``, ``Pen``, ``Relocate``)::
+Importing the package registers a Gymnasium environment ``dexforge/<Task>-v0`` for every task
+in dexforge's registry (``dexforge.task_names()``; ``dexforge.spec(name)`` gives a task's
+record)::
 
     import gymnasium, dexforge
     env = gymnasium.make("dexforge/Door-v0", obs_mode="pixels", cameras=["view_1"])
 
 ``dexforge.VectorEnv`` is the native vectorised environment (a Rust batch stepped on all cores).
 """
-from ._native import Batch, Env, task_names, task_spec
+from __future__ import annotations
+
+import json
+
+from ._native import Batch, Env, env_seed, task_names, task_spec_json
 from .env import DexforgeEnv
 from .vector import VectorEnv
 
-__all__ = ["Batch", "Env", "DexforgeEnv", "VectorEnv", "task_names", "task_spec", "env_id"]
+__all__ = ["Batch", "Env", "DexforgeEnv", "VectorEnv", "task_names", "spec", "task_spec", "env_id", "env_seed"]
+
+
+def spec(task: str) -> dict:
+    """The registry record of a task, as ``dexforge tasks --json`` prints it: name, summary,
+    family, action/obs/proprio dims, horizon, success rule, frame skip, cameras, action noise
+    and the reference implementation's id."""
+    return json.loads(task_spec_json(task))
+
+
+# The name the package used first; kept so existing code keeps working.
+task_spec = spec
 
 
 def env_id(task: str) -> str:
-    """The Gymnasium id of a task: ``door`` -> ``dexforge/Door-v0``."""
-    return f"dexforge/{task.capitalize()}-v0"
+    """The Gymnasium id of a task: ``door`` -> ``dexforge/Door-v0``, ``orca-pan`` ->
+    ``dexforge/OrcaPan-v0``."""
+    return "dexforge/" + "".join(part.capitalize() for part in task.replace("_", "-").split("-")) + "-v0"
 
 
 def _register() -> None:
@@ -26,13 +43,15 @@ def _register() -> None:
     for task in task_names():
         if env_id(task) in gymnasium.registry:
             continue
+        # No max_episode_steps: the episode core truncates at the task's horizon, so no
+        # TimeLimit wrapper counts the steps a second time.
         gymnasium.register(
             id=env_id(task),
             entry_point="dexforge.env:DexforgeEnv",
             vector_entry_point="dexforge.vector:VectorEnv",
-            max_episode_steps=task_spec(task)["horizon"],
             kwargs={"task": task},
         )
 
 
 _register()
+__doc__ += "\nRegistered tasks: " + ", ".join(f"``{t}`` ({env_id(t)})" for t in task_names()) + ".\n"

@@ -7,7 +7,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from ._native import Env, task_spec
+from ._native import Env
 
 
 def observation_space(spec: dict, obs_mode: str, cameras: Sequence[str], width: int, height: int) -> spaces.Space:
@@ -35,17 +35,16 @@ def check_options(spec: dict, obs_mode: str, cameras: Sequence[str] | None, widt
     return cams
 
 
-def check_action(action: Any, space: spaces.Box) -> np.ndarray:
-    """The action as float64, or a ValueError saying what is wrong with it."""
+def as_actions(action: Any, shape: tuple, what: str = "action") -> np.ndarray:
+    """The action(s) as a contiguous float64 array of `shape`, or a ValueError. The values
+    themselves (finite, one per action dimension) are checked by the Rust episode core, the
+    one action rule of every dexforge environment."""
     a = np.asarray(action)
-    if a.shape != space.shape:
-        raise ValueError(f"action has shape {a.shape}, expected {space.shape}")
+    if a.shape != shape:
+        raise ValueError(f"{what} has shape {a.shape}, expected {shape}")
     if not np.issubdtype(a.dtype, np.floating):
-        raise ValueError(f"action has dtype {a.dtype}, expected a floating-point dtype (float32)")
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    if np.isnan(a).any():
-        raise ValueError(f"action contains NaN at index {int(np.flatnonzero(np.isnan(a))[0])}")
-    return a
+        raise ValueError(f"{what} has dtype {a.dtype}, expected a floating-point dtype (float32)")
+    return np.ascontiguousarray(a, dtype=np.float64)
 
 
 class DexforgeEnv(gymnasium.Env):
@@ -57,13 +56,16 @@ class DexforgeEnv(gymnasium.Env):
             ``proprio`` and one uint8 HxWx3 image per camera).
         cameras: cameras rendered in pixels mode (default: the task's first camera).
         width, height: image size.
-        action_noise: standard deviation of Gaussian noise added to actions (normalised units).
+        action_noise: standard deviation of Gaussian noise added to actions (normalised units);
+            default: the task's spec (0.05 for the tool tasks, 0 for the DAPG tasks).
         render_mode: ``None`` or ``"rgb_array"`` (renders ``render_camera``).
         render_camera: camera for ``render()`` (default: the first of ``cameras``, else ``fixed``).
         quality: ``"fast"`` or ``"reference"`` rendering preset.
 
     ``info`` holds ``goal_achieved``, the task's sub-conditions, ``success`` (the episode
-    success rule, final at the episode's end), ``goal_steps`` and ``diverged``.
+    success rule, final at the episode's end), ``goal_steps`` and ``diverged``. Episodes are
+    truncated at the task's horizon by the Rust core (``gymnasium.make(...,
+    max_episode_steps=N)`` adds a shorter limit).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -75,12 +77,14 @@ class DexforgeEnv(gymnasium.Env):
         cameras: Sequence[str] | None = None,
         width: int = 224,
         height: int = 224,
-        action_noise: float = 0.0,
+        action_noise: float | None = None,
         render_mode: str | None = None,
         render_camera: str | None = None,
         quality: str = "fast",
     ):
-        self.spec_dict = task_spec(task)
+        from . import spec
+
+        self.spec_dict = spec(task)
         self.obs_mode = obs_mode
         self.cameras = check_options(self.spec_dict, obs_mode, cameras, width, height)
         if render_mode not in (None, "rgb_array"):
@@ -90,7 +94,8 @@ class DexforgeEnv(gymnasium.Env):
         check_options(self.spec_dict, "state", [self.render_camera], width, height)
         self.width, self.height, self.quality = width, height, quality
         self._env = Env(task)
-        self._env.set_action_noise(float(action_noise))
+        if action_noise is not None:
+            self._env.set_action_noise(float(action_noise))
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.spec_dict["action_dim"],), dtype=np.float32)
         self.observation_space = observation_space(self.spec_dict, obs_mode, self.cameras, width, height)
 
@@ -112,10 +117,9 @@ class DexforgeEnv(gymnasium.Env):
         return self._obs(obs), {}
 
     def step(self, action):
-        a = check_action(action, self.action_space)
+        a = as_actions(action, self.action_space.shape)
         obs, reward, terminated, truncated, info = self._env.step(a)
-        # The horizon is enforced by the TimeLimit wrapper that gymnasium.make adds.
-        return self._obs(obs), reward, terminated, False, info
+        return self._obs(obs), reward, terminated, truncated, info
 
     def render(self):
         if self.render_mode != "rgb_array":

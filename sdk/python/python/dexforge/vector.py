@@ -8,8 +8,8 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv as GymVectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ._native import Batch, task_spec
-from .env import check_options, observation_space
+from ._native import Batch, env_seed
+from .env import as_actions, check_options, observation_space
 
 
 class VectorEnv(GymVectorEnv):
@@ -17,8 +17,10 @@ class VectorEnv(GymVectorEnv):
 
     Follows Gymnasium's ``VectorEnv`` API with ``AutoresetMode.NEXT_STEP``: the step after an
     episode ends resets that environment (its action is ignored) and returns its first
-    observation with reward 0. Environment ``i`` of ``reset(seed=s)`` is seeded ``s + i``, like
-    a ``SyncVectorEnv`` of single environments.
+    observation with reward 0. Environment ``i`` of ``reset(seed=s)`` is seeded
+    ``dexforge.env_seed(s, i)`` (``s + i``, like a ``SyncVectorEnv`` of single environments).
+    Seeds, action noise (default: the task's spec), the action rule and truncation (the task's
+    horizon, or ``max_episode_steps``) all come from the Rust episode core.
     """
 
     metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -31,14 +33,16 @@ class VectorEnv(GymVectorEnv):
         cameras: Sequence[str] | None = None,
         width: int = 224,
         height: int = 224,
-        action_noise: float = 0.0,
+        action_noise: float | None = None,
         max_episode_steps: int | None = None,
         threads: int | None = None,
         quality: str = "fast",
         render_mode: str | None = None,
         **_ignored,
     ):
-        self.spec_dict = task_spec(task)
+        from . import spec
+
+        self.spec_dict = spec(task)
         self.obs_mode = obs_mode
         self.cameras = check_options(self.spec_dict, obs_mode, cameras, width, height)
         if num_envs < 1:
@@ -46,14 +50,15 @@ class VectorEnv(GymVectorEnv):
         self.num_envs = num_envs
         self.width, self.height, self.quality = width, height, quality
         self.render_mode = render_mode
-        self.max_episode_steps = max_episode_steps or self.spec_dict["horizon"]
         self._batch = Batch(task, num_envs, threads)
-        self._batch.set_action_noise(float(action_noise))
+        if action_noise is not None:
+            self._batch.set_action_noise(float(action_noise))
+        if max_episode_steps is not None:
+            self._batch.set_horizon(int(max_episode_steps))
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.spec_dict["action_dim"],), dtype=np.float32)
         self.single_observation_space = observation_space(self.spec_dict, obs_mode, self.cameras, width, height)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
-        self._steps = np.zeros(num_envs, dtype=np.int64)
         self._autoreset = np.zeros(num_envs, dtype=bool)
         self._rng = np.random.default_rng()
 
@@ -73,44 +78,32 @@ class VectorEnv(GymVectorEnv):
             seeds = [self._seed() for _ in range(self.num_envs)]
         elif isinstance(seed, (int, np.integer)):
             self._rng = np.random.default_rng(int(seed))
-            seeds = [int(seed) + i for i in range(self.num_envs)]
+            seeds = [env_seed(int(seed), i) for i in range(self.num_envs)]
         else:
             seeds = [int(s) if s is not None else self._seed() for s in seed]
             if len(seeds) != self.num_envs:
                 raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments")
         for i, s in enumerate(seeds):
             self._batch.reset_env(i, s)
-        self._steps[:] = 0
         self._autoreset[:] = False
         return self._obs(self._batch.observations()), {}
 
     def step(self, actions):
-        a = np.asarray(actions)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"actions have shape {a.shape}, expected {self.action_space.shape}")
-        if not np.issubdtype(a.dtype, np.floating):
-            raise ValueError(f"actions have dtype {a.dtype}, expected a floating-point dtype (float32)")
-        a = np.ascontiguousarray(a, dtype=np.float64)
+        a = as_actions(actions, self.action_space.shape, "actions")
         resetting = self._autoreset.copy()
-        # Environments about to reset ignore their action, so only the others must be finite.
-        nan = np.isnan(a) & ~resetting[:, None]
-        if nan.any():
-            i, j = (int(k[0]) for k in np.nonzero(nan))
-            raise ValueError(f"env {i}: action contains NaN at index {j}")
         for i in np.flatnonzero(resetting):
             self._batch.reset_env(int(i), self._seed())
-            self._steps[i] = 0
-        obs, reward, terminated, _, goal, success = self._batch.step(a, list(~resetting))
-        self._steps[~resetting] += 1
-        truncated = (self._steps >= self.max_episode_steps) & ~resetting & ~terminated
+        # Environments about to reset are not stepped, so their actions are not checked.
+        obs, reward, terminated, truncated, goal, success, infos = self._batch.step(a, list(~resetting))
         reward = np.where(resetting, 0.0, reward)
         terminated = terminated & ~resetting
+        truncated = truncated & ~resetting & ~terminated
         self._autoreset = terminated | truncated
         info = {
             "goal_achieved": goal & ~resetting,
             "success": success & ~resetting,
-            # The tasks end early only when the simulation diverges.
-            "diverged": terminated,
+            # The tasks end early only when the simulation diverges or a controller aborts.
+            "diverged": np.array([i["diverged"] for i in infos]) & ~resetting,
         }
         return self._obs(obs), reward, terminated, truncated, info
 

@@ -1,0 +1,536 @@
+//! The one episode core behind [`crate::Env`], [`crate::Batch`], replay and Python: seeded
+//! reset, the action rule, action noise, the step and its reward, and episode state get/set,
+//! each written once here.
+//!
+//! Resets randomise model quantities (a door's position, a pen target's orientation), as the
+//! reference environments do. So that many environments can share one compiled model, those
+//! quantities live with each environment ([`Slot::params`]) and are written into a *physics
+//! copy* of the model right before that environment is stepped. Each thread owns one physics
+//! copy; the shared model (which every `MjData` points to, and rendering reads) is never
+//! modified.
+
+use crate::EnvError;
+use crate::registry::TaskEntry;
+use crate::rng::Rng;
+use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec};
+use dexforge_mjcf::mujoco_rs::mujoco_c::{mj_forward, mj_resetData, mj_step, mjtWarning};
+use dexforge_mjcf::mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+/// An episode state that restores a scene exactly: joint positions and velocities plus the
+/// randomised scene quantities under the reference `get_env_state` keys (for door:
+/// `door_body_pos`; hammer: `board_pos`; pen: `desired_orien`; relocate: `obj_pos`,
+/// `target_pos`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EnvState {
+    /// Joint positions.
+    pub qpos: Vec<f64>,
+    /// Joint velocities.
+    pub qvel: Vec<f64>,
+    /// MuJoCo's constraint-solver warm start. Not part of the reference state; with it a
+    /// restored episode continues bit for bit, without it (None: zeros, as after a reset) it
+    /// agrees to solver tolerance.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qacc_warmstart: Option<Vec<f64>>,
+    /// The action-noise stream's state, so a restored noisy episode draws the same noise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_state: Option<[u64; 4]>,
+    /// The task's episode memory (the iron task's visited markers); empty for most tasks.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub task_memory: Vec<f64>,
+    /// The task's scene quantities, by key.
+    #[serde(flatten)]
+    pub scene: BTreeMap<String, Vec<f64>>,
+}
+
+/// Everything that is the same for all environments of one task.
+pub(crate) struct Shared {
+    pub entry: &'static TaskEntry,
+    pub task: Box<dyn TaskLogic>,
+    pub model: Arc<MjModel>,
+    /// Resolved state-key targets: (kind, index).
+    pub targets: Vec<(Target, usize)>,
+    pub ctrl_mid: Vec<f64>,
+    pub ctrl_half: Vec<f64>,
+}
+
+impl Shared {
+    /// Compiles the scene of a registered task and binds its logic.
+    pub fn of(entry: &'static TaskEntry) -> Result<Self, EnvError> {
+        let model = Arc::new((entry.scene)()?.compile()?);
+        let task = (entry.bind)(&model)?;
+        Shared::new(entry, task, model)
+    }
+
+    fn new(
+        entry: &'static TaskEntry,
+        task: Box<dyn TaskLogic>,
+        model: Arc<MjModel>,
+    ) -> Result<Self, EnvError> {
+        let mut targets = Vec::new();
+        for k in task.state_keys() {
+            let (ty, name) = match k.target {
+                Target::BodyPos(n) | Target::BodyQuat(n) => (MjtObjBase::mjOBJ_BODY, n),
+                Target::SitePos(n) => (MjtObjBase::mjOBJ_SITE, n),
+            };
+            targets.push((k.target, crate::task::id(&model, ty, name)?));
+        }
+        let range = model.actuator_ctrlrange();
+        let ctrl_mid = range.iter().map(|r| 0.5 * (r[0] + r[1])).collect();
+        let ctrl_half = range.iter().map(|r| 0.5 * (r[1] - r[0])).collect();
+        let spec = &entry.spec;
+        let nu = model.ffi().nu as usize;
+        if !task.custom_actions() && nu != spec.action_dim {
+            return Err(EnvError::Model(format!(
+                "{}: the scene has {nu} actuators, the task expects {}",
+                spec.name, spec.action_dim
+            )));
+        }
+        Ok(Shared {
+            entry,
+            task,
+            model,
+            targets,
+            ctrl_mid,
+            ctrl_half,
+        })
+    }
+
+    /// The task's numbers.
+    pub fn spec(&self) -> &'static TaskSpec {
+        &self.entry.spec
+    }
+
+    /// The reference values of the state keys (what the compiled model holds).
+    pub fn default_params(&self) -> Vec<Vec<f64>> {
+        self.targets
+            .iter()
+            .map(|(t, i)| match t {
+                Target::BodyPos(_) => self.model.body_pos()[*i].to_vec(),
+                Target::BodyQuat(_) => self.model.body_quat()[*i].to_vec(),
+                Target::SitePos(_) => self.model.site_pos()[*i].to_vec(),
+            })
+            .collect()
+    }
+
+    /// A physics copy of the shared model.
+    pub fn physics_copy(&self) -> MjModel {
+        (*self.model).clone()
+    }
+
+    pub fn state_keys(&self) -> &'static [StateKey] {
+        self.task.state_keys()
+    }
+}
+
+/// Warnings that mean the simulation became unstable.
+const INSTABILITY: [mjtWarning; 3] = [
+    mjtWarning::mjWARN_BADQACC,
+    mjtWarning::mjWARN_BADQVEL,
+    mjtWarning::mjWARN_BADQPOS,
+];
+
+/// One environment's simulation and episode bookkeeping.
+pub(crate) struct Slot {
+    pub data: Data,
+    pub params: Vec<Vec<f64>>,
+    pub steps: usize,
+    pub goal_steps: usize,
+    pub diverged: Option<String>,
+    /// Why the task's controller aborted the episode, if it did.
+    pub aborted: Option<String>,
+    /// Episode length for truncation (the spec's horizon unless overridden).
+    pub horizon: usize,
+    /// The last finite observation, returned again after a divergence.
+    pub obs: Vec<f64>,
+    /// Standard deviation of Gaussian noise added to normalised actions (0: none).
+    pub noise_sigma: f64,
+    /// The noise stream, reseeded from the episode seed at every seeded reset.
+    pub noise: Rng,
+    /// The task's per-episode memory (see [`TaskLogic::conditions`]).
+    pub memory: Vec<f64>,
+    /// The last action as applied: after noise and clipping, in normalised units.
+    pub applied: Vec<f64>,
+}
+
+/// What one control step produced.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepInfo {
+    /// The per-step goal.
+    pub goal_achieved: bool,
+    /// Its sub-conditions.
+    pub conditions: Vec<Condition>,
+    /// The step's reward (the task's reward hook; by default the sparse 10 / -0.1).
+    pub reward: f64,
+    /// The episode ended early: the simulation diverged (see `divergence`) or the task's
+    /// controller aborted it (see `abort`).
+    pub terminated: bool,
+    /// The episode reached the task horizon.
+    pub truncated: bool,
+    /// Why the simulation was declared diverged, if it was.
+    pub divergence: Option<String>,
+    /// Why the task's controller aborted the episode, if it did.
+    pub abort: Option<String>,
+    /// Control steps taken in this episode.
+    pub steps: usize,
+    /// Steps on which the goal held.
+    pub goal_steps: usize,
+    /// Episode success by the task's rule (meaningful at any step; final at the end).
+    pub success: bool,
+}
+
+impl Slot {
+    pub fn new(shared: &Shared) -> Self {
+        let spec = shared.spec();
+        Slot {
+            data: MjData::new(shared.model.clone()),
+            params: shared.default_params(),
+            steps: 0,
+            goal_steps: 0,
+            diverged: None,
+            aborted: None,
+            horizon: spec.horizon,
+            obs: vec![0.0; spec.obs_dim],
+            noise_sigma: spec.action_noise,
+            noise: Rng::new(0),
+            memory: Vec::new(),
+            applied: vec![0.0; spec.action_dim],
+        }
+    }
+
+    /// Starts an episode from `seed`: the task's randomisation drawn from the seed's stream,
+    /// the action noise reseeded from a stream of its own.
+    pub fn reset_seeded(&mut self, shared: &Shared, physics: &mut MjModel, seed: u64) {
+        let mut rng = Rng::new(seed);
+        let params = shared.task.randomise(&mut rng);
+        self.noise = Rng::new(noise_seed(seed));
+        self.reset(shared, physics, params, &mut rng);
+    }
+
+    /// Writes this slot's scene parameters into a physics copy.
+    fn apply(&self, shared: &Shared, physics: &mut MjModel) {
+        // SAFETY: `physics` is owned by the caller and borrowed mutably here, so no other
+        // reference into it exists; the indices come from name lookups on an identical model.
+        let m = unsafe { physics.ffi_mut() };
+        for ((t, i), v) in shared.targets.iter().zip(&self.params) {
+            let (ptr, n) = match t {
+                Target::BodyPos(_) => (m.body_pos, 3),
+                Target::BodyQuat(_) => (m.body_quat, 4),
+                Target::SitePos(_) => (m.site_pos, 3),
+            };
+            for (k, x) in v.iter().take(n).enumerate() {
+                unsafe { *ptr.add(i * n + k) = *x };
+            }
+        }
+    }
+
+    fn warnings(&self) -> i64 {
+        let w = self.data.warning();
+        INSTABILITY
+            .iter()
+            .map(|k| w[*k as usize].number as i64)
+            .sum()
+    }
+
+    /// Resets to the model's initial pose with these scene parameters.
+    fn reset(
+        &mut self,
+        shared: &Shared,
+        physics: &mut MjModel,
+        params: Vec<Vec<f64>>,
+        rng: &mut Rng,
+    ) {
+        self.params = params;
+        self.apply(shared, physics);
+        // SAFETY: the data was made for a model of identical layout; both pointers are live.
+        unsafe { mj_resetData(physics.ffi(), self.data.ffi_mut()) };
+        shared
+            .task
+            .initial_qpos(rng, &self.params, self.data.qpos_mut());
+        unsafe { mj_forward(physics.ffi(), self.data.ffi_mut()) };
+        self.restart();
+        self.memory.clear();
+        self.observe(shared);
+    }
+
+    /// Zeroes the episode counters and end flags.
+    fn restart(&mut self) {
+        self.steps = 0;
+        self.goal_steps = 0;
+        self.diverged = None;
+        self.aborted = None;
+    }
+
+    /// The episode state (see [`EnvState`]).
+    pub fn get_state(&self, shared: &Shared) -> EnvState {
+        let scene = shared
+            .state_keys()
+            .iter()
+            .zip(&self.params)
+            .map(|(k, v)| (k.key.to_string(), v.clone()))
+            .collect();
+        EnvState {
+            qpos: self.data.qpos().to_vec(),
+            qvel: self.data.qvel().to_vec(),
+            qacc_warmstart: Some(self.data.qacc_warmstart().to_vec()),
+            noise_state: (self.noise_sigma > 0.0).then(|| self.noise.state()),
+            task_memory: self.memory.clone(),
+            scene,
+        }
+    }
+
+    /// Restores an episode state, after checking it fits the task; the episode counters
+    /// restart. `env` names the environment of a batch in errors.
+    pub fn set_state(
+        &mut self,
+        shared: &Shared,
+        physics: &mut MjModel,
+        state: &EnvState,
+        env: Option<usize>,
+    ) -> Result<(), EnvError> {
+        let (nq, nv) = (self.data.qpos().len(), self.data.qvel().len());
+        let task = shared.spec().name;
+        let at = env.map(|i| format!(": env {i}")).unwrap_or_default();
+        let bad = |what: String| EnvError::BadState(format!("{task}{at}: {what}"));
+        if state.qpos.len() != nq || state.qvel.len() != nv {
+            return Err(bad(format!(
+                "qpos/qvel have {}/{} values, the scene needs {nq}/{nv}",
+                state.qpos.len(),
+                state.qvel.len()
+            )));
+        }
+        let mut params = Vec::new();
+        for k in shared.state_keys() {
+            let v = state
+                .scene
+                .get(k.key)
+                .ok_or_else(|| bad(format!("missing key '{}'", k.key)))?;
+            if v.len() != k.target.len() {
+                return Err(bad(format!(
+                    "'{}' has {} values, expected {}",
+                    k.key,
+                    v.len(),
+                    k.target.len()
+                )));
+            }
+            params.push(v.clone());
+        }
+        let warm = match &state.qacc_warmstart {
+            Some(w) if w.len() != nv => {
+                return Err(bad(format!(
+                    "qacc_warmstart has {} values, expected {nv}",
+                    w.len()
+                )));
+            }
+            Some(w) => w.clone(),
+            None => vec![0.0; nv],
+        };
+        let all = state
+            .qpos
+            .iter()
+            .chain(&state.qvel)
+            .chain(&warm)
+            .chain(params.iter().flatten());
+        if let Some(i) = all.clone().position(|x| !x.is_finite()) {
+            return Err(bad(format!("value {i} of the state is not finite")));
+        }
+        self.params = params;
+        self.apply(shared, physics);
+        self.data.qpos_mut().copy_from_slice(&state.qpos);
+        self.data.qvel_mut().copy_from_slice(&state.qvel);
+        self.data.qacc_warmstart_mut().copy_from_slice(&warm);
+        // SAFETY: the data was made for a model of identical layout; both pointers are live.
+        unsafe { mj_forward(physics.ffi(), self.data.ffi_mut()) };
+        self.restart();
+        self.observe(shared);
+        self.memory = state.task_memory.clone();
+        if let Some(n) = state.noise_state {
+            self.noise = Rng::from_state(n);
+        }
+        Ok(())
+    }
+
+    /// Recomputes everything derived from the state (kinematics, contacts, sensors), with
+    /// this slot's scene parameters, and the observation.
+    pub fn forward(&mut self, shared: &Shared, physics: &mut MjModel) {
+        self.apply(shared, physics);
+        unsafe { mj_forward(physics.ffi(), self.data.ffi_mut()) };
+        self.observe(shared);
+    }
+
+    /// The task's sub-conditions on the current state (updates the episode memory).
+    pub fn conditions(&mut self, shared: &Shared) -> Vec<Condition> {
+        shared.task.conditions(&self.data, &mut self.memory)
+    }
+
+    fn observe(&mut self, shared: &Shared) {
+        let mut obs = vec![0.0; self.obs.len()];
+        shared.task.observe(&self.data, &mut obs);
+        if obs.iter().all(|x| x.is_finite()) {
+            self.obs = obs;
+        } else if self.diverged.is_none() {
+            self.diverged = Some(format!(
+                "non-finite observation at control step {}",
+                self.steps
+            ));
+        }
+    }
+
+    /// The step outputs of a slot that was not stepped: its current state.
+    pub fn idle_info(&self, shared: &Shared) -> StepInfo {
+        StepInfo {
+            goal_achieved: false,
+            conditions: Vec::new(),
+            reward: 0.0,
+            terminated: self.diverged.is_some() || self.aborted.is_some(),
+            truncated: false,
+            divergence: self.diverged.clone(),
+            abort: self.aborted.clone(),
+            steps: self.steps,
+            goal_steps: self.goal_steps,
+            success: shared.spec().episode_success(self.goal_steps),
+        }
+    }
+
+    /// One control step with an action already checked by [`check_action`].
+    pub fn step(&mut self, shared: &Shared, physics: &mut MjModel, action: &[f64]) -> StepInfo {
+        let spec = shared.spec();
+        let sigma = self.noise_sigma;
+        let custom = shared.task.custom_actions();
+        for (i, a) in action.iter().enumerate() {
+            let a = if sigma > 0.0 {
+                a + sigma * self.noise.normal()
+            } else {
+                *a
+            };
+            self.applied[i] = if custom { a } else { a.clamp(-1.0, 1.0) };
+        }
+        if custom {
+            shared.task.write_ctrl(&self.applied, &mut self.data);
+        } else {
+            let ctrl = self.data.ctrl_mut();
+            for (i, a) in self.applied.iter().enumerate() {
+                ctrl[i] = shared.ctrl_mid[i] + a * shared.ctrl_half[i];
+            }
+        }
+        self.apply(shared, physics);
+        let before = self.warnings();
+        for _ in 0..spec.frame_skip {
+            unsafe { mj_step(physics.ffi(), self.data.ffi_mut()) };
+        }
+        self.steps += 1;
+        if self.diverged.is_none() {
+            let finite = self
+                .data
+                .qpos()
+                .iter()
+                .chain(self.data.qvel())
+                .all(|x| x.is_finite());
+            if self.warnings() > before || !finite {
+                let dof = self
+                    .data
+                    .warning()
+                    .iter()
+                    .find(|w| w.number > 0)
+                    .map(|w| w.lastinfo)
+                    .unwrap_or(-1);
+                self.diverged = Some(format!(
+                    "simulation unstable at control step {} (MuJoCo reported a bad qpos/qvel/qacc, dof {dof})",
+                    self.steps
+                ));
+            }
+        }
+        let conditions = if self.diverged.is_some() {
+            Vec::new()
+        } else {
+            shared.task.conditions(&self.data, &mut self.memory)
+        };
+        let goal = !conditions.is_empty() && conditions.iter().all(|c| c.holds);
+        if self.diverged.is_none() {
+            self.observe(shared);
+            if self.aborted.is_none() {
+                self.aborted = shared.task.abort(&self.data, &mut self.memory);
+            }
+        }
+        if goal {
+            self.goal_steps += 1;
+        }
+        StepInfo {
+            goal_achieved: goal,
+            reward: shared.task.reward(&self.data, &conditions, goal),
+            conditions,
+            terminated: self.diverged.is_some() || self.aborted.is_some(),
+            truncated: self.steps >= self.horizon,
+            divergence: self.diverged.clone(),
+            abort: self.aborted.clone(),
+            steps: self.steps,
+            goal_steps: self.goal_steps,
+            success: spec.episode_success(self.goal_steps),
+        }
+    }
+}
+
+/// The noise stream's seed for an episode seed (a stream separate from the reset's).
+fn noise_seed(seed: u64) -> u64 {
+    Rng::derive(seed, 0x6e6f_6973_65)
+}
+
+/// Which action an action error is about.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum ActionAt {
+    /// The action of a single environment.
+    One,
+    /// The action of environment `i` of a batch.
+    Env(usize),
+    /// Action `i` of a recorded sequence.
+    Step(usize),
+}
+
+/// The action rule of every task: `action_dim` values, all finite.
+pub(crate) fn check_action(spec: &TaskSpec, action: &[f64], at: ActionAt) -> Result<(), EnvError> {
+    // Built only on error: batches check every environment's action on every step.
+    let what = || match at {
+        ActionAt::One => format!("{}: action", spec.name),
+        ActionAt::Env(i) => format!("{}: env {i}: action", spec.name),
+        ActionAt::Step(i) => format!("{}: action {i}", spec.name),
+    };
+    if action.len() != spec.action_dim {
+        return Err(EnvError::BadAction(format!(
+            "{} has {} values, the task has {} actuators",
+            what(),
+            action.len(),
+            spec.action_dim
+        )));
+    }
+    if let Some(i) = action.iter().position(|a| !a.is_finite()) {
+        return Err(EnvError::BadAction(format!(
+            "{} value {i} is {}",
+            what(),
+            action[i]
+        )));
+    }
+    Ok(())
+}
+
+/// The action noise rule: a finite standard deviation >= 0 (0 turns the noise off).
+pub(crate) fn check_noise(sigma: f64) -> Result<(), EnvError> {
+    if sigma.is_finite() && sigma >= 0.0 {
+        Ok(())
+    } else {
+        Err(EnvError::BadAction(format!(
+            "action noise must be a finite sigma >= 0, got {sigma}"
+        )))
+    }
+}
+
+/// The episode length rule: at least one control step.
+pub(crate) fn check_horizon(horizon: usize) -> Result<(), EnvError> {
+    if horizon == 0 {
+        Err(EnvError::BadAction(
+            "the horizon must be at least 1 step".into(),
+        ))
+    } else {
+        Ok(())
+    }
+}

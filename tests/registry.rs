@@ -1,0 +1,98 @@
+//! The task registry: one record per task, every lookup through it, user tasks refused when
+//! their numbers cannot describe an episode.
+
+use dexforge_envs::registry::{self, TaskEntry};
+use dexforge_envs::{Env, EnvError, Family, SuccessRule};
+
+#[test]
+fn every_task_is_found_by_name_and_builds_from_its_entry() {
+    let entries = registry::entries();
+    assert_eq!(
+        entries
+            .iter()
+            .filter(|e| e.spec.family == Family::Dapg)
+            .count(),
+        4
+    );
+    assert_eq!(
+        entries
+            .iter()
+            .filter(|e| e.spec.family == Family::Tool)
+            .count(),
+        4
+    );
+    for e in entries {
+        let env = Env::new(e.spec.name).unwrap();
+        assert_eq!(env.spec(), &e.spec);
+        assert_eq!(env.model().ffi().nu as usize, e.spec.action_dim);
+        assert_eq!(env.observation().len(), e.spec.obs_dim);
+        assert_eq!(
+            e.spec.reference.is_some(),
+            e.spec.family == Family::Dapg,
+            "{}",
+            e.spec.name
+        );
+    }
+    // The episode rules, as the tasks' documentation states them.
+    let rule = |t| dexforge_envs::spec(t).unwrap().success;
+    assert_eq!(rule("door"), SuccessRule::MoreThan(25));
+    assert_eq!(rule("pen"), SuccessRule::MoreThan(20));
+    assert_eq!(rule("pan"), SuccessRule::AtLeast(10));
+    assert_eq!(rule("iron"), SuccessRule::Once);
+    assert!(!SuccessRule::MoreThan(25).judge(25) && SuccessRule::MoreThan(25).judge(26));
+    assert!(!SuccessRule::AtLeast(10).judge(9) && SuccessRule::AtLeast(10).judge(10));
+    assert!(!SuccessRule::Once.judge(0) && SuccessRule::Once.judge(1));
+}
+
+#[test]
+fn unknown_names_are_errors_that_suggest_the_spelling() {
+    let e = Env::new("Door").err().unwrap().to_string();
+    assert!(
+        e.contains("unknown task 'Door' (did you mean 'door'?)"),
+        "{e}"
+    );
+    let e = dexforge_envs::scene("ninth").unwrap_err().to_string();
+    assert!(
+        e.contains("unknown task 'ninth'") && e.contains("iron"),
+        "{e}"
+    );
+}
+
+#[test]
+fn registration_refuses_taken_names_and_impossible_numbers() {
+    let door = registry::get("door").unwrap().clone();
+    let e = registry::register(door.clone()).unwrap_err();
+    assert!(matches!(e, EnvError::Registry(_)) && e.to_string().contains("already registered"));
+    for (what, change) in [
+        (
+            "horizon",
+            Box::new(|s: &mut dexforge_envs::TaskSpec| s.horizon = 0) as Box<dyn Fn(&mut _)>,
+        ),
+        (
+            "proprio_dim",
+            Box::new(|s: &mut dexforge_envs::TaskSpec| s.proprio_dim = 99),
+        ),
+        (
+            "action_noise",
+            Box::new(|s: &mut dexforge_envs::TaskSpec| s.action_noise = f64::NAN),
+        ),
+        (
+            "name",
+            Box::new(|s: &mut dexforge_envs::TaskSpec| s.name = "two words"),
+        ),
+    ] {
+        let mut entry: TaskEntry = door.clone();
+        entry.spec.name = "door-copy";
+        change(&mut entry.spec);
+        let e = registry::register(entry).unwrap_err().to_string();
+        assert!(e.contains(what), "{what}: {e}");
+    }
+    assert!(registry::get("door-copy").is_err());
+    // A valid copy under a new name is a task like any other.
+    let mut entry = door;
+    entry.spec.name = "door-again";
+    entry.spec.family = Family::User;
+    registry::register(entry).unwrap();
+    let mut env = Env::new("door-again").unwrap();
+    assert_eq!(env.reset(3), Env::new("door").unwrap().reset(3));
+}
