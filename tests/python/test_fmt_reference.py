@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from conftest import ADROIT
+from conftest import reference_scene, tasks_of
 
 COUNTS = ["nq", "nv", "nu", "nbody", "ngeom", "nsite", "njnt", "nmesh", "ntendon", "nsensor", "ncam"]
 ARRAYS = ["body_pos", "body_quat", "body_mass", "body_inertia", "jnt_range", "geom_size", "geom_pos",
@@ -20,9 +20,9 @@ def names(m, obj, n):
     return [mujoco.mj_id2name(m, obj, i) for i in range(n)]
 
 
-@pytest.mark.parametrize("task", ["door", "hammer", "pen", "relocate"])
+@pytest.mark.parametrize("task", tasks_of("dapg"))
 def test_fmt_output_is_the_same_model_in_python_mujoco(task, dexforge_bin, tmp_path):
-    src = ADROIT / f"adroit_{task}.xml"
+    src = reference_scene(task)
     out = tmp_path / "elsewhere" / f"{task}.xml"
     subprocess.run([dexforge_bin, "fmt", str(src), "--out", str(out)], check=True, capture_output=True)
     a = mujoco.MjModel.from_xml_path(str(src))

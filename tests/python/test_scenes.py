@@ -7,17 +7,17 @@ import mujoco
 import numpy as np
 import pytest
 
-from conftest import ADROIT
+from conftest import reference_scene, tasks_of
 
 
-@pytest.mark.parametrize("task", ["door", "hammer", "pen", "relocate"])
+@pytest.mark.parametrize("task", tasks_of("dapg"))
 def test_scene_folder_loads_standalone(task, dexforge_bin, tmp_path):
     out = tmp_path / "written"
     subprocess.run([dexforge_bin, "scene", task, "--out", str(out), "--seed", "2"], check=True, capture_output=True)
     moved = tmp_path / "moved" / "elsewhere"
     shutil.move(str(out), str(moved))
     m = mujoco.MjModel.from_xml_path(str(moved / f"{task}.xml"))
-    ref = mujoco.MjModel.from_xml_path(str(ADROIT / f"adroit_{task}.xml"))
+    ref = mujoco.MjModel.from_xml_path(str(reference_scene(task)))
     assert (m.nq, m.nv, m.nu, m.nbody) == (ref.nq, ref.nv, ref.nu, ref.nbody)
     # The run-time gain overrides of the reference environments are in the file itself.
     wrist = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "A_WRJ1")
@@ -31,7 +31,7 @@ def test_scene_folder_loads_standalone(task, dexforge_bin, tmp_path):
     assert abs(d.time - 0.1) < 1e-9
 
 
-@pytest.mark.parametrize("task", ["pan", "brush", "drill", "iron"])
+@pytest.mark.parametrize("task", tasks_of("tool"))
 def test_tool_scene_folder_loads_standalone(task, dexforge_bin, tmp_path):
     out = tmp_path / "tool"
     subprocess.run([dexforge_bin, "scene", task, "--out", str(out), "--seed", "1"], check=True, capture_output=True)
