@@ -23,14 +23,21 @@ fn err(e: EnvError) -> PyErr {
     }
 }
 
-fn quality(name: &str) -> PyResult<Quality> {
-    match name {
-        "fast" => Ok(Quality::Fast),
-        "reference" => Ok(Quality::Reference),
-        q => Err(PyValueError::new_err(format!(
-            "unknown quality '{q}'; use 'fast' or 'reference'"
-        ))),
-    }
+/// RGB rendering options of a quality preset named `fast` or `reference`.
+fn render_options(quality: &str) -> PyResult<RenderOptions> {
+    let quality = match quality {
+        "fast" => Quality::Fast,
+        "reference" => Quality::Reference,
+        q => {
+            return Err(PyValueError::new_err(format!(
+                "unknown quality '{q}'; use 'fast' or 'reference'"
+            )));
+        }
+    };
+    Ok(RenderOptions {
+        quality,
+        depth: false,
+    })
 }
 
 /// A read-only 1-D float64 array as a slice, or a ValueError naming what was expected.
@@ -161,11 +168,10 @@ impl PyEnv {
         height: usize,
         quality: &str,
     ) -> PyResult<Bound<'py, PyArray3<u8>>> {
-        let opts = RenderOptions {
-            quality: self::quality(quality)?,
-            depth: false,
-        };
-        let img = self.env.render(camera, width, height, opts).map_err(err)?;
+        let img = self
+            .env
+            .render(camera, width, height, render_options(quality)?)
+            .map_err(err)?;
         image(py, img)
     }
 }
@@ -367,10 +373,7 @@ impl PyBatch {
         height: usize,
         quality: &str,
     ) -> PyResult<Bound<'py, PyArray3<u8>>> {
-        let opts = RenderOptions {
-            quality: self::quality(quality)?,
-            depth: false,
-        };
+        let opts = render_options(quality)?;
         let img = self
             .batch
             .render(&mut self.renderer, i, camera, width, height, opts)
