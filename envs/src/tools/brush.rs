@@ -5,7 +5,7 @@
 //! pose randomised at reset); the brush rests in it, leaning on the rim.
 
 use super::GOAL_STEPS;
-use super::pan::asset_err;
+use super::asset_err;
 use super::{Common, PALM_NEAR_HANDLE, jitter};
 use crate::EnvError;
 use crate::rng::Rng;
@@ -80,19 +80,18 @@ pub fn resting_pose(cup: &tools::Asset, brush: &tools::Asset) -> (f64, [f64; 3])
 /// The brush scene.
 pub fn scene() -> Result<Mjcf, EnvError> {
     let mut m = super::base_scene("dexforge-brush")?;
-    let board = tools::build("board", &[]).map_err(asset_err)?;
-    board
-        .add_to(&mut m, [BOARD_XY[0], BOARD_XY[1], 0.0], 0.0)
-        .map_err(asset_err)?;
+    super::place(&mut m, "board", BOARD_XY, 0.0)?;
     let mut cup = tools::build("cup", &[]).map_err(asset_err)?;
     cup.free = false;
-    cup.add_to(&mut m, [CUP_XY[0], CUP_XY[1], 0.0], 0.0)
-        .map_err(asset_err)?;
+    let cup = super::place_at(&mut m, cup, [CUP_XY[0], CUP_XY[1], 0.0], 0.0)?;
     let brush = tools::build("brush", &[]).map_err(asset_err)?;
     let (lean, o) = resting_pose(&cup, &brush);
-    brush
-        .add_to(&mut m, [CUP_XY[0] + o[0], CUP_XY[1] + o[1], o[2]], 0.0)
-        .map_err(asset_err)?;
+    super::place_at(
+        &mut m,
+        brush,
+        [CUP_XY[0] + o[0], CUP_XY[1] + o[1], o[2]],
+        0.0,
+    )?;
     let b = m
         .find_mut(dexforge_mjcf::Kind::Body, "brush")
         .expect("just added");

@@ -4,8 +4,7 @@
 //! front face (and inside its outline). Episode success: the goal holds on at least 10 steps.
 
 use super::GOAL_STEPS;
-use super::pan::asset_err;
-use super::{Common, jitter, set_free};
+use super::{Common, asset_err, jitter, set_free};
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, TaskLogic, TaskSpec, id};
@@ -41,14 +40,8 @@ pub fn entry() -> crate::registry::TaskEntry {
 /// The drill scene.
 pub fn scene() -> Result<Mjcf, EnvError> {
     let mut m = super::base_scene("dexforge-drill")?;
-    let board = tools::build("board", &[]).map_err(asset_err)?;
-    board
-        .add_to(&mut m, [BOARD_XY[0], BOARD_XY[1], 0.0], 0.0)
-        .map_err(asset_err)?;
-    let drill = tools::build("drill", &[]).map_err(asset_err)?;
-    drill
-        .add_to(&mut m, [DRILL_XY[0], DRILL_XY[1], 0.0], DRILL_YAW)
-        .map_err(asset_err)?;
+    super::place(&mut m, "board", BOARD_XY, 0.0)?;
+    super::place(&mut m, "drill", DRILL_XY, DRILL_YAW)?;
     Ok(m)
 }
 

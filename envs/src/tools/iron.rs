@@ -5,12 +5,11 @@
 //! in the episode. Episode success: the third distinct marker is reached while grasped (the
 //! goal holds on at least one step).
 
-use super::pan::asset_err;
 use super::{Common, PALM_NEAR_HANDLE, jitter, set_free};
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, TaskLogic, TaskSpec, id};
-use dexforge_assets::tools::{self, LEG_MARKERS};
+use dexforge_assets::tools::LEG_MARKERS;
 use dexforge_mjcf::Mjcf;
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 
@@ -40,13 +39,8 @@ pub fn entry() -> crate::registry::TaskEntry {
 /// The iron scene.
 pub fn scene() -> Result<Mjcf, EnvError> {
     let mut m = super::base_scene("dexforge-iron")?;
-    let pants = tools::build("pants", &[]).map_err(asset_err)?;
-    pants
-        .add_to(&mut m, [PANTS_XY[0], PANTS_XY[1], 0.0], 0.0)
-        .map_err(asset_err)?;
-    let iron = tools::build("iron", &[]).map_err(asset_err)?;
-    iron.add_to(&mut m, [IRON_XY[0], IRON_XY[1], 0.0], IRON_YAW)
-        .map_err(asset_err)?;
+    super::place(&mut m, "pants", PANTS_XY, 0.0)?;
+    super::place(&mut m, "iron", IRON_XY, IRON_YAW)?;
     Ok(m)
 }
 

@@ -140,6 +140,38 @@ pub(crate) fn base_scene(model: &str) -> Result<Mjcf> {
     Ok(m)
 }
 
+/// Builds procedural asset `name` with its default parameters and places it on the table at
+/// `xy` (its base on the table top) turned by `yaw`; returns the built asset.
+pub(crate) fn place(
+    m: &mut Mjcf,
+    name: &str,
+    xy: [f64; 2],
+    yaw: f64,
+) -> std::result::Result<dexforge_assets::tools::Asset, crate::EnvError> {
+    place_at(
+        m,
+        dexforge_assets::tools::build(name, &[]).map_err(asset_err)?,
+        [xy[0], xy[1], 0.0],
+        yaw,
+    )
+}
+
+/// Places a built asset at `pos` turned by `yaw`; returns it.
+pub(crate) fn place_at(
+    m: &mut Mjcf,
+    asset: dexforge_assets::tools::Asset,
+    pos: [f64; 3],
+    yaw: f64,
+) -> std::result::Result<dexforge_assets::tools::Asset, crate::EnvError> {
+    asset.add_to(m, pos, yaw).map_err(asset_err)?;
+    Ok(asset)
+}
+
+/// An asset that could not be built or placed, as an environment error.
+pub(crate) fn asset_err(e: dexforge_assets::tools::AssetError) -> crate::EnvError {
+    crate::EnvError::Model(e.to_string())
+}
+
 /// Draws a tool pose: nominal xy plus uniform jitter, nominal yaw plus uniform jitter.
 pub(crate) fn jitter(rng: &mut Rng, xy: [f64; 2], yaw: f64) -> ([f64; 2], f64) {
     let dx = rng.uniform(-POSITION_JITTER, POSITION_JITTER);

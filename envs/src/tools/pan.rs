@@ -8,7 +8,6 @@ use super::{Common, jitter, set_free};
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, TaskLogic, TaskSpec, id};
-use dexforge_assets::tools;
 use dexforge_mjcf::Mjcf;
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 
@@ -40,18 +39,9 @@ pub fn entry() -> crate::registry::TaskEntry {
 /// The pan scene.
 pub fn scene() -> Result<Mjcf, EnvError> {
     let mut m = super::base_scene("dexforge-pan")?;
-    let stove = tools::build("stove", &[]).map_err(asset_err)?;
-    stove
-        .add_to(&mut m, [STOVE_XY[0], STOVE_XY[1], 0.0], 0.0)
-        .map_err(asset_err)?;
-    let pan = tools::build("pan", &[]).map_err(asset_err)?;
-    pan.add_to(&mut m, [PAN_XY[0], PAN_XY[1], 0.0], PAN_YAW)
-        .map_err(asset_err)?;
+    super::place(&mut m, "stove", STOVE_XY, 0.0)?;
+    super::place(&mut m, "pan", PAN_XY, PAN_YAW)?;
     Ok(m)
-}
-
-pub(crate) fn asset_err(e: tools::AssetError) -> EnvError {
-    EnvError::Model(e.to_string())
 }
 
 /// Pan logic bound to a compiled scene.
