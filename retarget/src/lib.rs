@@ -5,8 +5,6 @@
 //! - [`kinematics`]: a robot hand's joint tree from a compiled MuJoCo model (MJCF) or a URDF,
 //!   with forward kinematics and analytic Jacobians of link and site frames.
 //! - [`config`]: retargeting configs in dex-retargeting's YAML schema (an Adroit config ships).
-//! - [`dataset`]: demonstration datasets in Diffusion Policy's zarr replay-buffer layout.
-//! - [`lerobot`]: export of a dataset to LeRobot's v3.0 layout (parquet and JSON).
 //! - [`vector`]: vector retargeting (Huber loss on robot-vs-human vectors, joint limits as
 //!   bounds, warm start, smoothness term, low-pass filter).
 //! - [`wrist`]: the wrist frame, the one transform from a reader's frame into the robot hand's,
@@ -22,11 +20,9 @@
 //! ```
 
 pub mod config;
-pub mod dataset;
 pub mod glove;
 pub mod keypoints;
 pub mod kinematics;
-pub mod lerobot;
 pub mod vector;
 pub mod wrist;
 

@@ -2,7 +2,8 @@
 //!
 //! This facade re-exports the workspace crates under short names:
 //! [`mjcf`] (typed MJCF), [`assets`] (asset locations), [`envs`] (tasks),
-//! [`retarget`] (hand-keypoint conventions and retargeting).
+//! [`retarget`] (hand-keypoint conventions and retargeting), [`datasets`] (demonstration
+//! datasets and their LeRobot export).
 //!
 //! ```
 //! let door = dexforge::assets::adroit_reference_scene("door").unwrap();
@@ -11,6 +12,7 @@
 //! ```
 
 pub use dexforge_assets as assets;
+pub use dexforge_datasets as datasets;
 pub use dexforge_envs as envs;
 pub use dexforge_mjcf as mjcf;
 pub use dexforge_retarget as retarget;

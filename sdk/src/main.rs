@@ -343,9 +343,9 @@ fn run(command: Command) -> Result<(), String> {
                     fps,
                 },
         } => {
-            let d = dexforge::retarget::dataset::Dataset::open_existing(&path).map_err(s)?;
+            let d = dexforge::datasets::store::Dataset::open_existing(&path).map_err(s)?;
             let attrs = d.attrs().map_err(s)?;
-            let opts = dexforge::retarget::lerobot::LeRobotOptions {
+            let opts = dexforge::datasets::lerobot::LeRobotOptions {
                 fps: fps
                     .or(attrs["fps"].as_f64())
                     .ok_or_else(|| format!("{}: no recorded fps; pass --fps", path.display()))?,
@@ -354,7 +354,7 @@ fn run(command: Command) -> Result<(), String> {
                     .ok_or_else(|| format!("{}: no recorded task; pass --task", path.display()))?,
                 robot_type: attrs["robot"].as_str().unwrap_or("unknown").to_string(),
             };
-            let r = dexforge::retarget::lerobot::export(&d, &lerobot, &opts).map_err(s)?;
+            let r = dexforge::datasets::lerobot::export(&d, &lerobot, &opts).map_err(s)?;
             println!(
                 "{}: {} episodes, {} frames in {} data file(s); features {}",
                 lerobot.display(),
@@ -367,7 +367,7 @@ fn run(command: Command) -> Result<(), String> {
         Command::Dataset {
             what: DatasetCmd::Info { path },
         } => {
-            let d = dexforge::retarget::dataset::Dataset::open_existing(&path).map_err(s)?;
+            let d = dexforge::datasets::store::Dataset::open_existing(&path).map_err(s)?;
             println!(
                 "{}: {} episodes, {} steps, episode ends {:?}",
                 path.display(),
@@ -836,7 +836,7 @@ fn read_trajectory(
 
 /// A dataset holds one task's episodes: refuses to record `task` into a store of another.
 fn check_dataset_task(out: &std::path::Path, task: &str) -> Result<(), String> {
-    let Ok(d) = dexforge::retarget::dataset::Dataset::open_existing(out) else {
+    let Ok(d) = dexforge::datasets::store::Dataset::open_existing(out) else {
         return Ok(());
     };
     match d.attrs().map_err(|e| e.to_string())?["task"].as_str() {
@@ -918,8 +918,8 @@ fn record(
     seed: u64,
     hold_base: bool,
 ) -> Result<(), String> {
+    use dexforge::datasets::{Dataset, Dtype, EpisodeBuffer, Feature, Schema, Value};
     use dexforge::mjcf::mujoco_rs::prelude::MjtObjBase as O;
-    use dexforge::retarget::dataset::{Column, Dataset};
     use dexforge::retarget::kinematics::Kinematics;
     let mut env = Env::new(task).map_err(s)?;
     // The hand as the task simulates it: the tree below its wrist body.
@@ -973,8 +973,32 @@ fn record(
     let hold: Vec<f64> = servos.iter().map(|sv| env.data().qpos()[sv.qadr]).collect();
     let dt = env.model().opt().timestep * env.spec().frame_skip as f64;
     let mut integral = vec![0.0; nu];
-    let mut cols: std::collections::BTreeMap<String, (Vec<usize>, Vec<f64>)> = Default::default();
-    let mut images: std::collections::BTreeMap<String, Vec<u8>> = Default::default();
+    // The recording's features, declared once: every frame is checked against them.
+    let actuators: Vec<String> = (0..nu)
+        .map(|a| {
+            model
+                .id_to_name(O::mjOBJ_ACTUATOR, a)
+                .unwrap_or("")
+                .to_string()
+        })
+        .collect();
+    let (nq, nv) = (env.data().qpos().len(), env.data().qvel().len());
+    let mut features = vec![
+        Feature::new("action", Dtype::Float64, &[nu]).with_names(actuators),
+        Feature::new("proprio", Dtype::Float64, &[env.proprio().len()]),
+        Feature::new("state", Dtype::Float64, &[nq + nv]),
+        Feature::new("goal_achieved", Dtype::Float64, &[]),
+        Feature::new("success", Dtype::Float64, &[]),
+    ];
+    for cam in cameras {
+        features.push(Feature::new(
+            &format!("img_{cam}"),
+            Dtype::Uint8,
+            &[size, size, 3],
+        ));
+    }
+    let schema = Schema::new(features).map_err(s)?;
+    let mut episode = EpisodeBuffer::new(&schema);
     let mut last = None;
     let (mut base_err_mm, mut base_err_deg) = (0.0f64, 0.0f64);
     for (t, frame) in replay.joints.iter().enumerate() {
@@ -1011,55 +1035,42 @@ fn record(
             .collect();
         let proprio = env.proprio().to_vec();
         let step = env.step(&action).map_err(s)?;
-        let mut push = |k: &str, tail: Vec<usize>, v: &[f64]| {
-            cols.entry(k.to_string())
-                .or_insert((tail, Vec::new()))
-                .1
-                .extend_from_slice(v)
-        };
-        push("action", vec![nu], &action);
-        push("proprio", vec![proprio.len()], &proprio);
-        push("state", vec![q.len() + qd.len()], &[q, qd].concat());
-        push(
-            "goal_achieved",
-            vec![],
-            &[step.info.goal_achieved as u8 as f64],
-        );
-        push("success", vec![], &[step.info.success as u8 as f64]);
+        let state = [q, qd].concat();
+        let flags = [
+            step.info.goal_achieved as u8 as f64,
+            step.info.success as u8 as f64,
+        ];
+        let mut images = Vec::new();
         for cam in cameras {
             let img = env
                 .render(cam, size, size, RenderOptions::default())
                 .map_err(s)?;
-            images
-                .entry(format!("img_{cam}"))
-                .or_default()
-                .extend(img.rgb);
+            images.push((format!("img_{cam}"), img.rgb));
         }
+        let mut values = vec![
+            ("action", Value::F64(&action)),
+            ("proprio", Value::F64(&proprio)),
+            ("state", Value::F64(&state)),
+            ("goal_achieved", Value::F64(&flags[..1])),
+            ("success", Value::F64(&flags[1..])),
+        ];
+        values.extend(images.iter().map(|(k, v)| (k.as_str(), Value::U8(v))));
+        episode.add_frame(&values).map_err(s)?;
         let stop = step.info.terminated;
         last = Some(step.info);
         if stop {
             break;
         }
     }
-    let mut columns: std::collections::BTreeMap<String, Column> = cols
-        .into_iter()
-        .map(|(k, (tail, data))| (k, Column::F64 { tail, data }))
-        .collect();
-    for (k, data) in images {
-        columns.insert(
-            k,
-            Column::U8 {
-                tail: vec![size, size, 3],
-                data,
-            },
-        );
-    }
     let mut d = Dataset::open(out).map_err(s)?;
-    if d.attrs().map_err(s)?["task"].is_null() {
-        d.set_attrs(&serde_json::json!({"task": task, "fps": 1.0 / dt, "robot": "adroit"}))
-            .map_err(s)?;
+    let mut attrs = d.attrs().map_err(s)?;
+    if attrs["task"].is_null() {
+        attrs["task"] = task.into();
+        attrs["fps"] = (1.0 / dt).into();
+        attrs["robot"] = "adroit".into();
+        d.set_attrs(&attrs).map_err(s)?;
     }
-    d.append_episode(&columns).map_err(s)?;
+    d.append(&episode).map_err(s)?;
     let info = last.ok_or("the trajectory has no frames")?;
     println!(
         "{}: episode {} of {} steps (goal on {}, success {}), dataset now {} steps",

@@ -436,13 +436,9 @@ fn retarget_writes_a_joint_trajectory_and_names_bad_frames() {
 
 #[test]
 fn record_moves_the_base_as_the_wrist_moved() {
+    use dexforge::datasets::{Column, Dataset};
     use dexforge::mjcf::mujoco_rs::prelude::MjtObjBase;
-    use dexforge::retarget::{
-        config,
-        dataset::{Column, Dataset},
-        keypoints,
-        kinematics::Pose,
-    };
+    use dexforge::retarget::{config, keypoints, kinematics::Pose};
     let dir = tmp("record_wrist");
     // The hand, held turned in the room, moves 8 cm along its fingers over a second, then
     // stays for a second (the arm is heavy: its servos need the time).

@@ -12,6 +12,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use crate::schema::{Dtype, EpisodeBuffer, Feature, Schema};
+
 /// Steps per chunk of non-image arrays.
 pub const CHUNK: usize = 256;
 
@@ -35,7 +37,8 @@ pub enum Column {
 }
 
 impl Column {
-    fn tail(&self) -> &[usize] {
+    /// Shape of one step.
+    pub fn tail(&self) -> &[usize] {
         match self {
             Column::F64 { tail, .. } | Column::U8 { tail, .. } => tail,
         }
@@ -43,17 +46,19 @@ impl Column {
     fn step_len(&self) -> usize {
         self.tail().iter().product::<usize>().max(1)
     }
-    fn steps(&self) -> usize {
+    /// Number of steps held.
+    pub fn steps(&self) -> usize {
         let n = match self {
             Column::F64 { data, .. } => data.len(),
             Column::U8 { data, .. } => data.len(),
         };
         n / self.step_len()
     }
-    fn dtype(&self) -> &'static str {
+    /// Element type.
+    pub fn dtype(&self) -> Dtype {
         match self {
-            Column::F64 { .. } => "<f8",
-            Column::U8 { .. } => "|u1",
+            Column::F64 { .. } => Dtype::Float64,
+            Column::U8 { .. } => Dtype::Uint8,
         }
     }
     fn item(&self) -> usize {
@@ -97,6 +102,7 @@ struct ArrayInfo {
 pub struct Dataset {
     root: PathBuf,
     arrays: BTreeMap<String, ArrayInfo>,
+    schema: Schema,
     episode_ends: Vec<i64>,
 }
 
@@ -147,6 +153,7 @@ impl Dataset {
         let mut d = Dataset {
             root: path.to_path_buf(),
             arrays: BTreeMap::new(),
+            schema: Schema::default(),
             episode_ends: Vec::new(),
         };
         if !path.join(".zgroup").is_file() {
@@ -187,7 +194,82 @@ impl Dataset {
                 );
             }
         }
+        d.schema = d.stored_schema()?;
         Ok(d)
+    }
+
+    /// The schema kept in the attributes when it describes the arrays (it adds the component
+    /// names), else the one the arrays' metadata gives.
+    fn stored_schema(&self) -> Result<Schema, DatasetError> {
+        let from_arrays = Schema::new(self.arrays.iter().map(|(k, a)| {
+            let dtype = if a.item == 1 {
+                Dtype::Uint8
+            } else {
+                Dtype::Float64
+            };
+            Feature::new(k, dtype, &a.tail)
+        }))
+        .map_err(|e| err(&self.root, e.message))?;
+        let attrs = self.attrs()?;
+        if attrs["features"].is_null() {
+            return Ok(from_arrays);
+        }
+        let p = self.root.join(".zattrs");
+        let stored = Schema::from_json(&attrs["features"]).map_err(|e| err(&p, e.message))?;
+        let plain = |s: &Schema| {
+            s.features()
+                .map(|f| (f.key.clone(), f.dtype, f.shape.clone()))
+                .collect::<Vec<_>>()
+        };
+        if !from_arrays.is_empty() && plain(&stored) != plain(&from_arrays) {
+            return Err(err(
+                &p,
+                format!(
+                    "'features' {:?} do not describe the arrays {:?}",
+                    plain(&stored),
+                    plain(&from_arrays)
+                ),
+            ));
+        }
+        Ok(stored)
+    }
+
+    /// The dataset's features (empty before the first episode).
+    pub fn schema(&self) -> &Schema {
+        &self.schema
+    }
+
+    /// Appends an episode recorded against a schema and commits it. The first episode sets
+    /// the dataset's schema (kept in the attributes with its names); later ones must match it.
+    pub fn append(&mut self, episode: &EpisodeBuffer) -> Result<(), DatasetError> {
+        let new = episode.schema();
+        if self.schema.is_empty() {
+            let mut attrs = self.attrs()?;
+            attrs["features"] = new.to_json();
+            self.set_attrs(&attrs)?;
+            self.schema = new.clone();
+        } else if new != &self.schema {
+            let names = |s: &Schema| s.features().map(|f| f.key.clone()).collect::<Vec<_>>();
+            let differing: Vec<String> = new
+                .features()
+                .filter(|f| self.schema.get(&f.key) != Some(*f))
+                .map(|f| f.key.clone())
+                .collect();
+            return Err(err(
+                &self.root,
+                format!(
+                    "the episode's features {:?} differ from the dataset's {:?} (in {})",
+                    names(new),
+                    names(&self.schema),
+                    if differing.is_empty() {
+                        "the keys".to_string()
+                    } else {
+                        differing.join(", ")
+                    }
+                ),
+            ));
+        }
+        self.append_episode(episode.columns())
     }
 
     fn read_meta(dir: &Path) -> Result<(Vec<usize>, Vec<usize>, String), DatasetError> {
@@ -300,45 +382,36 @@ impl Dataset {
         &mut self,
         columns: &BTreeMap<String, Column>,
     ) -> Result<usize, DatasetError> {
-        let steps = columns.values().next().map(Column::steps).unwrap_or(0);
-        if steps == 0 {
-            return Err(err(&self.root, "an episode needs at least one step"));
+        // Before the first episode the columns declare the features.
+        if self.arrays.is_empty() && self.schema.is_empty() {
+            self.schema = Schema::new(
+                columns
+                    .iter()
+                    .map(|(k, c)| Feature::new(k, c.dtype(), c.tail())),
+            )
+            .map_err(|e| err(&self.root, e.message))?;
         }
-        if !self.arrays.is_empty() && self.arrays.keys().ne(columns.keys()) {
-            return Err(err(
-                &self.root,
-                format!(
-                    "episode keys {:?} differ from the dataset's {:?}",
-                    columns.keys().collect::<Vec<_>>(),
-                    self.arrays.keys().collect::<Vec<_>>()
-                ),
-            ));
-        }
+        let steps = self
+            .schema
+            .check_columns(columns)
+            .map_err(|e| err(&self.root, e.message))?;
         let start = self.len();
         for (name, col) in columns {
-            if col.steps() != steps {
-                return Err(err(
-                    &self.root,
-                    format!("column '{name}' has {} steps, others {steps}", col.steps()),
-                ));
-            }
-            let chunk = if col.dtype() == "|u1" { 1 } else { CHUNK };
+            let chunk = if col.dtype() == Dtype::Uint8 {
+                1
+            } else {
+                CHUNK
+            };
             let info = self
                 .arrays
                 .entry(name.clone())
                 .or_insert_with(|| ArrayInfo {
                     tail: col.tail().to_vec(),
-                    dtype: col.dtype().into(),
+                    dtype: col.dtype().zarr().into(),
                     chunk,
                     item: col.item(),
                 })
                 .clone();
-            if info.tail != col.tail() || info.dtype != col.dtype() {
-                return Err(err(
-                    &self.root,
-                    format!("column '{name}' changes shape or dtype"),
-                ));
-            }
             let dir = self.root.join("data").join(name);
             std::fs::create_dir_all(&dir).map_err(|e| err(&dir, e))?;
             let step_bytes = col.step_len() * info.item;

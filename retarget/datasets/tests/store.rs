@@ -1,6 +1,6 @@
 //! Datasets: append without touching completed chunks, survive a recording killed mid-episode.
 
-use dexforge_retarget::dataset::{CHUNK, Column, Dataset};
+use dexforge_datasets::store::{CHUNK, Column, Dataset};
 use std::collections::BTreeMap;
 
 fn episode(steps: usize, base: f64) -> BTreeMap<String, Column> {
@@ -153,7 +153,7 @@ fn read_returns_every_committed_step_across_chunks() {
 
 #[test]
 fn lerobot_export_refuses_empty_datasets_bad_fps_and_existing_exports() {
-    use dexforge_retarget::lerobot::{LeRobotOptions, export};
+    use dexforge_datasets::lerobot::{LeRobotOptions, export};
     let root = std::env::temp_dir().join(format!("dexforge-lerobot-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     let opts = |fps| LeRobotOptions {
@@ -192,4 +192,50 @@ fn lerobot_export_refuses_empty_datasets_bad_fps_and_existing_exports() {
     assert!(Dataset::open_existing(&root.join("missing.zarr")).is_err());
     assert!(!root.join("missing.zarr").exists());
     std::fs::remove_dir_all(&root).unwrap();
+}
+
+#[test]
+fn the_schema_of_the_first_episode_is_kept_with_its_names_and_binds_later_ones() {
+    use dexforge_datasets::{Dtype, EpisodeBuffer, Feature, Schema, Value};
+    let dir = std::env::temp_dir().join(format!("dexforge-schema-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let names = vec!["A_J0".to_string(), "A_J1".to_string()];
+    let schema = Schema::new([
+        Feature::new("action", Dtype::Float64, &[2]).with_names(names.clone()),
+        Feature::new("success", Dtype::Float64, &[]),
+    ])
+    .unwrap();
+    let mut ep = EpisodeBuffer::new(&schema);
+    for t in 0..3 {
+        ep.add_frame(&[
+            ("action", Value::F64(&[t as f64, -(t as f64)])),
+            ("success", Value::F64(&[0.0])),
+        ])
+        .unwrap();
+    }
+    let mut d = Dataset::open(&dir).unwrap();
+    d.append(&ep).unwrap();
+    let d = Dataset::open_existing(&dir).unwrap();
+    assert_eq!(d.schema(), &schema);
+    assert_eq!(
+        d.schema().get("action").unwrap().names.as_ref(),
+        Some(&names)
+    );
+    // An episode of another shape is refused and leaves the dataset as it was.
+    let other = Schema::new([
+        Feature::new("action", Dtype::Float64, &[3]),
+        Feature::new("success", Dtype::Float64, &[]),
+    ])
+    .unwrap();
+    let mut bad = EpisodeBuffer::new(&other);
+    bad.add_frame(&[
+        ("action", Value::F64(&[0.0; 3])),
+        ("success", Value::F64(&[0.0])),
+    ])
+    .unwrap();
+    let mut d = Dataset::open(&dir).unwrap();
+    let e = d.append(&bad).unwrap_err().to_string();
+    assert!(e.contains("differ") && e.contains("action"), "{e}");
+    assert_eq!(Dataset::open(&dir).unwrap().len(), 3);
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -26,7 +26,8 @@ use parquet::file::properties::WriterProperties;
 use parquet::file::writer::{SerializedFileWriter, SerializedRowGroupWriter};
 use parquet::schema::parser::parse_message_type;
 
-use crate::dataset::{Column, Dataset, DatasetError};
+use crate::schema::Dtype;
+use crate::store::{Column, Dataset, DatasetError};
 
 /// What the dataset itself does not record.
 #[derive(Clone, Debug)]
@@ -59,6 +60,8 @@ const CHUNK_FILES: usize = 1000;
 
 struct Feature {
     name: String,
+    /// Component names from the dataset's schema.
+    names: Option<Vec<String>>,
     source: Column,
 }
 
@@ -108,20 +111,19 @@ pub fn export(
             "already holds a LeRobot dataset; choose a new folder",
         ));
     }
+    // The dataset's schema says what each column is.
     let mut features = Vec::new();
-    for (key, _, _) in ds.arrays() {
-        let source = ds.read(&key)?;
-        if let Column::U8 { tail, .. } = &source {
-            if tail.len() != 3 || tail[2] != 3 {
-                return Err(perr(
-                    out,
-                    format!("'{key}': images must be H x W x 3, got {tail:?}"),
-                ));
-            }
+    for f in ds.schema().features() {
+        if f.dtype == Dtype::Uint8 && (f.shape.len() != 3 || f.shape[2] != 3) {
+            return Err(perr(
+                out,
+                format!("'{}': images must be H x W x 3, got {:?}", f.key, f.shape),
+            ));
         }
         features.push(Feature {
-            name: lerobot_name(&key),
-            source,
+            name: lerobot_name(&f.key),
+            names: f.names.clone(),
+            source: ds.read(&f.key)?,
         });
     }
     let ends: Vec<usize> = ds.episode_ends().iter().map(|&e| e as usize).collect();
@@ -417,7 +419,7 @@ fn feature_json(f: &Feature) -> serde_json::Value {
         Column::F64 { tail, .. } => serde_json::json!({
             "dtype": "float32",
             "shape": if tail.is_empty() { vec![1] } else { tail.clone() },
-            "names": null,
+            "names": f.names,
         }),
         Column::U8 { tail, .. } => serde_json::json!({
             "dtype": "image",

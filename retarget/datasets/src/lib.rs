@@ -1,0 +1,29 @@
+//! Demonstration datasets.
+//!
+//! - [`schema`]: the one declaration of a dataset's features (key, dtype, per-step shape,
+//!   component names), shared by the writer, the store and the exporter; every frame appended
+//!   is checked against it.
+//! - [`store`]: datasets in Diffusion Policy's zarr replay-buffer layout (`data/<key>`,
+//!   `meta/episode_ends`), append-only and safe against a recording killed mid-episode.
+//! - [`lerobot`]: export of a dataset to LeRobot's v3.0 layout (parquet and JSON).
+//!
+//! ```
+//! use dexforge_datasets::{Dataset, Dtype, EpisodeBuffer, Feature, Schema, Value};
+//! let dir = std::env::temp_dir().join(format!("dexforge-doc-{}.zarr", std::process::id()));
+//! let schema = Schema::new([Feature::new("action", Dtype::Float64, &[2])]).unwrap();
+//! let mut episode = EpisodeBuffer::new(&schema);
+//! episode.add_frame(&[("action", Value::F64(&[0.1, -0.2]))]).unwrap();
+//! let mut d = Dataset::open(&dir).unwrap();
+//! d.append(&episode).unwrap();
+//! assert_eq!((d.episodes(), d.len()), (1, 1));
+//! # std::fs::remove_dir_all(&dir).unwrap();
+//! ```
+
+#![warn(missing_docs)]
+
+pub mod lerobot;
+pub mod schema;
+pub mod store;
+
+pub use schema::{Dtype, EpisodeBuffer, Feature, Schema, Value};
+pub use store::{Column, Dataset, DatasetError};
