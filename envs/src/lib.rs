@@ -29,6 +29,7 @@ pub mod replay;
 pub mod rng;
 pub mod rotation;
 mod scene;
+pub mod servo;
 mod sim;
 pub mod task;
 pub mod tools;

@@ -1,6 +1,7 @@
 //! Retargeting human hand motion onto robot hands.
 //!
 //! - [`glove`]: Rokoko Studio JSON (v3/v2) and BVH glove recordings as keypoints.
+//! - [`hand`]: loading a robot hand (Adroit, URDF, MJCF) with its retargeting config.
 //! - [`keypoints`]: 21-keypoint sequences (MediaPipe/OpenPose order) from `.npy`, `.csv`, `.json`.
 //! - [`kinematics`]: a robot hand's joint tree from a compiled MuJoCo model (MJCF) or a URDF,
 //!   with forward kinematics and analytic Jacobians of link and site frames.
@@ -21,6 +22,7 @@
 
 pub mod config;
 pub mod glove;
+pub mod hand;
 pub mod keypoints;
 pub mod kinematics;
 pub mod vector;

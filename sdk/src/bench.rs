@@ -294,7 +294,9 @@ pub fn run(args: BenchArgs) -> Result<(), String> {
             out,
         } => {
             use dexforge::retarget::{keypoints, vector::VectorRetargeter};
-            let (mut kin, c) = super::load_hand(&urdf.display().to_string(), Some(&config))?;
+            let (mut kin, c) =
+                dexforge::retarget::hand::load_hand(&urdf.display().to_string(), Some(&config))
+                    .map_err(|e| e.to_string())?;
             if let Some(names) = &c.target_joints {
                 kin.freeze_except(names).map_err(|e| e.to_string())?;
             }

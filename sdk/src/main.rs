@@ -588,50 +588,6 @@ fn contact_sheet(out: &std::path::Path, size: usize, seed: u64) -> Result<(), St
     Ok(())
 }
 
-/// A robot hand for `--hand` (`adroit`, PATH.urdf or PATH.xml) and its retargeting config
-/// (`config`, or the shipped one for adroit).
-pub(crate) fn load_hand(
-    hand: &str,
-    config: Option<&std::path::Path>,
-) -> Result<
-    (
-        dexforge::retarget::kinematics::Kinematics,
-        dexforge::retarget::config::Config,
-    ),
-    String,
-> {
-    use dexforge::retarget::{config as cfg, kinematics::Kinematics};
-    let kin = if hand == "adroit" {
-        let model = dexforge::assets::adroit::hand_model()
-            .and_then(|m| m.compile())
-            .map_err(s)?;
-        Kinematics::from_mujoco(&model, "wrist").map_err(s)?
-    } else if hand.ends_with(".urdf") {
-        let robot = urdf_rs::read_file(hand).map_err(|e| format!("{hand}: {e}"))?;
-        Kinematics::from_urdf(&robot).map_err(|e| format!("{hand}: {e}"))?
-    } else if hand.ends_with(".xml") {
-        let model = Mjcf::from_file(hand).and_then(|m| m.compile()).map_err(s)?;
-        let root = model
-            .id_to_name(
-                dexforge::mjcf::mujoco_rs::prelude::MjtObjBase::mjOBJ_BODY,
-                1,
-            )
-            .unwrap_or("")
-            .to_string();
-        Kinematics::from_mujoco(&model, &root).map_err(|e| format!("{hand}: {e}"))?
-    } else {
-        return Err(format!(
-            "--hand '{hand}': use adroit, a .urdf or a .xml (MJCF) file"
-        ));
-    };
-    let config = match (config, hand) {
-        (Some(c), _) => cfg::read(c).map_err(s)?,
-        (None, "adroit") => cfg::adroit().map_err(s)?,
-        (None, _) => return Err("give --config CFG.yml for this hand".into()),
-    };
-    Ok((kin, config))
-}
-
 /// Mean and 95th percentile of per-frame times (sorts them).
 pub(crate) fn mean_p95(times: &mut [f64]) -> (f64, f64) {
     let mean = times.iter().sum::<f64>() / times.len().max(1) as f64;
@@ -651,7 +607,7 @@ fn retarget(
     mano: bool,
 ) -> Result<(), String> {
     use dexforge::retarget::{keypoints, wrist};
-    let (kin, config) = load_hand(hand, config)?;
+    let (kin, config) = dexforge::retarget::hand::load_hand(hand, config).map_err(s)?;
     let dof = kin.dof();
     let names: Vec<String> = kin.joints.iter().map(|j| j.name.clone()).collect();
     let seq = retarget_file(input, kin, &config, mano)?;
@@ -728,35 +684,6 @@ fn retarget_file(
 /// next to `NAME.npy`.
 fn wrist_file(out: &std::path::Path) -> PathBuf {
     out.with_extension("wrist.npy")
-}
-
-/// PID gains of the recording controllers, on every hand and base joint: the controller's
-/// output is the servo's position target, `target + KP * e + KI * integral(e) - KD * qdot`.
-const PID_KP: f64 = 0.5;
-/// Integral gain (1/s).
-const PID_KI: f64 = 2.0;
-/// Derivative gain (s).
-const PID_KD: f64 = 0.01;
-
-/// One actuator of the recording controller: the joint it drives and its servo gains.
-struct Servo {
-    qadr: usize,
-    dadr: usize,
-    gain: f64,
-    bias: f64,
-    mid: f64,
-    half: f64,
-    drive: Drive,
-}
-
-/// What sets a servo's target.
-enum Drive {
-    /// A column of the hand trajectory.
-    Hand(usize),
-    /// A base joint, following the wrist (index into the follower's joints).
-    Base(usize),
-    /// Nothing: the joint holds its reset value.
-    Hold,
 }
 
 /// A hand trajectory to replay: joint targets per frame and, when known, the wrist pose of
@@ -919,6 +846,7 @@ fn record(
     hold_base: bool,
 ) -> Result<(), String> {
     use dexforge::datasets::{Dataset, Dtype, EpisodeBuffer, Feature, Schema, Value};
+    use dexforge::envs::servo::ServoController;
     use dexforge::mjcf::mujoco_rs::prelude::MjtObjBase as O;
     use dexforge::retarget::kinematics::Kinematics;
     let mut env = Env::new(task).map_err(s)?;
@@ -945,34 +873,12 @@ fn record(
         .as_ref()
         .map(|f| f.joints())
         .unwrap_or_default();
+    // Hand joints take the trajectory's targets, base joints the follower's; the rest hold.
+    let driven: Vec<String> = names.iter().chain(&base_joints).cloned().collect();
+    let mut servo = ServoController::new(&env, &driven);
+    let dt = servo.dt();
     let model = env.model();
     let nu = model.ffi().nu as usize;
-    let mut servos = Vec::new();
-    for a in 0..nu {
-        let j = model.actuator_trnid()[a][0] as usize;
-        let jname = model.id_to_name(O::mjOBJ_JOINT, j).unwrap_or("");
-        let r = model.actuator_ctrlrange()[a];
-        let drive = match (
-            names.iter().position(|n| n == jname),
-            base_joints.iter().position(|n| n == jname),
-        ) {
-            (Some(c), _) => Drive::Hand(c),
-            (None, Some(b)) => Drive::Base(b),
-            (None, None) => Drive::Hold,
-        };
-        servos.push(Servo {
-            qadr: model.jnt_qposadr()[j] as usize,
-            dadr: model.jnt_dofadr()[j] as usize,
-            gain: model.actuator_gainprm()[a][0],
-            bias: model.actuator_biasprm()[a][1],
-            mid: 0.5 * (r[0] + r[1]),
-            half: 0.5 * (r[1] - r[0]),
-            drive,
-        });
-    }
-    let hold: Vec<f64> = servos.iter().map(|sv| env.data().qpos()[sv.qadr]).collect();
-    let dt = env.model().opt().timestep * env.spec().frame_skip as f64;
-    let mut integral = vec![0.0; nu];
     // The recording's features, declared once: every frame is checked against them.
     let actuators: Vec<String> = (0..nu)
         .map(|a| {
@@ -1012,27 +918,8 @@ fn record(
             _ => vec![],
         };
         let (q, qd) = (env.data().qpos().to_vec(), env.data().qvel().to_vec());
-        let action: Vec<f64> = servos
-            .iter()
-            .enumerate()
-            .map(|(i, sv)| {
-                let target = match sv.drive {
-                    Drive::Hand(c) => frame[c],
-                    Drive::Base(b) => base_q[b],
-                    Drive::Hold => hold[i],
-                };
-                let e = target - q[sv.qadr];
-                integral[i] += e * dt;
-                let u = target + PID_KP * e + PID_KI * integral[i] - PID_KD * qd[sv.dadr];
-                // The servo holds position u when gain * ctrl + bias * u = 0.
-                let ctrl = if sv.gain != 0.0 {
-                    -sv.bias * u / sv.gain
-                } else {
-                    u
-                };
-                ((ctrl - sv.mid) / sv.half).clamp(-1.0, 1.0)
-            })
-            .collect();
+        let targets: Vec<f64> = frame.iter().chain(&base_q).copied().collect();
+        let action = servo.action(&env, &targets);
         let proprio = env.proprio().to_vec();
         let step = env.step(&action).map_err(s)?;
         let state = [q, qd].concat();

@@ -1,0 +1,66 @@
+//! Loading a robot hand to retarget onto: the shipped Adroit hand, a URDF or an MJCF file,
+//! with the retargeting config that goes with it.
+
+use std::path::Path;
+
+use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase;
+
+use crate::config::{self, Config};
+use crate::kinematics::Kinematics;
+
+/// Why a hand could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum HandError {
+    /// The hand's model does not parse or compile (the error names the file).
+    #[error(transparent)]
+    Model(#[from] dexforge_mjcf::Error),
+    /// The retargeting config is unusable (the error names the file).
+    #[error(transparent)]
+    Config(#[from] config::ConfigError),
+    /// Anything else about the hand `what`.
+    #[error("{what}: {message}")]
+    Hand {
+        /// The hand or file it concerns.
+        what: String,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+fn err(what: &str, e: impl std::fmt::Display) -> HandError {
+    HandError::Hand {
+        what: what.to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// The robot hand `hand` (`adroit`, `PATH.urdf` or `PATH.xml`, an MJCF file whose first body
+/// is the hand's root) and its retargeting config: `config` when given, else the shipped one
+/// for adroit (other hands need one).
+pub fn load_hand(hand: &str, config: Option<&Path>) -> Result<(Kinematics, Config), HandError> {
+    let kin = if hand == "adroit" {
+        let model = dexforge_assets::adroit::hand_model().and_then(|m| m.compile())?;
+        Kinematics::from_mujoco(&model, "wrist").map_err(|e| err(hand, e))?
+    } else if hand.ends_with(".urdf") {
+        let robot = urdf_rs::read_file(hand).map_err(|e| err(hand, e))?;
+        Kinematics::from_urdf(&robot).map_err(|e| err(hand, e))?
+    } else if hand.ends_with(".xml") {
+        let model = dexforge_mjcf::Mjcf::from_file(hand).and_then(|m| m.compile())?;
+        let root = model
+            .id_to_name(MjtObjBase::mjOBJ_BODY, 1)
+            .unwrap_or("")
+            .to_string();
+        Kinematics::from_mujoco(&model, &root).map_err(|e| err(hand, e))?
+    } else {
+        return Err(err(
+            &format!("--hand '{hand}'"),
+            "use adroit, a .urdf or a .xml (MJCF) file",
+        ));
+    };
+    let config = match (config, hand) {
+        (Some(c), _) => config::read(c)?,
+        (None, "adroit") => config::adroit()?,
+        (None, _) => return Err(err(hand, "give --config CFG.yml for this hand")),
+    };
+    Ok((kin, config))
+}
