@@ -13,7 +13,7 @@ use crate::kinematics::Kinematics;
 pub enum HandError {
     /// The hand's model does not parse or compile (the error names the file).
     #[error(transparent)]
-    Model(#[from] dexforge_mjcf::Error),
+    Model(Box<dexforge_mjcf::Error>),
     /// The retargeting config is unusable (the error names the file).
     #[error(transparent)]
     Config(#[from] config::ConfigError),
@@ -25,6 +25,12 @@ pub enum HandError {
         /// What went wrong.
         message: String,
     },
+}
+
+impl From<dexforge_mjcf::Error> for HandError {
+    fn from(e: dexforge_mjcf::Error) -> HandError {
+        HandError::Model(Box::new(e))
+    }
 }
 
 fn err(what: &str, e: impl std::fmt::Display) -> HandError {

@@ -558,3 +558,65 @@ fn record_moves_the_base_as_the_wrist_moved() {
     assert_eq!(code, 1);
     assert!(err.contains("traj.wrist.npy: shape [200, 6]"), "{err}");
 }
+
+#[test]
+fn retarget_writes_the_joint_names_beside_the_trajectory_and_record_checks_them() {
+    let dir = tmp("joints_json");
+    let input = dir.join("kp.json");
+    let json: Vec<Vec<[f64; 3]>> = adroit_keypoints(10).iter().map(|f| f.to_vec()).collect();
+    std::fs::write(&input, serde_json::to_string(&json).unwrap()).unwrap();
+    let traj = dir.join("traj.npy");
+    let (code, stdout, err) = dexforge(&[
+        "retarget",
+        input.to_str().unwrap(),
+        "--out",
+        traj.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let joints_file = dir.join("traj.joints.json");
+    assert!(stdout.contains("traj.joints.json"), "{stdout}");
+    let names: Vec<String> =
+        serde_json::from_str(&std::fs::read_to_string(&joints_file).unwrap()).unwrap();
+    // One name per column: the hand's joints as the task simulates them, in column order.
+    let (shape, _) = read_npy(&traj);
+    assert_eq!(names.len(), shape[1]);
+    let env = dexforge::envs::Env::new("door").unwrap();
+    let hand = dexforge::retarget::kinematics::Kinematics::from_mujoco(env.model(), "wrist")
+        .unwrap()
+        .joints
+        .iter()
+        .map(|j| j.name.clone())
+        .collect::<Vec<_>>();
+    assert_eq!(names, hand);
+    let record = |ds: &str| {
+        dexforge(&[
+            "record",
+            "door",
+            traj.to_str().unwrap(),
+            "--out",
+            dir.join(ds).to_str().unwrap(),
+        ])
+    };
+    let (code, _, err) = record("ok.zarr");
+    assert_eq!(code, 0, "{err}");
+    // Columns in another order: refused, naming the file and both lists.
+    let mut swapped = names.clone();
+    swapped.swap(0, 1);
+    std::fs::write(&joints_file, serde_json::to_string(&swapped).unwrap()).unwrap();
+    let (code, _, err) = record("swapped.zarr");
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("traj.joints.json")
+            && err.contains(&swapped.join(", "))
+            && err.contains(&names.join(", ")),
+        "{err}"
+    );
+    assert!(!dir.join("swapped.zarr").exists());
+    std::fs::write(&joints_file, "{\"joints\": 3}").unwrap();
+    let (code, _, err) = record("bad.zarr");
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("traj.joints.json") && err.contains("JSON list of joint names"),
+        "{err}"
+    );
+}

@@ -154,7 +154,7 @@ fn cell(x: Option<f64>) -> String {
     x.map_or("-".into(), |v| format!("{v:.0}"))
 }
 
-pub fn run(args: BenchArgs) -> Result<(), String> {
+pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
     let s = |e: dexforge::envs::EnvError| e.to_string();
     let rounds = args.rounds;
     match args.what {
@@ -322,7 +322,7 @@ pub fn run(args: BenchArgs) -> Result<(), String> {
                 serde_json::to_string(&names).map_err(|e| e.to_string())?,
             )
             .map_err(|e| e.to_string())?;
-            let (mean, p95) = super::mean_p95(&mut times);
+            let (mean, p95) = super::retarget::mean_p95(&mut times);
             println!(
                 "{{\"frames\": {}, \"ms_mean\": {mean:.4}, \"ms_p95\": {p95:.4}, \"loss_mean\": {loss:.6e}}}",
                 frames.len()

@@ -1,0 +1,130 @@
+//! The subcommands of the `dexforge` command line, one module each, and their one error type.
+
+pub mod asset;
+pub mod bench;
+pub mod contact_sheet;
+pub mod dataset;
+pub mod decompose;
+pub mod demo;
+pub mod model;
+pub mod record;
+pub mod render;
+pub mod replay;
+pub mod retarget;
+pub mod scene;
+pub mod tasks;
+
+use clap::Subcommand;
+use std::fmt::Display;
+
+/// Why a command failed: what went wrong and, when the cause does not say it already, where
+/// (a file, a task, an argument).
+#[derive(Debug, thiserror::Error)]
+#[error("{}{what}", place.as_ref().map(|p| format!("{p}: ")).unwrap_or_default())]
+pub struct CliError {
+    /// The file, task or argument concerned, when the message does not name it.
+    pub place: Option<String>,
+    /// What went wrong.
+    pub what: String,
+}
+
+impl CliError {
+    /// An error about `place`.
+    pub fn at(place: impl Display, what: impl Display) -> CliError {
+        CliError {
+            place: Some(place.to_string()),
+            what: what.to_string(),
+        }
+    }
+}
+
+impl From<String> for CliError {
+    fn from(what: String) -> CliError {
+        CliError { place: None, what }
+    }
+}
+
+impl From<&str> for CliError {
+    fn from(what: &str) -> CliError {
+        what.to_string().into()
+    }
+}
+
+/// A library error that names its own place (file, task, env) as it is.
+pub fn s(e: impl Display) -> CliError {
+    e.to_string().into()
+}
+
+/// The subcommands.
+#[derive(Subcommand)]
+pub enum Command {
+    /// Parse an MJCF file, compile it with MuJoCo and print its sizes on one line.
+    ///
+    /// Exits 0 when the model compiles, 1 with the error (file, line, element) otherwise.
+    Validate(model::ValidateArgs),
+    /// Parse an MJCF file and write it back through dexforge's deterministic writer.
+    ///
+    /// Asset paths are rewritten so that OUT loads from its own location.
+    Fmt(model::FmtArgs),
+    /// List every task with its action, observation and proprio sizes, horizon and cameras.
+    Tasks,
+    /// Write a task's scene, DIR/TASK.xml plus every file it references, loadable standalone.
+    Scene(scene::SceneArgs),
+    /// Render one frame of a task after a reset, from a named camera, to a PNG file.
+    Render(render::RenderArgs),
+    /// Replay a recorded episode and print one JSON line with the outcome.
+    ///
+    /// DEMO is `{"init_state": {...task state keys...}, "actions": [[...], ...]}`, actions in
+    /// normalised units (clipped to [-1, 1]).
+    Replay(replay::ReplayArgs),
+    /// The main job: generate, step and render every task; print a table of results.
+    Demo(demo::DemoArgs),
+    /// Measure speed (see BENCHMARKS.md for the commands behind each table).
+    Bench(bench::BenchArgs),
+    /// List the procedural assets, or write one (meshes + MJCF of the asset alone).
+    Asset(asset::AssetArgs),
+    /// Convex decomposition of a mesh (binary STL) into convex hulls, written as STL files.
+    Decompose(decompose::DecomposeArgs),
+    /// Retarget hand motion onto a robot hand: a 21-keypoint sequence (.npy/.csv/.json,
+    /// MediaPipe/OpenPose order, metres, any frame), a Rokoko Studio JSON recording or a BVH
+    /// export (centimetres; right hand). Each frame enters the robot hand's frame through its
+    /// wrist frame (keypoints 0, 5, 9) and the config's wrist_to_robot rotation. Writes the
+    /// joint trajectory as .npy (frames x joints), the wrist poses beside it as NAME.wrist.npy
+    /// (frames x 7: x, y, z, qw, qx, qy, qz) and prints per-sequence diagnostics.
+    Retarget(retarget::RetargetArgs),
+    /// Record one episode into a dataset: replay a hand trajectory (a joint trajectory .npy
+    /// from `dexforge retarget`, frames x 24 Adroit joints, with its NAME.wrist.npy when
+    /// present, or a keypoint or glove file, retargeted first) in a task with PID joint
+    /// controllers. The task's base joints follow the wrist's motion since the first frame.
+    /// Appends actions (normalised), proprio, state, success flags and camera frames to a zarr
+    /// dataset.
+    Record(record::RecordArgs),
+    /// Inspect a dataset.
+    Dataset(dataset::DatasetArgs),
+    /// Render every tool task from its three cameras into one image (rows: pan, brush,
+    /// drill, iron; columns: left, right, top).
+    ContactSheet(contact_sheet::ContactSheetArgs),
+}
+
+/// Runs one subcommand.
+pub fn run(command: Command) -> Result<(), CliError> {
+    match command {
+        Command::Validate(a) => model::validate(a),
+        Command::Fmt(a) => model::fmt(a),
+        Command::Tasks => {
+            tasks::run();
+            Ok(())
+        }
+        Command::Scene(a) => scene::run(a),
+        Command::Render(a) => render::run(a),
+        Command::Replay(a) => replay::run(a),
+        Command::Demo(a) => demo::run(a),
+        Command::Bench(a) => bench::run(a),
+        Command::Asset(a) => asset::run(a),
+        Command::Decompose(a) => decompose::run(a),
+        Command::Retarget(a) => retarget::run(a),
+        Command::Record(a) => record::run(a),
+        Command::Dataset(a) => dataset::run(a),
+        Command::ContactSheet(a) => contact_sheet::run(a),
+    }
+}

@@ -1,0 +1,350 @@
+//! `dexforge record`: one episode recorded into a dataset by replaying a hand trajectory with
+//! servo controllers.
+
+use clap::Args;
+use dexforge::envs::{Env, RenderOptions};
+use std::path::{Path, PathBuf};
+
+use super::retarget::{joints_file, read_joints, retarget_file, wrist_file};
+use super::{CliError, s};
+
+/// Arguments of `dexforge record`.
+#[derive(Args)]
+pub struct RecordArgs {
+    /// Task name.
+    pub task: String,
+    /// Joint trajectory (.npy, frames x 24) or keypoints (.npy/.csv/.json).
+    pub input: PathBuf,
+    /// The dataset (created when missing; episodes are appended).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Cameras to record, comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    pub cameras: Vec<String>,
+    /// Image size (square), pixels.
+    #[arg(long, default_value_t = 84)]
+    pub size: usize,
+    /// Reset seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Keep the base (the arm's joints) at its reset pose instead of following the wrist.
+    #[arg(long)]
+    pub hold_base: bool,
+}
+
+/// A hand trajectory to replay: joint targets per frame and, when known, the wrist pose of
+/// each frame (which drives the task's base joints).
+struct Replay {
+    joints: Vec<Vec<f64>>,
+    wrists: Option<Vec<dexforge::retarget::kinematics::Pose>>,
+    /// Where the wrist poses came from, for the summary line.
+    wrist_source: String,
+}
+
+/// Reads the trajectory (or keypoints, retargeted onto `hand`) that `task` is to replay.
+fn read_trajectory(
+    input: &Path,
+    task: &str,
+    hand: dexforge::retarget::kinematics::Kinematics,
+    cfg: &dexforge::retarget::config::Config,
+) -> Result<Replay, CliError> {
+    use dexforge::retarget::{keypoints, wrist};
+    let names: Vec<String> = hand.joints.iter().map(|j| j.name.clone()).collect();
+    if input.extension().is_some_and(|e| e == "npy") {
+        let bytes = std::fs::read(input).map_err(|e| CliError::at(input.display(), e))?;
+        // A 2-D array is a joint trajectory; anything else is read as keypoints below.
+        if let Some((shape, v)) = keypoints::read_npy_shaped(&bytes)
+            .ok()
+            .filter(|(shape, _)| shape.len() == 2)
+        {
+            // The column names `dexforge retarget` wrote beside it must be the task's joints.
+            if let Some(joints) = read_joints(input)? {
+                if joints != names {
+                    return Err(CliError::at(
+                        joints_file(input).display(),
+                        format!(
+                            "the trajectory's joints [{}] are not task '{task}''s hand joints [{}]",
+                            joints.join(", "),
+                            names.join(", ")
+                        ),
+                    ));
+                }
+            }
+            if shape[1] != names.len() {
+                return Err(CliError::at(
+                    input.display(),
+                    format!(
+                        "{} columns, the Adroit hand has {} joints",
+                        shape[1],
+                        names.len()
+                    ),
+                ));
+            }
+            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                return Err(CliError::at(
+                    input.display(),
+                    format!(
+                        "frame {}, joint {} is not finite",
+                        i / shape[1],
+                        names[i % shape[1]]
+                    ),
+                ));
+            }
+            let joints: Vec<Vec<f64>> = v.chunks(shape[1]).map(<[f64]>::to_vec).collect();
+            // The wrist poses `dexforge retarget` wrote beside the trajectory, if any.
+            let wf = wrist_file(input);
+            let wrists = match std::fs::read(&wf) {
+                Err(_) => None,
+                Ok(b) => {
+                    let bad = |m: String| CliError::at(wf.display(), m);
+                    let (shape, rows) = keypoints::read_npy_shaped(&b).map_err(bad)?;
+                    if shape != [joints.len(), 7] {
+                        return Err(bad(format!(
+                            "shape {shape:?}; the trajectory needs ({}, 7)",
+                            joints.len()
+                        )));
+                    }
+                    Some(wrist::poses_from_rows(&rows).map_err(bad)?)
+                }
+            };
+            let wrist_source = match &wrists {
+                Some(_) => wf.display().to_string(),
+                None => format!("none ({} not found)", wf.display()),
+            };
+            return Ok(Replay {
+                joints,
+                wrists,
+                wrist_source,
+            });
+        }
+    }
+    let seq = retarget_file(input, hand, cfg, false)?;
+    Ok(Replay {
+        joints: seq.q,
+        wrists: Some(seq.wrists),
+        wrist_source: format!("the wrist keypoints of {}", input.display()),
+    })
+}
+
+/// A dataset holds one task's episodes: refuses to record `task` into a store of another.
+fn check_dataset_task(out: &Path, task: &str) -> Result<(), CliError> {
+    let Ok(d) = dexforge::datasets::store::Dataset::open_existing(out) else {
+        return Ok(());
+    };
+    match d.attrs().map_err(|e| e.to_string())?["task"].as_str() {
+        Some(t) if t != task => Err(CliError::at(
+            out.display(),
+            format!("records task '{t}', not '{task}'; record into another folder"),
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// How a recording drives the task's base joints.
+struct Base {
+    /// The follower, when the base follows the wrist.
+    follower: Option<dexforge::retarget::wrist::BaseFollower>,
+    /// What the base does, for the summary line.
+    note: String,
+}
+
+impl Base {
+    fn held(note: String) -> Base {
+        Base {
+            follower: None,
+            note,
+        }
+    }
+}
+
+/// Follows the replay's wrist poses with the task's base joints (those above the hand's
+/// `wrist` body that are not hand joints), or says why the base is held.
+fn base_follower(
+    env: &Env,
+    names: &[String],
+    replay: &Replay,
+    hold_base: bool,
+    wrist_to_robot: dexforge::retarget::wrist::Rotation,
+) -> Result<Base, CliError> {
+    use dexforge::retarget::wrist::BaseFollower;
+    if hold_base {
+        return Ok(Base::held("held at the reset pose (--hold-base)".into()));
+    }
+    if replay.wrists.is_none() {
+        return Ok(Base::held(format!(
+            "held at the reset pose; wrist poses: {}",
+            replay.wrist_source
+        )));
+    }
+    let f = BaseFollower::for_scene(
+        env.model(),
+        env.data().qpos(),
+        "wrist",
+        names,
+        wrist_to_robot,
+    )
+    .map_err(s)?;
+    let base = f.joints();
+    if base.is_empty() {
+        return Ok(Base::held(format!(
+            "task '{}' has no base joints; the wrist poses are not used",
+            env.spec().name
+        )));
+    }
+    Ok(Base {
+        follower: Some(f),
+        note: format!(
+            "follows the wrist ({}) with {}",
+            replay.wrist_source,
+            base.join(", ")
+        ),
+    })
+}
+
+/// Records the episode and appends it to the dataset.
+pub fn run(args: RecordArgs) -> Result<(), CliError> {
+    let (task, input, out, cameras, size, seed, hold_base) = (
+        args.task.as_str(),
+        args.input.as_path(),
+        args.out.as_path(),
+        &args.cameras,
+        args.size,
+        args.seed,
+        args.hold_base,
+    );
+    use dexforge::datasets::{Dataset, Dtype, EpisodeBuffer, Feature, Schema, Value};
+    use dexforge::envs::servo::ServoController;
+    use dexforge::mjcf::mujoco_rs::prelude::MjtObjBase as O;
+    use dexforge::retarget::kinematics::Kinematics;
+    let mut env = Env::new(task).map_err(s)?;
+    // The hand as the task simulates it: the tree below its wrist body.
+    let hand = Kinematics::from_mujoco(env.model(), "wrist").map_err(s)?;
+    let names: Vec<String> = hand.joints.iter().map(|j| j.name.clone()).collect();
+    let cfg = dexforge::retarget::config::adroit().map_err(s)?;
+    let replay = read_trajectory(input, task, hand, &cfg)?;
+    // Before the rollout, so that a wrong folder costs nothing.
+    check_dataset_task(out, task)?;
+    env.set_action_noise(0.0).map_err(s)?;
+    env.reset(seed);
+    for cam in cameras {
+        if !env.spec().cameras.contains(&cam.as_str()) {
+            return Err(CliError::at(
+                format!("task '{task}'"),
+                format!(
+                    "has no camera '{cam}'; its cameras: {}",
+                    env.spec().cameras.join(", ")
+                ),
+            ));
+        }
+    }
+    let mut base = base_follower(&env, &names, &replay, hold_base, cfg.wrist_to_robot)?;
+    let base_joints = base
+        .follower
+        .as_ref()
+        .map(|f| f.joints())
+        .unwrap_or_default();
+    // Hand joints take the trajectory's targets, base joints the follower's; the rest hold.
+    let driven: Vec<String> = names.iter().chain(&base_joints).cloned().collect();
+    let mut servo = ServoController::new(&env, &driven);
+    let dt = servo.dt();
+    let model = env.model();
+    let nu = model.ffi().nu as usize;
+    // The recording's features, declared once: every frame is checked against them.
+    let actuators: Vec<String> = (0..nu)
+        .map(|a| {
+            model
+                .id_to_name(O::mjOBJ_ACTUATOR, a)
+                .unwrap_or("")
+                .to_string()
+        })
+        .collect();
+    let (nq, nv) = (env.data().qpos().len(), env.data().qvel().len());
+    let mut features = vec![
+        Feature::new("action", Dtype::Float64, &[nu]).with_names(actuators),
+        Feature::new("proprio", Dtype::Float64, &[env.proprio().len()]),
+        Feature::new("state", Dtype::Float64, &[nq + nv]),
+        Feature::new("goal_achieved", Dtype::Float64, &[]),
+        Feature::new("success", Dtype::Float64, &[]),
+    ];
+    for cam in cameras {
+        features.push(Feature::new(
+            &format!("img_{cam}"),
+            Dtype::Uint8,
+            &[size, size, 3],
+        ));
+    }
+    let schema = Schema::new(features).map_err(s)?;
+    let mut episode = EpisodeBuffer::new(&schema);
+    let mut last = None;
+    let (mut base_err_mm, mut base_err_deg) = (0.0f64, 0.0f64);
+    for (t, frame) in replay.joints.iter().enumerate() {
+        let base_q = match (&mut base.follower, &replay.wrists) {
+            (Some(f), Some(w)) => {
+                let b = f.follow(&w[t]);
+                base_err_mm = base_err_mm.max(1e3 * b.position_error);
+                base_err_deg = base_err_deg.max(b.rotation_error.to_degrees());
+                b.q
+            }
+            _ => vec![],
+        };
+        let (q, qd) = (env.data().qpos().to_vec(), env.data().qvel().to_vec());
+        let targets: Vec<f64> = frame.iter().chain(&base_q).copied().collect();
+        let action = servo.action(&env, &targets);
+        let proprio = env.proprio().to_vec();
+        let step = env.step(&action).map_err(s)?;
+        let state = [q, qd].concat();
+        let flags = [
+            step.info.goal_achieved as u8 as f64,
+            step.info.success as u8 as f64,
+        ];
+        let mut images = Vec::new();
+        for cam in cameras {
+            let img = env
+                .render(cam, size, size, RenderOptions::default())
+                .map_err(s)?;
+            images.push((format!("img_{cam}"), img.rgb));
+        }
+        let mut values = vec![
+            ("action", Value::F64(&action)),
+            ("proprio", Value::F64(&proprio)),
+            ("state", Value::F64(&state)),
+            ("goal_achieved", Value::F64(&flags[..1])),
+            ("success", Value::F64(&flags[1..])),
+        ];
+        values.extend(images.iter().map(|(k, v)| (k.as_str(), Value::U8(v))));
+        episode.add_frame(&values).map_err(s)?;
+        let stop = step.info.terminated;
+        last = Some(step.info);
+        if stop {
+            break;
+        }
+    }
+    let mut d = Dataset::open(out).map_err(s)?;
+    let mut attrs = d.attrs().map_err(s)?;
+    if attrs["task"].is_null() {
+        attrs["task"] = task.into();
+        attrs["fps"] = (1.0 / dt).into();
+        attrs["robot"] = "adroit".into();
+        d.set_attrs(&attrs).map_err(s)?;
+    }
+    d.append(&episode).map_err(s)?;
+    let info = last.ok_or("the trajectory has no frames")?;
+    println!(
+        "{}: episode {} of {} steps (goal on {}, success {}), dataset now {} steps",
+        out.display(),
+        d.episodes(),
+        info.steps,
+        info.goal_steps,
+        info.success,
+        d.len()
+    );
+    if base.follower.is_some() {
+        println!(
+            "base: {}; worst fit {base_err_mm:.1} mm, {base_err_deg:.2} deg (joint limits and missing degrees of freedom)",
+            base.note
+        );
+    } else {
+        println!("base: {}", base.note);
+    }
+    Ok(())
+}

@@ -1,0 +1,156 @@
+//! `dexforge retarget`: hand motion retargeted onto a robot hand, written as a joint
+//! trajectory with its wrist poses and joint names beside it.
+
+use clap::Args;
+use std::path::{Path, PathBuf};
+
+use super::{CliError, s};
+
+/// Arguments of `dexforge retarget`.
+#[derive(Args)]
+pub struct RetargetArgs {
+    /// The keypoint file.
+    pub input: PathBuf,
+    /// `adroit`, or a robot description: PATH.urdf or PATH.xml (MJCF).
+    #[arg(long, default_value = "adroit")]
+    pub hand: String,
+    /// Retargeting config in dex-retargeting's YAML schema (default for adroit: the
+    /// shipped one).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output trajectory (.npy).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The keypoints are in MANO joint order (reordered to OpenPose order on reading).
+    #[arg(long)]
+    pub mano: bool,
+}
+
+/// Retargets the input and writes the trajectory files.
+pub fn run(args: RetargetArgs) -> Result<(), CliError> {
+    let (input, hand, config, out, mano) = (
+        args.input.as_path(),
+        args.hand.as_str(),
+        args.config.as_deref(),
+        args.out.as_path(),
+        args.mano,
+    );
+    use dexforge::retarget::{keypoints, wrist};
+    let (kin, config) = dexforge::retarget::hand::load_hand(hand, config).map_err(s)?;
+    let dof = kin.dof();
+    let names: Vec<String> = kin.joints.iter().map(|j| j.name.clone()).collect();
+    let seq = retarget_file(input, kin, &config, mano)?;
+    let frames = seq.q.len();
+    let traj: Vec<f64> = seq.q.concat();
+    std::fs::write(out, keypoints::npy_f64(&traj, &[frames, dof]))
+        .map_err(|e| CliError::at(out.display(), e))?;
+    let wrist_out = wrist_file(out);
+    std::fs::write(
+        &wrist_out,
+        keypoints::npy_f64(&wrist::pose_rows(&seq.wrists), &[frames, 7]),
+    )
+    .map_err(|e| CliError::at(wrist_out.display(), e))?;
+    let joints_out = joints_file(out);
+    let list = serde_json::to_string(&names).map_err(|e| CliError::at(joints_out.display(), e))?;
+    std::fs::write(&joints_out, list).map_err(|e| CliError::at(joints_out.display(), e))?;
+    let mut times = seq.ms.clone();
+    let (ms_mean, ms_p95) = mean_p95(&mut times);
+    let loss_mean = seq.reports.iter().map(|r| r.loss).sum::<f64>() / frames as f64;
+    let worst = seq
+        .reports
+        .iter()
+        .flat_map(|r| r.vector_error_mm.iter().copied())
+        .fold(0.0f64, f64::max);
+    let limits: usize = seq.reports.iter().map(|r| r.at_limits.len()).sum();
+    println!(
+        "wrote {} ({} frames x {dof} joints: {})",
+        out.display(),
+        frames,
+        names.join(",")
+    );
+    println!(
+        "wrote {} (the trajectory's column names)",
+        joints_out.display()
+    );
+    let (travel, turn) = seq.wrist_travel();
+    println!(
+        "wrote {} (wrist pose per frame: x, y, z, qw, qx, qy, qz in the input's frame; it moved up to {:.3} m and {:.1} deg from the first frame)",
+        wrist_out.display(),
+        travel,
+        turn.to_degrees()
+    );
+    println!(
+        "loss mean {:.3e}, max vector error {:.1} mm, joints at a limit {:.1} per frame, {:.3} ms per frame (p95 {:.3})",
+        loss_mean,
+        worst,
+        limits as f64 / frames as f64,
+        ms_mean,
+        ms_p95
+    );
+    Ok(())
+}
+
+/// Mean and 95th percentile of per-frame times (sorts them).
+pub(crate) fn mean_p95(times: &mut [f64]) -> (f64, f64) {
+    let mean = times.iter().sum::<f64>() / times.len().max(1) as f64;
+    times.sort_by(f64::total_cmp);
+    let p95 = times
+        .get((times.len() * 95 / 100).min(times.len().saturating_sub(1)))
+        .copied()
+        .unwrap_or(0.0);
+    (mean, p95)
+}
+
+/// Reads a keypoint or glove file (a right hand; BVH in centimetres) and retargets it onto
+/// `kin` with `config` (only its target joints move), through the wrist transform; `mano`:
+/// the keypoints are in MANO order.
+pub(crate) fn retarget_file(
+    input: &Path,
+    mut kin: dexforge::retarget::kinematics::Kinematics,
+    config: &dexforge::retarget::config::Config,
+    mano: bool,
+) -> Result<dexforge::retarget::vector::Sequence, CliError> {
+    use dexforge::retarget::{glove, vector::VectorRetargeter};
+    if let Some(names) = &config.target_joints {
+        kin.freeze_except(names).map_err(s)?;
+    }
+    let mut frames = glove::read_any(input, glove::Side::Right, 0.01)?;
+    if mano {
+        frames = frames
+            .iter()
+            .map(dexforge::retarget::mano_to_openpose)
+            .collect();
+    }
+    VectorRetargeter::new(kin, config.vector.clone())
+        .map_err(s)?
+        .retarget_sequence(&frames, &config.wrist_to_robot)
+        .map_err(|e| CliError::at(input.display(), e))
+}
+
+/// Where `dexforge retarget` writes the wrist poses of trajectory `out`: `NAME.wrist.npy`
+/// next to `NAME.npy`.
+pub(crate) fn wrist_file(out: &Path) -> PathBuf {
+    out.with_extension("wrist.npy")
+}
+
+/// Where `dexforge retarget` writes the joint names of trajectory `out` (a JSON list, one
+/// name per column): `NAME.joints.json` next to `NAME.npy`.
+pub(crate) fn joints_file(out: &Path) -> PathBuf {
+    out.with_extension("joints.json")
+}
+
+/// The joint names written beside trajectory `traj`, or `None` when there is no such file.
+pub(crate) fn read_joints(traj: &Path) -> Result<Option<Vec<String>>, CliError> {
+    let file = joints_file(traj);
+    let text = match std::fs::read_to_string(&file) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(CliError::at(file.display(), e)),
+    };
+    serde_json::from_str(&text).map(Some).map_err(|e| {
+        CliError::at(
+            file.display(),
+            format!("expected a JSON list of joint names: {e}"),
+        )
+    })
+}
