@@ -226,59 +226,36 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// Replays `demo` and appends it to the dataset at `store`: actions, observations, goal flags
-/// and top-camera frames. Returns the number of steps written.
+/// Replays `demo` and appends it to the dataset at `store`, with its features declared once:
+/// actions, observations, goal flags and top-camera frames. Returns the dataset's step count.
 fn record(
     env: &mut Env,
     demo: &Demo,
     store: &std::path::Path,
 ) -> Result<usize, Box<dyn std::error::Error>> {
-    use dexforge::retarget::dataset::{Column, Dataset};
-    env.set_state(&demo.init_state)?;
-    let (mut act, mut obs, mut goal, mut img) = (vec![], vec![], vec![], vec![]);
-    for a in &demo.actions {
-        obs.extend_from_slice(env.observation());
-        let s = env.step(a)?;
-        act.extend_from_slice(a);
-        goal.push(s.info.goal_achieved as u8 as f64);
-        img.extend(env.render("top", 32, 32, RenderOptions::default())?.rgb);
-    }
+    use dexforge::datasets::{Dataset, Dtype, EpisodeBuffer, Feature, Schema, Value};
     let spec = env.spec();
-    let columns = [
-        (
-            "action",
-            Column::F64 {
-                tail: vec![spec.action_dim],
-                data: act,
-            },
-        ),
-        (
-            "obs",
-            Column::F64 {
-                tail: vec![spec.obs_dim],
-                data: obs,
-            },
-        ),
-        (
-            "goal_achieved",
-            Column::F64 {
-                tail: vec![],
-                data: goal,
-            },
-        ),
-        (
-            "img_top",
-            Column::U8 {
-                tail: vec![32, 32, 3],
-                data: img,
-            },
-        ),
-    ]
-    .into_iter()
-    .map(|(k, c)| (k.to_string(), c))
-    .collect();
+    let schema = Schema::new([
+        Feature::new("action", Dtype::Float64, &[spec.action_dim]),
+        Feature::new("obs", Dtype::Float64, &[spec.obs_dim]),
+        Feature::new("goal_achieved", Dtype::Float64, &[]),
+        Feature::new("img_top", Dtype::Uint8, &[32, 32, 3]),
+    ])?;
+    let mut episode = EpisodeBuffer::new(&schema);
+    env.set_state(&demo.init_state)?;
+    for a in &demo.actions {
+        let obs = env.observation().to_vec();
+        let goal = env.step(a)?.info.goal_achieved as u8 as f64;
+        let img = env.render("top", 32, 32, RenderOptions::default())?;
+        episode.add_frame(&[
+            ("action", Value::F64(a)),
+            ("obs", Value::F64(&obs)),
+            ("goal_achieved", Value::F64(&[goal])),
+            ("img_top", Value::U8(&img.rgb)),
+        ])?;
+    }
     let mut d = Dataset::open(store)?;
     d.set_attrs(&serde_json::json!({"task": spec.name, "fps": 1.0 / env.dt()}))?;
-    d.append_episode(&columns)?;
+    d.append(&episode)?;
     Ok(d.len())
 }

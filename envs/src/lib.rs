@@ -33,6 +33,7 @@ pub mod replay;
 pub mod rng;
 pub mod rotation;
 mod scene;
+pub mod servo;
 pub mod task;
 pub mod tools;
 

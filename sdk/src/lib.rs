@@ -2,7 +2,8 @@
 //!
 //! This facade re-exports the workspace crates under short names:
 //! [`mjcf`] (typed MJCF), [`assets`] (asset locations), [`envs`] (tasks),
-//! [`retarget`] (hand-keypoint conventions and retargeting), [`demos`] (expert demonstrations).
+//! [`retarget`] (hand-keypoint conventions and retargeting), [`datasets`] (demonstration
+//! datasets and their LeRobot export), [`demos`] (expert demonstrations).
 //!
 //! ```
 //! let door = dexforge::envs::reference::scene_path("door").unwrap();
@@ -11,6 +12,7 @@
 //! ```
 
 pub use dexforge_assets as assets;
+pub use dexforge_datasets as datasets;
 pub use dexforge_demos as demos;
 pub use dexforge_envs as envs;
 pub use dexforge_mjcf as mjcf;
