@@ -45,7 +45,7 @@ fn resets_follow_the_reference_randomisation_and_the_seed() {
     let q = pen.get_state().scene["desired_orien"].clone();
     let norm: f64 = q.iter().map(|x| x * x).sum::<f64>().sqrt();
     assert!((norm - 1.0).abs() < 1e-12);
-    let e = dexforge_envs::rotation::quat_to_euler([q[0], q[1], q[2], q[3]]);
+    let e = dexforge_envs::math::quat_to_euler([q[0], q[1], q[2], q[3]]);
     assert!(
         e[0].abs() <= 1.0 && e[1].abs() <= 1.0 && e[2].abs() < 1e-12,
         "{e:?}"

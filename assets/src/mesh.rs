@@ -1,6 +1,7 @@
 //! Triangle meshes: convex solid primitives, rigid transforms, binary STL and OBJ output,
 //! validity checks, and mass properties (through parry3d) at a given density.
 
+use dexforge_mjcf::math::{Mat3, Vec3};
 use parry3d_f64::mass_properties::MassProperties;
 use parry3d_f64::math::Vector;
 use std::collections::HashMap;
@@ -30,20 +31,6 @@ pub enum MeshDefect {
     /// A face index refers to a missing vertex.
     #[error("triangle {0} refers to vertex {1}, but there are {2} vertices")]
     BadIndex(usize, u32, usize),
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 impl Mesh {
@@ -168,15 +155,13 @@ impl Mesh {
         )
     }
 
-    /// The mesh moved by rotation `rot` (row-major) then translation `t`.
-    pub fn transformed(&self, rot: [[f64; 3]; 3], t: [f64; 3]) -> Mesh {
+    /// The mesh moved by rotation `rot` then translation `t`.
+    pub fn transformed(&self, rot: &Mat3, t: [f64; 3]) -> Mesh {
+        let t = Vec3::from(t);
         let vertices = self
             .vertices
             .iter()
-            .map(|v| {
-                let r = [dot(rot[0], *v), dot(rot[1], *v), dot(rot[2], *v)];
-                [r[0] + t[0], r[1] + t[1], r[2] + t[2]]
-            })
+            .map(|v| (rot * Vec3::from(*v) + t).into())
             .collect();
         Mesh {
             vertices,
@@ -186,7 +171,7 @@ impl Mesh {
 
     /// The mesh translated by `t`.
     pub fn translated(&self, t: [f64; 3]) -> Mesh {
-        self.transformed(IDENTITY, t)
+        self.transformed(&Mat3::identity(), t)
     }
 
     /// Signed enclosed volume (positive for outward normals).
@@ -194,8 +179,8 @@ impl Mesh {
         self.faces
             .iter()
             .map(|f| {
-                let [a, b, c] = f.map(|i| self.vertices[i as usize]);
-                dot(a, cross(b, c)) / 6.0
+                let [a, b, c] = f.map(|i| Vec3::from(self.vertices[i as usize]));
+                a.dot(&b.cross(&c)) / 6.0
             })
             .sum()
     }
@@ -222,8 +207,8 @@ impl Mesh {
             if let Some(&i) = f.iter().find(|&&i| i as usize >= n) {
                 return Err(MeshDefect::BadIndex(t, i, n));
             }
-            let [a, b, c] = f.map(|i| self.vertices[i as usize]);
-            let area = 0.5 * dot(cross(sub(b, a), sub(c, a)), cross(sub(b, a), sub(c, a))).sqrt();
+            let [a, b, c] = f.map(|i| Vec3::from(self.vertices[i as usize]));
+            let area = 0.5 * (b - a).cross(&(c - a)).norm();
             if area < 1e-12 {
                 return Err(MeshDefect::Degenerate(t, area));
             }
@@ -262,8 +247,8 @@ impl Mesh {
         out.extend_from_slice(&(self.faces.len() as u32).to_le_bytes());
         for f in &self.faces {
             let [a, b, c] = f.map(|i| self.vertices[i as usize]);
-            let nrm = cross(sub(b, a), sub(c, a));
-            let len = dot(nrm, nrm).sqrt().max(1e-300);
+            let nrm = (Vec3::from(b) - Vec3::from(a)).cross(&(Vec3::from(c) - Vec3::from(a)));
+            let len = nrm.norm().max(1e-300);
             for x in nrm.iter().map(|x| x / len).chain(a).chain(b).chain(c) {
                 out.extend_from_slice(&(x as f32).to_le_bytes());
             }
@@ -327,27 +312,6 @@ impl Mesh {
     }
 }
 
-/// The identity rotation.
-pub const IDENTITY: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-
-/// Rotation about z by `a` radians.
-pub fn rot_z(a: f64) -> [[f64; 3]; 3] {
-    let (s, c) = a.sin_cos();
-    [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
-}
-
-/// Rotation about y by `a` radians.
-pub fn rot_y(a: f64) -> [[f64; 3]; 3] {
-    let (s, c) = a.sin_cos();
-    [[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]
-}
-
-/// Rotation about x by `a` radians.
-pub fn rot_x(a: f64) -> [[f64; 3]; 3] {
-    let (s, c) = a.sin_cos();
-    [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]
-}
-
 /// A counter-clockwise regular polygon of `n` corners on a circle of radius `r`.
 pub fn circle(r: f64, n: usize) -> Vec<[f64; 2]> {
     (0..n)
@@ -383,7 +347,9 @@ mod tests {
             "{} vs {exact}",
             cap.volume()
         );
-        b.transformed(rot_x(0.3), [1.0, 2.0, 3.0]).check().unwrap();
+        b.transformed(&dexforge_mjcf::math::rot_x(0.3), [1.0, 2.0, 3.0])
+            .check()
+            .unwrap();
     }
 
     #[test]

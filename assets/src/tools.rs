@@ -12,10 +12,10 @@
 //! assert!(mass > 1.0 && inertia.iter().all(|i| *i > 0.0));
 //! ```
 
-use crate::mesh::{IDENTITY, Mesh, MeshDefect, rot_y, rot_z};
+use crate::mesh::{Mesh, MeshDefect};
+use dexforge_mjcf::math::{Mat3, Vec3, mat_to_quat, rot_y, rot_z};
 use dexforge_mjcf::{
     Body, Freejoint, Geom, Inertial, Material as MjMaterial, Mesh as MjMesh, Mjcf, Site,
-    mat_to_quat,
 };
 use std::f64::consts::{FRAC_PI_2, TAU};
 
@@ -118,8 +118,8 @@ pub struct Part {
     pub shape: Shape,
     /// Centre of a primitive shape, in asset coordinates.
     pub pos: [f64; 3],
-    /// Orientation of a primitive shape (row-major rotation).
-    pub rot: [[f64; 3]; 3],
+    /// Orientation of a primitive shape.
+    pub rot: Mat3,
 }
 
 /// A generated asset.
@@ -327,13 +327,13 @@ impl Asset {
                         .add(MjMesh::file(&geom_name, &file).scale([1.0; 3]));
                     Geom::mesh(&geom_name)
                 }
-                Shape::Box(half) => Geom::cuboid(half).pos(p.pos).quat(mat_to_quat(p.rot)),
-                Shape::Cylinder(r, half) => {
-                    Geom::cylinder(r, half).pos(p.pos).quat(mat_to_quat(p.rot))
-                }
-                Shape::Capsule(r, half) => {
-                    Geom::capsule(r, half).pos(p.pos).quat(mat_to_quat(p.rot))
-                }
+                Shape::Box(half) => Geom::cuboid(half),
+                Shape::Cylinder(r, half) => Geom::cylinder(r, half),
+                Shape::Capsule(r, half) => Geom::capsule(r, half),
+            };
+            let geom = match p.shape {
+                Shape::Mesh => geom,
+                _ => geom.pos(p.pos).quat(mat_to_quat(&p.rot)),
             };
             let geom = geom.name(&geom_name).material(&mat).condim(3);
             body = body.add(match self.solref {
@@ -386,19 +386,13 @@ fn part(name: &str, mesh: Mesh, material: Material) -> Part {
         material,
         shape: Shape::Mesh,
         pos: [0.0; 3],
-        rot: IDENTITY,
+        rot: Mat3::identity(),
     }
 }
 
 /// A box part with half sizes `half` centred at `pos`, rotated by `rot`.
-fn boxed(
-    name: &str,
-    half: [f64; 3],
-    pos: [f64; 3],
-    rot: [[f64; 3]; 3],
-    material: Material,
-) -> Part {
-    let mesh = Mesh::cuboid(half).transformed(rot, pos);
+fn boxed(name: &str, half: [f64; 3], pos: [f64; 3], rot: Mat3, material: Material) -> Part {
+    let mesh = Mesh::cuboid(half).transformed(&rot, pos);
     Part {
         name: name.into(),
         mesh,
@@ -411,61 +405,45 @@ fn boxed(
 
 /// An axis-aligned box part.
 fn block(name: &str, half: [f64; 3], pos: [f64; 3], material: Material) -> Part {
-    boxed(name, half, pos, IDENTITY, material)
+    boxed(name, half, pos, Mat3::identity(), material)
+}
+
+/// A part whose round `shape` (cylinder or capsule, with `mesh` along z from 0 to `length`)
+/// runs from `pos` along the rotated z axis for `length`.
+#[allow(clippy::too_many_arguments)]
+fn axial(
+    name: &str,
+    shape: fn(f64, f64) -> Shape,
+    mesh: Mesh,
+    r: f64,
+    length: f64,
+    pos: [f64; 3],
+    rot: Mat3,
+    material: Material,
+) -> Part {
+    let centre = Vec3::from(pos) + rot.column(2) * length / 2.0;
+    Part {
+        name: name.into(),
+        mesh: mesh.transformed(&rot, pos),
+        material,
+        shape: shape(r, length / 2.0),
+        pos: centre.into(),
+        rot,
+    }
 }
 
 /// A cylinder part of radius `r` whose axis runs from `pos` (the base centre) along the
 /// rotated z axis for `length`.
-fn cyl(
-    name: &str,
-    r: f64,
-    length: f64,
-    pos: [f64; 3],
-    rot: [[f64; 3]; 3],
-    material: Material,
-) -> Part {
-    let mesh = Mesh::cylinder(r, 0.0, length, SEG).transformed(rot, pos);
-    let axis = [rot[0][2], rot[1][2], rot[2][2]];
-    let centre = [
-        pos[0] + axis[0] * length / 2.0,
-        pos[1] + axis[1] * length / 2.0,
-        pos[2] + axis[2] * length / 2.0,
-    ];
-    Part {
-        name: name.into(),
-        mesh,
-        material,
-        shape: Shape::Cylinder(r, length / 2.0),
-        pos: centre,
-        rot,
-    }
+fn cyl(name: &str, r: f64, length: f64, pos: [f64; 3], rot: Mat3, material: Material) -> Part {
+    let mesh = Mesh::cylinder(r, 0.0, length, SEG);
+    axial(name, Shape::Cylinder, mesh, r, length, pos, rot, material)
 }
 
 /// A capsule part of radius `r` whose cylinder runs from `pos` along the rotated z axis for
 /// `length` (the rounded ends extend `r` beyond).
-fn capsule(
-    name: &str,
-    r: f64,
-    length: f64,
-    pos: [f64; 3],
-    rot: [[f64; 3]; 3],
-    material: Material,
-) -> Part {
-    let mesh = Mesh::capsule(r, 0.0, length, SEG).transformed(rot, pos);
-    let axis = [rot[0][2], rot[1][2], rot[2][2]];
-    let centre = [
-        pos[0] + axis[0] * length / 2.0,
-        pos[1] + axis[1] * length / 2.0,
-        pos[2] + axis[2] * length / 2.0,
-    ];
-    Part {
-        name: name.into(),
-        mesh,
-        material,
-        shape: Shape::Capsule(r, length / 2.0),
-        pos: centre,
-        rot,
-    }
+fn capsule(name: &str, r: f64, length: f64, pos: [f64; 3], rot: Mat3, material: Material) -> Part {
+    let mesh = Mesh::capsule(r, 0.0, length, SEG);
+    axial(name, Shape::Capsule, mesh, r, length, pos, rot, material)
 }
 
 /// A ring (hollow cylinder wall) as `k` boxes around the axis, each as wide as the wall and
@@ -502,7 +480,7 @@ const SEG: usize = 24;
 fn pan(p: &P) -> Asset {
     let (r, depth, wall) = (p.get("radius"), p.get("depth"), p.get("wall"));
     let (len, hr) = (p.get("handle_length"), p.get("handle_thickness"));
-    let mut parts = vec![cyl("bottom", r, wall, [0.0; 3], IDENTITY, STEEL)];
+    let mut parts = vec![cyl("bottom", r, wall, [0.0; 3], Mat3::identity(), STEEL)];
     parts.extend(ring("wall", r - wall, r, wall, depth, 16, STEEL));
     let hz = depth - hr;
     parts.push(block(
@@ -527,7 +505,7 @@ fn stove(p: &P) -> Asset {
     let (half, h, pr) = (p.get("half_width"), p.get("height"), p.get("plate_radius"));
     let parts = vec![
         block("body", [half, half, h / 2.0], [0.0, 0.0, h / 2.0], HOUSING),
-        cyl("plate", pr, 0.004, [0.0, 0.0, h], IDENTITY, GLASS),
+        cyl("plate", pr, 0.004, [0.0, 0.0, h], Mat3::identity(), GLASS),
     ];
     asset(
         "stove",
@@ -540,7 +518,7 @@ fn stove(p: &P) -> Asset {
 
 fn cup(p: &P) -> Asset {
     let (r, h, wall) = (p.get("radius"), p.get("height"), p.get("wall"));
-    let mut parts = vec![cyl("bottom", r, wall, [0.0; 3], IDENTITY, CERAMIC)];
+    let mut parts = vec![cyl("bottom", r, wall, [0.0; 3], Mat3::identity(), CERAMIC)];
     parts.extend(ring("wall", r - wall, r, wall, h, 8, CERAMIC));
     asset("cup", p, true, parts, vec![("cup_mouth", [0.0, 0.0, h])])
 }
@@ -551,8 +529,22 @@ fn brush(p: &P) -> Asset {
     let (bw, bt) = (p.get("bristle_width"), p.get("bristle_thickness"));
     let parts = vec![
         // Capsules: MuJoCo collides them analytically, which keeps a light, thin tool stable.
-        capsule("handle", r, len - 2.0 * r, [0.0, 0.0, r], IDENTITY, WOOD),
-        capsule("ferrule", r * 1.3, fl, [0.0, 0.0, len], IDENTITY, ALUMINIUM),
+        capsule(
+            "handle",
+            r,
+            len - 2.0 * r,
+            [0.0, 0.0, r],
+            Mat3::identity(),
+            WOOD,
+        ),
+        capsule(
+            "ferrule",
+            r * 1.3,
+            fl,
+            [0.0, 0.0, len],
+            Mat3::identity(),
+            ALUMINIUM,
+        ),
         block(
             "tip",
             [bw / 2.0, bt / 2.0, bl / 2.0],
@@ -650,7 +642,8 @@ fn drill(p: &P) -> Asset {
         ),
         part(
             "chuck",
-            Mesh::frustum(0.02, 0.014, 0.0, 0.04, 16).transformed(along_x, [l - 0.06, 0.0, body_z]),
+            Mesh::frustum(0.02, 0.014, 0.0, 0.04, 16)
+                .transformed(&along_x, [l - 0.06, 0.0, body_z]),
             ALUMINIUM,
         ),
         cyl("bit", 0.003, bit, [l - 0.02, 0.0, body_z], along_x, STEEL),
@@ -925,11 +918,11 @@ mod tests {
             }
             // Primitive poses survive the quaternion conversion.
             for p in a.parts.iter().filter(|p| p.shape != Shape::Mesh) {
-                let q = mat_to_quat(p.rot);
-                let back = dexforge_mjcf::quat_to_mat(q);
+                let q = mat_to_quat(&p.rot);
+                let back = dexforge_mjcf::math::quat_to_mat(q);
                 for r in 0..3 {
                     for c in 0..3 {
-                        assert!((back[r][c] - p.rot[r][c]).abs() < 1e-12);
+                        assert!((back[(r, c)] - p.rot[(r, c)]).abs() < 1e-12);
                     }
                 }
             }

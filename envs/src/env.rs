@@ -272,34 +272,28 @@ impl Env {
             ));
         }
         let nv = self.slot.data.qvel().len();
-        let lambda2 = 1e-4;
+        let dls = crate::math::DampedLeastSquares {
+            lambda: 0.01,
+            max_step: Some(0.05),
+        };
         let mut err = f64::MAX;
         for _ in 0..300 {
             self.slot.forward(&self.shared, &mut self.physics);
-            let p = self.slot.data.site_xpos()[site];
-            let e = [target[0] - p[0], target[1] - p[1], target[2] - p[2]];
-            err = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+            let e = crate::math::Vec3::from(target)
+                - crate::math::Vec3::from(self.slot.data.site_xpos()[site]);
+            err = e.norm();
             if err < 1e-5 {
                 break;
             }
             let (jacp, _) = self.slot.data.jac_site(true, false, site);
-            // J is 3 x k over the chosen dofs; dq = J^T (J J^T + lambda^2 I)^-1 e.
-            let col = |r: usize, d: usize| jacp[r * nv + d];
-            let mut a = [[0.0; 3]; 3];
-            for (r, row) in a.iter_mut().enumerate() {
-                for (c, x) in row.iter_mut().enumerate() {
-                    *x = dofs
-                        .iter()
-                        .map(|&(_, d, _)| col(r, d) * col(c, d))
-                        .sum::<f64>();
-                }
-                row[r] += lambda2;
-            }
-            let y = solve3(a, e);
+            // MuJoCo's Jacobian is 3 x nv, row-major; keep the chosen dofs' columns.
+            let j = crate::math::MatX::from_fn(3, dofs.len(), |r, c| jacp[r * nv + dofs[c].1]);
+            let Some(dq) = dls.step(&j, &crate::math::VecX::from_column_slice(e.as_slice())) else {
+                break;
+            };
             let q = self.slot.data.qpos_mut();
-            for &(qa, d, range) in &dofs {
-                let dq: f64 = (0..3).map(|r| col(r, d) * y[r]).sum();
-                q[qa] = (q[qa] + dq.clamp(-0.05, 0.05)).clamp(range[0], range[1]);
+            for (&(qa, _, range), dq) in dofs.iter().zip(dq.iter()) {
+                q[qa] = (q[qa] + dq).clamp(range[0], range[1]);
             }
         }
         self.slot.data.qvel_mut().iter_mut().for_each(|v| *v = 0.0);
@@ -327,23 +321,6 @@ impl Env {
         let r = self.renderer.as_mut().expect("created above");
         r.render(&mut self.slot.data, cam)
     }
-}
-
-/// Solves a symmetric positive definite 3x3 system by Cramer's rule.
-fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> [f64; 3] {
-    let det = |m: [[f64; 3]; 3]| {
-        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
-    };
-    let d = det(a);
-    std::array::from_fn(|k| {
-        let mut m = a;
-        for r in 0..3 {
-            m[r][k] = b[r];
-        }
-        det(m) / d
-    })
 }
 
 /// The noise stream's seed for an episode seed (a stream separate from the reset's).

@@ -27,7 +27,6 @@ pub mod reference;
 pub mod render;
 pub mod replay;
 pub mod rng;
-pub mod rotation;
 mod scene;
 mod sim;
 pub mod task;
@@ -38,6 +37,9 @@ pub use env::{Env, EnvState, Step};
 pub use render::{Image, Quality, RenderOptions};
 pub use sim::StepInfo;
 pub use task::{Condition, TaskSpec};
+
+/// Re-export of dexforge's math vocabulary (rotation conversions, poses, solves).
+pub use dexforge_mjcf::math;
 
 use dexforge_mjcf::Mjcf;
 use std::sync::Arc;
@@ -168,9 +170,4 @@ pub(crate) fn shared(name: &str) -> Result<sim::Shared, EnvError> {
         _ => Box::new(tools::iron::Iron::bind(&model)?),
     };
     sim::Shared::new(task, model)
-}
-
-/// Euclidean distance.
-pub(crate) fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }

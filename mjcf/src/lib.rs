@@ -26,7 +26,6 @@ mod element;
 mod error;
 mod model;
 mod parse;
-mod rotation;
 pub mod schema;
 mod value;
 mod write;
@@ -35,7 +34,6 @@ pub use builder::*;
 pub use element::{Element, Orientation};
 pub use error::{Error, Location, Origin, Result};
 pub use model::Mjcf;
-pub use rotation::{mat_to_quat, quat_to_mat};
 pub use schema::{AttrType, Kind, Namespace};
 pub use value::{Value, fmt_real};
 
@@ -91,3 +89,7 @@ impl std::fmt::Display for ModelSummary {
 
 /// Re-export of the MuJoCo bindings, so users reach the same types.
 pub use mujoco_rs;
+
+/// Re-export of dexforge's math vocabulary (vectors, rotations, poses, solves), the types
+/// orientations and MuJoCo's arrays convert to.
+pub use dexforge_math as math;

@@ -123,7 +123,9 @@ pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
             "human keypoint index {bad} is out of range (0-20)"
         )));
     }
-    let wrist_to_robot = r.wrist_to_robot.unwrap_or(crate::wrist::IDENTITY);
+    let wrist_to_robot = r.wrist_to_robot.map_or(crate::wrist::IDENTITY, |m| {
+        dexforge_mjcf::math::mat3_from_rows(&m)
+    });
     crate::wrist::check_rotation(&wrist_to_robot)
         .map_err(|m| err(format!("wrist_to_robot is not a rotation: {m}")))?;
     let dir = path.parent().unwrap_or(Path::new("."));
@@ -182,7 +184,10 @@ mod tests {
         .to_string();
         assert!(e.contains("two rows of 10"), "{e}");
         // dexforge's own key: Adroit's palm normal is -y; a mirror is refused.
-        assert_eq!(c.wrist_to_robot[1], [-1.0, 0.0, 0.0]);
+        assert_eq!(
+            dexforge_mjcf::math::mat3_to_rows(&c.wrist_to_robot)[1],
+            [-1.0, 0.0, 0.0]
+        );
         let e = parse(
             &ADROIT.replace("[-1, 0, 0]", "[1, 0, 0]"),
             Path::new("a.yml"),

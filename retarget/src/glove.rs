@@ -19,6 +19,8 @@
 //! and base motion.
 
 use crate::keypoints::Frame;
+use crate::kinematics::Pose;
+use dexforge_mjcf::math::{Mat3, rot_axis};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -308,11 +310,11 @@ pub fn read_bvh(path: &Path, side: Side, scale: f64) -> Result<Vec<Frame>, Glove
     let mut frames = Vec::with_capacity(nframes);
     for t in 0..nframes {
         let row = &values[t * nchan..(t + 1) * nchan];
-        let mut world: Vec<([[f64; 3]; 3], [f64; 3])> = Vec::with_capacity(joints.len());
+        let mut world: Vec<Pose> = Vec::with_capacity(joints.len());
         let mut k = 0;
         for j in &joints {
             let mut pos = j.offset;
-            let mut rot = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+            let mut rot = Mat3::identity();
             for c in &j.channels {
                 let v: f64 = row[k].parse().map_err(|_| {
                     err(format!(
@@ -336,29 +338,28 @@ pub fn read_bvh(path: &Path, side: Side, scale: f64) -> Result<Vec<Frame>, Glove
                             .iter()
                             .position(|a| a == c)
                             .expect("matched");
-                        rot = matmul(rot, axis_rot(axis, v.to_radians()));
+                        rot *= rot_axis(axis, v.to_radians());
                     }
                     other => {
                         return Err(err(format!("joint {}: unknown channel '{other}'", j.name)));
                     }
                 }
             }
-            let (prot, ppos) = j.parent.map(|p| world[p]).unwrap_or((
-                [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-                [0.0; 3],
-            ));
-            let wpos = add(ppos, mulv(prot, pos));
-            world.push((matmul(prot, rot), wpos));
+            let parent = j.parent.map_or(Pose::IDENTITY, |p| world[p]);
+            world.push(parent.then(&Pose {
+                rot,
+                pos: pos.into(),
+            }));
         }
         let bone = |name: &str| {
             lookup
                 .get(&name.to_ascii_lowercase())
-                .map(|&i| yup_to_zup(world[i].1))
+                .map(|&i| yup_to_zup(world[i].pos.into()))
         };
         let tip = |name: &str| {
             let &i = lookup.get(&name.to_ascii_lowercase())?;
             let end = joints[i].end?;
-            Some(yup_to_zup(add(world[i].1, mulv(world[i].0, end))))
+            Some(yup_to_zup(world[i].apply(end).into()))
         };
         frames.push(
             keypoints_from_bones(&bone, &tip, side).map_err(|m| err(format!("frame {t}: {m}")))?,
@@ -366,27 +367,6 @@ pub fn read_bvh(path: &Path, side: Side, scale: f64) -> Result<Vec<Frame>, Glove
     }
     check_units(&file, &frames)?;
     Ok(frames)
-}
-
-fn axis_rot(axis: usize, a: f64) -> [[f64; 3]; 3] {
-    let (s, c) = a.sin_cos();
-    match axis {
-        0 => [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]],
-        1 => [[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]],
-        _ => [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]],
-    }
-}
-
-fn matmul(a: [[f64; 3]; 3], b: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
-    std::array::from_fn(|r| std::array::from_fn(|c| (0..3).map(|k| a[r][k] * b[k][c]).sum()))
-}
-
-fn mulv(a: [[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
-    std::array::from_fn(|r| a[r][0] * v[0] + a[r][1] * v[1] + a[r][2] * v[2])
-}
-
-fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
 /// Reads any supported hand-motion file as keypoints: `.bvh` (scale `bvh_scale`), Rokoko

@@ -7,98 +7,8 @@
 use dexforge_mjcf::mujoco_rs::prelude as mj;
 use std::collections::HashMap;
 
-/// A rigid transform: rotation (row-major) and translation.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Pose {
-    /// Rotation.
-    pub rot: [[f64; 3]; 3],
-    /// Translation.
-    pub pos: [f64; 3],
-}
-
-impl Pose {
-    /// The identity.
-    pub const IDENTITY: Pose = Pose {
-        rot: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-        pos: [0.0; 3],
-    };
-
-    /// A pose from a position and a unit quaternion (w, x, y, z).
-    pub fn from_quat(pos: [f64; 3], q: [f64; 4]) -> Pose {
-        Pose {
-            rot: dexforge_mjcf::quat_to_mat(q),
-            pos,
-        }
-    }
-
-    /// A pose from a position and roll-pitch-yaw (URDF: R = Rz(yaw) Ry(pitch) Rx(roll)).
-    pub fn from_rpy(pos: [f64; 3], rpy: [f64; 3]) -> Pose {
-        let (sr, cr) = rpy[0].sin_cos();
-        let (sp, cp) = rpy[1].sin_cos();
-        let (sy, cy) = rpy[2].sin_cos();
-        Pose {
-            rot: [
-                [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                [-sp, cp * sr, cp * cr],
-            ],
-            pos,
-        }
-    }
-
-    /// Rotation by `angle` about unit `axis` through point `at`.
-    pub fn about(axis: [f64; 3], angle: f64, at: [f64; 3]) -> Pose {
-        let (s, c) = angle.sin_cos();
-        let [x, y, z] = axis;
-        let t = 1.0 - c;
-        let rot = [
-            [c + x * x * t, x * y * t - z * s, x * z * t + y * s],
-            [y * x * t + z * s, c + y * y * t, y * z * t - x * s],
-            [z * x * t - y * s, z * y * t + x * s, c + z * z * t],
-        ];
-        // p -> R (p - at) + at
-        let ra = mul_vec(&rot, at);
-        Pose {
-            rot,
-            pos: [at[0] - ra[0], at[1] - ra[1], at[2] - ra[2]],
-        }
-    }
-
-    /// `self` then `other` (other expressed in self's frame).
-    pub fn then(&self, other: &Pose) -> Pose {
-        let mut rot = [[0.0; 3]; 3];
-        for (r, row) in rot.iter_mut().enumerate() {
-            for (c, x) in row.iter_mut().enumerate() {
-                *x = (0..3).map(|k| self.rot[r][k] * other.rot[k][c]).sum();
-            }
-        }
-        let p = mul_vec(&self.rot, other.pos);
-        Pose {
-            rot,
-            pos: [p[0] + self.pos[0], p[1] + self.pos[1], p[2] + self.pos[2]],
-        }
-    }
-
-    /// The inverse transform: `x.inverse().then(&x)` is the identity.
-    pub fn inverse(&self) -> Pose {
-        let rot: [[f64; 3]; 3] = std::array::from_fn(|r| std::array::from_fn(|c| self.rot[c][r]));
-        let p = mul_vec(&rot, self.pos);
-        Pose {
-            rot,
-            pos: [-p[0], -p[1], -p[2]],
-        }
-    }
-
-    /// A point of this frame in the parent frame.
-    pub fn apply(&self, p: [f64; 3]) -> [f64; 3] {
-        let r = mul_vec(&self.rot, p);
-        [r[0] + self.pos[0], r[1] + self.pos[1], r[2] + self.pos[2]]
-    }
-}
-
-pub(crate) fn mul_vec(m: &[[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
-    std::array::from_fn(|r| m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2])
-}
+pub use dexforge_mjcf::math::Pose;
+use dexforge_mjcf::math::Vec3;
 
 /// A joint's motion.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -117,11 +27,21 @@ pub struct Joint {
     /// Hinge or slide.
     pub kind: JointKind,
     /// Unit axis in the link frame.
-    pub axis: [f64; 3],
+    pub axis: Vec3,
     /// Anchor point in the link frame (hinges rotate about it).
-    pub anchor: [f64; 3],
+    pub anchor: Vec3,
     /// Lower and upper limit.
     pub range: [f64; 2],
+}
+
+impl Joint {
+    /// The link's motion for joint value `v`.
+    pub fn motion(&self, v: f64) -> Pose {
+        match self.kind {
+            JointKind::Hinge => Pose::about(self.axis, v, self.anchor),
+            JointKind::Slide => Pose::translation(self.axis * v),
+        }
+    }
 }
 
 /// A link of the tree.
@@ -208,14 +128,7 @@ impl Kinematics {
             };
             for &j in &l.joints {
                 let jt = &self.joints[j];
-                let motion = match jt.kind {
-                    JointKind::Hinge => Pose::about(jt.axis, q[j], jt.anchor),
-                    JointKind::Slide => Pose {
-                        rot: Pose::IDENTITY.rot,
-                        pos: [jt.axis[0] * q[j], jt.axis[1] * q[j], jt.axis[2] * q[j]],
-                    },
-                };
-                x = x.then(&motion);
+                x = x.then(&jt.motion(q[j]));
             }
             out.push(x);
         }
@@ -223,20 +136,14 @@ impl Kinematics {
     }
 
     /// World position of frame `(link, offset)` given link poses from [`Kinematics::forward`].
-    pub fn position(&self, poses: &[Pose], frame: (usize, Pose)) -> [f64; 3] {
+    pub fn position(&self, poses: &[Pose], frame: (usize, Pose)) -> Vec3 {
         poses[frame.0].apply(frame.1.pos)
     }
 
-    /// The 3 x dof position Jacobian (row-major) of a point fixed to `link` at world position
-    /// `point`, given link poses from [`Kinematics::forward`] at `q`.
-    pub fn jacobian(
-        &self,
-        poses: &[Pose],
-        q: &[f64],
-        link: usize,
-        point: [f64; 3],
-    ) -> Vec<[f64; 3]> {
-        let mut jac = vec![[0.0; 3]; self.dof()];
+    /// The position Jacobian of a point fixed to `link` at world position `point`, one
+    /// column per joint, given link poses from [`Kinematics::forward`] at `q`.
+    pub fn jacobian(&self, poses: &[Pose], q: &[f64], link: usize, point: &Vec3) -> Vec<Vec3> {
+        let mut jac = vec![Vec3::zeros(); self.dof()];
         let mut l = Some(link);
         while let Some(i) = l {
             let link = &self.links[i];
@@ -247,26 +154,12 @@ impl Kinematics {
             };
             for &j in &link.joints {
                 let jt = &self.joints[j];
-                let axis = mul_vec(&x.rot, jt.axis);
-                match jt.kind {
-                    JointKind::Hinge => {
-                        let a = x.apply(jt.anchor);
-                        let r = [point[0] - a[0], point[1] - a[1], point[2] - a[2]];
-                        jac[j] = [
-                            axis[1] * r[2] - axis[2] * r[1],
-                            axis[2] * r[0] - axis[0] * r[2],
-                            axis[0] * r[1] - axis[1] * r[0],
-                        ];
-                        x = x.then(&Pose::about(jt.axis, q[j], jt.anchor));
-                    }
-                    JointKind::Slide => {
-                        jac[j] = axis;
-                        x = x.then(&Pose {
-                            rot: Pose::IDENTITY.rot,
-                            pos: jt.axis.map(|c| c * q[j]),
-                        });
-                    }
-                }
+                let axis = x.rot * jt.axis;
+                jac[j] = match jt.kind {
+                    JointKind::Hinge => axis.cross(&(point - x.apply(jt.anchor))),
+                    JointKind::Slide => axis,
+                };
+                x = x.then(&jt.motion(q[j]));
             }
             l = link.parent;
         }
@@ -325,8 +218,8 @@ impl Kinematics {
                 k.joints.push(Joint {
                     name: jname,
                     kind,
-                    axis: model.jnt_axis()[j],
-                    anchor: model.jnt_pos()[j],
+                    axis: model.jnt_axis()[j].into(),
+                    anchor: model.jnt_pos()[j].into(),
                     range,
                 });
             }
@@ -392,11 +285,8 @@ impl Kinematics {
                         [o.xyz[0], o.xyz[1], o.xyz[2]],
                         [o.rpy[0], o.rpy[1], o.rpy[2]],
                     );
-                    let axis = [j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]];
-                    let n = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
-                        .sqrt()
-                        .max(1e-12);
-                    let axis = axis.map(|a| a / n);
+                    let axis = Vec3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
+                    let axis = axis / axis.norm().max(1e-12);
                     let range = [j.limit.lower, j.limit.upper];
                     let kind = match j.joint_type {
                         urdf_rs::JointType::Revolute => Some((JointKind::Hinge, range)),
@@ -418,7 +308,7 @@ impl Kinematics {
                                 name: j.name.clone(),
                                 kind,
                                 axis,
-                                anchor: [0.0; 3],
+                                anchor: Vec3::zeros(),
                                 range,
                             });
                             vec![k.joints.len() - 1]

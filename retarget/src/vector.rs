@@ -13,6 +13,7 @@
 //! warm-started from the previous frame; joint limits are box constraints.
 
 use crate::kinematics::{Kinematics, Pose};
+use dexforge_mjcf::math::{MatX, Vec3, VecX, solve_spd};
 
 /// What to match.
 #[derive(Clone, Debug)]
@@ -138,19 +139,16 @@ impl VectorRetargeter {
     }
 
     /// The robot vectors at `q`.
-    pub fn robot_vectors(&self, q: &[f64]) -> Vec<[f64; 3]> {
+    pub fn robot_vectors(&self, q: &[f64]) -> Vec<Vec3> {
         let poses = self.kin.forward(q);
         self.origins
             .iter()
             .zip(&self.tasks)
-            .map(|(o, t)| {
-                let (a, b) = (self.kin.position(&poses, *o), self.kin.position(&poses, *t));
-                [b[0] - a[0], b[1] - a[1], b[2] - a[2]]
-            })
+            .map(|(o, t)| self.kin.position(&poses, *t) - self.kin.position(&poses, *o))
             .collect()
     }
 
-    fn targets(&self, keypoints: &[[f64; 3]]) -> Result<Vec<[f64; 3]>, RetargetError> {
+    fn targets(&self, keypoints: &[[f64; 3]]) -> Result<Vec<Vec3>, RetargetError> {
         self.cfg
             .human_pairs
             .iter()
@@ -166,24 +164,18 @@ impl VectorRetargeter {
                         return Err(RetargetError::BadKeypoint { index: i, value: p });
                     }
                 }
-                let (a, b) = (keypoints[o], keypoints[t]);
-                Ok(std::array::from_fn(|k| self.cfg.scaling * (b[k] - a[k])))
+                Ok((Vec3::from(keypoints[t]) - Vec3::from(keypoints[o])) * self.cfg.scaling)
             })
             .collect()
     }
 
-    fn loss(&self, q: &[f64], targets: &[[f64; 3]]) -> f64 {
+    fn loss(&self, q: &[f64], targets: &[Vec3]) -> f64 {
         let v = self.robot_vectors(q);
         let n = v.len().max(1) as f64;
         let fit: f64 = v
             .iter()
             .zip(targets)
-            .map(|(r, t)| {
-                huber(
-                    ((r[0] - t[0]).powi(2) + (r[1] - t[1]).powi(2) + (r[2] - t[2]).powi(2)).sqrt(),
-                    self.cfg.huber_delta,
-                )
-            })
+            .map(|(r, t)| huber((r - t).norm(), self.cfg.huber_delta))
             .sum::<f64>()
             / n;
         let smooth: f64 = q
@@ -196,7 +188,7 @@ impl VectorRetargeter {
 
     /// Minimises the loss from `q` by damped, projected Gauss-Newton; returns the solution,
     /// its loss and the number of iterations.
-    fn descend(&self, mut q: Vec<f64>, targets: &[[f64; 3]]) -> (Vec<f64>, f64, usize) {
+    fn descend(&self, mut q: Vec<f64>, targets: &[Vec3]) -> (Vec<f64>, f64, usize) {
         let n = self.kin.dof();
         let nv = targets.len().max(1) as f64;
         let (b, lam) = (self.cfg.huber_delta, self.cfg.norm_delta);
@@ -207,35 +199,24 @@ impl VectorRetargeter {
             iterations += 1;
             let poses = self.kin.forward(&q);
             // Normal equations of the Huber-weighted least squares plus the smoothness term.
-            let mut h = vec![0.0; n * n];
-            let mut g = vec![0.0; n];
+            let mut h = MatX::zeros(n, n);
+            let mut g = VecX::zeros(n);
             for ((o, t), tgt) in self.origins.iter().zip(&self.tasks).zip(targets) {
                 let (pa, pb) = (self.kin.position(&poses, *o), self.kin.position(&poses, *t));
-                let e: [f64; 3] = std::array::from_fn(|k| (pb[k] - pa[k]) - tgt[k]);
-                let d = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+                let e = (pb - pa) - tgt;
+                let d = e.norm();
                 // d/de of smoothL1(|e|): e / b inside the threshold, e / |e| outside.
                 let w = if d < b { 1.0 / b } else { 1.0 / d.max(1e-12) } / nv;
-                let ja = self.kin.jacobian(&poses, &q, o.0, pa);
-                let jb = self.kin.jacobian(&poses, &q, t.0, pb);
-                let jd: Vec<[f64; 3]> = ja
-                    .iter()
-                    .zip(&jb)
-                    .map(|(a, c)| [c[0] - a[0], c[1] - a[1], c[2] - a[2]])
-                    .collect();
-                for r in 0..n {
-                    g[r] += w * (jd[r][0] * e[0] + jd[r][1] * e[1] + jd[r][2] * e[2]);
-                    for c in r..n {
-                        h[r * n + c] +=
-                            w * (jd[r][0] * jd[c][0] + jd[r][1] * jd[c][1] + jd[r][2] * jd[c][2]);
-                    }
-                }
+                let ja = self.kin.jacobian(&poses, &q, o.0, &pa);
+                let jb = self.kin.jacobian(&poses, &q, t.0, &pb);
+                // The vector's Jacobian, 3 x n: one column per joint.
+                let jd = MatX::from_fn(3, n, |r, c| jb[c][r] - ja[c][r]);
+                g += jd.tr_mul(&e) * w;
+                h += jd.tr_mul(&jd) * w;
             }
             for r in 0..n {
                 g[r] += 2.0 * lam * (q[r] - self.q_prev[r]);
-                h[r * n + r] += 2.0 * lam;
-                for c in 0..r {
-                    h[r * n + c] = h[c * n + r];
-                }
+                h[(r, r)] += 2.0 * lam;
             }
             // Joints at a limit whose gradient pushes further out are held (projected Newton):
             // clamping their step instead would stall the other joints' progress.
@@ -247,20 +228,18 @@ impl VectorRetargeter {
                 .collect();
             for r in (0..n).filter(|&r| held[r]) {
                 g[r] = 0.0;
-                for c in 0..n {
-                    h[r * n + c] = 0.0;
-                    h[c * n + r] = 0.0;
-                }
-                h[r * n + r] = 1.0;
+                h.row_mut(r).fill(0.0);
+                h.column_mut(r).fill(0.0);
+                h[(r, r)] = 1.0;
             }
             // Damped step, projected onto the joint limits; accept if the loss falls.
             let mut improved = false;
             for _ in 0..8 {
                 let mut a = h.clone();
                 for r in 0..n {
-                    a[r * n + r] += mu * (1.0 + h[r * n + r]);
+                    a[(r, r)] += mu * (1.0 + h[(r, r)]);
                 }
-                let Some(step) = solve_spd(&a, &g, n) else {
+                let Some(step) = solve_spd(a, &g) else {
                     mu *= 10.0;
                     continue;
                 };
@@ -301,9 +280,7 @@ impl VectorRetargeter {
             .robot_vectors(&q)
             .iter()
             .zip(&targets)
-            .map(|(r, t)| {
-                1e3 * ((r[0] - t[0]).powi(2) + (r[1] - t[1]).powi(2) + (r[2] - t[2]).powi(2)).sqrt()
-            })
+            .map(|(r, t)| 1e3 * (r - t).norm())
             .collect();
         let at_limits = self
             .kin
@@ -359,12 +336,8 @@ impl Sequence {
             return (0.0, 0.0);
         };
         self.wrists.iter().fold((0.0f64, 0.0f64), |(d, a), w| {
-            let dist = (0..3)
-                .map(|c| (w.pos[c] - first.pos[c]).powi(2))
-                .sum::<f64>()
-                .sqrt();
             (
-                d.max(dist),
+                d.max((w.pos - first.pos).norm()),
                 a.max(crate::wrist::angle_between(&first.rot, &w.rot)),
             )
         })
@@ -412,34 +385,4 @@ impl VectorRetargeter {
         }
         Ok(out)
     }
-}
-
-/// Solves the symmetric positive definite system `a x = b` (Cholesky); None if not SPD.
-pub(crate) fn solve_spd(a: &[f64], b: &[f64], n: usize) -> Option<Vec<f64>> {
-    let mut l = vec![0.0; n * n];
-    for i in 0..n {
-        for j in 0..=i {
-            let mut s = a[i * n + j];
-            for k in 0..j {
-                s -= l[i * n + k] * l[j * n + k];
-            }
-            if i == j {
-                if s <= 0.0 {
-                    return None;
-                }
-                l[i * n + i] = s.sqrt();
-            } else {
-                l[i * n + j] = s / l[j * n + j];
-            }
-        }
-    }
-    let mut y = vec![0.0; n];
-    for i in 0..n {
-        y[i] = (b[i] - (0..i).map(|k| l[i * n + k] * y[k]).sum::<f64>()) / l[i * n + i];
-    }
-    let mut x = vec![0.0; n];
-    for i in (0..n).rev() {
-        x[i] = (y[i] - (i + 1..n).map(|k| l[k * n + i] * x[k]).sum::<f64>()) / l[i * n + i];
-    }
-    Some(x)
 }

@@ -38,16 +38,18 @@
 //! // The same hand moved 1 m along x: the keypoints the retargeter sees do not change.
 //! let moved = f.map(|p| [p[0] + 1.0, p[1], p[2]]);
 //! let w = wrist_pose(&moved).unwrap();
-//! assert_eq!(w.pos, [1.0, 0.0, 0.0]);
+//! assert_eq!(<[f64; 3]>::from(w.pos), [1.0, 0.0, 0.0]);
 //! let seen = to_robot_frame(&moved, &w, &IDENTITY);
 //! assert!((0..3).all(|c| (seen[8][c] - f[8][c]).abs() < 1e-12));
 //! ```
 
 use crate::keypoints::Frame;
-use crate::kinematics::{Kinematics, KinematicsError, Pose, mul_vec};
+use crate::kinematics::{Kinematics, KinematicsError, Pose};
+use dexforge_mjcf::math::{DampedLeastSquares, Mat3, MatX, Vec3, VecX, mat_to_quat};
+pub use dexforge_mjcf::math::{angle_between, check_rotation};
 
-/// A rotation matrix, row-major.
-pub type Rotation = [[f64; 3]; 3];
+/// A rotation matrix.
+pub type Rotation = Mat3;
 
 /// The identity rotation.
 pub const IDENTITY: Rotation = Pose::IDENTITY.rot;
@@ -70,52 +72,32 @@ pub enum WristError {
     Setup(String),
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
-    a.map(|x| x * s)
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
 /// The wrist frame of one keypoint frame (see the module docs), in the reader's frame: the
 /// rotation's columns are the frame's axes and the position is keypoint 0.
 pub fn wrist_pose(f: &Frame) -> Result<Pose, WristError> {
-    let (w, index, middle) = (f[0], f[5], f[9]);
-    let along = sub(middle, w);
-    let length = dot(along, along).sqrt();
+    let [w, index, middle] = [0, 5, 9].map(|k| Vec3::from(f[k]));
+    let along = middle - w;
+    let length = along.norm();
     if length < MIN_WIDTH {
         return Err(WristError::Degenerate(format!(
             "the middle finger's base (keypoint 9) is {:.2} mm from the wrist (keypoint 0)",
             1e3 * length
         )));
     }
-    let z = scale(along, 1.0 / length);
-    let v = sub(index, w);
-    let side = sub(v, scale(z, dot(v, z)));
-    let width = dot(side, side).sqrt();
+    let z = along * (1.0 / length);
+    let v = index - w;
+    let side = v - z * v.dot(&z);
+    let width = side.norm();
     if width < MIN_WIDTH {
         return Err(WristError::Degenerate(format!(
             "the index finger's base (keypoint 5) is {:.2} mm off the line from the wrist (keypoint 0) to the middle finger's base (keypoint 9)",
             1e3 * width
         )));
     }
-    let y = scale(side, 1.0 / width);
-    let x = cross(y, z);
+    let y = side * (1.0 / width);
+    let x = y.cross(&z);
     Ok(Pose {
-        rot: std::array::from_fn(|r| [x[r], y[r], z[r]]),
+        rot: Mat3::from_columns(&[x, y, z]),
         pos: w,
     })
 }
@@ -124,33 +106,7 @@ pub fn wrist_pose(f: &Frame) -> Result<Pose, WristError> {
 /// wrist pose `wrist = (R, p0)` of the same frame.
 pub fn to_robot_frame(f: &Frame, wrist: &Pose, wrist_to_robot: &Rotation) -> Frame {
     let local = wrist.inverse();
-    f.map(|p| mul_vec(wrist_to_robot, local.apply(p)))
-}
-
-/// Checks that `m` is a rotation (orthonormal rows, determinant +1) to within 1e-6.
-pub fn check_rotation(m: &Rotation) -> Result<(), String> {
-    for r in 0..3 {
-        for c in 0..3 {
-            let want = if r == c { 1.0 } else { 0.0 };
-            if (dot(m[r], m[c]) - want).abs() > 1e-6 {
-                return Err(format!("rows {r} and {c} are not orthonormal"));
-            }
-        }
-    }
-    if dot(cross(m[0], m[1]), m[2]) < 0.0 {
-        return Err("its determinant is -1 (a mirror, not a rotation)".into());
-    }
-    Ok(())
-}
-
-/// Angle (rad) of the rotation taking `a` to `b` (accurate near zero, unlike an arccosine).
-pub fn angle_between(a: &Rotation, b: &Rotation) -> f64 {
-    // r = aᵀ b; cos from its trace, sin from its skew part.
-    let r: Rotation =
-        std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| a[k][i] * b[k][j]).sum()));
-    let cos = 0.5 * (r[0][0] + r[1][1] + r[2][2] - 1.0);
-    let skew = [r[2][1] - r[1][2], r[0][2] - r[2][0], r[1][0] - r[0][1]];
-    (0.5 * dot(skew, skew).sqrt()).atan2(cos)
+    f.map(|p| (wrist_to_robot * local.apply(p)).into())
 }
 
 /// Base joint values for one frame, from [`BaseFollower::follow`].
@@ -168,6 +124,12 @@ pub struct BaseTarget {
 /// Lever (m) of the points that stand for the wrist's orientation in the base fit: an error
 /// of 1 rad weighs as much as 0.1 m.
 const LEVER: f64 = 0.1;
+
+/// The base fit's solver: barely damped (the joints' limits bound the motion), no step limit.
+const FIT: DampedLeastSquares = DampedLeastSquares {
+    lambda: 3.162_277_660_168_379_5e-5, // λ² = 1e-9
+    max_step: None,
+};
 
 /// Drives a scene's base joints so that the frame carrying the hand follows the human wrist.
 pub struct BaseFollower {
@@ -295,10 +257,7 @@ impl BaseFollower {
     /// wrist has moved since the first pose followed.
     pub fn target(&mut self, wrist: &Pose) -> Pose {
         let first = *self.first.get_or_insert(*wrist);
-        let a = Pose {
-            rot: self.to_robot,
-            pos: [0.0; 3],
-        };
+        let a = Pose::rotation(self.to_robot);
         let moved = a.then(&first.inverse().then(wrist)).then(&a.inverse());
         self.start.then(&moved)
     }
@@ -308,32 +267,26 @@ impl BaseFollower {
     /// along its x and y axes, within the joints' limits, warm-started from the previous frame.
     pub fn follow(&mut self, wrist: &Pose) -> BaseTarget {
         let target = self.target(wrist);
-        let points = [[0.0, 0.0, 0.0], [LEVER, 0.0, 0.0], [0.0, LEVER, 0.0]];
+        let points = [Vec3::zeros(), Vec3::x() * LEVER, Vec3::y() * LEVER];
         let goal = points.map(|p| target.apply(p));
         let n = self.base.len();
+        // The three points' offsets stacked: a 9 x n least-squares problem.
+        let (mut jac, mut r) = (MatX::zeros(9, n), VecX::zeros(9));
         for _ in 0..50 {
             if n == 0 {
                 break;
             }
             let poses = self.kin.forward(&self.q);
             let frame = poses[self.parent].then(&self.offset);
-            let (mut jtj, mut jtr) = (vec![0.0; n * n], vec![0.0; n]);
-            for (p, g) in points.iter().zip(&goal) {
+            for (i, (p, g)) in points.iter().zip(&goal).enumerate() {
                 let at = frame.apply(*p);
-                let r = sub(*g, at);
-                let jac = self.kin.jacobian(&poses, &self.q, self.parent, at);
-                let cols: Vec<[f64; 3]> = self.base.iter().map(|&j| jac[j]).collect();
-                for a in 0..n {
-                    jtr[a] += dot(cols[a], r);
-                    for b in 0..n {
-                        jtj[a * n + b] += dot(cols[a], cols[b]);
-                    }
+                r.fixed_rows_mut::<3>(3 * i).copy_from(&(g - at));
+                let cols = self.kin.jacobian(&poses, &self.q, self.parent, &at);
+                for (c, &j) in self.base.iter().enumerate() {
+                    jac.fixed_view_mut::<3, 1>(3 * i, c).copy_from(&cols[j]);
                 }
             }
-            for a in 0..n {
-                jtj[a * n + a] += 1e-9;
-            }
-            let Some(dq) = crate::vector::solve_spd(&jtj, &jtr, n) else {
+            let Some(dq) = FIT.step(&jac, &r) else {
                 break;
             };
             let mut moved = 0.0f64;
@@ -350,7 +303,7 @@ impl BaseFollower {
         let reached = self.frame_at(&self.q);
         BaseTarget {
             q: self.base.iter().map(|&j| self.q[j]).collect(),
-            position_error: dot(sub(reached.pos, target.pos), sub(reached.pos, target.pos)).sqrt(),
+            position_error: (reached.pos - target.pos).norm(),
             rotation_error: angle_between(&target.rot, &reached.rot),
         }
     }
@@ -361,7 +314,7 @@ pub fn pose_rows(poses: &[Pose]) -> Vec<f64> {
     poses
         .iter()
         .flat_map(|p| {
-            let q = dexforge_mjcf::mat_to_quat(p.rot);
+            let q = mat_to_quat(&p.rot);
             [p.pos[0], p.pos[1], p.pos[2], q[0], q[1], q[2], q[3]]
         })
         .collect()
@@ -397,6 +350,7 @@ pub fn poses_from_rows(rows: &[f64]) -> Result<Vec<Pose>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use dexforge_mjcf::math::mat3_from_rows;
 
     fn hand() -> Frame {
         // A right hand with fingers along +z and the thumb side +y, so the palm faces +x; the
@@ -413,7 +367,7 @@ mod tests {
     }
 
     fn turned(f: &Frame, m: &Pose) -> Frame {
-        f.map(|p| m.apply(p))
+        f.map(|p| m.apply(p).into())
     }
 
     #[test]
@@ -424,14 +378,14 @@ mod tests {
         let n = (0.3f64 * 0.3 + 0.5 * 0.5 + 0.8 * 0.8).sqrt();
         let m = Pose::about([0.3 / n, -0.5 / n, 0.8 / n], 1.1, [0.2, 0.1, 0.0]).then(&Pose {
             rot: IDENTITY,
-            pos: [0.4, -1.0, 0.7],
+            pos: [0.4, -1.0, 0.7].into(),
         });
         let moved = turned(&f, &m);
         let wm = wrist_pose(&moved).unwrap();
         let expect = m.then(&w);
         assert!(angle_between(&wm.rot, &expect.rot) < 1e-12);
         assert!((0..3).all(|c| (wm.pos[c] - expect.pos[c]).abs() < 1e-12));
-        let a = [[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+        let a = mat3_from_rows(&[[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]);
         let (seen, seen_moved) = (to_robot_frame(&f, &w, &a), to_robot_frame(&moved, &wm, &a));
         for k in 0..21 {
             for c in 0..3 {
@@ -456,9 +410,10 @@ mod tests {
             e.contains("keypoint 5") && e.contains("off the line"),
             "{e}"
         );
-        let mirror = [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let mirror = mat3_from_rows(&[[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
         assert!(check_rotation(&mirror).unwrap_err().contains("determinant"));
-        assert!(check_rotation(&[[2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]).is_err());
+        let stretched = mat3_from_rows(&[[2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
+        assert!(check_rotation(&stretched).is_err());
     }
 
     #[test]

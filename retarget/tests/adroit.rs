@@ -55,7 +55,7 @@ fn forward_kinematics_matches_mujoco_on_the_adroit_hand() {
         );
         let to_wrist = |p: [f64; 3]| {
             let d = [p[0] - w.pos[0], p[1] - w.pos[1], p[2] - w.pos[2]];
-            [0, 1, 2].map(|c| w.rot[0][c] * d[0] + w.rot[1][c] * d[1] + w.rot[2][c] * d[2])
+            [0, 1, 2].map(|c| w.rot[(0, c)] * d[0] + w.rot[(1, c)] * d[1] + w.rot[(2, c)] * d[2])
         };
         for site in [
             "S_grasp", "S_fftip", "S_mftip", "S_rftip", "S_lftip", "S_thtip",
@@ -81,7 +81,7 @@ fn analytic_jacobians_match_finite_differences() {
     let frame = k.frame("S_thtip").unwrap();
     let poses = k.forward(&q);
     let p = k.position(&poses, frame);
-    let jac = k.jacobian(&poses, &q, frame.0, p);
+    let jac = k.jacobian(&poses, &q, frame.0, &p);
     for j in 0..k.dof() {
         let mut qh = q.clone();
         qh[j] += 1e-7;
@@ -122,9 +122,9 @@ fn retargeting_recovers_joint_values_from_the_robot_s_own_keypoints() {
         let truth = random_q(&k, 100 + seed, 0.15);
         let poses = k.forward(&truth);
         let mut kp = [[0.0; 3]; 21];
-        kp[0] = k.position(&poses, k.frame("palm").unwrap());
+        kp[0] = k.position(&poses, k.frame("palm").unwrap()).into();
         for (t, h) in tasks.iter().zip(human) {
-            kp[h] = k.position(&poses, k.frame(t).unwrap());
+            kp[h] = k.position(&poses, k.frame(t).unwrap()).into();
         }
         let mid: Vec<f64> = k
             .joints

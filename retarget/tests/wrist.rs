@@ -27,7 +27,7 @@ const HUMAN: [usize; 10] = [4, 8, 12, 16, 20, 2, 6, 10, 14, 18];
 /// index and middle knuckles as the finger bases, and the config's task frames.
 fn keypoints(k: &Kinematics, q: &[f64]) -> Frame {
     let poses = k.forward(q);
-    let at = |name: &str| k.position(&poses, k.frame(name).unwrap());
+    let at = |name: &str| k.position(&poses, k.frame(name).unwrap()).into();
     let mut f = [[0.0; 3]; 21];
     f[0] = at("palm");
     f[5] = at("ffknuckle");
@@ -51,7 +51,7 @@ fn random_motion(s: &mut u64) -> Pose {
     let axis = [lcg(s) - 0.5, lcg(s) - 0.5, lcg(s) - 0.5];
     let n = axis.iter().map(|x| x * x).sum::<f64>().sqrt();
     let mut m = Pose::about(axis.map(|x| x / n), std::f64::consts::PI * lcg(s), [0.0; 3]);
-    m.pos = [lcg(s) - 0.5, lcg(s) - 0.5, lcg(s) - 0.5];
+    m.pos = [lcg(s) - 0.5, lcg(s) - 0.5, lcg(s) - 0.5].into();
     m
 }
 
@@ -66,11 +66,15 @@ fn the_adroit_config_s_wrist_rotation_is_the_hand_s_own_knuckle_frame() {
     let a = adroit_config().wrist_to_robot;
     for r in 0..3 {
         for c in 0..3 {
-            assert!((a[r][c] - w.rot[r][c]).abs() < 1e-9, "{a:?} vs {:?}", w.rot);
+            assert!(
+                (a[(r, c)] - w.rot[(r, c)]).abs() < 1e-9,
+                "{a:?} vs {:?}",
+                w.rot
+            );
         }
     }
     // Fingers along the base frame's +z, the palm facing -y.
-    assert!(a[2][2] > 0.99 && a[1][0] == -1.0);
+    assert!(a[(2, 2)] > 0.99 && a[(1, 0)] == -1.0);
 }
 
 #[test]
@@ -101,7 +105,7 @@ fn a_hand_anywhere_in_the_room_retargets_to_its_own_joint_values() {
             .collect();
         let f = keypoints(&k, &truth);
         let m = random_motion(&mut s);
-        let moved = f.map(|p| m.apply(p));
+        let moved = f.map(|p| m.apply(p).into());
         let w = wrist::wrist_pose(&moved).unwrap();
         let expect = m.apply(f[0]);
         assert!((0..3).all(|c| (w.pos[c] - expect[c]).abs() < 1e-12));
@@ -161,7 +165,7 @@ fn the_base_follows_the_wrist_in_a_scene_as_mujoco_places_it() {
     // The person stands anywhere; the first pose only anchors the motion.
     let first = Pose::about([0.0, 0.6, 0.8], 0.9, [0.0; 3]).then(&Pose {
         rot: wrist::IDENTITY,
-        pos: [1.5, -0.3, 1.2],
+        pos: [1.5, -0.3, 1.2].into(),
     });
     let still = follower.follow(&first);
     let start: Vec<f64> = base.iter().map(|n| env.data().qpos()[qadr(n)]).collect();
@@ -171,7 +175,7 @@ fn the_base_follows_the_wrist_in_a_scene_as_mujoco_places_it() {
     // Then the hand turns 0.25 rad and moves 7 cm in its own frame.
     let n = (0.2f64 * 0.2 + 0.9 * 0.9 + 0.4 * 0.4).sqrt();
     let mut delta = Pose::about([0.2 / n, 0.9 / n, 0.4 / n], 0.25, [0.0; 3]);
-    delta.pos = [0.03, -0.04, 0.05];
+    delta.pos = [0.03, -0.04, 0.05].into();
     let wrist_now = first.then(&delta);
     let t = follower.follow(&wrist_now);
     assert!(t.position_error < 1e-6 && t.rotation_error < 1e-6, "{t:?}");
@@ -196,7 +200,7 @@ fn the_base_follows_the_wrist_in_a_scene_as_mujoco_places_it() {
     // ...and that is the human's motion, seen in the robot's base frame: the displacement is
     // the wrist's own, turned by the config's rotation, and so is the turn.
     let seen = start_world.inverse().then(&placed);
-    let mv = [0, 1, 2].map(|r| (0..3).map(|c| a[r][c] * delta.pos[c]).sum::<f64>());
+    let mv = [0, 1, 2].map(|r| (0..3).map(|c| a[(r, c)] * delta.pos[c]).sum::<f64>());
     assert!(
         (0..3).all(|c| (seen.pos[c] - mv[c]).abs() < 1e-6),
         "{:?} vs {mv:?}",

@@ -346,13 +346,13 @@ fn retarget_writes_a_joint_trajectory_and_names_bad_frames() {
     // The same hand carried through the room: turning and moving from frame to frame.
     let motion = |t: usize| {
         let mut m = Pose::about([0.0, 0.6, 0.8], 0.05 * t as f64, [0.0; 3]);
-        m.pos = [0.3 + 0.01 * t as f64, -0.2, 1.0];
+        m.pos = [0.3 + 0.01 * t as f64, -0.2, 1.0].into();
         m
     };
     let frames: Vec<keypoints::Frame> = still
         .iter()
         .enumerate()
-        .map(|(t, f)| f.map(|p| motion(t).apply(p)))
+        .map(|(t, f)| f.map(|p| motion(t).apply(p).into()))
         .collect();
     let run = |name: &str, frames: &[keypoints::Frame]| {
         let input = dir.join(format!("{name}.npy"));
@@ -450,9 +450,9 @@ fn record_moves_the_base_as_the_wrist_moved() {
     let hand = adroit_keypoints(1)[0];
     let w0 = dexforge::retarget::wrist::wrist_pose(&hand).unwrap();
     let fingers = [0, 1, 2].map(|r| {
-        room.rot[r][0] * w0.rot[0][2]
-            + room.rot[r][1] * w0.rot[1][2]
-            + room.rot[r][2] * w0.rot[2][2]
+        room.rot[(r, 0)] * w0.rot[(0, 2)]
+            + room.rot[(r, 1)] * w0.rot[(1, 2)]
+            + room.rot[(r, 2)] * w0.rot[(2, 2)]
     });
     let frames: Vec<keypoints::Frame> = (0..200)
         .map(|t| {
@@ -513,9 +513,9 @@ fn record_moves_the_base_as_the_wrist_moved() {
     placed.qpos_mut()[model.jnt_qposadr()[wrj1] as usize] = 0.0;
     placed.forward();
     let wrist = model.name_to_id(MjtObjBase::mjOBJ_BODY, "wrist").unwrap();
-    let r = dexforge::mjcf::quat_to_mat(placed.xquat()[wrist]);
+    let r = dexforge::mjcf::math::quat_to_mat(placed.xquat()[wrist]);
     let a = config::adroit().unwrap().wrist_to_robot;
-    let along = [0, 1, 2].map(|i| (0..3).map(|k| r[i][k] * a[k][2]).sum::<f64>() * 0.08);
+    let along = [0, 1, 2].map(|i| (0..3).map(|k| r[(i, k)] * a[(k, 2)]).sum::<f64>() * 0.08);
     let off = (0..3)
         .map(|c| (moved[c] - along[c]).powi(2))
         .sum::<f64>()

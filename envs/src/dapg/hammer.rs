@@ -3,8 +3,8 @@
 
 use super::{ArmJoint, base_scene, object_joints, prepend};
 use crate::EnvError;
+use crate::math::quat_to_euler;
 use crate::rng::Rng;
-use crate::rotation::quat_to_euler;
 use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{
@@ -201,7 +201,7 @@ impl TaskLogic for Hammer {
     }
 
     fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
-        let dist = crate::dist(d.site_xpos()[self.nail], d.site_xpos()[self.goal]);
+        let dist = crate::math::dist(d.site_xpos()[self.nail], d.site_xpos()[self.goal]);
         vec![Condition {
             name: "nail_driven",
             holds: dist < NAIL_TOLERANCE,

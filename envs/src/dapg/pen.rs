@@ -4,8 +4,8 @@
 
 use super::{base_scene, object_joints};
 use crate::EnvError;
+use crate::math::euler_to_quat;
 use crate::rng::Rng;
-use crate::rotation::euler_to_quat;
 use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{Body, Geom, Mjcf, Orientation, Result, Site, SiteType};
@@ -183,7 +183,7 @@ impl Pen {
 
     fn axis(d: &Data, top: usize, bottom: usize) -> [f64; 3] {
         let (t, b) = (d.site_xpos()[top], d.site_xpos()[bottom]);
-        let len = crate::dist(t, b);
+        let len = crate::math::dist(t, b);
         [
             (t[0] - b[0]) / len,
             (t[1] - b[1]) / len,
@@ -227,7 +227,7 @@ impl TaskLogic for Pen {
     }
 
     fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
-        let dist = crate::dist(d.xpos()[self.object], d.site_xpos()[self.eps_ball]);
+        let dist = crate::math::dist(d.xpos()[self.object], d.site_xpos()[self.eps_ball]);
         let a = Self::axis(d, self.obj_top, self.obj_bottom);
         let t = Self::axis(d, self.tar_top, self.tar_bottom);
         let cos = a[0] * t[0] + a[1] * t[1] + a[2] * t[2];

@@ -128,7 +128,7 @@ impl TaskLogic for Relocate {
     }
 
     fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
-        let dist = crate::dist(d.xpos()[self.object], d.site_xpos()[self.target]);
+        let dist = crate::math::dist(d.xpos()[self.object], d.site_xpos()[self.target]);
         vec![Condition {
             name: "ball_at_target",
             holds: dist < TARGET_TOLERANCE,

@@ -115,7 +115,7 @@ impl TaskLogic for Drill {
     }
 
     fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
-        let finger = crate::dist(d.site_xpos()[self.fftip], d.site_xpos()[self.trigger]);
+        let finger = crate::math::dist(d.site_xpos()[self.fftip], d.site_xpos()[self.trigger]);
         let tip = d.site_xpos()[self.common.tool_point];
         let (ahead, inside) = in_front_of_face(d, self.face, self.face_half, tip);
         vec![

@@ -70,7 +70,7 @@ impl Iron {
         self.markers
             .iter()
             .enumerate()
-            .map(|(k, &m)| (k, crate::dist(bottom, d.site_xpos()[m])))
+            .map(|(k, &m)| (k, crate::math::dist(bottom, d.site_xpos()[m])))
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .expect("8 markers")
     }
@@ -98,7 +98,7 @@ impl TaskLogic for Iron {
         let grasped = palm < PALM_NEAR_HANDLE;
         let bottom = d.site_xpos()[self.common.tool_point];
         for (k, &m) in self.markers.iter().enumerate() {
-            if grasped && crate::dist(bottom, d.site_xpos()[m]) < MARKER_DISTANCE {
+            if grasped && crate::math::dist(bottom, d.site_xpos()[m]) < MARKER_DISTANCE {
                 memory[k] = 1.0;
             }
         }

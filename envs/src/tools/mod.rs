@@ -13,6 +13,7 @@ pub mod drill;
 pub mod iron;
 pub mod pan;
 
+use crate::math::Vec3;
 use crate::rng::Rng;
 use crate::scene::{self, ArmJoint};
 use dexforge_mjcf::{Actuator, Camera, Kind, Mjcf, Result, Value};
@@ -59,30 +60,9 @@ const FOREARM_POS: [f64; 3] = [0.0, -0.7, 0.3];
 
 /// A camera at `pos` looking at `target`, image up towards world +z.
 fn look_at(name: &str, pos: [f64; 3], target: [f64; 3]) -> Camera {
-    let z = normalize([pos[0] - target[0], pos[1] - target[1], pos[2] - target[2]]);
-    let up = if z[2].abs() > 0.99 {
-        [0.0, 1.0, 0.0]
-    } else {
-        [0.0, 0.0, 1.0]
-    };
-    let x = normalize(cross(up, z));
-    let y = cross(z, x);
     Camera::new(name)
         .pos(pos)
-        .xyaxes([x[0], x[1], x[2], y[0], y[1], y[2]])
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn normalize(v: [f64; 3]) -> [f64; 3] {
-    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    [v[0] / n, v[1] / n, v[2] / n]
+        .xyaxes(crate::math::look_at(pos, target))
 }
 
 /// The shared part of every tool-task scene.
@@ -193,19 +173,15 @@ impl Common {
         put(&d.xpos()[self.tool]);
         put(&d.xquat()[self.tool]);
         put(&handle);
-        put(&sub(palm, handle));
+        put((Vec3::from(palm) - Vec3::from(handle)).as_slice());
         put(&goal);
-        put(&sub(point, goal));
+        put((Vec3::from(point) - Vec3::from(goal)).as_slice());
     }
 
     /// Distance from the palm site to the handle site.
     pub fn palm_to_handle(&self, d: &crate::task::Data) -> f64 {
-        crate::dist(d.site_xpos()[self.grasp], d.site_xpos()[self.handle])
+        crate::math::dist(d.site_xpos()[self.grasp], d.site_xpos()[self.handle])
     }
-}
-
-pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
 /// Observation length of every tool task.
