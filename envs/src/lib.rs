@@ -31,7 +31,6 @@ pub mod registry;
 pub mod render;
 pub mod replay;
 pub mod rng;
-pub mod rotation;
 mod scene;
 pub mod servo;
 pub mod task;
@@ -43,6 +42,9 @@ pub use episode::StepInfo;
 pub use registry::TaskEntry;
 pub use render::{Image, Quality, RenderOptions};
 pub use task::{Condition, Family, SuccessRule, TaskSpec};
+
+/// Re-export of dexforge's math vocabulary (rotation conversions, poses, solves).
+pub use dexforge_mjcf::math;
 
 use dexforge_mjcf::Mjcf;
 
@@ -145,9 +147,4 @@ pub fn scene_for_seed(name: &str, seed: u64) -> Result<Mjcf, EnvError> {
         el.set(attr, Value::Reals(v))?;
     }
     Ok(m)
-}
-
-/// Euclidean distance.
-pub(crate) fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
