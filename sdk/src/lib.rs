@@ -11,6 +11,8 @@
 //! assert_eq!(dexforge::mjcf::ModelSummary::of(&model).nu, 28);
 //! ```
 
+#![warn(missing_docs)]
+
 pub use dexforge_assets as assets;
 pub use dexforge_datasets as datasets;
 pub use dexforge_demos as demos;
