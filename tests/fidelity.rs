@@ -1,6 +1,6 @@
 //! dexforge's DAPG tasks against the reference gymnasium-robotics environments: from the same
 //! initial state and the same 100 random actions, qpos at every step, the observation and the
-//! per-step goal agree to 1e-9.
+//! per-step goal agree to 1e-9, and the dense reward (gymnasium-robotics' default) to 1e-12.
 //!
 //! The reference runs in the test-only virtualenv that `scripts/test.sh` creates.
 
@@ -12,6 +12,7 @@ use std::process::{Command, Stdio};
 
 const STEPS: usize = 100;
 const TOL: f64 = 1e-9;
+const REWARD_TOL: f64 = 1e-12;
 
 fn python() -> PathBuf {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
@@ -91,7 +92,12 @@ fn dapg_tasks_match_the_reference_environments() {
         for a in &actions {
             let s = env.step(a).unwrap();
             assert!(!s.info.terminated, "{task}: diverged");
-            rollout.push((env.data().qpos().to_vec(), s.obs, s.info.goal_achieved));
+            rollout.push((
+                env.data().qpos().to_vec(),
+                s.obs,
+                s.info.goal_achieved,
+                s.reward,
+            ));
         }
         cases.push(json!({"task": task, "init_state": init, "actions": actions}));
         ours.push((
@@ -122,7 +128,13 @@ fn dapg_tasks_match_the_reference_environments() {
         assert!(d0 <= TOL, "{task}: initial observation differs by {d0:e}");
         let (mut dq, mut dobs) = (0.0f64, 0.0f64);
         let mut goals = 0;
-        for (i, (q, obs, goal)) in rollout.iter().enumerate() {
+        let mut dr = 0.0f64;
+        for (i, (q, obs, goal, reward)) in rollout.iter().enumerate() {
+            dr = dr.max((reward - r["reward"][i].as_f64().unwrap()).abs());
+            assert!(
+                dr <= REWARD_TOL,
+                "{task} step {i}: reward differs by {dr:e}"
+            );
             dq = dq.max(max_diff(q, &r["qpos"][i]));
             dobs = dobs.max(max_diff(obs, &r["obs"][i]));
             assert_eq!(
@@ -137,7 +149,7 @@ fn dapg_tasks_match_the_reference_environments() {
             );
         }
         eprintln!(
-            "{task}: {STEPS} steps, max |qpos diff| {dq:e}, max |obs diff| {dobs:e}, goal on {goals}"
+            "{task}: {STEPS} steps, max |qpos diff| {dq:e}, max |obs diff| {dobs:e}, max |reward diff| {dr:e}, goal on {goals}"
         );
     }
 }

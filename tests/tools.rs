@@ -325,3 +325,29 @@ fn random_flailing_never_makes_a_tool_task_diverge() {
         }
     }
 }
+
+#[test]
+fn tool_rewards_are_shaped_by_reach_and_placement_or_sparse_on_request() {
+    let mut env = Env::new("pan").unwrap();
+    env.set_action_noise(0.0).unwrap();
+    env.reset(2);
+    let step = env.step(&[0.0; 30]).unwrap();
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let o = &step.obs;
+    let expected =
+        -norm(&o[43..46]) - norm(&o[49..52]) + if step.info.goal_achieved { 10.0 } else { 0.0 };
+    assert_eq!(step.reward, expected);
+    // Bringing the palm to the handle raises the reward.
+    let far = step.reward;
+    let joints = ["ARTx", "ARTy", "ARTz"];
+    let handle = env.data().site_xpos()
+        [dexforge_envs::task::id(env.model(), MjtObjBase::mjOBJ_SITE, "pan_handle").unwrap()];
+    env.reach("S_grasp", handle, &joints).unwrap();
+    let state = env.get_state();
+    env.set_state(&state).unwrap();
+    let near = env.step(&[0.0; 30]).unwrap();
+    assert!(near.reward > far, "{} <= {far}", near.reward);
+    env.set_reward(dexforge_envs::RewardKind::Sparse);
+    let s = env.step(&[0.0; 30]).unwrap();
+    assert_eq!(s.reward, if s.info.goal_achieved { 10.0 } else { -0.1 });
+}

@@ -11,7 +11,7 @@ use crate::episode::{
     ActionAt, EnvState, Shared, Slot, StepInfo, check_action, check_horizon, check_noise,
 };
 use crate::pool::Pool;
-use crate::task::TaskSpec;
+use crate::task::{RewardKind, TaskSpec};
 use dexforge_mjcf::mujoco_rs::prelude::MjModel;
 use std::sync::Arc;
 
@@ -152,6 +152,11 @@ impl Batch {
         check_horizon(horizon)?;
         self.slots.iter_mut().for_each(|s| s.horizon = horizon);
         Ok(())
+    }
+
+    /// Chooses the reward every environment's steps return (see [`crate::Env::set_reward`]).
+    pub fn set_reward(&mut self, kind: RewardKind) {
+        self.slots.iter_mut().for_each(|s| s.reward = kind);
     }
 
     /// The observation of environment `i`.

@@ -4,7 +4,7 @@
 use crate::EnvError;
 use crate::episode::{ActionAt, Shared, Slot, StepInfo, check_action, check_horizon, check_noise};
 use crate::render::{Image, RenderOptions, Renderer};
-use crate::task::TaskSpec;
+use crate::task::{RewardKind, TaskSpec};
 use dexforge_mjcf::mujoco_rs::prelude::MjModel;
 use std::sync::Arc;
 
@@ -100,6 +100,11 @@ impl Env {
         check_horizon(horizon)?;
         self.slot.horizon = horizon;
         Ok(())
+    }
+
+    /// Chooses the reward steps return (default [`RewardKind::Dense`], as gymnasium-robotics).
+    pub fn set_reward(&mut self, kind: RewardKind) {
+        self.slot.reward = kind;
     }
 
     /// The current observation vector.

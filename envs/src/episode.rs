@@ -12,7 +12,9 @@
 use crate::EnvError;
 use crate::registry::TaskEntry;
 use crate::rng::Rng;
-use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec};
+use crate::task::{
+    Condition, Data, RewardContext, RewardKind, StateKey, Target, TaskLogic, TaskSpec,
+};
 use dexforge_mjcf::mujoco_rs::mujoco_c::{mj_forward, mj_resetData, mj_step, mjtWarning};
 use dexforge_mjcf::mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
 use std::collections::BTreeMap;
@@ -142,6 +144,8 @@ pub(crate) struct Slot {
     pub aborted: Option<String>,
     /// Episode length for truncation (the spec's horizon unless overridden).
     pub horizon: usize,
+    /// Which reward steps return.
+    pub reward: RewardKind,
     /// The last finite observation, returned again after a divergence.
     pub obs: Vec<f64>,
     /// Standard deviation of Gaussian noise added to normalised actions (0: none).
@@ -191,6 +195,7 @@ impl Slot {
             diverged: None,
             aborted: None,
             horizon: spec.horizon,
+            reward: RewardKind::default(),
             obs: vec![0.0; spec.obs_dim],
             noise_sigma: spec.action_noise,
             noise: Rng::new(0),
@@ -456,9 +461,19 @@ impl Slot {
         if goal {
             self.goal_steps += 1;
         }
+        let context = RewardContext {
+            data: &self.data,
+            obs: &self.obs,
+            conditions: &conditions,
+            goal,
+        };
+        let reward = match self.reward {
+            RewardKind::Sparse => context.sparse(),
+            RewardKind::Dense => shared.task.dense_reward(&context),
+        };
         StepInfo {
             goal_achieved: goal,
-            reward: shared.task.reward(&self.data, &conditions, goal),
+            reward,
             conditions,
             terminated: self.diverged.is_some() || self.aborted.is_some(),
             truncated: self.steps >= self.horizon,

@@ -41,7 +41,7 @@ pub use env::{Env, EnvState, Step};
 pub use episode::StepInfo;
 pub use registry::TaskEntry;
 pub use render::{Image, Quality, RenderOptions};
-pub use task::{Condition, Family, SuccessRule, TaskSpec};
+pub use task::{Condition, Family, RewardKind, SuccessRule, TaskSpec};
 
 /// Re-export of dexforge's math vocabulary (rotation conversions, poses, solves).
 pub use dexforge_mjcf::math;

@@ -52,6 +52,37 @@ impl std::fmt::Display for SuccessRule {
     }
 }
 
+/// Which reward a task's steps return.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RewardKind {
+    /// The task's shaped reward (for the DAPG tasks: gymnasium-robotics' `reward_type="dense"`,
+    /// its default).
+    #[default]
+    Dense,
+    /// 10 when the per-step goal holds, else -0.1 (`reward_type="sparse"`).
+    Sparse,
+}
+
+/// What a task's reward hook sees after a step.
+pub struct RewardContext<'a> {
+    /// The simulation state after the step.
+    pub data: &'a Data,
+    /// The observation after the step.
+    pub obs: &'a [f64],
+    /// The per-step goal's sub-conditions.
+    pub conditions: &'a [Condition],
+    /// Whether the per-step goal holds.
+    pub goal: bool,
+}
+
+impl RewardContext<'_> {
+    /// The sparse reward: 10 when the goal holds, else -0.1.
+    pub fn sparse(&self) -> f64 {
+        if self.goal { 10.0 } else { -0.1 }
+    }
+}
+
 /// The reference implementation a task reproduces.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct Reference {
@@ -180,10 +211,10 @@ pub trait TaskLogic: Send + Sync {
     /// `memory` is the episode's own state (cleared at every reset), for rules that count
     /// events over an episode.
     fn conditions(&self, data: &Data, memory: &mut Vec<f64>) -> Vec<Condition>;
-    /// The step's reward; by default the reference tasks' sparse reward: 10 when the goal
-    /// holds, else -0.1.
-    fn reward(&self, _data: &Data, _conditions: &[Condition], goal: bool) -> f64 {
-        if goal { 10.0 } else { -0.1 }
+    /// The step's dense (shaped) reward; by default the sparse one. [`RewardKind::Sparse`]
+    /// never calls it.
+    fn dense_reward(&self, r: &RewardContext<'_>) -> f64 {
+        r.sparse()
     }
     /// True for tasks with their own action interface (an end-effector pose through a
     /// controller, say): the episode core then hands each action, after the action noise and

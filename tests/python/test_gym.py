@@ -189,3 +189,19 @@ def test_truncation_comes_from_the_episode_core():
     for t in range(1, horizon + 1):
         _, _, term, trunc, _ = env.step(np.zeros(24, np.float32))
         assert trunc == (t == horizon) and not term
+
+
+def test_rates_reward_kinds_and_camera_name_follow_gymnasium_robotics():
+    env = gymnasium.make("dexforge/Door-v0", render_mode="rgb_array", camera_name="top", width=16, height=16)
+    assert env.unwrapped.dt == pytest.approx(0.01) and env.metadata["render_fps"] == 100
+    assert env.unwrapped.render_camera == "top"
+    env.reset(seed=0)
+    _, dense, _, _, _ = env.step(np.zeros(28, np.float32))
+    sparse_env = gymnasium.make("dexforge/Door-v0", reward_type="sparse")
+    sparse_env.reset(seed=0)
+    _, sparse, _, _, info = sparse_env.step(np.zeros(28, np.float32))
+    assert sparse == (10.0 if info["goal_achieved"] else -0.1)
+    # The dense door reward starts with 0.1 x the palm-to-handle distance (the reference's sign).
+    assert dense != sparse
+    with pytest.raises(ValueError, match="reward_type"):
+        gymnasium.make("dexforge/Door-v0", reward_type="shaped")

@@ -4,7 +4,7 @@
 use super::{ArmJoint, base_scene};
 use crate::EnvError;
 use crate::rng::Rng;
-use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
+use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{Body, Geom, Inertial, Joint, Mjcf, Result, Site};
 
@@ -161,6 +161,24 @@ impl Door {
 }
 
 impl TaskLogic for Door {
+    /// gymnasium-robotics' dense door reward, term by term: 0.1 x the palm-to-handle
+    /// distance (positive, as the reference writes it), -0.1 (hinge - 1.57)^2, -1e-5 |qvel|^2,
+    /// and bonuses of 2, 8 and 10 past 0.2, 1.0 and 1.35 rad.
+    fn dense_reward(&self, r: &RewardContext<'_>) -> f64 {
+        let d = r.data;
+        let angle = d.qpos()[self.hinge];
+        let mut reward =
+            0.1 * crate::math::dist(d.site_xpos()[self.grasp], d.site_xpos()[self.handle]);
+        reward += -0.1 * (angle - 1.57) * (angle - 1.57);
+        reward += -1e-5 * d.qvel().iter().map(|v| v * v).sum::<f64>();
+        for (past, bonus) in [(0.2, 2.0), (1.0, 8.0), (OPEN_ANGLE, 10.0)] {
+            if angle > past {
+                reward += bonus;
+            }
+        }
+        reward
+    }
+
     fn state_keys(&self) -> &'static [StateKey] {
         STATE_KEYS
     }

@@ -5,7 +5,7 @@ use super::{ArmJoint, base_scene, object_joints, prepend};
 use crate::EnvError;
 use crate::math::quat_to_euler;
 use crate::rng::Rng;
-use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
+use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{
     Body, DefaultClass, Exclude, Geom, Inertial, Joint, Kind, Mjcf, Result, Sensor, Site, SiteType,
@@ -155,6 +155,7 @@ pub struct Hammer {
     grasp: usize,
     nail: usize,
     goal: usize,
+    head: usize,
     touch: usize,
 }
 
@@ -167,12 +168,42 @@ impl Hammer {
             grasp: id(model, MjtObjBase::mjOBJ_SITE, "S_grasp")?,
             nail: id(model, MjtObjBase::mjOBJ_SITE, "S_target")?,
             goal: id(model, MjtObjBase::mjOBJ_SITE, "nail_goal")?,
+            head: id(model, MjtObjBase::mjOBJ_SITE, "tool")?,
             touch: model.sensor_adr()[sensor] as usize,
         })
     }
 }
 
 impl TaskLogic for Hammer {
+    /// gymnasium-robotics' dense hammer reward: 0.1 x palm-to-hammer distance, minus the
+    /// head-to-nail distance, minus 10 x the nail-to-goal distance, minus 0.01 |qvel|; +2 with
+    /// hammer and head lifted above 0.04 m, +25 and +75 as the nail comes within 0.02 and
+    /// 0.01 m of its goal.
+    fn dense_reward(&self, r: &RewardContext<'_>) -> f64 {
+        let d = r.data;
+        let (hammer, palm) = (d.xpos()[self.object], d.site_xpos()[self.grasp]);
+        let (head, nail, goal) = (
+            d.site_xpos()[self.head],
+            d.site_xpos()[self.nail],
+            d.site_xpos()[self.goal],
+        );
+        let goal_distance = crate::math::dist(nail, goal);
+        let mut reward = 0.1 * crate::math::dist(palm, hammer);
+        reward -= crate::math::dist(head, nail);
+        reward -= 10.0 * goal_distance;
+        reward -= 1e-2 * d.qvel().iter().map(|v| v * v).sum::<f64>().sqrt();
+        if hammer[2] > 0.04 && head[2] > 0.04 {
+            reward += 2.0;
+        }
+        if goal_distance < 0.020 {
+            reward += 25.0;
+        }
+        if goal_distance < NAIL_TOLERANCE {
+            reward += 75.0;
+        }
+        reward
+    }
+
     fn state_keys(&self) -> &'static [StateKey] {
         STATE_KEYS
     }

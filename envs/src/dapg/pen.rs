@@ -6,7 +6,7 @@ use super::{base_scene, object_joints};
 use crate::EnvError;
 use crate::math::euler_to_quat;
 use crate::rng::Rng;
-use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
+use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{Body, Geom, Mjcf, Orientation, Result, Site, SiteType};
 
@@ -199,6 +199,24 @@ impl Pen {
 }
 
 impl TaskLogic for Pen {
+    /// gymnasium-robotics' dense pen reward: the axis cosine minus the distance to the home
+    /// position; +10 within 0.075 m at cosine > 0.9, +50 more at cosine > 0.95; -5 when the
+    /// pen has dropped below 0.075 m.
+    fn dense_reward(&self, r: &RewardContext<'_>) -> f64 {
+        let (dist, cos) = (r.conditions[0].value, r.conditions[1].value);
+        let mut reward = -dist + cos;
+        if dist < POSITION_TOLERANCE && cos > 0.9 {
+            reward += 10.0;
+        }
+        if dist < POSITION_TOLERANCE && cos > ALIGNMENT {
+            reward += 50.0;
+        }
+        if r.data.xpos()[self.object][2] < 0.075 {
+            reward -= 5.0;
+        }
+        reward
+    }
+
     fn state_keys(&self) -> &'static [StateKey] {
         STATE_KEYS
     }

@@ -4,7 +4,7 @@
 use super::{ArmJoint, base_scene, object_joints};
 use crate::EnvError;
 use crate::rng::Rng;
-use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
+use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{Body, Geom, Inertial, Mjcf, Result, Site};
 
@@ -91,6 +91,32 @@ impl Relocate {
 }
 
 impl TaskLogic for Relocate {
+    /// gymnasium-robotics' dense relocate reward: 0.1 x palm-to-ball distance; with the ball
+    /// above 0.04 m, +1 and -0.5 x the palm-to-target and ball-to-target distances; +10 and
+    /// +20 as the ball comes within 0.1 and 0.05 m of the target.
+    fn dense_reward(&self, r: &RewardContext<'_>) -> f64 {
+        let d = r.data;
+        let (ball, palm, target) = (
+            d.xpos()[self.object],
+            d.site_xpos()[self.grasp],
+            d.site_xpos()[self.target],
+        );
+        let goal_distance = crate::math::dist(ball, target);
+        let mut reward = 0.1 * crate::math::dist(palm, ball);
+        if ball[2] > 0.04 {
+            reward += 1.0;
+            reward += -0.5 * crate::math::dist(palm, target);
+            reward += -0.5 * crate::math::dist(ball, target);
+        }
+        if goal_distance < TARGET_TOLERANCE {
+            reward += 10.0;
+        }
+        if goal_distance < 0.05 {
+            reward += 20.0;
+        }
+        reward
+    }
+
     fn state_keys(&self) -> &'static [StateKey] {
         STATE_KEYS
     }

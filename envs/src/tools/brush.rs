@@ -135,6 +135,10 @@ pub(crate) fn touching(d: &Data, a: usize, b: usize) -> bool {
 }
 
 impl TaskLogic for Brush {
+    fn dense_reward(&self, r: &crate::task::RewardContext<'_>) -> f64 {
+        super::shaped_reward(r)
+    }
+
     fn state_keys(&self) -> &'static [StateKey] {
         STATE_KEYS
     }

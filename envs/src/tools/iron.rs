@@ -76,6 +76,11 @@ impl Iron {
 }
 
 impl TaskLogic for Iron {
+    /// The shared shaped reward plus one per marker visited so far.
+    fn dense_reward(&self, r: &crate::task::RewardContext<'_>) -> f64 {
+        super::shaped_reward(r) + r.conditions.get(1).map_or(0.0, |c| c.value)
+    }
+
     fn initial_qpos(&self, rng: &mut Rng, _params: &[Vec<f64>], qpos: &mut [f64]) {
         let (xy, yaw) = jitter(rng, IRON_XY, IRON_YAW);
         set_free(qpos, self.free, [xy[0], xy[1], 0.0], yaw);

@@ -216,6 +216,17 @@ impl Common {
     }
 }
 
+/// The tool tasks' shaped reward, from the observation: minus the palm-to-handle distance,
+/// minus the tool point's distance to its goal point (pan bottom to plate centre, brush tip
+/// and bit tip to the board face, iron bottom to the nearest leg marker), plus 10 when the
+/// per-step goal holds. Both distances are in metres, so reaching and placing weigh alike.
+pub fn shaped_reward(r: &crate::task::RewardContext<'_>) -> f64 {
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    // Observation layout (see `Common::observe`): palm - handle at 43..46, point - goal at 49..52.
+    let reward = -norm(&r.obs[43..46]) - norm(&r.obs[49..52]);
+    if r.goal { reward + 10.0 } else { reward }
+}
+
 /// Observation length of every tool task.
 pub const OBS_DIM: usize = 52;
 

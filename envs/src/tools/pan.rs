@@ -63,6 +63,10 @@ impl Pan {
 }
 
 impl TaskLogic for Pan {
+    fn dense_reward(&self, r: &crate::task::RewardContext<'_>) -> f64 {
+        super::shaped_reward(r)
+    }
+
     fn initial_qpos(&self, rng: &mut Rng, _params: &[Vec<f64>], qpos: &mut [f64]) {
         let (xy, yaw) = jitter(rng, PAN_XY, PAN_YAW);
         set_free(qpos, self.free, [xy[0], xy[1], 0.0], yaw);

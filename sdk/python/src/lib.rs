@@ -23,6 +23,17 @@ fn err(e: EnvError) -> PyErr {
     }
 }
 
+/// The reward kind named `dense` or `sparse`.
+fn reward_kind(name: &str) -> PyResult<dexforge_envs::RewardKind> {
+    match name {
+        "dense" => Ok(dexforge_envs::RewardKind::Dense),
+        "sparse" => Ok(dexforge_envs::RewardKind::Sparse),
+        r => Err(PyValueError::new_err(format!(
+            "unknown reward_type '{r}'; use 'dense' or 'sparse'"
+        ))),
+    }
+}
+
 /// RGB rendering options of a quality preset named `fast` or `reference`.
 fn render_options(quality: &str) -> PyResult<RenderOptions> {
     let quality = match quality {
@@ -136,6 +147,12 @@ impl PyEnv {
     /// Truncates episodes after `horizon` control steps.
     fn set_horizon(&mut self, horizon: usize) -> PyResult<()> {
         self.env.set_horizon(horizon).map_err(err)
+    }
+
+    /// Chooses the reward: `dense` (the task's shaped reward, the default) or `sparse`.
+    fn set_reward(&mut self, kind: &str) -> PyResult<()> {
+        self.env.set_reward(reward_kind(kind)?);
+        Ok(())
     }
 
     /// Seconds of simulated time per control step.
@@ -302,6 +319,12 @@ impl PyBatch {
     /// Truncates every environment's episodes after `horizon` control steps.
     fn set_horizon(&mut self, horizon: usize) -> PyResult<()> {
         self.batch.set_horizon(horizon).map_err(err)
+    }
+
+    /// Chooses every environment's reward: `dense` (default) or `sparse`.
+    fn set_reward(&mut self, kind: &str) -> PyResult<()> {
+        self.batch.set_reward(reward_kind(kind)?);
+        Ok(())
     }
 
     /// The episode state of environment `i`.

@@ -59,8 +59,16 @@ class DexforgeEnv(gymnasium.Env):
         action_noise: standard deviation of Gaussian noise added to actions (normalised units);
             default: the task's spec (0.05 for the tool tasks, 0 for the DAPG tasks).
         render_mode: ``None`` or ``"rgb_array"`` (renders ``render_camera``).
-        render_camera: camera for ``render()`` (default: the first of ``cameras``, else ``fixed``).
+        render_camera: camera for ``render()`` (default: the first of ``cameras``, else the
+            task's first camera); ``camera_name`` is accepted for it, as gymnasium-robotics
+            names it.
         quality: ``"fast"`` or ``"reference"`` rendering preset.
+        reward_type: ``"dense"`` (default, as gymnasium-robotics: for the DAPG tasks its dense
+            reward exactly; for the tool tasks a shaped reward from the sub-conditions'
+            distances) or ``"sparse"`` (10 when the goal holds, else -0.1).
+
+    ``metadata["render_fps"]`` and ``dt`` are the control rate (100 Hz for 5 x 2 ms), so a
+    ``RecordVideo`` of an episode plays at real speed.
 
     ``info`` holds ``goal_achieved``, the task's sub-conditions, ``success`` (the episode
     success rule, final at the episode's end), ``goal_steps`` and ``diverged``. Episodes are
@@ -81,10 +89,13 @@ class DexforgeEnv(gymnasium.Env):
         render_mode: str | None = None,
         render_camera: str | None = None,
         quality: str = "fast",
+        reward_type: str = "dense",
+        camera_name: str | None = None,
     ):
         from . import spec
 
         self.spec_dict = spec(task)
+        render_camera = render_camera or camera_name
         self.obs_mode = obs_mode
         self.cameras = check_options(self.spec_dict, obs_mode, cameras, width, height)
         if render_mode not in (None, "rgb_array"):
@@ -96,8 +107,15 @@ class DexforgeEnv(gymnasium.Env):
         self._env = Env(task)
         if action_noise is not None:
             self._env.set_action_noise(float(action_noise))
+        self._env.set_reward(reward_type)
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self._env.dt()))}
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.spec_dict["action_dim"],), dtype=np.float32)
         self.observation_space = observation_space(self.spec_dict, obs_mode, self.cameras, width, height)
+
+    @property
+    def dt(self) -> float:
+        """Seconds of simulated time per step (the control period)."""
+        return self._env.dt()
 
     def _obs(self, obs: np.ndarray):
         if self.obs_mode == "state":

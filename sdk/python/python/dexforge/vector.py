@@ -38,6 +38,7 @@ class VectorEnv(GymVectorEnv):
         threads: int | None = None,
         quality: str = "fast",
         render_mode: str | None = None,
+        reward_type: str = "dense",
         **_ignored,
     ):
         from . import spec
@@ -55,6 +56,7 @@ class VectorEnv(GymVectorEnv):
             self._batch.set_action_noise(float(action_noise))
         if max_episode_steps is not None:
             self._batch.set_horizon(int(max_episode_steps))
+        self._batch.set_reward(reward_type)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.spec_dict["action_dim"],), dtype=np.float32)
         self.single_observation_space = observation_space(self.spec_dict, obs_mode, self.cameras, width, height)
         self.action_space = batch_space(self.single_action_space, num_envs)
