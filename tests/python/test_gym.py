@@ -205,3 +205,15 @@ def test_rates_reward_kinds_and_camera_name_follow_gymnasium_robotics():
     assert dense != sparse
     with pytest.raises(ValueError, match="reward_type"):
         gymnasium.make("dexforge/Door-v0", reward_type="shaped")
+
+
+def test_vector_info_carries_subconditions_with_gymnasium_masks():
+    venv = dexforge.VectorEnv("pen", num_envs=2, max_episode_steps=2)
+    venv.reset(seed=0)
+    _, _, _, _, info = venv.step(np.zeros((2, 24), np.float32))
+    for key in ["goal_achieved", "success", "diverged", "pen_in_place", "pen_aligned"]:
+        assert info[key].shape == (2,) and info["_" + key].all(), key
+    venv.step(np.zeros((2, 24), np.float32))
+    # The step after truncation resets both: nothing is reported, masks are off.
+    _, _, _, _, info = venv.step(np.zeros((2, 24), np.float32))
+    assert not info["_goal_achieved"].any() and not info["goal_achieved"].any()

@@ -101,13 +101,23 @@ class VectorEnv(GymVectorEnv):
         terminated = terminated & ~resetting
         truncated = truncated & ~resetting & ~terminated
         self._autoreset = terminated | truncated
-        info = {
-            "goal_achieved": goal & ~resetting,
-            "success": success & ~resetting,
-            # The tasks end early only when the simulation diverges or a controller aborts.
-            "diverged": np.array([i["diverged"] for i in infos]) & ~resetting,
-        }
+        info = self._info(infos, ~resetting)
         return self._obs(obs), reward, terminated, truncated, info
+
+    def _info(self, infos: list, stepped: np.ndarray) -> dict:
+        """Gymnasium's vector info: for every key a single env reports (the goal, each
+        sub-condition, success, diverged, ...), an array over the environments plus a ``_key``
+        mask of the environments that reported it (those that stepped)."""
+        out: dict = {}
+        keys = dict.fromkeys(k for i in infos for k in i)
+        for key in keys:
+            values = [i.get(key) for i in infos]
+            sample = next(v for v in values if v is not None)
+            dtype = bool if isinstance(sample, bool) else (object if isinstance(sample, str) else type(sample))
+            fill = False if dtype is bool else (None if dtype is object else 0)
+            out[key] = np.array([v if (v is not None and on) else fill for v, on in zip(values, stepped)], dtype=dtype)
+            out["_" + key] = np.array([v is not None for v in values]) & stepped
+        return out
 
     def render(self):
         if self.render_mode != "rgb_array":
