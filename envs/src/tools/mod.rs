@@ -120,6 +120,38 @@ pub(crate) fn base_scene(model: &str) -> Result<Mjcf> {
     Ok(m)
 }
 
+/// Builds procedural asset `name` with its default parameters and places it on the table at
+/// `xy` (its base on the table top) turned by `yaw`; returns the built asset.
+pub(crate) fn place(
+    m: &mut Mjcf,
+    name: &str,
+    xy: [f64; 2],
+    yaw: f64,
+) -> std::result::Result<dexforge_assets::tools::Asset, crate::EnvError> {
+    place_at(
+        m,
+        dexforge_assets::tools::build(name, &[]).map_err(asset_err)?,
+        [xy[0], xy[1], 0.0],
+        yaw,
+    )
+}
+
+/// Places a built asset at `pos` turned by `yaw`; returns it.
+pub(crate) fn place_at(
+    m: &mut Mjcf,
+    asset: dexforge_assets::tools::Asset,
+    pos: [f64; 3],
+    yaw: f64,
+) -> std::result::Result<dexforge_assets::tools::Asset, crate::EnvError> {
+    asset.add_to(m, pos, yaw).map_err(asset_err)?;
+    Ok(asset)
+}
+
+/// An asset that could not be built or placed, as an environment error.
+pub(crate) fn asset_err(e: dexforge_assets::tools::AssetError) -> crate::EnvError {
+    crate::EnvError::Model(e.to_string())
+}
+
 /// Draws a tool pose: nominal xy plus uniform jitter, nominal yaw plus uniform jitter.
 pub(crate) fn jitter(rng: &mut Rng, xy: [f64; 2], yaw: f64) -> ([f64; 2], f64) {
     let dx = rng.uniform(-POSITION_JITTER, POSITION_JITTER);
@@ -187,26 +219,31 @@ impl Common {
 /// Observation length of every tool task.
 pub const OBS_DIM: usize = 52;
 
-/// A tool task's numbers: what differs between the four is the name, the summary and how many
-/// consecutive successful steps count (0: the rule keeps its own memory).
+/// A tool task's numbers: what differs between the four is the name, the summary and the
+/// episode success rule.
 pub(crate) const fn tool_spec(
     name: &'static str,
     summary: &'static str,
-    success_steps: usize,
+    success: crate::task::SuccessRule,
 ) -> crate::task::TaskSpec {
     crate::task::TaskSpec {
         name,
         summary,
+        family: crate::task::Family::Tool,
         action_dim: 30,
         obs_dim: OBS_DIM,
         proprio_dim: 30,
         horizon: HORIZON,
-        success_steps,
+        success,
         frame_skip: 5,
         action_noise: ACTION_NOISE,
         cameras: CAMERAS,
+        reference: None,
     }
 }
+
+/// Steps on which the goal must hold for episode success (pan, brush, drill).
+pub const GOAL_STEPS: usize = 10;
 
 /// Palm-to-handle distance (m) within which the hand counts as holding the tool.
 pub const PALM_NEAR_HANDLE: f64 = 0.08;
