@@ -45,7 +45,9 @@
 
 use crate::keypoints::Frame;
 use crate::kinematics::{Kinematics, KinematicsError, Pose};
-use dexforge_mjcf::math::{DampedLeastSquares, Mat3, MatX, Vec3, VecX, mat_to_quat};
+use dexforge_mjcf::math::{
+    DampedLeastSquares, Mat3, MatX, Vec3, VecX, mat_to_quat, quat_from_wxyz,
+};
 pub use dexforge_mjcf::math::{angle_between, check_rotation};
 
 /// A rotation matrix.
@@ -336,7 +338,7 @@ pub fn poses_from_rows(rows: &[f64]) -> Result<Vec<Pose>, String> {
                 return Err(format!("frame {t}: value {v} is not finite"));
             }
             let q = [r[3], r[4], r[5], r[6]];
-            let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let n = quat_from_wxyz(q).norm();
             if (n - 1.0).abs() > 1e-3 {
                 return Err(format!(
                     "frame {t}: quaternion of length {n:.4}, not a unit quaternion"
