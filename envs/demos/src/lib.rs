@@ -61,3 +61,54 @@ pub fn run_episode(env: &mut Env, expert: &mut dyn Expert, seed: u64) -> Result<
         }
     }
 }
+
+/// Success statistics of a task's expert over a set of seeds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stats {
+    /// The task.
+    pub task: String,
+    /// Episodes run (one per seed).
+    pub episodes: usize,
+    /// Episodes that met the task's episode rule.
+    pub successes: usize,
+    /// `successes / episodes`.
+    pub success_rate: f64,
+    /// Mean control steps per episode (an episode ends at its success step).
+    pub mean_steps: f64,
+    /// Episodes per second of wall time on one core (this function runs on one thread).
+    pub episodes_per_second: f64,
+    /// The seeds whose episode failed.
+    pub failed_seeds: Vec<u64>,
+}
+
+/// Runs the expert of `task` once from each seed's reset, with the task's own action noise,
+/// on the calling thread.
+pub fn success_stats(task: &str, seeds: impl IntoIterator<Item = u64>) -> Result<Stats, EnvError> {
+    let mut env = Env::new(task)?;
+    let mut expert = expert_for(task, &env)
+        .ok_or_else(|| EnvError::UnknownTask(format!("{task} (no expert)")))??;
+    let start = std::time::Instant::now();
+    let (mut episodes, mut successes, mut steps) = (0, 0, 0);
+    let mut failed_seeds = Vec::new();
+    for seed in seeds {
+        let ep = run_episode(&mut env, expert.as_mut(), seed)?;
+        episodes += 1;
+        steps += ep.steps;
+        if ep.success {
+            successes += 1;
+        } else {
+            failed_seeds.push(seed);
+        }
+    }
+    let secs = start.elapsed().as_secs_f64();
+    let n = episodes.max(1) as f64;
+    Ok(Stats {
+        task: task.to_string(),
+        episodes,
+        successes,
+        success_rate: successes as f64 / n,
+        mean_steps: steps as f64 / n,
+        episodes_per_second: episodes as f64 / secs.max(1e-9),
+        failed_seeds,
+    })
+}

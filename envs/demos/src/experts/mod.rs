@@ -1,5 +1,8 @@
 //! One expert per task, found by name.
 
+mod dapg_common;
+pub mod relocate;
+
 use crate::Expert;
 use dexforge_envs::{Env, EnvError};
 
@@ -7,7 +10,7 @@ use dexforge_envs::{Env, EnvError};
 pub type MakeExpert = fn(&Env) -> Result<Box<dyn Expert>, EnvError>;
 
 /// Every task that has an expert, with its constructor.
-pub const EXPERTS: &[(&str, MakeExpert)] = &[];
+pub const EXPERTS: &[(&str, MakeExpert)] = &[("relocate", relocate::make)];
 
 /// The expert of task `name`, if it has one.
 pub fn expert_for(name: &str, env: &Env) -> Option<Result<Box<dyn Expert>, EnvError>> {

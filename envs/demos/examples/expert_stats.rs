@@ -1,0 +1,48 @@
+//! Success statistics of a task's expert: `expert_stats TASK [--seeds N] [--first S]` runs
+//! seeds S..S+N (default 0..100) on one core and prints success rate, mean episode length and
+//! episodes per second.
+
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let usage = "usage: expert_stats TASK [--seeds N] [--first S]";
+    let Some(task) = args.first() else {
+        eprintln!("{usage}");
+        return ExitCode::FAILURE;
+    };
+    let (mut n, mut first) = (100u64, 0u64);
+    let mut it = args[1..].iter();
+    while let Some(flag) = it.next() {
+        let value = it.next().map(|v| v.parse::<u64>());
+        match (flag.as_str(), value) {
+            ("--seeds", Some(Ok(v))) => n = v,
+            ("--first", Some(Ok(v))) => first = v,
+            _ => {
+                eprintln!("bad argument '{flag}'; {usage}");
+                return ExitCode::FAILURE;
+            }
+        }
+    }
+    match dexforge_demos::success_stats(task, first..first + n) {
+        Ok(s) => {
+            println!(
+                "task {}: {}/{} successes ({:.1} %), mean episode length {:.1} steps, {:.2} episodes/s on one core",
+                s.task,
+                s.successes,
+                s.episodes,
+                100.0 * s.success_rate,
+                s.mean_steps,
+                s.episodes_per_second
+            );
+            if !s.failed_seeds.is_empty() {
+                println!("failed seeds: {:?}", s.failed_seeds);
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("expert_stats: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,50 @@
+//! The DAPG experts (door, hammer, pen, relocate) solve their tasks through the action
+//! interface alone, and their recorded episodes replay to the same outcome.
+//!
+//! A handful of fixed seeds per task (the 100-seed rates are in BENCHMARKS.md, section
+//! "Experts").
+
+use dexforge_demos::{expert_for, run_episode};
+use dexforge_envs::Env;
+use dexforge_envs::replay::{Demo, replay};
+
+/// Runs the task's expert from each seed, asserts episode success, and replays the applied
+/// actions from the episode's initial state with the noise off.
+fn solves_and_replays(task: &str, seeds: &[u64]) {
+    let mut env = Env::new(task).unwrap();
+    let mut expert = expert_for(task, &env).expect("task has an expert").unwrap();
+    for &seed in seeds {
+        env.reset(seed);
+        let init_state = env.get_state();
+        let ep = run_episode(&mut env, expert.as_mut(), seed).unwrap();
+        assert!(
+            ep.success,
+            "{task} seed {seed}: expert failed ({} goal steps in {} steps)",
+            ep.goal_steps, ep.steps
+        );
+        assert!(ep.steps <= env.spec().horizon);
+        assert!(
+            ep.actions
+                .iter()
+                .flatten()
+                .all(|a| (-1.0..=1.0).contains(a)),
+            "{task} seed {seed}: an applied action left [-1, 1]"
+        );
+        let demo = Demo {
+            init_state,
+            actions: ep.actions.clone(),
+        };
+        let r = replay(&mut env, &demo).unwrap();
+        assert_eq!(r.success, ep.success, "{task} seed {seed}: replay success");
+        assert_eq!(
+            r.goal_achieved_steps, ep.goal_steps,
+            "{task} seed {seed}: replay goal steps"
+        );
+        assert_eq!(r.steps, ep.steps, "{task} seed {seed}: replay length");
+    }
+}
+
+#[test]
+fn relocate_expert_solves_and_replays() {
+    solves_and_replays("relocate", &[0, 1, 2, 3]);
+}
