@@ -48,3 +48,8 @@ fn solves_and_replays(task: &str, seeds: &[u64]) {
 fn relocate_expert_solves_and_replays() {
     solves_and_replays("relocate", &[0, 1, 2, 3]);
 }
+
+#[test]
+fn door_expert_solves_and_replays() {
+    solves_and_replays("door", &[0, 1, 2]);
+}

@@ -88,6 +88,34 @@ impl Servo {
             .ok_or_else(|| EnvError::Model(format!("no actuator drives joint '{name}'")))
     }
 
+    /// Sets the targets of the named joints (a name no actuator drives is skipped, so one
+    /// posture table serves hands with and without LFJ4).
+    pub(crate) fn set(&self, q_des: &mut [f64], targets: &[(&str, f64)]) {
+        for &(name, v) in targets {
+            if let Some(i) = self.names.iter().position(|n| n == name) {
+                q_des[i] = v;
+            }
+        }
+    }
+
+    /// Moves the joint targets of actuators `idx` so that `site` goes by `err` (see
+    /// [`cartesian_step`]): each target leads its joint by the step.
+    pub(crate) fn reach(
+        &self,
+        env: &Env,
+        q_des: &mut [f64],
+        site: usize,
+        err: [f64; 3],
+        idx: &[usize],
+        max_step: f64,
+    ) {
+        let q = env.data().qpos();
+        let step = cartesian_step(env, self, site, err, idx, max_step);
+        for (k, &i) in idx.iter().enumerate() {
+            q_des[i] = q[self.acts[i].qadr] + step[k];
+        }
+    }
+
     /// Number of actuators.
     pub(crate) fn len(&self) -> usize {
         self.acts.len()

@@ -1,6 +1,7 @@
 //! One expert per task, found by name.
 
 mod dapg_common;
+pub mod door;
 pub mod relocate;
 
 use crate::Expert;
@@ -10,7 +11,7 @@ use dexforge_envs::{Env, EnvError};
 pub type MakeExpert = fn(&Env) -> Result<Box<dyn Expert>, EnvError>;
 
 /// Every task that has an expert, with its constructor.
-pub const EXPERTS: &[(&str, MakeExpert)] = &[("relocate", relocate::make)];
+pub const EXPERTS: &[(&str, MakeExpert)] = &[("door", door::make), ("relocate", relocate::make)];
 
 /// The expert of task `name`, if it has one.
 pub fn expert_for(name: &str, env: &Env) -> Option<Result<Box<dyn Expert>, EnvError>> {
