@@ -53,3 +53,24 @@ fn relocate_expert_solves_and_replays() {
 fn door_expert_solves_and_replays() {
     solves_and_replays("door", &[0, 1, 2]);
 }
+
+#[test]
+fn pen_expert_solves_and_replays() {
+    // The planner is the expensive expert (about 9,000 simulated steps per episode): two
+    // seeds.
+    solves_and_replays("pen", &[1, 2]);
+}
+
+#[test]
+fn planner_leaves_the_real_environment_alone() {
+    // Planning reads the real environment's state and simulates on its own copy: the real
+    // state is the same before and after.
+    let mut env = Env::new("pen").unwrap();
+    let mut expert = expert_for("pen", &env).unwrap().unwrap();
+    env.reset(3);
+    expert.reset(&env).unwrap();
+    let before = env.get_state();
+    let action = expert.act(&env).unwrap();
+    assert_eq!(env.get_state(), before);
+    assert_eq!(action.len(), env.spec().action_dim);
+}

@@ -2,6 +2,7 @@
 
 mod dapg_common;
 pub mod door;
+pub mod pen;
 pub mod relocate;
 
 use crate::Expert;
@@ -11,7 +12,11 @@ use dexforge_envs::{Env, EnvError};
 pub type MakeExpert = fn(&Env) -> Result<Box<dyn Expert>, EnvError>;
 
 /// Every task that has an expert, with its constructor.
-pub const EXPERTS: &[(&str, MakeExpert)] = &[("door", door::make), ("relocate", relocate::make)];
+pub const EXPERTS: &[(&str, MakeExpert)] = &[
+    ("door", door::make),
+    ("pen", pen::make),
+    ("relocate", relocate::make),
+];
 
 /// The expert of task `name`, if it has one.
 pub fn expert_for(name: &str, env: &Env) -> Option<Result<Box<dyn Expert>, EnvError>> {
