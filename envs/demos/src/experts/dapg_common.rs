@@ -8,6 +8,7 @@
 //! integral term for contact loads.
 
 use dexforge_envs::{Env, EnvError};
+use dexforge_math::{DampedLeastSquares, MatX, VecX};
 use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase;
 
 /// One actuator and the joint it drives.
@@ -196,31 +197,20 @@ pub(crate) fn cartesian_step(
     let (jacp, _) = env.data().jac_site(true, false, site);
     let col = |r: usize, i: usize| jacp[r * nv + servo.dof(i)];
     let mut free = vec![true; idx.len()];
+    let dls = DampedLeastSquares {
+        lambda: 0.01,
+        max_step: Some(max_step),
+    };
     loop {
-        let mut a = [[0.0; 3]; 3];
-        for (r, row) in a.iter_mut().enumerate() {
-            for (c, x) in row.iter_mut().enumerate() {
-                *x = idx
-                    .iter()
-                    .zip(&free)
-                    .filter(|(_, f)| **f)
-                    .map(|(&i, _)| col(r, i) * col(c, i))
-                    .sum::<f64>();
-            }
-            row[r] += 1e-4;
+        let cols: Vec<usize> = (0..idx.len()).filter(|&k| free[k]).collect();
+        let j = MatX::from_fn(3, cols.len(), |r, c| col(r, idx[cols[c]]));
+        let step = dls
+            .step(&j, &VecX::from_row_slice(&err))
+            .unwrap_or_else(|| VecX::zeros(cols.len()));
+        let mut dq = vec![0.0; idx.len()];
+        for (c, &k) in cols.iter().enumerate() {
+            dq[k] = step[c];
         }
-        let y = solve3(a, err);
-        let dq: Vec<f64> = idx
-            .iter()
-            .zip(&free)
-            .map(|(&i, &f)| {
-                if !f {
-                    return 0.0;
-                }
-                let dq: f64 = (0..3).map(|r| col(r, i) * y[r]).sum();
-                dq.clamp(-max_step, max_step)
-            })
-            .collect();
         let blocked = idx.iter().enumerate().position(|(k, &i)| {
             let lim = servo.acts[i].limits;
             let qi = q[servo.acts[i].qadr];
@@ -235,16 +225,6 @@ pub(crate) fn cartesian_step(
             None => return dq,
         }
     }
-}
-
-/// Solves the damped (so positive definite) 3x3 system `a x = b`.
-fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> [f64; 3] {
-    let m = nalgebra::Matrix3::from_fn(|r, c| a[r][c]);
-    let x = m
-        .cholesky()
-        .map(|c| c.solve(&nalgebra::Vector3::from(b)))
-        .unwrap_or_else(nalgebra::Vector3::zeros);
-    [x[0], x[1], x[2]]
 }
 
 /// `a - b`.

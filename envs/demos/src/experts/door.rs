@@ -19,8 +19,10 @@ const PRE_GRASP: [f64; 3] = [0.0, -0.06, 0.05];
 const UNLATCHED: f64 = 1.2;
 /// Largest joint-target lead over the joint (m or rad): sets the arm's top speed.
 const MAX_STEP: f64 = 0.25;
-/// How far below itself the palm aims while turning the latch (m): the latch's friction
-/// needs a firm press.
+/// The same while turning and pulling: the door needs speed to swing on.
+const FAST_STEP: f64 = 0.3;
+/// How far along the handle's circle about the latch axis the palm aims while the roll turns
+/// the latch (m): a light press in the direction the bar turns.
 const PRESS: f64 = 0.05;
 /// How far the forearm roll's target leads the roll while turning the latch (rad).
 const ROLL_LEAD: f64 = 0.6;
@@ -28,8 +30,6 @@ const ROLL_LEAD: f64 = 0.6;
 const PULL: f64 = 0.3;
 /// Hinge angle (rad) at which the hand lets go of the swinging door.
 const RELEASE: f64 = 0.7;
-/// The same while turning and pulling: the door needs speed to swing on.
-const FAST_STEP: f64 = 0.3;
 /// Slip of the hook (m) at which the pull slows to its slowest.
 const SLIP: f64 = 0.04;
 /// Steps the fingers get to hook around the bar.
