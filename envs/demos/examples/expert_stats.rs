@@ -2,6 +2,7 @@
 //! seeds S..S+N (default 0..100) on one core and prints success rate, mean episode length and
 //! episodes per second.
 
+use std::io::Write;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -26,7 +27,10 @@ fn main() -> ExitCode {
     }
     match dexforge_demos::success_stats(task, first..first + n) {
         Ok(s) => {
-            println!(
+            // A closed stdout (piped into `head`) ends the program quietly, not in a panic.
+            let mut out = std::io::stdout();
+            let _ = writeln!(
+                out,
                 "task {}: {}/{} successes ({:.1} %), mean episode length {:.1} steps, {:.2} episodes/s on one core",
                 s.task,
                 s.successes,
@@ -36,7 +40,7 @@ fn main() -> ExitCode {
                 s.episodes_per_second
             );
             if !s.failed_seeds.is_empty() {
-                println!("failed seeds: {:?}", s.failed_seeds);
+                let _ = writeln!(out, "failed seeds: {:?}", s.failed_seeds);
             }
             ExitCode::SUCCESS
         }
