@@ -86,8 +86,13 @@ pub struct Stats {
 /// on the calling thread.
 pub fn success_stats(task: &str, seeds: impl IntoIterator<Item = u64>) -> Result<Stats, EnvError> {
     let mut env = Env::new(task)?;
-    let mut expert = expert_for(task, &env)
-        .ok_or_else(|| EnvError::UnknownTask(format!("{task} (no expert)")))??;
+    let mut expert = expert_for(task, &env).ok_or_else(|| {
+        let known: Vec<&str> = EXPERTS.iter().map(|(n, _)| *n).collect();
+        EnvError::Model(format!(
+            "task '{task}' has no expert yet; tasks with experts: {}",
+            known.join(", ")
+        ))
+    })??;
     let start = std::time::Instant::now();
     let (mut episodes, mut successes, mut steps) = (0, 0, 0);
     let mut failed_seeds = Vec::new();
