@@ -19,33 +19,7 @@ import gymnasium_robotics  # noqa: E402,F401
 import numpy as np  # noqa: E402
 
 import dexforge  # noqa: E402
-
-
-def interleaved(rounds, units, f, g):
-    f(), g()
-    a, b = [], []
-    for _ in range(rounds):
-        t = time.perf_counter(); f(); a.append(units / (time.perf_counter() - t))
-        t = time.perf_counter(); g(); b.append(units / (time.perf_counter() - t))
-    return statistics.median(a), statistics.median(b)
-
-
-def single_loop(env, actions):
-    def run():
-        env.reset(seed=0)
-        for a in actions:
-            _, _, term, trunc, _ = env.step(a)
-            if term or trunc:
-                env.reset()
-    return run
-
-
-def vector_loop(envs, actions):
-    def run():
-        envs.reset(seed=0)
-        for a in actions:
-            envs.step(a)
-    return run
+from bench_timing import interleaved, single_loop, vector_loop  # noqa: E402
 
 
 def main():

@@ -6,24 +6,14 @@ prints that one number.
     bench_reference.py vector TASK N STEPS ROUNDS
     bench_reference.py render TASK CAMERA FRAMES ROUNDS
 """
-import statistics
 import sys
-import time
 
 import numpy as np
 
+from bench_timing import median_rate, single_loop, vector_loop
+
 IDS = {"door": "AdroitHandDoor-v1", "hammer": "AdroitHandHammer-v1",
        "pen": "AdroitHandPen-v1", "relocate": "AdroitHandRelocate-v1"}
-
-
-def median_rate(rounds, units, fn):
-    fn()
-    rates = []
-    for _ in range(rounds):
-        t = time.perf_counter()
-        fn()
-        rates.append(units / (time.perf_counter() - t))
-    return statistics.median(rates)
 
 
 def step(task, steps, rounds):
@@ -32,14 +22,7 @@ def step(task, steps, rounds):
     env = gymnasium.make(IDS[task])
     rng = np.random.default_rng(1)
     actions = rng.uniform(-1, 1, size=(steps,) + env.action_space.shape).astype(np.float32)
-
-    def run():
-        env.reset(seed=0)
-        for a in actions:
-            _, _, term, trunc, _ = env.step(a)
-            if term or trunc:
-                env.reset()
-    return median_rate(rounds, steps, run)
+    return median_rate(rounds, steps, single_loop(env, actions))
 
 
 def vector(task, n, steps, rounds):
@@ -48,13 +31,8 @@ def vector(task, n, steps, rounds):
     envs = gymnasium.vector.AsyncVectorEnv([lambda: gymnasium.make(IDS[task]) for _ in range(n)])
     rng = np.random.default_rng(3)
     actions = rng.uniform(-1, 1, size=(steps,) + envs.action_space.shape).astype(np.float32)
-
-    def run():
-        envs.reset(seed=0)
-        for a in actions:
-            envs.step(a)
     try:
-        return median_rate(rounds, steps * n, run)
+        return median_rate(rounds, steps * n, vector_loop(envs, actions))
     finally:
         envs.close()
 

@@ -9,6 +9,7 @@
 //! let dir = dexforge_assets::adroit_dir().unwrap();
 //! assert!(dir.join("adroit_door.xml").is_file());
 //! ```
+#![warn(missing_docs)]
 
 pub mod adroit;
 pub mod decompose;

@@ -785,117 +785,73 @@ fn table(p: &P) -> Asset {
     )
 }
 
-static KINDS: [AssetKind; 9] = [
-    AssetKind {
-        name: "pan",
-        summary: "frying pan with a handle",
-        params: &[
-            ("radius", 0.11, "outer radius of the pan (m)"),
-            ("depth", 0.04, "height of the wall (m)"),
-            ("wall", 0.004, "thickness of bottom and wall (m)"),
-            ("handle_length", 0.17, "length of the handle (m)"),
-            (
-                "handle_thickness",
-                0.012,
-                "half height/width of the handle (m)",
-            ),
-        ],
-        build: pan,
-    },
-    AssetKind {
-        name: "stove",
-        summary: "cooktop with an induction plate",
-        params: &[
-            ("half_width", 0.15, "half width of the cooktop (m)"),
-            ("height", 0.05, "height of the cooktop (m)"),
-            ("plate_radius", 0.09, "radius of the induction plate (m)"),
-        ],
-        build: stove,
-    },
-    AssetKind {
-        name: "cup",
-        summary: "cup that holds the paint brush",
-        params: &[
-            (
-                "radius",
-                0.027,
-                "outer radius (m); a narrow brush jar, so the brush leans little",
-            ),
-            ("height", 0.1, "height (m)"),
-            ("wall", 0.004, "wall thickness (m)"),
-        ],
-        build: cup,
-    },
-    AssetKind {
-        name: "brush",
-        summary: "paint brush: handle, ferrule, bristle head",
-        params: &[
-            ("handle_length", 0.16, "handle length (m)"),
-            ("handle_radius", 0.008, "handle radius (m)"),
-            ("ferrule_length", 0.02, "ferrule length (m)"),
-            ("bristle_length", 0.025, "bristle length (m)"),
-            ("bristle_width", 0.022, "bristle head width (m)"),
-            ("bristle_thickness", 0.007, "bristle head thickness (m)"),
-        ],
-        build: brush,
-    },
-    AssetKind {
-        name: "board",
-        summary: "canvas board on a stand, front face towards -y",
-        params: &[
-            ("width", 0.3, "board width (m)"),
-            ("height", 0.24, "board height (m)"),
-            ("thickness", 0.02, "board thickness (m)"),
-            (
-                "lift",
-                0.03,
-                "height of the board's lower edge above the table (m)",
-            ),
-        ],
-        build: board,
-    },
-    AssetKind {
-        name: "drill",
-        summary: "electric drill: battery base, grip, trigger, housing, chuck, bit",
-        params: &[
-            ("body_length", 0.18, "housing length (m)"),
-            ("body_height", 0.06, "housing height (m)"),
-            ("grip_height", 0.1, "grip height (m)"),
-            ("bit_length", 0.06, "drill bit length (m)"),
-        ],
-        build: drill,
-    },
-    AssetKind {
-        name: "iron",
-        summary: "clothes iron: soleplate, body, handle",
-        params: &[
-            ("length", 0.24, "soleplate length (m)"),
-            ("width", 0.11, "soleplate width (m)"),
-            ("soleplate_thickness", 0.008, "soleplate thickness (m)"),
-        ],
-        build: iron,
-    },
-    AssetKind {
-        name: "pants",
-        summary: "pair of pants lying flat, 8 markers along the right leg",
-        params: &[
-            ("leg_length", 0.36, "leg length (m)"),
-            ("leg_width", 0.12, "leg width (m)"),
-            ("thickness", 0.008, "thickness lying flat (m)"),
-        ],
-        build: pants,
-    },
-    AssetKind {
-        name: "table",
-        summary: "table, top surface at z = 0",
-        params: &[
-            ("half_width", 0.45, "half width of the top (m)"),
-            ("top_thickness", 0.05, "top thickness (m)"),
-            ("leg_length", 0.7, "leg length (m)"),
-        ],
-        build: table,
-    },
-];
+/// The asset table: each kind is named after the function that builds it, with its summary
+/// and its parameters (name = default, meaning).
+macro_rules! kinds {
+    ($($build:ident, $summary:literal { $($param:ident = $default:literal, $meaning:literal;)* })*) => {
+        [$(AssetKind {
+            name: stringify!($build),
+            summary: $summary,
+            params: &[$((stringify!($param), $default, $meaning)),*],
+            build: $build,
+        }),*]
+    };
+}
+
+static KINDS: [AssetKind; 9] = kinds! {
+    pan, "frying pan with a handle" {
+        radius = 0.11, "outer radius of the pan (m)";
+        depth = 0.04, "height of the wall (m)";
+        wall = 0.004, "thickness of bottom and wall (m)";
+        handle_length = 0.17, "length of the handle (m)";
+        handle_thickness = 0.012, "half height/width of the handle (m)";
+    }
+    stove, "cooktop with an induction plate" {
+        half_width = 0.15, "half width of the cooktop (m)";
+        height = 0.05, "height of the cooktop (m)";
+        plate_radius = 0.09, "radius of the induction plate (m)";
+    }
+    cup, "cup that holds the paint brush" {
+        radius = 0.027, "outer radius (m); a narrow brush jar, so the brush leans little";
+        height = 0.1, "height (m)";
+        wall = 0.004, "wall thickness (m)";
+    }
+    brush, "paint brush: handle, ferrule, bristle head" {
+        handle_length = 0.16, "handle length (m)";
+        handle_radius = 0.008, "handle radius (m)";
+        ferrule_length = 0.02, "ferrule length (m)";
+        bristle_length = 0.025, "bristle length (m)";
+        bristle_width = 0.022, "bristle head width (m)";
+        bristle_thickness = 0.007, "bristle head thickness (m)";
+    }
+    board, "canvas board on a stand, front face towards -y" {
+        width = 0.3, "board width (m)";
+        height = 0.24, "board height (m)";
+        thickness = 0.02, "board thickness (m)";
+        lift = 0.03, "height of the board's lower edge above the table (m)";
+    }
+    drill, "electric drill: battery base, grip, trigger, housing, chuck, bit" {
+        body_length = 0.18, "housing length (m)";
+        body_height = 0.06, "housing height (m)";
+        grip_height = 0.1, "grip height (m)";
+        bit_length = 0.06, "drill bit length (m)";
+    }
+    iron, "clothes iron: soleplate, body, handle" {
+        length = 0.24, "soleplate length (m)";
+        width = 0.11, "soleplate width (m)";
+        soleplate_thickness = 0.008, "soleplate thickness (m)";
+    }
+    pants, "pair of pants lying flat, 8 markers along the right leg" {
+        leg_length = 0.36, "leg length (m)";
+        leg_width = 0.12, "leg width (m)";
+        thickness = 0.008, "thickness lying flat (m)";
+    }
+    table, "table, top surface at z = 0" {
+        half_width = 0.45, "half width of the top (m)";
+        top_thickness = 0.05, "top thickness (m)";
+        leg_length = 0.7, "leg length (m)";
+    }
+};
 
 #[cfg(test)]
 mod tests {

@@ -19,6 +19,7 @@
 //! let model = m.compile().unwrap();
 //! assert_eq!((model.ffi().nq, model.ffi().nbody), (7, 2));
 //! ```
+#![warn(missing_docs)]
 
 pub mod builder;
 mod compile;

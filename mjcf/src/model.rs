@@ -66,6 +66,17 @@ enum FileSource<'a> {
     Disk(PathBuf),
 }
 
+/// Accessors of the top-level sections, each handing out the section's builder (the section
+/// is created on first use).
+macro_rules! sections {
+    ($($(#[$doc:meta])* $name:ident => $builder:ident($kind:ident);)*) => {
+        $($(#[$doc])*
+        pub fn $name(&mut self) -> crate::builder::$builder<'_> {
+            crate::builder::$builder::new(self.section(Kind::$kind))
+        })*
+    };
+}
+
 impl Mjcf {
     /// An empty model named `model`, with angles in radians.
     pub fn new(model: &str) -> Self {
@@ -159,49 +170,25 @@ impl Mjcf {
         self.root.children().iter().find(|c| c.kind() == kind)
     }
 
-    /// `<worldbody>`, for adding bodies.
-    pub fn worldbody(&mut self) -> crate::builder::WorldbodyMut<'_> {
-        crate::builder::WorldbodyMut::new(self.section(Kind::Worldbody))
-    }
-
-    /// `<asset>`, for adding meshes, textures and materials.
-    pub fn asset(&mut self) -> crate::builder::AssetMut<'_> {
-        crate::builder::AssetMut::new(self.section(Kind::Asset))
-    }
-
-    /// `<actuator>`.
-    pub fn actuator(&mut self) -> crate::builder::ActuatorMut<'_> {
-        crate::builder::ActuatorMut::new(self.section(Kind::Actuator))
-    }
-
-    /// `<sensor>`.
-    pub fn sensor(&mut self) -> crate::builder::SensorMut<'_> {
-        crate::builder::SensorMut::new(self.section(Kind::Sensor))
-    }
-
-    /// `<contact>`.
-    pub fn contact(&mut self) -> crate::builder::ContactMut<'_> {
-        crate::builder::ContactMut::new(self.section(Kind::Contact))
-    }
-
-    /// `<equality>`.
-    pub fn equality(&mut self) -> crate::builder::EqualityMut<'_> {
-        crate::builder::EqualityMut::new(self.section(Kind::Equality))
-    }
-
-    /// `<tendon>`.
-    pub fn tendon(&mut self) -> crate::builder::TendonMut<'_> {
-        crate::builder::TendonMut::new(self.section(Kind::Tendon))
-    }
-
-    /// The top-level `<default>` (class `main`).
-    pub fn default(&mut self) -> crate::builder::DefaultMut<'_> {
-        crate::builder::DefaultMut::new(self.section(Kind::Default))
-    }
-
-    /// `<keyframe>`.
-    pub fn keyframe(&mut self) -> crate::builder::KeyframeMut<'_> {
-        crate::builder::KeyframeMut::new(self.section(Kind::Keyframe))
+    sections! {
+        /// `<worldbody>`, for adding bodies.
+        worldbody => WorldbodyMut(Worldbody);
+        /// `<asset>`, for adding meshes, textures and materials.
+        asset => AssetMut(Asset);
+        /// `<actuator>`.
+        actuator => ActuatorMut(Actuator);
+        /// `<sensor>`.
+        sensor => SensorMut(Sensor);
+        /// `<contact>`.
+        contact => ContactMut(Contact);
+        /// `<equality>`.
+        equality => EqualityMut(Equality);
+        /// `<tendon>`.
+        tendon => TendonMut(Tendon);
+        /// The top-level `<default>` (class `main`).
+        default => DefaultMut(Default);
+        /// `<keyframe>`.
+        keyframe => KeyframeMut(Keyframe);
     }
 
     /// The first element of `kind` named `name`.

@@ -3,60 +3,46 @@
 //! back verbatim; elements not listed here are rejected (MuJoCo would reject them too, or they
 //! belong to features dexforge does not model yet).
 
-/// A namespace of MJCF names: names must be unique within one namespace, and a reference
-/// attribute (an actuator's `joint`) points into one.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum Namespace {
-    Mesh,
-    Texture,
-    Material,
-    Hfield,
-    Body,
-    Joint,
-    Geom,
-    Site,
-    Camera,
-    Light,
-    Frame,
-    Tendon,
-    Actuator,
-    Sensor,
-    Class,
-    Key,
-    Equality,
-    Pair,
-    Exclude,
-    Numeric,
-    Text,
+macro_rules! namespaces {
+    ($($variant:ident => $word:literal,)*) => {
+        /// A namespace of MJCF names: names must be unique within one namespace, and a
+        /// reference attribute (an actuator's `joint`) points into one.
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+        pub enum Namespace {
+            $(#[doc = concat!("The names of ", $word, " elements.")] $variant,)*
+        }
+
+        impl Namespace {
+            /// The lower-case word used in messages.
+            pub fn as_str(self) -> &'static str {
+                match self { $(Namespace::$variant => $word,)* }
+            }
+        }
+    };
 }
 
-impl Namespace {
-    /// The lower-case word used in messages.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Namespace::Mesh => "mesh",
-            Namespace::Texture => "texture",
-            Namespace::Material => "material",
-            Namespace::Hfield => "hfield",
-            Namespace::Body => "body",
-            Namespace::Joint => "joint",
-            Namespace::Geom => "geom",
-            Namespace::Site => "site",
-            Namespace::Camera => "camera",
-            Namespace::Light => "light",
-            Namespace::Frame => "frame",
-            Namespace::Tendon => "tendon",
-            Namespace::Actuator => "actuator",
-            Namespace::Sensor => "sensor",
-            Namespace::Class => "default class",
-            Namespace::Key => "keyframe",
-            Namespace::Equality => "equality",
-            Namespace::Pair => "contact pair",
-            Namespace::Exclude => "contact exclude",
-            Namespace::Numeric => "numeric",
-            Namespace::Text => "text",
-        }
-    }
+namespaces! {
+    Mesh => "mesh",
+    Texture => "texture",
+    Material => "material",
+    Hfield => "hfield",
+    Body => "body",
+    Joint => "joint",
+    Geom => "geom",
+    Site => "site",
+    Camera => "camera",
+    Light => "light",
+    Frame => "frame",
+    Tendon => "tendon",
+    Actuator => "actuator",
+    Sensor => "sensor",
+    Class => "default class",
+    Key => "keyframe",
+    Equality => "equality",
+    Pair => "contact pair",
+    Exclude => "contact exclude",
+    Numeric => "numeric",
+    Text => "text",
 }
 
 /// The type of an attribute value.
@@ -123,7 +109,7 @@ macro_rules! kinds {
         /// An MJCF element kind. Tags that mean different things in different places
         /// (`joint` in a body, in a fixed tendon, in `<equality>`) are distinct kinds.
         #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-        pub enum Kind { $($variant,)* }
+        pub enum Kind { $(#[doc = concat!("`<", $tag, ">`")] $variant,)* }
 
         impl Kind {
             /// The XML tag of this kind.

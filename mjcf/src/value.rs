@@ -57,23 +57,8 @@ impl Value {
 
     /// Parses MJCF text as a value of type `ty`. The error says what was expected.
     pub fn parse(text: &str, ty: AttrType) -> Result<Value, String> {
-        let words = || text.split_ascii_whitespace();
-        let reals = || -> Result<Vec<f64>, String> {
-            words()
-                .map(|w| {
-                    w.parse::<f64>()
-                        .map_err(|_| format!("'{w}' is not a number"))
-                })
-                .collect()
-        };
-        let ints = || -> Result<Vec<i64>, String> {
-            words()
-                .map(|w| {
-                    w.parse::<i64>()
-                        .map_err(|_| format!("'{w}' is not an integer"))
-                })
-                .collect()
-        };
+        let reals = || words::<f64>(text, "a number");
+        let ints = || words::<i64>(text, "an integer");
         match ty {
             AttrType::Str | AttrType::File | AttrType::Name(_) | AttrType::Ref(_) => {
                 Ok(Value::Str(text.to_string()))
@@ -142,6 +127,14 @@ impl Value {
             (ty, v) => Err(format!("a {} cannot hold {v:?}", describe(ty))),
         }
     }
+}
+
+/// The whitespace-separated words of `text` parsed as `T`; the error names the first word that
+/// is not `what` ("a number").
+fn words<T: std::str::FromStr>(text: &str, what: &str) -> Result<Vec<T>, String> {
+    text.split_ascii_whitespace()
+        .map(|w| w.parse().map_err(|_| format!("'{w}' is not {what}")))
+        .collect()
 }
 
 fn check_count(n: usize, min: usize, max: usize) -> Result<(), String> {
@@ -213,54 +206,31 @@ impl fmt::Display for Value {
     }
 }
 
-impl From<&str> for Value {
-    fn from(s: &str) -> Self {
-        Value::Str(s.to_string())
-    }
+/// `From` conversions into a [`Value`] variant: `source type, binding => value expression`.
+macro_rules! value_from {
+    ($($ty:ty, $x:ident => $make:expr;)*) => {
+        $(impl From<$ty> for Value {
+            fn from($x: $ty) -> Self {
+                $make
+            }
+        })*
+    };
 }
-impl From<String> for Value {
-    fn from(s: String) -> Self {
-        Value::Str(s)
-    }
-}
-impl From<&String> for Value {
-    fn from(s: &String) -> Self {
-        Value::Str(s.clone())
-    }
-}
-impl From<f64> for Value {
-    fn from(x: f64) -> Self {
-        Value::Real(x)
-    }
-}
-impl From<i64> for Value {
-    fn from(i: i64) -> Self {
-        Value::Int(i)
-    }
-}
-impl From<i32> for Value {
-    fn from(i: i32) -> Self {
-        Value::Int(i as i64)
-    }
-}
-impl From<bool> for Value {
-    fn from(b: bool) -> Self {
-        Value::Bool(b)
-    }
+
+value_from! {
+    &str, s => Value::Str(s.to_string());
+    String, s => Value::Str(s);
+    &String, s => Value::Str(s.clone());
+    f64, x => Value::Real(x);
+    i64, i => Value::Int(i);
+    i32, i => Value::Int(i as i64);
+    bool, b => Value::Bool(b);
+    &[f64], v => Value::Reals(v.to_vec());
+    Vec<f64>, v => Value::Reals(v);
 }
 impl<const N: usize> From<[f64; N]> for Value {
     fn from(v: [f64; N]) -> Self {
         Value::Reals(v.to_vec())
-    }
-}
-impl From<&[f64]> for Value {
-    fn from(v: &[f64]) -> Self {
-        Value::Reals(v.to_vec())
-    }
-}
-impl From<Vec<f64>> for Value {
-    fn from(v: Vec<f64>) -> Self {
-        Value::Reals(v)
     }
 }
 impl<const N: usize> From<[i64; N]> for Value {

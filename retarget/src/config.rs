@@ -176,24 +176,20 @@ mod tests {
             e.contains("p.yml") && e.contains("'position' is not supported"),
             "{e}"
         );
-        let e = parse(
-            &ADROIT.replace("[4, 8, 12, 16, 20, 2, 6, 10, 14, 18]", "[4, 8]"),
-            Path::new("a.yml"),
-        )
-        .unwrap_err()
-        .to_string();
+        // The Adroit config with one edit, refused.
+        let refused = |from: &str, to: &str| {
+            parse(&ADROIT.replace(from, to), Path::new("a.yml"))
+                .unwrap_err()
+                .to_string()
+        };
+        let e = refused("[4, 8, 12, 16, 20, 2, 6, 10, 14, 18]", "[4, 8]");
         assert!(e.contains("two rows of 10"), "{e}");
         // dexforge's own key: Adroit's palm normal is -y; a mirror is refused.
         assert_eq!(
             dexforge_mjcf::math::mat3_to_rows(&c.wrist_to_robot)[1],
             [-1.0, 0.0, 0.0]
         );
-        let e = parse(
-            &ADROIT.replace("[-1, 0, 0]", "[1, 0, 0]"),
-            Path::new("a.yml"),
-        )
-        .unwrap_err()
-        .to_string();
+        let e = refused("[-1, 0, 0]", "[1, 0, 0]");
         assert!(e.contains("wrist_to_robot is not a rotation"), "{e}");
         let plain = ADROIT
             .lines()

@@ -19,6 +19,7 @@
 //! use dexforge_retarget::{Finger, keypoint_index};
 //! assert_eq!(keypoint_index(Finger::Index, 3), 8); // index fingertip
 //! ```
+#![warn(missing_docs)]
 
 pub mod config;
 pub mod glove;

@@ -78,30 +78,30 @@ pub enum WristError {
 /// rotation's columns are the frame's axes and the position is keypoint 0.
 pub fn wrist_pose(f: &Frame) -> Result<Pose, WristError> {
     let [w, index, middle] = [0, 5, 9].map(|k| Vec3::from(f[k]));
-    let along = middle - w;
-    let length = along.norm();
-    if length < MIN_WIDTH {
-        return Err(WristError::Degenerate(format!(
-            "the middle finger's base (keypoint 9) is {:.2} mm from the wrist (keypoint 0)",
-            1e3 * length
-        )));
-    }
-    let z = along * (1.0 / length);
+    let z = unit(middle - w, |mm| {
+        format!("the middle finger's base (keypoint 9) is {mm:.2} mm from the wrist (keypoint 0)")
+    })?;
     let v = index - w;
-    let side = v - z * v.dot(&z);
-    let width = side.norm();
-    if width < MIN_WIDTH {
-        return Err(WristError::Degenerate(format!(
-            "the index finger's base (keypoint 5) is {:.2} mm off the line from the wrist (keypoint 0) to the middle finger's base (keypoint 9)",
-            1e3 * width
-        )));
-    }
-    let y = side * (1.0 / width);
+    let y = unit(v - z * v.dot(&z), |mm| {
+        format!(
+            "the index finger's base (keypoint 5) is {mm:.2} mm off the line from the wrist (keypoint 0) to the middle finger's base (keypoint 9)"
+        )
+    })?;
     let x = y.cross(&z);
     Ok(Pose {
         rot: Mat3::from_columns(&[x, y, z]),
         pos: w,
     })
+}
+
+/// `v` scaled to unit length, or a [`WristError::Degenerate`] saying `why(length in mm)` when
+/// it is shorter than [`MIN_WIDTH`].
+fn unit(v: Vec3, why: impl FnOnce(f64) -> String) -> Result<Vec3, WristError> {
+    let length = v.norm();
+    if length < MIN_WIDTH {
+        return Err(WristError::Degenerate(why(1e3 * length)));
+    }
+    Ok(v * (1.0 / length))
 }
 
 /// The keypoints of `f` as the retargeter sees them: `wrist_to_robot · Rᵀ (p - p0)` for the
