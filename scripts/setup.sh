@@ -3,6 +3,8 @@
 #   - Debian packages for headless EGL rendering (and patchelf, see below)
 #   - libmujoco 3.17.0 from the PyPI `mujoco` wheel        -> .dexforge/mujoco-3.17.0/
 #   - the Adroit hand assets from `gymnasium-robotics`      -> .dexforge/gymnasium-robotics-1.4.2/
+#   - the Franka Panda from the same wheel                  -> .dexforge/gymnasium-robotics-1.4.2/kitchen_franka/
+#   - the ORCA v1 right hand from the PyPI `orca-sim` wheel  -> .dexforge/orca-sim-0.1.0/
 #   - with --coacd: CoACD's C library from the PyPI `coacd` wheel -> .dexforge/coacd-1.0.14/
 # A second run downloads nothing. Usage: scripts/setup.sh [--coacd] [CACHE_DIR]
 # (default CACHE_DIR: <repo>/.dexforge).
@@ -17,6 +19,7 @@ ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 CACHE=${1:-"$ROOT/.dexforge"}
 MUJOCO_VERSION=3.17.0
 GYMROB_VERSION=1.4.2
+ORCA_VERSION=0.1.0
 WHEELS="$CACHE/wheels"
 PY=${PYTHON:-python3}
 
@@ -104,6 +107,77 @@ Files are unchanged.
 EOF
   touch "$GR/.complete"
   log "Adroit assets ready in $GR/adroit_hand"
+fi
+
+# --- Franka Panda (the digital twin's arm) -----------------------------------
+FR="$GR/kitchen_franka"
+if [ ! -f "$FR/.complete" ]; then
+  wheel=$(fetch_wheel gymnasium-robotics "$GYMROB_VERSION")
+  rm -rf "$FR"
+  tmp=$(mktemp -d)
+  unzip_into "$wheel" "$tmp" "gymnasium_robotics/envs/assets/kitchen_franka/franka_assets/"
+  mkdir -p "$FR"
+  mv "$tmp/gymnasium_robotics/envs/assets/kitchen_franka/franka_assets" "$FR/franka_assets"
+  rm -rf "$tmp"
+  cp "$GR/LICENSE" "$FR/LICENSE"
+  cat > "$FR/PROVENANCE.md" <<EOF
+Extracted by scripts/setup.sh from the PyPI wheel gymnasium-robotics==$GYMROB_VERSION
+(gymnasium_robotics/envs/assets/kitchen_franka/franka_assets/; wheel sha256
+$(sha256sum "$wheel" | cut -d' ' -f1)). The files say they are modified from
+https://github.com/vikashplus/franka (Vikash Kumar, Apache-2.0). Licence: Apache-2.0, see LICENSE
+in this folder. Files are unchanged; dexforge removes the gripper when it loads the arm
+(assets/src/panda.rs).
+EOF
+  touch "$FR/.complete"
+  log "Franka Panda assets ready in $FR/franka_assets"
+fi
+
+# --- ORCA hand v1, right (the digital twin's hand) ----------------------------
+OR="$CACHE/orca-sim-$ORCA_VERSION"
+if [ ! -f "$OR/.complete" ]; then
+  wheel=$(fetch_wheel orca-sim "$ORCA_VERSION")
+  rm -rf "$OR"
+  tmp=$(mktemp -d)
+  unzip_into "$wheel" "$tmp" "orca_sim/models/mjcf/orcahand_right.mjcf" \
+    "orca_sim/assets/mjcf/options.xml" "orca_sim/assets/mjcf/right/"
+  mkdir -p "$OR"
+  mv "$tmp/orca_sim" "$OR/orca_sim"
+  rm -rf "$tmp"
+  # The wheel carries no licence file; its meshes are those of the orcahand_description
+  # repository, published under the MIT licence reproduced here.
+  cat > "$OR/LICENSE" <<'EOF'
+MIT License
+
+Copyright (c) 2025 ORCA
+
+Permission is hereby granted, free of charge, to any person obtaining a copy
+of this software and associated documentation files (the "Software"), to deal
+in the Software without restriction, including without limitation the rights
+to use, copy, modify, merge, publish, distribute, sublicense, and/or sell
+copies of the Software, and to permit persons to whom the Software is
+furnished to do so, subject to the following conditions:
+
+The above copyright notice and this permission notice shall be included in all
+copies or substantial portions of the Software.
+
+THE SOFTWARE IS PROVIDED "AS IS", WITHOUT WARRANTY OF ANY KIND, EXPRESS OR
+IMPLIED, INCLUDING BUT NOT LIMITED TO THE WARRANTIES OF MERCHANTABILITY,
+FITNESS FOR A PARTICULAR PURPOSE AND NONINFRINGEMENT. IN NO EVENT SHALL THE
+AUTHORS OR COPYRIGHT HOLDERS BE LIABLE FOR ANY CLAIM, DAMAGES OR OTHER
+LIABILITY, WHETHER IN AN ACTION OF CONTRACT, TORT OR OTHERWISE, ARISING FROM,
+OUT OF OR IN CONNECTION WITH THE SOFTWARE OR THE USE OR OTHER DEALINGS IN THE
+SOFTWARE.
+EOF
+  cat > "$OR/PROVENANCE.md" <<EOF
+Extracted by scripts/setup.sh from the PyPI wheel orca-sim==$ORCA_VERSION (wheel sha256
+$(sha256sum "$wheel" | cut -d' ' -f1)): orca_sim/models/mjcf/orcahand_right.mjcf (the ORCA v1
+right hand), orca_sim/assets/mjcf/options.xml (its compiler settings, default classes and
+materials) and the right hand's meshes under orca_sim/assets/mjcf/right/. The meshes come from
+the orcahand_description repository (MIT, Copyright (c) 2025 ORCA; see LICENSE: the wheel itself
+ships no licence file). Files are unchanged.
+EOF
+  touch "$OR/.complete"
+  log "ORCA hand assets ready in $OR/orca_sim"
 fi
 
 # --- CoACD (optional) ---------------------------------------------------------

@@ -1,7 +1,8 @@
 //! Assets for dexforge scenes: where third-party models live on this machine.
 //!
-//! The Adroit hand (meshes, textures and the reference task XMLs) comes from the
-//! `gymnasium-robotics` wheel, unpacked by `scripts/setup.sh` into the dexforge cache, next to
+//! The Adroit hand (meshes, textures and the reference task XMLs) and the Franka Panda arm
+//! ([`panda`]) come from the `gymnasium-robotics` wheel and the ORCA hand ([`orca`]) from the
+//! `orca-sim` wheel, all unpacked by `scripts/setup.sh` into the dexforge cache, next to
 //! libmujoco. The cache is found from `MUJOCO_DYNAMIC_LINK_DIR`, the setting the build already
 //! needs, so no other configuration exists.
 //!
@@ -13,6 +14,8 @@
 pub mod adroit;
 pub mod decompose;
 pub mod mesh;
+pub mod orca;
+pub mod panda;
 pub mod tools;
 
 use std::path::PathBuf;

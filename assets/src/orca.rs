@@ -1,0 +1,97 @@
+//! The ORCA v1 right hand as a self-contained [`Mjcf`] model, parsed from the `orca-sim` wheel
+//! (`orca_sim/models/mjcf/orcahand_right.mjcf` with the compiler settings, default classes and
+//! materials of `orca_sim/assets/mjcf/options.xml`; meshes from orcahand_description, MIT).
+//! The model is rooted at body `right_tower` (the wrist tower holding the servos); its 17
+//! hinge joints each have a position actuator `<joint>_actuator`.
+
+use crate::MissingAsset;
+use dexforge_mjcf::{Mjcf, Result};
+use std::path::PathBuf;
+
+/// The `orca-sim` release the hand comes from.
+pub const ORCA_SIM_VERSION: &str = "0.1.0";
+
+/// The hand's 17 joints, in the order of its actuators.
+pub const JOINTS: [&str; 17] = [
+    "right_wrist",
+    "right_thumb_mcp",
+    "right_thumb_abd",
+    "right_thumb_pip",
+    "right_thumb_dip",
+    "right_index_abd",
+    "right_index_mcp",
+    "right_index_pip",
+    "right_middle_abd",
+    "right_middle_mcp",
+    "right_middle_pip",
+    "right_ring_abd",
+    "right_ring_mcp",
+    "right_ring_pip",
+    "right_pinky_abd",
+    "right_pinky_mcp",
+    "right_pinky_pip",
+];
+
+/// The distal bodies of thumb, index, middle, ring and pinky (where fingertip sites go).
+pub const TIP_BODIES: [&str; 5] = [
+    "right_thumb_dp",
+    "right_index_ip",
+    "right_middle_ip",
+    "right_ring_ip",
+    "right_pinky_ip",
+];
+
+/// The `orca_sim` folder of the unpacked wheel.
+pub fn orca_dir() -> std::result::Result<PathBuf, MissingAsset> {
+    let dir = crate::cache_dir()
+        .join(format!("orca-sim-{ORCA_SIM_VERSION}"))
+        .join("orca_sim");
+    if dir.join("models/mjcf/orcahand_right.mjcf").is_file() {
+        Ok(dir)
+    } else {
+        Err(MissingAsset {
+            what: "the ORCA hand assets".into(),
+            path: dir,
+        })
+    }
+}
+
+/// The wheel's own scene file minus its floor and lights: options, then the hand (the
+/// options' meshdir `assets` is relative to the `orca_sim` folder).
+const WRAPPER: &str = r#"<mujoco model="orcahand_right">
+  <include file="assets/mjcf/options.xml"/>
+  <include file="models/mjcf/orcahand_right.mjcf"/>
+</mujoco>
+"#;
+
+/// Parses the ORCA right hand. Element origins point into the `orca-sim` files.
+pub fn hand_model() -> Result<Mjcf> {
+    let dir = orca_dir().map_err(|e| dexforge_mjcf::Error::NotFound(e.to_string()))?;
+    Mjcf::from_xml(WRAPPER, dir.join("orcahand_right_wrapper.xml"))?.flattened()
+}
+
+#[cfg(test)]
+mod tests {
+    use dexforge_mjcf::{Kind, ModelSummary};
+
+    #[test]
+    fn the_hand_compiles_alone_with_17_actuated_joints() {
+        let hand = super::hand_model().unwrap();
+        let model = hand.compile().unwrap();
+        let s = ModelSummary::of(&model);
+        assert_eq!((s.nq, s.nu), (17, 17));
+        for (i, j) in super::JOINTS.iter().enumerate() {
+            assert!(hand.find(Kind::Joint, j).is_some(), "{j}");
+            let a = model
+                .name_to_id(
+                    dexforge_mjcf::mujoco_rs::prelude::MjtObjBase::mjOBJ_ACTUATOR,
+                    &format!("{j}_actuator"),
+                )
+                .unwrap();
+            assert_eq!(a, i, "{j}");
+        }
+        // About 1.12 kg in all (the reference facts).
+        let mass: f64 = model.body_mass().iter().sum();
+        assert!((mass - 1.12).abs() < 0.05, "{mass}");
+    }
+}
