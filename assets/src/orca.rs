@@ -5,7 +5,7 @@
 //! hinge joints each have a position actuator `<joint>_actuator`.
 
 use crate::MissingAsset;
-use dexforge_mjcf::{Mjcf, Result};
+use dexforge_mjcf::{Kind, Mjcf, Result};
 use std::path::PathBuf;
 
 /// The `orca-sim` release the hand comes from.
@@ -65,9 +65,51 @@ const WRAPPER: &str = r#"<mujoco model="orcahand_right">
 "#;
 
 /// Parses the ORCA right hand. Element origins point into the `orca-sim` files.
+///
+/// The files write orientations as Euler angles in the fixed-axis sequence `XYZ` (URDF's
+/// roll-pitch-yaw); the loader rewrites every one as a quaternion and drops the `eulerseq`
+/// setting, so the hand attaches into models that use MuJoCo's default sequence (the Panda).
 pub fn hand_model() -> Result<Mjcf> {
     let dir = orca_dir().map_err(|e| dexforge_mjcf::Error::NotFound(e.to_string()))?;
-    Mjcf::from_xml(WRAPPER, dir.join("orcahand_right_wrapper.xml"))?.flattened()
+    let mut m = Mjcf::from_xml(WRAPPER, dir.join("orcahand_right_wrapper.xml"))?.flattened()?;
+    let mut bad = None;
+    m.root_mut().visit_mut(&mut |e| {
+        if let Some(v) = e.get_reals("euler") {
+            if v.len() == 3 {
+                e.remove("euler");
+                if let Err(err) = e.set("quat", fixed_xyz_quat([v[0], v[1], v[2]])) {
+                    bad.get_or_insert(err);
+                }
+            }
+        }
+    });
+    if let Some(err) = bad {
+        return Err(err);
+    }
+    m.section(Kind::Compiler).remove("eulerseq");
+    Ok(m)
+}
+
+/// The quaternion of Euler angles in MuJoCo's `XYZ` sequence: rotations about the fixed x,
+/// then y, then z axes, R = Rz Ry Rx.
+fn fixed_xyz_quat(e: [f64; 3]) -> [f64; 4] {
+    let (sx, cx) = e[0].sin_cos();
+    let (sy, cy) = e[1].sin_cos();
+    let (sz, cz) = e[2].sin_cos();
+    let rx = [[1.0, 0.0, 0.0], [0.0, cx, -sx], [0.0, sx, cx]];
+    let ry = [[cy, 0.0, sy], [0.0, 1.0, 0.0], [-sy, 0.0, cy]];
+    let rz = [[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]];
+    dexforge_mjcf::mat_to_quat(mul(rz, mul(ry, rx)))
+}
+
+fn mul(a: [[f64; 3]; 3], b: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut c = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            c[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    c
 }
 
 #[cfg(test)]
@@ -90,6 +132,29 @@ mod tests {
                 .unwrap();
             assert_eq!(a, i, "{j}");
         }
+        // The quaternions the loader wrote give MuJoCo's own reading of the XYZ Euler angles.
+        let dir = super::orca_dir().unwrap();
+        let original = dexforge_mjcf::Mjcf::from_xml(super::WRAPPER, dir.join("w.xml"))
+            .unwrap()
+            .compile()
+            .unwrap();
+        assert_eq!(model.body_quat().len(), original.body_quat().len());
+        // q and -q are the same rotation.
+        let same = |a: &[f64; 4], b: &[f64; 4]| {
+            (a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>().abs() - 1.0).abs() < 1e-9
+        };
+        for (a, b) in model.body_quat().iter().zip(original.body_quat()) {
+            assert!(same(a, b), "{a:?} vs {b:?}");
+        }
+        for (a, b) in model.body_iquat().iter().zip(original.body_iquat()) {
+            assert!(same(a, b), "{a:?} vs {b:?}");
+        }
+        assert!(
+            hand.get_section(Kind::Compiler)
+                .unwrap()
+                .get("eulerseq")
+                .is_none()
+        );
         // About 1.12 kg in all (the reference facts).
         let mass: f64 = model.body_mass().iter().sum();
         assert!((mass - 1.12).abs() < 0.05, "{mass}");

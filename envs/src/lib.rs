@@ -32,6 +32,7 @@ mod scene;
 mod sim;
 pub mod task;
 pub mod tools;
+pub mod twin;
 
 pub use batch::{Batch, BatchStep};
 pub use env::{Env, EnvState, Step};

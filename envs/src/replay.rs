@@ -85,6 +85,7 @@ pub fn replay(env: &mut Env, demo: &Demo) -> Result<ReplayResult, EnvError> {
         terminated: false,
         truncated: false,
         divergence: None,
+        abort: None,
         steps: 0,
         goal_steps: 0,
         success: false,

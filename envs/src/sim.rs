@@ -38,7 +38,9 @@ impl Shared {
         let ctrl_half = range.iter().map(|r| 0.5 * (r[1] - r[0])).collect();
         let spec = task.spec();
         let nu = model.ffi().nu as usize;
-        if nu != spec.action_dim {
+        let writes_ctrl =
+            task.write_ctrl(&vec![0.0; spec.action_dim], &mut MjData::new(model.clone()));
+        if nu != spec.action_dim && !writes_ctrl {
             return Err(EnvError::Model(format!(
                 "{}: the scene has {nu} actuators, the task expects {}",
                 spec.name, spec.action_dim
@@ -99,6 +101,8 @@ pub(crate) struct Slot {
     pub memory: Vec<f64>,
     /// The last action as applied: after noise and clipping, in normalised units.
     pub applied: Vec<f64>,
+    /// Why the task's safety check ended the episode, if it did.
+    pub aborted: Option<String>,
 }
 
 /// What one control step produced.
@@ -114,6 +118,8 @@ pub struct StepInfo {
     pub truncated: bool,
     /// Why the simulation was declared diverged, if it was.
     pub divergence: Option<String>,
+    /// Why a task's safety check aborted the episode, if it did (the episode is terminated).
+    pub abort: Option<String>,
     /// Control steps taken in this episode.
     pub steps: usize,
     /// Steps on which the goal held.
@@ -135,6 +141,7 @@ impl Slot {
             noise: crate::rng::Rng::new(0),
             memory: Vec::new(),
             applied: vec![0.0; shared.task.spec().action_dim],
+            aborted: None,
         }
     }
 
@@ -182,6 +189,7 @@ impl Slot {
         self.steps = 0;
         self.goal_steps = 0;
         self.diverged = None;
+        self.aborted = None;
         self.memory.clear();
         self.observe(shared);
     }
@@ -204,6 +212,7 @@ impl Slot {
         self.memory.clear();
         unsafe { mj_forward(physics.ffi(), self.data.ffi_mut()) };
         self.diverged = None;
+        self.aborted = None;
         self.observe(shared);
     }
 
@@ -239,9 +248,10 @@ impl Slot {
         StepInfo {
             goal_achieved: false,
             conditions: Vec::new(),
-            terminated: self.diverged.is_some(),
+            terminated: self.diverged.is_some() || self.aborted.is_some(),
             truncated: false,
             divergence: self.diverged.clone(),
+            abort: self.aborted.clone(),
             steps: self.steps,
             goal_steps: self.goal_steps,
             success: spec.episode_success(self.goal_steps),
@@ -254,16 +264,19 @@ impl Slot {
         {
             let sigma = self.noise_sigma;
             let noise = &mut self.noise;
-            let ctrl = self.data.ctrl_mut();
             for (i, a) in action.iter().enumerate() {
-                let a = if sigma > 0.0 {
+                self.applied[i] = if sigma > 0.0 {
                     a + sigma * noise.normal()
                 } else {
                     *a
                 };
-                let a = a.clamp(-1.0, 1.0);
-                self.applied[i] = a;
-                ctrl[i] = shared.ctrl_mid[i] + a * shared.ctrl_half[i];
+            }
+            if !shared.task.write_ctrl(&self.applied, &mut self.data) {
+                let ctrl = self.data.ctrl_mut();
+                for (i, a) in self.applied.iter_mut().enumerate() {
+                    *a = a.clamp(-1.0, 1.0);
+                    ctrl[i] = shared.ctrl_mid[i] + *a * shared.ctrl_half[i];
+                }
             }
         }
         self.apply(shared, physics);
@@ -293,6 +306,9 @@ impl Slot {
                 ));
             }
         }
+        if self.diverged.is_none() && self.aborted.is_none() {
+            self.aborted = shared.task.abort(&self.data, &mut self.memory);
+        }
         let conditions = if self.diverged.is_some() {
             Vec::new()
         } else {
@@ -308,9 +324,10 @@ impl Slot {
         StepInfo {
             goal_achieved: goal,
             conditions,
-            terminated: self.diverged.is_some(),
+            terminated: self.diverged.is_some() || self.aborted.is_some(),
             truncated: self.steps >= spec.horizon,
             divergence: self.diverged.clone(),
+            abort: self.aborted.clone(),
             steps: self.steps,
             goal_steps: self.goal_steps,
             success: spec.episode_success(self.goal_steps),

@@ -109,6 +109,16 @@ pub trait TaskLogic: Send + Sync {
     /// `memory` is the episode's own state (cleared at every reset), for rules that count
     /// events over an episode.
     fn conditions(&self, data: &Data, memory: &mut Vec<f64>) -> Vec<Condition>;
+    /// Writes `data.ctrl` itself from the (noised) action; true if it did. Then the core
+    /// skips its normalised mapping, and the action need not have one value per actuator.
+    fn write_ctrl(&self, _action: &[f64], _data: &mut Data) -> bool {
+        false
+    }
+    /// A safety abort after a step: `Some(reason)` ends the episode (`terminated`, with the
+    /// reason in [`crate::StepInfo::abort`]). `memory` is the episode memory.
+    fn abort(&self, _data: &Data, _memory: &mut Vec<f64>) -> Option<String> {
+        None
+    }
 }
 
 /// A closure that appends slices to `out` in turn (observation vectors are concatenations).

@@ -58,7 +58,7 @@ pub const HINGE_FORCE: f64 = 30.0;
 const FOREARM_POS: [f64; 3] = [0.0, -0.7, 0.3];
 
 /// A camera at `pos` looking at `target`, image up towards world +z.
-fn look_at(name: &str, pos: [f64; 3], target: [f64; 3]) -> Camera {
+pub(crate) fn look_at(name: &str, pos: [f64; 3], target: [f64; 3]) -> Camera {
     let z = normalize([pos[0] - target[0], pos[1] - target[1], pos[2] - target[2]]);
     let up = if z[2].abs() > 0.99 {
         [0.0, 1.0, 0.0]

@@ -1,0 +1,370 @@
+//! The real robot's control interface and safety checks.
+//!
+//! An action is [`ACTION_DIM`] values: the end-effector target pose (site `S_flange`: x, y, z
+//! in metres, world frame, then a quaternion w, x, y, z, normalised here) and the 17 hand joint
+//! targets (rad, in [`dexforge_assets::orca::JOINTS`] order, clamped to their ranges). At each
+//! 10 Hz control step, the arm's joint targets come from damped least-squares differential IK
+//! on MuJoCo's site Jacobian ([`ControlConfig::ik_iterations`] Gauss-Newton steps from the
+//! previous command, with a null-space pull towards the home posture), then the change from the
+//! previous command is scaled down, all joints together so the direction is kept, to at most
+//! [`ControlConfig::velocity_scale`] times each joint's velocity limit over one control step,
+//! and clamped to the joint ranges less [`ControlConfig::limit_margin`]. The Panda's position
+//! servos (kp 870 / 120, gravity-compensated) then track those targets over the 50 physics
+//! steps.
+//!
+//! Safety aborts, as the real system's ([`Arm::abort`]): a measured arm joint within
+//! [`ControlConfig::abort_limit_margin`] of its range (the IK stops commands short of that only
+//! by [`ControlConfig::limit_margin`], so commanding a joint into its limit aborts), a measured
+//! joint speed above [`ControlConfig::abort_velocity_scale`] times its limit, or a commanded vs
+//! measured joint difference above [`ControlConfig::abort_tracking`] (a collision).
+
+use super::robot::{self, ARM_HOME};
+use crate::EnvError;
+use crate::task::{Data, id};
+use dexforge_assets::{orca, panda};
+use dexforge_mjcf::mujoco_rs::mujoco_c::{mj_comPos, mj_jacSite, mj_kinematics};
+use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
+use nalgebra::{SMatrix, SVector};
+
+/// Arm joints.
+pub const ARM_DIM: usize = 7;
+/// Hand joints.
+pub const HAND_DIM: usize = 17;
+/// Action length: pose (7) + hand (17).
+pub const ACTION_DIM: usize = 7 + HAND_DIM;
+
+/// Default IK speed: fraction of each joint's velocity limit one control step may use.
+pub const VELOCITY_SCALE: f64 = 0.4;
+/// Default Gauss-Newton iterations of the IK per control step.
+pub const IK_ITERATIONS: usize = 8;
+/// Default damping of the least-squares solve (the damped pseudo-inverse's lambda).
+pub const IK_DAMPING: f64 = 0.05;
+/// Default null-space gain pulling the joints towards [`ARM_HOME`] (per iteration).
+pub const POSTURE_GAIN: f64 = 0.05;
+/// Default margin (rad) inside each joint's range that IK commands keep.
+pub const LIMIT_MARGIN: f64 = 0.02;
+/// Default abort margin (rad): a measured joint this close to its range aborts.
+pub const ABORT_LIMIT_MARGIN: f64 = 0.03;
+/// Default abort speed: this multiple of a joint's velocity limit aborts.
+pub const ABORT_VELOCITY_SCALE: f64 = 1.0;
+/// Default abort tracking error (rad) between commanded and measured arm joints.
+pub const ABORT_TRACKING: f64 = 0.4;
+
+/// Settings of the controller and the safety checks; the defaults are the named constants.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlConfig {
+    /// See [`VELOCITY_SCALE`].
+    pub velocity_scale: f64,
+    /// See [`IK_ITERATIONS`].
+    pub ik_iterations: usize,
+    /// See [`IK_DAMPING`].
+    pub ik_damping: f64,
+    /// See [`POSTURE_GAIN`].
+    pub posture_gain: f64,
+    /// See [`LIMIT_MARGIN`].
+    pub limit_margin: f64,
+    /// See [`ABORT_LIMIT_MARGIN`].
+    pub abort_limit_margin: f64,
+    /// See [`ABORT_VELOCITY_SCALE`].
+    pub abort_velocity_scale: f64,
+    /// See [`ABORT_TRACKING`].
+    pub abort_tracking: f64,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        ControlConfig {
+            velocity_scale: VELOCITY_SCALE,
+            ik_iterations: IK_ITERATIONS,
+            ik_damping: IK_DAMPING,
+            posture_gain: POSTURE_GAIN,
+            limit_margin: LIMIT_MARGIN,
+            abort_limit_margin: ABORT_LIMIT_MARGIN,
+            abort_velocity_scale: ABORT_VELOCITY_SCALE,
+            abort_tracking: ABORT_TRACKING,
+        }
+    }
+}
+
+/// The robot's ids in one compiled model, and the controller.
+#[derive(Clone, Debug)]
+pub struct Arm {
+    /// Settings.
+    pub config: ControlConfig,
+    qadr: [usize; ARM_DIM],
+    dadr: [usize; ARM_DIM],
+    act: [usize; ARM_DIM],
+    range: [[f64; 2]; ARM_DIM],
+    names: [&'static str; ARM_DIM],
+    hand_qadr: [usize; HAND_DIM],
+    hand_act: [usize; HAND_DIM],
+    hand_range: [[f64; 2]; HAND_DIM],
+    site: usize,
+    nv: usize,
+}
+
+/// Joint state of the arm or hand: one value per joint.
+fn ids<const N: usize>(
+    model: &MjModel,
+    names: impl Fn(usize) -> String,
+) -> Result<([usize; N], [usize; N], [[f64; 2]; N]), EnvError> {
+    let mut qadr = [0; N];
+    let mut dadr = [0; N];
+    let mut range = [[0.0; 2]; N];
+    for i in 0..N {
+        let j = id(model, MjtObjBase::mjOBJ_JOINT, &names(i))?;
+        qadr[i] = model.jnt_qposadr()[j] as usize;
+        dadr[i] = model.jnt_dofadr()[j] as usize;
+        range[i] = model.jnt_range()[j];
+    }
+    Ok((qadr, dadr, range))
+}
+
+impl Arm {
+    /// Resolves the robot's joints, actuators and end-effector site in `model`.
+    pub fn bind(model: &MjModel, config: ControlConfig) -> Result<Self, EnvError> {
+        let (qadr, dadr, range) = ids::<ARM_DIM>(model, |i| panda::JOINTS[i].to_string())?;
+        let (hand_qadr, _, hand_range) =
+            ids::<HAND_DIM>(model, |i| robot::hand_joint(orca::JOINTS[i]))?;
+        let mut act = [0; ARM_DIM];
+        for (i, a) in panda::ACTUATORS.iter().enumerate() {
+            act[i] = id(model, MjtObjBase::mjOBJ_ACTUATOR, a)?;
+        }
+        let mut hand_act = [0; HAND_DIM];
+        for (i, j) in orca::JOINTS.iter().enumerate() {
+            let name = robot::hand_joint(&format!("{j}_actuator"));
+            hand_act[i] = id(model, MjtObjBase::mjOBJ_ACTUATOR, &name)?;
+        }
+        Ok(Arm {
+            config,
+            qadr,
+            dadr,
+            act,
+            range,
+            names: panda::JOINTS,
+            hand_qadr,
+            hand_act,
+            hand_range,
+            site: id(model, MjtObjBase::mjOBJ_SITE, "S_flange")?,
+            nv: model.ffi().nv as usize,
+        })
+    }
+
+    /// Measured arm joint positions.
+    pub fn arm_qpos(&self, d: &Data) -> [f64; ARM_DIM] {
+        self.qadr.map(|a| d.qpos()[a])
+    }
+
+    /// Measured hand joint positions.
+    pub fn hand_qpos(&self, d: &Data) -> [f64; HAND_DIM] {
+        self.hand_qadr.map(|a| d.qpos()[a])
+    }
+
+    /// Commanded arm joint positions (the servos' targets).
+    pub fn arm_ctrl(&self, d: &Data) -> [f64; ARM_DIM] {
+        self.act.map(|a| d.ctrl()[a])
+    }
+
+    /// Commanded hand joint positions.
+    pub fn hand_ctrl(&self, d: &Data) -> [f64; HAND_DIM] {
+        self.hand_act.map(|a| d.ctrl()[a])
+    }
+
+    /// Hand joint ranges (rad).
+    pub fn hand_range(&self) -> &[[f64; 2]; HAND_DIM] {
+        &self.hand_range
+    }
+
+    /// The end-effector pose: position and quaternion (w, x, y, z) of site `S_flange`.
+    pub fn ee_pose(&self, d: &Data) -> ([f64; 3], [f64; 4]) {
+        let m = d.site_xmat()[self.site];
+        let r = [[m[0], m[1], m[2]], [m[3], m[4], m[5]], [m[6], m[7], m[8]]];
+        (d.site_xpos()[self.site], dexforge_mjcf::mat_to_quat(r))
+    }
+
+    /// Puts the arm at [`ARM_HOME`] (the hand stays at the model's reference pose).
+    pub fn home(&self, qpos: &mut [f64]) {
+        for (a, q) in self.qadr.iter().zip(ARM_HOME) {
+            qpos[*a] = q;
+        }
+    }
+
+    /// The action that holds the current state: the end-effector pose and the hand's
+    /// measured joints.
+    pub fn hold_action(&self, d: &Data) -> Vec<f64> {
+        let (p, q) = self.ee_pose(d);
+        let mut a = Vec::with_capacity(ACTION_DIM);
+        a.extend_from_slice(&p);
+        a.extend_from_slice(&q);
+        a.extend_from_slice(&self.hand_qpos(d));
+        a
+    }
+
+    /// Writes the servos' targets for `action` (see the module docs). The state `d` holds
+    /// afterwards is the one it had, derived quantities included.
+    pub fn write_ctrl(&self, action: &[f64], d: &mut Data) {
+        // Commands continue from the previous command, so that an arm held up by a collision
+        // falls behind its commands (the tracking abort); on an episode's first step, whose
+        // previous command is stale, from the measured joints.
+        let measured = self.arm_qpos(d);
+        let previous = self.arm_ctrl(d);
+        let stale =
+            (0..ARM_DIM).any(|i| (previous[i] - measured[i]).abs() > self.config.abort_tracking);
+        let start = if stale { measured } else { previous };
+        let target_p = [action[0], action[1], action[2]];
+        let n = (action[3..7].iter().map(|x| x * x).sum::<f64>()).sqrt();
+        let target_q = if n > 1e-9 && n.is_finite() {
+            Some([action[3] / n, action[4] / n, action[5] / n, action[6] / n])
+        } else {
+            None // no orientation given: keep the current one
+        };
+        let saved: Vec<f64> = d.qpos().to_vec();
+        let model: *const _ = d.model().ffi();
+        let mut q = SVector::<f64, ARM_DIM>::from(start);
+        let home = SVector::<f64, ARM_DIM>::from(ARM_HOME);
+        let mut jacp = vec![0.0; 3 * self.nv];
+        let mut jacr = vec![0.0; 3 * self.nv];
+        let lambda2 = self.config.ik_damping * self.config.ik_damping;
+        for _ in 0..self.config.ik_iterations {
+            for (a, x) in self.qadr.iter().zip(q.iter()) {
+                d.qpos_mut()[*a] = *x;
+            }
+            // SAFETY: `model` is the model `d` was made for; both stay alive and unaliased.
+            unsafe {
+                mj_kinematics(model, d.ffi_mut());
+                mj_comPos(model, d.ffi_mut());
+                mj_jacSite(
+                    model,
+                    d.ffi(),
+                    jacp.as_mut_ptr(),
+                    jacr.as_mut_ptr(),
+                    self.site as i32,
+                );
+            }
+            let (p, cur) = self.ee_pose(d);
+            let ep = [target_p[0] - p[0], target_p[1] - p[1], target_p[2] - p[2]];
+            let er = target_q.map_or([0.0; 3], |t| rotation_error(t, cur));
+            let e = SVector::<f64, 6>::from([ep[0], ep[1], ep[2], er[0], er[1], er[2]]);
+            let mut j = SMatrix::<f64, 6, ARM_DIM>::zeros();
+            for (c, dof) in self.dadr.iter().enumerate() {
+                for r in 0..3 {
+                    j[(r, c)] = jacp[r * self.nv + dof];
+                    j[(r + 3, c)] = if target_q.is_some() {
+                        jacr[r * self.nv + dof]
+                    } else {
+                        0.0
+                    };
+                }
+            }
+            let jjt = j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * lambda2;
+            let Some(inv) = jjt.try_inverse() else { break };
+            let pinv = j.transpose() * inv;
+            let null = SMatrix::<f64, ARM_DIM, ARM_DIM>::identity() - pinv * j;
+            let dq = pinv * e + null * ((home - q) * self.config.posture_gain);
+            q += dq;
+            for (i, x) in q.iter_mut().enumerate() {
+                let [lo, hi] = self.range[i];
+                *x = x.clamp(lo + self.config.limit_margin, hi - self.config.limit_margin);
+            }
+        }
+        // One control step moves each joint by at most its share of the velocity limit.
+        let dt = 1.0 / super::CONTROL_HZ;
+        let ratio = (0..ARM_DIM)
+            .map(|i| {
+                (q[i] - start[i]).abs()
+                    / (panda::VELOCITY_LIMITS[i] * self.config.velocity_scale * dt)
+            })
+            .fold(1.0, f64::max);
+        d.qpos_mut().copy_from_slice(&saved);
+        // SAFETY: as above.
+        unsafe {
+            mj_kinematics(model, d.ffi_mut());
+            mj_comPos(model, d.ffi_mut());
+        }
+        let ctrl = d.ctrl_mut();
+        for i in 0..ARM_DIM {
+            let [lo, hi] = self.range[i];
+            let x = start[i] + (q[i] - start[i]) / ratio;
+            ctrl[self.act[i]] = if x.is_finite() {
+                x.clamp(lo + self.config.limit_margin, hi - self.config.limit_margin)
+            } else {
+                start[i]
+            };
+        }
+        for i in 0..HAND_DIM {
+            let [lo, hi] = self.hand_range[i];
+            let x = action.get(7 + i).copied().unwrap_or(0.0);
+            ctrl[self.hand_act[i]] = if x.is_finite() {
+                x.clamp(lo, hi)
+            } else {
+                lo.max(0.0).min(hi)
+            };
+        }
+    }
+
+    /// The real system's safety aborts on the current state (see the module docs).
+    pub fn abort(&self, d: &Data) -> Option<String> {
+        let c = &self.config;
+        for i in 0..ARM_DIM {
+            let q = d.qpos()[self.qadr[i]];
+            let [lo, hi] = self.range[i];
+            if q < lo + c.abort_limit_margin || q > hi - c.abort_limit_margin {
+                return Some(format!(
+                    "joint limit: {} at {q:.4} rad (range {lo} .. {hi}, abort margin {})",
+                    self.names[i], c.abort_limit_margin
+                ));
+            }
+        }
+        for i in 0..ARM_DIM {
+            let v = d.qvel()[self.dadr[i]];
+            let max = panda::VELOCITY_LIMITS[i] * c.abort_velocity_scale;
+            if v.abs() > max {
+                return Some(format!(
+                    "joint velocity: {} at {v:.3} rad/s (limit {max})",
+                    self.names[i]
+                ));
+            }
+        }
+        for i in 0..ARM_DIM {
+            let err = d.ctrl()[self.act[i]] - d.qpos()[self.qadr[i]];
+            if err.abs() > c.abort_tracking {
+                return Some(format!(
+                    "tracking error: {} commanded {:.4} rad, measured {:.4} rad (limit {})",
+                    self.names[i],
+                    d.ctrl()[self.act[i]],
+                    d.qpos()[self.qadr[i]],
+                    c.abort_tracking
+                ));
+            }
+        }
+        None
+    }
+}
+
+/// The rotation (axis times angle, world frame) taking orientation `cur` to `target`.
+pub fn rotation_error(target: [f64; 4], cur: [f64; 4]) -> [f64; 3] {
+    // q = target * conj(cur)
+    let [a, b, c, d] = target;
+    let [e, f, g, h] = [cur[0], -cur[1], -cur[2], -cur[3]];
+    let mut q = [
+        a * e - b * f - c * g - d * h,
+        a * f + b * e + c * h - d * g,
+        a * g - b * h + c * e + d * f,
+        a * h + b * g - c * f + d * e,
+    ];
+    if q[0] < 0.0 {
+        q = q.map(|x| -x);
+    }
+    let s = (q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    if s < 1e-12 {
+        return [0.0; 3];
+    }
+    let angle = 2.0 * s.atan2(q[0]);
+    [q[1] / s * angle, q[2] / s * angle, q[3] / s * angle]
+}
+
+/// The angle (rad) between two orientations.
+pub fn angle_between(a: [f64; 4], b: [f64; 4]) -> f64 {
+    let e = rotation_error(a, b);
+    (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()
+}

@@ -1,0 +1,280 @@
+//! Tests of the twin: the robot model, the controller, the aborts, the tasks' rules.
+
+use super::control::{self, ControlConfig, angle_between};
+use super::{bottle::Bottle, pan::Pan, robot, sponge::Sponge};
+use crate::Env;
+use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase as O;
+
+fn bottle() -> Env {
+    Bottle::env(ControlConfig::default()).unwrap()
+}
+
+fn robot_bodies(env: &Env) -> Vec<bool> {
+    let m = env.model();
+    let base = m.name_to_id(O::mjOBJ_BODY, "panda0_link0").unwrap();
+    let parents = m.body_parentid();
+    (0..m.ffi().nbody as usize)
+        .map(|mut b| {
+            loop {
+                if b == base {
+                    break true;
+                }
+                if b == 0 {
+                    break false;
+                }
+                b = parents[b] as usize;
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn no_contacts_touch_the_robot_at_home() {
+    for mut env in [
+        bottle(),
+        Pan::env(Default::default(), true).unwrap(),
+        Sponge::env(Default::default(), false).unwrap(),
+    ] {
+        env.reset(3);
+        let robot = robot_bodies(&env);
+        let bodies = env.model().geom_bodyid();
+        for c in env.data().contact() {
+            let (a, b) = (
+                bodies[c.geom[0] as usize] as usize,
+                bodies[c.geom[1] as usize] as usize,
+            );
+            assert!(
+                !robot[a] && !robot[b],
+                "{}: contact between bodies {a} and {b}",
+                env.spec().name
+            );
+        }
+    }
+}
+
+#[test]
+fn robot_inertias_and_actuator_limits_are_sane() {
+    let env = bottle();
+    let m = env.model();
+    let robot = robot_bodies(&env);
+    let mut arm = 0.0;
+    let mut hand = 0.0;
+    let tower = m
+        .name_to_id(O::mjOBJ_BODY, &robot::hand_joint("right_tower"))
+        .unwrap();
+    for b in 0..m.ffi().nbody as usize {
+        if !robot[b] {
+            continue;
+        }
+        let mass = m.body_mass()[b];
+        let [i1, i2, i3] = m.body_inertia()[b];
+        if mass > 0.0 {
+            assert!(i1 > 0.0 && i2 > 0.0 && i3 > 0.0, "body {b}");
+            // Principal moments of a real body satisfy the triangle inequality.
+            let tol = 1e-9;
+            assert!(
+                i1 + i2 + tol >= i3 && i2 + i3 + tol >= i1 && i1 + i3 + tol >= i2,
+                "body {b}"
+            );
+        }
+        let mut p = b;
+        while p != 0 && p != tower {
+            p = m.body_parentid()[p] as usize;
+        }
+        if p == tower {
+            hand += mass;
+        } else {
+            arm += mass;
+        }
+    }
+    assert!((hand - 1.12).abs() < 0.05, "hand mass {hand}");
+    assert!((15.0..20.0).contains(&arm), "arm mass {arm}");
+    // Arm servos: ctrlrange = joint range, forces 87 / 12 N m; hand servos +-1 N m.
+    for (i, (a, j)) in dexforge_assets::panda::ACTUATORS
+        .iter()
+        .zip(dexforge_assets::panda::JOINTS)
+        .enumerate()
+    {
+        let a = m.name_to_id(O::mjOBJ_ACTUATOR, a).unwrap();
+        let j = m.name_to_id(O::mjOBJ_JOINT, j).unwrap();
+        assert_eq!(m.actuator_ctrlrange()[a], m.jnt_range()[j]);
+        let f = if i < 4 { 87.0 } else { 12.0 };
+        assert_eq!(m.actuator_forcerange()[a], [-f, f]);
+    }
+    for j in dexforge_assets::orca::JOINTS {
+        let a = m
+            .name_to_id(
+                O::mjOBJ_ACTUATOR,
+                &robot::hand_joint(&format!("{j}_actuator")),
+            )
+            .unwrap();
+        assert_eq!(m.actuator_forcerange()[a], [-1.0, 1.0]);
+        let r = m.actuator_ctrlrange()[a];
+        assert!(r[0] < r[1]);
+    }
+}
+
+#[test]
+fn the_servos_hold_a_static_pose() {
+    let mut env = bottle();
+    env.reset(0);
+    let arm = control::Arm::bind(env.model(), ControlConfig::default()).unwrap();
+    let hold = arm.hold_action(env.data());
+    let q0 = arm.arm_qpos(env.data());
+    let h0 = arm.hand_qpos(env.data());
+    for _ in 0..30 {
+        let s = env.step(&hold).unwrap();
+        assert!(!s.info.terminated, "{:?}", s.info.abort);
+    }
+    let q = arm.arm_qpos(env.data());
+    let h = arm.hand_qpos(env.data());
+    let drift = q
+        .iter()
+        .zip(q0)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let hdrift = h
+        .iter()
+        .zip(h0)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let (p, _) = arm.ee_pose(env.data());
+    let p0 = [hold[0], hold[1], hold[2]];
+    assert!(drift < 2e-3, "arm drift {drift} rad over 3 s");
+    assert!(hdrift < 2e-2, "hand drift {hdrift} rad over 3 s");
+    assert!(
+        crate::dist(p, p0) < 2e-3,
+        "end effector moved {} m",
+        crate::dist(p, p0)
+    );
+}
+
+/// A test trajectory: a 0.1 m circle in a horizontal plane round the home pose with the
+/// orientation rocking +-0.2 rad about x, 8 s at 10 Hz; returns (mean, max) position error
+/// (m) and (mean, max) orientation error (rad) of the measured pose against the command, from
+/// the second lap step on (after the first second).
+pub(crate) fn track_circle(env: &mut Env) -> ([f64; 2], [f64; 2]) {
+    env.reset(0);
+    let arm = control::Arm::bind(env.model(), ControlConfig::default()).unwrap();
+    let hold = arm.hold_action(env.data());
+    let (c, q0) = (
+        [hold[0], hold[1], hold[2]],
+        [hold[3], hold[4], hold[5], hold[6]],
+    );
+    let (mut pe, mut oe) = (Vec::new(), Vec::new());
+    for k in 0..80 {
+        let t = k as f64 / 10.0;
+        let w = 2.0 * std::f64::consts::PI / 4.0;
+        let p = [
+            c[0] + 0.1 * (w * t).sin(),
+            c[1] + 0.1 * (1.0 - (w * t).cos()),
+            c[2] - 0.05 * (w * t).sin(),
+        ];
+        let a = 0.2 * (w * t).sin();
+        let r = [(a / 2.0).cos(), (a / 2.0).sin(), 0.0, 0.0];
+        // q = r * q0 (rocking about world x)
+        let q = [
+            r[0] * q0[0] - r[1] * q0[1],
+            r[0] * q0[1] + r[1] * q0[0],
+            r[0] * q0[2] - r[1] * q0[3],
+            r[0] * q0[3] + r[1] * q0[2],
+        ];
+        let mut action = hold.clone();
+        action[..3].copy_from_slice(&p);
+        action[3..7].copy_from_slice(&q);
+        let s = env.step(&action).unwrap();
+        assert!(!s.info.terminated, "step {k}: {:?}", s.info.abort);
+        if k >= 10 {
+            let (mp, mq) = arm.ee_pose(env.data());
+            pe.push(crate::dist(mp, p));
+            oe.push(angle_between(mq, q));
+        }
+    }
+    let stats = |v: &[f64]| {
+        [
+            v.iter().sum::<f64>() / v.len() as f64,
+            v.iter().cloned().fold(0.0, f64::max),
+        ]
+    };
+    (stats(&pe), stats(&oe))
+}
+
+#[test]
+fn the_arm_tracks_a_pose_trajectory() {
+    let mut env = bottle();
+    let (p, o) = track_circle(&mut env);
+    eprintln!(
+        "tracking: position mean {:.4} m max {:.4} m; orientation mean {:.4} rad max {:.4} rad",
+        p[0], p[1], o[0], o[1]
+    );
+    // The command moves 1.6 cm per 0.1 s step; the measured pose trails it by under a step.
+    assert!(p[0] < 0.02 && p[1] < 0.03, "position error {p:?}");
+    assert!(o[0] < 0.05 && o[1] < 0.15, "orientation error {o:?}");
+}
+
+#[test]
+fn a_reached_pose_is_held_exactly() {
+    let mut env = bottle();
+    env.reset(0);
+    let arm = control::Arm::bind(env.model(), ControlConfig::default()).unwrap();
+    let mut a = arm.hold_action(env.data());
+    a[0] += 0.08;
+    a[2] -= 0.1;
+    for _ in 0..30 {
+        env.step(&a).unwrap();
+    }
+    let (p, q) = arm.ee_pose(env.data());
+    let e = crate::dist(p, [a[0], a[1], a[2]]);
+    assert!(e < 2e-3, "static position error {e}");
+    assert!(angle_between(q, [a[3], a[4], a[5], a[6]]) < 0.01);
+}
+
+fn run_until_abort(env: &mut Env, action: &[f64], steps: usize) -> Option<String> {
+    for _ in 0..steps {
+        let s = env.step(action).unwrap();
+        if s.info.terminated {
+            return s.info.abort;
+        }
+    }
+    None
+}
+
+#[test]
+fn each_abort_reason_is_triggered_by_a_crafted_action() {
+    // Pushing the hand into the table: the servos fall behind their commands.
+    let mut env = bottle();
+    env.reset(0);
+    let arm = control::Arm::bind(env.model(), ControlConfig::default()).unwrap();
+    let mut a = arm.hold_action(env.data());
+    a[2] = -0.2;
+    let why = run_until_abort(&mut env, &a, 80).expect("no abort");
+    assert!(why.starts_with("tracking error"), "{why}");
+    // Turning the flange far about its axis drives joint 7 into its limit.
+    env.reset(0);
+    let mut a = arm.hold_action(env.data());
+    let q = [a[3], a[4], a[5], a[6]];
+    let t = 3.0f64; // rad about world z
+    let r = [(t / 2.0).cos(), 0.0, 0.0, (t / 2.0).sin()];
+    a[3] = r[0] * q[0] - r[3] * q[3];
+    a[4] = r[0] * q[1] - r[3] * q[2];
+    a[5] = r[0] * q[2] + r[3] * q[1];
+    a[6] = r[0] * q[3] + r[3] * q[0];
+    let why = run_until_abort(&mut env, &a, 80).expect("no abort");
+    assert!(why.starts_with("joint limit"), "{why}");
+    // The Panda's joint damping (100 / 10 N m s/rad) keeps the servos below the velocity
+    // limits, so the check is shown with its threshold at a tenth of them and a far target.
+    let fast = ControlConfig {
+        abort_velocity_scale: 0.1,
+        ..Default::default()
+    };
+    let mut env = Bottle::env(fast).unwrap();
+    env.reset(0);
+    let mut a = arm.hold_action(env.data());
+    a[1] += 0.4;
+    let why = run_until_abort(&mut env, &a, 20).expect("no abort");
+    assert!(why.starts_with("joint velocity"), "{why}");
+    // A hold action never aborts.
+    env.reset(0);
+    let h = arm.hold_action(env.data());
+    assert_eq!(run_until_abort(&mut env, &h, 20), None);
+}
