@@ -278,3 +278,308 @@ fn each_abort_reason_is_triggered_by_a_crafted_action() {
     let h = arm.hold_action(env.data());
     assert_eq!(run_until_abort(&mut env, &h, 20), None);
 }
+
+/// All five twin environments (three tasks, two zero-shot variants).
+fn all_envs() -> Vec<Env> {
+    let c = ControlConfig::default();
+    vec![
+        Bottle::env(c).unwrap(),
+        Pan::env(c, false).unwrap(),
+        Pan::env(c, true).unwrap(),
+        Sponge::env(c, false).unwrap(),
+        Sponge::env(c, true).unwrap(),
+    ]
+}
+
+/// Sets the free joint of body `body` to position `p` (identity orientation, at rest).
+fn place(env: &mut Env, joint: &str, p: [f64; 3]) {
+    let m = env.model();
+    let j = m.name_to_id(O::mjOBJ_JOINT, joint).unwrap();
+    let a = m.jnt_qposadr()[j] as usize;
+    let mut s = env.get_state();
+    s.qpos[a..a + 7].copy_from_slice(&[p[0], p[1], p[2], 1.0, 0.0, 0.0, 0.0]);
+    s.qvel.iter_mut().for_each(|v| *v = 0.0);
+    env.set_state(&s).unwrap();
+}
+
+fn holds(c: &[crate::Condition], name: &str) -> bool {
+    c.iter()
+        .find(|c| c.name == name)
+        .unwrap_or_else(|| panic!("no condition {name}"))
+        .holds
+}
+
+#[test]
+fn bottle_success_both_ways() {
+    let mut env = bottle();
+    env.reset(1);
+    let c = env.evaluate();
+    assert!(!holds(&c, "cap_turned") && holds(&c, "attempts_left"));
+    let m = env.model();
+    let j = m.name_to_id(O::mjOBJ_JOINT, "cap_hinge").unwrap();
+    let a = m.jnt_qposadr()[j] as usize;
+    let mut s = env.get_state();
+    s.qpos[a] = super::bottle::CAP_OPEN_ANGLE - 0.01;
+    env.set_state(&s).unwrap();
+    assert!(!holds(&env.evaluate(), "cap_turned"));
+    s.qpos[a] = super::bottle::CAP_OPEN_ANGLE + 0.01;
+    env.set_state(&s).unwrap();
+    let c = env.evaluate();
+    assert!(c.iter().all(|c| c.holds), "{c:?}");
+    // Turned the wrong way: not opened.
+    s.qpos[a] = -super::bottle::CAP_OPEN_ANGLE - 0.1;
+    env.set_state(&s).unwrap();
+    assert!(!holds(&env.evaluate(), "cap_turned"));
+}
+
+#[test]
+fn bottle_reattempts_are_counted() {
+    let mut env = bottle();
+    env.reset(1);
+    let palm_at = |env: &mut Env, near: bool| {
+        // Put the cap near or far from the palm by moving the bottle (a scene parameter).
+        let palm =
+            env.data().site_xpos()[env.model().name_to_id(O::mjOBJ_SITE, "S_grasp").unwrap()];
+        let mut s = env.get_state();
+        let h = super::bottle::BOTTLE_SIZE[1] + 0.02 + super::bottle::CAP_SIZE[1];
+        let p = if near {
+            [palm[0], palm[1], palm[2] - h]
+        } else {
+            [palm[0] + 0.5, palm[1], 0.0]
+        };
+        s.scene.insert("bottle_pos".into(), p.to_vec());
+        env.set_state(&s).unwrap();
+        env.evaluate()
+    };
+    for k in 0..=super::bottle::MAX_REATTEMPTS {
+        let c = palm_at(&mut env, true);
+        assert!(holds(&c, "attempts_left"), "attempt {k}");
+        palm_at(&mut env, false);
+    }
+    let c = palm_at(&mut env, true);
+    assert!(!holds(&c, "attempts_left"), "{c:?}");
+}
+
+#[test]
+fn pan_success_both_ways() {
+    for distractor in [false, true] {
+        let mut env = Pan::env(ControlConfig::default(), distractor).unwrap();
+        env.reset(2);
+        let c = env.evaluate();
+        assert!(!holds(&c, "lifted") && !holds(&c, "pan_over_plate"));
+        // Lifted first, then set down on the plate: placed.
+        let pan = env.data().xpos()[env.model().name_to_id(O::mjOBJ_BODY, "pan").unwrap()];
+        place(&mut env, "pan_free", [pan[0], pan[1], pan[2] + 0.1]);
+        assert!(holds(&env.evaluate(), "lifted"));
+        let plate = env.data().site_xpos()[env
+            .model()
+            .name_to_id(O::mjOBJ_SITE, "plate_center")
+            .unwrap()];
+        let memory = env.get_state().task_memory;
+        place(
+            &mut env,
+            "pan_free",
+            [plate[0], plate[1], plate[2] + 0.005 + 0.005],
+        );
+        let mut s = env.get_state();
+        s.task_memory = memory.clone();
+        env.set_state(&s).unwrap();
+        let c = env.evaluate();
+        assert!(c.iter().all(|c| c.holds), "{c:?}");
+        // Off the plate by more than the threshold: not placed.
+        place(
+            &mut env,
+            "pan_free",
+            [
+                plate[0] + super::pan::PLATE_XY + 0.01,
+                plate[1],
+                plate[2] + 0.01,
+            ],
+        );
+        let mut s = env.get_state();
+        s.task_memory = memory.clone();
+        env.set_state(&s).unwrap();
+        assert!(!holds(&env.evaluate(), "pan_over_plate"));
+        // Never lifted (slid there): not placed.
+        env.reset(2);
+        place(&mut env, "pan_free", [plate[0], plate[1], plate[2] + 0.01]);
+        assert!(!holds(&env.evaluate(), "lifted"));
+    }
+}
+
+#[test]
+fn sponge_success_both_ways() {
+    let arm: Vec<&str> = dexforge_assets::panda::JOINTS.to_vec();
+    for unseen in [false, true] {
+        let mut env = Sponge::env(ControlConfig::default(), unseen).unwrap();
+        env.reset(4);
+        let c = env.evaluate();
+        assert!(!c.iter().any(|c| c.holds), "{c:?}");
+        let m = env.model();
+        let plate = env.data().site_xpos()[m.name_to_id(O::mjOBJ_SITE, "plate_center").unwrap()];
+        let sponge_body = m.name_to_id(O::mjOBJ_BODY, "sponge").unwrap();
+        let sponge = env.data().xpos()[sponge_body];
+        let hand = robot_hand(&env);
+        // Carries the sponge round the plate by `turns`, the palm on it (`held`) or away.
+        let circle = |env: &mut Env, turns: f64, held: bool| {
+            let mut last = 0.0;
+            for k in 0..=(turns * 16.0) as usize {
+                let a = k as f64 / 16.0 * 2.0 * std::f64::consts::PI;
+                let p = [
+                    plate[0] + 0.05 * a.cos(),
+                    plate[1] + 0.05 * a.sin(),
+                    plate[2] + 0.025,
+                ];
+                let memory = env.get_state().task_memory;
+                let palm = if held { p } else { [p[0], p[1], p[2] + 0.2] };
+                env.reach("S_grasp", palm, &arm).unwrap();
+                place(env, "sponge_free", p);
+                let mut s = env.get_state();
+                s.task_memory = memory;
+                env.set_state(&s).unwrap();
+                assert_eq!(
+                    super::failure::hand_touches(env.data(), &hand, sponge_body),
+                    held,
+                    "step {k}"
+                );
+                let c = env.evaluate();
+                last = c.iter().find(|c| c.name == "circles").unwrap().value;
+                if k as f64 / 16.0 < super::sponge::CIRCLES - 0.1 {
+                    assert!(!holds(&c, "circles"));
+                }
+            }
+            (last, env.evaluate())
+        };
+        // Lifted first.
+        place(
+            &mut env,
+            "sponge_free",
+            [sponge[0], sponge[1], sponge[2] + 0.1],
+        );
+        assert!(holds(&env.evaluate(), "lifted"));
+        let start = env.get_state();
+        // Held, three and a bit turns: done.
+        let (turns, c) = circle(&mut env, 3.1, true);
+        assert!(turns >= 3.0 && c.iter().all(|c| c.holds), "{turns} {c:?}");
+        // Not held: nothing counts.
+        env.set_state(&start).unwrap();
+        let (turns, _) = circle(&mut env, 3.1, false);
+        assert!(turns < 0.01, "{turns}");
+        // Held, but only two and a half turns: not done.
+        env.set_state(&start).unwrap();
+        let (turns, c) = circle(&mut env, 2.5, true);
+        assert!(
+            (2.3..2.7).contains(&turns) && !holds(&c, "circles"),
+            "{turns}"
+        );
+    }
+}
+
+fn robot_hand(env: &Env) -> Vec<bool> {
+    let m = env.model();
+    let tower = m
+        .name_to_id(O::mjOBJ_BODY, &robot::hand_joint("right_tower"))
+        .unwrap();
+    (0..m.ffi().nbody as usize)
+        .map(|mut b| {
+            loop {
+                if b == tower {
+                    break true;
+                }
+                if b == 0 {
+                    break false;
+                }
+                b = m.body_parentid()[b] as usize;
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn evaluation_conditions_are_fixed_and_distinct() {
+    for mut env in all_envs() {
+        let mut seen: Vec<Vec<f64>> = Vec::new();
+        for seed in super::EVAL_SEEDS {
+            env.reset(seed);
+            let a = env.observation().to_vec();
+            env.reset(seed);
+            assert_eq!(env.observation(), &a[..], "{}", env.spec().name);
+            let s = env.get_state();
+            let key: Vec<f64> = s
+                .scene
+                .values()
+                .flatten()
+                .copied()
+                .chain(s.qpos.iter().copied())
+                .collect();
+            assert!(
+                !seen.contains(&key),
+                "{}: seed {seed} repeats a condition",
+                env.spec().name
+            );
+            seen.push(key);
+        }
+    }
+}
+
+#[test]
+fn both_cameras_render_at_the_real_image_size() {
+    let mut env = bottle();
+    env.reset(0);
+    let (w, h) = super::IMAGE_SIZE;
+    for cam in super::CAMERAS {
+        let img = env
+            .render(cam, w, h, crate::RenderOptions::default())
+            .unwrap();
+        assert_eq!((img.width, img.height), (w, h));
+        // Not a blank frame.
+        let px = &img.rgb;
+        assert!(px.iter().any(|p| *p != px[0]), "{cam}");
+    }
+}
+
+#[test]
+fn each_scene_loads_standalone_in_python_mujoco() {
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let py = root.join(".dexforge/venv/bin/python");
+    assert!(
+        py.is_file(),
+        "{} missing: run scripts/test.sh",
+        py.display()
+    );
+    let dir = std::env::temp_dir().join(format!("dexforge-twin-{}", std::process::id()));
+    let scenes = [
+        ("orca-bottle", super::bottle::scene().unwrap()),
+        ("orca-pan", super::pan::scene().unwrap()),
+        (
+            "orca-pan-distractor",
+            super::pan::distractor_scene().unwrap(),
+        ),
+        ("orca-sponge", super::sponge::scene().unwrap()),
+        ("orca-sponge-unseen", super::sponge::unseen_scene().unwrap()),
+    ];
+    for (name, scene) in scenes {
+        let path = dir.join(name).join(format!("{name}.xml"));
+        scene.save_with_assets(&path).unwrap();
+        let ours = scene.compile().unwrap();
+        let out = std::process::Command::new(&py)
+            .arg("-c")
+            .arg("import mujoco,sys; m=mujoco.MjModel.from_xml_path(sys.argv[1]); print(m.nq, m.nu, m.nbody, m.ncam)")
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let f = ours.ffi();
+        let expect = format!("{} {} {} {}", f.nq, f.nu, f.nbody, f.ncam);
+        assert_eq!(
+            String::from_utf8_lossy(&out.stdout).trim(),
+            expect,
+            "{name}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
