@@ -368,3 +368,64 @@ pub fn angle_between(a: [f64; 4], b: [f64; 4]) -> f64 {
     let e = rotation_error(a, b);
     (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()
 }
+
+/// Period (s) of [`circle_action`]'s test trajectory.
+pub const CIRCLE_PERIOD: f64 = 4.0;
+/// Radius (m) of [`circle_action`]'s test trajectory.
+pub const CIRCLE_RADIUS: f64 = 0.1;
+
+/// The IK test trajectory at control step `k` from the pose of `hold` (an action, see
+/// [`Arm::hold_action`]): a [`CIRCLE_RADIUS`] circle in the horizontal plane through the start,
+/// bobbing 0.05 m vertically, the orientation rocking +-0.2 rad about world x, one lap per
+/// [`CIRCLE_PERIOD`]; the hand targets stay those of `hold`.
+pub fn circle_action(hold: &[f64], k: usize) -> Vec<f64> {
+    let t = k as f64 / super::CONTROL_HZ;
+    let w = 2.0 * std::f64::consts::PI / CIRCLE_PERIOD;
+    let (s, c) = (w * t).sin_cos();
+    let q0 = [hold[3], hold[4], hold[5], hold[6]];
+    let a = 0.2 * s;
+    let (rw, rx) = ((a / 2.0).cos(), (a / 2.0).sin());
+    // r * q0, with r a rotation about world x.
+    let q = [
+        rw * q0[0] - rx * q0[1],
+        rw * q0[1] + rx * q0[0],
+        rw * q0[2] - rx * q0[3],
+        rw * q0[3] + rx * q0[2],
+    ];
+    let mut action = hold.to_vec();
+    action[..3].copy_from_slice(&[
+        hold[0] + CIRCLE_RADIUS * s,
+        hold[1] + CIRCLE_RADIUS * (1.0 - c),
+        hold[2] - 0.05 * s,
+    ]);
+    action[3..7].copy_from_slice(&q);
+    action
+}
+
+/// Runs [`circle_action`] for `steps` control steps from a reset with seed 0 and returns the
+/// position error (m) and orientation error (rad) of the measured end-effector pose against
+/// the command at every step after the first second. Fails if an abort ends the episode.
+pub fn track_circle(env: &mut crate::Env, steps: usize) -> Result<(Vec<f64>, Vec<f64>), EnvError> {
+    env.reset(0);
+    let arm = Arm::bind(env.model(), ControlConfig::default())?;
+    let hold = arm.hold_action(env.data());
+    let (mut pe, mut oe) = (Vec::new(), Vec::new());
+    for k in 0..steps {
+        let action = circle_action(&hold, k);
+        let s = env.step(&action)?;
+        if let Some(why) = s.info.abort {
+            return Err(EnvError::Model(format!(
+                "tracking run aborted at step {k}: {why}"
+            )));
+        }
+        if k as f64 >= super::CONTROL_HZ {
+            let (p, q) = arm.ee_pose(env.data());
+            pe.push(crate::dist(p, [action[0], action[1], action[2]]));
+            oe.push(angle_between(
+                q,
+                [action[3], action[4], action[5], action[6]],
+            ));
+        }
+    }
+    Ok((pe, oe))
+}

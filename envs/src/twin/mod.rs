@@ -38,7 +38,7 @@ pub const CAMERAS: &[&str] = &["front", "wrist"];
 /// Ratio of frictional to normal contact impedance (MuJoCo `impratio`), against slip in grasps.
 pub const IMPRATIO: f64 = 10.0;
 /// DESIGN: the front camera's position (world) and the point it looks at.
-pub const FRONT_CAMERA: ([f64; 3], [f64; 3]) = ([0.75, 0.0, 0.55], [0.05, 0.0, 0.05]);
+pub const FRONT_CAMERA: ([f64; 3], [f64; 3]) = ([0.7, 0.0, 0.5], [-0.1, 0.0, 0.12]);
 
 /// The shared part of every twin scene: light, ground, the table with its top at z = 0, the
 /// front camera, the robot at its base position.
@@ -63,6 +63,11 @@ pub fn base_scene(model: &str) -> Result<Mjcf> {
     m.asset()
         .add(Material::new("tablecube").rgba([0.55, 0.45, 0.35, 1.0]));
     scene::add_light_and_ground(&mut m);
+    // Sites mark frames for rules and control; cameras should not see them (group 4 is
+    // hidden by MuJoCo's default visualisation).
+    let mut site = dexforge_mjcf::Element::new(Kind::Site);
+    site.set("group", 4)?;
+    m.section(Kind::Default).push(site)?;
     m.worldbody()
         .add(crate::tools::look_at("front", FRONT_CAMERA.0, FRONT_CAMERA.1).fovy(robot::FOVY));
     m.worldbody().add(scene::table());

@@ -44,9 +44,11 @@ pub const TIPS: [(&str, &str, [f64; 3]); 5] = [
 /// Palm-centre site position in the palm body's frame: 1 cm in front of the palm's surface.
 pub const PALM_CENTRE: [f64; 3] = [0.0, 0.035, 0.0];
 
-/// DESIGN: the wrist camera in the flange frame: below the hand (on its palm side, +y), 0.09 m
-/// off the flange axis, looking along the fingers, tilted 15 degrees towards them.
-pub const WRIST_CAM_POS: [f64; 3] = [0.0, 0.09, 0.03];
+/// DESIGN: the wrist camera in the flange frame: below the hand (on its palm side, +y, 0.075 m
+/// off the flange axis, 0.15 m down, where the wrist tower ends), looking along the fingers.
+pub const WRIST_CAM_POS: [f64; 3] = [0.0, 0.075, 0.15];
+/// DESIGN: the wrist camera's tilt (rad) from the flange axis towards the fingers: 25 degrees.
+pub const WRIST_CAM_TILT: f64 = 25.0 * std::f64::consts::PI / 180.0;
 /// Vertical field of view of both cameras (degrees): the OAK-D's colour camera, about 55.
 pub const FOVY: f64 = 55.0;
 
@@ -89,7 +91,7 @@ pub fn add_robot(m: &mut Mjcf) -> Result<()> {
     // The wrist camera looks along the flange's +z (MuJoCo cameras look along their -z):
     // camera x = flange x, camera y (image up) = flange -y tilted, so it views along
     // (0, -sin, cos): the fingers' direction tilted towards the flange axis.
-    let tilt = 15f64.to_radians();
+    let tilt = WRIST_CAM_TILT;
     let up = [0.0, -tilt.cos(), -tilt.sin()];
     let flange = m
         .find_mut(Kind::Body, "flange")

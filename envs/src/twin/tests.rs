@@ -149,60 +149,17 @@ fn the_servos_hold_a_static_pose() {
     );
 }
 
-/// A test trajectory: a 0.1 m circle in a horizontal plane round the home pose with the
-/// orientation rocking +-0.2 rad about x, 8 s at 10 Hz; returns (mean, max) position error
-/// (m) and (mean, max) orientation error (rad) of the measured pose against the command, from
-/// the second lap step on (after the first second).
-pub(crate) fn track_circle(env: &mut Env) -> ([f64; 2], [f64; 2]) {
-    env.reset(0);
-    let arm = control::Arm::bind(env.model(), ControlConfig::default()).unwrap();
-    let hold = arm.hold_action(env.data());
-    let (c, q0) = (
-        [hold[0], hold[1], hold[2]],
-        [hold[3], hold[4], hold[5], hold[6]],
-    );
-    let (mut pe, mut oe) = (Vec::new(), Vec::new());
-    for k in 0..80 {
-        let t = k as f64 / 10.0;
-        let w = 2.0 * std::f64::consts::PI / 4.0;
-        let p = [
-            c[0] + 0.1 * (w * t).sin(),
-            c[1] + 0.1 * (1.0 - (w * t).cos()),
-            c[2] - 0.05 * (w * t).sin(),
-        ];
-        let a = 0.2 * (w * t).sin();
-        let r = [(a / 2.0).cos(), (a / 2.0).sin(), 0.0, 0.0];
-        // q = r * q0 (rocking about world x)
-        let q = [
-            r[0] * q0[0] - r[1] * q0[1],
-            r[0] * q0[1] + r[1] * q0[0],
-            r[0] * q0[2] - r[1] * q0[3],
-            r[0] * q0[3] + r[1] * q0[2],
-        ];
-        let mut action = hold.clone();
-        action[..3].copy_from_slice(&p);
-        action[3..7].copy_from_slice(&q);
-        let s = env.step(&action).unwrap();
-        assert!(!s.info.terminated, "step {k}: {:?}", s.info.abort);
-        if k >= 10 {
-            let (mp, mq) = arm.ee_pose(env.data());
-            pe.push(crate::dist(mp, p));
-            oe.push(angle_between(mq, q));
-        }
-    }
+#[test]
+fn the_arm_tracks_a_pose_trajectory() {
+    let mut env = bottle();
+    let (pe, oe) = control::track_circle(&mut env, 80).unwrap();
     let stats = |v: &[f64]| {
         [
             v.iter().sum::<f64>() / v.len() as f64,
             v.iter().cloned().fold(0.0, f64::max),
         ]
     };
-    (stats(&pe), stats(&oe))
-}
-
-#[test]
-fn the_arm_tracks_a_pose_trajectory() {
-    let mut env = bottle();
-    let (p, o) = track_circle(&mut env);
+    let (p, o) = (stats(&pe), stats(&oe));
     eprintln!(
         "tracking: position mean {:.4} m max {:.4} m; orientation mean {:.4} rad max {:.4} rad",
         p[0], p[1], o[0], o[1]
