@@ -68,6 +68,27 @@ pub fn add_robot(m: &mut Mjcf) -> Result<()> {
     let frame = m.attach(&hand, HAND_PREFIX, Some("flange"))?;
     frame.set("pos", Value::Reals(MOUNT_POS.to_vec()))?;
     frame.set("quat", Value::Reals(MOUNT_QUAT.to_vec()))?;
+    // The hand's collision meshes are drawn fully transparent (material `invisible`) in
+    // group 1, which cameras draw by default; group 3 hides them, as the Panda's are, so
+    // frames do not pay for 30 invisible meshes. Physics does not read groups.
+    let class = format!("{HAND_PREFIX}/collision");
+    let mut hidden = false;
+    m.section(Kind::Default).visit_mut(&mut |e| {
+        if e.kind() == Kind::Default && e.get_str("class") == Some(class.as_str()) {
+            for g in e
+                .children_mut()
+                .iter_mut()
+                .filter(|g| g.kind() == Kind::Geom)
+            {
+                hidden = g.set("group", 3).is_ok();
+            }
+        }
+    });
+    if !hidden {
+        return Err(dexforge_mjcf::Error::NotFound(format!(
+            "default class {class} with a geom"
+        )));
+    }
     // Sites go on after attaching, so their names stay unprefixed (the Adroit names).
     fn body<'a>(m: &'a mut Mjcf, name: &str) -> Result<&'a mut dexforge_mjcf::Element> {
         let full = hand_joint(name);
