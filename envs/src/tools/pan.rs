@@ -81,21 +81,29 @@ impl TaskLogic for Pan {
     }
 
     fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
-        let bottom = d.site_xpos()[self.common.tool_point];
-        let plate = d.site_xpos()[self.plate];
-        let xy = ((bottom[0] - plate[0]).powi(2) + (bottom[1] - plate[1]).powi(2)).sqrt();
-        let dz = bottom[2] - plate[2];
-        vec![
-            Condition {
-                name: "pan_over_plate",
-                holds: xy < PLATE_XY,
-                value: xy,
-            },
-            Condition {
-                name: "pan_on_plate",
-                holds: (-BELOW_TOLERANCE..=PLATE_ABOVE).contains(&dz),
-                value: dz,
-            },
-        ]
+        plate_conditions(
+            d.site_xpos()[self.common.tool_point],
+            d.site_xpos()[self.plate],
+        )
+        .to_vec()
     }
+}
+
+/// `pan_over_plate` and `pan_on_plate` for a pan bottom and a plate centre (shared with the
+/// twin's `orca-pan`).
+pub(crate) fn plate_conditions(bottom: [f64; 3], plate: [f64; 3]) -> [Condition; 2] {
+    let xy = ((bottom[0] - plate[0]).powi(2) + (bottom[1] - plate[1]).powi(2)).sqrt();
+    let dz = bottom[2] - plate[2];
+    [
+        Condition {
+            name: "pan_over_plate",
+            holds: xy < PLATE_XY,
+            value: xy,
+        },
+        Condition {
+            name: "pan_on_plate",
+            holds: (-BELOW_TOLERANCE..=PLATE_ABOVE).contains(&dz),
+            value: dz,
+        },
+    ]
 }

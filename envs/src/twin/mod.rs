@@ -135,22 +135,7 @@ impl Twin {
             MjtObjBase::mjOBJ_BODY,
             &robot::hand_joint("right_tower"),
         )?;
-        let nbody = model.ffi().nbody as usize;
-        // A body is the hand's if its chain of parents reaches the tower.
-        let parents = model.body_parentid();
-        let hand = (0..nbody)
-            .map(|mut b| {
-                loop {
-                    if b == tower {
-                        break true;
-                    }
-                    if b == 0 {
-                        break false;
-                    }
-                    b = parents[b] as usize;
-                }
-            })
-            .collect();
+        let hand = subtree(model, tower);
         let flexors = dexforge_assets::orca::JOINTS
             .iter()
             .enumerate()
@@ -223,6 +208,24 @@ impl Twin {
             },
         );
     }
+}
+
+/// Per body of `model`: whether it is `root` or below it.
+pub fn subtree(model: &MjModel, root: usize) -> Vec<bool> {
+    let parents = model.body_parentid();
+    (0..model.ffi().nbody as usize)
+        .map(|mut b| {
+            loop {
+                if b == root {
+                    break true;
+                }
+                if b == 0 {
+                    break false;
+                }
+                b = parents[b] as usize;
+            }
+        })
+        .collect()
 }
 
 /// Builds an environment from a twin task's scene and logic (the tasks' own constructors use

@@ -18,12 +18,8 @@ use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{Body, Freejoint, Geom, Mjcf, Site};
 
-/// Horizontal distance (m) from pan bottom to plate centre within which the pan is on target.
-pub const PLATE_XY: f64 = 0.05;
-/// Height (m) above the plate surface within which the pan counts as placed.
-pub const PLATE_ABOVE: f64 = 0.02;
-/// Depth (m) below the plate surface still accepted (contact penetration).
-pub const BELOW_TOLERANCE: f64 = 0.005;
+// The placement thresholds are the tool task's (one rule for "a pan on a plate").
+pub use crate::tools::pan::{BELOW_TOLERANCE, PLATE_ABOVE, PLATE_XY};
 /// Largest tilt (rad) of a pan placed stably: 10 degrees.
 pub const MAX_TILT: f64 = 10.0 * std::f64::consts::PI / 180.0;
 /// Largest speed (m/s) of a pan placed stably.
@@ -248,10 +244,10 @@ impl TaskLogic for Pan {
 
     fn conditions(&self, d: &Data, memory: &mut Vec<f64>) -> Vec<Condition> {
         self.twin.track(d, memory);
-        let bottom = d.site_xpos()[self.bottom];
-        let plate = d.site_xpos()[self.plate];
-        let xy = ((bottom[0] - plate[0]).powi(2) + (bottom[1] - plate[1]).powi(2)).sqrt();
-        let dz = bottom[2] - plate[2];
+        let [over, on] = crate::tools::pan::plate_conditions(
+            d.site_xpos()[self.bottom],
+            d.site_xpos()[self.plate],
+        );
         // Tilt: the angle between the pan's z axis and the world's.
         let zz = d.xmat()[self.pan][8].clamp(-1.0, 1.0);
         let tilt = zz.acos();
@@ -263,16 +259,8 @@ impl TaskLogic for Pan {
                 holds: lifted,
                 value: f64::from(lifted),
             },
-            Condition {
-                name: "pan_over_plate",
-                holds: xy < PLATE_XY,
-                value: xy,
-            },
-            Condition {
-                name: "pan_on_plate",
-                holds: (-BELOW_TOLERANCE..=PLATE_ABOVE).contains(&dz),
-                value: dz,
-            },
+            over,
+            on,
             Condition {
                 name: "pan_level",
                 holds: tilt < MAX_TILT,

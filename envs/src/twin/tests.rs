@@ -10,22 +10,19 @@ fn bottle() -> Env {
 }
 
 fn robot_bodies(env: &Env) -> Vec<bool> {
-    let m = env.model();
-    let base = m.name_to_id(O::mjOBJ_BODY, "panda0_link0").unwrap();
-    let parents = m.body_parentid();
-    (0..m.ffi().nbody as usize)
-        .map(|mut b| {
-            loop {
-                if b == base {
-                    break true;
-                }
-                if b == 0 {
-                    break false;
-                }
-                b = parents[b] as usize;
-            }
-        })
-        .collect()
+    let base = env
+        .model()
+        .name_to_id(O::mjOBJ_BODY, "panda0_link0")
+        .unwrap();
+    super::subtree(env.model(), base)
+}
+
+fn robot_hand(env: &Env) -> Vec<bool> {
+    let tower = env
+        .model()
+        .name_to_id(O::mjOBJ_BODY, &robot::hand_joint("right_tower"))
+        .unwrap();
+    super::subtree(env.model(), tower)
 }
 
 #[test]
@@ -430,26 +427,6 @@ fn sponge_success_both_ways() {
             "{turns}"
         );
     }
-}
-
-fn robot_hand(env: &Env) -> Vec<bool> {
-    let m = env.model();
-    let tower = m
-        .name_to_id(O::mjOBJ_BODY, &robot::hand_joint("right_tower"))
-        .unwrap();
-    (0..m.ffi().nbody as usize)
-        .map(|mut b| {
-            loop {
-                if b == tower {
-                    break true;
-                }
-                if b == 0 {
-                    break false;
-                }
-                b = m.body_parentid()[b] as usize;
-            }
-        })
-        .collect()
 }
 
 #[test]
