@@ -103,11 +103,14 @@ pub struct Arm {
     nv: usize,
 }
 
-/// Joint state of the arm or hand: one value per joint.
+/// qpos addresses, dof addresses and ranges of N joints.
+type JointIds<const N: usize> = ([usize; N], [usize; N], [[f64; 2]; N]);
+
+/// Resolves N joints by name.
 fn ids<const N: usize>(
     model: &MjModel,
     names: impl Fn(usize) -> String,
-) -> Result<([usize; N], [usize; N], [[f64; 2]; N]), EnvError> {
+) -> Result<JointIds<N>, EnvError> {
     let mut qadr = [0; N];
     let mut dadr = [0; N];
     let mut range = [[0.0; 2]; N];
