@@ -26,6 +26,9 @@ use dexforge_mjcf::mujoco_rs::mujoco_c::{mj_comPos, mj_jacSite, mj_kinematics};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use nalgebra::{SMatrix, SVector};
 
+/// The hand's joints, in action order.
+pub use dexforge_assets::orca::JOINTS as HAND_JOINTS;
+
 /// Arm joints.
 pub const ARM_DIM: usize = 7;
 /// Hand joints.

@@ -22,8 +22,9 @@ use std::f64::consts::PI;
 pub const CIRCLES: f64 = 3.0;
 /// Radius (m) of the plate's interior the sponge must stay within to count.
 pub const PLATE_INNER: f64 = 0.1;
-/// Height (m) above the plate's top below which the sponge counts as on it.
-pub const ON_PLATE_HEIGHT: f64 = 0.04;
+/// Height (m) of the sponge's centre above the plate's top below which it counts as on the
+/// plate (its half height, 0.02, plus a held sponge's tilt and lift).
+pub const ON_PLATE_HEIGHT: f64 = 0.05;
 /// Plate radius (m).
 pub const PLATE_RADIUS: f64 = 0.13;
 /// Nominal plate position (xy, m).

@@ -1,5 +1,7 @@
 //! One expert per task, found by name.
 
+pub mod orca_sponge;
+
 use crate::Expert;
 use dexforge_envs::{Env, EnvError};
 
@@ -7,7 +9,10 @@ use dexforge_envs::{Env, EnvError};
 pub type MakeExpert = fn(&Env) -> Result<Box<dyn Expert>, EnvError>;
 
 /// Every task that has an expert, with its constructor.
-pub const EXPERTS: &[(&str, MakeExpert)] = &[];
+pub const EXPERTS: &[(&str, MakeExpert)] = &[
+    ("orca-sponge", orca_sponge::OrcaSponge::boxed),
+    ("orca-sponge-unseen", orca_sponge::OrcaSponge::boxed),
+];
 
 /// The expert of task `name`, if it has one.
 pub fn expert_for(name: &str, env: &Env) -> Option<Result<Box<dyn Expert>, EnvError>> {

@@ -1,0 +1,187 @@
+//! Scripted expert for `orca-sponge` (and `orca-sponge-unseen`), through the twin's action
+//! interface only (end-effector pose + hand joint targets): turn the palm down, come down over
+//! the sponge with the hand open, close the fingers round it, lift it over the plate, set it
+//! down, then carry it round the plate's centre until the rule counts three turns.
+
+use crate::Expert;
+use dexforge_envs::twin::control::{Arm, ControlConfig, HAND_JOINTS};
+use dexforge_envs::{Env, EnvError};
+use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase;
+
+/// Palm-down rotation (rad) about world x from the home orientation (palm facing -y).
+pub const PALM_DOWN: f64 = std::f64::consts::FRAC_PI_2;
+/// Height (m) of the palm site above the sponge's starting centre when grasping: below what the
+/// palm can reach, so the palm presses on the sponge while the fingers close.
+pub const GRASP_HEIGHT: f64 = 0.02;
+/// Height (m) of the palm site above the plate's centre while the sponge is on the plate.
+pub const PLATE_HEIGHT: f64 = 0.045;
+/// Height (m) of the palm above its targets on the way (approach and transfer).
+pub const CLEARANCE: f64 = 0.12;
+/// Fraction of each finger joint's range from the open pose to close to.
+pub const CLOSE: f64 = 0.8;
+/// Height (m) the palm target rises while the fingers close.
+pub const CLOSE_RISE: f64 = 0.03;
+/// Control steps over which the fingers close.
+pub const CLOSE_STEPS: usize = 15;
+/// Radius (m) of the circles round the plate's centre.
+pub const CIRCLE_RADIUS: f64 = 0.04;
+/// Control steps per circle.
+pub const STEPS_PER_CIRCLE: usize = 16;
+/// Control steps of the descent onto the sponge.
+pub const DOWN_STEPS: usize = 15;
+/// Control steps after which a phase moves on even if its waypoint is not reached.
+pub const PHASE_STEPS: usize = 40;
+/// Distance (m) of the palm from a waypoint that counts as reached.
+pub const REACHED: f64 = 0.01;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Phase {
+    Above,
+    Down,
+    Close,
+    Transfer,
+    Lower,
+    Circle,
+}
+
+/// The expert's state.
+pub struct OrcaSponge {
+    arm: Arm,
+    palm: usize,
+    sponge: usize,
+    plate: usize,
+    quat: [f64; 4],
+    open: Vec<f64>,
+    closed: Vec<f64>,
+    phase: Phase,
+    t: usize,
+    /// Where the sponge was when the descent began (the grasp height stays there).
+    grasp: [f64; 3],
+}
+
+fn qmul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
+impl OrcaSponge {
+    /// An expert for `env` (an `orca-sponge` environment).
+    pub fn new(env: &Env) -> Result<Self, EnvError> {
+        let m = env.model();
+        let find = |ty, name: &str| {
+            m.name_to_id(ty, name)
+                .ok_or_else(|| EnvError::Model(format!("orca-sponge expert: no '{name}'")))
+        };
+        Ok(OrcaSponge {
+            arm: Arm::bind(m, ControlConfig::default())?,
+            palm: find(MjtObjBase::mjOBJ_SITE, "S_grasp")?,
+            sponge: find(MjtObjBase::mjOBJ_BODY, "sponge")?,
+            plate: find(MjtObjBase::mjOBJ_SITE, "plate_center")?,
+            quat: [1.0, 0.0, 0.0, 0.0],
+            open: Vec::new(),
+            closed: Vec::new(),
+            phase: Phase::Above,
+            t: 0,
+            grasp: [0.0; 3],
+        })
+    }
+
+    /// Boxed, for the expert table.
+    pub fn boxed(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
+        Ok(Box::new(Self::new(env)?))
+    }
+}
+
+impl Expert for OrcaSponge {
+    fn reset(&mut self, env: &Env) -> Result<(), EnvError> {
+        let hold = self.arm.hold_action(env.data());
+        let r = [(PALM_DOWN / 2.0).cos(), (PALM_DOWN / 2.0).sin(), 0.0, 0.0];
+        self.quat = qmul(r, [hold[3], hold[4], hold[5], hold[6]]);
+        self.open = hold[7..].to_vec();
+        let ranges = self.arm.hand_range();
+        self.closed = HAND_JOINTS
+            .iter()
+            .enumerate()
+            .map(|(i, j)| {
+                if j.ends_with("_mcp") || j.ends_with("_pip") || j.ends_with("_dip") {
+                    self.open[i] + CLOSE * (ranges[i][1] - self.open[i])
+                } else {
+                    self.open[i]
+                }
+            })
+            .collect();
+        self.phase = Phase::Above;
+        self.t = 0;
+        Ok(())
+    }
+
+    fn act(&mut self, env: &Env) -> Result<Vec<f64>, EnvError> {
+        let d = env.data();
+        let (ee, _) = self.arm.ee_pose(d);
+        let palm = d.site_xpos()[self.palm];
+        let s = d.xpos()[self.sponge];
+        let c = d.site_xpos()[self.plate];
+        let low = c[2] + PLATE_HEIGHT;
+        let angle = self.t as f64 / STEPS_PER_CIRCLE as f64 * std::f64::consts::TAU;
+        let target = match self.phase {
+            Phase::Above => [s[0], s[1], s[2] + CLEARANCE],
+            Phase::Down => [s[0], s[1], self.grasp[2] + GRASP_HEIGHT],
+            // Rising a little as the fingers close keeps their tips off the table.
+            Phase::Close => {
+                let rise = CLOSE_RISE * (self.t as f64 / CLOSE_STEPS as f64).min(1.0);
+                [s[0], s[1], self.grasp[2] + GRASP_HEIGHT + rise]
+            }
+            Phase::Transfer => [c[0], c[1], c[2] + CLEARANCE],
+            Phase::Lower => [c[0], c[1], low],
+            Phase::Circle => [
+                c[0] + CIRCLE_RADIUS * angle.cos(),
+                c[1] + CIRCLE_RADIUS * angle.sin(),
+                low,
+            ],
+        };
+        let err = ((palm[0] - target[0]).powi(2)
+            + (palm[1] - target[1]).powi(2)
+            + (palm[2] - target[2]).powi(2))
+        .sqrt();
+        let grip = match self.phase {
+            Phase::Above | Phase::Down => 0.0,
+            Phase::Close => (self.t as f64 / CLOSE_STEPS as f64).min(1.0),
+            _ => 1.0,
+        };
+        // The palm site rides on the flange: command the flange where it puts the palm on
+        // the target.
+        let mut action: Vec<f64> = (0..3).map(|i| target[i] - (palm[i] - ee[i])).collect();
+        action.extend_from_slice(&self.quat);
+        action.extend(
+            self.open
+                .iter()
+                .zip(&self.closed)
+                .map(|(o, k)| o + grip * (k - o)),
+        );
+        self.t += 1;
+        let next = match self.phase {
+            Phase::Above if (err < REACHED && self.t > 10) || self.t > PHASE_STEPS => {
+                Some(Phase::Down)
+            }
+            Phase::Down if (err < REACHED && self.t > 5) || self.t > DOWN_STEPS => {
+                Some(Phase::Close)
+            }
+            Phase::Close if self.t > CLOSE_STEPS => Some(Phase::Transfer),
+            Phase::Transfer if err < REACHED || self.t > PHASE_STEPS => Some(Phase::Lower),
+            Phase::Lower if self.t > 10 => Some(Phase::Circle),
+            _ => None,
+        };
+        if let Some(p) = next {
+            if p == Phase::Down {
+                self.grasp = s;
+            }
+            self.phase = p;
+            self.t = 0;
+        }
+        Ok(action)
+    }
+}
