@@ -91,25 +91,10 @@ pub fn hand_model() -> Result<Mjcf> {
 }
 
 /// The quaternion of Euler angles in MuJoCo's `XYZ` sequence: rotations about the fixed x,
-/// then y, then z axes, R = Rz Ry Rx.
+/// then y, then z axes, R = Rz Ry Rx (URDF's roll-pitch-yaw).
 fn fixed_xyz_quat(e: [f64; 3]) -> [f64; 4] {
-    let (sx, cx) = e[0].sin_cos();
-    let (sy, cy) = e[1].sin_cos();
-    let (sz, cz) = e[2].sin_cos();
-    let rx = [[1.0, 0.0, 0.0], [0.0, cx, -sx], [0.0, sx, cx]];
-    let ry = [[cy, 0.0, sy], [0.0, 1.0, 0.0], [-sy, 0.0, cy]];
-    let rz = [[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]];
-    dexforge_mjcf::mat_to_quat(mul(rz, mul(ry, rx)))
-}
-
-fn mul(a: [[f64; 3]; 3], b: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
-    let mut c = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            c[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
-        }
-    }
-    c
+    use dexforge_mjcf::math;
+    math::mat_to_quat(&math::rpy_to_mat(e))
 }
 
 #[cfg(test)]

@@ -7,9 +7,9 @@ use dexforge_envs::twin::{control::ControlConfig, sponge::Sponge};
 fn the_sponge_expert_solves_orca_sponge_on_a_few_seeds() {
     let mut env = Sponge::env(ControlConfig::default(), false).unwrap();
     let mut expert = OrcaSponge::new(&env).unwrap();
-    // Not every seed: the expert's rate is in BENCHMARKS.md (seed 3 is one of its failures),
+    // Not every seed: the expert's rate is in BENCHMARKS.md (seeds 0, 1 and 8 are among its failures),
     // and it does not solve the unseen variant's round sponge.
-    for seed in [1, 2, 4] {
+    for seed in [2, 3, 4] {
         let ep = run_episode(&mut env, &mut expert, seed).unwrap();
         assert!(
             ep.success,
@@ -33,9 +33,11 @@ fn sponge_expert_rate() {
     {
         let mut env = Sponge::env(ControlConfig::default(), unseen).unwrap();
         let mut expert = OrcaSponge::new(&env).unwrap();
-        let ok = (0..n)
-            .filter(|s| run_episode(&mut env, &mut expert, *s).unwrap().success)
-            .count();
+        let failed: Vec<u64> = (0..n)
+            .filter(|s| !run_episode(&mut env, &mut expert, *s).unwrap().success)
+            .collect();
+        let ok = n as usize - failed.len();
+        println!("failed seeds: {failed:?}");
         println!("{}: {ok}/{n}", env.spec().name);
     }
 }

@@ -4,7 +4,8 @@
 //! holds on at least 10 steps. The cup is heavy and stays where it stands (a fixture, its
 //! pose randomised at reset); the brush rests in it, leaning on the rim.
 
-use super::pan::asset_err;
+use super::GOAL_STEPS;
+use super::asset_err;
 use super::{Common, PALM_NEAR_HANDLE, jitter};
 use crate::EnvError;
 use crate::rng::Rng;
@@ -33,8 +34,13 @@ pub const BOARD_XY: [f64; 2] = [0.12, 0.22];
 pub const SPEC: TaskSpec = super::tool_spec(
     "brush",
     "take the brush out of the cup and stroke it onto the board",
-    9,
+    crate::task::SuccessRule::AtLeast(GOAL_STEPS),
 );
+
+/// The brush task's registry entry.
+pub fn entry() -> crate::registry::TaskEntry {
+    crate::registry::TaskEntry::new(SPEC, scene, Brush::bind)
+}
 
 /// How the brush rests in the cup: its base on the cup's floor against the wall, leaning
 /// onto the opposite rim. Returns (lean angle about y, position of the brush origin) in the
@@ -74,19 +80,18 @@ pub fn resting_pose(cup: &tools::Asset, brush: &tools::Asset) -> (f64, [f64; 3])
 /// The brush scene.
 pub fn scene() -> Result<Mjcf, EnvError> {
     let mut m = super::base_scene("dexforge-brush")?;
-    let board = tools::build("board", &[]).map_err(asset_err)?;
-    board
-        .add_to(&mut m, [BOARD_XY[0], BOARD_XY[1], 0.0], 0.0)
-        .map_err(asset_err)?;
+    super::place(&mut m, "board", BOARD_XY, 0.0)?;
     let mut cup = tools::build("cup", &[]).map_err(asset_err)?;
     cup.free = false;
-    cup.add_to(&mut m, [CUP_XY[0], CUP_XY[1], 0.0], 0.0)
-        .map_err(asset_err)?;
+    let cup = super::place_at(&mut m, cup, [CUP_XY[0], CUP_XY[1], 0.0], 0.0)?;
     let brush = tools::build("brush", &[]).map_err(asset_err)?;
     let (lean, o) = resting_pose(&cup, &brush);
-    brush
-        .add_to(&mut m, [CUP_XY[0] + o[0], CUP_XY[1] + o[1], o[2]], 0.0)
-        .map_err(asset_err)?;
+    super::place_at(
+        &mut m,
+        brush,
+        [CUP_XY[0] + o[0], CUP_XY[1] + o[1], o[2]],
+        0.0,
+    )?;
     let b = m
         .find_mut(dexforge_mjcf::Kind::Body, "brush")
         .expect("just added");
@@ -130,10 +135,6 @@ pub(crate) fn touching(d: &Data, a: usize, b: usize) -> bool {
 }
 
 impl TaskLogic for Brush {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
-    }
-
     fn state_keys(&self) -> &'static [StateKey] {
         STATE_KEYS
     }

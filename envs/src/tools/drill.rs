@@ -3,8 +3,8 @@
 //! trigger site, and the bit-tip site within [`BIT_DISTANCE`] m in front of the board's
 //! front face (and inside its outline). Episode success: the goal holds on at least 10 steps.
 
-use super::pan::asset_err;
-use super::{Common, jitter, set_free};
+use super::GOAL_STEPS;
+use super::{Common, asset_err, jitter, set_free};
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, TaskLogic, TaskSpec, id};
@@ -29,20 +29,19 @@ pub const BOARD_XY: [f64; 2] = [0.0, 0.25];
 pub const SPEC: TaskSpec = super::tool_spec(
     "drill",
     "lift the drill and bring the bit against the board, finger on the trigger",
-    9,
+    crate::task::SuccessRule::AtLeast(GOAL_STEPS),
 );
+
+/// The drill task's registry entry.
+pub fn entry() -> crate::registry::TaskEntry {
+    crate::registry::TaskEntry::new(SPEC, scene, Drill::bind)
+}
 
 /// The drill scene.
 pub fn scene() -> Result<Mjcf, EnvError> {
     let mut m = super::base_scene("dexforge-drill")?;
-    let board = tools::build("board", &[]).map_err(asset_err)?;
-    board
-        .add_to(&mut m, [BOARD_XY[0], BOARD_XY[1], 0.0], 0.0)
-        .map_err(asset_err)?;
-    let drill = tools::build("drill", &[]).map_err(asset_err)?;
-    drill
-        .add_to(&mut m, [DRILL_XY[0], DRILL_XY[1], 0.0], DRILL_YAW)
-        .map_err(asset_err)?;
+    super::place(&mut m, "board", BOARD_XY, 0.0)?;
+    super::place(&mut m, "drill", DRILL_XY, DRILL_YAW)?;
     Ok(m)
 }
 
@@ -101,10 +100,6 @@ impl Drill {
 }
 
 impl TaskLogic for Drill {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
-    }
-
     fn initial_qpos(&self, rng: &mut Rng, _params: &[Vec<f64>], qpos: &mut [f64]) {
         let (xy, yaw) = jitter(rng, DRILL_XY, DRILL_YAW);
         set_free(qpos, self.free, [xy[0], xy[1], 0.0], yaw);
@@ -115,7 +110,7 @@ impl TaskLogic for Drill {
     }
 
     fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
-        let finger = crate::dist(d.site_xpos()[self.fftip], d.site_xpos()[self.trigger]);
+        let finger = crate::math::dist(d.site_xpos()[self.fftip], d.site_xpos()[self.trigger]);
         let tip = d.site_xpos()[self.common.tool_point];
         let (ahead, inside) = in_front_of_face(d, self.face, self.face_half, tip);
         vec![

@@ -3,11 +3,11 @@
 //! [`BELOW_TOLERANCE`] below and [`PLATE_ABOVE`] m above the plate surface; the hand need not
 //! touch the handle (a slight drop counts). Episode success: the goal holds on at least 10 steps.
 
+use super::GOAL_STEPS;
 use super::{Common, jitter, set_free};
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, TaskLogic, TaskSpec, id};
-use dexforge_assets::tools;
 use dexforge_mjcf::Mjcf;
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 
@@ -28,24 +28,20 @@ pub const STOVE_XY: [f64; 2] = [0.22, 0.25];
 pub const SPEC: TaskSpec = super::tool_spec(
     "pan",
     "lift the pan and place it on the stove's induction plate",
-    9,
+    crate::task::SuccessRule::AtLeast(GOAL_STEPS),
 );
+
+/// The pan task's registry entry.
+pub fn entry() -> crate::registry::TaskEntry {
+    crate::registry::TaskEntry::new(SPEC, scene, Pan::bind)
+}
 
 /// The pan scene.
 pub fn scene() -> Result<Mjcf, EnvError> {
     let mut m = super::base_scene("dexforge-pan")?;
-    let stove = tools::build("stove", &[]).map_err(asset_err)?;
-    stove
-        .add_to(&mut m, [STOVE_XY[0], STOVE_XY[1], 0.0], 0.0)
-        .map_err(asset_err)?;
-    let pan = tools::build("pan", &[]).map_err(asset_err)?;
-    pan.add_to(&mut m, [PAN_XY[0], PAN_XY[1], 0.0], PAN_YAW)
-        .map_err(asset_err)?;
+    super::place(&mut m, "stove", STOVE_XY, 0.0)?;
+    super::place(&mut m, "pan", PAN_XY, PAN_YAW)?;
     Ok(m)
-}
-
-pub(crate) fn asset_err(e: tools::AssetError) -> EnvError {
-    EnvError::Model(e.to_string())
 }
 
 /// Pan logic bound to a compiled scene.
@@ -67,10 +63,6 @@ impl Pan {
 }
 
 impl TaskLogic for Pan {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
-    }
-
     fn initial_qpos(&self, rng: &mut Rng, _params: &[Vec<f64>], qpos: &mut [f64]) {
         let (xy, yaw) = jitter(rng, PAN_XY, PAN_YAW);
         set_free(qpos, self.free, [xy[0], xy[1], 0.0], yaw);

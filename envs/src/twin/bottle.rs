@@ -44,13 +44,22 @@ pub const SPEC: TaskSpec = twin_spec(
     "orca-bottle",
     "open the bottle cap with the fingers (up to 6 re-attempts)",
     HORIZON,
-    0,
+    crate::SuccessRule::Once,
 );
 
 const STATE_KEYS: [StateKey; 1] = [StateKey {
     key: "bottle_pos",
     target: Target::BodyPos("bottle"),
 }];
+
+/// The task's registry entry (default controller settings).
+pub fn entry() -> crate::TaskEntry {
+    entry_with(ControlConfig::default())
+}
+
+fn entry_with(config: ControlConfig) -> crate::TaskEntry {
+    crate::TaskEntry::new(SPEC, scene, move |m| Bottle::bind(m, config))
+}
 
 /// The bottle scene.
 pub fn scene() -> Result<Mjcf, EnvError> {
@@ -116,11 +125,9 @@ impl Bottle {
         })
     }
 
-    /// An environment of this task.
+    /// An environment of this task with controller settings `config`.
     pub fn env(config: ControlConfig) -> Result<crate::Env, EnvError> {
-        let model = std::sync::Arc::new(scene()?.compile()?);
-        let task = Box::new(Bottle::bind(&model, config)?);
-        super::env(model, task)
+        super::env_with(entry_with(config))
     }
 }
 
@@ -129,10 +136,6 @@ const ATTEMPTS: usize = MEMORY_LEN;
 const INSIDE: usize = MEMORY_LEN + 1;
 
 impl TaskLogic for Bottle {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
-    }
-
     fn state_keys(&self) -> &'static [StateKey] {
         &STATE_KEYS
     }
@@ -160,7 +163,8 @@ impl TaskLogic for Bottle {
     fn conditions(&self, d: &Data, memory: &mut Vec<f64>) -> Vec<Condition> {
         self.twin.track(d, memory);
         memory.resize(MEMORY_LEN + 2, 0.0);
-        let palm = crate::dist(d.site_xpos()[self.twin.palm], d.site_xpos()[self.cap]);
+        let palm =
+            dexforge_mjcf::math::dist(d.site_xpos()[self.twin.palm], d.site_xpos()[self.cap]);
         if memory[INSIDE] == 0.0 && palm < ATTEMPT_RADIUS {
             memory[INSIDE] = 1.0;
             memory[ATTEMPTS] += 1.0;
@@ -183,9 +187,12 @@ impl TaskLogic for Bottle {
         ]
     }
 
-    fn write_ctrl(&self, action: &[f64], d: &mut Data) -> bool {
-        self.twin.arm.write_ctrl(action, d);
+    fn custom_actions(&self) -> bool {
         true
+    }
+
+    fn write_ctrl(&self, action: &[f64], d: &mut Data) {
+        self.twin.arm.write_ctrl(action, d);
     }
 
     fn abort(&self, d: &Data, _memory: &mut Vec<f64>) -> Option<String> {

@@ -5,8 +5,8 @@
 //! targets (rad, in [`dexforge_assets::orca::JOINTS`] order, clamped to their ranges). At each
 //! 10 Hz control step, the arm's joint targets come from damped least-squares differential IK
 //! on MuJoCo's site Jacobian ([`ControlConfig::ik_iterations`] Gauss-Newton steps from the
-//! previous command, with a null-space pull towards the home posture), then the change from the
-//! previous command is scaled down, all joints together so the direction is kept, to at most
+//! measured joints, with a null-space pull towards the home posture), then the change from the
+//! measured joints is scaled down, all joints together so the direction is kept, to at most
 //! [`ControlConfig::velocity_scale`] times each joint's velocity limit over one control step,
 //! and clamped to the joint ranges less [`ControlConfig::limit_margin`]. The Panda's position
 //! servos (kp 870 / 120, gravity-compensated) then track those targets over the 50 physics
@@ -16,15 +16,17 @@
 //! [`ControlConfig::abort_limit_margin`] of its range (the IK stops commands short of that only
 //! by [`ControlConfig::limit_margin`], so commanding a joint into its limit aborts), a measured
 //! joint speed above [`ControlConfig::abort_velocity_scale`] times its limit, or a commanded vs
-//! measured joint difference above [`ControlConfig::abort_tracking`] (a collision).
+//! measured joint difference above [`ControlConfig::abort_tracking`] at the end of a step (a
+//! collision). The controller reads only the state (joints) and the action, so an episode
+//! restored from a saved state replays exactly.
 
 use super::robot::{self, ARM_HOME};
 use crate::EnvError;
 use crate::task::{Data, id};
 use dexforge_assets::{orca, panda};
+use dexforge_mjcf::math::nalgebra::{SMatrix, SVector};
 use dexforge_mjcf::mujoco_rs::mujoco_c::{mj_comPos, mj_jacSite, mj_kinematics};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
-use nalgebra::{SMatrix, SVector};
 
 /// The hand's joints, in action order.
 pub use dexforge_assets::orca::JOINTS as HAND_JOINTS;
@@ -50,8 +52,12 @@ pub const LIMIT_MARGIN: f64 = 0.02;
 pub const ABORT_LIMIT_MARGIN: f64 = 0.03;
 /// Default abort speed: this multiple of a joint's velocity limit aborts.
 pub const ABORT_VELOCITY_SCALE: f64 = 1.0;
-/// Default abort tracking error (rad) between commanded and measured arm joints.
-pub const ABORT_TRACKING: f64 = 0.4;
+/// Default abort tracking error (rad) between an arm joint's command and its measured position
+/// at the end of a control step. Commands start from the measured joints and move each at most
+/// [`VELOCITY_SCALE`] of its velocity limit over the step (0.087 rad for joints 1-4, 0.104 for
+/// 5-7); in free motion the servos close all but 0.07 rad of that (the IK test trajectory and
+/// 0.5 m target jumps), while an arm held up by a contact keeps nearly all of it.
+pub const ABORT_TRACKING: f64 = 0.08;
 
 /// Settings of the controller and the safety checks; the defaults are the named constants.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -183,9 +189,9 @@ impl Arm {
 
     /// The end-effector pose: position and quaternion (w, x, y, z) of site `S_flange`.
     pub fn ee_pose(&self, d: &Data) -> ([f64; 3], [f64; 4]) {
-        let m = d.site_xmat()[self.site];
-        let r = [[m[0], m[1], m[2]], [m[3], m[4], m[5]], [m[6], m[7], m[8]]];
-        (d.site_xpos()[self.site], dexforge_mjcf::mat_to_quat(r))
+        use dexforge_mjcf::math;
+        let r = math::mat3_from_row_major(&d.site_xmat()[self.site]);
+        (d.site_xpos()[self.site], math::mat_to_quat(&r))
     }
 
     /// Puts the arm at [`ARM_HOME`] (the hand stays at the model's reference pose).
@@ -209,14 +215,9 @@ impl Arm {
     /// Writes the servos' targets for `action` (see the module docs). The state `d` holds
     /// afterwards is the one it had, derived quantities included.
     pub fn write_ctrl(&self, action: &[f64], d: &mut Data) {
-        // Commands continue from the previous command, so that an arm held up by a collision
-        // falls behind its commands (the tracking abort); on an episode's first step, whose
-        // previous command is stale, from the measured joints.
-        let measured = self.arm_qpos(d);
-        let previous = self.arm_ctrl(d);
-        let stale =
-            (0..ARM_DIM).any(|i| (previous[i] - measured[i]).abs() > self.config.abort_tracking);
-        let start = if stale { measured } else { previous };
+        // Commands start from the measured joints, so the controller is a function of the
+        // saved state (episodes replay exactly from a restored state).
+        let start = self.arm_qpos(d);
         let target_p = [action[0], action[1], action[2]];
         let n = (action[3..7].iter().map(|x| x * x).sum::<f64>()).sqrt();
         let target_q = if n > 1e-9 && n.is_finite() {
@@ -426,7 +427,10 @@ pub fn track_circle(env: &mut crate::Env, steps: usize) -> Result<(Vec<f64>, Vec
         }
         if k as f64 >= super::CONTROL_HZ {
             let (p, q) = arm.ee_pose(env.data());
-            pe.push(crate::dist(p, [action[0], action[1], action[2]]));
+            pe.push(dexforge_mjcf::math::dist(
+                p,
+                [action[0], action[1], action[2]],
+            ));
             oe.push(angle_between(
                 q,
                 [action[3], action[4], action[5], action[6]],

@@ -17,13 +17,12 @@ pub mod robot;
 pub mod sponge;
 
 use crate::scene;
-use crate::task::{Data, TaskLogic, id};
+use crate::task::{Data, id};
 use crate::{Env, EnvError};
 use control::{ACTION_DIM, Arm, ControlConfig};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{Kind, Material, Mjcf, Result, Texture};
 use failure::{Observation, Tracker};
-use std::sync::Arc;
 
 /// Control rate (Hz) of arm and hand, as on the real robot.
 pub const CONTROL_HZ: f64 = 10.0;
@@ -96,20 +95,22 @@ pub(crate) const fn twin_spec(
     name: &'static str,
     summary: &'static str,
     horizon: usize,
-    success_steps: usize,
+    success: crate::SuccessRule,
 ) -> crate::task::TaskSpec {
     crate::task::TaskSpec {
         name,
         summary,
+        family: crate::Family::Twin,
         action_dim: ACTION_DIM,
         obs_dim: OBS_DIM,
         proprio_dim: PROPRIO_DIM,
         horizon,
-        success_steps,
+        success,
         frame_skip: FRAME_SKIP,
         cameras: CAMERAS,
         // The real robot's commands are not noised (DESIGN); Env::set_action_noise adds noise.
         action_noise: 0.0,
+        reference: None,
     }
 }
 
@@ -164,13 +165,13 @@ impl Twin {
         put(&o);
         put(&d.xquat()[self.object]);
         put(&goal);
-        put(&crate::tools::sub(o, goal));
+        put(&[o[0] - goal[0], o[1] - goal[1], o[2] - goal[2]]);
         put(&[progress]);
     }
 
     /// Palm-centre to object distance.
     pub fn palm_distance(&self, d: &Data) -> f64 {
-        crate::dist(d.site_xpos()[self.palm], d.xpos()[self.object])
+        dexforge_mjcf::math::dist(d.site_xpos()[self.palm], d.xpos()[self.object])
     }
 
     /// Whether the hand touches the object.
@@ -191,7 +192,8 @@ impl Twin {
         {
             0.0
         } else {
-            crate::dist(p, [memory[prev], memory[prev + 1], memory[prev + 2]]) * CONTROL_HZ
+            dexforge_mjcf::math::dist(p, [memory[prev], memory[prev + 1], memory[prev + 2]])
+                * CONTROL_HZ
         };
         memory[prev..MEMORY_LEN].copy_from_slice(&p);
         let ctrl = self.arm.hand_ctrl(d);
@@ -228,13 +230,10 @@ pub fn subtree(model: &MjModel, root: usize) -> Vec<bool> {
         .collect()
 }
 
-/// Builds an environment from a twin task's scene and logic (the tasks' own constructors use
-/// this; the registry reaches the same through `crate::shared`).
-pub(crate) fn env(
-    model: Arc<MjModel>,
-    task: Box<dyn TaskLogic>,
-) -> std::result::Result<Env, EnvError> {
-    Env::from_shared(Arc::new(crate::sim::Shared::new(task, model)?))
+/// An environment of a twin task with its own controller settings (the registered tasks use
+/// the defaults). The entry is kept for the program's life, as registered ones are.
+pub(crate) fn env_with(entry: crate::TaskEntry) -> std::result::Result<Env, EnvError> {
+    Env::from_entry(Box::leak(Box::new(entry)))
 }
 
 /// The failure class of the episode an environment has just run (meaningful when it ended

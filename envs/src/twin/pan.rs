@@ -48,14 +48,14 @@ pub const SPEC: TaskSpec = twin_spec(
     "orca-pan",
     "grasp the pan, lift it and place it stably on the induction stove",
     HORIZON,
-    9,
+    crate::SuccessRule::AtLeast(10),
 );
 /// The distractor variant's numbers.
 pub const DISTRACTOR_SPEC: TaskSpec = twin_spec(
     "orca-pan-distractor",
     "orca-pan with a second pan in the scene",
     HORIZON,
-    9,
+    crate::SuccessRule::AtLeast(10),
 );
 
 const STATE_KEYS: [StateKey; 2] = [
@@ -68,6 +68,25 @@ const STATE_KEYS: [StateKey; 2] = [
         target: Target::BodyQuat("stove"),
     },
 ];
+
+/// The task's registry entry (default controller settings).
+pub fn entry() -> crate::TaskEntry {
+    entry_with(ControlConfig::default(), false)
+}
+
+/// The distractor variant's registry entry.
+pub fn distractor_entry() -> crate::TaskEntry {
+    entry_with(ControlConfig::default(), true)
+}
+
+fn entry_with(config: ControlConfig, distractor: bool) -> crate::TaskEntry {
+    let bind = move |m: &MjModel| Pan::bind(m, config);
+    if distractor {
+        crate::TaskEntry::new(DISTRACTOR_SPEC, distractor_scene, bind)
+    } else {
+        crate::TaskEntry::new(SPEC, scene, bind)
+    }
+}
 
 /// A pan named `name` at `xy`, with sites `<name>_bottom` and `<name>_handle`.
 fn pan_body(name: &str, xy: [f64; 2], rgba: [f64; 4]) -> Result<Body, EnvError> {
@@ -158,7 +177,6 @@ pub fn distractor_scene() -> Result<Mjcf, EnvError> {
 /// Pan logic bound to a compiled scene.
 pub struct Pan {
     twin: Twin,
-    spec: &'static TaskSpec,
     bottom: usize,
     plate: usize,
     free: usize,
@@ -166,15 +184,10 @@ pub struct Pan {
 }
 
 impl Pan {
-    /// Resolves the ids the task reads (`distractor`: the variant's scene).
-    pub fn bind(
-        model: &MjModel,
-        config: ControlConfig,
-        distractor: bool,
-    ) -> Result<Self, EnvError> {
+    /// Resolves the ids the task reads (either scene), with controller settings `config`.
+    pub fn bind(model: &MjModel, config: ControlConfig) -> Result<Self, EnvError> {
         Ok(Pan {
             twin: Twin::bind(model, config, "pan")?,
-            spec: if distractor { &DISTRACTOR_SPEC } else { &SPEC },
             bottom: id(model, MjtObjBase::mjOBJ_SITE, "pan_bottom")?,
             plate: id(model, MjtObjBase::mjOBJ_SITE, "plate_center")?,
             free: crate::tools::free_adr(model, "pan_free")?,
@@ -182,24 +195,14 @@ impl Pan {
         })
     }
 
-    /// An environment of this task or its distractor variant.
+    /// An environment of this task or its distractor variant, with controller settings
+    /// `config`.
     pub fn env(config: ControlConfig, distractor: bool) -> Result<crate::Env, EnvError> {
-        let scene = if distractor {
-            distractor_scene()?
-        } else {
-            scene()?
-        };
-        let model = std::sync::Arc::new(scene.compile()?);
-        let task = Box::new(Pan::bind(&model, config, distractor)?);
-        super::env(model, task)
+        super::env_with(entry_with(config, distractor))
     }
 }
 
 impl TaskLogic for Pan {
-    fn spec(&self) -> &'static TaskSpec {
-        self.spec
-    }
-
     fn state_keys(&self) -> &'static [StateKey] {
         &STATE_KEYS
     }
@@ -274,9 +277,12 @@ impl TaskLogic for Pan {
         ]
     }
 
-    fn write_ctrl(&self, action: &[f64], d: &mut Data) -> bool {
-        self.twin.arm.write_ctrl(action, d);
+    fn custom_actions(&self) -> bool {
         true
+    }
+
+    fn write_ctrl(&self, action: &[f64], d: &mut Data) {
+        self.twin.arm.write_ctrl(action, d);
     }
 
     fn abort(&self, d: &Data, _memory: &mut Vec<f64>) -> Option<String> {

@@ -47,20 +47,39 @@ pub const SPEC: TaskSpec = twin_spec(
     "orca-sponge",
     "grasp the sponge, place it on the plate and circle the plate's interior three times",
     HORIZON,
-    0,
+    crate::SuccessRule::Once,
 );
 /// The unseen-object variant's numbers.
 pub const UNSEEN_SPEC: TaskSpec = twin_spec(
     "orca-sponge-unseen",
     "orca-sponge with a sponge of another colour and shape",
     HORIZON,
-    0,
+    crate::SuccessRule::Once,
 );
 
 const STATE_KEYS: [StateKey; 1] = [StateKey {
     key: "plate_pos",
     target: Target::BodyPos("plate"),
 }];
+
+/// The task's registry entry (default controller settings).
+pub fn entry() -> crate::TaskEntry {
+    entry_with(ControlConfig::default(), false)
+}
+
+/// The unseen-object variant's registry entry.
+pub fn unseen_entry() -> crate::TaskEntry {
+    entry_with(ControlConfig::default(), true)
+}
+
+fn entry_with(config: ControlConfig, unseen: bool) -> crate::TaskEntry {
+    let bind = move |m: &MjModel| Sponge::bind(m, config);
+    if unseen {
+        crate::TaskEntry::new(UNSEEN_SPEC, unseen_scene, bind)
+    } else {
+        crate::TaskEntry::new(SPEC, scene, bind)
+    }
+}
 
 fn plate() -> Body {
     Body::new("plate")
@@ -122,17 +141,15 @@ pub fn unseen_scene() -> Result<Mjcf, EnvError> {
 /// Sponge logic bound to a compiled scene.
 pub struct Sponge {
     twin: Twin,
-    spec: &'static TaskSpec,
     plate: usize,
     free: usize,
 }
 
 impl Sponge {
-    /// Resolves the ids the task reads (`unseen`: the variant's scene).
-    pub fn bind(model: &MjModel, config: ControlConfig, unseen: bool) -> Result<Self, EnvError> {
+    /// Resolves the ids the task reads (either scene).
+    pub fn bind(model: &MjModel, config: ControlConfig) -> Result<Self, EnvError> {
         Ok(Sponge {
             twin: Twin::bind(model, config, "sponge")?,
-            spec: if unseen { &UNSEEN_SPEC } else { &SPEC },
             plate: id(model, MjtObjBase::mjOBJ_SITE, "plate_center")?,
             free: crate::tools::free_adr(model, "sponge_free")?,
         })
@@ -140,10 +157,7 @@ impl Sponge {
 
     /// An environment of this task or its unseen-object variant.
     pub fn env(config: ControlConfig, unseen: bool) -> Result<crate::Env, EnvError> {
-        let scene = if unseen { unseen_scene()? } else { scene()? };
-        let model = std::sync::Arc::new(scene.compile()?);
-        let task = Box::new(Sponge::bind(&model, config, unseen)?);
-        super::env(model, task)
+        super::env_with(entry_with(config, unseen))
     }
 }
 
@@ -154,10 +168,6 @@ const LAST: usize = MEMORY_LEN + 1;
 const COUNTING: usize = MEMORY_LEN + 2;
 
 impl TaskLogic for Sponge {
-    fn spec(&self) -> &'static TaskSpec {
-        self.spec
-    }
-
     fn state_keys(&self) -> &'static [StateKey] {
         &STATE_KEYS
     }
@@ -233,9 +243,12 @@ impl TaskLogic for Sponge {
         ]
     }
 
-    fn write_ctrl(&self, action: &[f64], d: &mut Data) -> bool {
-        self.twin.arm.write_ctrl(action, d);
+    fn custom_actions(&self) -> bool {
         true
+    }
+
+    fn write_ctrl(&self, action: &[f64], d: &mut Data) {
+        self.twin.arm.write_ctrl(action, d);
     }
 
     fn abort(&self, d: &Data, _memory: &mut Vec<f64>) -> Option<String> {

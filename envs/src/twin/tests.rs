@@ -140,9 +140,9 @@ fn the_servos_hold_a_static_pose() {
     assert!(drift < 2e-3, "arm drift {drift} rad over 3 s");
     assert!(hdrift < 2e-2, "hand drift {hdrift} rad over 3 s");
     assert!(
-        crate::dist(p, p0) < 2e-3,
+        dexforge_mjcf::math::dist(p, p0) < 2e-3,
         "end effector moved {} m",
-        crate::dist(p, p0)
+        dexforge_mjcf::math::dist(p, p0)
     );
 }
 
@@ -178,7 +178,7 @@ fn a_reached_pose_is_held_exactly() {
         env.step(&a).unwrap();
     }
     let (p, q) = arm.ee_pose(env.data());
-    let e = crate::dist(p, [a[0], a[1], a[2]]);
+    let e = dexforge_mjcf::math::dist(p, [a[0], a[1], a[2]]);
     assert!(e < 2e-3, "static position error {e}");
     assert!(angle_between(q, [a[3], a[4], a[5], a[6]]) < 0.01);
 }

@@ -12,7 +12,7 @@ use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase;
 pub const PALM_DOWN: f64 = std::f64::consts::FRAC_PI_2;
 /// Height (m) of the palm site above the sponge's starting centre when grasping: below what the
 /// palm can reach, so the palm presses on the sponge while the fingers close.
-pub const GRASP_HEIGHT: f64 = 0.02;
+pub const GRASP_HEIGHT: f64 = 0.03;
 /// Height (m) of the palm site above the plate's centre while the sponge is on the plate.
 pub const PLATE_HEIGHT: f64 = 0.045;
 /// Height (m) of the palm above its targets on the way (approach and transfer).
