@@ -20,7 +20,7 @@
 //! ```
 
 use crate::task::{TaskLogic, TaskSpec};
-use crate::{EnvError, dapg, tools};
+use crate::{EnvError, dapg, tools, twin};
 use dexforge_mjcf::Mjcf;
 use dexforge_mjcf::mujoco_rs::prelude::MjModel;
 use std::sync::{Arc, LazyLock, RwLock};
@@ -76,6 +76,11 @@ fn builtins() -> Vec<TaskEntry> {
         tools::brush::entry(),
         tools::drill::entry(),
         tools::iron::entry(),
+        twin::bottle::entry(),
+        twin::pan::entry(),
+        twin::pan::distractor_entry(),
+        twin::sponge::entry(),
+        twin::sponge::unseen_entry(),
     ]
 }
 

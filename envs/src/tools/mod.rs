@@ -59,7 +59,7 @@ pub const HINGE_FORCE: f64 = 30.0;
 const FOREARM_POS: [f64; 3] = [0.0, -0.7, 0.3];
 
 /// A camera at `pos` looking at `target`, image up towards world +z.
-fn look_at(name: &str, pos: [f64; 3], target: [f64; 3]) -> Camera {
+pub(crate) fn look_at(name: &str, pos: [f64; 3], target: [f64; 3]) -> Camera {
     Camera::new(name)
         .pos(pos)
         .xyaxes(crate::math::look_at(pos, target))
