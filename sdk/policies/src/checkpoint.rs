@@ -1,0 +1,126 @@
+//! Checkpoints: a directory holding `model.safetensors` (the weights, by key) and `config.json`
+//! (`{"kind": "mlp" | "dit", "format": 1, "config": {...}}`).
+//!
+//! Loading refuses a weights file whose tensors do not match the configuration (each missing,
+//! extra or misshapen tensor is named) and a configuration of another kind of policy.
+
+use crate::nn::Params;
+use crate::{PolicyError, Result};
+use candle_core::{Device, Tensor};
+use serde::{Deserialize, Serialize, de::DeserializeOwned};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The weights file inside a checkpoint directory.
+pub const WEIGHTS_FILE: &str = "model.safetensors";
+/// The configuration file inside a checkpoint directory.
+pub const CONFIG_FILE: &str = "config.json";
+const FORMAT: u32 = 1;
+
+/// Which policy a checkpoint holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CheckpointKind {
+    /// [`crate::MlpPolicy`].
+    Mlp,
+    /// [`crate::DitPolicy`].
+    Dit,
+}
+
+#[derive(Serialize, Deserialize)]
+struct Header<C> {
+    kind: CheckpointKind,
+    format: u32,
+    config: C,
+}
+
+#[derive(Deserialize)]
+struct KindOnly {
+    kind: CheckpointKind,
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> PolicyError + '_ {
+    move |source| PolicyError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Writes `params` and `config` into the directory `dir` (created if needed).
+pub fn save<C: Serialize>(
+    dir: &Path,
+    kind: CheckpointKind,
+    config: &C,
+    params: &Params,
+) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let cfg_path = dir.join(CONFIG_FILE);
+    let header = Header {
+        kind,
+        format: FORMAT,
+        config,
+    };
+    let text = serde_json::to_string_pretty(&header).map_err(|e| PolicyError::Config {
+        path: cfg_path.clone(),
+        msg: e.to_string(),
+    })?;
+    std::fs::write(&cfg_path, text).map_err(io(&cfg_path))?;
+    let w_path = dir.join(WEIGHTS_FILE);
+    let tensors: std::collections::HashMap<String, Tensor> = params.tensors().into_iter().collect();
+    candle_core::safetensors::save(&tensors, &w_path).map_err(|e| PolicyError::Weights {
+        path: w_path,
+        msg: e.to_string(),
+    })
+}
+
+fn read_text(dir: &Path) -> Result<(PathBuf, String)> {
+    let path = dir.join(CONFIG_FILE);
+    let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+    Ok((path, text))
+}
+
+/// Which policy the checkpoint in `dir` holds (a runner uses this to pick the loader).
+pub fn kind(dir: &Path) -> Result<CheckpointKind> {
+    let (path, text) = read_text(dir)?;
+    let k: KindOnly = serde_json::from_str(&text).map_err(|e| PolicyError::Config {
+        path,
+        msg: format!("no policy kind: {e}"),
+    })?;
+    Ok(k.kind)
+}
+
+/// Reads the configuration of a `want` checkpoint from `dir`.
+pub fn read_config<C: DeserializeOwned>(dir: &Path, want: CheckpointKind) -> Result<C> {
+    let (path, text) = read_text(dir)?;
+    let found = kind(dir)?;
+    if found != want {
+        return Err(PolicyError::Config {
+            path,
+            msg: format!("holds a {found:?} policy, not a {want:?} policy"),
+        });
+    }
+    let h: Header<C> = serde_json::from_str(&text).map_err(|e| PolicyError::Config {
+        path: path.clone(),
+        msg: e.to_string(),
+    })?;
+    if h.format != FORMAT {
+        return Err(PolicyError::Config {
+            path,
+            msg: format!(
+                "checkpoint format {} is not the supported format {FORMAT}",
+                h.format
+            ),
+        });
+    }
+    Ok(h.config)
+}
+
+/// Reads the weights of the checkpoint in `dir`; also returns the file's path for error messages.
+pub fn read_weights(dir: &Path, device: &Device) -> Result<(BTreeMap<String, Tensor>, String)> {
+    let path = dir.join(WEIGHTS_FILE);
+    let map = candle_core::safetensors::load(&path, device).map_err(|e| PolicyError::Weights {
+        path: path.clone(),
+        msg: e.to_string(),
+    })?;
+    Ok((map.into_iter().collect(), path.display().to_string()))
+}

@@ -1,0 +1,584 @@
+//! A DiT diffusion policy: from a window of observations (features then proprioception), a
+//! chunk of actions by DDIM denoising with epsilon prediction.
+//!
+//! Architecture (the same in `scripts/gen_policy_fixtures.py`, which checks it against torch):
+//! - Observation encoder: each of the `obs_window` observations is projected to `hidden` and
+//!   given a learned position embedding, then `blocks` pre-norm self-attention blocks (LayerNorm,
+//!   `heads`-head attention, residual; LayerNorm, feed-forward `hidden -> ff -> hidden` with GELU,
+//!   residual). The mean over tokens of block `i`'s output conditions decoder block `i`.
+//! - Diffusion timestep: sinusoidal embedding of `time_dim` (cos then sin), then
+//!   `Linear - SiLU - Linear` to `hidden`.
+//! - Decoder: the noisy action chunk projected to `hidden` plus a learned position embedding,
+//!   then `blocks` DiT blocks. Block `i` takes `c = SiLU(timestep embedding + observation
+//!   condition i)`; `c` gives shift/scale (adaLN) for a LayerNorm without affine before the
+//!   self-attention and before the feed-forward, and two gates (zero at initialisation, so each
+//!   block starts as the identity) that scale the two residual branches.
+//! - Output: adaLN-modulated LayerNorm (conditioned on the timestep and the last observation
+//!   condition), then a linear layer to `action_dim`: the predicted noise.
+//!
+//! Dropout (`dropout`) acts after the attention output, inside and after the feed-forward while
+//! training; its masks come from the trainer's seeded generator. Actions are expected in
+//! `[-1, 1]` (dexforge's normalised actions), as `clip_sample` assumes.
+
+use crate::checkpoint::{self, CheckpointKind};
+use crate::ddim::{DdimConfig, DdimScheduler};
+use crate::lr::cosine_with_warmup;
+use crate::nn::{Init, ParamSpec, Params, layer_norm, linear, linear_spec, push, softmax};
+use crate::{PolicyError, Result, Rng, expect_shape};
+use candle_core::{D, Device, Tensor};
+use candle_nn::optim::{AdamW, Optimizer, ParamsAdamW};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Sizes of the DiT policy and its diffusion schedule; the defaults are the paper's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DitConfig {
+    /// Length of one observation (encoder features then proprioception).
+    pub obs_dim: usize,
+    /// Length of one action.
+    pub action_dim: usize,
+    /// Observations the policy sees (the current one and those before it).
+    pub obs_window: usize,
+    /// Actions per predicted chunk.
+    pub chunk: usize,
+    /// Model width.
+    pub hidden: usize,
+    /// Attention heads.
+    pub heads: usize,
+    /// Encoder blocks, and as many decoder blocks.
+    pub blocks: usize,
+    /// Feed-forward width.
+    pub ff: usize,
+    /// Dropout probability while training.
+    pub dropout: f32,
+    /// Width of the sinusoidal timestep embedding.
+    pub time_dim: usize,
+    /// The diffusion schedule.
+    pub ddim: DdimConfig,
+}
+
+impl DitConfig {
+    /// The paper's configuration (window 2, chunk 10, width 512, 8 heads, 6 + 6 blocks,
+    /// feed-forward 2048, dropout 0.1, DDIM 100 / 8 steps) for these observation and action sizes.
+    pub fn new(obs_dim: usize, action_dim: usize) -> Self {
+        DitConfig {
+            obs_dim,
+            action_dim,
+            obs_window: 2,
+            chunk: 10,
+            hidden: 512,
+            heads: 8,
+            blocks: 6,
+            ff: 2048,
+            dropout: 0.1,
+            time_dim: 256,
+            ddim: DdimConfig::default(),
+        }
+    }
+
+    fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(PolicyError::BadInput(format!("DiT config: {m}")));
+        let sizes = [
+            ("obs_dim", self.obs_dim),
+            ("action_dim", self.action_dim),
+            ("obs_window", self.obs_window),
+            ("chunk", self.chunk),
+            ("hidden", self.hidden),
+            ("heads", self.heads),
+            ("blocks", self.blocks),
+            ("ff", self.ff),
+        ];
+        if let Some((k, _)) = sizes.iter().find(|(_, v)| *v == 0) {
+            return bad(format!("{k} must be positive"));
+        }
+        if self.hidden % self.heads != 0 {
+            return bad(format!(
+                "hidden {} is not divisible by heads {}",
+                self.hidden, self.heads
+            ));
+        }
+        if self.time_dim < 2 || self.time_dim % 2 != 0 {
+            return bad(format!(
+                "time_dim {} must be even and at least 2",
+                self.time_dim
+            ));
+        }
+        if !(0.0..1.0).contains(&self.dropout) {
+            return bad(format!("dropout {} must be in [0, 1)", self.dropout));
+        }
+        Ok(())
+    }
+
+    fn specs(&self) -> Vec<ParamSpec> {
+        let (d, ff) = (self.hidden, self.ff);
+        let mut s = Vec::new();
+        linear_spec(&mut s, "obs_proj", self.obs_dim, d);
+        push(&mut s, "obs_pos", &[self.obs_window, d], Init::Normal(0.02));
+        linear_spec(&mut s, "time.fc1", self.time_dim, d);
+        linear_spec(&mut s, "time.fc2", d, d);
+        linear_spec(&mut s, "act_proj", self.action_dim, d);
+        push(&mut s, "act_pos", &[self.chunk, d], Init::Normal(0.02));
+        let block = |s: &mut Vec<ParamSpec>, p: &str| {
+            linear_spec(s, &format!("{p}.attn.qkv"), d, 3 * d);
+            linear_spec(s, &format!("{p}.attn.out"), d, d);
+            linear_spec(s, &format!("{p}.ff.fc1"), d, ff);
+            linear_spec(s, &format!("{p}.ff.fc2"), ff, d);
+        };
+        for i in 0..self.blocks {
+            let p = format!("enc.{i}");
+            for ln in ["ln1", "ln2"] {
+                push(&mut s, &format!("{p}.{ln}.weight"), &[d], Init::Const(1.0));
+                push(&mut s, &format!("{p}.{ln}.bias"), &[d], Init::Const(0.0));
+            }
+            block(&mut s, &p);
+        }
+        for i in 0..self.blocks {
+            let p = format!("dec.{i}");
+            linear_spec(&mut s, &format!("{p}.mod"), d, 4 * d);
+            push(
+                &mut s,
+                &format!("{p}.gate.weight"),
+                &[2 * d, d],
+                Init::Const(0.0),
+            );
+            push(
+                &mut s,
+                &format!("{p}.gate.bias"),
+                &[2 * d],
+                Init::Const(0.0),
+            );
+            block(&mut s, &p);
+        }
+        linear_spec(&mut s, "final.mod", d, 2 * d);
+        linear_spec(&mut s, "final.out", d, self.action_dim);
+        s
+    }
+}
+
+/// The DiT policy: the denoiser network and its DDIM schedule.
+#[derive(Debug, Clone)]
+pub struct DitPolicy {
+    cfg: DitConfig,
+    params: Params,
+    sched: DdimScheduler,
+    device: Device,
+}
+
+/// Dropout in training mode: the generator for masks and the probability.
+struct Drop<'a> {
+    rng: &'a mut Rng,
+    p: f32,
+}
+
+fn dropout(x: Tensor, drop: &mut Option<Drop<'_>>) -> Result<Tensor> {
+    match drop {
+        Some(d) if d.p > 0.0 => {
+            let mask = d.rng.dropout_mask(x.dims(), d.p, x.device())?;
+            Ok((x * mask)?)
+        }
+        _ => Ok(x),
+    }
+}
+
+fn modulate(x: &Tensor, shift: &Tensor, scale: &Tensor) -> Result<Tensor> {
+    Ok(x.broadcast_mul(&(scale.unsqueeze(1)? + 1.0)?)?
+        .broadcast_add(&shift.unsqueeze(1)?)?)
+}
+
+impl DitPolicy {
+    /// A freshly initialised policy; the same `seed` gives the same weights.
+    pub fn new(cfg: DitConfig, seed: u64, device: &Device) -> Result<Self> {
+        cfg.validate()?;
+        let sched = DdimScheduler::new(cfg.ddim.clone())?;
+        let params = Params::init(cfg.specs(), &mut Rng::new(seed), device)?;
+        Ok(DitPolicy {
+            cfg,
+            params,
+            sched,
+            device: device.clone(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &DitConfig {
+        &self.cfg
+    }
+
+    /// The weights.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The diffusion schedule.
+    pub fn scheduler(&self) -> &DdimScheduler {
+        &self.sched
+    }
+
+    /// The device the weights live on.
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    fn lin(&self, x: &Tensor, name: &str) -> Result<Tensor> {
+        linear(
+            x,
+            &self.params.get(&format!("{name}.weight")),
+            &self.params.get(&format!("{name}.bias")),
+        )
+    }
+
+    fn attention(&self, x: &Tensor, p: &str, train: bool) -> Result<Tensor> {
+        let (b, t, d) = x.dims3()?;
+        let h = self.cfg.heads;
+        let hd = d / h;
+        let qkv = self
+            .lin(x, &format!("{p}.attn.qkv"))?
+            .reshape((b, t, 3, h, hd))?
+            .permute((2, 0, 3, 1, 4))?;
+        let q = qkv.get(0)?.contiguous()?;
+        let k = qkv.get(1)?.contiguous()?;
+        let v = qkv.get(2)?.contiguous()?;
+        let att = (q.matmul(&k.t()?)? * (1.0 / (hd as f64).sqrt()))?;
+        let att = softmax(&att, train)?;
+        let y = att.matmul(&v)?.transpose(1, 2)?.reshape((b, t, d))?;
+        self.lin(&y, &format!("{p}.attn.out"))
+    }
+
+    fn feed_forward(&self, x: &Tensor, p: &str, drop: &mut Option<Drop<'_>>) -> Result<Tensor> {
+        let h = self.lin(x, &format!("{p}.ff.fc1"))?.gelu_erf()?;
+        let h = dropout(h, drop)?;
+        self.lin(&h, &format!("{p}.ff.fc2"))
+    }
+
+    fn encode_inner(&self, obs: &Tensor, drop: &mut Option<Drop<'_>>) -> Result<Vec<Tensor>> {
+        let b = obs.dim(0)?;
+        expect_shape(
+            obs,
+            &[b, self.cfg.obs_window, self.cfg.obs_dim],
+            "observation window",
+        )?;
+        let train = drop.is_some();
+        let mut x = self
+            .lin(obs, "obs_proj")?
+            .broadcast_add(&self.params.get("obs_pos"))?;
+        let mut conds = Vec::with_capacity(self.cfg.blocks);
+        for i in 0..self.cfg.blocks {
+            let p = format!("enc.{i}");
+            let ln = |x: &Tensor, n: &str| {
+                let w = self.params.get(&format!("{p}.{n}.weight"));
+                let bb = self.params.get(&format!("{p}.{n}.bias"));
+                layer_norm(x, Some((&w, &bb)), train)
+            };
+            let a = self.attention(&ln(&x, "ln1")?, &p, train)?;
+            x = (x + dropout(a, drop)?)?;
+            let f = self.feed_forward(&ln(&x, "ln2")?, &p, drop)?;
+            x = (x + dropout(f, drop)?)?;
+            conds.push(x.mean(1)?);
+        }
+        Ok(conds)
+    }
+
+    /// Encodes a batch of observation windows `[B, obs_window, obs_dim]` (evaluation mode) into
+    /// the per-block conditions the decoder uses; computed once per chunk and reused by every
+    /// denoising step.
+    pub fn encode(&self, obs: &Tensor) -> Result<Vec<Tensor>> {
+        self.encode_inner(obs, &mut None)
+    }
+
+    /// The timestep embedding `[B, hidden]` of diffusion timesteps `t`.
+    fn time_embed(&self, t: &[usize]) -> Result<Tensor> {
+        let half = self.cfg.time_dim / 2;
+        let mut v = Vec::with_capacity(t.len() * self.cfg.time_dim);
+        for &ti in t {
+            let f = |k: usize| (ti as f32) * (-(10000f32.ln()) * k as f32 / half as f32).exp();
+            v.extend((0..half).map(|k| f(k).cos()));
+            v.extend((0..half).map(|k| f(k).sin()));
+        }
+        let e = Tensor::from_vec(v, (t.len(), self.cfg.time_dim), &self.device)?;
+        let h = candle_nn::ops::silu(&self.lin(&e, "time.fc1")?)?;
+        self.lin(&h, "time.fc2")
+    }
+
+    fn decode_inner(
+        &self,
+        x: &Tensor,
+        t: &[usize],
+        conds: &[Tensor],
+        drop: &mut Option<Drop<'_>>,
+    ) -> Result<Tensor> {
+        let b = x.dim(0)?;
+        expect_shape(
+            x,
+            &[b, self.cfg.chunk, self.cfg.action_dim],
+            "noisy action chunk",
+        )?;
+        if t.len() != b || conds.len() != self.cfg.blocks {
+            return Err(PolicyError::BadInput(format!(
+                "denoiser: {} timesteps and {} conditions for a batch of {b} and {} blocks",
+                t.len(),
+                conds.len(),
+                self.cfg.blocks
+            )));
+        }
+        let train = drop.is_some();
+        let temb = self.time_embed(t)?;
+        let mut h = self
+            .lin(x, "act_proj")?
+            .broadcast_add(&self.params.get("act_pos"))?;
+        for (i, cond) in conds.iter().enumerate() {
+            let p = format!("dec.{i}");
+            let c = candle_nn::ops::silu(&(&temb + cond)?)?;
+            let m = self.lin(&c, &format!("{p}.mod"))?.chunk(4, D::Minus1)?;
+            let g = self.lin(&c, &format!("{p}.gate"))?.chunk(2, D::Minus1)?;
+            let a = self.attention(
+                &modulate(&layer_norm(&h, None, train)?, &m[0], &m[1])?,
+                &p,
+                train,
+            )?;
+            h = (&h + dropout(a, drop)?.broadcast_mul(&g[0].unsqueeze(1)?)?)?;
+            let f = self.feed_forward(
+                &modulate(&layer_norm(&h, None, train)?, &m[2], &m[3])?,
+                &p,
+                drop,
+            )?;
+            h = (&h + dropout(f, drop)?.broadcast_mul(&g[1].unsqueeze(1)?)?)?;
+        }
+        let last = conds.last().expect("blocks > 0");
+        let c = candle_nn::ops::silu(&(&temb + last)?)?;
+        let m = self.lin(&c, "final.mod")?.chunk(2, D::Minus1)?;
+        let h = modulate(&layer_norm(&h, None, train)?, &m[0], &m[1])?;
+        self.lin(&h, "final.out")
+    }
+
+    /// The predicted noise `[B, chunk, action_dim]` for noisy chunks `x` at timesteps `t`, given
+    /// conditions from [`DitPolicy::encode`] (evaluation mode).
+    pub fn denoise(&self, x: &Tensor, t: &[usize], conds: &[Tensor]) -> Result<Tensor> {
+        self.decode_inner(x, t, conds, &mut None)
+    }
+
+    /// One full denoiser pass (encode, then predict the noise), in evaluation mode.
+    pub fn forward(&self, obs: &Tensor, x: &Tensor, t: &[usize]) -> Result<Tensor> {
+        let conds = self.encode(obs)?;
+        self.denoise(x, t, &conds)
+    }
+
+    /// DDIM sampling from the given initial noise `[B, chunk, action_dim]`: the action chunks
+    /// `[B, chunk, action_dim]` for observation windows `obs` `[B, obs_window, obs_dim]`.
+    pub fn sample(&self, obs: &Tensor, noise: &Tensor) -> Result<Tensor> {
+        let conds = self.encode(obs)?;
+        let b = obs.dim(0)?;
+        expect_shape(
+            noise,
+            &[b, self.cfg.chunk, self.cfg.action_dim],
+            "initial noise",
+        )?;
+        let mut x = noise.clone();
+        for &t in self.sched.timesteps() {
+            let eps = self.denoise(&x, &vec![t; b], &conds)?;
+            x = self.sched.step(&eps, t, &x)?.0;
+        }
+        Ok(x)
+    }
+
+    /// Action chunks for a batch of observation windows, with initial noise drawn from `rng`.
+    pub fn act_chunk(&self, obs: &Tensor, rng: &mut Rng) -> Result<Tensor> {
+        let b = obs.dim(0)?;
+        let noise = rng.normal_tensor(&[b, self.cfg.chunk, self.cfg.action_dim], &self.device)?;
+        self.sample(obs, &noise)
+    }
+
+    /// Saves the policy as a checkpoint directory.
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        checkpoint::save(dir, CheckpointKind::Dit, &self.cfg, &self.params)
+    }
+
+    /// Loads a checkpoint directory written by [`DitPolicy::save`] (or by the torch twin in
+    /// `scripts/gen_policy_fixtures.py`, which uses the same keys).
+    pub fn load(dir: &Path, device: &Device) -> Result<Self> {
+        let cfg: DitConfig = checkpoint::read_config(dir, CheckpointKind::Dit)?;
+        let (tensors, origin) = checkpoint::read_weights(dir, device)?;
+        Self::from_tensors(cfg, tensors.into_iter().collect(), &origin, device)
+    }
+
+    /// A policy with the given weights (keys as [`DitPolicy::save`] writes them); `origin` names
+    /// their source in errors.
+    pub fn from_tensors(
+        cfg: DitConfig,
+        tensors: std::collections::BTreeMap<String, Tensor>,
+        origin: &str,
+        device: &Device,
+    ) -> Result<Self> {
+        cfg.validate()?;
+        let sched = DdimScheduler::new(cfg.ddim.clone())?;
+        let params = Params::from_tensors(cfg.specs(), tensors, origin)?;
+        Ok(DitPolicy {
+            cfg,
+            params,
+            sched,
+            device: device.clone(),
+        })
+    }
+}
+
+/// Optimisation settings of the DiT policy: Adam with a linear warm-up and cosine decay.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DitTrainConfig {
+    /// Peak learning rate.
+    pub lr: f64,
+    /// Warm-up steps.
+    pub warmup_steps: usize,
+    /// Steps of the whole run (where the cosine reaches zero).
+    pub total_steps: usize,
+    /// Adam's beta1.
+    pub beta1: f64,
+    /// Adam's beta2.
+    pub beta2: f64,
+    /// Decoupled weight decay (0: plain Adam).
+    pub weight_decay: f64,
+}
+
+impl Default for DitTrainConfig {
+    fn default() -> Self {
+        DitTrainConfig {
+            lr: 1e-4,
+            warmup_steps: 1000,
+            total_steps: 35_000,
+            beta1: 0.9,
+            beta2: 0.999,
+            weight_decay: 0.0,
+        }
+    }
+}
+
+/// Trains a [`DitPolicy`] by denoising: each step noises the expert chunks at random timesteps
+/// and regresses the noise (MSE).
+pub struct DitTrainer {
+    policy: DitPolicy,
+    cfg: DitTrainConfig,
+    opt: AdamW,
+    rng: Rng,
+    steps: usize,
+}
+
+impl DitTrainer {
+    /// A trainer for `policy`; `seed` drives timesteps, noise and dropout.
+    pub fn new(policy: DitPolicy, cfg: DitTrainConfig, seed: u64) -> Result<Self> {
+        let p = ParamsAdamW {
+            lr: cfg.lr * cosine_with_warmup(0, cfg.warmup_steps, cfg.total_steps),
+            beta1: cfg.beta1,
+            beta2: cfg.beta2,
+            eps: 1e-8,
+            weight_decay: cfg.weight_decay,
+        };
+        let opt = AdamW::new(policy.params.trainable(), p)?;
+        Ok(DitTrainer {
+            policy,
+            cfg,
+            opt,
+            rng: Rng::new(seed),
+            steps: 0,
+        })
+    }
+
+    /// The policy being trained.
+    pub fn policy(&self) -> &DitPolicy {
+        &self.policy
+    }
+
+    /// Gradient steps taken so far.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// Ends training and returns the policy.
+    pub fn into_policy(self) -> DitPolicy {
+        self.policy
+    }
+
+    /// The learning rate of the next step.
+    pub fn learning_rate(&self) -> f64 {
+        self.cfg.lr * cosine_with_warmup(self.steps, self.cfg.warmup_steps, self.cfg.total_steps)
+    }
+
+    /// One optimizer step on observation windows `[B, obs_window, obs_dim]` and expert action
+    /// chunks `[B, chunk, action_dim]`; returns the minibatch's noise-prediction MSE.
+    pub fn train_step(&mut self, obs: &Tensor, actions: &Tensor) -> Result<f32> {
+        let c = &self.policy.cfg;
+        let b = obs.dim(0)?;
+        expect_shape(actions, &[b, c.chunk, c.action_dim], "action chunks")?;
+        let t = self.rng.indices(b, c.ddim.num_train_timesteps);
+        let noise = self
+            .rng
+            .normal_tensor(&[b, c.chunk, c.action_dim], &self.policy.device)?;
+        let noisy = self.policy.sched.add_noise(actions, &noise, &t)?;
+        let p = c.dropout;
+        let mut drop = Some(Drop {
+            rng: &mut self.rng,
+            p,
+        });
+        let conds = self.policy.encode_inner(obs, &mut drop)?;
+        let pred = self.policy.decode_inner(&noisy, &t, &conds, &mut drop)?;
+        let loss = candle_nn::loss::mse(&pred, &noise)?;
+        self.opt.set_learning_rate(self.learning_rate());
+        self.opt.backward_step(&loss)?;
+        self.steps += 1;
+        Ok(loss.to_scalar::<f32>()?)
+    }
+}
+
+/// The last `window` observations of an episode, oldest first, as the policy's input; at the
+/// start of an episode the first observation fills the whole window (as Diffusion Policy pads).
+#[derive(Debug, Clone)]
+pub struct ObsWindow {
+    window: usize,
+    obs_dim: usize,
+    rows: std::collections::VecDeque<Vec<f32>>,
+}
+
+impl ObsWindow {
+    /// An empty window of `window` observations of `obs_dim` values.
+    pub fn new(window: usize, obs_dim: usize) -> Self {
+        ObsWindow {
+            window,
+            obs_dim,
+            rows: Default::default(),
+        }
+    }
+
+    /// Forgets the episode.
+    pub fn reset(&mut self) {
+        self.rows.clear();
+    }
+
+    /// Appends the newest observation.
+    pub fn push(&mut self, obs: &[f32]) -> Result<()> {
+        if obs.len() != self.obs_dim {
+            return Err(PolicyError::BadInput(format!(
+                "observation has {} values, expected {}",
+                obs.len(),
+                self.obs_dim
+            )));
+        }
+        if self.rows.is_empty() {
+            self.rows
+                .extend(std::iter::repeat_n(obs.to_vec(), self.window));
+        } else {
+            self.rows.pop_front();
+            self.rows.push_back(obs.to_vec());
+        }
+        Ok(())
+    }
+
+    /// The window as a `[1, window, obs_dim]` tensor.
+    pub fn tensor(&self, device: &Device) -> Result<Tensor> {
+        if self.rows.is_empty() {
+            return Err(PolicyError::BadInput(
+                "observation window is empty (push an observation first)".into(),
+            ));
+        }
+        let v: Vec<f32> = self.rows.iter().flatten().copied().collect();
+        Ok(Tensor::from_vec(v, (1, self.window, self.obs_dim), device)?)
+    }
+}

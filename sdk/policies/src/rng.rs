@@ -1,0 +1,66 @@
+//! The one seeded random generator behind initialisation, minibatches, noise and dropout.
+//!
+//! candle's CPU random tensors cannot be seeded, so every random number here is drawn from a
+//! ChaCha8 stream (stable across platforms and crate versions) and copied into a tensor.
+
+use candle_core::{Device, Tensor};
+use rand::{Rng as _, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+
+/// A seeded random stream.
+#[derive(Debug, Clone)]
+pub struct Rng(ChaCha8Rng);
+
+impl Rng {
+    /// A stream for `seed`; the same seed gives the same numbers.
+    pub fn new(seed: u64) -> Self {
+        Rng(ChaCha8Rng::seed_from_u64(seed))
+    }
+
+    /// `n` values uniform in `[lo, hi)`.
+    pub fn uniform(&mut self, n: usize, lo: f32, hi: f32) -> Vec<f32> {
+        (0..n).map(|_| self.0.random_range(lo..hi)).collect()
+    }
+
+    /// `n` standard normal values.
+    pub fn normal(&mut self, n: usize) -> Vec<f32> {
+        (0..n).map(|_| self.0.sample(StandardNormal)).collect()
+    }
+
+    /// `n` indices uniform in `0..len`, drawn with replacement.
+    pub fn indices(&mut self, n: usize, len: usize) -> Vec<usize> {
+        (0..n).map(|_| self.0.random_range(0..len)).collect()
+    }
+
+    /// A standard normal tensor of `shape` on `device`.
+    pub fn normal_tensor(
+        &mut self,
+        shape: &[usize],
+        device: &Device,
+    ) -> candle_core::Result<Tensor> {
+        let n = shape.iter().product();
+        Tensor::from_vec(self.normal(n), shape, device)
+    }
+
+    /// A dropout multiplier of `shape`: 0 with probability `p`, else `1 / (1 - p)`.
+    pub fn dropout_mask(
+        &mut self,
+        shape: &[usize],
+        p: f32,
+        device: &Device,
+    ) -> candle_core::Result<Tensor> {
+        let n: usize = shape.iter().product();
+        let keep = 1.0 / (1.0 - p);
+        let v = (0..n)
+            .map(|_| {
+                if self.0.random::<f32>() < p {
+                    0.0
+                } else {
+                    keep
+                }
+            })
+            .collect();
+        Tensor::from_vec(v, shape, device)
+    }
+}
