@@ -124,3 +124,74 @@ pub fn read_weights(dir: &Path, device: &Device) -> Result<(BTreeMap<String, Ten
     })?;
     Ok((map.into_iter().collect(), path.display().to_string()))
 }
+
+/// The optimizer moments inside a trainer checkpoint directory.
+pub const TRAINER_WEIGHTS_FILE: &str = "trainer.safetensors";
+/// The trainer's position (steps, generator, settings) inside a trainer checkpoint directory.
+pub const TRAINER_FILE: &str = "trainer.json";
+
+#[derive(Serialize, Deserialize)]
+struct TrainerHeader<T> {
+    steps: usize,
+    rng: crate::rng::RngState,
+    train: T,
+}
+
+/// Writes a trainer's state next to its policy's checkpoint in `dir`: the Adam moments, the
+/// step count, the generator's position and the training settings `train`.
+pub(crate) fn save_trainer<T: Serialize>(
+    dir: &Path,
+    adam: &crate::optim::Adam,
+    steps: usize,
+    rng: &crate::Rng,
+    train: &T,
+) -> Result<()> {
+    let w_path = dir.join(TRAINER_WEIGHTS_FILE);
+    let tensors: std::collections::HashMap<String, Tensor> = adam.state().into_iter().collect();
+    candle_core::safetensors::save(&tensors, &w_path).map_err(|e| PolicyError::Weights {
+        path: w_path,
+        msg: e.to_string(),
+    })?;
+    let path = dir.join(TRAINER_FILE);
+    let h = TrainerHeader {
+        steps,
+        rng: rng.state(),
+        train,
+    };
+    let text = serde_json::to_string_pretty(&h).map_err(|e| PolicyError::Config {
+        path: path.clone(),
+        msg: e.to_string(),
+    })?;
+    std::fs::write(&path, text).map_err(io(&path))
+}
+
+/// Reads a trainer state written by [`save_trainer`]: restores `adam` and returns the step
+/// count, the generator and the training settings.
+pub(crate) fn load_trainer<T: DeserializeOwned>(
+    dir: &Path,
+    adam: &mut crate::optim::Adam,
+    device: &Device,
+) -> Result<(usize, crate::Rng, T)> {
+    let path = dir.join(TRAINER_FILE);
+    let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+    let h: TrainerHeader<T> = serde_json::from_str(&text).map_err(|e| PolicyError::Config {
+        path: path.clone(),
+        msg: e.to_string(),
+    })?;
+    let rng = crate::Rng::from_state(&h.rng).ok_or_else(|| PolicyError::Config {
+        path: path.clone(),
+        msg: "malformed generator state 'rng'".into(),
+    })?;
+    let w_path = dir.join(TRAINER_WEIGHTS_FILE);
+    let map =
+        candle_core::safetensors::load(&w_path, device).map_err(|e| PolicyError::Weights {
+            path: w_path.clone(),
+            msg: e.to_string(),
+        })?;
+    adam.restore(
+        map.into_iter().collect(),
+        h.steps,
+        &w_path.display().to_string(),
+    )?;
+    Ok((h.steps, rng, h.train))
+}

@@ -24,9 +24,9 @@ use crate::checkpoint::{self, CheckpointKind};
 use crate::ddim::{DdimConfig, DdimScheduler};
 use crate::lr::cosine_with_warmup;
 use crate::nn::{Init, ParamSpec, Params, layer_norm, linear, linear_spec, push, softmax};
+use crate::optim::{Adam, AdamParams};
 use crate::{PolicyError, Result, Rng, expect_shape};
 use candle_core::{D, Device, Tensor};
-use candle_nn::optim::{AdamW, Optimizer, ParamsAdamW};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -454,10 +454,11 @@ impl Default for DitTrainConfig {
 
 /// Trains a [`DitPolicy`] by denoising: each step noises the expert chunks at random timesteps
 /// and regresses the noise (MSE).
+#[derive(Debug)]
 pub struct DitTrainer {
     policy: DitPolicy,
     cfg: DitTrainConfig,
-    opt: AdamW,
+    opt: Adam,
     rng: Rng,
     steps: usize,
 }
@@ -465,20 +466,46 @@ pub struct DitTrainer {
 impl DitTrainer {
     /// A trainer for `policy`; `seed` drives timesteps, noise and dropout.
     pub fn new(policy: DitPolicy, cfg: DitTrainConfig, seed: u64) -> Result<Self> {
-        let p = ParamsAdamW {
-            lr: cfg.lr * cosine_with_warmup(0, cfg.warmup_steps, cfg.total_steps),
-            beta1: cfg.beta1,
-            beta2: cfg.beta2,
-            eps: 1e-8,
-            weight_decay: cfg.weight_decay,
-        };
-        let opt = AdamW::new(policy.params.trainable(), p)?;
+        let opt = Adam::new(&policy.params, Self::adam(&cfg))?;
         Ok(DitTrainer {
             policy,
             cfg,
             opt,
             rng: Rng::new(seed),
             steps: 0,
+        })
+    }
+
+    fn adam(cfg: &DitTrainConfig) -> AdamParams {
+        AdamParams {
+            lr: cfg.lr * cosine_with_warmup(0, cfg.warmup_steps, cfg.total_steps),
+            beta1: cfg.beta1,
+            beta2: cfg.beta2,
+            eps: 1e-8,
+            weight_decay: cfg.weight_decay,
+        }
+    }
+
+    /// Saves the policy and the trainer's state (Adam moments, step count, generator, settings)
+    /// into the checkpoint directory `dir`, so that [`DitTrainer::load_state`] continues exactly.
+    pub fn save_state(&self, dir: &Path) -> Result<()> {
+        self.policy.save(dir)?;
+        checkpoint::save_trainer(dir, &self.opt, self.steps, &self.rng, &self.cfg)
+    }
+
+    /// Continues a run saved by [`DitTrainer::save_state`].
+    pub fn load_state(dir: &Path, device: &Device) -> Result<Self> {
+        let policy = DitPolicy::load(dir, device)?;
+        let mut opt = Adam::new(&policy.params, Self::adam(&DitTrainConfig::default()))?;
+        let (steps, rng, cfg): (usize, Rng, DitTrainConfig) =
+            checkpoint::load_trainer(dir, &mut opt, device)?;
+        opt.params = Self::adam(&cfg);
+        Ok(DitTrainer {
+            policy,
+            cfg,
+            opt,
+            rng,
+            steps,
         })
     }
 
@@ -521,7 +548,7 @@ impl DitTrainer {
         let conds = self.policy.encode_inner(obs, &mut drop)?;
         let pred = self.policy.decode_inner(&noisy, &t, &conds, &mut drop)?;
         let loss = candle_nn::loss::mse(&pred, &noise)?;
-        self.opt.set_learning_rate(self.learning_rate());
+        self.opt.params.lr = self.learning_rate();
         self.opt.backward_step(&loss)?;
         self.steps += 1;
         Ok(loss.to_scalar::<f32>()?)

@@ -17,6 +17,7 @@ pub mod dit;
 pub mod lr;
 pub mod mlp;
 pub mod nn;
+pub mod optim;
 pub mod rng;
 
 pub use candle_core::{DType, Device, Tensor};
@@ -24,7 +25,7 @@ pub use checkpoint::CheckpointKind;
 pub use ddim::{DdimConfig, DdimScheduler};
 pub use dit::{DitConfig, DitPolicy, DitTrainConfig, DitTrainer, ObsWindow};
 pub use mlp::{BcDataset, MlpConfig, MlpPolicy, MlpTrainer};
-pub use rng::Rng;
+pub use rng::{Rng, RngState};
 
 use std::path::PathBuf;
 

@@ -11,9 +11,9 @@
 
 use crate::checkpoint::{self, CheckpointKind};
 use crate::nn::{Init, ParamSpec, Params, linear, linear_spec};
+use crate::optim::{Adam, AdamParams};
 use crate::{PolicyError, Result, Rng, expect_shape};
 use candle_core::{Device, Tensor};
-use candle_nn::optim::{AdamW, Optimizer, ParamsAdamW};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -355,9 +355,10 @@ impl BcDataset {
 }
 
 /// Trains an [`MlpPolicy`] by behaviour cloning.
+#[derive(Debug)]
 pub struct MlpTrainer {
     policy: MlpPolicy,
-    opt: AdamW,
+    opt: Adam,
     rng: Rng,
     steps: usize,
 }
@@ -365,17 +366,42 @@ pub struct MlpTrainer {
 impl MlpTrainer {
     /// A trainer for `policy` with Adam at the config's learning rate; `seed` drives minibatch sampling.
     pub fn new(policy: MlpPolicy, seed: u64) -> Result<Self> {
-        let params = ParamsAdamW {
-            lr: policy.cfg.lr,
-            weight_decay: 0.0,
-            ..Default::default()
-        };
-        let opt = AdamW::new(policy.params.trainable(), params)?;
+        let opt = Adam::new(&policy.params, Self::adam(&policy.cfg))?;
         Ok(MlpTrainer {
             policy,
             opt,
             rng: Rng::new(seed),
             steps: 0,
+        })
+    }
+
+    fn adam(cfg: &MlpConfig) -> AdamParams {
+        AdamParams {
+            lr: cfg.lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            weight_decay: 0.0,
+        }
+    }
+
+    /// Saves the policy and the trainer's state (Adam moments, step count, generator) into the
+    /// checkpoint directory `dir`, so that [`MlpTrainer::load_state`] continues the run exactly.
+    pub fn save_state(&self, dir: &Path) -> Result<()> {
+        self.policy.save(dir)?;
+        checkpoint::save_trainer(dir, &self.opt, self.steps, &self.rng, &())
+    }
+
+    /// Continues a run saved by [`MlpTrainer::save_state`].
+    pub fn load_state(dir: &Path, device: &Device) -> Result<Self> {
+        let policy = MlpPolicy::load(dir, device)?;
+        let mut opt = Adam::new(&policy.params, Self::adam(&policy.cfg))?;
+        let (steps, rng, ()) = checkpoint::load_trainer(dir, &mut opt, device)?;
+        Ok(MlpTrainer {
+            policy,
+            opt,
+            rng,
+            steps,
         })
     }
 

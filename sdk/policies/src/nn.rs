@@ -155,13 +155,24 @@ impl Params {
     }
 }
 
+/// Row counts up to which [`linear`] multiplies from the weight's side.
+const SMALL_ROWS: usize = 32;
+
 /// `x @ w.T + b` over the last dimension of an input of any rank (flattened to one matrix
 /// product, which is faster in candle than its broadcast batched product).
 pub fn linear(x: &Tensor, w: &Tensor, b: &Tensor) -> Result<Tensor> {
     let dims = x.dims().to_vec();
     let last = dims[dims.len() - 1];
     let rows = x.elem_count() / last;
-    let y = x.reshape((rows, last))?.matmul(&w.t()?)?.broadcast_add(b)?;
+    let x2 = x.reshape((rows, last))?;
+    // For a few rows (inference: one observation, one chunk) `W @ x^T` reads the weight matrix
+    // in its stored order and measured about 30 % faster in candle than `x @ W^T`.
+    let y = if rows <= SMALL_ROWS {
+        w.matmul(&x2.t()?.contiguous()?)?.t()?
+    } else {
+        x2.matmul(&w.t()?)?
+    };
+    let y = y.broadcast_add(b)?;
     let mut out = dims;
     *out.last_mut().expect("rank >= 1") = w.dim(0)?;
     Ok(y.reshape(out)?)

@@ -8,6 +8,17 @@ use rand::{Rng as _, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
+/// Where a [`Rng`] stands, to continue it exactly after a restart.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct RngState {
+    /// The ChaCha8 key, hex.
+    pub seed: String,
+    /// The stream number.
+    pub stream: u64,
+    /// The position in the stream, in 32-bit words (decimal; it can exceed 64 bits).
+    pub word_pos: String,
+}
+
 /// A seeded random stream.
 #[derive(Debug, Clone)]
 pub struct Rng(ChaCha8Rng);
@@ -16,6 +27,36 @@ impl Rng {
     /// A stream for `seed`; the same seed gives the same numbers.
     pub fn new(seed: u64) -> Self {
         Rng(ChaCha8Rng::seed_from_u64(seed))
+    }
+
+    /// The stream's current position.
+    pub fn state(&self) -> RngState {
+        let seed = self
+            .0
+            .get_seed()
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        RngState {
+            seed,
+            stream: self.0.get_stream(),
+            word_pos: self.0.get_word_pos().to_string(),
+        }
+    }
+
+    /// The stream at a position saved by [`Rng::state`], or `None` if the state is malformed.
+    pub fn from_state(s: &RngState) -> Option<Self> {
+        if s.seed.len() != 64 {
+            return None;
+        }
+        let mut seed = [0u8; 32];
+        for (i, b) in seed.iter_mut().enumerate() {
+            *b = u8::from_str_radix(s.seed.get(2 * i..2 * i + 2)?, 16).ok()?;
+        }
+        let mut r = ChaCha8Rng::from_seed(seed);
+        r.set_stream(s.stream);
+        r.set_word_pos(s.word_pos.parse().ok()?);
+        Some(Rng(r))
     }
 
     /// `n` values uniform in `[lo, hi)`.
