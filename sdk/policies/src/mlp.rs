@@ -8,6 +8,11 @@
 //! BatchNorm uses batch statistics (and updates its running statistics) while training and the
 //! running statistics when acting, as torch's `train()` / `eval()` modes do. Tensor keys follow
 //! the torch module's `state_dict` (`bn.*`, `fc_layers.<i>.*`).
+//!
+//! One difference from the harness's loop: R3M also evaluates the loss on the whole data set in
+//! training mode before and after each epoch, which moves the BatchNorm running statistics
+//! towards the full data's; [`MlpTrainer::fit`] takes only the minibatch steps. A caller that
+//! wants that too runs `policy.forward(all_inputs, true)` at its epoch boundaries.
 
 use crate::checkpoint::{self, CheckpointKind};
 use crate::nn::{Init, ParamSpec, Params, linear, linear_spec};
