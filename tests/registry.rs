@@ -92,6 +92,7 @@ fn registration_refuses_taken_names_and_impossible_numbers() {
     let mut entry = door;
     entry.spec.name = "door-again";
     entry.spec.family = Family::User;
+    entry.spec.reference = None;
     registry::register(entry).unwrap();
     let mut env = Env::new("door-again").unwrap();
     assert_eq!(env.reset(3), Env::new("door").unwrap().reset(3));

@@ -81,6 +81,11 @@ impl Batch {
         self.shared.spec()
     }
 
+    /// The box each action dimension lies in (see [`crate::Env::action_bounds`]).
+    pub fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.shared.task.action_bounds(self.spec().action_dim)
+    }
+
     /// The compiled model every environment shares.
     pub fn model(&self) -> &MjModel {
         &self.shared.model

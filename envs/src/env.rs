@@ -64,6 +64,12 @@ impl Env {
         self.shared.spec()
     }
 
+    /// The box each action dimension lies in (low, high): [-1, 1] for normalised actions, the
+    /// physical bounds for a task with its own action interface.
+    pub fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.shared.task.action_bounds(self.spec().action_dim)
+    }
+
     /// The compiled model (shared, never modified by resets).
     pub fn model(&self) -> &MjModel {
         &self.shared.model

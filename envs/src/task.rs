@@ -223,6 +223,11 @@ pub trait TaskLogic: Send + Sync {
     fn custom_actions(&self) -> bool {
         false
     }
+    /// The box an action lies in, per dimension (low, high): [-1, 1] for the normalised rule;
+    /// a task with its own action interface gives its physical bounds (metres, radians).
+    fn action_bounds(&self, action_dim: usize) -> (Vec<f64>, Vec<f64>) {
+        (vec![-1.0; action_dim], vec![1.0; action_dim])
+    }
     /// Writes `data.ctrl` from an action; called only when [`TaskLogic::custom_actions`].
     fn write_ctrl(&self, _action: &[f64], _data: &mut Data) {}
     /// Checked after every control step: a reason ends the episode (`terminated`) with the

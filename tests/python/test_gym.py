@@ -19,7 +19,12 @@ def test_check_env_state_mode(task):
     env = gymnasium.make(dexforge.env_id(task)).unwrapped
     check_env(env, skip_render_check=True)
     assert env.observation_space == gymnasium.spaces.Box(-np.inf, np.inf, (dexforge.task_spec(task)["obs_dim"],), np.float64)
-    assert env.action_space == gymnasium.spaces.Box(-1.0, 1.0, (dexforge.task_spec(task)["action_dim"],), np.float32)
+    if dexforge.spec(task)["family"] == "twin":
+        # The twin's actions are physical: an end-effector pose and the hand's joint targets.
+        assert env.action_space.shape == (dexforge.spec(task)["action_dim"],)
+        assert (env.action_space.low[3:7] == -1).all() and (env.action_space.high[2] > 0.5)
+    else:
+        assert env.action_space == gymnasium.spaces.Box(-1.0, 1.0, (dexforge.task_spec(task)["action_dim"],), np.float32)
 
 
 @pytest.mark.parametrize("task", TASKS)

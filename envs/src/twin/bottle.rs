@@ -191,6 +191,10 @@ impl TaskLogic for Bottle {
         true
     }
 
+    fn action_bounds(&self, _action_dim: usize) -> (Vec<f64>, Vec<f64>) {
+        self.twin.arm.action_bounds()
+    }
+
     fn write_ctrl(&self, action: &[f64], d: &mut Data) {
         self.twin.arm.write_ctrl(action, d);
     }

@@ -38,6 +38,9 @@ pub const HAND_DIM: usize = 17;
 /// Action length: pose (7) + hand (17).
 pub const ACTION_DIM: usize = 7 + HAND_DIM;
 
+/// The Panda's reach (m) from its base axis, the radius of the action box's position part
+/// (its shoulder sits 0.333 m above the base).
+pub const REACH: f64 = 0.855;
 /// Default IK speed: fraction of each joint's velocity limit one control step may use.
 pub const VELOCITY_SCALE: f64 = 0.4;
 /// Default Gauss-Newton iterations of the IK per control step.
@@ -307,6 +310,17 @@ impl Arm {
                 lo.max(0.0).min(hi)
             };
         }
+    }
+
+    /// The action box: the end-effector position within [`REACH`] m of the arm's base (z from
+    /// the table top up), quaternion components in [-1, 1], the hand joints in their ranges.
+    pub fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let b = robot::BASE_POS;
+        let mut low = vec![b[0] - REACH, b[1] - REACH, 0.0, -1.0, -1.0, -1.0, -1.0];
+        let mut high = vec![b[0] + REACH, b[1] + REACH, b[2] + REACH + 0.333, 1.0, 1.0, 1.0, 1.0];
+        low.extend(self.hand_range.iter().map(|r| r[0]));
+        high.extend(self.hand_range.iter().map(|r| r[1]));
+        (low, high)
     }
 
     /// The real system's safety aborts on the current state (see the module docs).

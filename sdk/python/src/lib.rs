@@ -157,6 +157,15 @@ impl PyEnv {
         Ok(())
     }
 
+    /// The action box (low, high) per dimension.
+    fn action_bounds<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let (lo, hi) = self.env.action_bounds();
+        (lo.into_pyarray(py), hi.into_pyarray(py))
+    }
+
     /// Seconds of simulated time per control step.
     fn dt(&self) -> f64 {
         self.env.dt()
@@ -298,6 +307,15 @@ impl PyBatch {
     /// Number of environments.
     fn __len__(&self) -> usize {
         self.batch.len()
+    }
+
+    /// The action box (low, high) per dimension.
+    fn action_bounds<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let (lo, hi) = self.batch.action_bounds();
+        (lo.into_pyarray(py), hi.into_pyarray(py))
     }
 
     /// Resets environment `i` with `seed`.

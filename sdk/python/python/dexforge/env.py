@@ -109,7 +109,8 @@ class DexforgeEnv(gymnasium.Env):
             self._env.set_action_noise(float(action_noise))
         self._env.set_reward(reward_type)
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self._env.dt()))}
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(self.spec_dict["action_dim"],), dtype=np.float32)
+        low, high = self._env.action_bounds()
+        self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self.observation_space = observation_space(self.spec_dict, obs_mode, self.cameras, width, height)
 
     @property

@@ -57,7 +57,8 @@ class VectorEnv(GymVectorEnv):
         if max_episode_steps is not None:
             self._batch.set_horizon(int(max_episode_steps))
         self._batch.set_reward(reward_type)
-        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.spec_dict["action_dim"],), dtype=np.float32)
+        low, high = self._batch.action_bounds()
+        self.single_action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self.single_observation_space = observation_space(self.spec_dict, obs_mode, self.cameras, width, height)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
