@@ -9,6 +9,24 @@
 //! - [`failure`]: the failure classes of a failed episode, from the simulator state.
 //! - [`bottle`], [`pan`], [`sponge`]: the tasks (DESIGN: no public scene files exist).
 
+/// The three [`crate::task::TaskLogic`] hooks every twin task shares: the pose + hand action
+/// interface and the safety aborts of its `twin: Twin` field's controller.
+macro_rules! robot_hooks {
+    () => {
+        fn custom_actions(&self) -> bool {
+            true
+        }
+
+        fn write_ctrl(&self, action: &[f64], d: &mut Data) {
+            self.twin.arm.write_ctrl(action, d);
+        }
+
+        fn abort(&self, d: &Data, _memory: &mut Vec<f64>) -> Option<String> {
+            self.twin.arm.abort(d)
+        }
+    };
+}
+
 pub mod bottle;
 pub mod control;
 pub mod failure;

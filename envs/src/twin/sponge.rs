@@ -243,15 +243,5 @@ impl TaskLogic for Sponge {
         ]
     }
 
-    fn custom_actions(&self) -> bool {
-        true
-    }
-
-    fn write_ctrl(&self, action: &[f64], d: &mut Data) {
-        self.twin.arm.write_ctrl(action, d);
-    }
-
-    fn abort(&self, d: &Data, _memory: &mut Vec<f64>) -> Option<String> {
-        self.twin.arm.abort(d)
-    }
+    robot_hooks!();
 }
