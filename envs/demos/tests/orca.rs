@@ -8,7 +8,7 @@ fn the_sponge_expert_solves_orca_sponge_on_a_few_seeds() {
     let mut env = Sponge::env(ControlConfig::default(), false).unwrap();
     let mut expert = OrcaSponge::new(&env).unwrap();
     // Not every seed: the expert's rate is in BENCHMARKS.md (seeds 0, 1 and 8 are among its failures),
-    // and it does not solve the unseen variant's round sponge.
+    // and it rarely solves the unseen variant's round sponge.
     for seed in [2, 3, 4] {
         let ep = run_episode(&mut env, &mut expert, seed).unwrap();
         assert!(
