@@ -95,12 +95,7 @@ fn keypoints_from_bones(
 pub fn check_units(file: &str, frames: &[Frame]) -> Result<(), GloveError> {
     let mut d: Vec<f64> = frames
         .iter()
-        .map(|f| {
-            ((f[9][0] - f[0][0]).powi(2)
-                + (f[9][1] - f[0][1]).powi(2)
-                + (f[9][2] - f[0][2]).powi(2))
-            .sqrt()
-        })
+        .map(|f| dexforge_mjcf::math::dist(f[9], f[0]))
         .collect();
     d.sort_by(f64::total_cmp);
     let median = d.get(d.len() / 2).copied().unwrap_or(0.0);

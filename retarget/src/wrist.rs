@@ -45,7 +45,9 @@
 
 use crate::keypoints::Frame;
 use crate::kinematics::{Kinematics, KinematicsError, Pose};
-use dexforge_mjcf::math::{DampedLeastSquares, Mat3, MatX, Vec3, VecX, mat_to_quat};
+use dexforge_mjcf::math::{
+    DampedLeastSquares, Mat3, MatX, Vec3, VecX, mat_to_quat, quat_from_wxyz,
+};
 pub use dexforge_mjcf::math::{angle_between, check_rotation};
 
 /// A rotation matrix.
@@ -76,30 +78,30 @@ pub enum WristError {
 /// rotation's columns are the frame's axes and the position is keypoint 0.
 pub fn wrist_pose(f: &Frame) -> Result<Pose, WristError> {
     let [w, index, middle] = [0, 5, 9].map(|k| Vec3::from(f[k]));
-    let along = middle - w;
-    let length = along.norm();
-    if length < MIN_WIDTH {
-        return Err(WristError::Degenerate(format!(
-            "the middle finger's base (keypoint 9) is {:.2} mm from the wrist (keypoint 0)",
-            1e3 * length
-        )));
-    }
-    let z = along * (1.0 / length);
+    let z = unit(middle - w, |mm| {
+        format!("the middle finger's base (keypoint 9) is {mm:.2} mm from the wrist (keypoint 0)")
+    })?;
     let v = index - w;
-    let side = v - z * v.dot(&z);
-    let width = side.norm();
-    if width < MIN_WIDTH {
-        return Err(WristError::Degenerate(format!(
-            "the index finger's base (keypoint 5) is {:.2} mm off the line from the wrist (keypoint 0) to the middle finger's base (keypoint 9)",
-            1e3 * width
-        )));
-    }
-    let y = side * (1.0 / width);
+    let y = unit(v - z * v.dot(&z), |mm| {
+        format!(
+            "the index finger's base (keypoint 5) is {mm:.2} mm off the line from the wrist (keypoint 0) to the middle finger's base (keypoint 9)"
+        )
+    })?;
     let x = y.cross(&z);
     Ok(Pose {
         rot: Mat3::from_columns(&[x, y, z]),
         pos: w,
     })
+}
+
+/// `v` scaled to unit length, or a [`WristError::Degenerate`] saying `why(length in mm)` when
+/// it is shorter than [`MIN_WIDTH`].
+fn unit(v: Vec3, why: impl FnOnce(f64) -> String) -> Result<Vec3, WristError> {
+    let length = v.norm();
+    if length < MIN_WIDTH {
+        return Err(WristError::Degenerate(why(1e3 * length)));
+    }
+    Ok(v * (1.0 / length))
 }
 
 /// The keypoints of `f` as the retargeter sees them: `wrist_to_robot · Rᵀ (p - p0)` for the
@@ -336,7 +338,7 @@ pub fn poses_from_rows(rows: &[f64]) -> Result<Vec<Pose>, String> {
                 return Err(format!("frame {t}: value {v} is not finite"));
             }
             let q = [r[3], r[4], r[5], r[6]];
-            let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let n = quat_from_wxyz(q).norm();
             if (n - 1.0).abs() > 1e-3 {
                 return Err(format!(
                     "frame {t}: quaternion of length {n:.4}, not a unit quaternion"

@@ -4,6 +4,8 @@
 //! Arrays handed to Python are Rust buffers moved into NumPy (no copy); errors become Python
 //! exceptions carrying the Rust message (`ValueError` for bad arguments).
 
+mod policies;
+
 use dexforge_envs::{Batch, Env, EnvError, EnvState, Quality, RenderOptions};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
@@ -20,6 +22,17 @@ fn err(e: EnvError) -> PyErr {
         | EnvError::BadState(_)
         | EnvError::NoSuchEnv { .. } => PyValueError::new_err(e.to_string()),
         _ => PyRuntimeError::new_err(e.to_string()),
+    }
+}
+
+/// The reward kind named `dense` or `sparse`.
+fn reward_kind(name: &str) -> PyResult<dexforge_envs::RewardKind> {
+    match name {
+        "dense" => Ok(dexforge_envs::RewardKind::Dense),
+        "sparse" => Ok(dexforge_envs::RewardKind::Sparse),
+        r => Err(PyValueError::new_err(format!(
+            "unknown reward_type '{r}'; use 'dense' or 'sparse'"
+        ))),
     }
 }
 
@@ -136,6 +149,12 @@ impl PyEnv {
     /// Truncates episodes after `horizon` control steps.
     fn set_horizon(&mut self, horizon: usize) -> PyResult<()> {
         self.env.set_horizon(horizon).map_err(err)
+    }
+
+    /// Chooses the reward: `dense` (the task's shaped reward, the default) or `sparse`.
+    fn set_reward(&mut self, kind: &str) -> PyResult<()> {
+        self.env.set_reward(reward_kind(kind)?);
+        Ok(())
     }
 
     /// Seconds of simulated time per control step.
@@ -304,6 +323,12 @@ impl PyBatch {
         self.batch.set_horizon(horizon).map_err(err)
     }
 
+    /// Chooses every environment's reward: `dense` (default) or `sparse`.
+    fn set_reward(&mut self, kind: &str) -> PyResult<()> {
+        self.batch.set_reward(reward_kind(kind)?);
+        Ok(())
+    }
+
     /// The episode state of environment `i`.
     fn get_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
         state_dict(py, &self.batch.get_state(i).map_err(err)?)
@@ -390,5 +415,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(env_seed, m)?)?;
     m.add_class::<PyEnv>()?;
     m.add_class::<PyBatch>()?;
+    policies::register(m)?;
     Ok(())
 }
