@@ -23,7 +23,11 @@ pub struct ContactSheetArgs {
 /// Renders the sheet and writes it.
 pub fn run(args: ContactSheetArgs) -> Result<(), CliError> {
     let (out, size, seed) = (args.out.as_path(), args.size, args.seed);
-    let tasks = ["pan", "brush", "drill", "iron"];
+    let tasks: Vec<&str> = dexforge::envs::registry::entries()
+        .iter()
+        .filter(|e| e.spec.family == dexforge::envs::Family::Tool)
+        .map(|e| e.spec.name)
+        .collect();
     let cams = dexforge::envs::tools::CAMERAS;
     let (w, h) = (size * cams.len(), size * tasks.len());
     let mut rgb = vec![0u8; w * h * 3];

@@ -66,8 +66,9 @@ pub enum Command {
     ///
     /// Asset paths are rewritten so that OUT loads from its own location.
     Fmt(model::FmtArgs),
-    /// List every task with its action, observation and proprio sizes, horizon and cameras.
-    Tasks,
+    /// List every registered task with its action, observation and proprio sizes, horizon,
+    /// success rule and cameras.
+    Tasks(tasks::TasksArgs),
     /// Write a task's scene, DIR/TASK.xml plus every file it references, loadable standalone.
     Scene(scene::SceneArgs),
     /// Render one frame of a task after a reset, from a named camera, to a PNG file.
@@ -111,10 +112,7 @@ pub fn run(command: Command) -> Result<(), CliError> {
     match command {
         Command::Validate(a) => model::validate(a),
         Command::Fmt(a) => model::fmt(a),
-        Command::Tasks => {
-            tasks::run();
-            Ok(())
-        }
+        Command::Tasks(a) => tasks::run(a),
         Command::Scene(a) => scene::run(a),
         Command::Render(a) => render::run(a),
         Command::Replay(a) => replay::run(a),

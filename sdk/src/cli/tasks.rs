@@ -1,7 +1,28 @@
-//! `dexforge tasks`: every task with its sizes, horizon, success rule and cameras.
+//! `dexforge tasks`: every registered task with its sizes, horizon, success rule and cameras.
 
-/// Prints the task table.
-pub fn run() {
+use clap::Args;
+
+use super::{CliError, s};
+
+/// Arguments of `dexforge tasks`.
+#[derive(Args)]
+pub struct TasksArgs {
+    /// Print every registry record as JSON (family, dims, horizon, noise, success rule,
+    /// cameras, reference id): the values Python's `dexforge.spec(name)` returns.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Prints the task table (or the registry records as JSON).
+pub fn run(args: TasksArgs) -> Result<(), CliError> {
+    if args.json {
+        let specs: Vec<_> = dexforge::envs::registry::entries()
+            .iter()
+            .map(|e| &e.spec)
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&specs).map_err(s)?);
+        return Ok(());
+    }
     println!(
         "{:<10} {:>6} {:>5} {:>7} {:>7} {:>8}  cameras",
         "task", "action", "obs", "proprio", "horizon", "success"
@@ -15,8 +36,9 @@ pub fn run() {
             t.obs_dim,
             t.proprio_dim,
             t.horizon,
-            format!(">{}", t.success_steps),
+            t.success.to_string(),
             t.cameras.join(",")
         );
     }
+    Ok(())
 }
