@@ -4,8 +4,8 @@
 # tests/python/requirements.txt changes.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-VENV="$ROOT/.dexforge/venv"
-REQ="$ROOT/tests/python/requirements.txt"
+VENV="${DEXFORGE_VENV:-$ROOT/.dexforge/venv}"
+REQ="${DEXFORGE_VENV_REQUIREMENTS:-$ROOT/tests/python/requirements.txt}"
 STAMP="$VENV/.requirements.sha256"
 want=$(sha256sum "$REQ" | cut -d' ' -f1)
 if [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$want" ] && [ -x "$VENV/bin/python" ]; then

@@ -6,6 +6,7 @@ ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$ROOT"
 bash scripts/setup.sh --coacd
 bash scripts/test-env.sh
+bash scripts/test-env-zarr2.sh
 cargo build --release --workspace --bins
 cargo test --release --workspace
 # A task registered from outside the envs crate, used like a built-in one (README: Tasks).

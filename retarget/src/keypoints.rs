@@ -151,60 +151,33 @@ pub fn read(path: &Path) -> Result<Vec<Frame>, KeypointError> {
     check(&file, frames)
 }
 
-/// Parses a little-endian float32/float64 `.npy` array: its shape and its values.
+/// Parses a float32/float64 `.npy` array (C order, either byte order): its shape and its
+/// values.
 pub fn read_npy_shaped(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f64>), String> {
-    let values = read_npy(bytes)?;
-    let header = String::from_utf8_lossy(&bytes[..bytes.len().min(256)]);
-    let shape: Vec<usize> = header
-        .split("'shape': (")
-        .nth(1)
-        .and_then(|s| s.split(')').next())
-        .ok_or("no shape in the .npy header")?
-        .split(',')
-        .filter(|s| !s.trim().is_empty())
-        .map(|s| s.trim().parse::<usize>().map_err(|e| e.to_string()))
-        .collect::<Result<_, _>>()?;
-    if shape.iter().product::<usize>() != values.len() {
-        return Err(format!(
-            "shape {shape:?} does not match {} values",
-            values.len()
-        ));
+    let npy = npyz::NpyFile::new(bytes).map_err(|e| format!("not a .npy file: {e}"))?;
+    if npy.order() == npyz::Order::Fortran {
+        return Err("Fortran-ordered arrays are not supported".into());
     }
+    let shape: Vec<usize> = npy.shape().iter().map(|&n| n as usize).collect();
+    let npyz::DType::Plain(ty) = npy.dtype() else {
+        return Err(format!(
+            "unsupported dtype {:?} (use float32 or float64)",
+            npy.dtype()
+        ));
+    };
+    let values = match (ty.type_char(), ty.size_field()) {
+        (npyz::TypeChar::Float, 8) => npy.into_vec::<f64>(),
+        (npyz::TypeChar::Float, 4) => npy
+            .into_vec::<f32>()
+            .map(|v| v.into_iter().map(f64::from).collect()),
+        _ => return Err(format!("unsupported dtype '{ty}' (use float32 or float64)")),
+    }
+    .map_err(|e| format!("truncated or unreadable data: {e}"))?;
     Ok((shape, values))
 }
 
-/// Parses a little-endian float32/float64 `.npy` array (any shape) into its values.
 fn read_npy(bytes: &[u8]) -> Result<Vec<f64>, String> {
-    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
-        return Err("not a .npy file".into());
-    }
-    let (hlen, start) = match bytes[6] {
-        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
-        2 | 3 if bytes.len() >= 12 => (
-            u32::from_le_bytes(bytes[8..12].try_into().expect("4")) as usize,
-            12,
-        ),
-        v => return Err(format!("unsupported .npy version {v}")),
-    };
-    let header = std::str::from_utf8(bytes.get(start..start + hlen).ok_or("truncated header")?)
-        .map_err(|e| e.to_string())?;
-    if header.contains("'fortran_order': True") {
-        return Err("Fortran-ordered arrays are not supported".into());
-    }
-    let data = &bytes[start + hlen..];
-    let conv = |size: usize, f: &dyn Fn(&[u8]) -> f64| -> Result<Vec<f64>, String> {
-        if data.len() % size != 0 {
-            return Err("truncated data".into());
-        }
-        Ok(data.chunks(size).map(f).collect())
-    };
-    if header.contains("'<f8'") {
-        conv(8, &|c| f64::from_le_bytes(c.try_into().expect("8")))
-    } else if header.contains("'<f4'") {
-        conv(4, &|c| f32::from_le_bytes(c.try_into().expect("4")) as f64)
-    } else {
-        Err(format!("unsupported dtype in header {header}"))
-    }
+    read_npy_shaped(bytes).map(|(_, v)| v)
 }
 
 /// Writes frames as a float64 `.npy` of shape (T, 21, 3).
@@ -222,22 +195,17 @@ pub fn npy_bytes(frames: &[Frame]) -> Vec<u8> {
 
 /// A little-endian float64 `.npy` of the given shape.
 pub fn npy_f64(values: &[f64], shape: &[usize]) -> Vec<u8> {
-    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
-    let shape = if dims.len() == 1 {
-        format!("({},)", dims[0])
-    } else {
-        format!("({})", dims.join(", "))
-    };
-    let mut header = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': {shape}, }}");
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    out.extend_from_slice(header.as_bytes());
-    for v in values {
-        out.extend_from_slice(&v.to_le_bytes());
-    }
+    let shape: Vec<u64> = shape.iter().map(|&n| n as u64).collect();
+    use npyz::WriterBuilder;
+    let mut out = Vec::new();
+    // Writing into memory cannot fail.
+    let mut w = npyz::WriteOptions::<f64>::new()
+        .default_dtype()
+        .shape(&shape)
+        .writer(&mut out)
+        .begin_nd()
+        .expect("in memory");
+    w.extend(values.iter().copied()).expect("in memory");
+    w.finish().expect("in memory");
     out
 }

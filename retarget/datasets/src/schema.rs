@@ -8,22 +8,83 @@ use std::collections::BTreeMap;
 use crate::DatasetError;
 use crate::store::Column;
 
-/// Element type of a feature.
+/// Element type of a feature: the numeric dtypes of numpy and zarr.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Dtype {
-    /// Real values, stored as float64.
-    Float64,
-    /// Bytes (camera images are H x W x 3 of them), stored as uint8.
+    /// Booleans (`|b1`).
+    Bool,
+    /// 8-bit signed integers (`|i1`).
+    Int8,
+    /// 16-bit signed integers (`<i2`).
+    Int16,
+    /// 32-bit signed integers (`<i4`).
+    Int32,
+    /// 64-bit signed integers (`<i8`).
+    Int64,
+    /// Bytes (`|u1`; camera images are H x W x 3 of them).
     Uint8,
+    /// 16-bit unsigned integers (`<u2`).
+    Uint16,
+    /// 32-bit unsigned integers (`<u4`).
+    Uint32,
+    /// 64-bit unsigned integers (`<u8`).
+    Uint64,
+    /// Single-precision reals (`<f4`).
+    Float32,
+    /// Double-precision reals (`<f8`).
+    Float64,
 }
 
 impl Dtype {
-    /// The zarr (numpy) type string.
+    /// The zarr v2 (numpy) type string, little-endian.
     pub fn zarr(self) -> &'static str {
         match self {
-            Dtype::Float64 => "<f8",
+            Dtype::Bool => "|b1",
+            Dtype::Int8 => "|i1",
+            Dtype::Int16 => "<i2",
+            Dtype::Int32 => "<i4",
+            Dtype::Int64 => "<i8",
             Dtype::Uint8 => "|u1",
+            Dtype::Uint16 => "<u2",
+            Dtype::Uint32 => "<u4",
+            Dtype::Uint64 => "<u8",
+            Dtype::Float32 => "<f4",
+            Dtype::Float64 => "<f8",
+        }
+    }
+
+    /// True for the dtypes whose values are held as reals in a [`Column::F64`] (every dtype
+    /// but bytes).
+    pub fn is_real(self) -> bool {
+        self != Dtype::Uint8
+    }
+
+    /// Whether `x` can be stored in this dtype without changing its meaning: booleans are 0
+    /// or 1, integers whole and in range, reals finite (float32 rounds).
+    pub fn check(self, x: f64) -> Result<(), String> {
+        let whole = |lo: f64, hi: f64| {
+            if x.fract() == 0.0 && x >= lo && x <= hi {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{x} is not a {self:?} value (whole, in [{lo}, {hi}])"
+                ))
+            }
+        };
+        match self {
+            Dtype::Bool if x == 0.0 || x == 1.0 => Ok(()),
+            Dtype::Bool => Err(format!("{x} is not a boolean (0 or 1)")),
+            Dtype::Int8 => whole(i8::MIN as f64, i8::MAX as f64),
+            Dtype::Int16 => whole(i16::MIN as f64, i16::MAX as f64),
+            Dtype::Int32 => whole(i32::MIN as f64, i32::MAX as f64),
+            Dtype::Int64 => whole(-(2f64.powi(63)), 2f64.powi(63) - 1024.0),
+            Dtype::Uint8 => whole(0.0, 255.0),
+            Dtype::Uint16 => whole(0.0, u16::MAX as f64),
+            Dtype::Uint32 => whole(0.0, u32::MAX as f64),
+            Dtype::Uint64 => whole(0.0, 2f64.powi(64) - 2048.0),
+            Dtype::Float32 | Dtype::Float64 if x.is_finite() => Ok(()),
+            Dtype::Float32 | Dtype::Float64 => Err(format!("{x} is not finite")),
         }
     }
 }
@@ -147,7 +208,7 @@ impl Schema {
         let mut steps = None;
         for (key, col) in columns {
             let f = &self.features[key];
-            if f.dtype != col.dtype() || f.shape != col.tail() {
+            if f.dtype.is_real() != col.dtype().is_real() || f.shape != col.tail() {
                 return Err(bad(format!(
                     "column '{key}' is {:?} {:?} per step, the dataset's is {:?} {:?} (it changes shape or dtype)",
                     col.dtype(),
@@ -196,9 +257,10 @@ impl EpisodeBuffer {
             .features()
             .map(|f| {
                 let tail = f.shape.clone();
-                let col = match f.dtype {
-                    Dtype::Float64 => Column::F64 { tail, data: vec![] },
-                    Dtype::Uint8 => Column::U8 { tail, data: vec![] },
+                let col = if f.dtype.is_real() {
+                    Column::F64 { tail, data: vec![] }
+                } else {
+                    Column::U8 { tail, data: vec![] }
                 };
                 (f.key.clone(), col)
             })
@@ -233,7 +295,7 @@ impl EpisodeBuffer {
                 Value::F64(v) => (Dtype::Float64, v.len()),
                 Value::U8(v) => (Dtype::Uint8, v.len()),
             };
-            if dtype != f.dtype {
+            if dtype.is_real() != f.dtype.is_real() {
                 return Err(at(format!(
                     "'{key}' is {dtype:?}, the schema says {:?}",
                     f.dtype
@@ -247,8 +309,10 @@ impl EpisodeBuffer {
                 )));
             }
             if let Value::F64(v) = value {
-                if let Some(j) = v.iter().position(|x| !x.is_finite()) {
-                    return Err(at(format!("'{key}'[{j}] is not finite ({})", v[j])));
+                for (j, &x) in v.iter().enumerate() {
+                    f.dtype
+                        .check(x)
+                        .map_err(|m| at(format!("'{key}'[{j}]: {m}")))?;
                 }
             }
         }
@@ -318,7 +382,7 @@ mod tests {
                     ("action", Value::F64(&[0.0, f64::NAN])),
                     ("img_top", Value::U8(&img)),
                 ],
-                "'action'[1] is not finite",
+                "'action'[1]: NaN is not finite",
             ),
             (
                 &[

@@ -1,26 +1,45 @@
-//! Demonstration datasets in Diffusion Policy's replay-buffer layout, as a zarr (v2) store:
-//! `data/<key>` holds all episodes concatenated on axis 0, `meta/episode_ends` the cumulative
-//! episode ends (int64). Python `zarr.open(path)` reads it.
+//! Demonstration datasets in Diffusion Policy's replay-buffer layout, as a zarr v2 store read
+//! and written through the `zarrs` crate: `data/<key>` holds all episodes concatenated on
+//! axis 0, `meta/episode_ends` the cumulative episode ends (int64). Stores written by
+//! zarr-python 2 (Diffusion Policy's `ReplayBuffer`) open with any numeric dtype, any chunking
+//! and the Blosc, zstd and gzip codecs; arrays created here are Blosc-lz4 compressed (the
+//! `ReplayBuffer` default), images one step per chunk.
 //!
-//! Appending writes the new episode's chunks, then each array's `.zarray` (new shape), then
-//! `meta/episode_ends`, every file through a temporary file and a rename. A recording killed
-//! before the last step leaves the store describing the episodes completed before it: the
-//! next open ignores data past the last episode end, and the next append overwrites it. Only
-//! the one chunk an episode shares with its predecessor is rewritten on append (chunks of
-//! `CHUNK` steps; images are chunked one step at a time, so never).
+//! Opening checks the whole store (groups, every array's metadata and codecs, the episode
+//! ends against the arrays' lengths) and refuses, with the reason, a store it cannot interpret,
+//! before anything is written. Appending writes the new episode's chunks, then each array's
+//! `.zarray` (new shape), then `meta/episode_ends`, every file through a temporary file and a
+//! rename. A recording killed before the last step leaves the store describing the episodes
+//! completed before it: the next open ignores data past the last episode end, and the next
+//! append overwrites it. The one chunk an episode shares with its predecessor is rewritten
+//! whole (decoded, extended, re-encoded) and replaced in one rename, so the earlier episode's
+//! values in it are never at risk.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use zarrs::array::{Array, ArrayMetadata, ArrayMetadataV2, DataType};
+use zarrs::array_subset::ArraySubset;
+use zarrs::filesystem::FilesystemStore;
+use zarrs::storage::byte_range::ByteRangeIterator;
+use zarrs::storage::{
+    Bytes, MaybeBytesIterator, OffsetBytesIterator, ReadableStorageTraits, StorageError, StoreKey,
+    StorePrefix, WritableStorageTraits,
+};
 
 use crate::schema::{Dtype, EpisodeBuffer, Feature, Schema};
 
-/// Steps per chunk of non-image arrays.
+/// Steps per chunk of the non-image arrays this store creates.
 pub const CHUNK: usize = 256;
+
+/// Episode ends per chunk of `meta/episode_ends` in stores created here.
+const ENDS_CHUNK: usize = 1024;
 
 /// One column of an episode: `steps x tail` values.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Column {
-    /// Real values (stored as float64).
+    /// Values of any dtype but bytes, as reals (stored in the feature's dtype).
     F64 {
         /// Shape of one step.
         tail: Vec<usize>,
@@ -54,28 +73,11 @@ impl Column {
         };
         n / self.step_len()
     }
-    /// Element type.
+    /// The dtype a new array for this column gets.
     pub fn dtype(&self) -> Dtype {
         match self {
             Column::F64 { .. } => Dtype::Float64,
             Column::U8 { .. } => Dtype::Uint8,
-        }
-    }
-    fn item(&self) -> usize {
-        match self {
-            Column::F64 { .. } => 8,
-            Column::U8 { .. } => 1,
-        }
-    }
-    /// Bytes of steps `a..b`.
-    fn bytes(&self, a: usize, b: usize) -> Vec<u8> {
-        let s = self.step_len();
-        match self {
-            Column::F64 { data, .. } => data[a * s..b * s]
-                .iter()
-                .flat_map(|v| v.to_le_bytes())
-                .collect(),
-            Column::U8 { data, .. } => data[a * s..b * s].to_vec(),
         }
     }
 }
@@ -90,22 +92,6 @@ pub struct DatasetError {
     pub message: String,
 }
 
-#[derive(Clone, Debug, PartialEq)]
-struct ArrayInfo {
-    tail: Vec<usize>,
-    dtype: String,
-    chunk: usize,
-    item: usize,
-}
-
-/// An open dataset.
-pub struct Dataset {
-    root: PathBuf,
-    arrays: BTreeMap<String, ArrayInfo>,
-    schema: Schema,
-    episode_ends: Vec<i64>,
-}
-
 fn err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
     DatasetError {
         path: path.display().to_string(),
@@ -114,101 +100,302 @@ fn err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
 }
 
 /// Writes `bytes` to `path` through a temporary file and a rename.
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DatasetError> {
-    let tmp = path.with_extension("dexforge-tmp");
-    std::fs::write(&tmp, bytes).map_err(|e| err(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| err(path, e))
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), std::io::Error> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".dexforge-tmp");
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(&tmp, path)
 }
 
-fn zarray(shape: &[usize], chunks: &[usize], dtype: &str) -> String {
-    let fill = if dtype == "|u1" || dtype == "<i8" {
-        "0"
-    } else {
-        "0.0"
+/// The filesystem store with every write replacing its file in one rename, so that a killed
+/// process leaves each chunk and metadata file either as it was or as it was to become.
+struct AtomicStore {
+    fs: FilesystemStore,
+}
+
+impl ReadableStorageTraits for AtomicStore {
+    fn get_partial_many<'a>(
+        &'a self,
+        key: &StoreKey,
+        byte_ranges: ByteRangeIterator<'a>,
+    ) -> Result<MaybeBytesIterator<'a>, StorageError> {
+        self.fs.get_partial_many(key, byte_ranges)
+    }
+    fn size_key(&self, key: &StoreKey) -> Result<Option<u64>, StorageError> {
+        self.fs.size_key(key)
+    }
+    fn supports_get_partial(&self) -> bool {
+        self.fs.supports_get_partial()
+    }
+}
+
+impl WritableStorageTraits for AtomicStore {
+    fn set(&self, key: &StoreKey, value: Bytes) -> Result<(), StorageError> {
+        Ok(write_atomic(&self.fs.key_to_fspath(key), &value)?)
+    }
+    fn set_partial_many(
+        &self,
+        key: &StoreKey,
+        _offset_values: OffsetBytesIterator,
+    ) -> Result<(), StorageError> {
+        Err(StorageError::Other(format!(
+            "{key}: partial writes would not be atomic"
+        )))
+    }
+    fn erase(&self, key: &StoreKey) -> Result<(), StorageError> {
+        self.fs.erase(key)
+    }
+    fn erase_prefix(&self, prefix: &StorePrefix) -> Result<(), StorageError> {
+        self.fs.erase_prefix(prefix)
+    }
+    fn supports_set_partial(&self) -> bool {
+        false
+    }
+}
+
+/// An open dataset.
+pub struct Dataset {
+    root: PathBuf,
+    store: Arc<AtomicStore>,
+    arrays: BTreeMap<String, (Array<AtomicStore>, Dtype)>,
+    ends: Array<AtomicStore>,
+    schema: Schema,
+    episode_ends: Vec<i64>,
+}
+
+fn dtype_of(dt: &DataType) -> Option<Dtype> {
+    Some(match dt {
+        DataType::Bool => Dtype::Bool,
+        DataType::Int8 => Dtype::Int8,
+        DataType::Int16 => Dtype::Int16,
+        DataType::Int32 => Dtype::Int32,
+        DataType::Int64 => Dtype::Int64,
+        DataType::UInt8 => Dtype::Uint8,
+        DataType::UInt16 => Dtype::Uint16,
+        DataType::UInt32 => Dtype::Uint32,
+        DataType::UInt64 => Dtype::Uint64,
+        DataType::Float32 => Dtype::Float32,
+        DataType::Float64 => Dtype::Float64,
+        _ => return None,
+    })
+}
+
+/// Zarr v2 metadata of a new array (Blosc lz4, level 5, no shuffle: `ReplayBuffer`'s default
+/// compressor), or of an uncompressed one.
+fn new_metadata(
+    shape: &[usize],
+    chunks: &[usize],
+    dtype: Dtype,
+    compress: bool,
+) -> serde_json::Value {
+    let fill = match dtype {
+        Dtype::Bool => serde_json::json!(0),
+        Dtype::Float32 | Dtype::Float64 => serde_json::json!(0.0),
+        _ => serde_json::json!(0),
     };
-    let list = |v: &[usize]| {
-        v.iter()
-            .map(|x| x.to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    format!(
-        "{{\"chunks\": [{}], \"compressor\": null, \"dimension_separator\": \".\", \"dtype\": \"{dtype}\", \"fill_value\": {fill}, \"filters\": null, \"order\": \"C\", \"shape\": [{}], \"zarr_format\": 2}}",
-        list(chunks),
-        list(shape)
-    )
+    let compressor = compress.then(|| {
+        serde_json::json!({"id": "blosc", "cname": "lz4", "clevel": 5, "shuffle": 0, "blocksize": 0})
+    });
+    serde_json::json!({
+        "zarr_format": 2,
+        "shape": shape,
+        "chunks": chunks,
+        "dtype": dtype.zarr(),
+        "compressor": compressor,
+        "fill_value": fill,
+        "order": "C",
+        "filters": null,
+        "dimension_separator": ".",
+    })
+}
+
+fn subset(start: usize, end: usize, tail: &[usize]) -> ArraySubset {
+    let mut ranges = vec![start as u64..end as u64];
+    ranges.extend(tail.iter().map(|&n| 0..n as u64));
+    ArraySubset::new_with_ranges(&ranges)
 }
 
 impl Dataset {
     /// Opens the dataset at `path`; an error if there is none (nothing is created).
     pub fn open_existing(path: &Path) -> Result<Dataset, DatasetError> {
         if !path.join(".zgroup").is_file() {
-            return Err(err(path, "not a dataset (no .zgroup)"));
+            return Err(err(path, Self::not_a_store(path)));
         }
         Self::open(path)
     }
 
-    /// Opens the dataset at `path`, creating an empty one if there is none.
+    fn not_a_store(path: &Path) -> String {
+        if path.join("zarr.json").is_file() {
+            "a zarr v3 store; datasets are zarr v2 (Diffusion Policy's layout)".into()
+        } else {
+            "not a dataset (no .zgroup)".into()
+        }
+    }
+
+    /// Opens the dataset at `path`, creating an empty one if there is none (a missing or empty
+    /// folder). Anything else that is not a readable replay buffer is refused untouched.
     pub fn open(path: &Path) -> Result<Dataset, DatasetError> {
+        let fresh = match std::fs::read_dir(path) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => true,
+            Err(e) => return Err(err(path, e)),
+            Ok(mut entries) => entries.next().is_none(),
+        };
+        if !fresh && !path.join(".zgroup").is_file() {
+            return Err(err(path, Self::not_a_store(path)));
+        }
+        if fresh {
+            for g in ["", "data", "meta"] {
+                let f = path.join(g).join(".zgroup");
+                write_atomic(&f, b"{\n    \"zarr_format\": 2\n}").map_err(|e| err(&f, e))?;
+            }
+        }
+        let fs = FilesystemStore::new(path).map_err(|e| err(path, e))?;
+        let store = Arc::new(AtomicStore { fs });
+        for g in ["", "data", "meta"] {
+            Self::check_group(&path.join(g))?;
+        }
+        let ends_path = path.join("meta").join("episode_ends");
+        let ends = if fresh {
+            let meta = new_metadata(&[0], &[ENDS_CHUNK], Dtype::Int64, false);
+            Self::create_array(&store, &ends_path, "/meta/episode_ends", meta)?
+        } else {
+            Self::open_array(&store, &ends_path, "/meta/episode_ends")?
+        };
+        if ends.data_type() != &DataType::Int64 || ends.shape().len() != 1 {
+            return Err(err(
+                &ends_path,
+                format!(
+                    "episode_ends must be 1-D int64, it is {:?} of shape {:?}",
+                    ends.data_type(),
+                    ends.shape()
+                ),
+            ));
+        }
+        let episode_ends: Vec<i64> = ends
+            .retrieve_array_subset_elements(&ArraySubset::new_with_shape(ends.shape().to_vec()))
+            .map_err(|e| err(&ends_path, e))?;
+        if let Some(i) = (0..episode_ends.len())
+            .find(|&i| episode_ends[i] < if i == 0 { 0 } else { episode_ends[i - 1] })
+        {
+            return Err(err(
+                &ends_path,
+                format!(
+                    "episode end {i} ({}) is before the one it follows",
+                    episode_ends[i]
+                ),
+            ));
+        }
         let mut d = Dataset {
             root: path.to_path_buf(),
+            store,
             arrays: BTreeMap::new(),
+            ends,
             schema: Schema::default(),
-            episode_ends: Vec::new(),
+            episode_ends,
         };
-        if !path.join(".zgroup").is_file() {
-            for g in ["", "data", "meta"] {
-                let dir = path.join(g);
-                std::fs::create_dir_all(&dir).map_err(|e| err(&dir, e))?;
-                write_atomic(&dir.join(".zgroup"), b"{\"zarr_format\": 2}")?;
-            }
-            d.write_episode_ends()?;
-            return Ok(d);
-        }
-        let ends = path.join("meta").join("episode_ends");
-        let meta = Self::read_meta(&ends)?;
-        let n = meta.0[0];
-        if n > 0 {
-            let bytes = std::fs::read(ends.join("0")).map_err(|e| err(&ends, e))?;
-            d.episode_ends = bytes
-                .chunks(8)
-                .take(n)
-                .map(|c| i64::from_le_bytes(c.try_into().expect("8")))
-                .collect();
-        }
-        let data = path.join("data");
-        for entry in std::fs::read_dir(&data).map_err(|e| err(&data, e))? {
-            let entry = entry.map_err(|e| err(&data, e))?;
-            if entry.path().join(".zarray").is_file() {
-                let (shape, chunks, dtype) = Self::read_meta(&entry.path())?;
-                let item = if dtype == "|u1" { 1 } else { 8 };
-                let name = entry.file_name().to_string_lossy().to_string();
-                d.arrays.insert(
-                    name,
-                    ArrayInfo {
-                        tail: shape[1..].to_vec(),
-                        dtype,
-                        chunk: chunks[0],
-                        item,
-                    },
-                );
-            }
-        }
+        d.open_arrays()?;
         d.schema = d.stored_schema()?;
         Ok(d)
+    }
+
+    fn check_group(dir: &Path) -> Result<(), DatasetError> {
+        let f = dir.join(".zgroup");
+        let text = std::fs::read_to_string(&f).map_err(|e| err(&f, e))?;
+        let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| err(&f, e))?;
+        if v["zarr_format"] != 2 {
+            return Err(err(
+                &f,
+                format!("zarr_format {} (expected 2)", v["zarr_format"]),
+            ));
+        }
+        Ok(())
+    }
+
+    fn create_array(
+        store: &Arc<AtomicStore>,
+        dir: &Path,
+        key: &str,
+        meta: serde_json::Value,
+    ) -> Result<Array<AtomicStore>, DatasetError> {
+        let meta: ArrayMetadataV2 = serde_json::from_value(meta).map_err(|e| err(dir, e))?;
+        let a = Array::new_with_metadata(store.clone(), key, ArrayMetadata::V2(meta))
+            .map_err(|e| err(dir, e))?;
+        a.store_metadata().map_err(|e| err(dir, e))?;
+        Ok(a)
+    }
+
+    /// Opens the zarr v2 array in `dir` (store key `key`). zarr-python 2 writes a boolean
+    /// array's fill value as `false`, which the zarr library reads only as the number 0; the
+    /// value is the same, and the file is not rewritten unless an episode is appended.
+    fn open_array(
+        store: &Arc<AtomicStore>,
+        dir: &Path,
+        key: &str,
+    ) -> Result<Array<AtomicStore>, DatasetError> {
+        let f = dir.join(".zarray");
+        let text = std::fs::read_to_string(&f).map_err(|e| err(&f, e))?;
+        let mut v: serde_json::Value = serde_json::from_str(&text).map_err(|e| err(&f, e))?;
+        if let Some(b) = v["fill_value"].as_bool() {
+            v["fill_value"] = serde_json::json!(b as u8);
+        }
+        let meta: ArrayMetadataV2 = serde_json::from_value(v).map_err(|e| err(&f, e))?;
+        Array::new_with_metadata(store.clone(), key, ArrayMetadata::V2(meta))
+            .map_err(|e| err(dir, e))
+    }
+
+    /// Opens every array under `data/`, checking that each can be decoded and covers the
+    /// committed steps.
+    fn open_arrays(&mut self) -> Result<(), DatasetError> {
+        let data = self.root.join("data");
+        let mut names = Vec::new();
+        for entry in std::fs::read_dir(&data).map_err(|e| err(&data, e))? {
+            let entry = entry.map_err(|e| err(&data, e))?;
+            let name = entry.file_name().to_string_lossy().to_string();
+            if entry.path().join(".zarray").is_file() {
+                names.push(name);
+            } else if entry.path().is_dir() {
+                return Err(err(&entry.path(), "not a zarr v2 array (no .zarray)"));
+            }
+        }
+        for name in names {
+            let dir = data.join(&name);
+            let a = Self::open_array(&self.store, &dir, &format!("/data/{name}"))?;
+            let dtype = dtype_of(a.data_type()).ok_or_else(|| {
+                err(
+                    &dir,
+                    format!("dtype {:?} is not a numeric dtype", a.data_type()),
+                )
+            })?;
+            let shape = a.shape();
+            if shape.is_empty() || (shape[0] as usize) < self.len() {
+                return Err(err(
+                    &dir,
+                    format!(
+                        "shape {shape:?} holds fewer steps than meta/episode_ends says ({})",
+                        self.len()
+                    ),
+                ));
+            }
+            self.arrays.insert(name, (a, dtype));
+        }
+        Ok(())
+    }
+
+    fn tail(a: &Array<AtomicStore>) -> Vec<usize> {
+        a.shape()[1..].iter().map(|&n| n as usize).collect()
     }
 
     /// The schema kept in the attributes when it describes the arrays (it adds the component
     /// names), else the one the arrays' metadata gives.
     fn stored_schema(&self) -> Result<Schema, DatasetError> {
-        let from_arrays = Schema::new(self.arrays.iter().map(|(k, a)| {
-            let dtype = if a.item == 1 {
-                Dtype::Uint8
-            } else {
-                Dtype::Float64
-            };
-            Feature::new(k, dtype, &a.tail)
-        }))
+        let from_arrays = Schema::new(
+            self.arrays
+                .iter()
+                .map(|(k, (a, dtype))| Feature::new(k, *dtype, &Self::tail(a))),
+        )
         .map_err(|e| err(&self.root, e.message))?;
         let attrs = self.attrs()?;
         if attrs["features"].is_null() {
@@ -237,61 +424,6 @@ impl Dataset {
     /// The dataset's features (empty before the first episode).
     pub fn schema(&self) -> &Schema {
         &self.schema
-    }
-
-    /// Appends an episode recorded against a schema and commits it. The first episode sets
-    /// the dataset's schema (kept in the attributes with its names); later ones must match it.
-    pub fn append(&mut self, episode: &EpisodeBuffer) -> Result<(), DatasetError> {
-        let new = episode.schema();
-        if self.schema.is_empty() {
-            let mut attrs = self.attrs()?;
-            attrs["features"] = new.to_json();
-            self.set_attrs(&attrs)?;
-            self.schema = new.clone();
-        } else if new != &self.schema {
-            let names = |s: &Schema| s.features().map(|f| f.key.clone()).collect::<Vec<_>>();
-            let differing: Vec<String> = new
-                .features()
-                .filter(|f| self.schema.get(&f.key) != Some(*f))
-                .map(|f| f.key.clone())
-                .collect();
-            return Err(err(
-                &self.root,
-                format!(
-                    "the episode's features {:?} differ from the dataset's {:?} (in {})",
-                    names(new),
-                    names(&self.schema),
-                    if differing.is_empty() {
-                        "the keys".to_string()
-                    } else {
-                        differing.join(", ")
-                    }
-                ),
-            ));
-        }
-        self.append_episode(episode.columns())
-    }
-
-    fn read_meta(dir: &Path) -> Result<(Vec<usize>, Vec<usize>, String), DatasetError> {
-        let p = dir.join(".zarray");
-        let text = std::fs::read_to_string(&p).map_err(|e| err(&p, e))?;
-        let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| err(&p, e))?;
-        let list = |k: &str| -> Result<Vec<usize>, DatasetError> {
-            v[k].as_array()
-                .ok_or_else(|| err(&p, format!("no '{k}'")))?
-                .iter()
-                .map(|x| {
-                    x.as_u64()
-                        .map(|x| x as usize)
-                        .ok_or_else(|| err(&p, format!("bad '{k}'")))
-                })
-                .collect()
-        };
-        Ok((
-            list("shape")?,
-            list("chunks")?,
-            v["dtype"].as_str().unwrap_or("").to_string(),
-        ))
     }
 
     /// Number of complete episodes.
@@ -327,52 +459,68 @@ impl Dataset {
 
     /// Replaces the store's root attributes.
     pub fn set_attrs(&self, attrs: &serde_json::Value) -> Result<(), DatasetError> {
-        write_atomic(&self.root.join(".zattrs"), attrs.to_string().as_bytes())
+        let p = self.root.join(".zattrs");
+        write_atomic(&p, attrs.to_string().as_bytes()).map_err(|e| err(&p, e))
     }
 
-    /// Reads one array (every complete episode) back as a column.
+    /// Reads one array (every complete episode) back as a column; reals of any dtype come
+    /// back as float64 (int64 and uint64 beyond 2^53 round).
     pub fn read(&self, name: &str) -> Result<Column, DatasetError> {
+        self.read_steps(name, 0, self.len())
+    }
+
+    /// Reads steps `a..b` of one array.
+    pub fn read_steps(&self, name: &str, a: usize, b: usize) -> Result<Column, DatasetError> {
         let dir = self.root.join("data").join(name);
-        let info = self
+        let (arr, dtype) = self
             .arrays
             .get(name)
             .ok_or_else(|| err(&dir, "no such array"))?;
-        let step = info.tail.iter().product::<usize>().max(1) * info.item;
-        let suffix: String = info.tail.iter().map(|_| ".0").collect();
-        let mut bytes = Vec::with_capacity(self.len() * step);
-        for c in 0..self.len().div_ceil(info.chunk) {
-            let file = dir.join(format!("{c}{suffix}"));
-            let chunk = std::fs::read(&file).map_err(|e| err(&file, e))?;
-            if chunk.len() < info.chunk * step {
-                return Err(err(
-                    &file,
-                    format!(
-                        "chunk has {} bytes, expected {}",
-                        chunk.len(),
-                        info.chunk * step
-                    ),
-                ));
-            }
-            bytes.extend_from_slice(&chunk);
+        if a > b || b > self.len() {
+            return Err(err(
+                &dir,
+                format!("steps {a}..{b} are outside the {} committed", self.len()),
+            ));
         }
-        bytes.truncate(self.len() * step);
-        let tail = info.tail.clone();
-        Ok(if info.item == 1 {
-            Column::U8 { tail, data: bytes }
-        } else {
-            let data = bytes
-                .chunks_exact(8)
-                .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-                .collect();
-            Column::F64 { tail, data }
-        })
+        let tail = Self::tail(arr);
+        let sub = subset(a, b, &tail);
+        let e = |e: zarrs::array::ArrayError| err(&dir, e);
+        fn real<T: zarrs::array::ElementOwned + Copy>(
+            arr: &Array<AtomicStore>,
+            sub: &ArraySubset,
+            f: impl Fn(T) -> f64,
+        ) -> Result<Vec<f64>, zarrs::array::ArrayError> {
+            Ok(arr
+                .retrieve_array_subset_elements::<T>(sub)?
+                .into_iter()
+                .map(f)
+                .collect())
+        }
+        let data = match dtype {
+            Dtype::Uint8 => {
+                let data = arr.retrieve_array_subset_elements::<u8>(&sub).map_err(e)?;
+                return Ok(Column::U8 { tail, data });
+            }
+            Dtype::Bool => real::<bool>(arr, &sub, |x| x as u8 as f64),
+            Dtype::Int8 => real::<i8>(arr, &sub, f64::from),
+            Dtype::Int16 => real::<i16>(arr, &sub, f64::from),
+            Dtype::Int32 => real::<i32>(arr, &sub, f64::from),
+            Dtype::Int64 => real::<i64>(arr, &sub, |x| x as f64),
+            Dtype::Uint16 => real::<u16>(arr, &sub, f64::from),
+            Dtype::Uint32 => real::<u32>(arr, &sub, f64::from),
+            Dtype::Uint64 => real::<u64>(arr, &sub, |x| x as f64),
+            Dtype::Float32 => real::<f32>(arr, &sub, f64::from),
+            Dtype::Float64 => real::<f64>(arr, &sub, |x| x),
+        }
+        .map_err(e)?;
+        Ok(Column::F64 { tail, data })
     }
 
-    /// Array names with their per-step shapes and dtypes.
+    /// Array names with their per-step shapes and zarr dtypes.
     pub fn arrays(&self) -> Vec<(String, Vec<usize>, String)> {
         self.arrays
             .iter()
-            .map(|(k, a)| (k.clone(), a.tail.clone(), a.dtype.clone()))
+            .map(|(k, (a, dtype))| (k.clone(), Self::tail(a), dtype.zarr().to_string()))
             .collect()
     }
 
@@ -396,62 +544,73 @@ impl Dataset {
             .check_columns(columns)
             .map_err(|e| err(&self.root, e.message))?;
         let start = self.len();
+        // Every value is checked against its dtype before anything is written.
         for (name, col) in columns {
-            let chunk = if col.dtype() == Dtype::Uint8 {
-                1
-            } else {
-                CHUNK
-            };
-            let info = self
-                .arrays
-                .entry(name.clone())
-                .or_insert_with(|| ArrayInfo {
-                    tail: col.tail().to_vec(),
-                    dtype: col.dtype().zarr().into(),
-                    chunk,
-                    item: col.item(),
-                })
-                .clone();
-            let dir = self.root.join("data").join(name);
-            std::fs::create_dir_all(&dir).map_err(|e| err(&dir, e))?;
-            let step_bytes = col.step_len() * info.item;
-            let suffix: String = info.tail.iter().map(|_| ".0").collect();
-            let (first, last) = (start / info.chunk, (start + steps - 1) / info.chunk);
-            for c in first..=last {
-                let file = dir.join(format!("{c}{suffix}"));
-                let c0 = c * info.chunk;
-                // Keep what earlier episodes put in this chunk.
-                let mut bytes = if c0 < start {
-                    std::fs::read(&file).unwrap_or_default()
-                } else {
-                    Vec::new()
-                };
-                bytes.resize((start.max(c0) - c0) * step_bytes, 0);
-                let (a, b) = (
-                    start.max(c0) - start,
-                    ((c + 1) * info.chunk).min(start + steps) - start,
-                );
-                bytes.extend(col.bytes(a, b));
-                bytes.resize(info.chunk * step_bytes, 0);
-                write_atomic(&file, &bytes)?;
+            if let Column::F64 { data, .. } = col {
+                let dtype = self.schema.get(name).expect("checked").dtype;
+                for (i, &x) in data.iter().enumerate() {
+                    dtype.check(x).map_err(|m| {
+                        err(
+                            &self.root.join("data").join(name),
+                            format!(
+                                "step {}, value {}: {m}",
+                                start + i / col.step_len(),
+                                i % col.step_len()
+                            ),
+                        )
+                    })?;
+                }
             }
         }
+        for (name, col) in columns {
+            let dir = self.root.join("data").join(name);
+            if !self.arrays.contains_key(name) {
+                let f = self.schema.get(name).expect("checked");
+                let image = f.dtype == Dtype::Uint8 && f.shape.len() == 3;
+                let mut shape = vec![0];
+                shape.extend(&f.shape);
+                let mut chunks = vec![if image { 1 } else { CHUNK }];
+                chunks.extend(&f.shape);
+                let meta = new_metadata(&shape, &chunks, f.dtype, true);
+                let a = Self::create_array(&self.store, &dir, &format!("/data/{name}"), meta)?;
+                self.arrays.insert(name.clone(), (a, f.dtype));
+            }
+            let (arr, dtype) = self.arrays.get_mut(name).expect("created above");
+            let mut shape = vec![(start + steps) as u64];
+            shape.extend(arr.shape()[1..].iter());
+            arr.set_shape(shape).map_err(|e| err(&dir, e))?;
+            let sub = subset(start, start + steps, col.tail());
+            let e = |e: zarrs::array::ArrayError| err(&dir, e);
+            match (col, *dtype) {
+                (Column::U8 { data, .. }, _) => arr.store_array_subset_elements(&sub, data),
+                (Column::F64 { data, .. }, d) => {
+                    fn cast<T: zarrs::array::Element>(
+                        arr: &Array<AtomicStore>,
+                        sub: &ArraySubset,
+                        data: &[f64],
+                        f: impl Fn(f64) -> T,
+                    ) -> Result<(), zarrs::array::ArrayError> {
+                        let v: Vec<T> = data.iter().map(|&x| f(x)).collect();
+                        arr.store_array_subset_elements(sub, &v)
+                    }
+                    match d {
+                        Dtype::Bool => cast(arr, &sub, data, |x| x != 0.0),
+                        Dtype::Int8 => cast(arr, &sub, data, |x| x as i8),
+                        Dtype::Int16 => cast(arr, &sub, data, |x| x as i16),
+                        Dtype::Int32 => cast(arr, &sub, data, |x| x as i32),
+                        Dtype::Int64 => cast(arr, &sub, data, |x| x as i64),
+                        Dtype::Uint8 => cast(arr, &sub, data, |x| x as u8),
+                        Dtype::Uint16 => cast(arr, &sub, data, |x| x as u16),
+                        Dtype::Uint32 => cast(arr, &sub, data, |x| x as u32),
+                        Dtype::Uint64 => cast(arr, &sub, data, |x| x as u64),
+                        Dtype::Float32 => cast(arr, &sub, data, |x| x as f32),
+                        Dtype::Float64 => arr.store_array_subset_elements(&sub, data),
+                    }
+                }
+            }
+            .map_err(e)?;
+        }
         Ok(steps)
-    }
-
-    fn write_episode_ends(&self) -> Result<(), DatasetError> {
-        let dir = self.root.join("meta").join("episode_ends");
-        std::fs::create_dir_all(&dir).map_err(|e| err(&dir, e))?;
-        let n = self.episode_ends.len();
-        let cap = n.max(1).next_power_of_two().max(1024);
-        let mut bytes: Vec<u8> = self
-            .episode_ends
-            .iter()
-            .flat_map(|e| e.to_le_bytes())
-            .collect();
-        bytes.resize(cap * 8, 0);
-        write_atomic(&dir.join("0"), &bytes)?;
-        write_atomic(&dir.join(".zarray"), zarray(&[n], &[cap], "<i8").as_bytes())
     }
 
     /// Appends one episode (every column with the same number of steps) and commits it.
@@ -461,18 +620,64 @@ impl Dataset {
     ) -> Result<(), DatasetError> {
         let steps = self.write_chunks(columns)?;
         let total = self.len() + steps;
-        for (name, info) in &self.arrays {
-            let mut shape = vec![total];
-            shape.extend(&info.tail);
-            let mut chunks = vec![info.chunk];
-            chunks.extend(&info.tail);
+        for (name, (arr, _)) in &self.arrays {
             let dir = self.root.join("data").join(name);
-            write_atomic(
-                &dir.join(".zarray"),
-                zarray(&shape, &chunks, &info.dtype).as_bytes(),
-            )?;
+            arr.store_metadata().map_err(|e| err(&dir, e))?;
         }
+        let dir = self.root.join("meta").join("episode_ends");
+        let n = self.episode_ends.len();
+        self.ends
+            .set_shape(vec![n as u64 + 1])
+            .map_err(|e| err(&dir, e))?;
+        self.ends
+            .store_array_subset_elements(&subset(n, n + 1, &[]), &[total as i64])
+            .map_err(|e| err(&dir, e))?;
+        self.ends.store_metadata().map_err(|e| err(&dir, e))?;
         self.episode_ends.push(total as i64);
-        self.write_episode_ends()
+        Ok(())
+    }
+
+    /// Appends an episode recorded against a schema and commits it. The first episode sets
+    /// the dataset's schema (kept in the attributes with its names); later ones must have the
+    /// dataset's keys and shapes (their reals are stored in the dataset's dtypes) and, where
+    /// both name their components, the same names.
+    pub fn append(&mut self, episode: &EpisodeBuffer) -> Result<(), DatasetError> {
+        let new = episode.schema();
+        if self.schema.is_empty() {
+            let mut attrs = self.attrs()?;
+            attrs["features"] = new.to_json();
+            self.set_attrs(&attrs)?;
+            self.schema = new.clone();
+        } else {
+            let fits = |f: &Feature| {
+                self.schema.get(&f.key).is_some_and(|g| {
+                    g.shape == f.shape
+                        && g.dtype.is_real() == f.dtype.is_real()
+                        && (g.names.is_none() || f.names.is_none() || g.names == f.names)
+                })
+            };
+            let keys = |s: &Schema| s.features().map(|f| f.key.clone()).collect::<Vec<_>>();
+            let differing: Vec<String> = new
+                .features()
+                .filter(|f| !fits(f))
+                .map(|f| f.key.clone())
+                .collect();
+            if keys(new) != keys(&self.schema) || !differing.is_empty() {
+                return Err(err(
+                    &self.root,
+                    format!(
+                        "the episode's features {:?} differ from the dataset's {:?} (in {})",
+                        keys(new),
+                        keys(&self.schema),
+                        if differing.is_empty() {
+                            "the keys".to_string()
+                        } else {
+                            differing.join(", ")
+                        }
+                    ),
+                ));
+            }
+        }
+        self.append_episode(episode.columns())
     }
 }

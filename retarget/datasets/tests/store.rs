@@ -22,20 +22,11 @@ fn episode(steps: usize, base: f64) -> BTreeMap<String, Column> {
     m
 }
 
-fn read_f64(dir: &std::path::Path, key: &str, len: usize) -> Vec<f64> {
-    let mut out = Vec::new();
-    let mut c = 0;
-    while out.len() < len * 3 {
-        let bytes = std::fs::read(dir.join("data").join(key).join(format!("{c}.0"))).unwrap();
-        out.extend(
-            bytes
-                .chunks(8)
-                .map(|b| f64::from_le_bytes(b.try_into().unwrap())),
-        );
-        c += 1;
+fn read_f64(dir: &std::path::Path, key: &str) -> Vec<f64> {
+    match Dataset::open_existing(dir).unwrap().read(key).unwrap() {
+        Column::F64 { data, .. } => data,
+        other => panic!("{key} is {other:?}"),
     }
-    out.truncate(len * 3);
-    out
 }
 
 #[test]
@@ -59,7 +50,7 @@ fn appending_keeps_earlier_episodes_and_interruptions_lose_only_the_partial_one(
         "the partial episode is not part of the dataset"
     );
     assert_eq!(
-        read_f64(&dir, "action", first),
+        read_f64(&dir, "action"),
         (0..first * 3).map(|i| i as f64).collect::<Vec<_>>()
     );
 
@@ -67,7 +58,8 @@ fn appending_keeps_earlier_episodes_and_interruptions_lose_only_the_partial_one(
     d.append_episode(&episode(20, 5e5)).unwrap();
     let d = Dataset::open(&dir).unwrap();
     assert_eq!(d.episode_ends(), &[first as i64, first as i64 + 20]);
-    let all = read_f64(&dir, "action", first + 20);
+    let all = read_f64(&dir, "action");
+    assert_eq!(all.len(), (first + 20) * 3);
     assert_eq!(
         all[first * 3],
         5e5,
@@ -86,11 +78,13 @@ fn appending_keeps_earlier_episodes_and_interruptions_lose_only_the_partial_one(
         "a chunk of the first episode alone is untouched"
     );
     assert_eq!(std::fs::read(dir.join("data/img/0.0.0.0")).unwrap(), img0);
-    let zarray = std::fs::read_to_string(dir.join("data/action/.zarray")).unwrap();
-    assert!(
-        zarray.contains(&format!("\"shape\": [{}, 3]", first + 20)),
-        "{zarray}"
-    );
+    let zarray: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("data/action/.zarray")).unwrap())
+            .unwrap();
+    assert_eq!(zarray["shape"], serde_json::json!([first + 20, 3]));
+    // Compressed as Diffusion Policy's ReplayBuffer compresses by default.
+    assert_eq!(zarray["compressor"]["id"], "blosc");
+    assert_eq!(zarray["compressor"]["cname"], "lz4");
 }
 
 #[test]
@@ -237,5 +231,151 @@ fn the_schema_of_the_first_episode_is_kept_with_its_names_and_binds_later_ones()
     let e = d.append(&bad).unwrap_err().to_string();
     assert!(e.contains("differ") && e.contains("action"), "{e}");
     assert_eq!(Dataset::open(&dir).unwrap().len(), 3);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Every file under `dir` with its bytes.
+fn snapshot(dir: &std::path::Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                todo.push(p);
+            } else {
+                out.insert(p.display().to_string(), std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn stores_it_cannot_interpret_are_refused_with_the_reason_and_left_untouched() {
+    let root = std::env::temp_dir().join(format!("dexforge-refuse-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let make = |name: &str| {
+        let dir = root.join(name);
+        let mut d = Dataset::open(&dir).unwrap();
+        d.append_episode(&episode(5, 0.0)).unwrap();
+        dir
+    };
+    let edit = |file: std::path::PathBuf, f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+        f(&mut v);
+        std::fs::write(&file, v.to_string()).unwrap();
+    };
+    let codec = make("codec");
+    edit(codec.join("data/action/.zarray"), &|v| {
+        v["compressor"] = serde_json::json!({"id": "no-such-codec"})
+    });
+    let short = make("short");
+    edit(short.join("data/action/.zarray"), &|v| {
+        v["shape"] = serde_json::json!([3, 3])
+    });
+    let order = make("order");
+    std::fs::write(
+        order.join("meta/episode_ends/1"),
+        std::fs::read(order.join("meta/episode_ends/0")).unwrap(),
+    )
+    .unwrap();
+    edit(order.join("meta/episode_ends/.zarray"), &|v| {
+        v["shape"] = serde_json::json!([1025]);
+        v["chunks"] = serde_json::json!([1024]);
+    });
+    let v3 = root.join("v3");
+    std::fs::create_dir_all(&v3).unwrap();
+    std::fs::write(
+        v3.join("zarr.json"),
+        r#"{"zarr_format": 3, "node_type": "group"}"#,
+    )
+    .unwrap();
+    let other = root.join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(other.join("notes.txt"), "not a dataset").unwrap();
+    for (dir, want) in [
+        (&codec, "data/action"),
+        (&short, "fewer steps than meta/episode_ends"),
+        (&order, "before the one it follows"),
+        (&v3, "zarr v3"),
+        (&other, "no .zgroup"),
+    ] {
+        let before = snapshot(dir);
+        let e = Dataset::open(dir).err().expect("refused").to_string();
+        assert!(e.contains(want), "{}: {e}", dir.display());
+        assert_eq!(snapshot(dir), before, "{} was modified", dir.display());
+    }
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+#[test]
+fn any_numeric_dtype_is_read_and_appended_in_its_own_dtype() {
+    use dexforge_datasets::{Dtype, EpisodeBuffer, Feature, Schema, Value};
+    let dir = std::env::temp_dir().join(format!("dexforge-dtypes-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let schema = Schema::new([
+        Feature::new("pose", Dtype::Float32, &[2]),
+        Feature::new("done", Dtype::Bool, &[]),
+        Feature::new("count", Dtype::Int16, &[]),
+    ])
+    .unwrap();
+    let mut ep = EpisodeBuffer::new(&schema);
+    for t in 0..300 {
+        let x = t as f64 * 0.1;
+        ep.add_frame(&[
+            ("pose", Value::F64(&[x, -x])),
+            ("done", Value::F64(&[(t % 2) as f64])),
+            ("count", Value::F64(&[t as f64 - 100.0])),
+        ])
+        .unwrap();
+    }
+    // Values the dtype cannot hold are refused when the frame is added.
+    for (frame, want) in [
+        (
+            [
+                ("pose", [0.0, 0.0].as_slice()),
+                ("done", &[0.5]),
+                ("count", &[0.0]),
+            ],
+            "not a boolean",
+        ),
+        (
+            [
+                ("pose", [0.0, 0.0].as_slice()),
+                ("done", &[1.0]),
+                ("count", &[1e6]),
+            ],
+            "not a Int16 value",
+        ),
+    ] {
+        let frame: Vec<(&str, Value)> = frame.iter().map(|(k, v)| (*k, Value::F64(v))).collect();
+        let e = ep.add_frame(&frame).unwrap_err().to_string();
+        assert!(e.contains(want), "{e}");
+    }
+    let mut d = Dataset::open(&dir).unwrap();
+    d.append(&ep).unwrap();
+    d.append(&ep).unwrap();
+    let d = Dataset::open_existing(&dir).unwrap();
+    let dtypes: Vec<String> = d.arrays().into_iter().map(|a| a.2).collect();
+    assert_eq!(dtypes, ["<i2", "|b1", "<f4"]);
+    let Column::F64 { data, .. } = d.read("pose").unwrap() else {
+        panic!("pose holds reals")
+    };
+    assert_eq!(data.len(), 2 * 300 * 2);
+    assert_eq!(
+        data[2 * 301],
+        (0.1f64 as f32) as f64,
+        "float32 keeps float32 rounding"
+    );
+    let Column::F64 { data, .. } = d.read("done").unwrap() else {
+        panic!("done holds reals")
+    };
+    assert_eq!(&data[298..302], &[0.0, 1.0, 0.0, 1.0]);
+    let Column::F64 { data, .. } = d.read("count").unwrap() else {
+        panic!("count holds reals")
+    };
+    assert_eq!((data[0], data[599]), (-100.0, 199.0));
     std::fs::remove_dir_all(&dir).unwrap();
 }
