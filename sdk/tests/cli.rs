@@ -620,3 +620,33 @@ fn retarget_writes_the_joint_names_beside_the_trajectory_and_record_checks_them(
         "{err}"
     );
 }
+
+#[test]
+fn record_refuses_a_store_it_cannot_interpret_before_the_rollout_and_leaves_it_as_it_was() {
+    let dir = tmp("record_refuses");
+    let traj = dir.join("traj.npy");
+    std::fs::write(
+        &traj,
+        dexforge::retarget::keypoints::npy_f64(&vec![0.0; 5 * 24], &[5, 24]),
+    )
+    .unwrap();
+    let store = dir.join("v3.zarr");
+    std::fs::create_dir_all(&store).unwrap();
+    let meta = r#"{"zarr_format": 3, "node_type": "group"}"#;
+    std::fs::write(store.join("zarr.json"), meta).unwrap();
+    let (code, _, err) = dexforge(&[
+        "record",
+        "door",
+        traj.to_str().unwrap(),
+        "--out",
+        store.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("v3.zarr") && err.contains("zarr v3"), "{err}");
+    let files: Vec<_> = std::fs::read_dir(&store).unwrap().collect();
+    assert_eq!(files.len(), 1);
+    assert_eq!(
+        std::fs::read_to_string(store.join("zarr.json")).unwrap(),
+        meta
+    );
+}

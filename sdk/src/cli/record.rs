@@ -127,10 +127,16 @@ fn read_trajectory(
 }
 
 /// A dataset holds one task's episodes: refuses to record `task` into a store of another.
+/// A store that cannot be interpreted is refused here too, before the rollout.
 fn check_dataset_task(out: &Path, task: &str) -> Result<(), CliError> {
-    let Ok(d) = dexforge::datasets::store::Dataset::open_existing(out) else {
-        return Ok(());
+    let fresh = match std::fs::read_dir(out) {
+        Err(e) => e.kind() == std::io::ErrorKind::NotFound,
+        Ok(mut entries) => entries.next().is_none(),
     };
+    if fresh {
+        return Ok(());
+    }
+    let d = dexforge::datasets::store::Dataset::open_existing(out).map_err(s)?;
     match d.attrs().map_err(|e| e.to_string())?["task"].as_str() {
         Some(t) if t != task => Err(CliError::at(
             out.display(),
