@@ -23,14 +23,32 @@ fn err(e: EnvError) -> PyErr {
     }
 }
 
-fn quality(name: &str) -> PyResult<Quality> {
+/// The reward kind named `dense` or `sparse`.
+fn reward_kind(name: &str) -> PyResult<dexforge_envs::RewardKind> {
     match name {
-        "fast" => Ok(Quality::Fast),
-        "reference" => Ok(Quality::Reference),
-        q => Err(PyValueError::new_err(format!(
-            "unknown quality '{q}'; use 'fast' or 'reference'"
+        "dense" => Ok(dexforge_envs::RewardKind::Dense),
+        "sparse" => Ok(dexforge_envs::RewardKind::Sparse),
+        r => Err(PyValueError::new_err(format!(
+            "unknown reward_type '{r}'; use 'dense' or 'sparse'"
         ))),
     }
+}
+
+/// RGB rendering options of a quality preset named `fast` or `reference`.
+fn render_options(quality: &str) -> PyResult<RenderOptions> {
+    let quality = match quality {
+        "fast" => Quality::Fast,
+        "reference" => Quality::Reference,
+        q => {
+            return Err(PyValueError::new_err(format!(
+                "unknown quality '{q}'; use 'fast' or 'reference'"
+            )));
+        }
+    };
+    Ok(RenderOptions {
+        quality,
+        depth: false,
+    })
 }
 
 /// A read-only 1-D float64 array as a slice, or a ValueError naming what was expected.
@@ -131,6 +149,12 @@ impl PyEnv {
         self.env.set_horizon(horizon).map_err(err)
     }
 
+    /// Chooses the reward: `dense` (the task's shaped reward, the default) or `sparse`.
+    fn set_reward(&mut self, kind: &str) -> PyResult<()> {
+        self.env.set_reward(reward_kind(kind)?);
+        Ok(())
+    }
+
     /// Seconds of simulated time per control step.
     fn dt(&self) -> f64 {
         self.env.dt()
@@ -161,11 +185,10 @@ impl PyEnv {
         height: usize,
         quality: &str,
     ) -> PyResult<Bound<'py, PyArray3<u8>>> {
-        let opts = RenderOptions {
-            quality: self::quality(quality)?,
-            depth: false,
-        };
-        let img = self.env.render(camera, width, height, opts).map_err(err)?;
+        let img = self
+            .env
+            .render(camera, width, height, render_options(quality)?)
+            .map_err(err)?;
         image(py, img)
     }
 }
@@ -298,6 +321,12 @@ impl PyBatch {
         self.batch.set_horizon(horizon).map_err(err)
     }
 
+    /// Chooses every environment's reward: `dense` (default) or `sparse`.
+    fn set_reward(&mut self, kind: &str) -> PyResult<()> {
+        self.batch.set_reward(reward_kind(kind)?);
+        Ok(())
+    }
+
     /// The episode state of environment `i`.
     fn get_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
         state_dict(py, &self.batch.get_state(i).map_err(err)?)
@@ -367,10 +396,7 @@ impl PyBatch {
         height: usize,
         quality: &str,
     ) -> PyResult<Bound<'py, PyArray3<u8>>> {
-        let opts = RenderOptions {
-            quality: self::quality(quality)?,
-            depth: false,
-        };
+        let opts = render_options(quality)?;
         let img = self
             .batch
             .render(&mut self.renderer, i, camera, width, height, opts)

@@ -1,11 +1,10 @@
-//! `dexforge tasks`: every registered task with its sizes, horizon, success rule and cameras.
-
-use clap::Args;
+//! `dexforge tasks`: every registered task with its sizes, horizon, success rule and cameras,
+//! or (`--json`) every registry record in full.
 
 use super::{CliError, s};
 
 /// Arguments of `dexforge tasks`.
-#[derive(Args)]
+#[derive(clap::Args)]
 pub struct TasksArgs {
     /// Print every registry record as JSON (family, dims, horizon, noise, success rule,
     /// cameras, reference id): the values Python's `dexforge.spec(name)` returns.
@@ -13,13 +12,11 @@ pub struct TasksArgs {
     pub json: bool,
 }
 
-/// Prints the task table (or the registry records as JSON).
+/// Prints the task table, or the records as JSON.
 pub fn run(args: TasksArgs) -> Result<(), CliError> {
+    let entries = dexforge::envs::registry::entries();
     if args.json {
-        let specs: Vec<_> = dexforge::envs::registry::entries()
-            .iter()
-            .map(|e| &e.spec)
-            .collect();
+        let specs: Vec<_> = entries.iter().map(|e| &e.spec).collect();
         println!("{}", serde_json::to_string_pretty(&specs).map_err(s)?);
         return Ok(());
     }
@@ -27,8 +24,7 @@ pub fn run(args: TasksArgs) -> Result<(), CliError> {
         "{:<10} {:>6} {:>5} {:>7} {:>7} {:>8}  cameras",
         "task", "action", "obs", "proprio", "horizon", "success"
     );
-    for name in dexforge::envs::task_names() {
-        let t = dexforge::envs::spec(name).expect("listed");
+    for t in entries.iter().map(|e| &e.spec) {
         println!(
             "{:<10} {:>6} {:>5} {:>7} {:>7} {:>8}  {}",
             t.name,

@@ -1,5 +1,10 @@
 //! One expert per task, found by name.
 
+mod dapg_common;
+pub mod door;
+pub mod pen;
+pub mod relocate;
+
 use crate::Expert;
 use dexforge_envs::{Env, EnvError};
 
@@ -7,7 +12,11 @@ use dexforge_envs::{Env, EnvError};
 pub type MakeExpert = fn(&Env) -> Result<Box<dyn Expert>, EnvError>;
 
 /// Every task that has an expert, with its constructor.
-pub const EXPERTS: &[(&str, MakeExpert)] = &[];
+pub const EXPERTS: &[(&str, MakeExpert)] = &[
+    ("door", door::make),
+    ("pen", pen::make),
+    ("relocate", relocate::make),
+];
 
 /// The expert of task `name`, if it has one.
 pub fn expert_for(name: &str, env: &Env) -> Option<Result<Box<dyn Expert>, EnvError>> {
