@@ -213,8 +213,10 @@ fn new_metadata(
 }
 
 fn subset(start: usize, end: usize, tail: &[usize]) -> ArraySubset {
-    let mut ranges = vec![start as u64..end as u64];
-    ranges.extend(tail.iter().map(|&n| 0..n as u64));
+    // The steps on axis 0, every value of the other axes.
+    let ranges: Vec<std::ops::Range<u64>> = std::iter::once(start as u64..end as u64)
+        .chain(tail.iter().map(|&n| 0..n as u64))
+        .collect();
     ArraySubset::new_with_ranges(&ranges)
 }
 
