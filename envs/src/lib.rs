@@ -35,6 +35,7 @@ mod scene;
 pub mod servo;
 pub mod task;
 pub mod tools;
+pub mod twin;
 
 pub use batch::{Batch, BatchStep};
 pub use env::{Env, EnvState, Step};

@@ -2,6 +2,7 @@
 
 mod dapg_common;
 pub mod door;
+pub mod orca_sponge;
 pub mod pen;
 pub mod relocate;
 
@@ -16,6 +17,8 @@ pub const EXPERTS: &[(&str, MakeExpert)] = &[
     ("door", door::make),
     ("pen", pen::make),
     ("relocate", relocate::make),
+    ("orca-sponge", orca_sponge::OrcaSponge::boxed),
+    ("orca-sponge-unseen", orca_sponge::OrcaSponge::boxed),
 ];
 
 /// The expert of task `name`, if it has one.
