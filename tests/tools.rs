@@ -84,6 +84,14 @@ fn released_tools_settle_on_the_table() {
 }
 
 #[test]
+fn the_pan_is_light_enough_to_carry_by_its_handle() {
+    // A 2 kg steel pan rolls over in the Adroit hand's grip; the task's pan is aluminium.
+    let env = Env::new("pan").unwrap();
+    let mass = env.model().body_mass()[body(&env, "pan")];
+    assert!((0.5..1.0).contains(&mass), "pan mass {mass} kg");
+}
+
+#[test]
 fn every_randomised_tool_handle_is_reachable() {
     for (task, _, handle) in TASKS {
         let mut env = Env::new(task).unwrap();

@@ -9,7 +9,7 @@
 //! let pan = dexforge_assets::tools::build("pan", &[("radius", 0.12)]).unwrap();
 //! assert!(pan.site("pan_handle").is_some());
 //! let (mass, _, inertia, _) = pan.mass_properties();
-//! assert!(mass > 1.0 && inertia.iter().all(|i| *i > 0.0));
+//! assert!(mass > 0.5 && inertia.iter().all(|i| *i > 0.0));
 //! ```
 
 use crate::mesh::{IDENTITY, Mesh, MeshDefect, rot_y, rot_z};
@@ -30,13 +30,13 @@ pub struct Material {
     pub rgba: [f64; 4],
 }
 
-/// Cast iron / steel cookware.
+/// Steel (drill bits).
 pub const STEEL: Material = Material {
     name: "steel",
     density: 7850.0,
     rgba: [0.25, 0.25, 0.27, 1.0],
 };
-/// Aluminium (iron soleplates, drill chucks).
+/// Aluminium (pans, iron soleplates, drill chucks).
 pub const ALUMINIUM: Material = Material {
     name: "aluminium",
     density: 2700.0,
@@ -499,11 +499,13 @@ fn asset(name: &str, p: &P, free: bool, parts: Vec<Part>, sites: Vec<(&str, [f64
 
 const SEG: usize = 24;
 
+/// An aluminium pan (0.74 kg at the defaults): a 2 kg steel pan held by its handle hangs so far
+/// out of the Adroit hand's grip (finger servos of 1 N m/rad) that it rolls over in transit.
 fn pan(p: &P) -> Asset {
     let (r, depth, wall) = (p.get("radius"), p.get("depth"), p.get("wall"));
     let (len, hr) = (p.get("handle_length"), p.get("handle_thickness"));
-    let mut parts = vec![cyl("bottom", r, wall, [0.0; 3], IDENTITY, STEEL)];
-    parts.extend(ring("wall", r - wall, r, wall, depth, 16, STEEL));
+    let mut parts = vec![cyl("bottom", r, wall, [0.0; 3], IDENTITY, ALUMINIUM)];
+    parts.extend(ring("wall", r - wall, r, wall, depth, 16, ALUMINIUM));
     let hz = depth - hr;
     parts.push(block(
         "handle",
@@ -795,7 +797,7 @@ fn table(p: &P) -> Asset {
 static KINDS: [AssetKind; 9] = [
     AssetKind {
         name: "pan",
-        summary: "frying pan with a handle",
+        summary: "aluminium frying pan with a handle",
         params: &[
             ("radius", 0.11, "outer radius of the pan (m)"),
             ("depth", 0.04, "height of the wall (m)"),
@@ -946,7 +948,7 @@ mod tests {
     #[test]
     fn masses_are_real_world_and_parameters_apply() {
         let mass = |n: &str, p: &[(&str, f64)]| build(n, p).unwrap().mass_properties().0;
-        assert!((1.0..3.0).contains(&mass("pan", &[])));
+        assert!((0.5..1.5).contains(&mass("pan", &[])));
         assert!((0.02..0.1).contains(&mass("brush", &[])));
         assert!((0.5..2.5).contains(&mass("drill", &[])));
         assert!((0.5..2.5).contains(&mass("iron", &[])));

@@ -11,6 +11,7 @@
 #![warn(missing_docs)]
 
 pub mod experts;
+pub mod stats;
 
 pub use experts::{EXPERTS, expert_for};
 

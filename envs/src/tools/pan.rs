@@ -2,6 +2,11 @@
 //! pan-bottom site within [`PLATE_XY`] m (horizontally) of the plate centre and between
 //! [`BELOW_TOLERANCE`] below and [`PLATE_ABOVE`] m above the plate surface; the hand need not
 //! touch the handle (a slight drop counts). Episode success: the goal holds on at least 10 steps.
+//!
+//! The pan is aluminium (0.74 kg). A 2 kg steel pan, held by the end of its handle, hangs
+//! out of the Adroit hand's grip (its finger servos give at most about 1.6 N m) and rolls over
+//! in transit: the scripted expert (dexforge-demos) places it from 14 of the seeds 0-29, the
+//! aluminium pan from 26.
 
 use super::{Common, jitter, set_free};
 use crate::EnvError;

@@ -1,0 +1,49 @@
+//! The tool-task experts solve fixed seeds through the action interface with the task's own
+//! action noise on, and their recorded episodes replay: the applied actions, replayed from the
+//! initial state with the noise off, give the same success and goal-step count.
+
+use dexforge_demos::{expert_for, run_episode};
+use dexforge_envs::Env;
+use dexforge_envs::replay::{Demo, replay};
+
+/// Seeds each task's expert is checked on (a handful; the 100-seed rate is in BENCHMARKS.md).
+const SEEDS: &[(&str, &[u64])] = &[("pan", &[0, 1, 2])];
+
+#[test]
+fn tool_experts_succeed_and_their_episodes_replay() {
+    for (task, seeds) in SEEDS {
+        let mut env = Env::new(task).unwrap();
+        assert!(
+            env.action_noise() > 0.0,
+            "{task}: the task's own noise is on"
+        );
+        let mut expert = expert_for(task, &env).unwrap().unwrap();
+        for &seed in *seeds {
+            env.reset(seed);
+            let init_state = env.get_state();
+            let ep = run_episode(&mut env, expert.as_mut(), seed).unwrap();
+            assert!(
+                ep.success,
+                "{task} seed {seed}: no success in {} steps ({} goal steps)",
+                ep.steps, ep.goal_steps
+            );
+            assert!(ep.steps <= env.spec().horizon);
+            assert!(
+                ep.actions
+                    .iter()
+                    .flatten()
+                    .all(|a| (-1.0..=1.0).contains(a))
+            );
+            let demo = Demo {
+                init_state,
+                actions: ep.actions.clone(),
+            };
+            let r = replay(&mut env, &demo).unwrap();
+            assert_eq!(
+                (r.success, r.goal_achieved_steps, r.steps),
+                (ep.success, ep.goal_steps, ep.steps),
+                "{task} seed {seed}: the replay differs"
+            );
+        }
+    }
+}
