@@ -1,5 +1,6 @@
 //! One expert per task, found by name.
 
+pub mod drill;
 pub mod pan;
 pub mod tool_common;
 
@@ -10,8 +11,10 @@ use dexforge_envs::{Env, EnvError};
 pub type MakeExpert = fn(&Env) -> Result<Box<dyn Expert>, EnvError>;
 
 /// Every task that has an expert, with its constructor.
-pub const EXPERTS: &[(&str, MakeExpert)] =
-    &[("pan", |env| Ok(Box::new(pan::PanExpert::new(env)?)))];
+pub const EXPERTS: &[(&str, MakeExpert)] = &[
+    ("pan", |env| Ok(Box::new(pan::PanExpert::new(env)?))),
+    ("drill", |env| Ok(Box::new(drill::DrillExpert::new(env)?))),
+];
 
 /// The expert of task `name`, if it has one.
 pub fn expert_for(name: &str, env: &Env) -> Option<Result<Box<dyn Expert>, EnvError>> {
