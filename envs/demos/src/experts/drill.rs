@@ -59,22 +59,12 @@ pub struct DrillExpert {
     grip: [f64; 3],
 }
 
-/// The thumb turned out of the palm's plane and curled: with the hand rolled it would
-/// otherwise push the drill's housing, which overhangs the grip.
-const THUMB_AWAY: [f64; 5] = [1.0, 0.0, 0.0, -0.5, -1.5];
-
-/// Fingers straight, thumb away.
-fn open() -> [f64; 24] {
-    let f = [0.0; 4];
-    posture::hand([0.0, 0.0], [f, f, f, f], 0.0, THUMB_AWAY)
-}
-
 /// Fingers wrapped round the grip, the index finger hooked less so that its tip stays at
 /// the trigger; thumb away.
 fn closed() -> [f64; 24] {
     let f = [0.0, 1.6, 1.6, 1.6];
     let index = [0.0, 1.3, 1.2, 0.8];
-    posture::hand([0.0, 0.0], [index, f, f, f], 0.0, THUMB_AWAY)
+    posture::hand([0.0, 0.0], [index, f, f, f], 0.0, posture::THUMB_AWAY)
 }
 
 impl DrillExpert {
@@ -126,11 +116,18 @@ impl Expert for DrillExpert {
         let (pose, hand) = match s.phase {
             Phase::Approach => {
                 let beside = at(tc::add(self.grip, [1.0, 0.0, 0.0], STANDOFF));
-                (s.go(beside, APPROACH_STEPS, Phase::Sidle), open())
+                (
+                    s.go(beside, APPROACH_STEPS, Phase::Sidle),
+                    posture::open_thumb_away(),
+                )
             }
-            Phase::Sidle => (s.go(at(self.grip), SIDLE_STEPS, Phase::Close), open()),
+            Phase::Sidle => (
+                s.go(at(self.grip), SIDLE_STEPS, Phase::Close),
+                posture::open_thumb_away(),
+            ),
             Phase::Close => {
-                let hand = posture::mix(&open(), &closed(), s.ramp(CLOSE_STEPS));
+                let hand =
+                    posture::mix(&posture::open_thumb_away(), &closed(), s.ramp(CLOSE_STEPS));
                 (s.go(at(self.grip), CLOSE_STEPS, Phase::Lift), hand)
             }
             Phase::Lift => (s.go(at(lifted), LIFT_STEPS, Phase::Carry), closed()),

@@ -1,5 +1,6 @@
 //! One expert per task, found by name.
 
+pub mod brush;
 pub mod drill;
 pub mod pan;
 pub mod tool_common;
@@ -14,6 +15,7 @@ pub type MakeExpert = fn(&Env) -> Result<Box<dyn Expert>, EnvError>;
 pub const EXPERTS: &[(&str, MakeExpert)] = &[
     ("pan", |env| Ok(Box::new(pan::PanExpert::new(env)?))),
     ("drill", |env| Ok(Box::new(drill::DrillExpert::new(env)?))),
+    ("brush", |env| Ok(Box::new(brush::BrushExpert::new(env)?))),
 ];
 
 /// The expert of task `name`, if it has one.

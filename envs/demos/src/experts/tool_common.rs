@@ -32,12 +32,6 @@ pub fn site(d: &Data, id: usize) -> [f64; 3] {
     d.site_xpos()[id]
 }
 
-/// A site's axis `k` (0: x, 1: y, 2: z) in world coordinates.
-pub fn site_axis(d: &Data, id: usize, k: usize) -> [f64; 3] {
-    let r = d.site_xmat()[id];
-    [r[k], r[3 + k], r[6 + k]]
-}
-
 /// A body's axis `k` in world coordinates.
 pub fn body_axis(d: &Data, id: usize, k: usize) -> [f64; 3] {
     let r = d.xmat()[id];
@@ -57,11 +51,6 @@ pub fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 /// Euclidean norm.
 pub fn norm(a: [f64; 3]) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-}
-
-/// Horizontal angle of a direction (atan2 of its y and x).
-pub fn heading(v: [f64; 3]) -> f64 {
-    v[1].atan2(v[0])
 }
 
 /// Wraps an angle into (-pi, pi].
@@ -269,6 +258,16 @@ impl Base {
 pub mod posture {
     /// Fingers straight, thumb at rest.
     pub const OPEN: [f64; 24] = [0.0; 24];
+
+    /// The thumb (THJ4..THJ0) turned out of the palm's plane and curled: with the hand rolled
+    /// thumb-up it would otherwise push what overhangs the grasp (the drill's housing, the
+    /// brush's cup).
+    pub const THUMB_AWAY: [f64; 5] = [1.0, 0.0, 0.0, -0.5, -1.5];
+
+    /// Fingers straight, thumb away.
+    pub fn open_thumb_away() -> [f64; 24] {
+        hand([0.0, 0.0], [[0.0; 4]; 4], 0.0, THUMB_AWAY)
+    }
 
     /// A posture from per-finger flexion: wrist (WRJ1, WRJ0); four fingers' (spread, MCP,
     /// PIP, DIP) for first, middle, ring and little; the little finger's metacarpal; thumb
