@@ -92,6 +92,27 @@ fn the_pan_is_light_enough_to_carry_by_its_handle() {
 }
 
 #[test]
+fn the_iron_handle_lies_across_the_fingers_within_the_base_turn() {
+    // The hand comes over the table fingers along +y; a handle is grasped across them (along
+    // x). The base turns the hand about the vertical by at most ARRy's range, and every turn
+    // swings the palm about the forearm's origin, so the handle must start within a modest
+    // turn of x: the iron's nominal yaw points its nose (and handle) along x.
+    let mut env = Env::new("iron").unwrap();
+    let iron = body(&env, "iron");
+    for seed in 0..20 {
+        env.reset(seed);
+        let r = env.data().xmat()[iron];
+        let along = [r[0], r[3]]; // the iron's body x axis, in the horizontal plane
+        let off_x = along[1].atan2(along[0]).abs();
+        let off_x = off_x.min(std::f64::consts::PI - off_x).to_degrees();
+        assert!(
+            off_x <= 30.0 + 1e-9,
+            "seed {seed}: handle {off_x} deg off x"
+        );
+    }
+}
+
+#[test]
 fn every_randomised_tool_handle_is_reachable() {
     for (task, _, handle) in TASKS {
         let mut env = Env::new(task).unwrap();

@@ -7,7 +7,12 @@ use dexforge_envs::Env;
 use dexforge_envs::replay::{Demo, replay};
 
 /// Seeds each task's expert is checked on (a handful; the 100-seed rate is in BENCHMARKS.md).
-const SEEDS: &[(&str, &[u64])] = &[("pan", &[0, 1]), ("drill", &[0, 1]), ("brush", &[1, 2])];
+const SEEDS: &[(&str, &[u64])] = &[
+    ("pan", &[0, 1]),
+    ("drill", &[0, 1]),
+    ("brush", &[1, 2]),
+    ("iron", &[0, 1]),
+];
 
 #[test]
 fn tool_experts_succeed_and_their_episodes_replay() {

@@ -4,6 +4,9 @@
 //! the handle site. Per-step goal: at least [`MARKERS_NEEDED`] of the 8 markers visited so far
 //! in the episode. Episode success: the third distinct marker is reached while grasped (the
 //! goal holds on at least one step).
+//!
+//! The iron starts nose (and handle) along x, across the fingers of the hand as it comes over
+//! the table, and is slid along the leg (along y) sideways.
 
 use super::pan::asset_err;
 use super::{Common, PALM_NEAR_HANDLE, jitter, set_free};
@@ -20,8 +23,11 @@ pub const MARKER_DISTANCE: f64 = 0.03;
 pub const MARKERS_NEEDED: usize = 3;
 /// Nominal iron position (xy).
 pub const IRON_XY: [f64; 2] = [-0.2, -0.1];
-/// Nominal iron yaw: nose towards +y.
-pub const IRON_YAW: f64 = std::f64::consts::FRAC_PI_2;
+/// Nominal iron yaw: nose towards +x, so that the handle lies across the fingers of the
+/// hand as it comes over the table. (Nose towards +y, the handle ran along the fingers; the
+/// base cannot turn the hand a quarter turn about the vertical: ARRy stops at 1.2 rad, and
+/// turning about the forearm's origin swings the palm 0.4 m sideways, past the x slide.)
+pub const IRON_YAW: f64 = 0.0;
 /// Pants position (xy).
 pub const PANTS_XY: [f64; 2] = [0.08, 0.08];
 

@@ -2,6 +2,7 @@
 
 pub mod brush;
 pub mod drill;
+pub mod iron;
 pub mod pan;
 pub mod tool_common;
 
@@ -15,6 +16,7 @@ pub type MakeExpert = fn(&Env) -> Result<Box<dyn Expert>, EnvError>;
 pub const EXPERTS: &[(&str, MakeExpert)] = &[
     ("pan", |env| Ok(Box::new(pan::PanExpert::new(env)?))),
     ("drill", |env| Ok(Box::new(drill::DrillExpert::new(env)?))),
+    ("iron", |env| Ok(Box::new(iron::IronExpert::new(env)?))),
     ("brush", |env| Ok(Box::new(brush::BrushExpert::new(env)?))),
 ];
 
