@@ -4,7 +4,7 @@
 use super::{ArmJoint, base_scene};
 use crate::EnvError;
 use crate::rng::Rng;
-use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
+use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{Body, Geom, Inertial, Joint, Mjcf, Result, Site};
 
@@ -12,18 +12,21 @@ use dexforge_mjcf::{Body, Geom, Inertial, Joint, Mjcf, Result, Site};
 pub const OPEN_ANGLE: f64 = 1.35;
 
 /// The door task's numbers.
-pub const SPEC: TaskSpec = TaskSpec {
-    name: "door",
-    summary: "unlatch the handle and swing the door open",
-    action_dim: 28,
-    obs_dim: 39,
-    proprio_dim: 30,
-    horizon: 200,
-    success_steps: 25,
-    frame_skip: 5,
-    action_noise: 0.0,
-    cameras: &["fixed", "vil_camera", "view_1", "view_4", "top"],
-};
+pub const SPEC: TaskSpec = super::dapg_spec(
+    "door",
+    "unlatch the handle and swing the door open",
+    [28, 39, 30],
+    200,
+    25,
+    super::TASK_CAMERAS,
+    "AdroitHandDoor-v1",
+    "adroit_door.xml",
+);
+
+/// The door task's registry entry.
+pub fn entry() -> crate::registry::TaskEntry {
+    crate::registry::TaskEntry::new(SPEC, || Ok(scene()?), Door::bind)
+}
 
 const STATE_KEYS: &[StateKey] = &[StateKey {
     key: "door_body_pos",
@@ -158,8 +161,22 @@ impl Door {
 }
 
 impl TaskLogic for Door {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
+    /// gymnasium-robotics' dense door reward, term by term: 0.1 x the palm-to-handle
+    /// distance (positive, as the reference writes it), -0.1 (hinge - 1.57)^2, -1e-5 |qvel|^2,
+    /// and bonuses of 2, 8 and 10 past 0.2, 1.0 and 1.35 rad.
+    fn dense_reward(&self, r: &RewardContext<'_>) -> f64 {
+        let d = r.data;
+        let angle = d.qpos()[self.hinge];
+        let mut reward =
+            0.1 * crate::math::dist(d.site_xpos()[self.grasp], d.site_xpos()[self.handle]);
+        reward += -0.1 * (angle - 1.57) * (angle - 1.57);
+        reward += -1e-5 * d.qvel().iter().map(|v| v * v).sum::<f64>();
+        for (past, bonus) in [(0.2, 2.0), (1.0, 8.0), (OPEN_ANGLE, 10.0)] {
+            if angle > past {
+                reward += bonus;
+            }
+        }
+        reward
     }
 
     fn state_keys(&self) -> &'static [StateKey] {

@@ -4,7 +4,7 @@
 use super::{ArmJoint, base_scene, object_joints};
 use crate::EnvError;
 use crate::rng::Rng;
-use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
+use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{Body, Geom, Inertial, Mjcf, Result, Site};
 
@@ -14,18 +14,21 @@ pub const TARGET_TOLERANCE: f64 = 0.1;
 pub const BALL_RADIUS: f64 = 0.035;
 
 /// The relocate task's numbers.
-pub const SPEC: TaskSpec = TaskSpec {
-    name: "relocate",
-    summary: "pick up the ball and carry it to the green target",
-    action_dim: 30,
-    obs_dim: 39,
-    proprio_dim: 30,
-    horizon: 200,
-    success_steps: 25,
-    frame_skip: 5,
-    action_noise: 0.0,
-    cameras: &["fixed", "vil_camera", "view_1", "view_4", "top"],
-};
+pub const SPEC: TaskSpec = super::dapg_spec(
+    "relocate",
+    "pick up the ball and carry it to the green target",
+    [30, 39, 30],
+    200,
+    25,
+    super::TASK_CAMERAS,
+    "AdroitHandRelocate-v1",
+    "adroit_relocate.xml",
+);
+
+/// The relocate task's registry entry.
+pub fn entry() -> crate::registry::TaskEntry {
+    crate::registry::TaskEntry::new(SPEC, || Ok(scene()?), Relocate::bind)
+}
 
 const STATE_KEYS: &[StateKey] = &[
     StateKey {
@@ -88,8 +91,30 @@ impl Relocate {
 }
 
 impl TaskLogic for Relocate {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
+    /// gymnasium-robotics' dense relocate reward: 0.1 x palm-to-ball distance; with the ball
+    /// above 0.04 m, +1 and -0.5 x the palm-to-target and ball-to-target distances; +10 and
+    /// +20 as the ball comes within 0.1 and 0.05 m of the target.
+    fn dense_reward(&self, r: &RewardContext<'_>) -> f64 {
+        let d = r.data;
+        let (ball, palm, target) = (
+            d.xpos()[self.object],
+            d.site_xpos()[self.grasp],
+            d.site_xpos()[self.target],
+        );
+        let goal_distance = crate::math::dist(ball, target);
+        let mut reward = 0.1 * crate::math::dist(palm, ball);
+        if ball[2] > 0.04 {
+            reward += 1.0;
+            reward += -0.5 * crate::math::dist(palm, target);
+            reward += -0.5 * crate::math::dist(ball, target);
+        }
+        if goal_distance < TARGET_TOLERANCE {
+            reward += 10.0;
+        }
+        if goal_distance < 0.05 {
+            reward += 20.0;
+        }
+        reward
     }
 
     fn state_keys(&self) -> &'static [StateKey] {
@@ -128,7 +153,7 @@ impl TaskLogic for Relocate {
     }
 
     fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
-        let dist = crate::dist(d.xpos()[self.object], d.site_xpos()[self.target]);
+        let dist = crate::math::dist(d.xpos()[self.object], d.site_xpos()[self.target]);
         vec![Condition {
             name: "ball_at_target",
             holds: dist < TARGET_TOLERANCE,

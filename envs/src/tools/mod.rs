@@ -13,6 +13,7 @@ pub mod drill;
 pub mod iron;
 pub mod pan;
 
+use crate::math::Vec3;
 use crate::rng::Rng;
 use crate::scene::{self, ArmJoint};
 use dexforge_mjcf::{Actuator, Camera, Kind, Mjcf, Result, Value};
@@ -59,30 +60,9 @@ const FOREARM_POS: [f64; 3] = [0.0, -0.7, 0.3];
 
 /// A camera at `pos` looking at `target`, image up towards world +z.
 fn look_at(name: &str, pos: [f64; 3], target: [f64; 3]) -> Camera {
-    let z = normalize([pos[0] - target[0], pos[1] - target[1], pos[2] - target[2]]);
-    let up = if z[2].abs() > 0.99 {
-        [0.0, 1.0, 0.0]
-    } else {
-        [0.0, 0.0, 1.0]
-    };
-    let x = normalize(cross(up, z));
-    let y = cross(z, x);
     Camera::new(name)
         .pos(pos)
-        .xyaxes([x[0], x[1], x[2], y[0], y[1], y[2]])
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn normalize(v: [f64; 3]) -> [f64; 3] {
-    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    [v[0] / n, v[1] / n, v[2] / n]
+        .xyaxes(crate::math::look_at(pos, target))
 }
 
 /// The shared part of every tool-task scene.
@@ -140,6 +120,38 @@ pub(crate) fn base_scene(model: &str) -> Result<Mjcf> {
     Ok(m)
 }
 
+/// Builds procedural asset `name` with its default parameters and places it on the table at
+/// `xy` (its base on the table top) turned by `yaw`; returns the built asset.
+pub(crate) fn place(
+    m: &mut Mjcf,
+    name: &str,
+    xy: [f64; 2],
+    yaw: f64,
+) -> std::result::Result<dexforge_assets::tools::Asset, crate::EnvError> {
+    place_at(
+        m,
+        dexforge_assets::tools::build(name, &[]).map_err(asset_err)?,
+        [xy[0], xy[1], 0.0],
+        yaw,
+    )
+}
+
+/// Places a built asset at `pos` turned by `yaw`; returns it.
+pub(crate) fn place_at(
+    m: &mut Mjcf,
+    asset: dexforge_assets::tools::Asset,
+    pos: [f64; 3],
+    yaw: f64,
+) -> std::result::Result<dexforge_assets::tools::Asset, crate::EnvError> {
+    asset.add_to(m, pos, yaw).map_err(asset_err)?;
+    Ok(asset)
+}
+
+/// An asset that could not be built or placed, as an environment error.
+pub(crate) fn asset_err(e: dexforge_assets::tools::AssetError) -> crate::EnvError {
+    crate::EnvError::Model(e.to_string())
+}
+
 /// Draws a tool pose: nominal xy plus uniform jitter, nominal yaw plus uniform jitter.
 pub(crate) fn jitter(rng: &mut Rng, xy: [f64; 2], yaw: f64) -> ([f64; 2], f64) {
     let dx = rng.uniform(-POSITION_JITTER, POSITION_JITTER);
@@ -193,44 +205,56 @@ impl Common {
         put(&d.xpos()[self.tool]);
         put(&d.xquat()[self.tool]);
         put(&handle);
-        put(&sub(palm, handle));
+        put((Vec3::from(palm) - Vec3::from(handle)).as_slice());
         put(&goal);
-        put(&sub(point, goal));
+        put((Vec3::from(point) - Vec3::from(goal)).as_slice());
     }
 
     /// Distance from the palm site to the handle site.
     pub fn palm_to_handle(&self, d: &crate::task::Data) -> f64 {
-        crate::dist(d.site_xpos()[self.grasp], d.site_xpos()[self.handle])
+        crate::math::dist(d.site_xpos()[self.grasp], d.site_xpos()[self.handle])
     }
 }
 
-pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+/// The tool tasks' shaped reward, from the observation: minus the palm-to-handle distance,
+/// minus the tool point's distance to its goal point (pan bottom to plate centre, brush tip
+/// and bit tip to the board face, iron bottom to the nearest leg marker), plus 10 when the
+/// per-step goal holds. Both distances are in metres, so reaching and placing weigh alike.
+pub fn shaped_reward(r: &crate::task::RewardContext<'_>) -> f64 {
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    // Observation layout (see `Common::observe`): palm - handle at 43..46, point - goal at 49..52.
+    let reward = -norm(&r.obs[43..46]) - norm(&r.obs[49..52]);
+    if r.goal { reward + 10.0 } else { reward }
 }
 
 /// Observation length of every tool task.
 pub const OBS_DIM: usize = 52;
 
-/// A tool task's numbers: what differs between the four is the name, the summary and how many
-/// consecutive successful steps count (0: the rule keeps its own memory).
+/// A tool task's numbers: what differs between the four is the name, the summary and the
+/// episode success rule.
 pub(crate) const fn tool_spec(
     name: &'static str,
     summary: &'static str,
-    success_steps: usize,
+    success: crate::task::SuccessRule,
 ) -> crate::task::TaskSpec {
     crate::task::TaskSpec {
         name,
         summary,
+        family: crate::task::Family::Tool,
         action_dim: 30,
         obs_dim: OBS_DIM,
         proprio_dim: 30,
         horizon: HORIZON,
-        success_steps,
+        success,
         frame_skip: 5,
         action_noise: ACTION_NOISE,
         cameras: CAMERAS,
+        reference: None,
     }
 }
+
+/// Steps on which the goal must hold for episode success (pan, brush, drill).
+pub const GOAL_STEPS: usize = 10;
 
 /// Palm-to-handle distance (m) within which the hand counts as holding the tool.
 pub const PALM_NEAR_HANDLE: f64 = 0.08;

@@ -1,9 +1,13 @@
 //! One expert per task, found by name.
 
 pub mod brush;
+mod dapg_common;
+pub mod door;
 pub mod drill;
 pub mod iron;
 pub mod pan;
+pub mod pen;
+pub mod relocate;
 pub mod tool_common;
 
 use crate::Expert;
@@ -14,10 +18,13 @@ pub type MakeExpert = fn(&Env) -> Result<Box<dyn Expert>, EnvError>;
 
 /// Every task that has an expert, with its constructor.
 pub const EXPERTS: &[(&str, MakeExpert)] = &[
+    ("door", door::make),
+    ("pen", pen::make),
+    ("relocate", relocate::make),
     ("pan", |env| Ok(Box::new(pan::PanExpert::new(env)?))),
+    ("brush", |env| Ok(Box::new(brush::BrushExpert::new(env)?))),
     ("drill", |env| Ok(Box::new(drill::DrillExpert::new(env)?))),
     ("iron", |env| Ok(Box::new(iron::IronExpert::new(env)?))),
-    ("brush", |env| Ok(Box::new(brush::BrushExpert::new(env)?))),
 ];
 
 /// The expert of task `name`, if it has one.
