@@ -29,7 +29,7 @@ const TIP_HEIGHT: f64 = 0.17;
 /// How far (m) short of the face the bristles first stop, then how far past it they are
 /// pressed (the face stops them).
 const SHORT: f64 = 0.05;
-const PRESS: f64 = 0.003;
+const PRESS: f64 = 0.0;
 /// Where across the board (m from its centre) the stroke lands.
 const ACROSS: f64 = 0.0;
 
@@ -38,7 +38,7 @@ const SIDLE_STEPS: usize = 50;
 const CLOSE_STEPS: usize = 50;
 const LIFT_STEPS: usize = 80;
 const CARRY_STEPS: usize = 120;
-const PRESS_STEPS: usize = 80;
+const PRESS_STEPS: usize = 120;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Phase {
