@@ -136,7 +136,7 @@ impl Expert for DrillExpert {
         };
         self.script.tick();
         let mut hand = hand;
-        if matches!(self.script.phase, Phase::Lift | Phase::Carry | Phase::Hold) {
+        if matches!(self.script.phase, Phase::Carry | Phase::Hold) {
             // The index finger's tip onto the trigger, by inverse kinematics of the finger.
             let trigger = tc::site(d, self.trigger);
             self.base
