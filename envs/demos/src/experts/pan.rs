@@ -35,7 +35,7 @@ const LAND_HEIGHT: f64 = 0.005;
 /// Control steps per phase.
 const APPROACH_STEPS: usize = 80;
 const DESCEND_STEPS: usize = 70;
-const CLOSE_STEPS: usize = 50;
+const CLOSE_STEPS: usize = 70;
 const LIFT_STEPS: usize = 120;
 const CARRY_STEPS: usize = 180;
 const LOWER_STEPS: usize = 80;
