@@ -317,7 +317,15 @@ impl Arm {
     pub fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
         let b = robot::BASE_POS;
         let mut low = vec![b[0] - REACH, b[1] - REACH, 0.0, -1.0, -1.0, -1.0, -1.0];
-        let mut high = vec![b[0] + REACH, b[1] + REACH, b[2] + REACH + 0.333, 1.0, 1.0, 1.0, 1.0];
+        let mut high = vec![
+            b[0] + REACH,
+            b[1] + REACH,
+            b[2] + REACH + 0.333,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+        ];
         low.extend(self.hand_range.iter().map(|r| r[0]));
         high.extend(self.hand_range.iter().map(|r| r[1]));
         (low, high)

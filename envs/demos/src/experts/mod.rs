@@ -1,10 +1,15 @@
 //! One expert per task, found by name.
 
+pub mod brush;
 mod dapg_common;
 pub mod door;
+pub mod drill;
+pub mod iron;
 pub mod orca_sponge;
+pub mod pan;
 pub mod pen;
 pub mod relocate;
+pub mod tool_common;
 
 use crate::Expert;
 use dexforge_envs::{Env, EnvError};
@@ -19,6 +24,10 @@ pub const EXPERTS: &[(&str, MakeExpert)] = &[
     ("relocate", relocate::make),
     ("orca-sponge", orca_sponge::OrcaSponge::boxed),
     ("orca-sponge-unseen", orca_sponge::OrcaSponge::boxed),
+    ("pan", |env| Ok(Box::new(pan::PanExpert::new(env)?))),
+    ("brush", |env| Ok(Box::new(brush::BrushExpert::new(env)?))),
+    ("drill", |env| Ok(Box::new(drill::DrillExpert::new(env)?))),
+    ("iron", |env| Ok(Box::new(iron::IronExpert::new(env)?))),
 ];
 
 /// The expert of task `name`, if it has one.
