@@ -7,14 +7,26 @@
 //! teleports or changes contacts: it faces the same scene and rules as a policy.
 //!
 //! Each task's expert lives in `experts/<task>.rs`; [`expert_for`] finds it by task name.
+//!
+//! Around the experts: [`generate`] stores successful expert episodes in a dataset, through the
+//! one frame layout of [`frames`] (shared with `dexforge record`); [`stored`] reads an episode
+//! back and replays it; [`dapg`] imports the DAPG human demonstrations, read by the restricted
+//! pickle reader of [`pickle`].
 
 #![warn(missing_docs)]
 
+pub mod dapg;
+mod error;
 pub mod experts;
+pub mod frames;
+pub mod generate;
+pub mod pickle;
+pub mod stored;
 
+pub use error::Error;
 pub use experts::{EXPERTS, expert_for};
 
-use dexforge_envs::{Env, EnvError};
+use dexforge_envs::{Env, EnvError, StepInfo};
 
 /// A controller that solves a task from privileged state.
 pub trait Expert: Send {
@@ -39,17 +51,51 @@ pub struct Episode {
     pub success: bool,
 }
 
+/// Sees every step of an episode: the state before the action, then the step's outcome
+/// (a recorder writes its frames from these).
+pub trait Observer {
+    /// What goes wrong while observing (an environment error must fit in it).
+    type Error: From<EnvError>;
+    /// Called before each action, on the state the action is chosen from.
+    fn before_step(&mut self, env: &mut Env) -> Result<(), Self::Error>;
+    /// Called after each step (`env.last_action()` is the action as applied).
+    fn after_step(&mut self, env: &Env, info: &StepInfo) -> Result<(), Self::Error>;
+}
+
+/// Observes nothing.
+impl Observer for () {
+    type Error = EnvError;
+    fn before_step(&mut self, _env: &mut Env) -> Result<(), EnvError> {
+        Ok(())
+    }
+    fn after_step(&mut self, _env: &Env, _info: &StepInfo) -> Result<(), EnvError> {
+        Ok(())
+    }
+}
+
 /// Runs `expert` in `env` from the reset of `seed` until the episode rule is satisfied, the
 /// episode terminates, or the horizon is reached.
 pub fn run_episode(env: &mut Env, expert: &mut dyn Expert, seed: u64) -> Result<Episode, EnvError> {
+    run_episode_observed(env, expert, seed, &mut ())
+}
+
+/// [`run_episode`], with `observer` shown every step.
+pub fn run_episode_observed<O: Observer>(
+    env: &mut Env,
+    expert: &mut dyn Expert,
+    seed: u64,
+    observer: &mut O,
+) -> Result<Episode, O::Error> {
     env.reset(seed);
     expert.reset(env)?;
     let mut actions = Vec::new();
     loop {
+        observer.before_step(env)?;
         let a = expert.act(env)?;
         let step = env.step(&a)?;
         actions.push(env.last_action().to_vec());
         let info = step.info;
+        observer.after_step(env, &info)?;
         if info.success || info.terminated || info.truncated {
             return Ok(Episode {
                 seed,

@@ -2,7 +2,7 @@
 //! servo controllers.
 
 use clap::Args;
-use dexforge::envs::{Env, RenderOptions};
+use dexforge::envs::Env;
 use std::path::{Path, PathBuf};
 
 use super::retarget::{joints_file, read_joints, retarget_file, wrist_file};
@@ -126,20 +126,6 @@ fn read_trajectory(
     })
 }
 
-/// A dataset holds one task's episodes: refuses to record `task` into a store of another.
-fn check_dataset_task(out: &Path, task: &str) -> Result<(), CliError> {
-    let Ok(d) = dexforge::datasets::store::Dataset::open_existing(out) else {
-        return Ok(());
-    };
-    match d.attrs().map_err(|e| e.to_string())?["task"].as_str() {
-        Some(t) if t != task => Err(CliError::at(
-            out.display(),
-            format!("records task '{t}', not '{task}'; record into another folder"),
-        )),
-        _ => Ok(()),
-    }
-}
-
 /// How a recording drives the task's base joints.
 struct Base {
     /// The follower, when the base follows the wrist.
@@ -212,9 +198,9 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
         args.seed,
         args.hold_base,
     );
-    use dexforge::datasets::{Dataset, Dtype, EpisodeBuffer, Feature, Schema, Value};
+    use dexforge::demos::Observer;
+    use dexforge::demos::frames::{EpisodeMeta, FrameWriter, commit, open_for};
     use dexforge::envs::servo::ServoController;
-    use dexforge::mjcf::mujoco_rs::prelude::MjtObjBase as O;
     use dexforge::retarget::kinematics::Kinematics;
     let mut env = Env::new(task).map_err(s)?;
     // The hand as the task simulates it: the tree below its wrist body.
@@ -222,21 +208,14 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
     let names: Vec<String> = hand.joints.iter().map(|j| j.name.clone()).collect();
     let cfg = dexforge::retarget::config::adroit().map_err(s)?;
     let replay = read_trajectory(input, task, hand, &cfg)?;
-    // Before the rollout, so that a wrong folder costs nothing.
-    check_dataset_task(out, task)?;
     env.set_action_noise(0.0).map_err(s)?;
     env.reset(seed);
-    for cam in cameras {
-        if !env.spec().cameras.contains(&cam.as_str()) {
-            return Err(CliError::at(
-                format!("task '{task}'"),
-                format!(
-                    "has no camera '{cam}'; its cameras: {}",
-                    env.spec().cameras.join(", ")
-                ),
-            ));
-        }
-    }
+    let init_state = env.get_state();
+    // The recording's features, declared once (every frame is checked against them), and
+    // the dataset checked against them before the rollout, so that a wrong folder costs
+    // nothing.
+    let mut writer = FrameWriter::new(&env, cameras, size).map_err(s)?;
+    let mut d = open_for(out, &env, writer.schema()).map_err(s)?;
     let mut base = base_follower(&env, &names, &replay, hold_base, cfg.wrist_to_robot)?;
     let base_joints = base
         .follower
@@ -246,35 +225,6 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
     // Hand joints take the trajectory's targets, base joints the follower's; the rest hold.
     let driven: Vec<String> = names.iter().chain(&base_joints).cloned().collect();
     let mut servo = ServoController::new(&env, &driven);
-    let dt = servo.dt();
-    let model = env.model();
-    let nu = model.ffi().nu as usize;
-    // The recording's features, declared once: every frame is checked against them.
-    let actuators: Vec<String> = (0..nu)
-        .map(|a| {
-            model
-                .id_to_name(O::mjOBJ_ACTUATOR, a)
-                .unwrap_or("")
-                .to_string()
-        })
-        .collect();
-    let (nq, nv) = (env.data().qpos().len(), env.data().qvel().len());
-    let mut features = vec![
-        Feature::new("action", Dtype::Float64, &[nu]).with_names(actuators),
-        Feature::new("proprio", Dtype::Float64, &[env.proprio().len()]),
-        Feature::new("state", Dtype::Float64, &[nq + nv]),
-        Feature::new("goal_achieved", Dtype::Float64, &[]),
-        Feature::new("success", Dtype::Float64, &[]),
-    ];
-    for cam in cameras {
-        features.push(Feature::new(
-            &format!("img_{cam}"),
-            Dtype::Uint8,
-            &[size, size, 3],
-        ));
-    }
-    let schema = Schema::new(features).map_err(s)?;
-    let mut episode = EpisodeBuffer::new(&schema);
     let mut last = None;
     let (mut base_err_mm, mut base_err_deg) = (0.0f64, 0.0f64);
     for (t, frame) in replay.joints.iter().enumerate() {
@@ -287,48 +237,30 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
             }
             _ => vec![],
         };
-        let (q, qd) = (env.data().qpos().to_vec(), env.data().qvel().to_vec());
         let targets: Vec<f64> = frame.iter().chain(&base_q).copied().collect();
         let action = servo.action(&env, &targets);
-        let proprio = env.proprio().to_vec();
+        writer.before_step(&mut env).map_err(s)?;
         let step = env.step(&action).map_err(s)?;
-        let state = [q, qd].concat();
-        let flags = [
-            step.info.goal_achieved as u8 as f64,
-            step.info.success as u8 as f64,
-        ];
-        let mut images = Vec::new();
-        for cam in cameras {
-            let img = env
-                .render(cam, size, size, RenderOptions::default())
-                .map_err(s)?;
-            images.push((format!("img_{cam}"), img.rgb));
-        }
-        let mut values = vec![
-            ("action", Value::F64(&action)),
-            ("proprio", Value::F64(&proprio)),
-            ("state", Value::F64(&state)),
-            ("goal_achieved", Value::F64(&flags[..1])),
-            ("success", Value::F64(&flags[1..])),
-        ];
-        values.extend(images.iter().map(|(k, v)| (k.as_str(), Value::U8(v))));
-        episode.add_frame(&values).map_err(s)?;
+        writer.after_step(&env, &step.info).map_err(s)?;
         let stop = step.info.terminated;
         last = Some(step.info);
         if stop {
             break;
         }
     }
-    let mut d = Dataset::open(out).map_err(s)?;
-    let mut attrs = d.attrs().map_err(s)?;
-    if attrs["task"].is_null() {
-        attrs["task"] = task.into();
-        attrs["fps"] = (1.0 / dt).into();
-        attrs["robot"] = "adroit".into();
-        d.set_attrs(&attrs).map_err(s)?;
-    }
-    d.append(&episode).map_err(s)?;
     let info = last.ok_or("the trajectory has no frames")?;
+    let meta = EpisodeMeta {
+        source: "record".into(),
+        seed: Some(seed),
+        source_index: None,
+        init_state,
+        steps: info.steps,
+        goal_steps: info.goal_steps,
+        success: info.success,
+        goal_steps_in_horizon: None,
+        success_in_horizon: None,
+    };
+    commit(&mut d, &writer.into_episode(), &meta).map_err(s)?;
     println!(
         "{}: episode {} of {} steps (goal on {}, success {}), dataset now {} steps",
         out.display(),
