@@ -620,3 +620,54 @@ fn retarget_writes_the_joint_names_beside_the_trajectory_and_record_checks_them(
         "{err}"
     );
 }
+
+#[test]
+fn demos_needs_an_expert_and_imported_dapg_episodes_replay_from_the_dataset() {
+    let dir = tmp("demos");
+    let out = dir.join("door.zarr");
+    let (code, _, err) = dexforge(&["demos", "door", "--n", "1", "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("task 'door': has no expert"), "{err}");
+    let shared = std::env::var_os("DEXFORGE_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared"));
+    let pickle = shared.join("datasets/dapg/door-v0_demos.pickle");
+    if !pickle.is_file() {
+        eprintln!("SKIPPED the import: {} is absent", pickle.display());
+        return;
+    }
+    let (code, stdout, err) = dexforge(&[
+        "dataset",
+        "import-dapg",
+        pickle.to_str().unwrap(),
+        "--task",
+        "door",
+        "--out",
+        out.to_str().unwrap(),
+        "--limit",
+        "1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("1 episodes of door imported"), "{stdout}");
+    let (code, stdout, _) = dexforge(&["dataset", "info", out.to_str().unwrap()]);
+    assert_eq!(code, 0);
+    assert!(
+        stdout.contains("episode 0: dapg source episode 0, 300 steps"),
+        "{stdout}"
+    );
+    let (code, stdout, err) =
+        dexforge(&["replay", "door", out.to_str().unwrap(), "--episode", "0"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["reproduced"], true, "{stdout}");
+    assert_eq!(v["steps"], 300);
+    let (code, _, err) = dexforge(&["replay", "door", out.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("say which episode with --episode K"), "{err}");
+    let (code, _, err) = dexforge(&["replay", "pen", out.to_str().unwrap(), "--episode", "0"]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("holds episodes of task 'door', not 'pen'"),
+        "{err}"
+    );
+}

@@ -29,7 +29,7 @@ fn floats(v: &Value, at: &dyn Fn() -> String) -> Result<(Vec<usize>, Vec<f64>), 
                 .map_err(|m| Error::Invalid(format!("{}: {m}", at())))?,
         )),
         other => Err(Error::Invalid(format!(
-            "{}: a {}, not a numpy array",
+            "{}: {}, not a numpy array",
             at(),
             other.kind()
         ))),
@@ -45,7 +45,7 @@ pub fn read_dapg(path: &Path) -> Result<Vec<DapgEpisode>, Error> {
         pickle::read(&bytes).map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
     let Value::List(episodes) = value else {
         return Err(Error::Invalid(format!(
-            "{}: a {}, not a list of episodes",
+            "{}: {}, not a list of episodes",
             path.display(),
             value.kind()
         )));
@@ -85,7 +85,7 @@ pub fn read_dapg(path: &Path) -> Result<Vec<DapgEpisode>, Error> {
         for (key, v) in items {
             let Value::Str(key) = key else {
                 return Err(Error::Invalid(format!(
-                    "{}: a {} key",
+                    "{}: {} as a key",
                     at("init_state_dict"),
                     key.kind()
                 )));
@@ -121,17 +121,18 @@ pub struct Imported {
 }
 
 /// Imports the DAPG pickle at `pickle` as episodes of `task` into the dataset at `out`,
-/// with `size` x `size` images from `cameras`. `progress` sees each episode's index and meta
-/// once it is committed.
+/// with `size` x `size` images from `cameras`; only its first `limit` episodes when given.
+/// `progress` sees each episode's index and meta once it is committed.
 pub fn import(
     pickle: &Path,
     task: &str,
     out: &Path,
-    cameras: &[String],
-    size: usize,
+    (cameras, size): (&[String], usize),
+    limit: Option<usize>,
     progress: &mut dyn FnMut(usize, &EpisodeMeta),
 ) -> Result<Imported, Error> {
-    let episodes = read_dapg(pickle)?;
+    let mut episodes = read_dapg(pickle)?;
+    episodes.truncate(limit.unwrap_or(usize::MAX));
     let mut env = Env::new(task)?;
     env.set_action_noise(0.0)?;
     let horizon = env.spec().horizon;

@@ -109,19 +109,19 @@ impl Value {
         }
     }
 
-    /// What kind of value this is, for error messages.
+    /// What kind of value this is, with its article, for error messages ("an int").
     pub fn kind(&self) -> &'static str {
         match self {
             Value::None => "None",
-            Value::Bool(_) => "bool",
-            Value::Int(_) => "int",
-            Value::Float(_) => "float",
-            Value::Str(_) => "str",
+            Value::Bool(_) => "a bool",
+            Value::Int(_) => "an int",
+            Value::Float(_) => "a float",
+            Value::Str(_) => "a str",
             Value::Bytes(_) => "bytes",
-            Value::List(_) => "list",
-            Value::Tuple(_) => "tuple",
-            Value::Dict(_) => "dict",
-            Value::Array(_) => "numpy array",
+            Value::List(_) => "a list",
+            Value::Tuple(_) => "a tuple",
+            Value::Dict(_) => "a dict",
+            Value::Array(_) => "a numpy array",
         }
     }
 }

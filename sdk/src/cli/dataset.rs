@@ -27,6 +27,29 @@ pub enum DatasetCmd {
         #[arg(long)]
         fps: Option<f64>,
     },
+    /// Import the DAPG human demonstrations (a `hand_dapg` pickle: episodes of `actions` and
+    /// `init_state_dict`), replaying each from its initial state (actions clipped as the task
+    /// clips them, noise off) to re-render its images. The pickle is read by a restricted
+    /// reader that runs no code: numpy arrays, lists, dicts, tuples, strings and scalars only.
+    ImportDapg {
+        /// The pickle (`door-v0_demos.pickle`).
+        pickle: PathBuf,
+        /// The task the demonstrations are of.
+        #[arg(long)]
+        task: String,
+        /// The dataset (created when missing; episodes are appended).
+        #[arg(long)]
+        out: PathBuf,
+        /// Cameras to render, comma-separated.
+        #[arg(long, value_delimiter = ',')]
+        cameras: Vec<String>,
+        /// Image size (square), pixels.
+        #[arg(long, default_value_t = 224)]
+        size: usize,
+        /// Import only the first N episodes.
+        #[arg(long)]
+        limit: Option<usize>,
+    },
 }
 
 /// Arguments of `dexforge dataset`.
@@ -78,6 +101,59 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
             for (name, tail, dtype) in d.arrays() {
                 println!("  data/{name}: per step {tail:?} {dtype}");
             }
+            let meta = dexforge::demos::frames::episode_meta(&d, &path).map_err(s)?;
+            let ok = meta.iter().flatten().filter(|m| m.success).count();
+            if meta.iter().any(Option::is_some) {
+                println!("  episodes: {ok} successful of {}", meta.len());
+            }
+            for (k, m) in meta.iter().enumerate() {
+                let Some(m) = m else {
+                    println!("  episode {k}: (no per-episode entry)");
+                    continue;
+                };
+                let from = match (m.seed, m.source_index) {
+                    (Some(seed), _) => format!("seed {seed}"),
+                    (None, Some(i)) => format!("source episode {i}"),
+                    (None, None) => "no seed".into(),
+                };
+                let horizon = match (m.success_in_horizon, m.goal_steps_in_horizon) {
+                    (Some(ok), Some(g)) => {
+                        format!(", within the horizon: success {ok}, goal on {g}")
+                    }
+                    _ => String::new(),
+                };
+                println!(
+                    "  episode {k}: {} {from}, {} steps, goal on {}, success {}{horizon}",
+                    m.source, m.steps, m.goal_steps, m.success
+                );
+            }
+        }
+        DatasetCmd::ImportDapg {
+            pickle,
+            task,
+            out,
+            cameras,
+            size,
+            limit,
+        } => {
+            let view = (cameras.as_slice(), size);
+            let r =
+                dexforge::demos::dapg::import(&pickle, &task, &out, view, limit, &mut |k, m| {
+                    eprintln!(
+                        "episode {k}: {} steps, goal on {}, success {}",
+                        m.steps, m.goal_steps, m.success
+                    )
+                })
+                .map_err(s)?;
+            println!(
+                "{}: {} episodes of {task} imported from {} ({} steps); {} succeed within the task's horizon, {} over all their steps",
+                out.display(),
+                r.episodes,
+                pickle.display(),
+                r.steps,
+                r.successes_in_horizon,
+                r.successes
+            );
         }
     }
     Ok(())

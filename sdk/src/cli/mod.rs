@@ -6,6 +6,7 @@ pub mod contact_sheet;
 pub mod dataset;
 pub mod decompose;
 pub mod demo;
+pub mod demos;
 pub mod model;
 pub mod record;
 pub mod render;
@@ -76,10 +77,16 @@ pub enum Command {
     /// Replay a recorded episode and print one JSON line with the outcome.
     ///
     /// DEMO is `{"init_state": {...task state keys...}, "actions": [[...], ...]}`, actions in
-    /// normalised units (clipped to [-1, 1]).
+    /// normalised units (clipped to [-1, 1]), or a dataset with `--episode K`: its stored
+    /// actions from its stored initial state, noise off, compared with the stored outcome.
     Replay(replay::ReplayArgs),
     /// The main job: generate, step and render every task; print a table of results.
     Demo(demo::DemoArgs),
+    /// Generate expert demonstrations of a task into a dataset: seeded attempts (attempt k
+    /// resets with seed S + k) in parallel, the first N successful ones stored in attempt order,
+    /// in record's layout (actions as applied, proprio, state, goal and success flags, camera
+    /// frames; per episode its seed, initial state and outcome).
+    Demos(demos::DemosArgs),
     /// Measure speed (see BENCHMARKS.md for the commands behind each table).
     Bench(bench::BenchArgs),
     /// List the procedural assets, or write one (meshes + MJCF of the asset alone).
@@ -117,6 +124,7 @@ pub fn run(command: Command) -> Result<(), CliError> {
         Command::Render(a) => render::run(a),
         Command::Replay(a) => replay::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Demos(a) => demos::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Asset(a) => asset::run(a),
         Command::Decompose(a) => decompose::run(a),

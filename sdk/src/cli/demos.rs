@@ -1,0 +1,99 @@
+//! `dexforge demos`: expert demonstrations of a task generated into a dataset.
+
+use clap::Args;
+use std::path::PathBuf;
+
+use super::{CliError, s};
+
+/// Arguments of `dexforge demos`.
+#[derive(Args)]
+pub struct DemosArgs {
+    /// Task name (one with an expert).
+    pub task: String,
+    /// Successful episodes to store.
+    #[arg(long, default_value_t = 25)]
+    pub n: usize,
+    /// The dataset (created when missing; episodes are appended).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Cameras to record, comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    pub cameras: Vec<String>,
+    /// Image size (square), pixels.
+    #[arg(long, default_value_t = 224)]
+    pub size: usize,
+    /// Seed of attempt 0; attempt k resets with seed S + k.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Also store the failed attempts (flagged as failures).
+    #[arg(long)]
+    pub keep_failed: bool,
+    /// Worker threads (default: every core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Give up after this many attempts (default: 20 n).
+    #[arg(long)]
+    pub max_attempts: Option<usize>,
+}
+
+/// Generates the demonstrations, with a progress bar, and prints the tally.
+pub fn run(args: DemosArgs) -> Result<(), CliError> {
+    use dexforge::demos::generate::{Options, generate};
+    let task = args.task.as_str();
+    dexforge::envs::spec(task).map_err(s)?;
+    let Some((_, make)) = dexforge::demos::EXPERTS.iter().find(|(n, _)| *n == task) else {
+        let known: Vec<&str> = dexforge::demos::EXPERTS.iter().map(|(n, _)| *n).collect();
+        return Err(CliError::at(
+            format!("task '{task}'"),
+            format!(
+                "has no expert; tasks with experts: {}",
+                if known.is_empty() {
+                    "none yet".to_string()
+                } else {
+                    known.join(", ")
+                }
+            ),
+        ));
+    };
+    let mut opts = Options::new(args.n);
+    opts.seed = args.seed;
+    opts.cameras = args.cameras;
+    opts.size = args.size;
+    opts.keep_failed = args.keep_failed;
+    opts.threads = args.threads.unwrap_or(opts.threads);
+    opts.max_attempts = args.max_attempts.unwrap_or(opts.max_attempts);
+    let bar = indicatif::ProgressBar::new(args.n as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{prefix} [{bar:30}] {pos}/{len} episodes, {per_sec}, ETA {eta} {msg}",
+        )
+        .map_err(s)?
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(task.to_string());
+    let start = std::time::Instant::now();
+    let result = generate(task, make, &args.out, &opts, &mut |t| {
+        bar.set_position(t.successes as u64);
+        bar.set_message(format!(
+            "({} attempts, {:.0} % success)",
+            t.attempts,
+            100.0 * t.success_rate()
+        ));
+    });
+    bar.finish_and_clear();
+    let t = result.map_err(s)?;
+    let secs = start.elapsed().as_secs_f64();
+    println!(
+        "{}: {} episodes of {task} stored ({} steps) from {} attempts: {} successes, success rate {:.1} %; {:.2} s, {:.3} attempts/s on {} threads",
+        args.out.display(),
+        t.stored,
+        t.steps,
+        t.attempts,
+        t.successes,
+        100.0 * t.success_rate(),
+        secs,
+        t.attempts as f64 / secs,
+        opts.threads
+    );
+    Ok(())
+}
