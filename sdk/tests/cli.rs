@@ -346,13 +346,13 @@ fn retarget_writes_a_joint_trajectory_and_names_bad_frames() {
     // The same hand carried through the room: turning and moving from frame to frame.
     let motion = |t: usize| {
         let mut m = Pose::about([0.0, 0.6, 0.8], 0.05 * t as f64, [0.0; 3]);
-        m.pos = [0.3 + 0.01 * t as f64, -0.2, 1.0];
+        m.pos = [0.3 + 0.01 * t as f64, -0.2, 1.0].into();
         m
     };
     let frames: Vec<keypoints::Frame> = still
         .iter()
         .enumerate()
-        .map(|(t, f)| f.map(|p| motion(t).apply(p)))
+        .map(|(t, f)| f.map(|p| motion(t).apply(p).into()))
         .collect();
     let run = |name: &str, frames: &[keypoints::Frame]| {
         let input = dir.join(format!("{name}.npy"));
@@ -446,9 +446,9 @@ fn record_moves_the_base_as_the_wrist_moved() {
     let hand = adroit_keypoints(1)[0];
     let w0 = dexforge::retarget::wrist::wrist_pose(&hand).unwrap();
     let fingers = [0, 1, 2].map(|r| {
-        room.rot[r][0] * w0.rot[0][2]
-            + room.rot[r][1] * w0.rot[1][2]
-            + room.rot[r][2] * w0.rot[2][2]
+        room.rot[(r, 0)] * w0.rot[(0, 2)]
+            + room.rot[(r, 1)] * w0.rot[(1, 2)]
+            + room.rot[(r, 2)] * w0.rot[(2, 2)]
     });
     let frames: Vec<keypoints::Frame> = (0..200)
         .map(|t| {
@@ -509,9 +509,9 @@ fn record_moves_the_base_as_the_wrist_moved() {
     placed.qpos_mut()[model.jnt_qposadr()[wrj1] as usize] = 0.0;
     placed.forward();
     let wrist = model.name_to_id(MjtObjBase::mjOBJ_BODY, "wrist").unwrap();
-    let r = dexforge::mjcf::quat_to_mat(placed.xquat()[wrist]);
+    let r = dexforge::mjcf::math::quat_to_mat(placed.xquat()[wrist]);
     let a = config::adroit().unwrap().wrist_to_robot;
-    let along = [0, 1, 2].map(|i| (0..3).map(|k| r[i][k] * a[k][2]).sum::<f64>() * 0.08);
+    let along = [0, 1, 2].map(|i| (0..3).map(|k| r[(i, k)] * a[(k, 2)]).sum::<f64>() * 0.08);
     let off = (0..3)
         .map(|c| (moved[c] - along[c]).powi(2))
         .sum::<f64>()
@@ -622,12 +622,57 @@ fn retarget_writes_the_joint_names_beside_the_trajectory_and_record_checks_them(
 }
 
 #[test]
-fn demos_needs_an_expert_and_imported_dapg_episodes_replay_from_the_dataset() {
+fn demos_stores_expert_episodes_that_replay_and_needs_an_expert() {
     let dir = tmp("demos");
-    let out = dir.join("door.zarr");
-    let (code, _, err) = dexforge(&["demos", "door", "--n", "1", "--out", out.to_str().unwrap()]);
-    assert_eq!(code, 1);
-    assert!(err.contains("task 'door': has no expert"), "{err}");
+    let experts: Vec<&str> = dexforge::demos::EXPERTS.iter().map(|(n, _)| *n).collect();
+    if let Some(t) = dexforge::envs::task_names()
+        .into_iter()
+        .find(|t| !experts.contains(t))
+    {
+        let out = dir.join("none.zarr");
+        let (code, _, err) = dexforge(&["demos", t, "--n", "1", "--out", out.to_str().unwrap()]);
+        assert_eq!(code, 1);
+        assert!(err.contains(&format!("task '{t}': has no expert")), "{err}");
+    }
+    let Some(task) = experts.first() else {
+        eprintln!("SKIPPED: no task has an expert");
+        return;
+    };
+    let out = dir.join("expert.zarr");
+    let (code, stdout, err) = dexforge(&[
+        "demos",
+        task,
+        "--n",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+        "--cameras",
+        dexforge::envs::spec(task).unwrap().cameras[0],
+        "--size",
+        "16",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        stdout.contains("1 episodes of") && stdout.contains("success rate"),
+        "{stdout}"
+    );
+    let (code, stdout, _) = dexforge(&["dataset", "info", out.to_str().unwrap()]);
+    assert_eq!(code, 0);
+    assert!(stdout.contains("episodes: 1 successful of 1"), "{stdout}");
+    assert!(stdout.contains("episode 0: expert seed "), "{stdout}");
+    let (code, stdout, err) = dexforge(&["replay", task, out.to_str().unwrap(), "--episode", "0"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(
+        (v["reproduced"].clone(), v["success"].clone()),
+        (true.into(), true.into()),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn imported_dapg_episodes_replay_from_the_dataset() {
+    let out = tmp("dapg").join("door.zarr");
     let shared = std::env::var_os("DEXFORGE_SHARED")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared"));

@@ -100,6 +100,10 @@ impl Drill {
 }
 
 impl TaskLogic for Drill {
+    fn dense_reward(&self, r: &crate::task::RewardContext<'_>) -> f64 {
+        super::shaped_reward(r)
+    }
+
     fn initial_qpos(&self, rng: &mut Rng, _params: &[Vec<f64>], qpos: &mut [f64]) {
         let (xy, yaw) = jitter(rng, DRILL_XY, DRILL_YAW);
         set_free(qpos, self.free, [xy[0], xy[1], 0.0], yaw);
@@ -110,7 +114,7 @@ impl TaskLogic for Drill {
     }
 
     fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
-        let finger = crate::dist(d.site_xpos()[self.fftip], d.site_xpos()[self.trigger]);
+        let finger = crate::math::dist(d.site_xpos()[self.fftip], d.site_xpos()[self.trigger]);
         let tip = d.site_xpos()[self.common.tool_point];
         let (ahead, inside) = in_front_of_face(d, self.face, self.face_half, tip);
         vec![

@@ -69,13 +69,18 @@ impl Iron {
         self.markers
             .iter()
             .enumerate()
-            .map(|(k, &m)| (k, crate::dist(bottom, d.site_xpos()[m])))
+            .map(|(k, &m)| (k, crate::math::dist(bottom, d.site_xpos()[m])))
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .expect("8 markers")
     }
 }
 
 impl TaskLogic for Iron {
+    /// The shared shaped reward plus one per marker visited so far.
+    fn dense_reward(&self, r: &crate::task::RewardContext<'_>) -> f64 {
+        super::shaped_reward(r) + r.conditions.get(1).map_or(0.0, |c| c.value)
+    }
+
     fn initial_qpos(&self, rng: &mut Rng, _params: &[Vec<f64>], qpos: &mut [f64]) {
         let (xy, yaw) = jitter(rng, IRON_XY, IRON_YAW);
         set_free(qpos, self.free, [xy[0], xy[1], 0.0], yaw);
@@ -93,7 +98,7 @@ impl TaskLogic for Iron {
         let grasped = palm < PALM_NEAR_HANDLE;
         let bottom = d.site_xpos()[self.common.tool_point];
         for (k, &m) in self.markers.iter().enumerate() {
-            if grasped && crate::dist(bottom, d.site_xpos()[m]) < MARKER_DISTANCE {
+            if grasped && crate::math::dist(bottom, d.site_xpos()[m]) < MARKER_DISTANCE {
                 memory[k] = 1.0;
             }
         }

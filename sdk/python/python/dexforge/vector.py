@@ -38,6 +38,7 @@ class VectorEnv(GymVectorEnv):
         threads: int | None = None,
         quality: str = "fast",
         render_mode: str | None = None,
+        reward_type: str = "dense",
         **_ignored,
     ):
         from . import spec
@@ -55,6 +56,7 @@ class VectorEnv(GymVectorEnv):
             self._batch.set_action_noise(float(action_noise))
         if max_episode_steps is not None:
             self._batch.set_horizon(int(max_episode_steps))
+        self._batch.set_reward(reward_type)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.spec_dict["action_dim"],), dtype=np.float32)
         self.single_observation_space = observation_space(self.spec_dict, obs_mode, self.cameras, width, height)
         self.action_space = batch_space(self.single_action_space, num_envs)
@@ -99,13 +101,23 @@ class VectorEnv(GymVectorEnv):
         terminated = terminated & ~resetting
         truncated = truncated & ~resetting & ~terminated
         self._autoreset = terminated | truncated
-        info = {
-            "goal_achieved": goal & ~resetting,
-            "success": success & ~resetting,
-            # The tasks end early only when the simulation diverges or a controller aborts.
-            "diverged": np.array([i["diverged"] for i in infos]) & ~resetting,
-        }
+        info = self._info(infos, ~resetting)
         return self._obs(obs), reward, terminated, truncated, info
+
+    def _info(self, infos: list, stepped: np.ndarray) -> dict:
+        """Gymnasium's vector info: for every key a single env reports (the goal, each
+        sub-condition, success, diverged, ...), an array over the environments plus a ``_key``
+        mask of the environments that reported it (those that stepped)."""
+        out: dict = {}
+        keys = dict.fromkeys(k for i in infos for k in i)
+        for key in keys:
+            values = [i.get(key) for i in infos]
+            sample = next(v for v in values if v is not None)
+            dtype = bool if isinstance(sample, bool) else (object if isinstance(sample, str) else type(sample))
+            fill = False if dtype is bool else (None if dtype is object else 0)
+            out[key] = np.array([v if (v is not None and on) else fill for v, on in zip(values, stepped)], dtype=dtype)
+            out["_" + key] = np.array([v is not None for v in values]) & stepped
+        return out
 
     def render(self):
         if self.render_mode != "rgb_array":
