@@ -325,3 +325,33 @@ fn failed_attempts_are_kept_flagged_only_when_asked_and_other_features_are_refus
         .to_string();
     assert!(e.contains("0 successes in 3 attempts"), "{e}");
 }
+
+#[test]
+fn an_entry_left_by_a_run_killed_before_its_commit_is_ignored_and_overwritten() {
+    setup();
+    let out = tmp("killed.zarr");
+    let opts = Options {
+        cameras: vec![],
+        ..options(1, 1)
+    };
+    generate(TASK, &make, &out, &opts, &mut |_| {}).unwrap();
+    // What a run killed between writing its entry and committing its episode leaves.
+    let d = Dataset::open_existing(&out).unwrap();
+    let mut attrs = d.attrs().unwrap();
+    let mut stale = attrs["episodes"][0].clone();
+    stale["seed"] = 999_999.into();
+    attrs["episodes"].as_array_mut().unwrap().push(stale);
+    d.set_attrs(&attrs).unwrap();
+    assert_eq!(episode_meta(&d, &out).unwrap().len(), 1);
+    let next = Options { seed: 300, ..opts };
+    generate(TASK, &make, &out, &next, &mut |_| {}).unwrap();
+    let d = Dataset::open_existing(&out).unwrap();
+    let seeds: Vec<u64> = episode_meta(&d, &out)
+        .unwrap()
+        .into_iter()
+        .map(|m| m.unwrap().seed.unwrap())
+        .collect();
+    assert_eq!(seeds.len(), 2);
+    assert!(seeds[0] < 300 && seeds[1] >= 300, "{seeds:?}");
+    assert_eq!(d.attrs().unwrap()["episodes"].as_array().unwrap().len(), 2);
+}
