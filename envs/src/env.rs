@@ -40,7 +40,13 @@ pub struct Env {
 impl Env {
     /// An environment of the registered task `name` (see [`crate::registry`]).
     pub fn new(name: &str) -> Result<Self, EnvError> {
-        let shared = Arc::new(Shared::of(crate::registry::get(name)?)?);
+        Self::from_entry(crate::registry::get(name)?)
+    }
+
+    /// An environment of a task entry that need not be registered (a task with other
+    /// settings than its registered entry's).
+    pub(crate) fn from_entry(entry: &'static crate::TaskEntry) -> Result<Self, EnvError> {
+        let shared = Arc::new(Shared::of(entry)?);
         let physics = shared.physics_copy();
         let slot = Slot::new(&shared);
         let mut env = Env {
