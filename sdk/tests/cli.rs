@@ -650,3 +650,99 @@ fn record_refuses_a_store_it_cannot_interpret_before_the_rollout_and_leaves_it_a
         meta
     );
 }
+
+#[test]
+fn demos_stores_expert_episodes_that_replay_and_needs_an_expert() {
+    let dir = tmp("demos");
+    let experts: Vec<&str> = dexforge::demos::EXPERTS.iter().map(|(n, _)| *n).collect();
+    if let Some(t) = dexforge::envs::task_names()
+        .into_iter()
+        .find(|t| !experts.contains(t))
+    {
+        let out = dir.join("none.zarr");
+        let (code, _, err) = dexforge(&["demos", t, "--n", "1", "--out", out.to_str().unwrap()]);
+        assert_eq!(code, 1);
+        assert!(err.contains(&format!("task '{t}': has no expert")), "{err}");
+    }
+    let Some(task) = experts.first() else {
+        eprintln!("SKIPPED: no task has an expert");
+        return;
+    };
+    let out = dir.join("expert.zarr");
+    let (code, stdout, err) = dexforge(&[
+        "demos",
+        task,
+        "--n",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+        "--cameras",
+        dexforge::envs::spec(task).unwrap().cameras[0],
+        "--size",
+        "16",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        stdout.contains("1 episodes of") && stdout.contains("success rate"),
+        "{stdout}"
+    );
+    let (code, stdout, _) = dexforge(&["dataset", "info", out.to_str().unwrap()]);
+    assert_eq!(code, 0);
+    assert!(stdout.contains("episodes: 1 successful of 1"), "{stdout}");
+    assert!(stdout.contains("episode 0: expert seed "), "{stdout}");
+    let (code, stdout, err) = dexforge(&["replay", task, out.to_str().unwrap(), "--episode", "0"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(
+        (v["reproduced"].clone(), v["success"].clone()),
+        (true.into(), true.into()),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn imported_dapg_episodes_replay_from_the_dataset() {
+    let out = tmp("dapg").join("door.zarr");
+    let shared = std::env::var_os("DEXFORGE_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared"));
+    let pickle = shared.join("datasets/dapg/door-v0_demos.pickle");
+    if !pickle.is_file() {
+        eprintln!("SKIPPED the import: {} is absent", pickle.display());
+        return;
+    }
+    let (code, stdout, err) = dexforge(&[
+        "dataset",
+        "import-dapg",
+        pickle.to_str().unwrap(),
+        "--task",
+        "door",
+        "--out",
+        out.to_str().unwrap(),
+        "--limit",
+        "1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("1 episodes of door imported"), "{stdout}");
+    let (code, stdout, _) = dexforge(&["dataset", "info", out.to_str().unwrap()]);
+    assert_eq!(code, 0);
+    assert!(
+        stdout.contains("episode 0: dapg source episode 0, 300 steps"),
+        "{stdout}"
+    );
+    let (code, stdout, err) =
+        dexforge(&["replay", "door", out.to_str().unwrap(), "--episode", "0"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["reproduced"], true, "{stdout}");
+    assert_eq!(v["steps"], 300);
+    let (code, _, err) = dexforge(&["replay", "door", out.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("say which episode with --episode K"), "{err}");
+    let (code, _, err) = dexforge(&["replay", "pen", out.to_str().unwrap(), "--episode", "0"]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("holds episodes of task 'door', not 'pen'"),
+        "{err}"
+    );
+}
