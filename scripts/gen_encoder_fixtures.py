@@ -70,6 +70,19 @@ class SquarePad:
         return T.functional.pad(image, (0, 0, m - w, m - h), 0, "constant")
 
 
+def calibrate(net, x):
+    """Sets BatchNorm statistics to those of `x` (train-mode pass, cumulative average), so that a
+    random deep ResNet keeps activations of order one, as a trained one does."""
+    for m in net.modules():
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.reset_running_stats()
+            m.momentum = None
+    net.train()
+    with torch.no_grad():
+        net(x)
+    return net.eval()
+
+
 def batch(tf, imgs):
     return torch.stack([tf(Image.fromarray(im)) for im in imgs])
 
@@ -188,11 +201,12 @@ def main():
         rn.layer4 = rn._make_layer(torchvision.models.resnet.Bottleneck, 16, 1, stride=2)
     rn.fc = torch.nn.Identity()
     perturb(rn, 4)
+    harness = T.Compose([T.Resize(256), T.CenterCrop(224), T.ToTensor()])
+    norm = T.Normalize(**IMAGENET)
+    calibrate(rn, norm(batch(harness, frames(4, 240, 240))))
     sd = {"module.convnet." + k: v for k, v in rn.state_dict().items()}
     sd["module.lang_enc.proj.weight"] = torch.randn(4, 4)
     torch.save({"r3m": sd}, os.path.join(args.out, "r3m.pt"))
-    harness = T.Compose([T.Resize(256), T.CenterCrop(224), T.ToTensor()])
-    norm = T.Normalize(**IMAGENET)
     with torch.no_grad():
         x = batch(harness, imgs) * 255.0
         x = norm(x.float() / 255.0)

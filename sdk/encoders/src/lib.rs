@@ -365,7 +365,13 @@ impl EncoderSpec {
                 let prefix = ckpt.resolve_prefix(probe, cands, explicit)?;
                 let vit = Vit::load(ckpt.params(&prefix, device), cfg, device)?;
                 vit.check_feature(feature)?;
-                (Net::Vit(vit, feature), feature.to_string())
+                // Everything the checkpoint does not fix goes into the id.
+                let pos = format!("{:?}", cfg.pos_resize).to_lowercase();
+                (
+                    Net::Vit(vit, feature),
+                    format!("{feature}:h{}:{:?}:pos-{pos}", cfg.heads, cfg.activation)
+                        .to_lowercase(),
+                )
             }
             Arch::ResNet => {
                 let prefix = ckpt.resolve_prefix(

@@ -1,6 +1,6 @@
 //! ResNet with torchvision's bottleneck layout (`conv1`, `bn1`, `layer{1..4}.N.{conv1..3, bn1..3,
 //! downsample.0, downsample.1}`), as R3M wraps it. Block counts and widths come from the
-//! checkpoint; BatchNorm runs in eval mode and is folded into the preceding convolution.
+//! checkpoint; BatchNorm runs in eval mode as a per-channel affine after each convolution.
 
 use candle_core::{Device, Tensor};
 
@@ -12,6 +12,9 @@ const BN_EPS: f64 = 1e-5;
 
 struct ConvBn {
     w: Tensor,
+    /// BatchNorm as the per-channel affine `y * a + b` after the convolution (as torch's eval
+    /// kernel computes it; folding `a` into the weights moves the full-size features by ~1e-4).
+    a: Tensor,
     b: Tensor,
     stride: usize,
     pad: usize,
@@ -39,15 +42,15 @@ impl ConvBn {
         let beta = p.get(&format!("{bn}.bias"), &[cout])?;
         let mean = p.get(&format!("{bn}.running_mean"), &[cout])?;
         let var = p.get(&format!("{bn}.running_var"), &[cout])?;
-        let fold = || -> candle_core::Result<(Tensor, Tensor)> {
-            let s = (g / (var + BN_EPS)?.sqrt()?)?;
-            let w = w.broadcast_mul(&s.reshape((cout, 1, 1, 1))?)?;
-            let b = (beta - (mean * &s)?)?;
-            Ok((w, b.reshape((1, cout, 1, 1))?))
+        let affine = || -> candle_core::Result<(Tensor, Tensor)> {
+            let a = (g / (var + BN_EPS)?.sqrt()?)?;
+            let b = (beta - (mean * &a)?)?;
+            Ok((a.reshape((1, cout, 1, 1))?, b.reshape((1, cout, 1, 1))?))
         };
-        let (w, b) = fold().map_err(cerr)?;
+        let (a, b) = affine().map_err(cerr)?;
         Ok(Self {
             w,
+            a,
             b,
             stride,
             pad: d[2] / 2,
@@ -61,6 +64,7 @@ impl ConvBn {
     fn forward(&self, x: &Tensor, relu: bool) -> candle_core::Result<Tensor> {
         let y = x
             .conv2d(&self.w, self.pad, self.stride, 1, 1)?
+            .broadcast_mul(&self.a)?
             .broadcast_add(&self.b)?;
         if relu { y.relu() } else { Ok(y) }
     }
@@ -133,6 +137,7 @@ impl ResNet {
         let mv = |c: ConvBn| -> Result<ConvBn, Error> {
             Ok(ConvBn {
                 w: c.w.to_device(device).map_err(cerr)?,
+                a: c.a.to_device(device).map_err(cerr)?,
                 b: c.b.to_device(device).map_err(cerr)?,
                 ..c
             })

@@ -178,6 +178,14 @@ fn the_id_tracks_weights_feature_and_preprocessing() {
         .load(fixture("vit_dinov2.safetensors"), &dev)
         .unwrap();
     assert_ne!(b.id(), b0.id());
+    let timm_pos = dinov2().with_pos_resize("timm".parse().unwrap());
+    assert_ne!(
+        timm_pos
+            .load(fixture("vit_dinov2.safetensors"), &dev)
+            .unwrap()
+            .id(),
+        b0.id()
+    );
     // The flip is applied: an image and its mirror give the same features with and without it.
     let px = common_frames();
     let mirrored: Vec<u8> = px.chunks_exact(40 * 3).rev().flatten().copied().collect();

@@ -1,5 +1,6 @@
 //! Shared by the parity test (small fixtures) and the `parity` example (full-size fixtures): runs
 //! every case of a `manifest.json` written by `scripts/gen_encoder_fixtures.py`.
+#![allow(dead_code)] // each user takes a different part
 
 use std::path::Path;
 
@@ -31,7 +32,6 @@ pub struct Outcome {
     pub dim: usize,
     pub max_abs: f32,
     pub ref_max: f32,
-    #[allow(dead_code)] // printed by the example only
     pub id: String,
 }
 

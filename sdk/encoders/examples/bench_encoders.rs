@@ -1,0 +1,102 @@
+//! Encoder throughput on this machine (not a test): frames/s of the network on preprocessed
+//! 224x224 frames at batch 1 and 32, the full `encode` (preprocessing included) at batch 32, and
+//! candle's f32 matmul rate as the peak to compare against. One JSON object per line.
+//!
+//!     RAYON_NUM_THREADS=2 cargo run --release -p dexforge-encoders --example bench_encoders -- DIR [REPEATS]
+//!
+//! DIR holds the full-size checkpoints of `scripts/gen_encoder_fixtures.py --full`;
+//! `scripts/bench_encoders.py` runs this beside torch on the same files and threads.
+
+#[path = "../tests/common/parity.rs"]
+mod parity;
+
+use std::time::Instant;
+
+use candle_core::{Device, Tensor};
+use dexforge_encoders::{Encoder, EncoderSpec, Frames};
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v[v.len() / 2]
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let dir = std::path::PathBuf::from(args.next().expect("usage: bench_encoders DIR [REPEATS]"));
+    let repeats: usize = args
+        .next()
+        .map_or(3, |r| r.parse().expect("REPEATS is a number"));
+    let only: Option<String> = std::env::var("BENCH_ONLY").ok();
+    let dev = Device::Cpu;
+
+    // Matmul peak: square f32 GEMM, best of several.
+    let n = 2048;
+    let a = Tensor::randn(0f32, 1.0, (n, n), &dev).unwrap();
+    let b = Tensor::randn(0f32, 1.0, (n, n), &dev).unwrap();
+    let _ = a.matmul(&b).unwrap();
+    let best = (0..5)
+        .map(|_| {
+            let t = Instant::now();
+            let _ = a.matmul(&b).unwrap();
+            t.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min);
+    println!(
+        "{{\"side\":\"candle\",\"matmul_gflops\":{:.1}}}",
+        2.0 * (n as f64).powi(3) / best / 1e9
+    );
+
+    for (name, file, heads) in [
+        ("dino-vitb16", "vit_dino.pth", 12),
+        ("dinov2-vitb14", "vit_dinov2.safetensors", 12),
+        ("clip-vitb16", "clip.pt", 12),
+        ("r3m-resnet50", "r3m.pt", 12),
+    ] {
+        if only.as_deref().is_some_and(|o| o != name) {
+            continue;
+        }
+        let enc = EncoderSpec::named(name)
+            .unwrap()
+            .with_heads(heads)
+            .load(dir.join(file), &dev)
+            .unwrap();
+        for batch in [1usize, 32] {
+            let px = parity::frames(batch, 224, 224);
+            let mut chw = Vec::new();
+            for i in 0..batch {
+                // Same normalised pixels as the torch side: ToTensor + the encoder's Normalize.
+                let f = &px[i * 224 * 224 * 3..(i + 1) * 224 * 224 * 3];
+                let p = enc.preprocess();
+                for c in 0..3 {
+                    for j in 0..224 * 224 {
+                        chw.push((f[j * 3 + c] as f32 / 255.0 - p.mean[c]) / p.std[c]);
+                    }
+                }
+            }
+            let x = Tensor::from_vec(chw, (batch, 3, 224, 224), &dev).unwrap();
+            let _ = enc.forward(&x).unwrap();
+            let runs = if batch == 1 { repeats * 3 } else { repeats };
+            let times: Vec<f64> = (0..runs)
+                .map(|_| {
+                    let t = Instant::now();
+                    let _ = enc.forward(&x).unwrap();
+                    t.elapsed().as_secs_f64()
+                })
+                .collect();
+            let fps = batch as f64 / median(times);
+            let mut line = format!(
+                "{{\"side\":\"candle\",\"encoder\":\"{name}\",\"batch\":{batch},\"fps\":{fps:.3}"
+            );
+            if batch == 32 {
+                let frames = Frames::new(&px, batch, 224, 224).unwrap();
+                let t = Instant::now();
+                let _ = enc.encode(frames).unwrap();
+                line += &format!(
+                    ",\"encode_fps\":{:.3}",
+                    batch as f64 / t.elapsed().as_secs_f64()
+                );
+            }
+            println!("{line}}}");
+        }
+    }
+}
