@@ -59,18 +59,28 @@ def main():
     ap.add_argument("dir")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--only", default=None, help="comma-separated encoder names")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     a, b = torch.randn(2048, 2048), torch.randn(2048, 2048)
     a @ b
     best = min(_t(lambda: a @ b) for _ in range(5))
     torch_peak = 2 * 2048**3 / best / 1e9
+    m = 32 * 197
+    shapes = [(768, 2304), (768, 768), (768, 3072), (3072, 768)]
+    mats = [(torch.randn(m, k), torch.randn(k, n)) for k, n in shapes]
+    t0 = time.perf_counter()
+    for x, w in mats:
+        x @ w
+    torch_block = sum(2 * m * k * n for k, n in shapes) / (time.perf_counter() - t0) / 1e9
     table, flops = {}, {}
     nets, mods = models(args.dir)
     for m in mods:
         m.eval()
     with torch.no_grad():
         for name, fn, norm in nets:
+            if args.only and name not in args.only.split(","):
+                continue
             for batch in (1, 32):
                 px = torch.from_numpy(frames(batch, 224, 224)).permute(0, 3, 1, 2).float() / 255.0
                 mean, std = torch.tensor(norm["mean"]).view(1, 3, 1, 1), torch.tensor(norm["std"]).view(1, 3, 1, 1)
@@ -84,13 +94,17 @@ def main():
                 table[(name, batch)] = {"torch": batch / statistics.median(_t(lambda: fn(x)) for _ in range(runs))}
     del mods, nets
     env = dict(os.environ, RAYON_NUM_THREADS=str(args.threads))
+    if args.only:
+        env["BENCH_ONLY"] = args.only
     out = subprocess.run(["cargo", "run", "--release", "-q", "-p", "dexforge-encoders", "--example", "bench_encoders",
                           "--", args.dir, str(args.repeats)], env=env, capture_output=True, text=True, check=True)
-    candle_peak = None
+    candle_peak = candle_block = None
     for line in out.stdout.splitlines():
         r = json.loads(line)
         if "matmul_gflops" in r:
             candle_peak = r["matmul_gflops"]
+        elif "vit_block_gemm_gflops" in r:
+            candle_block = r["vit_block_gemm_gflops"]
         else:
             table[(r["encoder"], r["batch"])]["candle"] = r["fps"]
             if "encode_fps" in r:
@@ -98,6 +112,7 @@ def main():
     peak = max(torch_peak, candle_peak)
     print(f"torch {torch.__version__}, {args.threads} threads; f32 matmul 2048^3: torch {torch_peak:.1f} GFLOP/s, "
           f"candle {candle_peak:.1f} GFLOP/s; peak = {peak:.1f}")
+    print(f"ViT-B block GEMMs at batch 32: torch {torch_block:.1f} GFLOP/s, candle {candle_block:.1f} GFLOP/s")
     print("| encoder | GFLOP/frame | batch | torch frames/s | candle frames/s | candle/torch | candle % of peak | candle encode() frames/s |")
     print("|---|---|---|---|---|---|---|---|")
     for (name, batch), r in table.items():

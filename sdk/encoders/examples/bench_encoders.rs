@@ -4,7 +4,7 @@
 //!
 //!     RAYON_NUM_THREADS=2 cargo run --release -p dexforge-encoders --example bench_encoders -- DIR [REPEATS]
 //!
-//! DIR holds the full-size checkpoints of `scripts/gen_encoder_fixtures.py --full`;
+//! `BENCH_ONLY=a,b` limits the run to those encoders. DIR holds the full-size checkpoints of `scripts/gen_encoder_fixtures.py --full`;
 //! `scripts/bench_encoders.py` runs this beside torch on the same files and threads.
 
 #[path = "../tests/common/parity.rs"]
@@ -46,13 +46,39 @@ fn main() {
         2.0 * (n as f64).powi(3) / best / 1e9
     );
 
+    // The GEMMs of one ViT-B/16 forward at batch 32 (M = 32 x 197 tokens; qkv, proj, fc1, fc2 of
+    // one block), to separate GEMM speed from everything else in the network.
+    let m = 32 * 197;
+    let shapes = [(768, 2304), (768, 768), (768, 3072), (3072, 768)];
+    let mats: Vec<(Tensor, Tensor)> = shapes
+        .iter()
+        .map(|&(k, n)| {
+            (
+                Tensor::randn(0f32, 1.0, (m, k), &dev).unwrap(),
+                Tensor::randn(0f32, 1.0, (k, n), &dev).unwrap(),
+            )
+        })
+        .collect();
+    let flops: f64 = shapes.iter().map(|&(k, n)| 2.0 * (m * k * n) as f64).sum();
+    let t = Instant::now();
+    for (x, w) in &mats {
+        let _ = x.matmul(w).unwrap();
+    }
+    println!(
+        "{{\"side\":\"candle\",\"vit_block_gemm_gflops\":{:.1}}}",
+        flops / t.elapsed().as_secs_f64() / 1e9
+    );
+
     for (name, file, heads) in [
         ("dino-vitb16", "vit_dino.pth", 12),
         ("dinov2-vitb14", "vit_dinov2.safetensors", 12),
         ("clip-vitb16", "clip.pt", 12),
         ("r3m-resnet50", "r3m.pt", 12),
     ] {
-        if only.as_deref().is_some_and(|o| o != name) {
+        if only
+            .as_deref()
+            .is_some_and(|o| !o.split(',').any(|x| x == name))
+        {
             continue;
         }
         let enc = EncoderSpec::named(name)

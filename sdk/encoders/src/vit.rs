@@ -338,9 +338,11 @@ impl Vit {
         } else {
             None
         };
-        // Keys a timm/DINO/DINOv2 file carries that a frozen backbone does not use.
+        // Keys a timm/DINO/DINOv2/MAE (VC-1) file carries that a frozen backbone does not use:
+        // the masking token, a classifier head, MAE's decoder.
         let ignored = |k: &str| {
             k == "mask_token"
+                || k.starts_with("decoder")
                 || k.starts_with("head.")
                 || k.starts_with("fc_norm.")
                 || k == "register_tokens"

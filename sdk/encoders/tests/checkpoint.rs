@@ -87,8 +87,13 @@ fn a_misshapen_tensor_names_both_shapes() {
 
 #[test]
 fn known_unused_keys_are_accepted() {
-    // DINOv2 hub files carry `mask_token`; timm files with a classifier carry `head.*`.
+    // DINOv2 hub files carry `mask_token`; timm files with a classifier carry `head.*`; MAE
+    // (VC-1) files carry the decoder.
     let p = edited("ignored", |t| {
+        t.insert(
+            "decoder_embed.weight".into(),
+            Tensor::zeros((16, 32), candle_core::DType::F32, &Device::Cpu).unwrap(),
+        );
         t.insert(
             "mask_token".into(),
             Tensor::zeros((1, 32), candle_core::DType::F32, &Device::Cpu).unwrap(),
