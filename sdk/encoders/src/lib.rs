@@ -22,6 +22,8 @@ use std::path::{Path, PathBuf};
 
 use candle_core::{Device, Tensor};
 
+/// The candle version the encoders run on (for `Device` and `Tensor`).
+pub use candle_core;
 pub use checkpoint::Checkpoint;
 pub use preprocess::Preprocess;
 use resample::Filter;
