@@ -4,6 +4,7 @@
 //! Arrays handed to Python are Rust buffers moved into NumPy (no copy); errors become Python
 //! exceptions carrying the Rust message (`ValueError` for bad arguments).
 
+mod encoders;
 use dexforge_envs::{Batch, Env, EnvError, EnvState, Quality, RenderOptions};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
@@ -344,5 +345,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(task_spec, m)?)?;
     m.add_class::<PyEnv>()?;
     m.add_class::<PyBatch>()?;
+    m.add_class::<encoders::PyEncoder>()?;
     Ok(())
 }

@@ -8,11 +8,11 @@ Importing the package registers Gymnasium environments ``dexforge/<Task>-v0`` fo
 
 ``dexforge.VectorEnv`` is the native vectorised environment (a Rust batch stepped on all cores).
 """
-from ._native import Batch, Env, task_names, task_spec
+from ._native import Batch, Encoder, Env, task_names, task_spec
 from .env import DexforgeEnv
 from .vector import VectorEnv
 
-__all__ = ["Batch", "Env", "DexforgeEnv", "VectorEnv", "task_names", "task_spec", "env_id"]
+__all__ = ["Batch", "Encoder", "Env", "DexforgeEnv", "VectorEnv", "task_names", "task_spec", "env_id"]
 
 
 def env_id(task: str) -> str:
