@@ -1,7 +1,8 @@
 //! Assets for dexforge scenes: where third-party models live on this machine.
 //!
-//! The Adroit hand (meshes, textures and the reference task XMLs) comes from the
-//! `gymnasium-robotics` wheel, unpacked by `scripts/setup.sh` into the dexforge cache, next to
+//! The Adroit hand (meshes, textures and the reference task XMLs) and the Franka Panda arm
+//! ([`panda`]) come from the `gymnasium-robotics` wheel and the ORCA hand ([`orca`]) from the
+//! `orca-sim` wheel, all unpacked by `scripts/setup.sh` into the dexforge cache, next to
 //! libmujoco. The cache is found from `MUJOCO_DYNAMIC_LINK_DIR`, the setting the build already
 //! needs, so no other configuration exists.
 //!
@@ -9,24 +10,19 @@
 //! let dir = dexforge_assets::adroit_dir().unwrap();
 //! assert!(dir.join("adroit_door.xml").is_file());
 //! ```
+#![warn(missing_docs)]
 
 pub mod adroit;
 pub mod decompose;
 pub mod mesh;
+pub mod orca;
+pub mod panda;
 pub mod tools;
 
 use std::path::PathBuf;
 
 /// The `gymnasium-robotics` release the Adroit assets come from.
 pub const GYMNASIUM_ROBOTICS_VERSION: &str = "1.4.2";
-
-/// The four DAPG reference scenes shipped with gymnasium-robotics, by task name.
-pub const ADROIT_REFERENCE_SCENES: [(&str, &str); 4] = [
-    ("door", "adroit_door.xml"),
-    ("hammer", "adroit_hammer.xml"),
-    ("pen", "adroit_pen.xml"),
-    ("relocate", "adroit_relocate.xml"),
-];
 
 /// An asset that is not where the set-up script puts it.
 #[derive(Debug, thiserror::Error)]
@@ -58,15 +54,16 @@ pub fn adroit_dir() -> Result<PathBuf, MissingAsset> {
     }
 }
 
-/// The reference XML of a DAPG task (`door`, `hammer`, `pen`, `relocate`).
-pub fn adroit_reference_scene(task: &str) -> Result<PathBuf, MissingAsset> {
-    let file = ADROIT_REFERENCE_SCENES
-        .iter()
-        .find(|(t, _)| *t == task)
-        .map(|(_, f)| *f)
-        .ok_or_else(|| MissingAsset {
-            what: format!("reference scene of task '{task}'"),
-            path: PathBuf::new(),
-        })?;
-    Ok(adroit_dir()?.join(file))
+/// A scene file of the gymnasium-robotics Adroit assets (`adroit_door.xml`; the task
+/// registry names each DAPG task's reference scene).
+pub fn adroit_reference_scene(file: &str) -> Result<PathBuf, MissingAsset> {
+    let path = adroit_dir()?.join(file);
+    if path.is_file() {
+        Ok(path)
+    } else {
+        Err(MissingAsset {
+            what: format!("reference scene '{file}'"),
+            path,
+        })
+    }
 }

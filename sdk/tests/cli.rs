@@ -16,7 +16,7 @@ fn dexforge(args: &[&str]) -> (i32, String, String) {
 }
 
 fn scene(task: &str) -> String {
-    dexforge::assets::adroit_reference_scene(task)
+    dexforge::envs::reference::scene_path(task)
         .unwrap()
         .display()
         .to_string()
@@ -346,13 +346,13 @@ fn retarget_writes_a_joint_trajectory_and_names_bad_frames() {
     // The same hand carried through the room: turning and moving from frame to frame.
     let motion = |t: usize| {
         let mut m = Pose::about([0.0, 0.6, 0.8], 0.05 * t as f64, [0.0; 3]);
-        m.pos = [0.3 + 0.01 * t as f64, -0.2, 1.0];
+        m.pos = [0.3 + 0.01 * t as f64, -0.2, 1.0].into();
         m
     };
     let frames: Vec<keypoints::Frame> = still
         .iter()
         .enumerate()
-        .map(|(t, f)| f.map(|p| motion(t).apply(p)))
+        .map(|(t, f)| f.map(|p| motion(t).apply(p).into()))
         .collect();
     let run = |name: &str, frames: &[keypoints::Frame]| {
         let input = dir.join(format!("{name}.npy"));
@@ -436,13 +436,9 @@ fn retarget_writes_a_joint_trajectory_and_names_bad_frames() {
 
 #[test]
 fn record_moves_the_base_as_the_wrist_moved() {
+    use dexforge::datasets::{Column, Dataset};
     use dexforge::mjcf::mujoco_rs::prelude::MjtObjBase;
-    use dexforge::retarget::{
-        config,
-        dataset::{Column, Dataset},
-        keypoints,
-        kinematics::Pose,
-    };
+    use dexforge::retarget::{config, keypoints, kinematics::Pose};
     let dir = tmp("record_wrist");
     // The hand, held turned in the room, moves 8 cm along its fingers over a second, then
     // stays for a second (the arm is heavy: its servos need the time).
@@ -450,9 +446,9 @@ fn record_moves_the_base_as_the_wrist_moved() {
     let hand = adroit_keypoints(1)[0];
     let w0 = dexforge::retarget::wrist::wrist_pose(&hand).unwrap();
     let fingers = [0, 1, 2].map(|r| {
-        room.rot[r][0] * w0.rot[0][2]
-            + room.rot[r][1] * w0.rot[1][2]
-            + room.rot[r][2] * w0.rot[2][2]
+        room.rot[(r, 0)] * w0.rot[(0, 2)]
+            + room.rot[(r, 1)] * w0.rot[(1, 2)]
+            + room.rot[(r, 2)] * w0.rot[(2, 2)]
     });
     let frames: Vec<keypoints::Frame> = (0..200)
         .map(|t| {
@@ -513,9 +509,9 @@ fn record_moves_the_base_as_the_wrist_moved() {
     placed.qpos_mut()[model.jnt_qposadr()[wrj1] as usize] = 0.0;
     placed.forward();
     let wrist = model.name_to_id(MjtObjBase::mjOBJ_BODY, "wrist").unwrap();
-    let r = dexforge::mjcf::quat_to_mat(placed.xquat()[wrist]);
+    let r = dexforge::mjcf::math::quat_to_mat(placed.xquat()[wrist]);
     let a = config::adroit().unwrap().wrist_to_robot;
-    let along = [0, 1, 2].map(|i| (0..3).map(|k| r[i][k] * a[k][2]).sum::<f64>() * 0.08);
+    let along = [0, 1, 2].map(|i| (0..3).map(|k| r[(i, k)] * a[(k, 2)]).sum::<f64>() * 0.08);
     let off = (0..3)
         .map(|c| (moved[c] - along[c]).powi(2))
         .sum::<f64>()
@@ -561,4 +557,66 @@ fn record_moves_the_base_as_the_wrist_moved() {
     let (code, _, err) = record("door", &traj, "door2.zarr");
     assert_eq!(code, 1);
     assert!(err.contains("traj.wrist.npy: shape [200, 6]"), "{err}");
+}
+
+#[test]
+fn retarget_writes_the_joint_names_beside_the_trajectory_and_record_checks_them() {
+    let dir = tmp("joints_json");
+    let input = dir.join("kp.json");
+    let json: Vec<Vec<[f64; 3]>> = adroit_keypoints(10).iter().map(|f| f.to_vec()).collect();
+    std::fs::write(&input, serde_json::to_string(&json).unwrap()).unwrap();
+    let traj = dir.join("traj.npy");
+    let (code, stdout, err) = dexforge(&[
+        "retarget",
+        input.to_str().unwrap(),
+        "--out",
+        traj.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let joints_file = dir.join("traj.joints.json");
+    assert!(stdout.contains("traj.joints.json"), "{stdout}");
+    let names: Vec<String> =
+        serde_json::from_str(&std::fs::read_to_string(&joints_file).unwrap()).unwrap();
+    // One name per column: the hand's joints as the task simulates them, in column order.
+    let (shape, _) = read_npy(&traj);
+    assert_eq!(names.len(), shape[1]);
+    let env = dexforge::envs::Env::new("door").unwrap();
+    let hand = dexforge::retarget::kinematics::Kinematics::from_mujoco(env.model(), "wrist")
+        .unwrap()
+        .joints
+        .iter()
+        .map(|j| j.name.clone())
+        .collect::<Vec<_>>();
+    assert_eq!(names, hand);
+    let record = |ds: &str| {
+        dexforge(&[
+            "record",
+            "door",
+            traj.to_str().unwrap(),
+            "--out",
+            dir.join(ds).to_str().unwrap(),
+        ])
+    };
+    let (code, _, err) = record("ok.zarr");
+    assert_eq!(code, 0, "{err}");
+    // Columns in another order: refused, naming the file and both lists.
+    let mut swapped = names.clone();
+    swapped.swap(0, 1);
+    std::fs::write(&joints_file, serde_json::to_string(&swapped).unwrap()).unwrap();
+    let (code, _, err) = record("swapped.zarr");
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("traj.joints.json")
+            && err.contains(&swapped.join(", "))
+            && err.contains(&names.join(", ")),
+        "{err}"
+    );
+    assert!(!dir.join("swapped.zarr").exists());
+    std::fs::write(&joints_file, "{\"joints\": 3}").unwrap();
+    let (code, _, err) = record("bad.zarr");
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("traj.joints.json") && err.contains("JSON list of joint names"),
+        "{err}"
+    );
 }

@@ -3,9 +3,9 @@
 
 use super::{ArmJoint, base_scene, object_joints, prepend};
 use crate::EnvError;
+use crate::math::quat_to_euler;
 use crate::rng::Rng;
-use crate::rotation::quat_to_euler;
-use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
+use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{
     Body, DefaultClass, Exclude, Geom, Inertial, Joint, Kind, Mjcf, Result, Sensor, Site, SiteType,
@@ -15,18 +15,21 @@ use dexforge_mjcf::{
 pub const NAIL_TOLERANCE: f64 = 0.01;
 
 /// The hammer task's numbers.
-pub const SPEC: TaskSpec = TaskSpec {
-    name: "hammer",
-    summary: "pick up the hammer and drive the nail into the board",
-    action_dim: 26,
-    obs_dim: 46,
-    proprio_dim: 30,
-    horizon: 200,
-    success_steps: 25,
-    frame_skip: 5,
-    action_noise: 0.0,
-    cameras: &["fixed", "vil_camera", "view_1", "view_4", "top"],
-};
+pub const SPEC: TaskSpec = super::dapg_spec(
+    "hammer",
+    "pick up the hammer and drive the nail into the board",
+    [26, 46, 30],
+    200,
+    25,
+    super::TASK_CAMERAS,
+    "AdroitHandHammer-v1",
+    "adroit_hammer.xml",
+);
+
+/// The hammer task's registry entry.
+pub fn entry() -> crate::registry::TaskEntry {
+    crate::registry::TaskEntry::new(SPEC, || Ok(scene()?), Hammer::bind)
+}
 
 const STATE_KEYS: &[StateKey] = &[StateKey {
     key: "board_pos",
@@ -152,6 +155,7 @@ pub struct Hammer {
     grasp: usize,
     nail: usize,
     goal: usize,
+    head: usize,
     touch: usize,
 }
 
@@ -164,14 +168,40 @@ impl Hammer {
             grasp: id(model, MjtObjBase::mjOBJ_SITE, "S_grasp")?,
             nail: id(model, MjtObjBase::mjOBJ_SITE, "S_target")?,
             goal: id(model, MjtObjBase::mjOBJ_SITE, "nail_goal")?,
+            head: id(model, MjtObjBase::mjOBJ_SITE, "tool")?,
             touch: model.sensor_adr()[sensor] as usize,
         })
     }
 }
 
 impl TaskLogic for Hammer {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
+    /// gymnasium-robotics' dense hammer reward: 0.1 x palm-to-hammer distance, minus the
+    /// head-to-nail distance, minus 10 x the nail-to-goal distance, minus 0.01 |qvel|; +2 with
+    /// hammer and head lifted above 0.04 m, +25 and +75 as the nail comes within 0.02 and
+    /// 0.01 m of its goal.
+    fn dense_reward(&self, r: &RewardContext<'_>) -> f64 {
+        let d = r.data;
+        let (hammer, palm) = (d.xpos()[self.object], d.site_xpos()[self.grasp]);
+        let (head, nail, goal) = (
+            d.site_xpos()[self.head],
+            d.site_xpos()[self.nail],
+            d.site_xpos()[self.goal],
+        );
+        let goal_distance = crate::math::dist(nail, goal);
+        let mut reward = 0.1 * crate::math::dist(palm, hammer);
+        reward -= crate::math::dist(head, nail);
+        reward -= 10.0 * goal_distance;
+        reward -= 1e-2 * d.qvel().iter().map(|v| v * v).sum::<f64>().sqrt();
+        if hammer[2] > 0.04 && head[2] > 0.04 {
+            reward += 2.0;
+        }
+        if goal_distance < 0.020 {
+            reward += 25.0;
+        }
+        if goal_distance < NAIL_TOLERANCE {
+            reward += 75.0;
+        }
+        reward
     }
 
     fn state_keys(&self) -> &'static [StateKey] {
@@ -201,7 +231,7 @@ impl TaskLogic for Hammer {
     }
 
     fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
-        let dist = crate::dist(d.site_xpos()[self.nail], d.site_xpos()[self.goal]);
+        let dist = crate::math::dist(d.site_xpos()[self.nail], d.site_xpos()[self.goal]);
         vec![Condition {
             name: "nail_driven",
             holds: dist < NAIL_TOLERANCE,

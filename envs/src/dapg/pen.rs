@@ -4,9 +4,9 @@
 
 use super::{base_scene, object_joints};
 use crate::EnvError;
+use crate::math::euler_to_quat;
 use crate::rng::Rng;
-use crate::rotation::euler_to_quat;
-use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
+use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{Body, Geom, Mjcf, Orientation, Result, Site, SiteType};
 
@@ -15,28 +15,34 @@ pub const POSITION_TOLERANCE: f64 = 0.075;
 /// Cosine between pen and target axes above which the pen counts as aligned.
 pub const ALIGNMENT: f64 = 0.95;
 
+/// The pen task's cameras: the DAPG ones plus its own views.
+const CAMERAS: &[&str] = &[
+    "fixed",
+    "vil_camera",
+    "view_1",
+    "view_2",
+    "view_3",
+    "view_4",
+    "view_5",
+    "top",
+];
+
 /// The pen task's numbers.
-pub const SPEC: TaskSpec = TaskSpec {
-    name: "pen",
-    summary: "reorient the pen in hand to the target orientation",
-    action_dim: 24,
-    obs_dim: 45,
-    proprio_dim: 24,
-    horizon: 100,
-    success_steps: 20,
-    frame_skip: 5,
-    action_noise: 0.0,
-    cameras: &[
-        "fixed",
-        "vil_camera",
-        "view_1",
-        "view_2",
-        "view_3",
-        "view_4",
-        "view_5",
-        "top",
-    ],
-};
+pub const SPEC: TaskSpec = super::dapg_spec(
+    "pen",
+    "reorient the pen in hand to the target orientation",
+    [24, 45, 24],
+    100,
+    20,
+    CAMERAS,
+    "AdroitHandPen-v1",
+    "adroit_pen.xml",
+);
+
+/// The pen task's registry entry.
+pub fn entry() -> crate::registry::TaskEntry {
+    crate::registry::TaskEntry::new(SPEC, || Ok(scene()?), Pen::bind)
+}
 
 const STATE_KEYS: &[StateKey] = &[StateKey {
     key: "desired_orien",
@@ -183,7 +189,7 @@ impl Pen {
 
     fn axis(d: &Data, top: usize, bottom: usize) -> [f64; 3] {
         let (t, b) = (d.site_xpos()[top], d.site_xpos()[bottom]);
-        let len = crate::dist(t, b);
+        let len = crate::math::dist(t, b);
         [
             (t[0] - b[0]) / len,
             (t[1] - b[1]) / len,
@@ -193,8 +199,22 @@ impl Pen {
 }
 
 impl TaskLogic for Pen {
-    fn spec(&self) -> &'static TaskSpec {
-        &SPEC
+    /// gymnasium-robotics' dense pen reward: the axis cosine minus the distance to the home
+    /// position; +10 within 0.075 m at cosine > 0.9, +50 more at cosine > 0.95; -5 when the
+    /// pen has dropped below 0.075 m.
+    fn dense_reward(&self, r: &RewardContext<'_>) -> f64 {
+        let (dist, cos) = (r.conditions[0].value, r.conditions[1].value);
+        let mut reward = -dist + cos;
+        if dist < POSITION_TOLERANCE && cos > 0.9 {
+            reward += 10.0;
+        }
+        if dist < POSITION_TOLERANCE && cos > ALIGNMENT {
+            reward += 50.0;
+        }
+        if r.data.xpos()[self.object][2] < 0.075 {
+            reward -= 5.0;
+        }
+        reward
     }
 
     fn state_keys(&self) -> &'static [StateKey] {
@@ -227,7 +247,7 @@ impl TaskLogic for Pen {
     }
 
     fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
-        let dist = crate::dist(d.xpos()[self.object], d.site_xpos()[self.eps_ball]);
+        let dist = crate::math::dist(d.xpos()[self.object], d.site_xpos()[self.eps_ball]);
         let a = Self::axis(d, self.obj_top, self.obj_bottom);
         let t = Self::axis(d, self.tar_top, self.tar_bottom);
         let cos = a[0] * t[0] + a[1] * t[1] + a[2] * t[2];

@@ -154,7 +154,7 @@ fn cell(x: Option<f64>) -> String {
     x.map_or("-".into(), |v| format!("{v:.0}"))
 }
 
-pub fn run(args: BenchArgs) -> Result<(), String> {
+pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
     let s = |e: dexforge::envs::EnvError| e.to_string();
     let rounds = args.rounds;
     match args.what {
@@ -213,9 +213,7 @@ pub fn run(args: BenchArgs) -> Result<(), String> {
                     },
                 )?;
                 // Only the DAPG tasks have a gymnasium-robotics counterpart.
-                let has_reference = dexforge::assets::ADROIT_REFERENCE_SCENES
-                    .iter()
-                    .any(|(t, _)| *t == task);
+                let has_reference = spec.reference.is_some();
                 let python = if has_reference {
                     args.python.clone()
                 } else {
@@ -294,7 +292,9 @@ pub fn run(args: BenchArgs) -> Result<(), String> {
             out,
         } => {
             use dexforge::retarget::{keypoints, vector::VectorRetargeter};
-            let (mut kin, c) = super::load_hand(&urdf.display().to_string(), Some(&config))?;
+            let (mut kin, c) =
+                dexforge::retarget::hand::load_hand(&urdf.display().to_string(), Some(&config))
+                    .map_err(|e| e.to_string())?;
             if let Some(names) = &c.target_joints {
                 kin.freeze_except(names).map_err(|e| e.to_string())?;
             }
@@ -320,7 +320,7 @@ pub fn run(args: BenchArgs) -> Result<(), String> {
                 serde_json::to_string(&names).map_err(|e| e.to_string())?,
             )
             .map_err(|e| e.to_string())?;
-            let (mean, p95) = super::mean_p95(&mut times);
+            let (mean, p95) = super::retarget::mean_p95(&mut times);
             println!(
                 "{{\"frames\": {}, \"ms_mean\": {mean:.4}, \"ms_p95\": {p95:.4}, \"loss_mean\": {loss:.6e}}}",
                 frames.len()
