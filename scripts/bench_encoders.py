@@ -27,7 +27,8 @@ import torchvision
 from timm.models.vision_transformer import VisionTransformer
 
 sys.path.insert(0, os.path.dirname(__file__))
-from gen_encoder_fixtures import IMAGENET, frames  # noqa: E402
+from encoder_frames import frames  # noqa: E402
+from gen_encoder_fixtures import IMAGENET  # noqa: E402
 
 CLIP_NORM = dict(mean=open_clip.constants.OPENAI_DATASET_MEAN, std=open_clip.constants.OPENAI_DATASET_STD)
 

@@ -14,6 +14,7 @@ Small models (few layers, small width) go through the same code paths as the ful
 import argparse
 import json
 import os
+import sys
 from functools import partial
 
 import numpy as np
@@ -28,20 +29,10 @@ import timm
 import torchvision
 from timm.models.vision_transformer import VisionTransformer
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from encoder_frames import frames  # noqa: E402
+
 IMAGENET = dict(mean=(0.485, 0.456, 0.406), std=(0.229, 0.224, 0.225))
-
-
-def frames(n, h, w):
-    """The frames both sides use: hashed noise over a gradient, same formula as the Rust tests."""
-    y, x, c = np.meshgrid(np.arange(h), np.arange(w), np.arange(3), indexing="ij")
-    out = []
-    for i in range(n):
-        hsh = (x.astype(np.uint64) * 73856093) ^ (y.astype(np.uint64) * 19349663)
-        hsh ^= c.astype(np.uint64) * 83492791 ^ np.uint64(i * 2654435761)
-        hsh &= 0xFFFFFFFF
-        v = ((hsh >> 13) & 127) + ((x + y) * 128) // (w + h)
-        out.append(v.astype(np.uint8))
-    return np.stack(out)
 
 
 def perturb(model, seed, scale=0.05):

@@ -2,24 +2,17 @@
 libraries' features in sdk/encoders/tests/fixtures (scripts/gen_encoder_fixtures.py)."""
 import json
 import pathlib
+import sys
 
 import numpy as np
 import pytest
 
 import dexforge
 
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "scripts"))
+from encoder_frames import frames  # noqa: E402
+
 FIX = pathlib.Path(__file__).resolve().parents[2] / "sdk" / "encoders" / "tests" / "fixtures"
-
-
-def frames(n, h, w):
-    y, x, c = np.meshgrid(np.arange(h), np.arange(w), np.arange(3), indexing="ij")
-    out = []
-    for i in range(n):
-        hsh = (x.astype(np.uint64) * 73856093) ^ (y.astype(np.uint64) * 19349663)
-        hsh ^= c.astype(np.uint64) * 83492791 ^ np.uint64(i * 2654435761)
-        hsh &= 0xFFFFFFFF
-        out.append((((hsh >> 13) & 127) + ((x + y) * 128) // (w + h)).astype(np.uint8))
-    return np.stack(out)
 
 
 def test_encoders_match_the_reference_features():
