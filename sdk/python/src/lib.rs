@@ -4,6 +4,7 @@
 //! Arrays handed to Python are Rust buffers moved into NumPy (no copy); errors become Python
 //! exceptions carrying the Rust message (`ValueError` for bad arguments).
 
+mod encoders;
 mod policies;
 
 use dexforge_envs::{Batch, Env, EnvError, EnvState, Quality, RenderOptions};
@@ -433,6 +434,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(env_seed, m)?)?;
     m.add_class::<PyEnv>()?;
     m.add_class::<PyBatch>()?;
+    m.add_class::<encoders::PyEncoder>()?;
     policies::register(m)?;
     Ok(())
 }
