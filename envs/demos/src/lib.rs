@@ -30,7 +30,7 @@ pub use experts::{EXPERTS, expert_for};
 use dexforge_envs::{Env, EnvError, StepInfo};
 
 /// A controller that solves a task from privileged state.
-pub trait Expert: Send {
+pub trait Expert {
     /// Called right after every reset, before the first action of the episode.
     fn reset(&mut self, env: &Env) -> Result<(), EnvError>;
     /// The next normalised action (length `env.spec().action_dim`).

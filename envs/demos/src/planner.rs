@@ -27,15 +27,8 @@ pub struct PlannerConfig {
 /// The running cost of a rollout state; lower is better.
 pub type Cost<'a> = &'a dyn Fn(&Env) -> f64;
 
-/// The planner's scratch environment. It only steps: it never renders, so it never holds
-/// the thread-bound GL context that keeps [`Env`] from being `Send`.
+/// The planner's scratch environment, restored from the real one's state before each plan.
 struct Scratch(Env);
-
-// SAFETY: an `Env` is not `Send` only because of its optional renderer (an OpenGL context
-// bound to the thread that made it). The scratch environment never calls `render`, so its
-// renderer stays `None`; what remains (MuJoCo model and data, plain buffers) may move
-// between threads.
-unsafe impl Send for Scratch {}
 
 /// Predictive sampling over a task's own simulator.
 pub struct Planner {
