@@ -198,7 +198,7 @@ pub fn open_for(out: &Path, env: &Env, schema: &Schema) -> Result<Dataset, Error
                 )));
             }
         }
-        if !d.schema().is_empty() && d.schema() != schema {
+        if !d.schema().is_empty() && !d.schema().accepts(schema) {
             let keys = |s: &Schema| {
                 s.features()
                     .map(|f| format!("{} {:?}", f.key, f.shape))

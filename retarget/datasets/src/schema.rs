@@ -140,6 +140,24 @@ fn bad(what: impl std::fmt::Display) -> DatasetError {
 }
 
 impl Schema {
+    /// Whether episodes of `episode`'s features can be stored in a dataset of these: the
+    /// same keys, each with the same per-step shape and kind of element (real or bytes; a
+    /// store's own dtype holds the values), and the same component names where both have
+    /// names.
+    pub fn accepts(&self, episode: &Schema) -> bool {
+        self.features.len() == episode.features.len() && episode.features().all(|f| self.fits(f))
+    }
+
+    /// Whether feature `f` can be stored as this schema's feature of the same key (see
+    /// [`Schema::accepts`]).
+    pub fn fits(&self, f: &Feature) -> bool {
+        self.get(&f.key).is_some_and(|g| {
+            g.shape == f.shape
+                && g.dtype.is_real() == f.dtype.is_real()
+                && (g.names.is_none() || f.names.is_none() || g.names == f.names)
+        })
+    }
+
     /// A schema of `features`; an error on a repeated key, an empty key, or names whose count
     /// differs from the values per step.
     pub fn new(features: impl IntoIterator<Item = Feature>) -> Result<Schema, DatasetError> {

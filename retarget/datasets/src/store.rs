@@ -651,20 +651,13 @@ impl Dataset {
             self.set_attrs(&attrs)?;
             self.schema = new.clone();
         } else {
-            let fits = |f: &Feature| {
-                self.schema.get(&f.key).is_some_and(|g| {
-                    g.shape == f.shape
-                        && g.dtype.is_real() == f.dtype.is_real()
-                        && (g.names.is_none() || f.names.is_none() || g.names == f.names)
-                })
-            };
             let keys = |s: &Schema| s.features().map(|f| f.key.clone()).collect::<Vec<_>>();
             let differing: Vec<String> = new
                 .features()
-                .filter(|f| !fits(f))
+                .filter(|f| !self.schema.fits(f))
                 .map(|f| f.key.clone())
                 .collect();
-            if keys(new) != keys(&self.schema) || !differing.is_empty() {
+            if !self.schema.accepts(new) {
                 return Err(err(
                     &self.root,
                     format!(
