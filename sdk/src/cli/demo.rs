@@ -28,7 +28,7 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
         dexforge::mjcf::mujoco_version()
     );
     println!(
-        "{:<10} {:>4} {:>4} {:>6} {:>7} {:>10} {:>9} {:>9}  files",
+        "{:<20} {:>4} {:>4} {:>6} {:>7} {:>10} {:>9} {:>9}  files",
         "task", "nq", "nu", "steps", "goal", "success", "steps/s", "frame"
     );
     for task in dexforge::envs::task_names() {
@@ -51,23 +51,32 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
         }
         let spec = env.spec();
         let mut rng = dexforge::envs::rng::Rng::new(seed);
+        // Uniform in the task's action box ([-1, 1], or the twin's physical bounds).
+        let (low, high) = env.action_bounds();
         let start = std::time::Instant::now();
         let mut last = None;
         for _ in 0..spec.horizon {
-            let a: Vec<f64> = (0..spec.action_dim)
-                .map(|_| rng.uniform(-1.0, 1.0))
+            let a: Vec<f64> = low
+                .iter()
+                .zip(&high)
+                .map(|(lo, hi)| rng.uniform(*lo, *hi))
                 .collect();
             last = Some(env.step(&a).map_err(s)?.info);
         }
         let rate = spec.horizon as f64 / start.elapsed().as_secs_f64();
         let info = last.expect("horizon > 0");
+        let camera = if spec.cameras.contains(&"top") {
+            "top"
+        } else {
+            spec.cameras[0]
+        };
         let frame = env
-            .render("top", 224, 224, RenderOptions::default())
+            .render(camera, 224, 224, RenderOptions::default())
             .map_err(s)?;
-        let png = out.join("frames").join(format!("{task}_top.png"));
+        let png = out.join("frames").join(format!("{task}_{camera}.png"));
         frame.save_png(&png).map_err(s)?;
         println!(
-            "{:<10} {:>4} {:>4} {:>6} {:>7} {:>10} {:>9.0} {:>9}  {}, {}",
+            "{:<20} {:>4} {:>4} {:>6} {:>7} {:>10} {:>9.0} {:>9}  {}, {}",
             task,
             summary.nq,
             summary.nu,

@@ -21,12 +21,12 @@ pub fn run(args: TasksArgs) -> Result<(), CliError> {
         return Ok(());
     }
     println!(
-        "{:<10} {:>6} {:>5} {:>7} {:>7} {:>8}  cameras",
+        "{:<20} {:>6} {:>5} {:>7} {:>7} {:>8}  cameras",
         "task", "action", "obs", "proprio", "horizon", "success"
     );
     for t in entries.iter().map(|e| &e.spec) {
         println!(
-            "{:<10} {:>6} {:>5} {:>7} {:>7} {:>8}  {}",
+            "{:<20} {:>6} {:>5} {:>7} {:>7} {:>8}  {}",
             t.name,
             t.action_dim,
             t.obs_dim,
