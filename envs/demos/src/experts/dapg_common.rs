@@ -168,16 +168,12 @@ impl Servo {
 
 /// A site's id in `env`'s model.
 pub(crate) fn site(env: &Env, name: &str) -> Result<usize, EnvError> {
-    env.model()
-        .name_to_id(MjtObjBase::mjOBJ_SITE, name)
-        .ok_or_else(|| EnvError::Model(format!("the scene has no site '{name}'")))
+    dexforge_envs::task::id(env.model(), MjtObjBase::mjOBJ_SITE, name)
 }
 
 /// A body's id in `env`'s model.
 pub(crate) fn body(env: &Env, name: &str) -> Result<usize, EnvError> {
-    env.model()
-        .name_to_id(MjtObjBase::mjOBJ_BODY, name)
-        .ok_or_else(|| EnvError::Model(format!("the scene has no body '{name}'")))
+    dexforge_envs::task::id(env.model(), MjtObjBase::mjOBJ_BODY, name)
 }
 
 /// One damped-least-squares step: the change of the joints of actuators `idx` that moves
@@ -227,17 +223,9 @@ pub(crate) fn cartesian_step(
     }
 }
 
-/// `a - b`.
-pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
+pub(crate) use super::tool_common::{norm, sub};
 
-/// `a + b`.
+/// `a + b` (exactly: `b` scaled by 1).
 pub(crate) fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
-/// Euclidean norm.
-pub(crate) fn norm(a: [f64; 3]) -> f64 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+    super::tool_common::add(a, b, 1.0)
 }

@@ -20,12 +20,8 @@ pub const HAND_JOINTS: [&str; 24] = [
 ];
 const BASE_JOINTS: [&str; BASE_DOF] = ["ARTx", "ARTy", "ARTz", "ARRx", "ARRy", "ARRz"];
 
-/// Resolves a name of kind `ty`, naming what is missing.
-pub fn id(model: &MjModel, ty: MjtObjBase, name: &str) -> Result<usize, EnvError> {
-    model
-        .name_to_id(ty, name)
-        .ok_or_else(|| EnvError::Model(format!("the scene has no {ty:?} named '{name}'")))
-}
+/// Resolves a name of kind `ty`, naming what is missing (the tasks' own resolver).
+pub use dexforge_envs::task::id;
 
 /// A site's world position.
 pub fn site(d: &Data, id: usize) -> [f64; 3] {
