@@ -201,6 +201,8 @@ impl VectorRetargeter {
             // Normal equations of the Huber-weighted least squares plus the smoothness term.
             let mut h = MatX::zeros(n, n);
             let mut g = VecX::zeros(n);
+            // The current vector's Jacobian, 3 x n: one column per joint.
+            let mut jd = MatX::zeros(3, n);
             for ((o, t), tgt) in self.origins.iter().zip(&self.tasks).zip(targets) {
                 let (pa, pb) = (self.kin.position(&poses, *o), self.kin.position(&poses, *t));
                 let e = (pb - pa) - tgt;
@@ -209,10 +211,12 @@ impl VectorRetargeter {
                 let w = if d < b { 1.0 / b } else { 1.0 / d.max(1e-12) } / nv;
                 let ja = self.kin.jacobian(&poses, &q, o.0, &pa);
                 let jb = self.kin.jacobian(&poses, &q, t.0, &pb);
-                // The vector's Jacobian, 3 x n: one column per joint.
-                let jd = MatX::from_fn(3, n, |r, c| jb[c][r] - ja[c][r]);
-                g += jd.tr_mul(&e) * w;
-                h += jd.tr_mul(&jd) * w;
+                for (c, (a, b)) in ja.iter().zip(&jb).enumerate() {
+                    jd.set_column(c, &(b - a));
+                }
+                // In place (no temporaries): g += w jdᵀ e, h += w jdᵀ jd.
+                g.gemv_tr(w, &jd, &e, 1.0);
+                h.gemm_tr(w, &jd, &jd, 1.0);
             }
             for r in 0..n {
                 g[r] += 2.0 * lam * (q[r] - self.q_prev[r]);
