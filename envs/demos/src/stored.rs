@@ -23,6 +23,32 @@ pub struct StoredEpisode {
 
 /// Reads episode `k` of the dataset at `path`, which must hold episodes of `task`.
 pub fn read_episode(path: &Path, task: &str, k: usize) -> Result<StoredEpisode, Error> {
+    let (d, meta, actions) = open(path, task)?;
+    if k >= d.episodes() {
+        return Err(Error::Invalid(format!(
+            "{}: no episode {k}; it holds {} (0 to {})",
+            path.display(),
+            d.episodes(),
+            d.episodes().saturating_sub(1)
+        )));
+    }
+    episode(&d, path, &meta, &actions, k)
+}
+
+/// Reads every episode of the dataset at `path`, which must hold episodes of `task`.
+pub fn read_episodes(path: &Path, task: &str) -> Result<Vec<StoredEpisode>, Error> {
+    let (d, meta, actions) = open(path, task)?;
+    (0..d.episodes())
+        .map(|k| episode(&d, path, &meta, &actions, k))
+        .collect()
+}
+
+/// The dataset, its per-episode entries and its actions (width, values), checked to hold
+/// episodes of `task`.
+fn open(
+    path: &Path,
+    task: &str,
+) -> Result<(Dataset, Vec<Option<EpisodeMeta>>, (usize, Vec<f64>)), Error> {
     let d = Dataset::open_existing(path)?;
     let attrs = d.attrs()?;
     match attrs["task"].as_str() {
@@ -35,20 +61,7 @@ pub fn read_episode(path: &Path, task: &str, k: usize) -> Result<StoredEpisode, 
             )));
         }
     }
-    if k >= d.episodes() {
-        return Err(Error::Invalid(format!(
-            "{}: no episode {k}; it holds {} (0 to {})",
-            path.display(),
-            d.episodes(),
-            d.episodes().saturating_sub(1)
-        )));
-    }
-    let meta = episode_meta(&d, path)?.swap_remove(k).ok_or_else(|| {
-        Error::Invalid(format!(
-            "{}: episode {k} has no stored initial state (recorded before episodes kept one)",
-            path.display()
-        ))
-    })?;
+    let meta = episode_meta(&d, path)?;
     let Column::F64 { tail, data } = d.read("action")? else {
         return Err(Error::Invalid(format!(
             "{}: data/action is not float64",
@@ -56,6 +69,23 @@ pub fn read_episode(path: &Path, task: &str, k: usize) -> Result<StoredEpisode, 
         )));
     };
     let width = tail.iter().product::<usize>().max(1);
+    Ok((d, meta, (width, data)))
+}
+
+/// Episode `k` (which the dataset holds).
+fn episode(
+    d: &Dataset,
+    path: &Path,
+    meta: &[Option<EpisodeMeta>],
+    (width, data): &(usize, Vec<f64>),
+    k: usize,
+) -> Result<StoredEpisode, Error> {
+    let meta = meta.get(k).cloned().flatten().ok_or_else(|| {
+        Error::Invalid(format!(
+            "{}: episode {k} has no stored initial state (recorded before episodes kept one)",
+            path.display()
+        ))
+    })?;
     let ends = d.episode_ends();
     let (a, b) = (
         if k == 0 { 0 } else { ends[k - 1] as usize },
@@ -64,7 +94,7 @@ pub fn read_episode(path: &Path, task: &str, k: usize) -> Result<StoredEpisode, 
     Ok(StoredEpisode {
         index: k,
         actions: data[a * width..b * width]
-            .chunks(width)
+            .chunks(*width)
             .map(<[f64]>::to_vec)
             .collect(),
         meta,

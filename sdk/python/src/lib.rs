@@ -5,6 +5,7 @@
 //! exceptions carrying the Rust message (`ValueError` for bad arguments).
 
 mod encoders;
+mod eval;
 mod policies;
 
 use dexforge_envs::{Batch, Env, EnvError, EnvState, Quality, RenderOptions};
@@ -436,5 +437,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyBatch>()?;
     m.add_class::<encoders::PyEncoder>()?;
     policies::register(m)?;
+    eval::register(m)?;
     Ok(())
 }

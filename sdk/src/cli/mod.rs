@@ -7,6 +7,7 @@ pub mod dataset;
 pub mod decompose;
 pub mod demo;
 pub mod demos;
+pub mod eval;
 pub mod model;
 pub mod record;
 pub mod render;
@@ -87,6 +88,9 @@ pub enum Command {
     /// in record's layout (actions as applied, proprio, state, goal and success flags, camera
     /// frames; per episode its seed, initial state and outcome).
     Demos(demos::DemosArgs),
+    /// The scoring protocol: train policies on demonstrations from frozen encoder features,
+    /// evaluate them in batched rollouts, and report the paper's table (see `eval run --help`).
+    Eval(eval::EvalArgs),
     /// Measure speed (see BENCHMARKS.md for the commands behind each table).
     Bench(bench::BenchArgs),
     /// List the procedural assets, or write one (meshes + MJCF of the asset alone).
@@ -125,6 +129,7 @@ pub fn run(command: Command) -> Result<(), CliError> {
         Command::Replay(a) => replay::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Demos(a) => demos::run(a),
+        Command::Eval(a) => eval::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Asset(a) => asset::run(a),
         Command::Decompose(a) => decompose::run(a),

@@ -8,6 +8,8 @@ record)::
     env = gymnasium.make("dexforge/Door-v0", obs_mode="pixels", cameras=["view_1"])
 
 ``dexforge.VectorEnv`` is the native vectorised environment (a Rust batch stepped on all cores).
+``dexforge.eval`` runs the scoring protocol (``dexforge.eval.run(spec, out)``) and scores any
+Python policy in its batched rollouts (``dexforge.eval.rollouts(task, policy)``).
 """
 from __future__ import annotations
 
@@ -16,8 +18,9 @@ import json
 from ._native import Batch, Encoder, Env, env_seed, task_names, task_spec_json
 from .env import DexforgeEnv
 from .vector import VectorEnv
+from . import eval  # noqa: A004 (the submodule dexforge.eval; the builtin is untouched elsewhere)
 
-__all__ = ["Batch", "Encoder", "Env", "DexforgeEnv", "VectorEnv", "task_names", "spec", "task_spec", "env_id", "env_seed"]
+__all__ = ["Batch", "Encoder", "Env", "DexforgeEnv", "VectorEnv", "task_names", "spec", "task_spec", "env_id", "env_seed", "eval"]
 
 
 def spec(task: str) -> dict:

@@ -1,0 +1,294 @@
+//! The demonstrations a run trains on, and their features: expert episodes generated once per
+//! task (or a dataset the spec names), replayed from their stored initial states with the
+//! action noise off, each step's frame rendered from the run's view before its action.
+
+use std::path::{Path, PathBuf};
+
+use dexforge_demos::generate::{Options, generate};
+use dexforge_demos::stored::{StoredEpisode, read_episodes};
+use dexforge_envs::Env;
+use serde::{Deserialize, Serialize};
+
+use crate::EvalError;
+use crate::features::{FeatureSource, render_options};
+use crate::spec::{EvalSpec, RenderSpec};
+
+/// The stored episodes of `task` a run trains on: the first `spec.demos.n` successful ones of
+/// the dataset the spec names, or of expert demonstrations generated into
+/// `out/demos/<task>.zarr` (kept, so a resumed run does not generate them again).
+pub fn episodes(
+    spec: &EvalSpec,
+    task: &str,
+    out: &Path,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<(PathBuf, Vec<StoredEpisode>), EvalError> {
+    let n = spec.demos.n;
+    let path = match spec.demos.paths.get(task) {
+        Some(p) => p.clone(),
+        None => {
+            let dir = out.join("demos");
+            let path = dir.join(format!("{task}.zarr"));
+            if !path.exists() {
+                // Generated under another name and renamed when whole: a run killed while
+                // generating leaves no half dataset behind under the real name.
+                let partial = dir.join(format!("{task}.zarr.partial"));
+                if partial.exists() {
+                    std::fs::remove_dir_all(&partial).map_err(|e| EvalError::io(&partial, e))?;
+                }
+                std::fs::create_dir_all(&dir).map_err(|e| EvalError::io(&dir, e))?;
+                let (_, make) = dexforge_demos::EXPERTS
+                    .iter()
+                    .find(|(name, _)| *name == task)
+                    .ok_or_else(|| EvalError::Invalid(format!("task '{task}' has no expert")))?;
+                let mut opts = Options::new(n);
+                opts.seed = spec.demos.seed;
+                generate(task, make, &partial, &opts, &mut |t| {
+                    progress(t.successes, n)
+                })?;
+                std::fs::rename(&partial, &path).map_err(|e| EvalError::io(&path, e))?;
+            }
+            path
+        }
+    };
+    let chosen: Vec<StoredEpisode> = read_episodes(&path, task)?
+        .into_iter()
+        .filter(|ep| ep.meta.success)
+        .take(n)
+        .collect();
+    if chosen.len() < n {
+        return Err(EvalError::Invalid(format!(
+            "{}: holds {} successful episodes of {task}, the spec asks for {n}",
+            path.display(),
+            chosen.len()
+        )));
+    }
+    Ok((path, chosen))
+}
+
+/// Training samples of one (task, encoder, view): per step, the features, the proprioception
+/// and the action as applied, row-major.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Samples {
+    /// Feature width.
+    pub dim: usize,
+    /// Proprioception values per sample.
+    pub proprio_dim: usize,
+    /// Action width.
+    pub action_dim: usize,
+    /// `len * dim` features.
+    pub features: Vec<f32>,
+    /// `len * proprio_dim` proprioception values.
+    pub proprio: Vec<f32>,
+    /// `len * action_dim` actions.
+    pub actions: Vec<f32>,
+    /// Where each episode ends (exclusive sample index), in order.
+    pub episode_ends: Vec<usize>,
+}
+
+impl Samples {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.actions.len() / self.action_dim.max(1)
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Frames encoded per forward pass while embedding demonstrations.
+const ENCODE_BATCH: usize = 32;
+
+/// Splits an observation into what a policy is fed: for the state encoder, the observation
+/// after its proprioceptive part as the features (the proprioception follows, as for every
+/// encoder, so the policy sees each observation value once); for an image encoder, nothing
+/// (its features come from the frame).
+pub fn state_part<'a>(source: &FeatureSource, obs: &'a [f64], proprio_dim: usize) -> &'a [f64] {
+    if source.needs_frames() {
+        &[]
+    } else {
+        &obs[proprio_dim..]
+    }
+}
+
+/// Replays `episodes` in an environment of `task` and returns every step's features (from
+/// `view`, rendered as `render` says, for an image encoder), proprioception and action.
+/// `progress` sees (episodes done, episodes).
+pub fn samples(
+    task: &str,
+    episodes: &[StoredEpisode],
+    source: &FeatureSource,
+    view: &str,
+    render: &RenderSpec,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Samples, EvalError> {
+    let mut env = Env::new(task)?;
+    env.set_action_noise(0.0)?;
+    let spec = env.spec();
+    let (p, a) = (spec.proprio_dim, spec.action_dim);
+    let mut out = Samples {
+        dim: source.dim(),
+        proprio_dim: p,
+        action_dim: a,
+        features: Vec::new(),
+        proprio: Vec::new(),
+        actions: Vec::new(),
+        episode_ends: Vec::new(),
+    };
+    let size = render.size;
+    let mut rgb: Vec<u8> = Vec::new();
+    let mut obs: Vec<f64> = Vec::new();
+    let mut pending = 0;
+    let flush = |rgb: &mut Vec<u8>,
+                 obs: &mut Vec<f64>,
+                 pending: &mut usize,
+                 out: &mut Samples|
+     -> Result<(), EvalError> {
+        if *pending > 0 {
+            out.features
+                .extend(source.encode(rgb, obs, *pending, size)?);
+            rgb.clear();
+            obs.clear();
+            *pending = 0;
+        }
+        Ok(())
+    };
+    for (e, ep) in episodes.iter().enumerate() {
+        env.set_state(&ep.meta.init_state)?;
+        let mut last = None;
+        for action in &ep.actions {
+            let o = env.observation();
+            out.proprio.extend(o[..p].iter().map(|&x| x as f32));
+            obs.extend_from_slice(state_part(source, o, p));
+            if source.needs_frames() {
+                let img = env.render(view, size, size, render_options(render))?;
+                rgb.extend_from_slice(&img.rgb);
+            }
+            pending += 1;
+            if pending == ENCODE_BATCH {
+                flush(&mut rgb, &mut obs, &mut pending, &mut out)?;
+            }
+            out.actions.extend(action.iter().map(|&x| x as f32));
+            last = Some(env.step(action)?.info);
+        }
+        // A replay that does not end as the episode was stored would train on other states.
+        if last.as_ref().map(|i| i.success) != Some(ep.meta.success) {
+            return Err(EvalError::Invalid(format!(
+                "{task}: stored episode {} (seed {:?}) does not replay to its stored outcome",
+                ep.index, ep.meta.seed
+            )));
+        }
+        out.episode_ends.push(out.actions.len() / a.max(1));
+        progress(e + 1, episodes.len());
+    }
+    flush(&mut rgb, &mut obs, &mut pending, &mut out)?;
+    Ok(out)
+}
+
+/// What cached samples were computed from; a cache with another key is recomputed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CacheKey {
+    /// The encoder's id (name, weights hash, preprocessing).
+    pub encoder: String,
+    /// The camera view.
+    pub view: String,
+    /// Frame rendering.
+    pub render: RenderSpec,
+    /// SHA-256 of the episodes trained on (their initial states and actions): the same
+    /// demonstrations wherever the dataset lies.
+    pub demos: String,
+}
+
+/// The fingerprint of `episodes` for a [`CacheKey`]: SHA-256 over each episode's initial
+/// state (as JSON) and actions (little-endian bytes).
+pub fn fingerprint(episodes: &[StoredEpisode]) -> String {
+    use sha2::Digest;
+    let mut h = sha2::Sha256::new();
+    for ep in episodes {
+        h.update(serde_json::to_vec(&ep.meta.init_state).unwrap_or_default());
+        for a in &ep.actions {
+            for x in a {
+                h.update(x.to_le_bytes());
+            }
+        }
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Samples for `key`, read from the cache folder `dir` when it holds them for the same key,
+/// else computed by `compute` and stored there.
+pub fn cached(
+    dir: &Path,
+    key: &CacheKey,
+    compute: impl FnOnce() -> Result<Samples, EvalError>,
+) -> Result<Samples, EvalError> {
+    let key_path = dir.join("key.json");
+    if let Ok(text) = std::fs::read_to_string(&key_path) {
+        if serde_json::from_str::<CacheKey>(&text).ok().as_ref() == Some(key) {
+            if let Ok(s) = read_samples(dir) {
+                return Ok(s);
+            }
+        }
+    }
+    let s = compute()?;
+    write_samples(dir, &s)?;
+    let text = serde_json::to_string_pretty(key).map_err(|e| EvalError::Invalid(e.to_string()))?;
+    // The key is written last: a cache killed while being written has no key and is redone.
+    std::fs::write(&key_path, text).map_err(|e| EvalError::io(&key_path, e))?;
+    Ok(s)
+}
+
+fn write_npy(path: &Path, rows: usize, cols: usize, data: &[f32]) -> Result<(), EvalError> {
+    use npyz::WriterBuilder;
+    let io = |e: std::io::Error| EvalError::io(path, e);
+    let file = std::fs::File::create(path).map_err(io)?;
+    let mut w = npyz::WriteOptions::<f32>::new()
+        .default_dtype()
+        .shape(&[rows as u64, cols as u64])
+        .writer(std::io::BufWriter::new(file))
+        .begin_nd()
+        .map_err(io)?;
+    w.extend(data.iter().copied()).map_err(io)?;
+    w.finish().map_err(io)
+}
+
+fn read_npy(path: &Path) -> Result<(Vec<u64>, Vec<f32>), EvalError> {
+    let io = |e: std::io::Error| EvalError::io(path, e);
+    let bytes = std::fs::read(path).map_err(io)?;
+    let npy = npyz::NpyFile::new(&bytes[..]).map_err(io)?;
+    let shape = npy.shape().to_vec();
+    Ok((shape, npy.into_vec::<f32>().map_err(io)?))
+}
+
+fn write_samples(dir: &Path, s: &Samples) -> Result<(), EvalError> {
+    std::fs::create_dir_all(dir).map_err(|e| EvalError::io(dir, e))?;
+    let _ = std::fs::remove_file(dir.join("key.json"));
+    let n = s.len();
+    write_npy(&dir.join("features.npy"), n, s.dim, &s.features)?;
+    write_npy(&dir.join("proprio.npy"), n, s.proprio_dim, &s.proprio)?;
+    write_npy(&dir.join("actions.npy"), n, s.action_dim, &s.actions)?;
+    let p = dir.join("episode_ends.json");
+    let text =
+        serde_json::to_string(&s.episode_ends).map_err(|e| EvalError::Invalid(e.to_string()))?;
+    std::fs::write(&p, text).map_err(|e| EvalError::io(&p, e))
+}
+
+fn read_samples(dir: &Path) -> Result<Samples, EvalError> {
+    let (fs, features) = read_npy(&dir.join("features.npy"))?;
+    let (ps, proprio) = read_npy(&dir.join("proprio.npy"))?;
+    let (as_, actions) = read_npy(&dir.join("actions.npy"))?;
+    let p = dir.join("episode_ends.json");
+    let text = std::fs::read_to_string(&p).map_err(|e| EvalError::io(&p, e))?;
+    let ends: Vec<usize> = serde_json::from_str(&text).map_err(|e| EvalError::io(&p, e))?;
+    let col = |s: &[u64]| s.get(1).copied().unwrap_or(0) as usize;
+    Ok(Samples {
+        dim: col(&fs),
+        proprio_dim: col(&ps),
+        action_dim: col(&as_),
+        features,
+        proprio,
+        actions,
+        episode_ends: ends,
+    })
+}

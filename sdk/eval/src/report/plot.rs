@@ -1,0 +1,87 @@
+//! Learning curves: success rate against gradient steps, one line per encoder (the mean over
+//! its views and seeds at each evaluation), drawn with plotters.
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use plotters::prelude::*;
+
+use super::Report;
+use crate::EvalError;
+
+/// Where a sans-serif TrueType font is looked for (Debian's `fonts-dejavu-core`, which
+/// `scripts/setup.sh` installs, first).
+const FONTS: [&str; 3] = [
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+];
+
+/// Registers the font plotters draws text with, once; false when none is installed.
+fn font() -> bool {
+    static FONT: OnceLock<bool> = OnceLock::new();
+    *FONT.get_or_init(|| {
+        for path in FONTS {
+            if let Ok(bytes) = std::fs::read(path) {
+                // plotters keeps registered fonts for the life of the process.
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                    return true;
+                }
+            }
+        }
+        false
+    })
+}
+
+/// Writes the learning curves of `task` as a PNG at `path`.
+pub fn learning_curves(report: &Report, task: &str, path: &Path) -> Result<(), EvalError> {
+    if !font() {
+        return Err(EvalError::Invalid(format!(
+            "{}: no font to label the plot with; install Debian's fonts-dejavu-core (scripts/setup.sh does)",
+            path.display()
+        )));
+    }
+    let curves = report.curves(task);
+    let max_step = curves
+        .iter()
+        .flat_map(|(_, pts)| pts.iter().map(|p| p.0))
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    let err = |e: &dyn std::fmt::Display| EvalError::io(path, e);
+    let root = BitMapBackend::new(path, (800, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(format!("{task}: success rate"), ("sans-serif", 24))
+        .margin(16)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0usize..max_step, 0f64..100f64)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("gradient steps")
+        .y_desc("success rate (%)")
+        .draw()
+        .map_err(|e| err(&e))?;
+    for (i, (enc, pts)) in curves.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        let line: Vec<(usize, f64)> = pts.iter().map(|&(s, r)| (s, 100.0 * r)).collect();
+        chart
+            .draw_series(LineSeries::new(line.clone(), color.stroke_width(2)))
+            .map_err(|e| err(&e))?
+            .label(enc.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+        chart
+            .draw_series(line.iter().map(|&p| Circle::new(p, 3, color.filled())))
+            .map_err(|e| err(&e))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))
+}

@@ -1,0 +1,343 @@
+//! The protocol loop. Runs go in the order of [`EvalSpec::runs`]; each trains from its seed
+//! and is evaluated at every [`EvalSpec::eval_steps`] step.
+//!
+//! Crash safety and resumption: after each evaluation the trainer's whole state (weights, Adam
+//! moments, minibatch generator, step count) is saved as `runs/<run>/step-<k>/`, then the
+//! evaluation is appended to `evaluations.jsonl` and flushed to disk, and only then is the
+//! previous checkpoint removed. A run started again on the same output folder reads the log,
+//! skips what it holds, and continues every unfinished run from the checkpoint of its last
+//! logged evaluation. Training, sampling and rollouts are deterministic, so the results equal
+//! those of a run never interrupted (all but the recorded wall times).
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use dexforge_demos::stored::StoredEpisode;
+use serde::{Deserialize, Serialize};
+
+use crate::EvalError;
+use crate::demos::{self, CacheKey, Samples};
+use crate::features::FeatureSource;
+use crate::policy::Trainer;
+use crate::report::Report;
+use crate::rollout::Rollouts;
+use crate::spec::{EvalSpec, Look, RunKey};
+
+/// One evaluation of one run, as the log keeps it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Evaluation {
+    /// The task.
+    pub task: String,
+    /// The encoder's label.
+    pub encoder: String,
+    /// The camera view (`-` for the state encoder).
+    pub view: String,
+    /// The policy seed.
+    pub seed: u64,
+    /// Gradient steps taken before this evaluation.
+    pub step: usize,
+    /// Successful rollouts.
+    pub successes: usize,
+    /// Rollouts run.
+    pub rollouts: usize,
+    /// `successes / rollouts`.
+    pub success_rate: f64,
+    /// Mean training loss over the gradient steps since the previous evaluation.
+    pub train_loss: f64,
+    /// Mean control steps per rollout.
+    pub mean_steps: f64,
+    /// The rendering preset of the frames (`reference` or `fast`; the state encoder has none).
+    pub render: String,
+    /// The encoder's id (name, weights hash, preprocessing).
+    pub encoder_id: String,
+    /// Wall time of the training since the previous evaluation and of this evaluation, s.
+    pub seconds: f64,
+}
+
+impl Evaluation {
+    /// The run it belongs to.
+    pub fn key(&self) -> RunKey {
+        RunKey {
+            task: self.task.clone(),
+            encoder: self.encoder.clone(),
+            view: self.view.clone(),
+            seed: self.seed,
+        }
+    }
+}
+
+/// What the loop reports as it goes (for progress bars).
+#[derive(Debug)]
+pub enum Event<'a> {
+    /// Preparing a task's data: `what` (generating demonstrations, embedding frames), `done`
+    /// of `total` episodes.
+    Prepare {
+        /// What is being prepared.
+        what: &'a str,
+        /// Episodes done.
+        done: usize,
+        /// Episodes in all.
+        total: usize,
+    },
+    /// A run starts (or resumes at `from_step`).
+    RunStart {
+        /// The run.
+        key: &'a RunKey,
+        /// Its position in the grid, from 0.
+        index: usize,
+        /// Runs in the grid.
+        runs: usize,
+        /// Gradient steps already taken (0 for a fresh run).
+        from_step: usize,
+    },
+    /// An evaluation finished and was logged.
+    Evaluated {
+        /// The evaluation.
+        eval: &'a Evaluation,
+        /// The run's best success rate so far.
+        best: f64,
+    },
+}
+
+/// Runs `spec` into the output folder `out` (created when missing; an existing one must hold
+/// the same spec, and its finished evaluations are kept) and writes the report there.
+pub fn run(
+    spec: &EvalSpec,
+    out: &Path,
+    progress: &mut dyn FnMut(Event<'_>),
+) -> Result<Report, EvalError> {
+    spec.check()?;
+    std::fs::create_dir_all(out).map_err(|e| EvalError::io(out, e))?;
+    claim(out, spec)?;
+    let log_path = out.join("evaluations.jsonl");
+    let mut log = read_log(&log_path)?;
+    let runs = spec.runs();
+    let mut pixel_encoders: BTreeMap<String, FeatureSource> = BTreeMap::new();
+    let mut episodes: BTreeMap<String, (PathBuf, Vec<StoredEpisode>)> = BTreeMap::new();
+    let mut samples: Option<(PathBuf, Samples)> = None;
+    let mut rollouts: Option<(String, Rollouts)> = None;
+    for (index, key) in runs.iter().enumerate() {
+        let from_step = log
+            .iter()
+            .filter(|e| e.key() == *key)
+            .map(|e| e.step)
+            .max()
+            .unwrap_or(0);
+        if from_step >= spec.train_steps {
+            continue;
+        }
+        progress(Event::RunStart {
+            key,
+            index,
+            runs: runs.len(),
+            from_step,
+        });
+        let task_spec = dexforge_envs::spec(&key.task)?;
+        let entry = spec
+            .encoder(&key.encoder)
+            .ok_or_else(|| EvalError::Invalid(format!("no encoder labelled '{}'", key.encoder)))?;
+        let state_source;
+        let source = if entry.is_state() {
+            state_source = FeatureSource::State {
+                dim: task_spec.obs_dim - task_spec.proprio_dim,
+            };
+            &state_source
+        } else {
+            if !pixel_encoders.contains_key(&key.encoder) {
+                let s = FeatureSource::load(entry, task_spec.obs_dim)?;
+                pixel_encoders.insert(key.encoder.clone(), s);
+            }
+            &pixel_encoders[&key.encoder]
+        };
+        if !episodes.contains_key(&key.task) {
+            let got = demos::episodes(spec, &key.task, out, &mut |done, total| {
+                progress(Event::Prepare {
+                    what: "expert demonstrations",
+                    done,
+                    total,
+                })
+            })?;
+            episodes.insert(key.task.clone(), got);
+        }
+        let (_, eps) = &episodes[&key.task];
+        let sdir = out.join("features").join(key.samples_dir());
+        if samples.as_ref().map(|(d, _)| d) != Some(&sdir) {
+            let cache_key = CacheKey {
+                encoder: source.id(),
+                view: key.view.clone(),
+                render: spec.render.clone(),
+                demos: demos::fingerprint(eps),
+            };
+            let s = demos::cached(&sdir, &cache_key, || {
+                demos::samples(
+                    &key.task,
+                    eps,
+                    source,
+                    &key.view,
+                    &spec.render,
+                    &mut |done, total| {
+                        progress(Event::Prepare {
+                            what: "demonstration features",
+                            done,
+                            total,
+                        })
+                    },
+                )
+            })?;
+            samples = Some((sdir, s));
+        }
+        let data = &samples.as_ref().map(|(_, s)| s).expect("set above");
+        if rollouts.as_ref().map(|(t, _)| t) != Some(&key.task) {
+            // One batch of environments at a time: the last task's goes first.
+            drop(rollouts.take());
+            rollouts = Some((key.task.clone(), Rollouts::new(spec, &key.task)?));
+        }
+        let envs = &mut rollouts.as_mut().expect("set above").1;
+        let run_dir = out.join("runs").join(key.dir());
+        let mut trainer = if from_step == 0 {
+            Trainer::new(spec, data, key.seed)?
+        } else {
+            Trainer::load(spec, data, &checkpoint(&run_dir, from_step))?
+        };
+        let mut best = log
+            .iter()
+            .filter(|e| e.key() == *key)
+            .map(|e| e.success_rate)
+            .fold(0.0, f64::max);
+        for step in spec.eval_steps().into_iter().filter(|&s| s > from_step) {
+            let t0 = Instant::now();
+            let before = trainer.steps();
+            let losses = trainer.fit(step - before)?;
+            save_checkpoint(&trainer, &run_dir, step)?;
+            let mut actor = trainer.actor(spec.rollouts, spec.eval_seed);
+            let outcome = envs.run_with(
+                source,
+                &key.view,
+                &spec.render,
+                spec.eval_seed,
+                &mut |live, f, p| actor.act(live, f, p),
+            )?;
+            let eval = Evaluation {
+                task: key.task.clone(),
+                encoder: key.encoder.clone(),
+                view: key.view.clone(),
+                seed: key.seed,
+                step,
+                successes: outcome.successes(),
+                rollouts: outcome.success.len(),
+                success_rate: outcome.success_rate(),
+                train_loss: losses.iter().map(|&l| l as f64).sum::<f64>()
+                    / losses.len().max(1) as f64,
+                mean_steps: outcome.steps.iter().sum::<usize>() as f64
+                    / outcome.steps.len().max(1) as f64,
+                render: if source.needs_frames() {
+                    match spec.render.quality {
+                        Look::Reference => "reference".into(),
+                        Look::Fast => "fast".into(),
+                    }
+                } else {
+                    "-".into()
+                },
+                encoder_id: source.id(),
+                seconds: t0.elapsed().as_secs_f64(),
+            };
+            append_log(&log_path, &eval)?;
+            if before > 0 {
+                let old = checkpoint(&run_dir, before);
+                std::fs::remove_dir_all(&old).map_err(|e| EvalError::io(&old, e))?;
+            }
+            best = best.max(eval.success_rate);
+            progress(Event::Evaluated { eval: &eval, best });
+            log.push(eval);
+        }
+        // A finished run needs no checkpoint to resume from.
+        let last = checkpoint(&run_dir, spec.train_steps);
+        std::fs::remove_dir_all(&last).map_err(|e| EvalError::io(&last, e))?;
+    }
+    let report = Report::new(spec, &log);
+    report.write(out)?;
+    Ok(report)
+}
+
+/// The checkpoint folder of a run after `step` gradient steps.
+fn checkpoint(run_dir: &Path, step: usize) -> PathBuf {
+    run_dir.join(format!("step-{step}"))
+}
+
+/// Saves the trainer as a whole checkpoint: written under a temporary name, then renamed.
+fn save_checkpoint(trainer: &Trainer, run_dir: &Path, step: usize) -> Result<(), EvalError> {
+    let dir = checkpoint(run_dir, step);
+    let tmp = run_dir.join(format!("step-{step}.partial"));
+    for d in [&tmp, &dir] {
+        if d.exists() {
+            std::fs::remove_dir_all(d).map_err(|e| EvalError::io(d, e))?;
+        }
+    }
+    std::fs::create_dir_all(&tmp).map_err(|e| EvalError::io(&tmp, e))?;
+    trainer.save(&tmp)?;
+    std::fs::rename(&tmp, &dir).map_err(|e| EvalError::io(&dir, e))
+}
+
+/// Writes the spec into a new output folder, or checks that an existing one ran the same
+/// spec (resuming another spec's runs would mix results).
+fn claim(out: &Path, spec: &EvalSpec) -> Result<(), EvalError> {
+    let path = out.join("spec.toml");
+    let text = spec.to_toml();
+    match std::fs::read_to_string(&path) {
+        Ok(old) if old == text => Ok(()),
+        Ok(_) => Err(EvalError::Invalid(format!(
+            "{}: this output folder holds the runs of another spec; choose a new output folder (or delete it to start over)",
+            path.display()
+        ))),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            std::fs::write(&path, text).map_err(|e| EvalError::io(&path, e))
+        }
+        Err(e) => Err(EvalError::io(&path, e)),
+    }
+}
+
+/// The evaluations logged so far. A last line cut short (the run was killed while writing
+/// it) is dropped from the file; any other unreadable line is an error naming it.
+pub fn read_log(path: &Path) -> Result<Vec<Evaluation>, EvalError> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(EvalError::io(path, e)),
+    };
+    let mut out = Vec::new();
+    let complete = text.ends_with('\n');
+    let lines: Vec<&str> = text.lines().collect();
+    for (i, line) in lines.iter().enumerate() {
+        match serde_json::from_str::<Evaluation>(line) {
+            Ok(e) => out.push(e),
+            Err(_) if i + 1 == lines.len() && !complete => {
+                let kept: String = lines[..i].iter().map(|l| format!("{l}\n")).collect();
+                std::fs::write(path, kept).map_err(|e| EvalError::io(path, e))?;
+            }
+            Err(e) => {
+                return Err(EvalError::Invalid(format!(
+                    "{}:{}: not an evaluation record: {e}",
+                    path.display(),
+                    i + 1
+                )));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Appends one evaluation to the log and flushes it to disk.
+fn append_log(path: &Path, eval: &Evaluation) -> Result<(), EvalError> {
+    let line = serde_json::to_string(eval).map_err(|e| EvalError::Invalid(e.to_string()))?;
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| EvalError::io(path, e))?;
+    f.write_all(format!("{line}\n").as_bytes())
+        .and_then(|_| f.sync_all())
+        .map_err(|e| EvalError::io(path, e))
+}

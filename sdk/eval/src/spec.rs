@@ -1,0 +1,492 @@
+//! The evaluation spec: which tasks, encoders, camera views and policy seeds to score, and the
+//! protocol's numbers. Every field has the published protocol as its default, so an empty
+//! spec is the paper's run and a quick run only overrides what it shrinks.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::EvalError;
+
+/// The name of the encoder whose features are the task's observation vector.
+pub const STATE: &str = "state";
+
+/// A whole evaluation: the grid of runs and the protocol each run follows.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalSpec {
+    /// Tasks to score (registry names).
+    pub tasks: Vec<String>,
+    /// Encoders to compare (rows of the table).
+    pub encoders: Vec<EncoderEntry>,
+    /// Camera views; each pixel encoder is scored from each. Default: the task's first three
+    /// cameras. The state encoder has no view: it runs once per seed.
+    #[serde(default)]
+    pub views: Option<Vec<String>>,
+    /// Policy seeds (initialisation and minibatch order).
+    #[serde(default = "default_seeds")]
+    pub seeds: Vec<u64>,
+    /// The policy trained in every run.
+    #[serde(default)]
+    pub policy: PolicyKind,
+    /// The DiT's settings (when `policy = "dit"`).
+    #[serde(default)]
+    pub dit: DitSpec,
+    /// Gradient steps per run.
+    #[serde(default = "default_train_steps")]
+    pub train_steps: usize,
+    /// An evaluation every this many gradient steps (the last one at `train_steps`).
+    #[serde(default = "default_eval_every")]
+    pub eval_every: usize,
+    /// Rollouts per evaluation, run together in one batch.
+    #[serde(default = "default_rollouts")]
+    pub rollouts: usize,
+    /// Rollout `i` of every evaluation resets with seed `eval_seed + i` (the same episodes for
+    /// every checkpoint, encoder and seed, so that they are compared on the same scenes).
+    #[serde(default = "default_eval_seed")]
+    pub eval_seed: u64,
+    /// The demonstrations trained on.
+    #[serde(default)]
+    pub demos: DemoSource,
+    /// Rendering of the frames the encoders see.
+    #[serde(default)]
+    pub render: RenderSpec,
+    /// Episode length of rollouts; default: the task's horizon.
+    #[serde(default)]
+    pub horizon: Option<usize>,
+    /// Action noise of rollouts; default: the task's.
+    #[serde(default)]
+    pub action_noise: Option<f64>,
+}
+
+/// One encoder of the comparison.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EncoderEntry {
+    /// `state`, or a name of [`dexforge_encoders::ENCODER_NAMES`].
+    pub name: String,
+    /// The weights file (safetensors or a PyTorch state dict); required for a pixel encoder.
+    #[serde(default)]
+    pub weights: Option<PathBuf>,
+    /// Attention heads, for a ViT whose file holds fewer than the published 12 (small test
+    /// models).
+    #[serde(default)]
+    pub heads: Option<usize>,
+    /// The row label in the table; default: the name.
+    #[serde(default)]
+    pub label: Option<String>,
+}
+
+impl EncoderEntry {
+    /// The row label.
+    pub fn label(&self) -> &str {
+        self.label.as_deref().unwrap_or(&self.name)
+    }
+
+    /// Whether this is the state encoder (no frames).
+    pub fn is_state(&self) -> bool {
+        self.name == STATE
+    }
+}
+
+/// Which policy is trained.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PolicyKind {
+    /// The R3M harness's MLP behaviour cloning.
+    #[default]
+    Mlp,
+    /// The DiT diffusion policy (sizes and optimisation in [`DitSpec`]).
+    Dit,
+}
+
+/// The DiT policy's sizes and optimisation; the defaults are the paper's (window 2, chunks of
+/// 10, width 512, 8 heads, 6 + 6 blocks, feed-forward 2048, dropout 0.1, Adam 1e-4 with 1,000
+/// warm-up steps and a cosine decay to the run's last step).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DitSpec {
+    /// Observations the policy sees.
+    pub obs_window: usize,
+    /// Actions per predicted chunk.
+    pub chunk: usize,
+    /// Actions of a chunk executed before the next inference (default: the whole chunk).
+    pub execute: Option<usize>,
+    /// Model width.
+    pub hidden: usize,
+    /// Attention heads.
+    pub heads: usize,
+    /// Encoder blocks, and as many decoder blocks.
+    pub blocks: usize,
+    /// Feed-forward width.
+    pub ff: usize,
+    /// Dropout while training.
+    pub dropout: f32,
+    /// Peak learning rate.
+    pub lr: f64,
+    /// Warm-up steps.
+    pub warmup_steps: usize,
+    /// Samples per minibatch.
+    pub batch_size: usize,
+}
+
+impl Default for DitSpec {
+    fn default() -> Self {
+        DitSpec {
+            obs_window: 2,
+            chunk: 10,
+            execute: None,
+            hidden: 512,
+            heads: 8,
+            blocks: 6,
+            ff: 2048,
+            dropout: 0.1,
+            lr: 1e-4,
+            warmup_steps: 1000,
+            batch_size: 64,
+        }
+    }
+}
+
+/// Where the demonstrations come from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DemoSource {
+    /// Demonstrations per task.
+    #[serde(default = "default_demos")]
+    pub n: usize,
+    /// Seed of the expert's first attempt (attempt k resets with `seed + k`).
+    #[serde(default)]
+    pub seed: u64,
+    /// Datasets to train on instead of generating expert demonstrations, by task (a dexforge
+    /// dataset whose episodes keep their initial state: `dexforge demos`, `dexforge record`,
+    /// `dexforge dataset import-dapg`). The first `n` successful episodes are used.
+    #[serde(default)]
+    pub paths: BTreeMap<String, PathBuf>,
+}
+
+impl Default for DemoSource {
+    fn default() -> Self {
+        DemoSource {
+            n: default_demos(),
+            seed: 0,
+            paths: BTreeMap::new(),
+        }
+    }
+}
+
+/// How the encoders' frames are rendered.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RenderSpec {
+    /// `reference` (the scene's own look, as the published scores' frames) or `fast`.
+    #[serde(default)]
+    pub quality: Look,
+    /// Frame size (square), pixels; the encoder's preprocessing resizes and crops it.
+    #[serde(default = "default_size")]
+    pub size: usize,
+}
+
+impl Default for RenderSpec {
+    fn default() -> Self {
+        RenderSpec {
+            quality: Look::Reference,
+            size: default_size(),
+        }
+    }
+}
+
+/// The rendering preset.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Look {
+    /// The scene's own visual settings.
+    #[default]
+    Reference,
+    /// No shadows or multisampling.
+    Fast,
+}
+
+impl From<Look> for dexforge_envs::Quality {
+    fn from(l: Look) -> Self {
+        match l {
+            Look::Reference => dexforge_envs::Quality::Reference,
+            Look::Fast => dexforge_envs::Quality::Fast,
+        }
+    }
+}
+
+fn default_seeds() -> Vec<u64> {
+    vec![0, 1, 2]
+}
+fn default_train_steps() -> usize {
+    20_000
+}
+fn default_eval_every() -> usize {
+    1_000
+}
+fn default_rollouts() -> usize {
+    50
+}
+fn default_eval_seed() -> u64 {
+    1_000_000
+}
+fn default_demos() -> usize {
+    25
+}
+fn default_size() -> usize {
+    256
+}
+
+/// One cell of the grid: a policy trained and evaluated.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct RunKey {
+    /// The task.
+    pub task: String,
+    /// The encoder's label.
+    pub encoder: String,
+    /// The camera view (`-` for the state encoder).
+    pub view: String,
+    /// The policy seed.
+    pub seed: u64,
+}
+
+impl RunKey {
+    /// The run's folder below the output folder's `runs/`.
+    pub fn dir(&self) -> PathBuf {
+        self.samples_dir().join(format!("seed-{}", self.seed))
+    }
+
+    /// The folder, below the output folder's `features/`, of the training samples this run
+    /// shares with the other seeds of its (task, encoder, view).
+    pub fn samples_dir(&self) -> PathBuf {
+        Path::new(&self.task)
+            .join(sanitize(&self.encoder))
+            .join(sanitize(&self.view))
+    }
+}
+
+impl std::fmt::Display for RunKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} / {} / {} / seed {}",
+            self.task, self.encoder, self.view, self.seed
+        )
+    }
+}
+
+/// A label as a file name: anything but letters, digits, `-`, `_` and `.` becomes `_`.
+fn sanitize(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "-_.".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+impl EvalSpec {
+    /// Reads and checks a spec file; relative weight and dataset paths are taken from the
+    /// file's folder.
+    pub fn from_file(path: &Path) -> Result<EvalSpec, EvalError> {
+        let text = std::fs::read_to_string(path).map_err(|e| EvalError::io(path, e))?;
+        let mut spec = EvalSpec::from_toml(&text).map_err(|e| match e {
+            EvalError::Spec { msg, .. } => EvalError::Spec {
+                file: path.display().to_string(),
+                msg,
+            },
+            e => e,
+        })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        for e in &mut spec.encoders {
+            if let Some(w) = &mut e.weights {
+                if w.is_relative() {
+                    *w = base.join(&*w);
+                }
+            }
+        }
+        for p in spec.demos.paths.values_mut() {
+            if p.is_relative() {
+                *p = base.join(&*p);
+            }
+        }
+        Ok(spec)
+    }
+
+    /// Parses and checks a spec from TOML text.
+    pub fn from_toml(text: &str) -> Result<EvalSpec, EvalError> {
+        let spec: EvalSpec = toml::from_str(text).map_err(|e| EvalError::Spec {
+            file: "spec".into(),
+            msg: e.to_string().trim_end().to_string(),
+        })?;
+        spec.check()?;
+        Ok(spec)
+    }
+
+    /// The spec as TOML (what the output folder keeps, to refuse resuming a different spec).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+
+    /// Checks every name and number against the registry and the protocol's rules.
+    pub fn check(&self) -> Result<(), EvalError> {
+        let bad = |msg: String| {
+            Err(EvalError::Spec {
+                file: "spec".into(),
+                msg,
+            })
+        };
+        if self.tasks.is_empty() {
+            return bad("`tasks` is empty: name at least one task".into());
+        }
+        if self.encoders.is_empty() {
+            return bad("`encoders` is empty: name at least one (for example `state`)".into());
+        }
+        if self.seeds.is_empty() {
+            return bad("`seeds` is empty".into());
+        }
+        if self.train_steps == 0 || self.eval_every == 0 || self.rollouts == 0 {
+            return bad("`train_steps`, `eval_every` and `rollouts` must be at least 1".into());
+        }
+        let d = &self.dit;
+        if d.obs_window == 0
+            || d.chunk == 0
+            || d.batch_size == 0
+            || d.heads == 0
+            || d.hidden % d.heads != 0
+        {
+            return bad("`dit`: obs_window, chunk, batch_size and heads must be at least 1 and hidden a multiple of heads".into());
+        }
+        if self.demos.n == 0 {
+            return bad("`demos.n` must be at least 1".into());
+        }
+        if self.render.size == 0 || self.render.size > 4096 {
+            return bad(format!(
+                "`render.size` is {}: use 1 to 4096 pixels",
+                self.render.size
+            ));
+        }
+        if let Some(s) = self.action_noise {
+            if !s.is_finite() || s < 0.0 {
+                return bad(format!("`action_noise` is {s}: use a finite value >= 0"));
+            }
+        }
+        if self.horizon == Some(0) {
+            return bad("`horizon` must be at least 1".into());
+        }
+        let mut labels = std::collections::BTreeSet::new();
+        for e in &self.encoders {
+            if !labels.insert(e.label()) {
+                return bad(format!(
+                    "two encoders are labelled '{}': give one a `label`",
+                    e.label()
+                ));
+            }
+            if e.is_state() {
+                if e.weights.is_some() {
+                    return bad("the `state` encoder takes no `weights`".into());
+                }
+            } else {
+                dexforge_encoders::EncoderSpec::named(&e.name).map_err(|_| EvalError::Spec {
+                    file: "spec".into(),
+                    msg: format!(
+                        "unknown encoder '{}'; known: {STATE}, {}",
+                        e.name,
+                        dexforge_encoders::ENCODER_NAMES.join(", ")
+                    ),
+                })?;
+                if e.weights.is_none() {
+                    return bad(format!(
+                        "encoder '{}' needs `weights` (its checkpoint file)",
+                        e.name
+                    ));
+                }
+            }
+        }
+        for t in &self.tasks {
+            let spec = dexforge_envs::spec(t).map_err(|e| EvalError::Spec {
+                file: "spec".into(),
+                msg: format!("tasks: {e}"),
+            })?;
+            if let Some(views) = &self.views {
+                for v in views {
+                    if !spec.cameras.contains(&v.as_str()) {
+                        return bad(format!(
+                            "view '{v}': task '{t}' has no such camera; its cameras: {}",
+                            spec.cameras.join(", ")
+                        ));
+                    }
+                }
+            }
+            if !self.demos.paths.contains_key(t)
+                && dexforge_demos::EXPERTS.iter().all(|(n, _)| n != t)
+            {
+                return bad(format!(
+                    "task '{t}' has no expert to generate demonstrations: give a dataset in `demos.paths`"
+                ));
+            }
+        }
+        for t in self.demos.paths.keys() {
+            if !self.tasks.contains(t) {
+                return bad(format!("demos.paths names '{t}', which is not in `tasks`"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The views of `task` a pixel encoder is scored from.
+    pub fn views_of(&self, task: &str) -> Vec<String> {
+        match &self.views {
+            Some(v) => v.clone(),
+            None => dexforge_envs::spec(task)
+                .map(|s| s.cameras.iter().take(3).map(|c| c.to_string()).collect())
+                .unwrap_or_default(),
+        }
+    }
+
+    /// Every run of the grid, in the order they are run: task, encoder, view, seed.
+    pub fn runs(&self) -> Vec<RunKey> {
+        let mut out = Vec::new();
+        for task in &self.tasks {
+            for enc in &self.encoders {
+                let views = if enc.is_state() {
+                    vec!["-".to_string()]
+                } else {
+                    self.views_of(task)
+                };
+                for view in views {
+                    for &seed in &self.seeds {
+                        out.push(RunKey {
+                            task: task.clone(),
+                            encoder: enc.label().to_string(),
+                            view: view.clone(),
+                            seed,
+                        });
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The evaluation steps of a run: every `eval_every` steps, and the last step.
+    pub fn eval_steps(&self) -> Vec<usize> {
+        let mut s: Vec<usize> = (1..=self.train_steps / self.eval_every)
+            .map(|k| k * self.eval_every)
+            .collect();
+        if s.last() != Some(&self.train_steps) {
+            s.push(self.train_steps);
+        }
+        s
+    }
+
+    /// The encoder entry with row label `label`.
+    pub fn encoder(&self, label: &str) -> Option<&EncoderEntry> {
+        self.encoders.iter().find(|e| e.label() == label)
+    }
+}

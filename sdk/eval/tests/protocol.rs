@@ -1,0 +1,279 @@
+//! The protocol runner end to end on small specs: behaviour cloning from state features
+//! learns a task from its expert's demonstrations, a run interrupted and started again gives
+//! the results of an uninterrupted one, image encoders run through the same path, and bad
+//! specs are refused with the place of the mistake.
+
+use std::path::{Path, PathBuf};
+
+use dexforge_eval::{EvalSpec, Evaluation, Event, run};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("dexforge-eval-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn spec(text: &str) -> EvalSpec {
+    EvalSpec::from_toml(text).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Everything of an evaluation but its wall time.
+fn outcome(e: &Evaluation) -> (String, String, String, u64, usize, usize, u64, u64) {
+    (
+        e.task.clone(),
+        e.encoder.clone(),
+        e.view.clone(),
+        e.seed,
+        e.step,
+        e.successes,
+        e.train_loss.to_bits(),
+        e.mean_steps.to_bits(),
+    )
+}
+
+fn log(dir: &Path) -> Vec<Evaluation> {
+    dexforge_eval::runner::read_log(&dir.join("evaluations.jsonl")).unwrap()
+}
+
+const RELOCATE_STATE: &str = r#"
+tasks = ["relocate"]
+seeds = [0]
+train_steps = 2000
+eval_every = 1000
+rollouts = 20
+[[encoders]]
+name = "state"
+"#;
+
+#[test]
+fn bc_from_state_learns_relocate_from_expert_demos() {
+    let out = tmp("relocate-state");
+    let report = run(&spec(RELOCATE_STATE), &out, &mut |_| {}).unwrap();
+    let evals = log(&out);
+    assert_eq!(evals.len(), 2, "an evaluation at 1000 and 2000 steps");
+    assert!(
+        evals[1].train_loss < evals[0].train_loss,
+        "training loss falls: {} then {}",
+        evals[0].train_loss,
+        evals[1].train_loss
+    );
+    let cell = report.cell("relocate", "state").unwrap();
+    assert!(cell.mean > 0.0, "success above zero: {:?}", evals);
+    // The best over evaluations is what the table reports.
+    let best = evals.iter().map(|e| e.success_rate).fold(0.0, f64::max);
+    assert_eq!(cell.mean, best);
+    let table = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(table.contains("| state |"), "{table}");
+    assert!(
+        table.contains(&format!("{:.1} ± 0.0", 100.0 * best)),
+        "{table}"
+    );
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert_eq!(
+        csv.lines().count(),
+        3,
+        "a header and two evaluations:\n{csv}"
+    );
+    let png = std::fs::read(out.join("curves/relocate.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    // Finished runs keep no checkpoint; the expert demonstrations stay for a later spec.
+    assert!(!out.join("runs/relocate/state/-/seed-0/step-2000").exists());
+    assert!(out.join("demos/relocate.zarr").exists());
+}
+
+const TINY: &str = r#"
+tasks = ["relocate"]
+seeds = [3, 4]
+train_steps = 60
+eval_every = 20
+rollouts = 3
+horizon = 40
+[[encoders]]
+name = "state"
+[demos]
+n = 2
+"#;
+
+#[test]
+fn resumed_run_equals_uninterrupted_run() {
+    resume_equals_uninterrupted(TINY, "mlp");
+}
+
+/// A small DiT (executing chunks of 4 actions) through the same loop.
+const TINY_DIT: &str = r#"
+[dit]
+hidden = 32
+heads = 2
+blocks = 1
+ff = 64
+chunk = 4
+batch_size = 8
+warmup_steps = 5
+"#;
+
+#[test]
+fn resumed_dit_run_equals_uninterrupted_run() {
+    resume_equals_uninterrupted(&format!("policy = \"dit\"{TINY}{TINY_DIT}"), "dit");
+}
+
+fn resume_equals_uninterrupted(text: &str, name: &str) {
+    let s = spec(text);
+    let whole = tmp(&format!("resume-whole-{name}"));
+    run(&s, &whole, &mut |_| {}).unwrap();
+    let cut = tmp(&format!("resume-cut-{name}"));
+    // Stop the run (as a crash would) after its fourth logged evaluation: mid-way through the
+    // second seed's run.
+    let mut seen = 0;
+    let crashed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        run(&s, &cut, &mut |e| {
+            if let Event::Evaluated { .. } = e {
+                seen += 1;
+                if seen == 4 {
+                    panic!("stopped");
+                }
+            }
+        })
+    }));
+    assert!(crashed.is_err());
+    assert_eq!(log(&cut).len(), 4);
+    // A last record cut short by the crash is dropped, not an error.
+    let log_path = cut.join("evaluations.jsonl");
+    let mut logged = std::fs::read_to_string(&log_path).unwrap();
+    logged.push_str("{\"task\": \"relo");
+    std::fs::write(&log_path, logged).unwrap();
+    let mut resumed_at = Vec::new();
+    run(&s, &cut, &mut |e| {
+        if let Event::RunStart { from_step, .. } = e {
+            resumed_at.push(from_step);
+        }
+    })
+    .unwrap();
+    assert_eq!(
+        resumed_at,
+        vec![20],
+        "only the unfinished run continues, from step 20"
+    );
+    let a: Vec<_> = log(&whole).iter().map(outcome).collect();
+    let b: Vec<_> = log(&cut).iter().map(outcome).collect();
+    assert_eq!(a, b);
+    assert_eq!(a.len(), 6);
+    // A different spec on the same folder is refused rather than mixed in.
+    let other = spec(&text.replace("rollouts = 3", "rollouts = 4"));
+    let err = run(&other, &cut, &mut |_| {}).unwrap_err().to_string();
+    assert!(err.contains("another spec"), "{err}");
+}
+
+#[test]
+fn image_encoder_runs_from_rendered_views_and_caches_features() {
+    let weights = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../encoders/tests/fixtures/vit_dino.pth")
+        .canonicalize()
+        .unwrap();
+    let text = format!(
+        r#"
+tasks = ["door"]
+views = ["vil_camera"]
+seeds = [0]
+train_steps = 10
+eval_every = 10
+rollouts = 2
+horizon = 5
+[render]
+quality = "fast"
+size = 32
+[demos]
+n = 1
+[[encoders]]
+name = "dino-vitb16"
+weights = "{}"
+heads = 2
+label = "tiny-vit"
+"#,
+        weights.display()
+    );
+    let s = spec(&text);
+    let out = tmp("pixels");
+    run(&s, &out, &mut |_| {}).unwrap();
+    let evals = log(&out);
+    assert_eq!(evals.len(), 1);
+    assert_eq!(evals[0].render, "fast");
+    assert!(
+        evals[0].encoder_id.starts_with("dino-vitb16"),
+        "{}",
+        evals[0].encoder_id
+    );
+    let cache = out.join("features/door/tiny-vit/vil_camera");
+    let key = std::fs::read_to_string(cache.join("key.json")).unwrap();
+    assert!(key.contains(&evals[0].encoder_id));
+    // A second spec over the same demonstrations and view reuses the cached features: the
+    // embedding stage does not run again.
+    let more = spec(&text.replace("rollouts = 2", "rollouts = 1"));
+    let out2 = tmp("pixels-2");
+    std::fs::create_dir_all(out2.join("features/door/tiny-vit")).unwrap();
+    std::fs::create_dir_all(out2.join("demos")).unwrap();
+    copy_dir(&out.join("demos/door.zarr"), &out2.join("demos/door.zarr"));
+    copy_dir(&cache, &out2.join("features/door/tiny-vit/vil_camera"));
+    let mut embedded = false;
+    run(&more, &out2, &mut |e| {
+        if let Event::Prepare { what, .. } = e {
+            embedded |= what.contains("features");
+        }
+    })
+    .unwrap();
+    assert!(!embedded, "cached features were recomputed");
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let p = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &p);
+        } else {
+            std::fs::copy(e.path(), p).unwrap();
+        }
+    }
+}
+
+#[test]
+fn bad_specs_are_refused_with_the_place() {
+    let err = |t: &str| EvalSpec::from_toml(t).unwrap_err().to_string();
+    let e = err("tasks = [\"door\"]\nrolouts = 5\n[[encoders]]\nname = \"state\"\n");
+    assert!(e.contains("rolouts") && e.contains("line 2"), "{e}");
+    let e = err("tasks = [\"dooor\"]\n[[encoders]]\nname = \"state\"\n");
+    assert!(e.contains("dooor"), "{e}");
+    let e = err("tasks = [\"door\"]\n[[encoders]]\nname = \"dino-vitb61\"\nweights = \"w.pth\"\n");
+    assert!(e.contains("unknown encoder 'dino-vitb61'"), "{e}");
+    let e = err("tasks = [\"door\"]\n[[encoders]]\nname = \"dino-vitb16\"\n");
+    assert!(e.contains("needs `weights`"), "{e}");
+    let e = err("tasks = [\"door\"]\nviews = [\"left\"]\n[[encoders]]\nname = \"state\"\n");
+    assert!(e.contains("view 'left'") && e.contains("vil_camera"), "{e}");
+    let e = err("tasks = [\"door\"]\ntrain_steps = 0\n[[encoders]]\nname = \"state\"\n");
+    assert!(e.contains("train_steps"), "{e}");
+    // A weights file that is not there is named when the run loads it, before any training.
+    let s = spec(
+        "tasks = [\"door\"]\n[[encoders]]\nname = \"dino-vitb16\"\nweights = \"/nonexistent/w.pth\"\n",
+    );
+    let e = run(&s, &tmp("missing-weights"), &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("/nonexistent/w.pth"), "{e}");
+}
+
+#[test]
+fn the_default_spec_is_the_published_protocol() {
+    let s = spec("tasks = [\"pan\"]\n[[encoders]]\nname = \"state\"\n");
+    assert_eq!(
+        (s.train_steps, s.eval_every, s.rollouts, s.demos.n),
+        (20_000, 1_000, 50, 25)
+    );
+    assert_eq!(s.seeds, vec![0, 1, 2]);
+    assert_eq!(s.eval_steps().len(), 20);
+    assert_eq!(s.views_of("pan"), vec!["left", "right", "top"]);
+    assert_eq!(
+        s.horizon, None,
+        "the task's own horizon (750 for the tool tasks)"
+    );
+    assert_eq!(s.action_noise, None, "the task's own action noise");
+}

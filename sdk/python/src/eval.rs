@@ -1,0 +1,148 @@
+//! `dexforge.eval`: the scoring protocol from Python. `eval_run` runs a spec (its TOML file or
+//! its fields as JSON) into an output folder; `eval_rollouts` scores any Python policy (a
+//! callable from features and proprioception to actions, for example a user's torch module)
+//! in the same batched rollouts the protocol uses.
+
+use dexforge_eval::features::FeatureSource;
+use dexforge_eval::rollout::Rollouts;
+use dexforge_eval::spec::{EncoderEntry, Look, RenderSpec};
+use dexforge_eval::{EvalError, EvalSpec};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+fn err(e: EvalError) -> PyErr {
+    match e {
+        EvalError::Spec { .. } => PyValueError::new_err(e.to_string()),
+        _ => PyRuntimeError::new_err(e.to_string()),
+    }
+}
+
+/// Runs (or resumes) a spec into `out` and returns the report as JSON. `spec` is a TOML file's
+/// path, or, with `is_json`, the spec's fields as a JSON object.
+#[pyfunction]
+#[pyo3(signature = (spec, out, is_json=false))]
+fn eval_run(
+    py: Python<'_>,
+    spec: &str,
+    out: std::path::PathBuf,
+    is_json: bool,
+) -> PyResult<String> {
+    let spec = if is_json {
+        let s: EvalSpec =
+            serde_json::from_str(spec).map_err(|e| PyValueError::new_err(format!("spec: {e}")))?;
+        s.check().map_err(err)?;
+        s
+    } else {
+        EvalSpec::from_file(spec.as_ref()).map_err(err)?
+    };
+    let report = py
+        .detach(|| dexforge_eval::run(&spec, &out, &mut |_| {}))
+        .map_err(err)?;
+    serde_json::to_string(&report).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+/// Scores `policy` on `task`: `rollouts` episodes together, rollout i from the reset of seed
+/// `eval_seed + i`. `policy(features, proprio)` gets float32 arrays (k, dim) and (k, proprio)
+/// for the k rollouts still running and returns (k, action_dim) actions. The features are the
+/// observation after its proprioceptive part (`encoder=None`) or a native encoder's, given as
+/// `(name, weights, heads)`, of the `view` frame. Returns (success per rollout, steps per
+/// rollout).
+#[pyfunction]
+#[pyo3(signature = (task, policy, rollouts=50, eval_seed=1_000_000, encoder=None, view=None, size=256, quality="reference", horizon=None, action_noise=None))]
+#[allow(clippy::too_many_arguments)]
+fn eval_rollouts(
+    py: Python<'_>,
+    task: &str,
+    policy: Bound<'_, PyAny>,
+    rollouts: usize,
+    eval_seed: u64,
+    encoder: Option<(String, std::path::PathBuf, Option<usize>)>,
+    view: Option<String>,
+    size: usize,
+    quality: &str,
+    horizon: Option<usize>,
+    action_noise: Option<f64>,
+) -> PyResult<(Vec<bool>, Vec<usize>)> {
+    let spec = dexforge_envs::spec(task).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let source = match encoder {
+        None => FeatureSource::State {
+            dim: spec.obs_dim - spec.proprio_dim,
+        },
+        Some((name, weights, heads)) => {
+            let entry = EncoderEntry {
+                name,
+                weights: Some(weights),
+                heads,
+                label: None,
+            };
+            FeatureSource::load(&entry, spec.obs_dim).map_err(err)?
+        }
+    };
+    let view = match (&source, view) {
+        (FeatureSource::Pixels(_), None) => {
+            return Err(PyValueError::new_err(
+                "an image encoder needs a `view` (a camera of the task)",
+            ));
+        }
+        (_, v) => v.unwrap_or_default(),
+    };
+    let render = RenderSpec {
+        quality: match quality {
+            "reference" => Look::Reference,
+            "fast" => Look::Fast,
+            q => {
+                return Err(PyValueError::new_err(format!(
+                    "unknown quality '{q}'; use 'reference' or 'fast'"
+                )));
+            }
+        },
+        size,
+    };
+    let mut envs = Rollouts::with(task, rollouts, horizon, action_noise).map_err(err)?;
+    let (dim, p, a) = (source.dim(), spec.proprio_dim, spec.action_dim);
+    let outcome = envs
+        .run_with(
+            &source,
+            &view,
+            &render,
+            eval_seed,
+            &mut |live, features, proprio| {
+                let k = live.len();
+                let call = || -> PyResult<Vec<f32>> {
+                    let f = Array2::from_shape_vec((k, dim), features.to_vec())
+                        .map_err(|e| PyValueError::new_err(e.to_string()))?
+                        .into_pyarray(py);
+                    let pr = Array2::from_shape_vec((k, p), proprio.to_vec())
+                        .map_err(|e| PyValueError::new_err(e.to_string()))?
+                        .into_pyarray(py);
+                    let out = policy.call1((f, pr))?;
+                    let np = py.import("numpy")?;
+                    let arr = np.call_method1("ascontiguousarray", (out, "float32"))?;
+                    let arr: PyReadonlyArray2<'_, f32> = arr.extract().map_err(|_| {
+                        PyValueError::new_err(format!(
+                            "the policy must return a ({k}, {a}) array of actions"
+                        ))
+                    })?;
+                    if arr.shape() != [k, a] {
+                        return Err(PyValueError::new_err(format!(
+                            "the policy returned shape {:?}, expected ({k}, {a})",
+                            arr.shape()
+                        )));
+                    }
+                    Ok(arr.as_slice()?.to_vec())
+                };
+                call().map_err(|e| EvalError::Invalid(format!("policy: {e}")))
+            },
+        )
+        .map_err(err)?;
+    Ok((outcome.success, outcome.steps))
+}
+
+/// Adds the functions to the native module.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(eval_run, m)?)?;
+    m.add_function(wrap_pyfunction!(eval_rollouts, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,124 @@
+//! `dexforge eval`: the scoring protocol (train, evaluate, report) from a spec file.
+
+use clap::{Args, Subcommand};
+use std::path::PathBuf;
+
+use dexforge::eval::{EvalSpec, Event, Report, runner::read_log};
+
+use super::{CliError, s};
+
+/// Arguments of `dexforge eval`.
+#[derive(Args)]
+pub struct EvalArgs {
+    #[command(subcommand)]
+    command: EvalCommand,
+}
+
+#[derive(Subcommand)]
+enum EvalCommand {
+    /// Run (or resume) every run of a spec: train, evaluate every `eval_every` steps, and
+    /// write evaluations.jsonl, results.csv, results.json, table.md and curves/TASK.png.
+    Run {
+        /// The spec (TOML; every field defaults to the published protocol).
+        spec: PathBuf,
+        /// Output folder (default: out/eval/<spec's file stem>). Running again on the same
+        /// folder resumes where the last run stopped.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Rewrite the report of an output folder from its log and print the table.
+    Report {
+        /// The output folder of `dexforge eval run`.
+        dir: PathBuf,
+    },
+}
+
+/// Runs the subcommand.
+pub fn run(args: EvalArgs) -> Result<(), CliError> {
+    match args.command {
+        EvalCommand::Run { spec, out } => run_spec(spec, out),
+        EvalCommand::Report { dir } => {
+            let path = dir.join("spec.toml");
+            let spec = EvalSpec::from_file(&path).map_err(s)?;
+            let report = Report::new(&spec, &read_log(&dir.join("evaluations.jsonl")).map_err(s)?);
+            report.write(&dir).map_err(s)?;
+            print!("{}", report.table());
+            Ok(())
+        }
+    }
+}
+
+fn run_spec(path: PathBuf, out: Option<PathBuf>) -> Result<(), CliError> {
+    let spec = EvalSpec::from_file(&path).map_err(s)?;
+    let out = out.unwrap_or_else(|| {
+        let stem = path
+            .file_stem()
+            .map_or("spec".into(), |s| s.to_string_lossy().to_string());
+        PathBuf::from("out/eval").join(stem)
+    });
+    let per_run = spec.eval_steps().len() as u64;
+    let total = spec.runs().len() as u64 * per_run;
+    let style = |t: &str| {
+        indicatif::ProgressStyle::with_template(t)
+            .map(|s| s.progress_chars("=> "))
+            .map_err(s)
+    };
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(style(
+        "eval [{bar:30}] {pos}/{len} evaluations, {elapsed} elapsed, ETA {eta} {msg}",
+    )?);
+    let prep = style("{prefix} [{bar:30}] {pos}/{len} episodes, ETA {eta}")?;
+    let mut current = String::new();
+    let start = std::time::Instant::now();
+    let report =
+        dexforge::eval::run(&spec, &out, &mut |event| match event {
+            Event::Prepare { what, done, total } => {
+                bar.set_style(prep.clone());
+                bar.set_prefix(format!("{current}: {what}"));
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            }
+            Event::RunStart {
+                key,
+                index,
+                runs,
+                from_step,
+            } => {
+                current = key.to_string();
+                bar.set_style(style(
+                "eval [{bar:30}] {pos}/{len} evaluations, {elapsed} elapsed, ETA {eta} {msg}",
+            ).unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+                bar.set_length(total);
+                bar.set_position(
+                    index as u64 * per_run
+                        + spec
+                            .eval_steps()
+                            .iter()
+                            .filter(|&&k| k <= from_step)
+                            .count() as u64,
+                );
+                bar.reset_eta();
+                bar.set_message(format!("run {}/{runs}: {key}", index + 1));
+            }
+            Event::Evaluated { eval, best } => {
+                bar.inc(1);
+                bar.set_message(format!(
+                    "{current}: step {} success {:.0} % (best {:.0} %)",
+                    eval.step,
+                    100.0 * eval.success_rate,
+                    100.0 * best
+                ));
+            }
+        });
+    bar.finish_and_clear();
+    let report = report.map_err(s)?;
+    print!("{}", report.table());
+    println!(
+        "{}: {} evaluations of {} runs in {:.1} s (table.md, results.csv, results.json, curves/)",
+        out.display(),
+        report.evaluations.len(),
+        report.runs.len(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
