@@ -50,3 +50,49 @@ def test_a_python_policy_is_scored_in_batched_rollouts():
         dexforge.eval.rollouts("door", lambda f, p: np.zeros((f.shape[0], 2)), n=3, horizon=2)
     with pytest.raises(RuntimeError, match="boom"):
         dexforge.eval.rollouts("door", lambda f, p: (_ for _ in ()).throw(KeyError("boom")), n=1, horizon=2)
+
+
+def test_sweep_on_a_local_ray_cluster_equals_the_local_run(tmp_path, monkeypatch):
+    """A Ray head on 127.0.0.1 with two worker slots runs the spec's runs as separate tasks;
+    the merged report equals the one-process run's (all but wall times)."""
+    import secrets
+    import socket
+    import subprocess
+    import sys
+
+    spec = {
+        "tasks": ["relocate"],
+        "encoders": [{"name": "state"}],
+        "seeds": [0, 1],
+        "train_steps": 20,
+        "eval_every": 10,
+        "rollouts": 2,
+        "horizon": 10,
+        "demos": {"n": 1},
+    }
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    # Ray's clusters require a shared token; the head, its workers and this driver read it.
+    token = tmp_path / "ray_token"
+    token.write_text(secrets.token_hex(32))
+    monkeypatch.setenv("RAY_AUTH_TOKEN_PATH", str(token))
+    ray_cli = [sys.executable, "-m", "ray.scripts.scripts"]
+    subprocess.run(
+        ray_cli + ["start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}",
+                   "--num-cpus=2", "--include-dashboard=false", "--disable-usage-stats"],
+        check=True, capture_output=True, timeout=120,
+    )
+    try:
+        swept = dexforge.eval.sweep(spec, tmp_path / "sweep", address=f"127.0.0.1:{port}")
+    finally:
+        subprocess.run(ray_cli + ["stop", "--force"], capture_output=True, timeout=120)
+    local = dexforge.eval.run(spec, tmp_path / "local")
+
+    def outcome(report):
+        return [{k: v for k, v in e.items() if k != "seconds"} for e in report["evaluations"]]
+
+    assert len(outcome(swept)) == 4
+    assert outcome(swept) == outcome(local)
+    assert swept["cells"] == local["cells"]
+    assert (tmp_path / "sweep" / "table.md").read_text() == (tmp_path / "local" / "table.md").read_text()

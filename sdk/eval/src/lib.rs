@@ -27,7 +27,7 @@ pub mod runner;
 pub mod spec;
 
 pub use report::Report;
-pub use runner::{Evaluation, Event, run};
+pub use runner::{Evaluation, Event, merge, prepare, run};
 pub use spec::{EncoderEntry, EvalSpec, RunKey};
 
 use std::path::Path;

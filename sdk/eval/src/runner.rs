@@ -262,6 +262,59 @@ pub fn run(
     Ok(report)
 }
 
+/// Generates (or finds) every task's demonstrations into `out/demos/` and returns the spec
+/// with each task's dataset named in `demos.paths`: what the runs of a sweep share, so that
+/// separate workers train on the same episodes without generating them again.
+pub fn prepare(
+    spec: &EvalSpec,
+    out: &Path,
+    progress: &mut dyn FnMut(Event<'_>),
+) -> Result<EvalSpec, EvalError> {
+    spec.check()?;
+    let mut shared = spec.clone();
+    for task in &spec.tasks {
+        let (path, _) = demos::episodes(spec, task, out, &mut |done, total| {
+            progress(Event::Prepare {
+                what: "expert demonstrations",
+                done,
+                total,
+            })
+        })?;
+        shared.demos.paths.insert(task.clone(), path);
+    }
+    Ok(shared)
+}
+
+/// Puts together the evaluations of a sweep's runs (the output folders of the specs of
+/// [`EvalSpec::split`]) as one evaluation of `spec` in `out`, and writes its report there.
+pub fn merge(spec: &EvalSpec, out: &Path, parts: &[PathBuf]) -> Result<Report, EvalError> {
+    std::fs::create_dir_all(out).map_err(|e| EvalError::io(out, e))?;
+    claim(out, spec)?;
+    let mut all = Vec::new();
+    for part in parts {
+        all.extend(read_log(&part.join("evaluations.jsonl"))?);
+    }
+    let planned: std::collections::BTreeSet<RunKey> = spec.runs().into_iter().collect();
+    if let Some(e) = all.iter().find(|e| !planned.contains(&e.key())) {
+        return Err(EvalError::Invalid(format!(
+            "{}: holds run {}, which is not in the spec",
+            out.display(),
+            e.key()
+        )));
+    }
+    all.sort_by(|a, b| (a.key(), a.step).cmp(&(b.key(), b.step)));
+    let log_path = out.join("evaluations.jsonl");
+    let text: String = all
+        .iter()
+        .map(|e| serde_json::to_string(e).map(|l| l + "\n"))
+        .collect::<Result<_, _>>()
+        .map_err(|e| EvalError::Invalid(e.to_string()))?;
+    std::fs::write(&log_path, text).map_err(|e| EvalError::io(&log_path, e))?;
+    let report = Report::new(spec, &all);
+    report.write(out)?;
+    Ok(report)
+}
+
 /// The checkpoint folder of a run after `step` gradient steps.
 fn checkpoint(run_dir: &Path, step: usize) -> PathBuf {
     run_dir.join(format!("step-{step}"))

@@ -485,6 +485,31 @@ impl EvalSpec {
         s
     }
 
+    /// One spec per run of the grid, each holding that run alone (its task, encoder, view and
+    /// seed) and the same protocol: what a sweep hands to separate workers. Their
+    /// evaluations, put together, are those of the whole spec.
+    pub fn split(&self) -> Vec<(RunKey, EvalSpec)> {
+        self.runs()
+            .into_iter()
+            .map(|key| {
+                let mut one = self.clone();
+                one.tasks = vec![key.task.clone()];
+                one.encoders = self
+                    .encoders
+                    .iter()
+                    .filter(|e| e.label() == key.encoder)
+                    .cloned()
+                    .collect();
+                if key.view != "-" {
+                    one.views = Some(vec![key.view.clone()]);
+                }
+                one.seeds = vec![key.seed];
+                one.demos.paths.retain(|t, _| *t == key.task);
+                (key, one)
+            })
+            .collect()
+    }
+
     /// The encoder entry with row label `label`.
     pub fn encoder(&self, label: &str) -> Option<&EncoderEntry> {
         self.encoders.iter().find(|e| e.label() == label)

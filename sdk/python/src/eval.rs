@@ -8,7 +8,7 @@ use dexforge_eval::rollout::Rollouts;
 use dexforge_eval::spec::{EncoderEntry, Look, RenderSpec};
 use dexforge_eval::{EvalError, EvalSpec};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
@@ -40,7 +40,51 @@ fn eval_run(
     let report = py
         .detach(|| dexforge_eval::run(&spec, &out, &mut |_| {}))
         .map_err(err)?;
-    serde_json::to_string(&report).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    to_json(&report)
+}
+
+/// Parses a spec given as JSON (a ValueError naming the mistake).
+fn spec_from_json(spec: &str) -> PyResult<EvalSpec> {
+    let s: EvalSpec =
+        serde_json::from_str(spec).map_err(|e| PyValueError::new_err(format!("spec: {e}")))?;
+    s.check().map_err(err)?;
+    Ok(s)
+}
+
+fn to_json(v: &impl serde::Serialize) -> PyResult<String> {
+    serde_json::to_string(v).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+/// A sweep's first step: generates every task's demonstrations into `out/demos/` and returns
+/// the spec (JSON) with them named in `demos.paths`, then one spec per run (JSON list).
+#[pyfunction]
+fn eval_prepare(
+    py: Python<'_>,
+    spec: &str,
+    out: std::path::PathBuf,
+) -> PyResult<(String, Vec<String>)> {
+    let spec = spec_from_json(spec)?;
+    let shared = py
+        .detach(|| dexforge_eval::prepare(&spec, &out, &mut |_| {}))
+        .map_err(err)?;
+    let parts = shared
+        .split()
+        .iter()
+        .map(|(_, one)| to_json(one))
+        .collect::<PyResult<_>>()?;
+    Ok((to_json(&shared)?, parts))
+}
+
+/// A sweep's last step: the evaluations of the runs' output folders `parts`, put together as
+/// one evaluation of `spec` in `out`; returns the report as JSON.
+#[pyfunction]
+fn eval_merge(
+    spec: &str,
+    out: std::path::PathBuf,
+    parts: Vec<std::path::PathBuf>,
+) -> PyResult<String> {
+    let spec = spec_from_json(spec)?;
+    to_json(&dexforge_eval::merge(&spec, &out, &parts).map_err(err)?)
 }
 
 /// Scores `policy` on `task`: `rollouts` episodes together, rollout i from the reset of seed
@@ -126,9 +170,10 @@ fn eval_rollouts(
                         ))
                     })?;
                     if arr.shape() != [k, a] {
+                        let got = arr.shape();
                         return Err(PyValueError::new_err(format!(
-                            "the policy returned shape {:?}, expected ({k}, {a})",
-                            arr.shape()
+                            "the policy returned shape ({}, {}), expected ({k}, {a})",
+                            got[0], got[1]
                         )));
                     }
                     Ok(arr.as_slice()?.to_vec())
@@ -144,5 +189,7 @@ fn eval_rollouts(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(eval_run, m)?)?;
     m.add_function(wrap_pyfunction!(eval_rollouts, m)?)?;
+    m.add_function(wrap_pyfunction!(eval_prepare, m)?)?;
+    m.add_function(wrap_pyfunction!(eval_merge, m)?)?;
     Ok(())
 }

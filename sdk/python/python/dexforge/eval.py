@@ -6,6 +6,13 @@ TOML file's path or a dict of the same fields (``{"tasks": ["door"], "encoders":
 "state"}], ...}``; every field left out is the published protocol's). The output folder holds
 the same files as ``dexforge eval run`` writes (``table.md``, ``results.csv``, ...).
 
+``sweep(spec, out, address=None)`` fans the runs out over a Ray cluster (``ray`` from PyPI): each
+(task, encoder, view, seed) run is one Ray task; ``address`` is the cluster's (``"auto"`` or
+``"HOST:PORT"``), ``None`` starts Ray on this machine. The demonstrations are generated once,
+before the runs start, and every worker reads them and writes its run under ``out``: on a
+cluster of several machines ``out`` must be a folder all of them see (a shared filesystem).
+The result is the same report ``run`` gives for the same spec.
+
 ``rollouts(task, policy, ...)`` scores any policy in the protocol's batched rollouts: a callable
 ``policy(features, proprio) -> actions`` on float32 arrays ``(k, dim)`` and ``(k, proprio)``,
 returning ``(k, action_dim)`` actions for the ``k`` rollouts still running (a user's torch module
@@ -18,9 +25,9 @@ import json
 import os
 from typing import Any, Callable
 
-from ._native import eval_rollouts, eval_run
+from ._native import eval_merge, eval_prepare, eval_rollouts, eval_run
 
-__all__ = ["run", "rollouts"]
+__all__ = ["run", "rollouts", "sweep"]
 
 
 def run(spec: "str | os.PathLike | dict", out: "str | os.PathLike") -> dict:
@@ -28,6 +35,51 @@ def run(spec: "str | os.PathLike | dict", out: "str | os.PathLike") -> dict:
     if isinstance(spec, dict):
         return json.loads(eval_run(json.dumps(spec), os.fspath(out), True))
     return json.loads(eval_run(os.fspath(spec), os.fspath(out)))
+
+
+def _spec_json(spec: "str | os.PathLike | dict") -> str:
+    if isinstance(spec, dict):
+        return json.dumps(spec)
+    import tomllib
+
+    with open(spec, "rb") as f:
+        d = tomllib.load(f)
+    # Paths in a spec file are relative to its folder.
+    base = os.path.dirname(os.path.abspath(os.fspath(spec)))
+    for e in d.get("encoders", []):
+        if "weights" in e:
+            e["weights"] = os.path.join(base, e["weights"])
+    paths = d.get("demos", {}).get("paths", {})
+    for t in paths:
+        paths[t] = os.path.join(base, paths[t])
+    return json.dumps(d)
+
+
+def _one_run(spec_json: str, out: str) -> str:
+    """A sweep's unit of work: one run, into its own folder."""
+    eval_run(spec_json, out, True)
+    return out
+
+
+def sweep(spec: "str | os.PathLike | dict", out: "str | os.PathLike", address: "str | None" = None) -> dict:
+    """Runs every (task, encoder, view, seed) run of ``spec`` as a Ray task and returns the
+    report, the same as ``run(spec, out)`` would."""
+    import ray
+
+    out = os.path.abspath(os.fspath(out))
+    shared, parts = eval_prepare(_spec_json(spec), out)
+    started = False
+    if not ray.is_initialized():
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        task = ray.remote(_one_run)
+        dirs = [os.path.join(out, "sweep", f"run-{i:04d}") for i in range(len(parts))]
+        done = ray.get([task.remote(p, d) for p, d in zip(parts, dirs)])
+    finally:
+        if started:
+            ray.shutdown()
+    return json.loads(eval_merge(shared, out, done))
 
 
 def rollouts(
