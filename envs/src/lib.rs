@@ -34,6 +34,7 @@ pub mod rng;
 mod scene;
 pub mod servo;
 pub mod task;
+pub mod taskfile;
 pub mod tools;
 pub mod twin;
 
@@ -94,6 +95,9 @@ pub enum EnvError {
     /// Reading or writing a file failed.
     #[error("{0}")]
     Io(String),
+    /// A task file that cannot be used (file, line, key).
+    #[error(transparent)]
+    TaskFile(Box<taskfile::TaskFileError>),
 }
 
 /// Names of every registered task.

@@ -20,7 +20,7 @@
 //! ```
 
 use crate::task::{TaskLogic, TaskSpec};
-use crate::{EnvError, dapg, tools, twin};
+use crate::{EnvError, dapg, twin};
 use dexforge_mjcf::Mjcf;
 use dexforge_mjcf::mujoco_rs::prelude::MjModel;
 use std::sync::{Arc, LazyLock, RwLock};
@@ -65,23 +65,25 @@ impl std::fmt::Debug for TaskEntry {
     }
 }
 
-/// The built-in tasks, in the order they are listed.
+/// The built-in tasks, in the order they are listed. The tool tasks are the shipped task
+/// files (pan, brush, drill, iron), loaded as a user's file is; their Rust definitions
+/// (`tools::pan::entry()`, ...) stay as the reference the files are tested against.
 fn builtins() -> Vec<TaskEntry> {
-    vec![
+    let mut all = vec![
         dapg::door::entry(),
         dapg::hammer::entry(),
         dapg::pen::entry(),
         dapg::relocate::entry(),
-        tools::pan::entry(),
-        tools::brush::entry(),
-        tools::drill::entry(),
-        tools::iron::entry(),
+    ];
+    all.extend(crate::taskfile::shipped());
+    all.extend([
         twin::bottle::entry(),
         twin::pan::entry(),
         twin::pan::distractor_entry(),
         twin::sponge::entry(),
         twin::sponge::unseen_entry(),
-    ]
+    ]);
+    all
 }
 
 // Entries are never removed, so each is leaked once and handed out as `&'static`.
@@ -109,8 +111,12 @@ pub fn names() -> Vec<&'static str> {
     table().iter().map(|e| e.spec.name).collect()
 }
 
-/// The entry of task `name`.
+/// The entry of task `name`; a name ending in `.toml` is a task file, loaded and registered
+/// on its first use ([`crate::taskfile::load`]).
 pub fn get(name: &str) -> Result<&'static TaskEntry, EnvError> {
+    if crate::taskfile::is_path(name) {
+        return crate::taskfile::load(std::path::Path::new(name));
+    }
     table()
         .iter()
         .copied()

@@ -67,18 +67,32 @@ pub(crate) fn look_at(name: &str, pos: [f64; 3], target: [f64; 3]) -> Camera {
 
 /// The shared part of every tool-task scene.
 pub(crate) fn base_scene(model: &str) -> Result<Mjcf> {
+    let focus = [0.0, 0.05, 0.05];
+    let cameras = [
+        look_at("left", [-0.75, -0.6, 0.65], focus),
+        look_at("right", [0.75, -0.6, 0.65], focus),
+        look_at("top", [0.0, 0.05, 1.2], focus),
+    ];
+    robot_scene(model, cameras, true)
+}
+
+/// The table, the cameras and the Adroit hand, on the free 6-DoF base (`free_base`: 30
+/// actuators) or on a forearm fixed in place (24 actuators).
+pub(crate) fn robot_scene(
+    model: &str,
+    cameras: impl IntoIterator<Item = Camera>,
+    free_base: bool,
+) -> Result<Mjcf> {
     let mut m = Mjcf::new(model);
     scene::add_light_and_ground(&mut m);
-    let focus = [0.0, 0.05, 0.05];
-    m.worldbody()
-        .add(look_at("left", [-0.75, -0.6, 0.65], focus));
-    m.worldbody()
-        .add(look_at("right", [0.75, -0.6, 0.65], focus));
-    m.worldbody().add(look_at("top", [0.0, 0.05, 1.2], focus));
+    for c in cameras {
+        m.worldbody().add(c);
+    }
     m.worldbody().add(scene::table());
+    let arm: &[ArmJoint] = if free_base { &ARM } else { &[] };
     m.worldbody()
-        .add(scene::forearm(FOREARM_POS, [-1.57, 0.0, 3.14], &ARM));
-    for j in &ARM {
+        .add(scene::forearm(FOREARM_POS, [-1.57, 0.0, 3.14], arm));
+    for j in arm {
         let (kp, kv, f) = if j.slide {
             (SLIDE_KP, SLIDE_KV, SLIDE_FORCE)
         } else {

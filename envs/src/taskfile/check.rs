@@ -1,0 +1,550 @@
+//! `dexforge task check`: proves that a task file describes a workable task, over a set of
+//! seeds. Checked: every object settles where it is put (displacement, turn and penetration
+//! while the hand is held away); the per-step goal is false at every reset; each
+//! sub-condition becomes true in the goal configurations the file names (`[[check.goal]]`,
+//! all of them at once after the last) and is false somewhere; every point a hand site is
+//! measured against is within the hand's reach. Reported besides: the step cost against
+//! relocate, and a contact sheet of the cameras.
+
+use super::format::{CheckDef, TaskFile};
+use super::logic::FileTask;
+use super::predicates::Point;
+use super::{Plan, Source};
+use crate::math::{Vec3, axis_angle, mat_to_quat, quat_to_mat};
+use crate::{Env, EnvError, RenderOptions};
+use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Largest displacement (m) of an object while the scene settles.
+pub const SETTLE_MOVE: f64 = 0.005;
+/// Largest turn (degrees) of an object while the scene settles.
+pub const SETTLE_TURN: f64 = 2.0;
+/// Deepest contact penetration (m) accepted at reset and while settling.
+pub const PENETRATION: f64 = 0.002;
+/// Control steps the scene settles for.
+pub const SETTLE_STEPS: usize = 200;
+/// Remaining distance (m) within which a reached site counts as at its target, when the
+/// predicate's own threshold is looser.
+pub const REACH: f64 = 0.02;
+
+/// What `task check` does besides the checks.
+#[derive(Clone, Debug, Default)]
+pub struct CheckOptions {
+    /// Seeds `0..seeds` (default: the file's `[check] seeds`, else 3).
+    pub seeds: Option<u64>,
+    /// Where the contact sheet goes (none: not rendered).
+    pub sheet: Option<PathBuf>,
+    /// Control steps timed against relocate (0: not timed).
+    pub cost_steps: usize,
+}
+
+/// What `task check` found.
+#[derive(Clone, Debug, Default)]
+pub struct CheckReport {
+    /// The task's registry name.
+    pub task: String,
+    /// One line per check, passed or not.
+    pub lines: Vec<String>,
+    /// Why the task fails, one reason each (empty: it passes).
+    pub failures: Vec<String>,
+}
+
+impl CheckReport {
+    fn pass(&mut self, line: String) {
+        self.lines.push(format!("ok    {line}"));
+    }
+    fn fail(&mut self, why: String) {
+        self.lines.push(format!("FAIL  {why}"));
+        self.failures.push(why);
+    }
+}
+
+/// Loads, registers and checks a task file. An error: the file cannot be used at all (its
+/// line and key); a report with failures: it loads, but the task does not work.
+pub fn check(path: &Path, options: &CheckOptions) -> Result<CheckReport, EnvError> {
+    let entry = super::load(path)?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
+    let src = Source {
+        file: path.display().to_string(),
+        text: text.clone(),
+        dir: path.parent().unwrap_or(Path::new(".")).to_path_buf(),
+    };
+    let file = super::parse(&text, &src.file)?;
+    let plan: Plan = Arc::new((src, file));
+    check_entry(entry.spec.name, &plan, options)
+}
+
+/// The bodies of the objects: (name, free, line of its definition).
+fn objects(f: &TaskFile, model: &MjModel) -> Vec<(String, Option<usize>, usize)> {
+    f.object
+        .iter()
+        .filter_map(|o| {
+            let name = super::compile::object_name(o);
+            let body = model.name_to_id(MjtObjBase::mjOBJ_BODY, &name)?;
+            let free = model
+                .name_to_id(MjtObjBase::mjOBJ_JOINT, &format!("{name}_free"))
+                .map(|j| model.jnt_qposadr()[j] as usize);
+            Some((name, free, body))
+        })
+        .collect()
+}
+
+/// An action that holds the hand up and back, fingers relaxed (the free base: ARTy up,
+/// ARTz back).
+fn hand_away(free_base: bool, dim: usize) -> Vec<f64> {
+    let mut a = vec![0.0; dim];
+    if free_base {
+        a[1] = 1.0;
+        a[2] = -1.0;
+    }
+    a
+}
+
+/// The joints moved to reach a site: the base joints, or the hand's on a fixed forearm.
+fn reach_joints(model: &MjModel, free_base: bool) -> Vec<String> {
+    let n = model.ffi().njnt as usize;
+    let names = (0..n).filter_map(|j| model.id_to_name(MjtObjBase::mjOBJ_JOINT, j));
+    if free_base {
+        names
+            .filter(|s| s.starts_with("AR"))
+            .map(str::to_string)
+            .collect()
+    } else {
+        names
+            .filter(|s| !s.ends_with("_free"))
+            .map(str::to_string)
+            .collect()
+    }
+}
+
+/// Whether a body is the forearm or carried by it (the hand).
+fn on_hand(model: &MjModel, mut body: usize) -> bool {
+    let forearm = model.name_to_id(MjtObjBase::mjOBJ_BODY, "forearm");
+    while body != 0 {
+        if Some(body) == forearm {
+            return true;
+        }
+        body = model.body_parentid()[body] as usize;
+    }
+    false
+}
+
+fn quat_angle_deg(a: [f64; 4], b: [f64; 4]) -> f64 {
+    let d = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3])
+        .abs()
+        .min(1.0);
+    (2.0 * d.acos()).to_degrees()
+}
+
+/// Checks a registered task file's task.
+fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckReport, EnvError> {
+    let (src, f) = &**plan;
+    let mut report = CheckReport {
+        task: task.to_string(),
+        ..Default::default()
+    };
+    let none = CheckDef {
+        seeds: None,
+        goal: Vec::new(),
+    };
+    let c = f.check.as_ref().unwrap_or(&none);
+    let seeds = match (options.seeds, &c.seeds) {
+        (Some(n), _) => n,
+        (None, Some(n)) if *n.get_ref() >= 1 => *n.get_ref() as u64,
+        (None, Some(n)) => {
+            return Err(src
+                .err(n.span(), "check.seeds", "must be at least 1")
+                .into());
+        }
+        (None, None) => 3,
+    };
+    let free_base = super::compile::free_base(src, f)?;
+    let mut env = Env::new(task)?;
+    env.set_action_noise(0.0)?;
+    let logic = FileTask::bind(plan, env.model())?;
+    let bodies = objects(f, env.model());
+    let object_err = |i: usize, what: String| -> String {
+        let o = &f.object[i];
+        let span = o
+            .name
+            .as_ref()
+            .or(o.asset.as_ref())
+            .or(o.mesh.as_ref())
+            .map_or(0..0, |s| s.span());
+        src.err(span, super::compile::object_key(o), what)
+            .to_string()
+    };
+    let cond_err = |k: usize, what: String| -> String {
+        let c = &f.condition[k];
+        let span = c.name.as_ref().map_or(0..0, |s| s.span());
+        src.err(span, format!("condition '{}'", logic.conditions[k].0), what)
+            .to_string()
+    };
+
+    // Settling: the objects stay where they are put, without sinking into each other.
+    let away = hand_away(free_base, env.spec().action_dim);
+    let mut settle_ok = true;
+    for seed in 0..seeds {
+        env.reset(seed);
+        let start: Vec<([f64; 3], [f64; 4])> = bodies
+            .iter()
+            .map(|(_, _, b)| (env.data().xpos()[*b], env.data().xquat()[*b]))
+            .collect();
+        let mut deepest = vec![0.0f64; bodies.len()];
+        let measure = |env: &Env, deepest: &mut [f64]| {
+            for con in env.data().contact() {
+                let touched = con
+                    .geom
+                    .map(|g| env.model().geom_bodyid()[g as usize] as usize);
+                for (i, (_, _, b)) in bodies.iter().enumerate() {
+                    if touched.contains(b) {
+                        deepest[i] = deepest[i].max(-con.dist);
+                    }
+                }
+            }
+        };
+        measure(&env, &mut deepest);
+        for _ in 0..SETTLE_STEPS {
+            let step = env.step(&away)?;
+            measure(&env, &mut deepest);
+            if let Some(why) = step.info.divergence {
+                report.fail(format!(
+                    "seed {seed}: the scene is unstable while settling: {why}"
+                ));
+                settle_ok = false;
+                break;
+            }
+        }
+        for (i, (name, free, b)) in bodies.iter().enumerate() {
+            let (p0, q0) = start[i];
+            let (p1, q1) = (env.data().xpos()[*b], env.data().xquat()[*b]);
+            let moved = crate::math::dist(p0, p1);
+            let turned = quat_angle_deg(q0, q1);
+            let obj = f
+                .object
+                .iter()
+                .position(|o| &super::compile::object_name(o) == name)
+                .expect("listed from the file");
+            if free.is_some() && (moved > SETTLE_MOVE || turned > SETTLE_TURN) {
+                settle_ok = false;
+                report.fail(object_err(
+                    obj,
+                    format!(
+                        "does not stay where it is put (seed {seed}): it moved {:.1} mm and turned {turned:.1} degrees in {SETTLE_STEPS} steps with the hand held away (limits {:.0} mm, {SETTLE_TURN} degrees); is it floating or inside another object?",
+                        moved * 1e3,
+                        SETTLE_MOVE * 1e3
+                    ),
+                ));
+            }
+            if deepest[i] > PENETRATION {
+                settle_ok = false;
+                report.fail(object_err(
+                    obj,
+                    format!(
+                        "penetrates what it touches by {:.1} mm (seed {seed}; limit {:.0} mm)",
+                        deepest[i] * 1e3,
+                        PENETRATION * 1e3
+                    ),
+                ));
+            }
+        }
+    }
+    if settle_ok {
+        report.pass(format!(
+            "{} objects settle on seeds 0..{seeds} (moved < {:.0} mm, turned < {SETTLE_TURN} degrees, penetration < {:.0} mm)",
+            bodies.len(),
+            SETTLE_MOVE * 1e3,
+            PENETRATION * 1e3
+        ));
+    }
+
+    // The rule is false at reset; note which sub-conditions are false somewhere.
+    let n = logic.conditions.len();
+    let mut was_false = vec![false; n];
+    let mut was_true = vec![false; n];
+    let mut reset_ok = true;
+    for seed in 0..seeds {
+        env.reset(seed);
+        let conds = env.evaluate();
+        for (k, c) in conds.iter().enumerate() {
+            was_false[k] |= !c.holds;
+            was_true[k] |= c.holds;
+        }
+        if conds.iter().all(|c| c.holds) {
+            reset_ok = false;
+            let why: Vec<String> = conds
+                .iter()
+                .map(|c| format!("{} = {:.4}", c.name, c.value))
+                .collect();
+            let span = f.success.span();
+            report.fail(
+                src.err(
+                    span,
+                    "success",
+                    format!(
+                        "the per-step goal already holds at reset (seed {seed}: {}); the task is solved before it starts",
+                        why.join(", ")
+                    ),
+                )
+                .to_string(),
+            );
+        }
+    }
+    if reset_ok {
+        report.pass(format!("the goal is false at reset on seeds 0..{seeds}"));
+    }
+
+    // Goal configurations: every sub-condition can be made true.
+    if c.goal.is_empty() {
+        report.fail(format!(
+            "{}: check.goal: no goal configuration ([[check.goal]]): nothing shows that the conditions can hold",
+            src.file
+        ));
+    } else {
+        env.reset(0);
+        let joints = reach_joints(env.model(), free_base);
+        let joint_refs: Vec<&str> = joints.iter().map(String::as_str).collect();
+        let mut last = Vec::new();
+        // The names are resolved on a copy: the environment is moved meanwhile.
+        let model = env.model().clone();
+        for g in &c.goal {
+            let goal = g.get_ref();
+            let r = super::predicates::Resolver {
+                src,
+                model: &model,
+                points: Vec::new(),
+                conditions: Vec::new(),
+                mem: 0,
+            };
+            let mut state = env.get_state();
+            let mut placements = Vec::new();
+            for p in &goal.place {
+                let p_ = p.get_ref();
+                let key = "check.goal.place";
+                let body = r.id(MjtObjBase::mjOBJ_BODY, &p_.object, &format!("{key}.object"))?;
+                let adr = env
+                    .model()
+                    .name_to_id(
+                        MjtObjBase::mjOBJ_JOINT,
+                        &format!("{}_free", p_.object.get_ref()),
+                    )
+                    .map(|j| env.model().jnt_qposadr()[j] as usize)
+                    .ok_or_else(|| {
+                        src.err(
+                            p_.object.span(),
+                            format!("{key}.object"),
+                            "is not a free object",
+                        )
+                    })?;
+                let rot = match p_.axis_angle_deg {
+                    Some([x, y, z, a]) => {
+                        axis_angle(&Vec3::new(x, y, z).normalize(), a.to_radians())
+                    }
+                    None => quat_to_mat([
+                        (p_.yaw_deg.to_radians() / 2.0).cos(),
+                        0.0,
+                        0.0,
+                        (p_.yaw_deg.to_radians() / 2.0).sin(),
+                    ]),
+                };
+                let local = match &p_.site {
+                    None => Vec3::zeros(),
+                    Some(s) => {
+                        let id = r.id(MjtObjBase::mjOBJ_SITE, s, &format!("{key}.site"))?;
+                        if env.model().site_bodyid()[id] as usize != body {
+                            return Err(src
+                                .err(
+                                    s.span(),
+                                    format!("{key}.site"),
+                                    "is not a site of this object",
+                                )
+                                .into());
+                        }
+                        Vec3::from(env.model().site_pos()[id])
+                    }
+                };
+                let at = r.point(&p_.at, &format!("{key}.at"))?;
+                placements.push((adr, rot, local, at, p_.offset));
+            }
+            // Targets are read on the state as it is, then every object is put in place.
+            for (adr, rot, local, at, off) in &placements {
+                let target = Vec3::from(at.pos(env.data())) + Vec3::from(*off);
+                let pos = target - rot * local;
+                let q = mat_to_quat(rot);
+                state.qpos[*adr..*adr + 3].copy_from_slice(pos.as_slice());
+                state.qpos[*adr + 3..*adr + 7].copy_from_slice(&q);
+            }
+            state.qvel.iter_mut().for_each(|v| *v = 0.0);
+            env.set_state(&state)?;
+            for a in &goal.reach {
+                let a_ = a.get_ref();
+                let key = "check.goal.reach";
+                r.id(MjtObjBase::mjOBJ_SITE, &a_.site, &format!("{key}.site"))?;
+                let to = r.point(&a_.to, &format!("{key}.to"))?;
+                let target = Vec3::from(to.pos(env.data())) + Vec3::from(a_.offset);
+                let left = env.reach(a_.site.get_ref(), target.into(), &joint_refs)?;
+                if left > REACH {
+                    report.fail(
+                        src.err(
+                            a.span(),
+                            key,
+                            format!(
+                                "the hand cannot bring {} to {} in the goal configuration: {:.1} mm remain",
+                                a_.site.get_ref(),
+                                a_.to.get_ref(),
+                                left * 1e3
+                            ),
+                        )
+                        .to_string(),
+                    );
+                }
+            }
+            for _ in 0..goal.repeat.unwrap_or(1).max(1) {
+                last = env.evaluate();
+                for (k, c) in last.iter().enumerate() {
+                    was_false[k] |= !c.holds;
+                    was_true[k] |= c.holds;
+                }
+            }
+        }
+        for (k, c) in last.iter().enumerate() {
+            if !c.holds {
+                report.fail(cond_err(
+                    k,
+                    format!(
+                        "does not hold after the goal configurations (value {:.4})",
+                        c.value
+                    ),
+                ));
+            }
+        }
+        if last.iter().all(|c| c.holds) {
+            report.pass(format!(
+                "every condition holds after the {} goal configuration(s)",
+                c.goal.len()
+            ));
+        }
+    }
+    for k in 0..n {
+        if was_true[k] && !was_false[k] {
+            report.fail(cond_err(
+                k,
+                format!("holds in every configuration checked (resets on seeds 0..{seeds}, goal configurations): it cannot tell success from failure"),
+            ));
+        }
+    }
+
+    // Reachability of every point a hand site is measured against.
+    let joints = reach_joints(env.model(), free_base);
+    let joint_refs: Vec<&str> = joints.iter().map(String::as_str).collect();
+    let mut reach_ok = true;
+    for (k, (_, p)) in logic.conditions.iter().enumerate() {
+        let mut pairs = Vec::new();
+        p.distances(&mut pairs);
+        for (a, b, below) in pairs {
+            let hand = |p: &Point| match p {
+                Point::Site(s) if on_hand(env.model(), env.model().site_bodyid()[*s] as usize) => {
+                    Some(*s)
+                }
+                _ => None,
+            };
+            let (site, other) = match (hand(a), hand(b)) {
+                (Some(s), None) => (s, b),
+                (None, Some(s)) => (s, a),
+                _ => continue,
+            };
+            let name = env
+                .model()
+                .id_to_name(MjtObjBase::mjOBJ_SITE, site)
+                .unwrap_or("")
+                .to_string();
+            let mut worst = (0.0f64, 0);
+            for seed in 0..seeds {
+                env.reset(seed);
+                let target = other.pos(env.data());
+                let left = env.reach(&name, target, &joint_refs)?;
+                if left > worst.0 {
+                    worst = (left, seed);
+                }
+            }
+            if worst.0 > below.max(REACH) {
+                reach_ok = false;
+                report.fail(cond_err(
+                    k,
+                    format!(
+                        "the hand cannot reach it: {name} stays {:.3} m from its target (seed {}; the condition needs < {below} m)",
+                        worst.0, worst.1
+                    ),
+                ));
+            }
+        }
+    }
+    if reach_ok {
+        report.pass(format!(
+            "the hand reaches every point its conditions name, on seeds 0..{seeds}"
+        ));
+    }
+
+    // Step cost against relocate, on this machine.
+    if options.cost_steps > 0 {
+        let cost = |task: &str| -> Result<f64, EnvError> {
+            let mut e = Env::new(task)?;
+            e.reset(0);
+            let mut rng = crate::rng::Rng::new(0);
+            let dim = e.spec().action_dim;
+            let t = std::time::Instant::now();
+            for _ in 0..options.cost_steps {
+                let a: Vec<f64> = (0..dim).map(|_| rng.uniform(-1.0, 1.0)).collect();
+                e.step(&a)?;
+            }
+            Ok(t.elapsed().as_secs_f64() * 1e3 / options.cost_steps as f64)
+        };
+        let (mine, relocate) = (cost(task)?, cost("relocate")?);
+        report.lines.push(format!(
+            "cost  {mine:.3} ms per control step, relocate {relocate:.3} ms ({:.2}x), {} random steps each",
+            mine / relocate,
+            options.cost_steps
+        ));
+    }
+
+    // A contact sheet: one row per seed, one column per camera.
+    if let Some(out) = &options.sheet {
+        let cams = env.spec().cameras;
+        if cams.is_empty() {
+            report
+                .lines
+                .push("note  the task has no camera: no contact sheet".into());
+        } else {
+            let size = 160;
+            let rows = seeds.min(3) as usize;
+            let (w, h) = (size * cams.len(), size * rows);
+            let mut rgb = vec![0u8; w * h * 3];
+            for r in 0..rows {
+                env.reset(r as u64);
+                for (col, cam) in cams.iter().enumerate() {
+                    let tile = env.render(cam, size, size, RenderOptions::default())?;
+                    for y in 0..size {
+                        let at = ((r * size + y) * w + col * size) * 3;
+                        rgb[at..at + size * 3]
+                            .copy_from_slice(&tile.rgb[y * size * 3..(y + 1) * size * 3]);
+                    }
+                }
+            }
+            crate::Image {
+                width: w,
+                height: h,
+                rgb,
+                depth: None,
+            }
+            .save_png(out)?;
+            report.lines.push(format!(
+                "sheet {} (rows: seeds 0..{rows}; columns: {})",
+                out.display(),
+                cams.join(", ")
+            ));
+        }
+    }
+    Ok(report)
+}

@@ -1,0 +1,486 @@
+//! The logic of a task file, bound to one compiled model: the reset randomisation of its
+//! objects, its observation, its conditions and its reward ([`TaskLogic`]).
+
+use super::compile::{find_object, non_negative, object_key, object_name, radians, yaw};
+use super::format::TaskFile;
+use super::predicates::{Point, Pred, Resolver};
+use super::{Plan, Source, TaskFileError};
+use crate::rng::Rng;
+use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic};
+use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
+
+/// A uniformly randomised pose about a nominal one.
+#[derive(Clone, Debug)]
+struct Jitter {
+    pos: [f64; 3],
+    yaw: f64,
+    xy: f64,
+    yaw_range: f64,
+}
+
+impl Jitter {
+    /// Draws x, y and yaw offsets, in that order (the tool tasks' order).
+    fn draw(&self, rng: &mut Rng) -> ([f64; 3], f64) {
+        let dx = rng.uniform(-self.xy, self.xy);
+        let dy = rng.uniform(-self.xy, self.xy);
+        let dyaw = rng.uniform(-self.yaw_range, self.yaw_range);
+        (
+            [self.pos[0] + dx, self.pos[1] + dy, self.pos[2]],
+            self.yaw + dyaw,
+        )
+    }
+}
+
+/// Where a resting object's holder is.
+#[derive(Clone, Debug)]
+enum Holder {
+    /// A randomised fixture: its pose is the state values at this index (pos, then quat).
+    Params(usize),
+    /// A fixture at its nominal pose.
+    Nominal([f64; 3], f64),
+}
+
+/// How a free object's joint is set at reset.
+#[derive(Clone, Debug)]
+enum Init {
+    /// Nominal pose plus a uniform offset.
+    Jitter { adr: usize, jitter: Jitter },
+    /// Leaning in a cup, wherever the cup stands.
+    Rest {
+        adr: usize,
+        holder: Holder,
+        lean: f64,
+        off: [f64; 3],
+    },
+}
+
+/// One part of the observation.
+#[derive(Clone, Debug)]
+enum Obs {
+    Qpos(usize, usize),
+    Qvel(usize, usize),
+    Point(Point),
+    Quat(usize),
+    Minus(Point, Point),
+}
+
+/// One reward term.
+#[derive(Clone, Debug)]
+enum RewardTerm {
+    MinusDistance(Point, Point),
+    Bonus(f64),
+    Value(usize),
+}
+
+/// A task file's logic.
+#[derive(Clone, Debug)]
+pub(crate) struct FileTask {
+    state_keys: &'static [StateKey],
+    fixtures: Vec<Jitter>,
+    inits: Vec<Init>,
+    obs: Vec<Obs>,
+    pub(crate) conditions: Vec<(&'static str, Pred)>,
+    reward: Option<Vec<RewardTerm>>,
+    mem: usize,
+}
+
+/// The quaternion of a yaw about z followed by a lean about the turned y axis.
+pub(crate) fn yaw_then_lean(yaw: f64, lean: f64) -> [f64; 4] {
+    let (sz, cz) = (yaw / 2.0).sin_cos();
+    let (sy, cy) = (lean / 2.0).sin_cos();
+    [cz * cy, -sz * sy, cz * sy, sz * cy]
+}
+
+fn leak(s: String) -> &'static str {
+    Box::leak(s.into_boxed_str())
+}
+
+/// The observation's length, with every term checked.
+pub(crate) fn obs_len(src: &Source, f: &TaskFile) -> Result<usize, TaskFileError> {
+    let mut n = 0;
+    for t in &f.observation.terms {
+        let d = t.get_ref();
+        let given = [
+            d.qpos.is_some(),
+            d.qvel.is_some(),
+            d.point.is_some(),
+            d.quat.is_some(),
+            d.minus.is_some(),
+        ];
+        if given.iter().filter(|g| **g).count() != 1 {
+            return Err(src.err(
+                t.span(),
+                "observation.terms",
+                "each term needs exactly one of qpos = [FROM, TO], qvel = [FROM, TO], point = NAME, quat = BODY, minus = [A, B]",
+            ));
+        }
+        n += match (d.qpos.or(d.qvel), &d.quat) {
+            (Some([a, b]), _) => {
+                if !(0 <= a && a < b) {
+                    return Err(src.err(
+                        t.span(),
+                        "observation.terms",
+                        format!("[{a}, {b}] is not a range FROM < TO of joint coordinates"),
+                    ));
+                }
+                (b - a) as usize
+            }
+            (None, Some(_)) => 4,
+            _ => 3,
+        };
+    }
+    if n == 0 {
+        return Err(src.err(0..0, "observation.terms", "the observation is empty"));
+    }
+    Ok(n)
+}
+
+impl FileTask {
+    /// Resolves a task file's names in a compiled model of its scene.
+    pub fn bind(plan: &Plan, model: &MjModel) -> Result<FileTask, TaskFileError> {
+        let (src, f) = &**plan;
+        let mut r = Resolver {
+            src,
+            model,
+            points: Vec::new(),
+            conditions: Vec::new(),
+            mem: 0,
+        };
+        let (state_keys, fixtures, inits) = objects(&r, f)?;
+        for p in &f.point {
+            let key = format!("point '{}'", p.name.get_ref());
+            let to = r.point(&p.nearest_to, &format!("{key}: nearest_to"))?;
+            let of =
+                p.of.iter()
+                    .map(|s| r.id(MjtObjBase::mjOBJ_SITE, s, &format!("{key}: of")))
+                    .collect::<Result<Vec<_>, _>>()?;
+            if of.is_empty() {
+                return Err(src.err(p.name.span(), format!("{key}: of"), "lists no site"));
+            }
+            r.points
+                .push((p.name.get_ref().clone(), Point::Nearest(Box::new(to), of)));
+        }
+        let (nq, nv) = (model.ffi().nq as usize, model.ffi().nv as usize);
+        let mut obs = Vec::new();
+        for t in &f.observation.terms {
+            let d = t.get_ref();
+            let key = "observation.terms";
+            let range = |[a, b]: [i64; 2], n: usize, what: &str| {
+                if b as usize > n {
+                    Err(src.err(
+                        t.span(),
+                        key,
+                        format!("{what} [{a}, {b}] goes past the scene's {n} {what} values"),
+                    ))
+                } else {
+                    Ok((a as usize, b as usize))
+                }
+            };
+            obs.push(if let Some(q) = d.qpos {
+                let (a, b) = range(q, nq, "qpos")?;
+                Obs::Qpos(a, b)
+            } else if let Some(q) = d.qvel {
+                let (a, b) = range(q, nv, "qvel")?;
+                Obs::Qvel(a, b)
+            } else if let Some(p) = &d.point {
+                Obs::Point(r.point(p, &format!("{key}.point"))?)
+            } else if let Some(b) = &d.quat {
+                Obs::Quat(r.id(MjtObjBase::mjOBJ_BODY, b, &format!("{key}.quat"))?)
+            } else {
+                let [a, b] = d.minus.as_ref().expect("one term is given");
+                Obs::Minus(
+                    r.point(a, &format!("{key}.minus"))?,
+                    r.point(b, &format!("{key}.minus"))?,
+                )
+            });
+        }
+        let mut conditions = Vec::new();
+        for c in &f.condition {
+            let name = c.name.as_ref().ok_or_else(|| {
+                src.err(
+                    first_key_span(c),
+                    "condition",
+                    "a [[condition]] needs a name = \"...\" (it appears in the step info)",
+                )
+            })?;
+            let key = format!("condition '{}'", name.get_ref());
+            if r.conditions.contains(name.get_ref()) {
+                return Err(src.err(name.span(), key, "a condition of this name already exists"));
+            }
+            let pred = r.pred(c, name.span(), &key, true)?;
+            conditions.push((leak(name.get_ref().clone()), pred));
+            r.conditions.push(name.get_ref().clone());
+        }
+        let reward = match &f.reward {
+            None => None,
+            Some(rw) => {
+                let mut terms = Vec::new();
+                for t in &rw.terms {
+                    let d = t.get_ref();
+                    let key = "reward.terms";
+                    let given = [
+                        d.minus_distance.is_some(),
+                        d.goal_bonus.is_some(),
+                        d.condition_value.is_some(),
+                    ];
+                    if given.iter().filter(|g| **g).count() != 1 {
+                        return Err(src.err(
+                            t.span(),
+                            key,
+                            "each term needs exactly one of minus_distance = [A, B], goal_bonus = X, condition_value = NAME",
+                        ));
+                    }
+                    terms.push(if let Some([a, b]) = &d.minus_distance {
+                        RewardTerm::MinusDistance(
+                            r.point(a, &format!("{key}.minus_distance"))?,
+                            r.point(b, &format!("{key}.minus_distance"))?,
+                        )
+                    } else if let Some(x) = d.goal_bonus {
+                        RewardTerm::Bonus(x)
+                    } else {
+                        let n = d.condition_value.as_ref().expect("one term is given");
+                        let i = r
+                            .conditions
+                            .iter()
+                            .position(|c| c == n.get_ref())
+                            .ok_or_else(|| {
+                                src.err(
+                                    n.span(),
+                                    format!("{key}.condition_value"),
+                                    format!(
+                                        "no condition '{}'; the conditions: {}",
+                                        n.get_ref(),
+                                        r.conditions.join(", ")
+                                    ),
+                                )
+                            })?;
+                        RewardTerm::Value(i)
+                    });
+                }
+                Some(terms)
+            }
+        };
+        Ok(FileTask {
+            state_keys,
+            fixtures,
+            inits,
+            obs,
+            conditions,
+            reward,
+            mem: r.mem,
+        })
+    }
+}
+
+/// The span of a condition's first given key, for errors about the whole condition.
+fn first_key_span(c: &super::format::PredicateDef) -> std::ops::Range<usize> {
+    c.distance
+        .as_ref()
+        .map(|x| x.span())
+        .or(c.contact.as_ref().map(|x| x.span()))
+        .or(c.in_box.as_ref().map(|x| x.span()))
+        .or(c.above.as_ref().map(|x| x.span()))
+        .or(c.markers.as_ref().map(|x| x.span()))
+        .or(c.held.as_ref().map(|x| x.span()))
+        .unwrap_or(0..0)
+}
+
+type Objects = (&'static [StateKey], Vec<Jitter>, Vec<Init>);
+
+/// The randomisation of the objects: state keys and draws of the randomised fixtures, and
+/// the initial joint positions of the free objects.
+fn objects(r: &Resolver<'_>, f: &TaskFile) -> Result<Objects, TaskFileError> {
+    let src = r.src;
+    let mut keys = Vec::new();
+    let mut fixtures = Vec::new();
+    let mut inits = Vec::new();
+    // For each object: where its pose sits in the state values, if it is a randomised fixture.
+    let mut key_of: Vec<Option<usize>> = Vec::new();
+    for (i, o) in f.object.iter().enumerate() {
+        let name = object_name(o);
+        let key = object_key(o);
+        let free = r
+            .model
+            .name_to_id(MjtObjBase::mjOBJ_JOINT, &format!("{name}_free"))
+            .map(|j| r.model.jnt_qposadr()[j] as usize);
+        let nominal_yaw = yaw(src, o, &key)?;
+        let jitter = match &o.randomise {
+            None => None,
+            Some(rz) => {
+                let d = rz.get_ref();
+                let xy = match &d.xy {
+                    Some(v) => non_negative(src, v, &format!("{key}: randomise.xy"))?,
+                    None => 0.0,
+                };
+                let yaw_deg = match &d.yaw_deg {
+                    Some(v) => non_negative(src, v, &format!("{key}: randomise.yaw_deg"))?,
+                    None => 0.0,
+                };
+                if o.rest_in.is_some() {
+                    return Err(src.err(
+                        rz.span(),
+                        format!("{key}: randomise"),
+                        "an object resting in another follows it; randomise the holder",
+                    ));
+                }
+                Some(Jitter {
+                    pos: o.pos,
+                    yaw: nominal_yaw,
+                    xy,
+                    yaw_range: radians(yaw_deg),
+                })
+            }
+        };
+        key_of.push(None);
+        match (free, jitter, &o.rest_in) {
+            (Some(adr), Some(jitter), _) => inits.push(Init::Jitter { adr, jitter }),
+            (None, Some(jitter), _) => {
+                key_of[i] = Some(keys.len());
+                let body = leak(name.clone());
+                keys.push(StateKey {
+                    key: leak(format!("{name}_pos")),
+                    target: Target::BodyPos(body),
+                });
+                keys.push(StateKey {
+                    key: leak(format!("{name}_quat")),
+                    target: Target::BodyQuat(body),
+                });
+                fixtures.push(jitter);
+            }
+            (Some(adr), None, Some(holder)) => {
+                let h = find_object(f, holder.get_ref(), i).ok_or_else(|| {
+                    src.err(
+                        holder.span(),
+                        format!("{key}: rest_in"),
+                        format!("no object named '{}' before this one", holder.get_ref()),
+                    )
+                })?;
+                let ho = &f.object[h];
+                let cup = super::compile::build_asset(src, ho)?;
+                let this = super::compile::build_asset(src, o)?;
+                let (lean, off) = super::compile::rest_pose(src, o, &cup, &this)?;
+                let holder = match key_of[h] {
+                    Some(k) => Holder::Params(k),
+                    None => Holder::Nominal(ho.pos, yaw(src, ho, &key)?),
+                };
+                inits.push(Init::Rest {
+                    adr,
+                    holder,
+                    lean,
+                    off,
+                });
+            }
+            (None, None, Some(holder)) => {
+                return Err(src.err(
+                    holder.span(),
+                    format!("{key}: rest_in"),
+                    "only a free object rests in another",
+                ));
+            }
+            _ => {}
+        }
+    }
+    Ok((Box::leak(keys.into_boxed_slice()), fixtures, inits))
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+impl TaskLogic for FileTask {
+    fn state_keys(&self) -> &'static [StateKey] {
+        self.state_keys
+    }
+
+    /// The randomised fixtures' poses: for each, its position and its yaw as a quaternion.
+    fn randomise(&self, rng: &mut Rng) -> Vec<Vec<f64>> {
+        let mut out = Vec::with_capacity(2 * self.fixtures.len());
+        for j in &self.fixtures {
+            let (pos, yaw) = j.draw(rng);
+            out.push(pos.to_vec());
+            out.push(vec![(yaw / 2.0).cos(), 0.0, 0.0, (yaw / 2.0).sin()]);
+        }
+        out
+    }
+
+    fn initial_qpos(&self, rng: &mut Rng, params: &[Vec<f64>], qpos: &mut [f64]) {
+        for init in &self.inits {
+            match init {
+                Init::Jitter { adr, jitter } => {
+                    let (pos, yaw) = jitter.draw(rng);
+                    crate::tools::set_free(qpos, *adr, pos, yaw);
+                }
+                Init::Rest {
+                    adr,
+                    holder,
+                    lean,
+                    off: o,
+                } => {
+                    let (c, yaw) = match holder {
+                        Holder::Params(k) => (
+                            [params[*k][0], params[*k][1], params[*k][2]],
+                            2.0 * params[k + 1][3].atan2(params[k + 1][0]),
+                        ),
+                        Holder::Nominal(p, y) => (*p, *y),
+                    };
+                    let (s, cs) = yaw.sin_cos();
+                    let pos = [
+                        c[0] + cs * o[0] - s * o[1],
+                        c[1] + s * o[0] + cs * o[1],
+                        c[2] + o[2],
+                    ];
+                    let q = yaw_then_lean(yaw, *lean);
+                    qpos[*adr..*adr + 7]
+                        .copy_from_slice(&[pos[0], pos[1], pos[2], q[0], q[1], q[2], q[3]]);
+                }
+            }
+        }
+    }
+
+    fn observe(&self, d: &Data, out: &mut [f64]) {
+        let mut put = crate::task::writer(out);
+        for t in &self.obs {
+            match t {
+                Obs::Qpos(a, b) => put(&d.qpos()[*a..*b]),
+                Obs::Qvel(a, b) => put(&d.qvel()[*a..*b]),
+                Obs::Point(p) => put(&p.pos(d)),
+                Obs::Quat(b) => put(&d.xquat()[*b]),
+                Obs::Minus(a, b) => {
+                    let (p, q) = (a.pos(d), b.pos(d));
+                    put(&[p[0] - q[0], p[1] - q[1], p[2] - q[2]]);
+                }
+            }
+        }
+    }
+
+    fn conditions(&self, d: &Data, memory: &mut Vec<f64>) -> Vec<Condition> {
+        memory.resize(self.mem, 0.0);
+        let mut out: Vec<Condition> = Vec::with_capacity(self.conditions.len());
+        for (name, p) in &self.conditions {
+            let (holds, value) = p.eval(d, memory, &out);
+            out.push(Condition { name, holds, value });
+        }
+        out
+    }
+
+    /// The file's reward terms, added in order; the sparse reward when it has none.
+    fn dense_reward(&self, r: &RewardContext<'_>) -> f64 {
+        let Some(terms) = &self.reward else {
+            return r.sparse();
+        };
+        let mut total: Option<f64> = None;
+        for t in terms {
+            let x = match t {
+                RewardTerm::MinusDistance(a, b) => {
+                    let (p, q) = (a.pos(r.data), b.pos(r.data));
+                    -norm(&[p[0] - q[0], p[1] - q[1], p[2] - q[2]])
+                }
+                RewardTerm::Bonus(x) if r.goal => *x,
+                RewardTerm::Bonus(_) => continue,
+                RewardTerm::Value(i) => r.conditions.get(*i).map_or(0.0, |c| c.value),
+            };
+            total = Some(total.map_or(x, |s| s + x));
+        }
+        total.unwrap_or(0.0)
+    }
+}

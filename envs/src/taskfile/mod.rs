@@ -1,0 +1,188 @@
+//! Tasks described in a TOML file instead of Rust: the robot, the objects and their
+//! randomisation, extra sites, cameras, the observation, the reward and the success rule
+//! composed from predicates over named sites, geoms and bodies. A file becomes an ordinary
+//! registry entry, so a task file works wherever a task name does (`Env`, `Batch`, rendering,
+//! replay, recording, demonstrations, the CLI, Python): every lookup of a name ending in
+//! `.toml` loads the file (once per process) through [`load`].
+//!
+//! The four tool tasks (pan, brush, drill, iron) are shipped as task files
+//! (`envs/tasks/*.toml`), loaded through the same path as a user's file. The reference of
+//! every key is `docs/task-files.md`; `dexforge task new` writes a commented starting file and
+//! `dexforge task check` ([`check`]) proves a file describes a workable task.
+//!
+//! Errors name the file, the line, the column and the key (`cup.toml:31:5: condition
+//! 'on_saucer': distance.a: the scene has no site 'cup_botom'; ...`).
+
+pub mod check;
+mod compile;
+pub mod format;
+mod logic;
+mod predicates;
+pub mod template;
+
+use crate::EnvError;
+use crate::registry::TaskEntry;
+use crate::task::Family;
+use std::collections::HashMap;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, LazyLock, Mutex};
+
+pub use compile::compile;
+
+/// A task file that cannot be used, with the place in the file that is wrong.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{file}{at}: {key}{sep}{what}", at = self.at(), sep = if self.key.is_empty() { "" } else { ": " })]
+pub struct TaskFileError {
+    /// The file (as given).
+    pub file: String,
+    /// Line (1-based), when the error is about one place.
+    pub line: Option<usize>,
+    /// Column (1-based).
+    pub col: Option<usize>,
+    /// The key concerned (`object 'pan': params.radius`).
+    pub key: String,
+    /// What is wrong.
+    pub what: String,
+}
+
+impl TaskFileError {
+    fn at(&self) -> String {
+        match (self.line, self.col) {
+            (Some(l), Some(c)) => format!(":{l}:{c}"),
+            (Some(l), None) => format!(":{l}"),
+            _ => String::new(),
+        }
+    }
+}
+
+impl From<TaskFileError> for EnvError {
+    fn from(e: TaskFileError) -> EnvError {
+        EnvError::TaskFile(Box::new(e))
+    }
+}
+
+/// The text of a task file, for turning byte spans into lines and columns.
+#[derive(Clone, Debug)]
+pub(crate) struct Source {
+    /// How the file is named in errors.
+    pub file: String,
+    /// Its text.
+    pub text: String,
+    /// The folder relative paths (meshes) are resolved against.
+    pub dir: PathBuf,
+}
+
+impl Source {
+    /// An error at byte span `span` (an empty span at 0: no place).
+    pub fn err(
+        &self,
+        span: Range<usize>,
+        key: impl Into<String>,
+        what: impl Into<String>,
+    ) -> TaskFileError {
+        let (line, col) = if span.start == 0 && span.end == 0 {
+            (None, None)
+        } else {
+            let before = &self.text[..span.start.min(self.text.len())];
+            let line = before.matches('\n').count() + 1;
+            let col = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+            (Some(line), Some(col))
+        };
+        TaskFileError {
+            file: self.file.clone(),
+            line,
+            col,
+            key: key.into(),
+            what: what.into(),
+        }
+    }
+}
+
+/// Parses a task file's text into its records; syntax errors and unknown keys name their
+/// line and key.
+pub fn parse(text: &str, file: &str) -> Result<format::TaskFile, TaskFileError> {
+    toml::from_str(text).map_err(|e| {
+        let src = Source {
+            file: file.into(),
+            text: text.into(),
+            dir: PathBuf::new(),
+        };
+        let span = e.span().unwrap_or(0..0);
+        src.err(span, "", e.message().trim().to_string())
+    })
+}
+
+/// The registry entry a task file describes, checked completely: parsed, its scene built
+/// and compiled with MuJoCo, and every name it uses resolved in the compiled model. Not
+/// registered.
+pub fn entry_from_str(
+    text: &str,
+    file: &str,
+    dir: &Path,
+    family: Family,
+) -> Result<TaskEntry, EnvError> {
+    let entry = compile(text, file, dir, family)?;
+    let model = (entry.scene)()?.compile()?;
+    (entry.bind)(&model)?;
+    Ok(entry)
+}
+
+// Files already loaded in this process, by canonical path.
+static LOADED: LazyLock<Mutex<HashMap<PathBuf, &'static TaskEntry>>> =
+    LazyLock::new(|| Mutex::new(HashMap::new()));
+
+/// Whether a task argument names a task file rather than a registered task.
+pub fn is_path(task: &str) -> bool {
+    task.ends_with(".toml")
+}
+
+/// Loads a task file and registers its task (once per process: a second load of the same
+/// file returns the same entry).
+pub fn load(path: &Path) -> Result<&'static TaskEntry, EnvError> {
+    let canonical = std::fs::canonicalize(path)
+        .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
+    let mut loaded = LOADED.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some(e) = loaded.get(&canonical) {
+        return Ok(e);
+    }
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
+    let dir = canonical.parent().unwrap_or(Path::new("/")).to_path_buf();
+    let entry = entry_from_str(&text, &path.display().to_string(), &dir, Family::User)?;
+    let e = crate::registry::register(entry)?;
+    loaded.insert(canonical, e);
+    Ok(e)
+}
+
+/// The task files shipped with dexforge: the four tool tasks.
+pub const SHIPPED: [(&str, &str); 4] = [
+    ("envs/tasks/pan.toml", include_str!("../../tasks/pan.toml")),
+    (
+        "envs/tasks/brush.toml",
+        include_str!("../../tasks/brush.toml"),
+    ),
+    (
+        "envs/tasks/drill.toml",
+        include_str!("../../tasks/drill.toml"),
+    ),
+    (
+        "envs/tasks/iron.toml",
+        include_str!("../../tasks/iron.toml"),
+    ),
+];
+
+/// The registry entries of the shipped task files. Their names are checked when the scene
+/// is bound (every test does), so the registry is not held up by compiling four scenes.
+pub(crate) fn shipped() -> Vec<TaskEntry> {
+    SHIPPED
+        .iter()
+        .map(|(file, text)| {
+            compile(text, file, Path::new("."), Family::Tool)
+                .unwrap_or_else(|e| panic!("shipped task file {file} is broken: {e}"))
+        })
+        .collect()
+}
+
+/// Shared by the scene builder and the binder of one file.
+pub(crate) type Plan = Arc<(Source, format::TaskFile)>;
