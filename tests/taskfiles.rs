@@ -171,3 +171,199 @@ fn shipped_tool_task_files_match_the_rust_tasks_bit_for_bit() {
         );
     }
 }
+
+/// The starting file of `task new`, named `name`, with `edits` (old, new) applied; written
+/// into a scratch folder. Returns the path and the text.
+fn crafted(name: &str, edits: &[(&str, &str)]) -> (std::path::PathBuf, String) {
+    let mut text = dexforge_envs::taskfile::template::starting_file(name);
+    for (old, new) in edits {
+        assert!(text.contains(old), "the starting file has no '{old}'");
+        text = text.replacen(old, new, 1);
+    }
+    let dir = dexforge_tests::scratch(&format!("taskfile-{name}"));
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, &text).unwrap();
+    (path, text)
+}
+
+/// The 1-based line of the first line of `text` containing `needle`.
+fn line_of(text: &str, needle: &str) -> usize {
+    text.lines()
+        .position(|l| l.contains(needle))
+        .expect("in the file")
+        + 1
+}
+
+/// The load error of a crafted file.
+fn load_error(path: &std::path::Path) -> String {
+    Env::new(path.to_str().unwrap())
+        .err()
+        .expect("refused")
+        .to_string()
+}
+
+fn check(path: &std::path::Path) -> dexforge_envs::taskfile::check::CheckReport {
+    let options = dexforge_envs::taskfile::check::CheckOptions {
+        seeds: Some(2),
+        sheet: None,
+        cost_steps: 0,
+    };
+    dexforge_envs::taskfile::check::check_task(path.to_str().unwrap(), &options).unwrap()
+}
+
+#[test]
+fn the_starting_file_passes_its_check_and_runs_like_a_builtin_task() {
+    let (path, _) = crafted("starter", &[]);
+    let report = check(&path);
+    assert!(report.failures.is_empty(), "{:#?}", report.lines);
+    let mut env = Env::new(path.to_str().unwrap()).unwrap();
+    assert_eq!(env.spec().name, "starter");
+    assert_eq!(env.spec().family, dexforge_envs::Family::User);
+    env.reset(3);
+    let step = env.step(&[0.0; 30]).unwrap();
+    let names: Vec<&str> = step.info.conditions.iter().map(|c| c.name).collect();
+    assert_eq!(names, ["cup_over_saucer", "cup_on_saucer", "cup_upright"]);
+    // The same file again is the same task; a batch of it steps like a built-in one.
+    assert_eq!(
+        registry::get(path.to_str().unwrap()).unwrap().spec.name,
+        "starter"
+    );
+    let mut batch = dexforge_envs::Batch::new(path.to_str().unwrap(), 2, None).unwrap();
+    batch.reset(0);
+    batch.step(&[0.0; 60]).unwrap();
+}
+
+#[test]
+fn check_fails_a_floating_object_with_its_line() {
+    let (path, text) = crafted(
+        "floating",
+        &[("pos = [-0.1, -0.05, 0.0]", "pos = [-0.1, -0.05, 0.15]")],
+    );
+    let report = check(&path);
+    let line = line_of(&text, "asset = \"cup\"");
+    let hit = report
+        .failures
+        .iter()
+        .find(|f| f.contains("does not stay where it is put"))
+        .unwrap_or_else(|| panic!("{:#?}", report.lines));
+    assert!(
+        hit.starts_with(&format!("{}:{line}:", path.display())) && hit.contains("object 'cup'"),
+        "{hit}"
+    );
+}
+
+#[test]
+fn check_fails_a_rule_true_at_reset() {
+    // The saucer where the cup already stands, and no randomisation to move it off.
+    let (path, text) = crafted(
+        "solved",
+        &[
+            ("pos = [0.12, 0.1, 0.0]", "pos = [-0.1, -0.05, 0.0]"),
+            ("randomise = { xy = 0.05, yaw_deg = 30 }", ""),
+        ],
+    );
+    let report = check(&path);
+    let hit = report
+        .failures
+        .iter()
+        .find(|f| f.contains("already holds at reset"))
+        .unwrap_or_else(|| panic!("{:#?}", report.lines));
+    let line = line_of(&text, "[success]");
+    assert!(
+        hit.contains(&format!(":{line}:")) && hit.contains("success"),
+        "{hit}"
+    );
+}
+
+#[test]
+fn check_fails_an_unreachable_site() {
+    let (path, text) = crafted(
+        "unreachable",
+        &[(
+            "# Episode success:",
+            "[[site]]\nname = \"far\"\npos = [0.0, 1.5, 0.3]\n\n[[condition]]\nname = \"palm_at_far\"\ndistance = { a = \"S_grasp\", b = \"far\", below = 0.05 }\n\n# Episode success:",
+        )],
+    );
+    let report = check(&path);
+    let hit = report
+        .failures
+        .iter()
+        .find(|f| f.contains("the hand cannot reach it"))
+        .unwrap_or_else(|| panic!("{:#?}", report.lines));
+    let line = line_of(&text, "name = \"palm_at_far\"");
+    assert!(
+        hit.contains(&format!(":{line}:")) && hit.contains("condition 'palm_at_far'"),
+        "{hit}"
+    );
+}
+
+#[test]
+fn broken_files_are_refused_with_their_line_and_key() {
+    let cases: [(&str, (&str, &str), &str, &str); 6] = [
+        (
+            "misspelt",
+            (
+                "distance = { a = \"body:cup\"",
+                "distanse = { a = \"body:cup\"",
+            ),
+            "distanse",
+            "unknown field `distanse`",
+        ),
+        (
+            "unknown-site",
+            ("b = \"saucer_center\", axes", "b = \"saucer_centre\", axes"),
+            "saucer_centre",
+            "condition 'cup_over_saucer': distance.b: the scene has no site 'saucer_centre'",
+        ),
+        (
+            "negative-size",
+            ("size = 0.05", "size = -0.05"),
+            "size = -0.05",
+            "site 'saucer_center': size: must be a finite number >= 0, got -0.05",
+        ),
+        (
+            "negative-threshold",
+            ("below = 0.03", "below = -0.03"),
+            "below = -0.03",
+            "condition 'cup_over_saucer': distance.below: must be a finite number >= 0",
+        ),
+        (
+            "missing-mesh",
+            ("asset = \"cup\"", "mesh = \"no_such_cup.stl\""),
+            "no_such_cup.stl",
+            "mesh: ",
+        ),
+        (
+            "unknown-param",
+            ("params = { radius = 0.035", "params = { radiu = 0.035"),
+            "radiu = 0.035",
+            "asset 'cup' has no parameter 'radiu'",
+        ),
+    ];
+    for (name, (old, new), at, what) in cases {
+        let (path, text) = crafted(name, &[(old, new)]);
+        let e = load_error(&path);
+        let line = line_of(&text, at);
+        assert!(
+            e.starts_with(&format!("{}:{line}:", path.display())) && e.contains(what),
+            "{name}: expected line {line} and '{what}', got: {e}"
+        );
+        assert!(
+            registry::get(name).is_err(),
+            "{name}: a refused file is not registered"
+        );
+    }
+}
+
+#[test]
+fn task_check_passes_on_the_shipped_tool_task_files() {
+    for name in ["pan", "brush", "drill", "iron"] {
+        let options = dexforge_envs::taskfile::check::CheckOptions {
+            seeds: Some(3),
+            sheet: None,
+            cost_steps: 0,
+        };
+        let report = dexforge_envs::taskfile::check::check_task(name, &options).unwrap();
+        assert!(report.failures.is_empty(), "{name}: {:#?}", report.lines);
+    }
+}

@@ -20,7 +20,7 @@ use std::sync::Arc;
 pub const SETTLE_MOVE: f64 = 0.005;
 /// Largest turn (degrees) of an object while the scene settles.
 pub const SETTLE_TURN: f64 = 2.0;
-/// Deepest contact penetration (m) accepted at reset and while settling.
+/// Deepest contact penetration (m) accepted while settling.
 pub const PENETRATION: f64 = 0.002;
 /// Control steps the scene settles for.
 pub const SETTLE_STEPS: usize = 200;
@@ -60,20 +60,38 @@ impl CheckReport {
     }
 }
 
-/// Loads, registers and checks a task file. An error: the file cannot be used at all (its
-/// line and key); a report with failures: it loads, but the task does not work.
-pub fn check(path: &Path, options: &CheckOptions) -> Result<CheckReport, EnvError> {
-    let entry = super::load(path)?;
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
-    let src = Source {
-        file: path.display().to_string(),
-        text: text.clone(),
-        dir: path.parent().unwrap_or(Path::new(".")).to_path_buf(),
+/// Loads, registers and checks a task file, or the shipped file of a task named `task`
+/// (pan, brush, drill, iron). An error: the file cannot be used at all (its line and key); a
+/// report with failures: it loads, but the task does not work.
+pub fn check_task(task: &str, options: &CheckOptions) -> Result<CheckReport, EnvError> {
+    let (name, src) = match super::SHIPPED
+        .iter()
+        .find(|(f, _)| Path::new(f).file_stem().and_then(|s| s.to_str()) == Some(task))
+    {
+        Some((file, text)) if !super::is_path(task) => (
+            task.to_string(),
+            Source {
+                file: file.to_string(),
+                text: text.to_string(),
+                dir: PathBuf::from("."),
+            },
+        ),
+        _ => {
+            let path = Path::new(task);
+            let entry = super::load(path)?;
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
+            let src = Source {
+                file: path.display().to_string(),
+                text,
+                dir: path.parent().unwrap_or(Path::new(".")).to_path_buf(),
+            };
+            (entry.spec.name.to_string(), src)
+        }
     };
-    let file = super::parse(&text, &src.file)?;
+    let file = super::parse(&src.text, &src.file)?;
     let plan: Plan = Arc::new((src, file));
-    check_entry(entry.spec.name, &plan, options)
+    check_entry(&name, &plan, options)
 }
 
 /// The bodies of the objects: (name, free, line of its definition).
@@ -148,6 +166,7 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
     let none = CheckDef {
         seeds: None,
         goal: Vec::new(),
+        miss: Vec::new(),
     };
     let c = f.check.as_ref().unwrap_or(&none);
     let seeds = match (options.seeds, &c.seeds) {
@@ -205,7 +224,8 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
                 }
             }
         };
-        measure(&env, &mut deepest);
+        // Measured from the first step on: a slight overlap at reset (an object jittered onto
+        // the edge of another) that the first step resolves is part of settling.
         for _ in 0..SETTLE_STEPS {
             let step = env.step(&away)?;
             measure(&env, &mut deepest);
@@ -296,20 +316,25 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
         report.pass(format!("the goal is false at reset on seeds 0..{seeds}"));
     }
 
-    // Goal configurations: every sub-condition can be made true.
+    // Goal configurations: every sub-condition can be made true; miss configurations
+    // (optional): where the file says conditions are false.
     if c.goal.is_empty() {
         report.fail(format!(
             "{}: check.goal: no goal configuration ([[check.goal]]): nothing shows that the conditions can hold",
             src.file
         ));
-    } else {
+    }
+    for (configs, is_goal) in [(&c.goal, true), (&c.miss, false)] {
+        if configs.is_empty() {
+            continue;
+        }
         env.reset(0);
         let joints = reach_joints(env.model(), free_base);
         let joint_refs: Vec<&str> = joints.iter().map(String::as_str).collect();
         let mut last = Vec::new();
         // The names are resolved on a copy: the environment is moved meanwhile.
         let model = env.model().clone();
-        for g in &c.goal {
+        for g in configs {
             let goal = g.get_ref();
             let r = super::predicates::Resolver {
                 src,
@@ -409,6 +434,9 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
                 }
             }
         }
+        if !is_goal {
+            continue;
+        }
         for (k, c) in last.iter().enumerate() {
             if !c.holds {
                 report.fail(cond_err(
@@ -431,7 +459,7 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
         if was_true[k] && !was_false[k] {
             report.fail(cond_err(
                 k,
-                format!("holds in every configuration checked (resets on seeds 0..{seeds}, goal configurations): it cannot tell success from failure"),
+                format!("holds in every configuration checked (resets on seeds 0..{seeds}, goal and miss configurations): it cannot tell success from failure; add a [[check.miss]] configuration where it is false"),
             ));
         }
     }

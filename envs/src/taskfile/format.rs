@@ -347,9 +347,12 @@ pub struct CheckDef {
     /// The configurations, evaluated in order, after which every condition holds.
     #[serde(default)]
     pub goal: Vec<Spanned<GoalDef>>,
+    /// Configurations in which conditions are false (for those true at every reset).
+    #[serde(default)]
+    pub miss: Vec<Spanned<GoalDef>>,
 }
 
-/// One goal configuration.
+/// One goal (or miss) configuration.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GoalDef {

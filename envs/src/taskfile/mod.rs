@@ -148,6 +148,14 @@ pub fn load(path: &Path) -> Result<&'static TaskEntry, EnvError> {
     }
     let text = std::fs::read_to_string(path)
         .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
+    // A copy of a shipped file is the built-in task it defines.
+    if let Some((file, _)) = SHIPPED.iter().find(|(_, t)| *t == text) {
+        let name = Path::new(file)
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("");
+        return crate::registry::get(name);
+    }
     let dir = canonical.parent().unwrap_or(Path::new("/")).to_path_buf();
     let entry = entry_from_str(&text, &path.display().to_string(), &dir, Family::User)?;
     let e = crate::registry::register(entry)?;

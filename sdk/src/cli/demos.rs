@@ -8,7 +8,7 @@ use super::{CliError, s};
 /// Arguments of `dexforge demos`.
 #[derive(Args)]
 pub struct DemosArgs {
-    /// Task name (one with an expert).
+    /// Task name (one with an expert), or a task file (.toml).
     pub task: String,
     /// Successful episodes to store.
     #[arg(long, default_value_t = 25)]
@@ -39,8 +39,8 @@ pub struct DemosArgs {
 /// Generates the demonstrations, with a progress bar, and prints the tally.
 pub fn run(args: DemosArgs) -> Result<(), CliError> {
     use dexforge::demos::generate::{Options, generate};
-    let task = args.task.as_str();
-    dexforge::envs::spec(task).map_err(s)?;
+    let task = super::task::resolve(&args.task)?;
+    let task = task.as_str();
     let Some((_, make)) = dexforge::demos::EXPERTS.iter().find(|(n, _)| *n == task) else {
         let known: Vec<&str> = dexforge::demos::EXPERTS.iter().map(|(n, _)| *n).collect();
         return Err(CliError::at(

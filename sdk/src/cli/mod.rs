@@ -13,6 +13,7 @@ pub mod render;
 pub mod replay;
 pub mod retarget;
 pub mod scene;
+pub mod task;
 pub mod tasks;
 
 use clap::Subcommand;
@@ -112,6 +113,10 @@ pub enum Command {
     /// Render every tool task from its three cameras into one image (rows: pan, brush,
     /// drill, iron; columns: left, right, top).
     ContactSheet(contact_sheet::ContactSheetArgs),
+    /// Author tasks as task files: `task new NAME` writes a commented starting file,
+    /// `task check FILE` proves it describes a workable task. Every command that takes a
+    /// task also takes a task file (a path ending in .toml).
+    Task(task::TaskArgs),
 }
 
 /// Runs one subcommand.
@@ -132,5 +137,6 @@ pub fn run(command: Command) -> Result<(), CliError> {
         Command::Record(a) => record::run(a),
         Command::Dataset(a) => dataset::run(a),
         Command::ContactSheet(a) => contact_sheet::run(a),
+        Command::Task(a) => task::run(a),
     }
 }

@@ -11,7 +11,7 @@ use super::{CliError, s};
 /// Arguments of `dexforge record`.
 #[derive(Args)]
 pub struct RecordArgs {
-    /// Task name.
+    /// Task name, or a task file (.toml).
     pub task: String,
     /// Joint trajectory (.npy, frames x 24) or keypoints (.npy/.csv/.json).
     pub input: PathBuf,
@@ -189,8 +189,9 @@ fn base_follower(
 
 /// Records the episode and appends it to the dataset.
 pub fn run(args: RecordArgs) -> Result<(), CliError> {
+    let task = super::task::resolve(&args.task)?;
     let (task, input, out, cameras, size, seed, hold_base) = (
-        args.task.as_str(),
+        task.as_str(),
         args.input.as_path(),
         args.out.as_path(),
         &args.cameras,

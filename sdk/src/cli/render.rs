@@ -18,7 +18,7 @@ pub enum QualityArg {
 /// Arguments of `dexforge render`.
 #[derive(Args)]
 pub struct RenderArgs {
-    /// Task name.
+    /// Task name, or a task file (.toml).
     pub task: String,
     /// Camera name (see `dexforge tasks`).
     #[arg(long)]
@@ -47,6 +47,7 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
         quality,
         out,
     } = args;
+    let task = super::task::resolve(&task)?;
     let mut env = Env::new(&task).map_err(s)?;
     env.reset(seed);
     let quality = match quality {

@@ -9,7 +9,7 @@ use super::{CliError, s};
 /// Arguments of `dexforge replay`.
 #[derive(Args)]
 pub struct ReplayArgs {
-    /// Task name.
+    /// Task name, or a task file (.toml).
     pub task: String,
     /// The demo file (JSON), or a dataset (.zarr folder) with --episode.
     pub demo: PathBuf,
@@ -25,6 +25,7 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
         demo,
         episode,
     } = args;
+    let task = super::task::resolve(&task)?;
     let mut env = Env::new(&task).map_err(s)?;
     if demo.is_dir() {
         let k = episode.ok_or_else(|| {

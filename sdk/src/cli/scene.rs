@@ -8,7 +8,7 @@ use super::{CliError, s};
 /// Arguments of `dexforge scene`.
 #[derive(Args)]
 pub struct SceneArgs {
-    /// Task name (see `dexforge tasks`).
+    /// Task name (see `dexforge tasks`), or a task file (.toml).
     pub task: String,
     /// Output folder.
     #[arg(long)]
@@ -27,6 +27,8 @@ pub fn run(args: SceneArgs) -> Result<(), CliError> {
 
 /// Writes `task`'s scene (seeded when `seed` is given) as OUT/TASK.xml with its files.
 pub fn write_scene(task: &str, out: &Path, seed: Option<u64>) -> Result<PathBuf, CliError> {
+    let task = super::task::resolve(task)?;
+    let task = task.as_str();
     let m = match seed {
         Some(seed) => dexforge::envs::scene_for_seed(task, seed),
         None => dexforge::envs::scene(task),
