@@ -367,3 +367,39 @@ fn task_check_passes_on_the_shipped_tool_task_files() {
         assert!(report.failures.is_empty(), "{name}: {:#?}", report.lines);
     }
 }
+
+#[test]
+fn a_user_mesh_is_decomposed_and_placed_like_a_builtin_asset() {
+    // A puck as a user's mesh (binary STL), in millimetres, scaled to metres.
+    let puck = dexforge_assets::mesh::Mesh::cylinder(30.0, 0.0, 20.0, 24);
+    let (path, _) = crafted(
+        "mesh-puck",
+        &[(
+            "asset = \"cup\"\nparams = { radius = 0.035, height = 0.08 }",
+            "name = \"cup\"\nmesh = \"puck.stl\"\nscale = 0.001\ndensity = 800",
+        )],
+    );
+    std::fs::write(path.with_file_name("puck.stl"), puck.to_stl()).unwrap();
+    // The starting file's cup_mouth is the cup asset's; the puck has no sites.
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("\"cup_mouth\"", "\"body:cup\"");
+    std::fs::write(&path, text).unwrap();
+    let env = Env::new(path.to_str().unwrap()).unwrap();
+    let body = env
+        .model()
+        .name_to_id(
+            dexforge_mjcf::mujoco_rs::prelude::MjtObjBase::mjOBJ_BODY,
+            "cup",
+        )
+        .unwrap();
+    let mass = env.model().body_mass()[body];
+    // The convex parts (V-HACD's hulls) cover the solid, a little generously.
+    let expected = 800.0 * puck.volume() * 1e-9;
+    assert!(
+        (mass / expected - 1.0).abs() < 0.1,
+        "mass {mass} kg, the solid's {expected} kg"
+    );
+    let report = check(&path);
+    assert!(report.failures.is_empty(), "{:#?}", report.lines);
+}

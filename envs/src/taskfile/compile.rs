@@ -131,7 +131,7 @@ fn spec(src: &Source, f: &TaskFile, family: Family) -> Result<TaskSpec, TaskFile
         s.once.is_some(),
     ];
     let success = match (s.at_least, s.more_than, s.once) {
-        _ if rules.iter().filter(|r| **r).count() != 1 => {
+        _ if !exactly_one(&rules) => {
             return Err(src.err(
                 f.success.span(),
                 "success",
@@ -417,11 +417,30 @@ pub(crate) fn rest_pose(
     Ok(crate::tools::brush::resting_pose(holder, asset))
 }
 
-/// The index of the object named `name`, before object `before`.
-pub(crate) fn find_object(f: &TaskFile, name: &str, before: usize) -> Option<usize> {
+/// The index of the object `holder` names, which must come before object `before`
+/// (`key` names the object in errors).
+pub(crate) fn find_holder(
+    src: &Source,
+    f: &TaskFile,
+    holder: &Spanned<String>,
+    before: usize,
+    key: &str,
+) -> Result<usize, TaskFileError> {
     f.object[..before]
         .iter()
-        .position(|o| object_name(o) == name)
+        .position(|o| &object_name(o) == holder.get_ref())
+        .ok_or_else(|| {
+            src.err(
+                holder.span(),
+                format!("{key}: rest_in"),
+                format!("no object named '{}' before this one", holder.get_ref()),
+            )
+        })
+}
+
+/// Whether exactly one of the alternatives of a key is given.
+pub(crate) fn exactly_one(given: &[bool]) -> bool {
+    given.iter().filter(|g| **g).count() == 1
 }
 
 /// Builds the scene a task file describes.
@@ -458,13 +477,7 @@ pub(crate) fn scene(plan: &Plan) -> Result<Mjcf, TaskFileError> {
                 asset.add_to(&mut m, o.pos, y).map_err(mjcf_err)?;
             }
             Some(holder) => {
-                let h = find_object(f, holder.get_ref(), i).ok_or_else(|| {
-                    src.err(
-                        holder.span(),
-                        format!("{key}: rest_in"),
-                        format!("no object named '{}' before this one", holder.get_ref()),
-                    )
-                })?;
+                let h = find_holder(src, f, holder, i, &key)?;
                 let (lean, off) = rest_pose(src, o, &built[h], &asset)?;
                 let hp = f.object[h].pos;
                 let hy = yaw(src, &f.object[h], &key)?;

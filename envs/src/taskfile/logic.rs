@@ -1,7 +1,9 @@
 //! The logic of a task file, bound to one compiled model: the reset randomisation of its
 //! objects, its observation, its conditions and its reward ([`TaskLogic`]).
 
-use super::compile::{find_object, non_negative, object_key, object_name, radians, yaw};
+use super::compile::{
+    exactly_one, find_holder, non_negative, object_key, object_name, radians, yaw,
+};
 use super::format::TaskFile;
 use super::predicates::{Point, Pred, Resolver};
 use super::{Plan, Source, TaskFileError};
@@ -107,7 +109,7 @@ pub(crate) fn obs_len(src: &Source, f: &TaskFile) -> Result<usize, TaskFileError
             d.quat.is_some(),
             d.minus.is_some(),
         ];
-        if given.iter().filter(|g| **g).count() != 1 {
+        if !exactly_one(&given) {
             return Err(src.err(
                 t.span(),
                 "observation.terms",
@@ -223,7 +225,7 @@ impl FileTask {
                         d.goal_bonus.is_some(),
                         d.condition_value.is_some(),
                     ];
-                    if given.iter().filter(|g| **g).count() != 1 {
+                    if !exactly_one(&given) {
                         return Err(src.err(
                             t.span(),
                             key,
@@ -348,13 +350,7 @@ fn objects(r: &Resolver<'_>, f: &TaskFile) -> Result<Objects, TaskFileError> {
                 fixtures.push(jitter);
             }
             (Some(adr), None, Some(holder)) => {
-                let h = find_object(f, holder.get_ref(), i).ok_or_else(|| {
-                    src.err(
-                        holder.span(),
-                        format!("{key}: rest_in"),
-                        format!("no object named '{}' before this one", holder.get_ref()),
-                    )
-                })?;
+                let h = find_holder(src, f, holder, i, &key)?;
                 let ho = &f.object[h];
                 let cup = super::compile::build_asset(src, ho)?;
                 let this = super::compile::build_asset(src, o)?;

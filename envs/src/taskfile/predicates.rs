@@ -4,7 +4,7 @@
 
 use super::Source;
 use super::TaskFileError;
-use super::compile::non_negative;
+use super::compile::{exactly_one, non_negative};
 use super::format::PredicateDef;
 use crate::task::{Condition, Data};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
@@ -370,7 +370,7 @@ impl Resolver<'_> {
             d.not.is_some(),
             d.condition.is_some(),
         ];
-        if given.iter().filter(|g| **g).count() != 1 {
+        if !exactly_one(&given) {
             return Err(self.src.err(
                 span.clone(),
                 key,

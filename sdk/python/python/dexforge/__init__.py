@@ -7,6 +7,10 @@ record)::
     import gymnasium, dexforge
     env = gymnasium.make("dexforge/Door-v0", obs_mode="pixels", cameras=["view_1"])
 
+A task file (``docs/task-files.md``) is made through the one id ``dexforge/Task-v0``::
+
+    env = gymnasium.make("dexforge/Task-v0", path="my_task.toml")
+
 ``dexforge.VectorEnv`` is the native vectorised environment (a Rust batch stepped on all cores).
 """
 from __future__ import annotations
@@ -17,7 +21,7 @@ from ._native import Batch, Encoder, Env, env_seed, task_names, task_spec_json
 from .env import DexforgeEnv
 from .vector import VectorEnv
 
-__all__ = ["Batch", "Encoder", "Env", "DexforgeEnv", "VectorEnv", "task_names", "spec", "task_spec", "env_id", "env_seed"]
+__all__ = ["Batch", "Encoder", "Env", "DexforgeEnv", "VectorEnv", "task_names", "spec", "task_spec", "env_id", "env_seed", "TASK_FILE_ID"]
 
 
 def spec(task: str) -> dict:
@@ -51,7 +55,16 @@ def _register() -> None:
             vector_entry_point="dexforge.vector:VectorEnv",
             kwargs={"task": task},
         )
+    if TASK_FILE_ID not in gymnasium.registry:
+        gymnasium.register(
+            id=TASK_FILE_ID,
+            entry_point="dexforge.env:task_file_env",
+            vector_entry_point="dexforge.vector:task_file_vector_env",
+        )
 
+
+# The Gymnasium id of a task described by a task file: ``gymnasium.make(TASK_FILE_ID, path=...)``.
+TASK_FILE_ID = "dexforge/Task-v0"
 
 _register()
 __doc__ += "\nRegistered tasks: " + ", ".join(f"``{t}`` ({env_id(t)})" for t in task_names()) + ".\n"

@@ -152,3 +152,19 @@ class DexforgeEnv(gymnasium.Env):
     def set_state(self, state: dict) -> None:
         """Restores an episode state returned by :meth:`get_state`."""
         self._env.set_state(dict(state))
+
+
+def task_file_env(path, **kwargs) -> DexforgeEnv:
+    """The environment of a task file (``gymnasium.make("dexforge/Task-v0", path=...)``): the
+    file is loaded and registered by the Rust core on first use, then made like a built-in
+    task; the other keyword arguments are :class:`DexforgeEnv`'s."""
+    return DexforgeEnv(task=_task_file(path), **kwargs)
+
+
+def _task_file(path) -> str:
+    import os
+
+    path = os.fspath(path)
+    if not path.endswith(".toml"):
+        raise ValueError(f"path must be a task file ending in .toml, got {path!r}")
+    return path

@@ -125,3 +125,11 @@ class VectorEnv(GymVectorEnv):
             return None
         cam = self.cameras[0] if self.cameras else self.spec_dict["cameras"][0]
         return tuple(self._batch.render(i, cam, self.width, self.height, self.quality) for i in range(self.num_envs))
+
+
+def task_file_vector_env(path, **kwargs) -> "VectorEnv":
+    """The vector environment of a task file (``gymnasium.make_vec("dexforge/Task-v0",
+    path=..., num_envs=N)``); the other keyword arguments are :class:`VectorEnv`'s."""
+    from .env import _task_file
+
+    return VectorEnv(task=_task_file(path), **kwargs)
