@@ -46,24 +46,32 @@ def test_every_command_of_the_tutorial_runs(tmp_path, dexforge_bin):
     assert (tmp_path / "cup_saucer_scene" / "cup-saucer.xml").exists()
 
 
+VECTOR_AND_ERRORS = r"""
+import sys
+import gymnasium
+import numpy as np
+import pytest
+import dexforge
+
+path, broken = sys.argv[1], sys.argv[2]
+envs = gymnasium.make_vec(dexforge.TASK_FILE_ID, path=path, num_envs=2)
+obs, _ = envs.reset(seed=0)
+assert obs.shape == (2, 46)
+obs, reward, terminated, truncated, info = envs.step(np.zeros((2, 30), dtype=np.float32))
+assert obs.shape == (2, 46) and reward.shape == (2,)
+with pytest.raises(ValueError, match="ending in .toml"):
+    gymnasium.make(dexforge.TASK_FILE_ID, path=path[:-5] + ".txt")
+line = next(i for i, l in enumerate(open(broken).read().splitlines(), 1) if "saucer_centre" in l)
+with pytest.raises(ValueError, match=rf"broken.toml:{line}:\d+: condition 'cup_over_saucer': distance.b: the scene has no site 'saucer_centre'"):
+    gymnasium.make(dexforge.TASK_FILE_ID, path=broken)
+"""
+
+
 def test_task_files_make_vector_envs_and_refuse_broken_files(tmp_path, dexforge_bin):
-    import gymnasium
-    import numpy as np
-    import pytest
-
-    import dexforge
-
+    # In a process of its own, so that the tasks it registers stay out of this session's registry.
     path = tmp_path / "vec_task.toml"
     subprocess.run([dexforge_bin, "task", "new", "vec-task", "--out", str(path)], check=True, capture_output=True)
-    envs = gymnasium.make_vec(dexforge.TASK_FILE_ID, path=str(path), num_envs=2)
-    obs, _ = envs.reset(seed=0)
-    assert obs.shape == (2, 46)
-    obs, reward, terminated, truncated, info = envs.step(np.zeros((2, 30), dtype=np.float32))
-    assert obs.shape == (2, 46) and reward.shape == (2,)
-    with pytest.raises(ValueError, match="ending in .toml"):
-        gymnasium.make(dexforge.TASK_FILE_ID, path=str(tmp_path / "task.txt"))
     broken = tmp_path / "broken.toml"
     broken.write_text(path.read_text().replace('b = "saucer_center", axes', 'b = "saucer_centre", axes'))
-    line = next(i for i, l in enumerate(broken.read_text().splitlines(), 1) if "saucer_centre" in l)
-    with pytest.raises(ValueError, match=rf"broken.toml:{line}:\d+: condition 'cup_over_saucer': distance.b: the scene has no site 'saucer_centre'"):
-        gymnasium.make(dexforge.TASK_FILE_ID, path=str(broken))
+    r = subprocess.run([sys.executable, "-c", VECTOR_AND_ERRORS, str(path), str(broken)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr

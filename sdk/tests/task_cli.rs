@@ -1,0 +1,125 @@
+//! `dexforge task new|check`, and task files where commands take a task: exit codes and the
+//! reasons a check gives.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn dexforge(dir: &PathBuf, args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_dexforge"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("dexforge-task-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn task_new_writes_a_file_that_checks_and_never_overwrites() {
+    let dir = tmp("new");
+    let (code, out, err) = dexforge(&dir, &["task", "new", "mug"]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(dir.join("mug.toml").exists());
+    let (code, _, err) = dexforge(&dir, &["task", "new", "mug"]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("mug.toml: already exists; not overwritten"),
+        "{err}"
+    );
+    let (code, _, err) = dexforge(&dir, &["task", "new", "my mug"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("must be non-empty ASCII letters"), "{err}");
+    let (code, out, err) = dexforge(
+        &dir,
+        &[
+            "task",
+            "check",
+            "mug.toml",
+            "--seeds",
+            "2",
+            "--cost-steps",
+            "10",
+        ],
+    );
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("passed") && out.contains("relocate"), "{out}");
+    assert!(dir.join("mug.sheet.png").exists());
+    // A task file goes where a task name goes.
+    let (code, out, err) = dexforge(
+        &dir,
+        &[
+            "render", "mug.toml", "--camera", "top", "--size", "64x48", "--out", "mug.png",
+        ],
+    );
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("mug, camera top"), "{out}");
+    let (code, out, err) = dexforge(&dir, &["scene", "mug.toml", "--out", "scene"]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(dir.join("scene").join("mug.xml").exists());
+}
+
+#[test]
+fn task_check_exits_1_with_the_reason_and_its_line() {
+    let dir = tmp("check");
+    dexforge(&dir, &["task", "new", "floater", "--out", "floater.toml"]);
+    let path = dir.join("floater.toml");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("pos = [-0.1, -0.05, 0.0]", "pos = [-0.1, -0.05, 0.2]");
+    std::fs::write(&path, &text).unwrap();
+    let line = text
+        .lines()
+        .position(|l| l.contains("asset = \"cup\""))
+        .unwrap()
+        + 1;
+    let (code, out, err) = dexforge(
+        &dir,
+        &[
+            "task",
+            "check",
+            "floater.toml",
+            "--seeds",
+            "1",
+            "--cost-steps",
+            "0",
+        ],
+    );
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(
+        err.contains(&format!("floater.toml:{line}:"))
+            && err.contains("object 'cup': does not stay where it is put"),
+        "{err}"
+    );
+    // A file that cannot be read at all: the key and its line.
+    std::fs::write(&path, text.replace("horizon = 400", "horizon = -4")).unwrap();
+    let (code, _, err) = dexforge(&dir, &["task", "check", "floater.toml"]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("task.horizon: must be at least 1, got -4"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_shipped_tool_task_files_pass_their_check() {
+    let dir = tmp("shipped");
+    let (code, out, err) = dexforge(
+        &dir,
+        &["task", "check", "iron", "--seeds", "1", "--cost-steps", "0"],
+    );
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(
+        out.contains("task 'iron'") && out.contains("passed"),
+        "{out}"
+    );
+}
