@@ -299,7 +299,13 @@ fn check_fails_an_unreachable_site() {
 
 #[test]
 fn broken_files_are_refused_with_their_line_and_key() {
-    let cases: [(&str, (&str, &str), &str, &str); 6] = [
+    let cases: [(&str, (&str, &str), &str, &str); 7] = [
+        (
+            "wrong-type",
+            ("horizon = 400", "horizon = \"long\""),
+            "horizon = \"long\"",
+            "key 'horizon': invalid type: string \"long\"",
+        ),
         (
             "misspelt",
             (

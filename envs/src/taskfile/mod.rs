@@ -109,8 +109,28 @@ pub fn parse(text: &str, file: &str) -> Result<format::TaskFile, TaskFileError> 
             dir: PathBuf::new(),
         };
         let span = e.span().unwrap_or(0..0);
-        src.err(span, "", e.message().trim().to_string())
+        let what = e.message().trim().to_string();
+        // Messages about a key (unknown, missing, duplicate) name it already.
+        let names_key = what.contains(" field `") || what.contains(" key `");
+        let key = (!names_key)
+            .then(|| key_before(text, span.start))
+            .flatten()
+            .map(|k| format!("key '{k}'"))
+            .unwrap_or_default();
+        src.err(span, key, what)
     })
+}
+
+/// The key whose value starts at byte `at` (the word before the last `=` on its line before
+/// it), for naming the key of a value of the wrong type.
+fn key_before(text: &str, at: usize) -> Option<&str> {
+    let before = text.get(..at)?;
+    let line = &before[before.rfind('\n').map_or(0, |i| i + 1)..];
+    let (head, _) = line.rsplit_once('=')?;
+    let word = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '-';
+    let head = head.trim_end();
+    let key = &head[head.rfind(|c: char| !word(c)).map_or(0, |i| i + 1)..];
+    (!key.is_empty()).then_some(key)
 }
 
 /// The registry entry a task file describes, checked completely: parsed, its scene built
