@@ -409,3 +409,67 @@ fn a_user_mesh_is_decomposed_and_placed_like_a_builtin_asset() {
     let report = check(&path);
     assert!(report.failures.is_empty(), "{:#?}", report.lines);
 }
+
+#[test]
+fn composed_predicates_count_hold_and_remember() {
+    let extra = r#"[[condition]]
+name = "upright_3_steps"
+held = { steps = 3, of = { condition = "cup_upright" } }
+
+[[condition]]
+name = "touched_table"
+once = { contact = { a = "body:cup", b = "body:table" } }
+
+[[condition]]
+name = "upright_or_over"
+any = [{ condition = "cup_upright" }, { condition = "cup_over_saucer" }]
+
+[[condition]]
+name = "not_over_and_low"
+all = [{ not = { condition = "cup_over_saucer" } }, { in_box = { point = "body:cup", origin = "saucer_center", min = [-inf, -inf, -0.01], max = [inf, inf, 0.01] } }]
+
+# Episode success:"#;
+    let (path, _) = crafted("composed", &[("# Episode success:", extra)]);
+    let mut env = Env::new(path.to_str().unwrap()).unwrap();
+    env.set_action_noise(0.0).unwrap();
+    env.reset(0);
+    let mut away = vec![0.0; 30];
+    away[1] = 1.0;
+    away[2] = -1.0;
+    for t in 1..=4 {
+        let step = env.step(&away).unwrap();
+        let c = |n: &str| {
+            let c = step.info.conditions.iter().find(|c| c.name == n).unwrap();
+            (c.holds, c.value)
+        };
+        // Standing upright on the table, away from the saucer.
+        assert!(c("cup_upright").0);
+        assert!(!c("cup_over_saucer").0);
+        assert_eq!(c("upright_3_steps"), (t >= 3, t as f64), "step {t}");
+        assert_eq!(c("touched_table"), (true, 1.0));
+        assert_eq!(c("upright_or_over"), (true, 1.0));
+        assert_eq!(c("not_over_and_low"), (true, 2.0));
+        assert!(!step.info.goal_achieved);
+    }
+    // The memory of `held` and `once` travels with the episode state.
+    let state = env.get_state();
+    assert_eq!(state.task_memory, vec![4.0, 1.0]);
+}
+
+#[test]
+fn the_fixed_base_variant_has_the_hand_actuators_only() {
+    let (path, _) = crafted(
+        "fixed-base",
+        &[
+            ("base = \"free\"", "base = \"fixed\""),
+            ("{ qpos = [0, 30] }", "{ qpos = [0, 24] }"),
+        ],
+    );
+    let mut env = Env::new(path.to_str().unwrap()).unwrap();
+    assert_eq!((env.spec().action_dim, env.spec().proprio_dim), (24, 24));
+    assert_eq!(env.model().ffi().nu, 24);
+    env.reset(0);
+    env.step(&[0.5; 24]).unwrap();
+    let report = check(&path);
+    assert!(report.failures.is_empty(), "{:#?}", report.lines);
+}
