@@ -16,6 +16,9 @@ JSON line per side and the ratio; BENCHMARKS.md, section Protocol, records it.
 import argparse
 import json
 import os
+
+# Headless rendering for gymnasium's MuJoCo renderer, as dexforge renders (EGL).
+os.environ.setdefault("MUJOCO_GL", "egl")
 import subprocess
 import sys
 import tempfile
