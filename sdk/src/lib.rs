@@ -3,7 +3,8 @@
 //! This facade re-exports the workspace crates under short names:
 //! [`mjcf`] (typed MJCF), [`assets`] (asset locations), [`envs`] (tasks),
 //! [`retarget`] (hand-keypoint conventions and retargeting), [`datasets`] (demonstration
-//! datasets and their LeRobot export), [`demos`] (expert demonstrations).
+//! datasets and their LeRobot export), [`demos`] (expert demonstrations), [`encoders`] (frozen
+//! visual encoders and the dataset feature cache).
 //!
 //! ```
 //! let door = dexforge::envs::reference::scene_path("door").unwrap();
@@ -16,6 +17,7 @@
 pub use dexforge_assets as assets;
 pub use dexforge_datasets as datasets;
 pub use dexforge_demos as demos;
+pub use dexforge_encoders as encoders;
 pub use dexforge_envs as envs;
 pub use dexforge_mjcf as mjcf;
 pub use dexforge_retarget as retarget;

@@ -92,7 +92,7 @@ pub struct DatasetError {
     pub message: String,
 }
 
-fn err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
+pub(crate) fn err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
     DatasetError {
         path: path.display().to_string(),
         message: e.to_string(),
@@ -100,7 +100,7 @@ fn err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
 }
 
 /// Writes `bytes` to `path` through a temporary file and a rename.
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), std::io::Error> {
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), std::io::Error> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)?;
     }
@@ -112,7 +112,7 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), std::io::Error> {
 
 /// The filesystem store with every write replacing its file in one rename, so that a killed
 /// process leaves each chunk and metadata file either as it was or as it was to become.
-struct AtomicStore {
+pub(crate) struct AtomicStore {
     fs: FilesystemStore,
 }
 
@@ -158,8 +158,8 @@ impl WritableStorageTraits for AtomicStore {
 
 /// An open dataset.
 pub struct Dataset {
-    root: PathBuf,
-    store: Arc<AtomicStore>,
+    pub(crate) root: PathBuf,
+    pub(crate) store: Arc<AtomicStore>,
     arrays: BTreeMap<String, (Array<AtomicStore>, Dtype)>,
     ends: Array<AtomicStore>,
     schema: Schema,
@@ -185,7 +185,7 @@ fn dtype_of(dt: &DataType) -> Option<Dtype> {
 
 /// Zarr v2 metadata of a new array (Blosc lz4, level 5, no shuffle: `ReplayBuffer`'s default
 /// compressor), or of an uncompressed one.
-fn new_metadata(
+pub(crate) fn new_metadata(
     shape: &[usize],
     chunks: &[usize],
     dtype: Dtype,
@@ -212,7 +212,7 @@ fn new_metadata(
     })
 }
 
-fn subset(start: usize, end: usize, tail: &[usize]) -> ArraySubset {
+pub(crate) fn subset(start: usize, end: usize, tail: &[usize]) -> ArraySubset {
     // The steps on axis 0, every value of the other axes.
     let ranges: Vec<std::ops::Range<u64>> = std::iter::once(start as u64..end as u64)
         .chain(tail.iter().map(|&n| 0..n as u64))
@@ -316,7 +316,7 @@ impl Dataset {
         Ok(())
     }
 
-    fn create_array(
+    pub(crate) fn create_array(
         store: &Arc<AtomicStore>,
         dir: &Path,
         key: &str,
@@ -332,7 +332,7 @@ impl Dataset {
     /// Opens the zarr v2 array in `dir` (store key `key`). zarr-python 2 writes a boolean
     /// array's fill value as `false`, which the zarr library reads only as the number 0; the
     /// value is the same, and the file is not rewritten unless an episode is appended.
-    fn open_array(
+    pub(crate) fn open_array(
         store: &Arc<AtomicStore>,
         dir: &Path,
         key: &str,

@@ -10,9 +10,14 @@
 //! assert_eq!(feats.len(), 2 * enc.dim());
 //! # Ok::<(), dexforge_encoders::Error>(())
 //! ```
+//!
+//! [`embed::embed_dataset`] caches any encoder's features of a dataset's camera frames in the
+//! dataset, per camera and augmented copy ([`augment`]).
 #![warn(missing_docs)]
 
+pub mod augment;
 pub mod checkpoint;
+pub mod embed;
 pub mod preprocess;
 pub mod resample;
 pub mod resnet;
@@ -89,6 +94,9 @@ pub enum Error {
     /// An error inside candle.
     #[error("tensor backend: {0}")]
     Backend(String),
+    /// A dataset could not be read, or its feature cache written.
+    #[error(transparent)]
+    Dataset(#[from] dexforge_datasets::DatasetError),
 }
 
 pub(crate) fn cerr(e: candle_core::Error) -> Error {

@@ -1,8 +1,9 @@
-//! `dexforge.Encoder`: the native frozen encoders of `dexforge-encoders`, numpy in, numpy out.
+//! `dexforge.Encoder`: the native frozen encoders of `dexforge-encoders`, numpy in, numpy out;
+//! `dexforge.embed`: their features (or any Python callable's) cached in a dataset.
 
 use dexforge_encoders::{Encoder, EncoderSpec, Frames, NativeEncoder};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray2, PyReadonlyArray4, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2, PyReadonlyArray4, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -79,4 +80,139 @@ impl PyEncoder {
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
         Ok(a.into_pyarray(py))
     }
+}
+
+/// A Python callable as an [`Encoder`]: `f(frames)` with `uint8 (N, H, W, 3)` frames returns
+/// an `(N, D)` array (anything numpy converts to float32). Its id keys caches, so it must say
+/// what decides its features (for a torch module: the model and its weights).
+struct PyFnEncoder {
+    f: Py<PyAny>,
+    id: String,
+    /// D, from the callable's `dim` attribute or its first answer (0 before).
+    dim: std::sync::atomic::AtomicUsize,
+}
+
+impl Encoder for PyFnEncoder {
+    fn dim(&self) -> usize {
+        self.dim.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    fn id(&self) -> &str {
+        &self.id
+    }
+
+    fn encode(&self, frames: Frames<'_>) -> Result<Vec<f32>, dexforge_encoders::Error> {
+        let n = frames.len();
+        let shape = (n, frames.height(), frames.width(), 3);
+        let data: Vec<u8> = (0..n)
+            .flat_map(|i| frames.frame(i).iter().copied())
+            .collect();
+        let fail = |e: PyErr| dexforge_encoders::Error::Input(format!("the Python encoder: {e}"));
+        Python::attach(|py| {
+            let a = numpy::ndarray::Array4::from_shape_vec(shape, data)
+                .map_err(|e| dexforge_encoders::Error::Input(e.to_string()))?;
+            let out = self.f.call1(py, (a.into_pyarray(py),)).map_err(fail)?;
+            let np = py.import("numpy").map_err(fail)?;
+            let out = np
+                .call_method1("ascontiguousarray", (out, "float32"))
+                .map_err(fail)?;
+            let arr: PyReadonlyArray2<'_, f32> = out.extract().map_err(|_| {
+                dexforge_encoders::Error::Input(format!(
+                    "the Python encoder returned shape {}, expected ({n}, D)",
+                    out.getattr("shape")
+                        .map(|s| s.to_string())
+                        .unwrap_or_default()
+                ))
+            })?;
+            let (rows, d) = (arr.shape()[0], arr.shape()[1]);
+            let want = self.dim();
+            if rows != n || d == 0 || (want != 0 && d != want) {
+                return Err(dexforge_encoders::Error::Input(format!(
+                    "the Python encoder returned shape ({rows}, {d}) for {n} frames, expected ({n}, {})",
+                    if want == 0 {
+                        "D".to_string()
+                    } else {
+                        want.to_string()
+                    }
+                )));
+            }
+            self.dim.store(d, std::sync::atomic::Ordering::Relaxed);
+            Ok(arr.as_slice().expect("contiguous").to_vec())
+        })
+    }
+}
+
+/// `embed(dataset, encoder, cameras, augment=0, seed=0, batch=32, id=None)`: caches the
+/// features of the dataset's camera frames in the dataset (`dexforge dataset embed`); `encoder`
+/// is a native [`PyEncoder`] or any callable (`uint8 (N, H, W, 3)` in, `(N, D)` out) whose id is
+/// `id` or its `id` attribute. Returns one dict per camera: `camera`, `path` (the zarr array,
+/// `copies x steps x dim` float32), `dim`, `copies`, `resumed_from` (episodes already cached).
+#[pyfunction]
+#[pyo3(signature = (dataset, encoder, cameras, augment=0, seed=0, batch=32, id=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn embed<'py>(
+    py: Python<'py>,
+    dataset: std::path::PathBuf,
+    encoder: Bound<'py, PyAny>,
+    cameras: Vec<String>,
+    augment: usize,
+    seed: u64,
+    batch: usize,
+    id: Option<String>,
+) -> PyResult<Vec<Bound<'py, pyo3::types::PyDict>>> {
+    use dexforge_encoders::embed::{EmbedOptions, embed_dataset};
+    let ds = dexforge_datasets::Dataset::open_existing(&dataset)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let opts = EmbedOptions {
+        cameras,
+        augment,
+        seed,
+        batch: batch.max(1),
+        ..Default::default()
+    };
+    let summary = if let Ok(native) = encoder.cast::<PyEncoder>() {
+        let enc = &native.get().enc;
+        py.detach(|| embed_dataset(&ds, enc, &opts, &mut |_| {}))
+    } else if encoder.is_callable() {
+        let id = match id {
+            Some(id) => id,
+            None => encoder
+                .getattr("id")
+                .and_then(|a| a.extract::<String>())
+                .map_err(|_| {
+                    PyValueError::new_err(
+                        "a Python encoder needs an id (the `id` argument or an `id` attribute) naming what decides its features, so that its cache is never taken for another's",
+                    )
+                })?,
+        };
+        let dim = encoder
+            .getattr("dim")
+            .and_then(|a| a.extract::<usize>())
+            .unwrap_or(0);
+        let enc = PyFnEncoder {
+            f: encoder.clone().unbind(),
+            id,
+            dim: dim.into(),
+        };
+        py.detach(|| embed_dataset(&ds, &enc, &opts, &mut |_| {}))
+    } else {
+        return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+            "encoder must be a dexforge.Encoder or a callable, got {}",
+            encoder.get_type().name()?
+        )));
+    };
+    let summary = summary.map_err(err)?;
+    summary
+        .caches
+        .iter()
+        .map(|(cam, path, dim, done)| {
+            let d = pyo3::types::PyDict::new(py);
+            d.set_item("camera", cam)?;
+            d.set_item("path", path)?;
+            d.set_item("dim", dim)?;
+            d.set_item("copies", 1 + augment)?;
+            d.set_item("resumed_from", done)?;
+            Ok(d)
+        })
+        .collect()
 }

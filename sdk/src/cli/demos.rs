@@ -34,6 +34,50 @@ pub struct DemosArgs {
     /// Give up after this many attempts (default: 20 n).
     #[arg(long)]
     pub max_attempts: Option<usize>,
+    /// Also write the episodes stored by this run, one after another, as an MP4 video (AV1,
+    /// at the control rate; ffmpeg) of the first camera's frames.
+    #[arg(long)]
+    pub video: Option<PathBuf>,
+}
+
+/// Writes the first camera's frames of episodes `from..` of the dataset at `out` to `video`;
+/// the frames written.
+fn write_video(
+    out: &std::path::Path,
+    camera: &str,
+    from: usize,
+    video: &std::path::Path,
+) -> Result<usize, CliError> {
+    use dexforge::datasets::{Column, Dataset, video::VideoWriter};
+    let d = Dataset::open_existing(out).map_err(s)?;
+    let fps = d.attrs().map_err(s)?["fps"]
+        .as_f64()
+        .map(|f| f.round() as u32)
+        .ok_or_else(|| CliError::at(out.display(), "no recorded fps"))?;
+    let key = format!("img_{camera}");
+    let ends = d.episode_ends().to_vec();
+    let mut writer: Option<VideoWriter> = None;
+    for ep in from..d.episodes() {
+        let a = if ep == 0 { 0 } else { ends[ep - 1] as usize };
+        let Column::U8 { tail, data } = d.read_steps(&key, a, ends[ep] as usize).map_err(s)? else {
+            return Err(CliError::at(
+                out.display(),
+                format!("data/{key} is not frames"),
+            ));
+        };
+        if writer.is_none() {
+            let w = VideoWriter::create(video, tail[1], tail[0], fps)
+                .map_err(|e| CliError::at(video.display(), e))?;
+            writer = Some(w);
+        }
+        let w = writer.as_mut().expect("created above");
+        w.write(&data)
+            .map_err(|e| CliError::at(video.display(), e))?;
+    }
+    match writer {
+        Some(w) => w.finish().map_err(|e| CliError::at(video.display(), e)),
+        None => Ok(0),
+    }
 }
 
 /// Generates the demonstrations, with a progress bar, and prints the tally.
@@ -62,15 +106,19 @@ pub fn run(args: DemosArgs) -> Result<(), CliError> {
     opts.keep_failed = args.keep_failed;
     opts.threads = args.threads.unwrap_or(opts.threads);
     opts.max_attempts = args.max_attempts.unwrap_or(opts.max_attempts);
-    let bar = indicatif::ProgressBar::new(args.n as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{prefix} [{bar:30}] {pos}/{len} episodes, {per_sec}, ETA {eta} {msg}",
-        )
-        .map_err(s)?
-        .progress_chars("=> "),
-    );
-    bar.set_prefix(task.to_string());
+    let video_camera = match (&args.video, opts.cameras.first()) {
+        (Some(v), None) => {
+            return Err(CliError::at(
+                v.display(),
+                "a video needs frames: pass --cameras",
+            ));
+        }
+        (_, cam) => cam.cloned(),
+    };
+    let before = dexforge::datasets::Dataset::open_existing(&args.out)
+        .map(|d| d.episodes())
+        .unwrap_or(0);
+    let bar = super::progress::bar(args.n as u64, task, "episodes");
     let start = std::time::Instant::now();
     let result = generate(task, make, &args.out, &opts, &mut |t| {
         bar.set_position(t.successes as u64);
@@ -95,5 +143,9 @@ pub fn run(args: DemosArgs) -> Result<(), CliError> {
         t.attempts as f64 / secs,
         opts.threads
     );
+    if let (Some(v), Some(cam)) = (&args.video, video_camera) {
+        let frames = write_video(&args.out, &cam, before, v)?;
+        println!("wrote {} ({frames} frames of camera {cam})", v.display());
+    }
     Ok(())
 }

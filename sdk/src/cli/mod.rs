@@ -8,6 +8,7 @@ pub mod decompose;
 pub mod demo;
 pub mod demos;
 pub mod model;
+pub mod progress;
 pub mod record;
 pub mod render;
 pub mod replay;

@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import json
 
-from ._native import Batch, Encoder, Env, env_seed, task_names, task_spec_json
+from ._native import Batch, Encoder, Env, embed, env_seed, task_names, task_spec_json
 from .env import DexforgeEnv
 from .vector import VectorEnv
 
-__all__ = ["Batch", "Encoder", "Env", "DexforgeEnv", "VectorEnv", "task_names", "spec", "task_spec", "env_id", "env_seed"]
+__all__ = ["Batch", "Encoder", "Env", "embed", "DexforgeEnv", "VectorEnv", "task_names", "spec", "task_spec", "env_id", "env_seed"]
 
 
 def spec(task: str) -> dict:
