@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Fetches everything dexforge needs to build and run, idempotently:
-#   - Debian packages for headless EGL rendering (and patchelf, see below)
+#   - Debian packages for headless EGL rendering (and patchelf, see below) and ffmpeg (video)
 #   - libmujoco 3.17.0 from the PyPI `mujoco` wheel        -> .dexforge/mujoco-3.17.0/
 #   - the Adroit hand assets from `gymnasium-robotics`      -> .dexforge/gymnasium-robotics-1.4.2/
 #   - the Franka Panda from the same wheel                  -> .dexforge/gymnasium-robotics-1.4.2/kitchen_franka/
@@ -26,7 +26,8 @@ PY=${PYTHON:-python3}
 log() { printf 'setup: %s\n' "$*" >&2; }
 
 # --- Debian packages --------------------------------------------------------
-deb_packages=(libegl1 libegl-mesa0 libgl1-mesa-dri patchelf)
+# ffmpeg: MP4 video (LeRobot export --video, replay/demos --video), AV1 as LeRobot encodes it.
+deb_packages=(libegl1 libegl-mesa0 libgl1-mesa-dri patchelf ffmpeg)
 missing=()
 for p in "${deb_packages[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed'; then

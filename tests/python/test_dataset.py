@@ -55,11 +55,23 @@ def test_lerobot_export_matches_the_zarr_store(dexforge_bin, tmp_path):
     n = 3 * steps
 
     info = json.loads((out / "meta" / "info.json").read_text())
+    # Exactly the fields LeRobot v3.0 writes, fps a whole number.
+    assert set(info) == {"codebase_version", "robot_type", "total_episodes", "total_frames", "total_tasks",
+                         "chunks_size", "data_files_size_in_mb", "video_files_size_in_mb", "fps", "splits",
+                         "data_path", "video_path", "features"}
     assert info["codebase_version"] == "v3.0"
     assert (info["total_episodes"], info["total_frames"], info["total_tasks"]) == (3, n, 1)
-    assert info["fps"] == 100.0  # hammer: 2 ms physics step x frame skip 5
-    assert info["features"]["observation.state"]["shape"] == [g["data/proprio"].shape[1]]
-    assert info["features"]["observation.images.top"]["dtype"] == "image"
+    assert info["fps"] == 100 and isinstance(info["fps"], int)  # hammer: 2 ms physics step x frame skip 5
+    feats = info["features"]
+    assert feats["observation.state"]["shape"] == [g["data/proprio"].shape[1]]
+    assert feats["observation.images.top"]["dtype"] == "image"
+    # The actuators name the action, the joints the simulator state.
+    assert feats["action"]["names"][:2] == ["A_ARRx", "A_ARRy"] and len(feats["action"]["names"]) == 26
+    env_names = feats["observation.environment_state"]["names"]
+    assert len(env_names) == g["data/state"].shape[1] and env_names[:2] == ["ARRx", "ARRy"]
+    assert "ARRx_vel" in env_names and "OBJTx" in env_names
+    assert feats["next.reward"] == {"dtype": "float32", "shape": [1], "names": None}
+    assert feats["next.done"]["dtype"] == "bool" and feats["next.success"]["dtype"] == "bool"
 
     data = pq.read_table(out / "data" / "chunk-000" / "file-000.parquet").to_pandas()
     assert len(data) == n
@@ -73,6 +85,9 @@ def test_lerobot_export_matches_the_zarr_store(dexforge_bin, tmp_path):
                                   g["data/state"][:].astype(np.float32))
     img = Image.open(io.BytesIO(data["observation.images.top"][steps]["bytes"]))
     np.testing.assert_array_equal(np.asarray(img), g["data/img_top"][steps])
+    np.testing.assert_array_equal(data["next.reward"], g["data/reward"][:].astype(np.float32))
+    assert list(data["next.done"]) == [i == steps - 1 for _ in range(3) for i in range(steps)]
+    assert list(data["next.success"]) == list(g["data/success"][:] != 0)
 
     tasks = pd.read_parquet(out / "meta" / "tasks.parquet")
     assert list(tasks.index) == ["hammer"] and list(tasks["task_index"]) == [0]
@@ -82,11 +97,29 @@ def test_lerobot_export_matches_the_zarr_store(dexforge_bin, tmp_path):
     assert list(eps["dataset_to_index"]) == [steps, 2 * steps, n]
     assert [list(t) for t in eps["tasks"]] == [["hammer"]] * 3
 
+    # Per-episode statistics of the values as stored (float32), as LeRobot computes them.
+    a = g["data/action"][:].astype(np.float32).astype(np.float64)
+    img = g["data/img_top"][:] / 255.0
+    for e in range(3):
+        rows = slice(e * steps, (e + 1) * steps)
+        np.testing.assert_allclose(eps["stats/action/mean"][e], a[rows].mean(0), atol=1e-12)
+        np.testing.assert_allclose(eps["stats/action/std"][e], a[rows].std(0), atol=1e-12)
+        np.testing.assert_allclose(eps["stats/action/q90"][e], np.quantile(a[rows], 0.9, axis=0), atol=1e-12)
+        assert list(eps["stats/action/count"][e]) == [steps]
+        means = np.array([list(c[0]) for c in eps["stats/observation.images.top/mean"][e]])
+        assert means.shape == (3, 1)
+        np.testing.assert_allclose(means[:, 0], img[rows].mean(axis=(0, 1, 2)), atol=1e-12)
+        np.testing.assert_allclose(list(eps["stats/observation.images.top/q50"][e][1][0]),
+                                   [np.quantile(img[rows][..., 1], 0.5)], atol=1e-12)
+        assert list(eps["stats/frame_index/max"][e]) == [steps - 1]
+    # The dataset's statistics, aggregated from the episodes', are those of all frames.
     stats = json.loads((out / "meta" / "stats.json").read_text())
-    a = g["data/action"][:]
-    np.testing.assert_allclose(stats["action"]["mean"], a.mean(0), atol=1e-9)
-    np.testing.assert_allclose(stats["action"]["std"], a.std(0), atol=1e-9)
-    assert stats["observation.images.top"]["mean"][0][0][0] == pytest.approx(g["data/img_top"][:, ..., 0].mean() / 255)
+    np.testing.assert_allclose(stats["action"]["mean"], a.mean(0), atol=1e-12)
+    np.testing.assert_allclose(stats["action"]["std"], a.std(0), atol=1e-12)
+    np.testing.assert_allclose(stats["action"]["min"], a.min(0), atol=0)
+    assert stats["action"]["count"] == [n]
+    assert np.array(stats["observation.images.top"]["std"]).shape == (3, 1, 1)
+    assert stats["observation.images.top"]["mean"][0][0][0] == pytest.approx(img[..., 0].mean(), abs=1e-12)
 
     # A second export into the same folder is refused; nothing is overwritten.
     again = subprocess.run([dexforge_bin, "dataset", "export", str(ds), "--lerobot", str(out)],
@@ -104,3 +137,52 @@ def test_recording_another_task_into_a_dataset_is_refused(dexforge_bin, tmp_path
                        capture_output=True, text=True)
     assert r.returncode != 0 and "records task 'door'" in r.stderr
     assert list(zarr.open(str(ds), mode="r")["meta/episode_ends"][:]) == [5]
+
+
+def test_lerobot_export_with_video_writes_av1_mp4_that_ffmpeg_decodes(dexforge_bin, tmp_path):
+    """`dataset export --video`: camera frames become LeRobot video features, one AV1 MP4 per
+    camera that ffprobe reads, with every episode's frames where the episode table says."""
+    import json
+    import shutil
+
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    if shutil.which("ffprobe") is None:
+        pytest.fail("ffprobe is missing: scripts/setup.sh installs Debian's ffmpeg")
+    steps, size = 10, 32
+    traj = np.zeros((steps, 24))
+    traj[:, 2:] = np.linspace(0.0, 0.3, steps)[:, None]
+    np.save(tmp_path / "traj.npy", traj)
+    ds = tmp_path / "demo.zarr"
+    for seed in ("0", "1"):
+        subprocess.run([dexforge_bin, "record", "door", str(tmp_path / "traj.npy"), "--out", str(ds),
+                        "--cameras", "top,view_1", "--size", str(size), "--seed", seed], check=True,
+                       capture_output=True)
+    out = tmp_path / "lerobot"
+    subprocess.run([dexforge_bin, "dataset", "export", str(ds), "--lerobot", str(out), "--video"], check=True,
+                   capture_output=True)
+    info = json.loads((out / "meta" / "info.json").read_text())
+    assert info["video_path"] == "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
+    ft = info["features"]["observation.images.top"]
+    assert ft["dtype"] == "video" and ft["shape"] == [size, size, 3]
+    assert ft["info"]["video.codec"] == "av1" and ft["info"]["video.fps"] == 100
+    data = pq.read_table(out / "data" / "chunk-000" / "file-000.parquet")
+    assert not any(c.startswith("observation.images") for c in data.column_names)
+    eps = pd.read_parquet(out / "meta" / "episodes" / "chunk-000" / "file-000.parquet")
+    np.testing.assert_allclose(eps["videos/observation.images.top/from_timestamp"], [0.0, steps / 100])
+    np.testing.assert_allclose(eps["videos/observation.images.top/to_timestamp"], [steps / 100, 2 * steps / 100])
+    g = zarr.open(str(ds), mode="r")
+    for cam in ("top", "view_1"):
+        mp4 = out / "videos" / f"observation.images.{cam}" / "chunk-000" / "file-000.mp4"
+        probe = json.loads(subprocess.run(
+            ["ffprobe", "-v", "error", "-count_frames", "-show_streams", "-of", "json", str(mp4)],
+            check=True, capture_output=True, text=True).stdout)["streams"][0]
+        assert (probe["codec_name"], probe["width"], probe["height"]) == ("av1", size, size)
+        assert int(probe["nb_read_frames"]) == 2 * steps and probe["r_frame_rate"] == "100/1"
+        raw = subprocess.run(["ffmpeg", "-v", "error", "-i", str(mp4), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
+                             check=True, capture_output=True).stdout
+        decoded = np.frombuffer(raw, np.uint8).reshape(2 * steps, size, size, 3).astype(float)
+        # Lossy (CRF 30), but every frame in its place and close to what was recorded.
+        want = g[f"data/img_{cam}"][:].astype(float)
+        assert np.abs(decoded - want).mean() < 8

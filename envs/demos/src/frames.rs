@@ -3,7 +3,8 @@
 //!
 //! Per step (Diffusion Policy's `data/<key>`): `action` (the action as applied, after the
 //! task's action noise and clipping: [`dexforge_envs::Env::last_action`]), `proprio` and
-//! `state` (qpos then qvel) before the action, `goal_achieved` and `success` (0/1) after it,
+//! `state` (qpos then qvel, named by joint) before the action, `reward` (the task's reward for
+//! the step), `goal_achieved` and `success` (0/1) after it,
 //! and `img_<camera>` (H x W x 3 bytes) rendered before the action, the image a policy sees
 //! when it chooses that action.
 //!
@@ -57,7 +58,8 @@ pub fn schema(env: &Env, cameras: &[String], size: usize) -> Result<Schema, Erro
     let mut features = vec![
         action,
         Feature::new("proprio", Dtype::Float64, &[spec.proprio_dim]),
-        Feature::new("state", Dtype::Float64, &[nq + nv]),
+        Feature::new("state", Dtype::Float64, &[nq + nv]).with_names(state_names(env)),
+        Feature::new("reward", Dtype::Float64, &[]),
         Feature::new("goal_achieved", Dtype::Float64, &[]),
         Feature::new("success", Dtype::Float64, &[]),
     ];
@@ -69,6 +71,48 @@ pub fn schema(env: &Env, cameras: &[String], size: usize) -> Result<Schema, Erro
         ));
     }
     Ok(Schema::new(features)?)
+}
+
+/// Names of the state's values: each joint's position values, then its velocity values
+/// (`<joint>` and `<joint>_vel` for a one-value joint, `<joint>_<i>` and `<joint>_vel_<i>` for a
+/// free or ball joint; unnamed joints are `joint<j>`).
+fn state_names(env: &Env) -> Vec<String> {
+    let model = env.model();
+    let njnt = model.ffi().njnt as usize;
+    let name = |j: usize| match model.id_to_name(MjtObjBase::mjOBJ_JOINT, j) {
+        Some(n) if !n.is_empty() => n.to_string(),
+        _ => format!("joint{j}"),
+    };
+    let spans = |adr: &[i32], total: usize| -> Vec<(usize, usize)> {
+        (0..njnt)
+            .map(|j| {
+                let a = adr[j] as usize;
+                let b = if j + 1 < njnt {
+                    adr[j + 1] as usize
+                } else {
+                    total
+                };
+                (a, b)
+            })
+            .collect()
+    };
+    let (nq, nv) = (env.data().qpos().len(), env.data().qvel().len());
+    let mut names = Vec::with_capacity(nq + nv);
+    for (suffix, adr, total) in [
+        ("", model.jnt_qposadr(), nq),
+        ("_vel", model.jnt_dofadr(), nv),
+    ] {
+        for (j, (a, b)) in spans(adr, total).into_iter().enumerate() {
+            for i in 0..b - a {
+                names.push(if b - a == 1 {
+                    format!("{}{suffix}", name(j))
+                } else {
+                    format!("{}{suffix}_{i}", name(j))
+                });
+            }
+        }
+    }
+    names
 }
 
 /// What the state before an action gave a frame.
@@ -139,14 +183,19 @@ impl Observer for FrameWriter {
         let b = self.before.take().ok_or_else(|| {
             Error::Invalid("a step was recorded without the state before it".into())
         })?;
-        let flags = [info.goal_achieved as u8 as f64, info.success as u8 as f64];
+        let flags = [
+            info.goal_achieved as u8 as f64,
+            info.success as u8 as f64,
+            info.reward,
+        ];
         let keys: Vec<String> = self.cameras.iter().map(|c| format!("img_{c}")).collect();
         let mut values = vec![
             ("action", Value::F64(env.last_action())),
             ("proprio", Value::F64(&b.proprio)),
             ("state", Value::F64(&b.state)),
+            ("reward", Value::F64(&flags[2..])),
             ("goal_achieved", Value::F64(&flags[..1])),
-            ("success", Value::F64(&flags[1..])),
+            ("success", Value::F64(&flags[1..2])),
         ];
         values.extend(
             keys.iter()
@@ -205,11 +254,16 @@ pub fn open_for(out: &Path, env: &Env, schema: &Schema) -> Result<Dataset, Error
                     .collect::<Vec<_>>()
                     .join(", ")
             };
+            let why = if d.schema().get("reward").is_none() && schema.get("reward").is_some() {
+                "recorded before rewards were stored"
+            } else {
+                "other cameras or image size?"
+            };
             return Err(Error::Invalid(format!(
-                "{}: holds features [{}], these episodes have [{}] (other cameras or image size?); record into another folder",
+                "{}: holds features [{}], these episodes have [{}] ({why}); record into another folder",
                 out.display(),
                 keys(d.schema()),
-                keys(schema)
+                keys(schema),
             )));
         }
     }

@@ -5,7 +5,10 @@
 //!   is checked against it.
 //! - [`store`]: datasets in Diffusion Policy's zarr replay-buffer layout (`data/<key>`,
 //!   `meta/episode_ends`), append-only and safe against a recording killed mid-episode.
-//! - [`lerobot`]: export of a dataset to LeRobot's v3.0 layout (parquet and JSON).
+//! - [`embeddings`]: cached image features of the camera frames, per encoder, camera and
+//!   augmented copy, kept in the dataset (`embeddings/`) and resumable.
+//! - [`lerobot`]: export of a dataset to LeRobot's v3.0 layout (parquet, JSON, optional MP4
+//!   video), with LeRobot's per-episode statistics ([`stats`]); [`video`] runs ffmpeg.
 //!
 //! ```
 //! use dexforge_datasets::{Dataset, Dtype, EpisodeBuffer, Feature, Schema, Value};
@@ -21,9 +24,13 @@
 
 #![warn(missing_docs)]
 
+pub mod embeddings;
 pub mod lerobot;
 pub mod schema;
+pub mod stats;
 pub mod store;
+pub mod video;
 
+pub use embeddings::{EmbeddingSpec, Embeddings};
 pub use schema::{Dtype, EpisodeBuffer, Feature, Schema, Value};
 pub use store::{Column, Dataset, DatasetError};

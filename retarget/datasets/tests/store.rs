@@ -154,30 +154,25 @@ fn lerobot_export_refuses_empty_datasets_bad_fps_and_existing_exports() {
         fps,
         task: "door".into(),
         robot_type: "adroit".into(),
+        video: false,
     };
     let mut d = Dataset::open(&root.join("d.zarr")).unwrap();
     let out = root.join("lerobot");
-    let e = export(&d, &out, &opts(100.0)).unwrap_err();
+    let e = export(&d, &out, &opts(100), &mut |_| {}).unwrap_err();
     assert!(e.to_string().contains("no episode"), "{e}");
     d.append_episode(&episode(5, 0.0)).unwrap();
-    for fps in [0.0, f64::NAN] {
-        assert!(
-            export(&d, &out, &opts(fps))
-                .unwrap_err()
-                .to_string()
-                .contains("fps")
-        );
-    }
-    let r = export(&d, &out, &opts(50.0)).unwrap();
+    let e = export(&d, &out, &opts(0), &mut |_| {}).unwrap_err();
+    assert!(e.to_string().contains("fps"), "{e}");
+    let r = export(&d, &out, &opts(50), &mut |_| {}).unwrap();
     assert_eq!((r.episodes, r.frames, r.data_files), (1, 5, 1));
     assert!(r.features.contains(&"action".to_string()));
     let info: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("meta/info.json")).unwrap())
             .unwrap();
     assert_eq!(info["total_frames"], 5);
-    assert_eq!(info["fps"], 50.0);
+    assert_eq!(info["fps"], 50);
     let before = std::fs::read(out.join("data/chunk-000/file-000.parquet")).unwrap();
-    let e = export(&d, &out, &opts(50.0)).unwrap_err();
+    let e = export(&d, &out, &opts(50), &mut |_| {}).unwrap_err();
     assert!(e.to_string().contains("already holds"), "{e}");
     assert_eq!(
         std::fs::read(out.join("data/chunk-000/file-000.parquet")).unwrap(),

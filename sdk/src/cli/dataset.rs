@@ -23,10 +23,20 @@ pub enum DatasetCmd {
         /// Instruction text for the episodes (default: the recorded task's name).
         #[arg(long)]
         task: Option<String>,
-        /// Steps per second (default: the recorded control rate).
+        /// Steps per second, a whole number as LeRobot keeps it (default: the recorded
+        /// control rate).
         #[arg(long)]
-        fps: Option<f64>,
+        fps: Option<u32>,
+        /// Camera frames as AV1 MP4 video features (ffmpeg's libsvtav1, as LeRobot encodes)
+        /// instead of PNG images in the data files.
+        #[arg(long)]
+        video: bool,
     },
+    /// Cache a frozen encoder's features of camera frames in the dataset
+    /// (`embeddings/<camera>/<key>`: copies x steps x dim float32), keyed by the encoder's id
+    /// (name, weights hash, preprocessing), the copies, the seed and the augmentation, so a
+    /// stale cache is never used. Resumes at the first episode not yet cached.
+    Embed(EmbedArgs),
     /// Import the DAPG human demonstrations (a `hand_dapg` pickle: episodes of `actions` and
     /// `init_state_dict`), replaying each from its initial state (actions clipped as the task
     /// clips them, noise off) to re-render its images. The pickle is read by a restricted
@@ -67,28 +77,49 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
             lerobot,
             task,
             fps,
+            video,
         } => {
             let d = dexforge::datasets::store::Dataset::open_existing(&path).map_err(s)?;
             let attrs = d.attrs().map_err(s)?;
+            let recorded = match attrs["fps"].as_f64() {
+                Some(f) if f.fract() == 0.0 && f >= 1.0 && f <= u32::MAX as f64 => Some(f as u32),
+                Some(f) => {
+                    return Err(CliError::at(
+                        path.display(),
+                        format!(
+                            "recorded fps {f} is not a whole number, as LeRobot needs; pass --fps"
+                        ),
+                    ));
+                }
+                None => None,
+            };
             let opts = dexforge::datasets::lerobot::LeRobotOptions {
                 fps: fps
-                    .or(attrs["fps"].as_f64())
+                    .or(recorded)
                     .ok_or_else(|| format!("{}: no recorded fps; pass --fps", path.display()))?,
                 task: task
                     .or(attrs["task"].as_str().map(String::from))
                     .ok_or_else(|| format!("{}: no recorded task; pass --task", path.display()))?,
                 robot_type: attrs["robot"].as_str().unwrap_or("unknown").to_string(),
+                video,
             };
-            let r = dexforge::datasets::lerobot::export(&d, &lerobot, &opts).map_err(s)?;
+            let bar = super::progress::bar(d.len() as u64, "export", "frames");
+            let r = dexforge::datasets::lerobot::export(&d, &lerobot, &opts, &mut |n| {
+                bar.inc(n as u64)
+            });
+            bar.finish_and_clear();
+            let r = r.map_err(s)?;
             println!(
-                "{}: {} episodes, {} frames in {} data file(s); features {}",
+                "{}: {} episodes, {} frames in {} data file(s) and {} video file(s); features {}",
                 lerobot.display(),
                 r.episodes,
                 r.frames,
                 r.data_files,
+                r.video_files,
                 r.features.join(", ")
             );
         }
+        DatasetCmd::Embed(a) => embed(a)?,
         DatasetCmd::Info { path } => {
             let d = dexforge::datasets::store::Dataset::open_existing(&path).map_err(s)?;
             println!(
@@ -98,8 +129,29 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
                 d.len(),
                 d.episode_ends()
             );
+            let attrs = d.attrs().map_err(s)?;
+            let fps = attrs["fps"]
+                .as_f64()
+                .map(|f| format!("{f}"))
+                .unwrap_or("not recorded".into());
+            println!(
+                "  task {}, {fps} steps per second, robot {}",
+                attrs["task"].as_str().unwrap_or("not recorded"),
+                attrs["robot"].as_str().unwrap_or("not recorded"),
+            );
             for (name, tail, dtype) in d.arrays() {
                 println!("  data/{name}: per step {tail:?} {dtype}");
+            }
+            for c in d.embedding_caches().map_err(s)? {
+                println!(
+                    "  {}: camera {}, {} copies x {} features of {} episodes, encoder {}",
+                    c.path.strip_prefix(&path).unwrap_or(&c.path).display(),
+                    c.spec.camera,
+                    c.spec.copies,
+                    c.dim,
+                    c.episodes_done,
+                    c.spec.encoder
+                );
             }
             let meta = dexforge::demos::frames::episode_meta(&d, &path).map_err(s)?;
             let ok = meta.iter().flatten().filter(|m| m.success).count();
@@ -156,5 +208,92 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
             );
         }
     }
+    Ok(())
+}
+
+/// The arguments of `dataset embed`.
+#[derive(Args)]
+pub struct EmbedArgs {
+    /// The dataset folder (.zarr).
+    pub path: PathBuf,
+    /// Encoder name (dino-vitb16, dino-vitb16-mean, maple-vitb16, dinov2-vitb14,
+    /// clip-vitb16, r3m-resnet50, ...).
+    #[arg(long)]
+    pub encoder: String,
+    /// Its checkpoint (safetensors or a PyTorch state dict, public layout).
+    #[arg(long)]
+    pub weights: PathBuf,
+    /// Cameras to embed, comma-separated (data/img_<camera>).
+    #[arg(long, value_delimiter = ',', required = true)]
+    pub cameras: Vec<String>,
+    /// Augmented copies per frame (random shift and colour jitter) beside the frame itself.
+    #[arg(long, default_value_t = 0)]
+    pub augment: usize,
+    /// Seed of the augmentations.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Key prefix of the model in the checkpoint (default: the layout's usual prefixes).
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// Attention heads, for a ViT checkpoint of another width than ViT-B.
+    #[arg(long)]
+    pub heads: Option<usize>,
+    /// ViT feature (cls, mean, clskey:BLOCK, ...) instead of the encoder's own.
+    #[arg(long)]
+    pub feature: Option<String>,
+    /// Frames per forward pass.
+    #[arg(long, default_value_t = 32)]
+    pub batch: usize,
+}
+
+fn embed(a: EmbedArgs) -> Result<(), CliError> {
+    use dexforge::encoders::{Encoder, EncoderSpec, candle_core::Device, embed};
+    let d = dexforge::datasets::store::Dataset::open_existing(&a.path).map_err(s)?;
+    let mut spec = EncoderSpec::named(&a.encoder).map_err(|e| CliError::at("--encoder", e))?;
+    spec.prefix = a.prefix;
+    spec.batch = a.batch.max(1);
+    if let Some(h) = a.heads {
+        spec = spec.with_heads(h);
+    }
+    if let Some(f) = a.feature {
+        spec = spec.with_feature(f.parse().map_err(|e| CliError::at("--feature", e))?);
+    }
+    let enc = spec.load(&a.weights, &Device::Cpu).map_err(s)?;
+    let opts = embed::EmbedOptions {
+        cameras: a.cameras,
+        augment: a.augment,
+        seed: a.seed,
+        batch: a.batch.max(1),
+        ..Default::default()
+    };
+    let pending = embed::pending(&d, &enc, &opts).map_err(s)?;
+    let bar = super::progress::bar(pending as u64, &a.encoder, "frames");
+    let start = std::time::Instant::now();
+    let result = embed::embed_dataset(&d, &enc, &opts, &mut |n| bar.inc(n as u64));
+    bar.finish_and_clear();
+    let r = result.map_err(s)?;
+    for cam in &r.rebuilt {
+        eprintln!("camera {cam}: the cached features were of other episodes; rebuilt");
+    }
+    for (cam, dir, dim, done) in &r.caches {
+        let resumed = if *done > 0 {
+            format!(", {done} episodes already cached")
+        } else {
+            String::new()
+        };
+        println!(
+            "{}: camera {cam}: {} copies x {} steps x {dim} features{resumed}",
+            dir.display(),
+            1 + opts.augment,
+            d.len()
+        );
+    }
+    let secs = start.elapsed().as_secs_f64();
+    println!(
+        "encoder {}; {} frames encoded in {secs:.2} s ({:.1} frames/s)",
+        enc.id(),
+        r.encoded,
+        r.encoded as f64 / secs.max(1e-9)
+    );
     Ok(())
 }

@@ -1,0 +1,116 @@
+//! MP4 video written by the `ffmpeg` program (Debian's package, installed by
+//! `scripts/setup.sh`), raw RGB frames piped to it one at a time. LeRobot encodes its videos
+//! with ffmpeg's SVT-AV1 encoder (`libsvtav1`, yuv420p, keyframe every 2 frames, CRF 30) and
+//! decodes them with ffmpeg's libraries; no maintained Rust crate encodes AV1 into MP4 at that
+//! speed, so the same program writes the same stream here. SVT-AV1 takes frames of at least
+//! 64 x 64 pixels; smaller ones go through ffmpeg's other AV1 encoder, libaom, at the same CRF.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdin, Command, Stdio};
+
+/// The encoder LeRobot writes its videos with.
+pub const CODEC: &str = "libsvtav1";
+/// The AV1 encoder of frames too small for [`CODEC`].
+pub const SMALL_CODEC: &str = "libaom-av1";
+/// The smallest width and height [`CODEC`] encodes.
+pub const CODEC_MIN_SIZE: usize = 64;
+/// The codec's name in LeRobot's `video.codec`.
+pub const CODEC_NAME: &str = "av1";
+/// Pixel format of the stream.
+pub const PIX_FMT: &str = "yuv420p";
+
+/// An MP4 file being written.
+pub struct VideoWriter {
+    path: PathBuf,
+    child: Child,
+    stdin: Option<ChildStdin>,
+    frame_bytes: usize,
+    /// Frames written so far.
+    pub frames: usize,
+}
+
+impl VideoWriter {
+    /// Starts `path` (its folder is created) for `width x height` frames at `fps`.
+    pub fn create(path: &Path, width: usize, height: usize, fps: u32) -> Result<Self, String> {
+        if width % 2 != 0 || height % 2 != 0 {
+            return Err(format!(
+                "{width}x{height} frames: {PIX_FMT} video needs an even width and height"
+            ));
+        }
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
+        }
+        let mut child = Command::new("ffmpeg")
+            .args(["-hide_banner", "-loglevel", "error", "-nostdin", "-y"])
+            .args(["-f", "rawvideo", "-pix_fmt", "rgb24"])
+            .args(["-s", &format!("{width}x{height}"), "-r", &fps.to_string()])
+            .args(["-i", "-", "-pix_fmt", PIX_FMT, "-g", "2", "-crf", "30"])
+            .args(if width < CODEC_MIN_SIZE || height < CODEC_MIN_SIZE {
+                ["-c:v", SMALL_CODEC, "-cpu-used", "8", "-b:v", "0"]
+            } else {
+                ["-c:v", CODEC, "-preset", "8", "-svtav1-params", "log-level=1"]
+            })
+            .arg(path)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| {
+                format!("cannot run ffmpeg ({e}); install it (scripts/setup.sh installs Debian's)")
+            })?;
+        let stdin = child.stdin.take();
+        Ok(VideoWriter {
+            path: path.to_path_buf(),
+            child,
+            stdin,
+            frame_bytes: width * height * 3,
+            frames: 0,
+        })
+    }
+
+    /// Appends frames (`n x height x width x 3` bytes).
+    pub fn write(&mut self, rgb: &[u8]) -> Result<(), String> {
+        if rgb.len() % self.frame_bytes != 0 {
+            return Err(format!(
+                "{} bytes are not whole frames of {} bytes",
+                rgb.len(),
+                self.frame_bytes
+            ));
+        }
+        let stdin = self.stdin.as_mut().expect("open until finish");
+        if stdin.write_all(rgb).is_err() {
+            // ffmpeg stopped: its message says why.
+            return Err(self.wait_error());
+        }
+        self.frames += rgb.len() / self.frame_bytes;
+        Ok(())
+    }
+
+    fn wait_error(&mut self) -> String {
+        self.stdin.take();
+        let (_, msg) = exit(&mut self.child);
+        format!("ffmpeg writing {}: {msg}", self.path.display())
+    }
+
+    /// Closes the stream and waits for ffmpeg to finish the file; the frames written.
+    pub fn finish(mut self) -> Result<usize, String> {
+        self.stdin.take();
+        match exit(&mut self.child) {
+            (true, _) => Ok(self.frames),
+            (false, msg) => Err(format!("ffmpeg writing {}: {msg}", self.path.display())),
+        }
+    }
+}
+
+/// Waits for `child`: whether it succeeded, and how it ended with what it wrote on stderr.
+fn exit(child: &mut Child) -> (bool, String) {
+    let mut msg = String::new();
+    if let Some(mut err) = child.stderr.take() {
+        let _ = std::io::Read::read_to_string(&mut err, &mut msg);
+    }
+    match child.wait() {
+        Ok(status) => (status.success(), format!("{status}: {}", msg.trim())),
+        Err(e) => (false, e.to_string()),
+    }
+}
