@@ -35,14 +35,34 @@ pub struct ReplayResult {
 
 /// Reads a demo file, naming the file and the offending entry on error.
 pub fn read_demo(path: &Path) -> Result<Demo, EnvError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
+    let bytes =
+        std::fs::read(path).map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
+    let expected = "expected a JSON demo ({\"init_state\": {...}, \"actions\": [[...], ...]})";
+    if bytes.starts_with(b"\x93NUMPY") {
+        return Err(EnvError::Io(format!(
+            "{}: is a NumPy .npy file; {expected} or a dataset with --episode (`dexforge record` turns a joint trajectory into one)",
+            path.display()
+        )));
+    }
+    let text = String::from_utf8(bytes)
+        .map_err(|_| EnvError::Io(format!("{}: is not text; {expected}", path.display())))?;
     // JSON has no NaN; a file holding one (as Python writes it) fails here with its line.
-    serde_json::from_str(&text).map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))
+    serde_json::from_str(&text)
+        .map_err(|e| EnvError::Io(format!("{}: {expected}: {e}", path.display())))
 }
 
 /// Replays `demo` in `env` from its initial state.
 pub fn replay(env: &mut Env, demo: &Demo) -> Result<ReplayResult, EnvError> {
+    replay_observed(env, demo, &mut |_| Ok(()))
+}
+
+/// [`replay`], handing `observe` the env at the initial state and after every step (to
+/// render a video of the replay, for example).
+pub fn replay_observed(
+    env: &mut Env,
+    demo: &Demo,
+    observe: &mut dyn FnMut(&mut Env) -> Result<(), EnvError>,
+) -> Result<ReplayResult, EnvError> {
     let spec = env.spec();
     // Every action is checked before the first step, so a bad demo changes nothing.
     for (i, a) in demo.actions.iter().enumerate() {
@@ -51,11 +71,13 @@ pub fn replay(env: &mut Env, demo: &Demo) -> Result<ReplayResult, EnvError> {
     // A replay reproduces the recorded actions exactly: no exploration noise.
     let sigma = env.action_noise();
     env.set_action_noise(0.0)?;
-    let rollout = |env: &mut Env| -> Result<Option<crate::episode::StepInfo>, EnvError> {
+    let mut rollout = |env: &mut Env| -> Result<Option<crate::episode::StepInfo>, EnvError> {
         env.set_state(&demo.init_state)?;
+        observe(env)?;
         let mut last = None;
         for a in &demo.actions {
             let step = env.step(a)?;
+            observe(env)?;
             let stop = step.info.terminated;
             last = Some(step.info);
             if stop {

@@ -14,6 +14,13 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
+    // A reader that stops early (`dexforge ... | head -1`) ends the program quietly, as it
+    // ends other Unix tools, instead of making the next println panic. SAFETY: the first
+    // thing the program does, before any thread exists; SIG_DFL is a valid disposition.
+    #[cfg(unix)]
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     match cli::run(Cli::parse().command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

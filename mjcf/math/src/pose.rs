@@ -90,11 +90,41 @@ impl Pose {
     pub fn apply(&self, p: impl Into<Vec3>) -> Vec3 {
         self.rot * p.into() + self.pos
     }
+
+    /// The pose a fraction `t` of the way to `other`: positions linearly, rotations along
+    /// the shorter great arc (slerp).
+    pub fn interpolate(&self, other: &Pose, t: f64) -> Pose {
+        use nalgebra::{Rotation3, UnitQuaternion};
+        let q =
+            |m: &Mat3| UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*m));
+        let (a, b) = (q(&self.rot), q(&other.rot));
+        // Rotations too close to opposite for a defined arc take the nearer end.
+        let r = a
+            .try_slerp(&b, t, 1e-9)
+            .unwrap_or(if t < 0.5 { a } else { b });
+        Pose {
+            rot: r.to_rotation_matrix().into_inner(),
+            pos: self.pos + (other.pos - self.pos) * t,
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn interpolation_halves_the_turn_and_the_shift() {
+        let a = Pose::IDENTITY;
+        let b = Pose::about(Vec3::z(), 1.0, [0.0; 3])
+            .then(&Pose::translation(Vec3::new(2.0, 0.0, 0.0)));
+        let m = a.interpolate(&b, 0.5);
+        let half = Pose::about(Vec3::z(), 0.5, [0.0; 3]);
+        assert!((m.rot - half.rot).norm() < 1e-12);
+        assert!((m.pos - b.pos * 0.5).norm() < 1e-12);
+        assert_eq!(a.interpolate(&b, 0.0).pos, a.pos);
+        assert!((a.interpolate(&b, 1.0).rot - b.rot).norm() < 1e-12);
+    }
 
     #[test]
     fn composition_matches_nalgebras_isometries() {

@@ -203,6 +203,29 @@ impl PyEnv {
             .map_err(err)?;
         image(py, img)
     }
+
+    /// Renders the current state's depth: an HxW float32 array, metres from the camera.
+    #[pyo3(signature = (camera, width=224, height=224, quality="fast"))]
+    fn render_depth<'py>(
+        &mut self,
+        py: Python<'py>,
+        camera: &str,
+        width: usize,
+        height: usize,
+        quality: &str,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let opts = RenderOptions {
+            depth: true,
+            ..render_options(quality)?
+        };
+        let img = self.env.render(camera, width, height, opts).map_err(err)?;
+        let depth = img
+            .depth
+            .ok_or_else(|| PyRuntimeError::new_err("the renderer returned no depth"))?;
+        let a = Array2::from_shape_vec((img.height, img.width), depth)
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        Ok(a.into_pyarray(py))
+    }
 }
 
 /// An episode state from a dict as `get_state` returns it.
@@ -435,6 +458,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEnv>()?;
     m.add_class::<PyBatch>()?;
     m.add_class::<encoders::PyEncoder>()?;
+    m.add_function(wrap_pyfunction!(encoders::embed, m)?)?;
     policies::register(m)?;
     Ok(())
 }

@@ -333,6 +333,10 @@ pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
         } => {
             let mut env = Env::new(&task).map_err(s)?;
             env.reset(0);
+            // Both presets' frames, warm-up rounds included; the bar moves once per round,
+            // outside the timed frame loop.
+            let total = 2 * (1 + rounds.max(1)) * frames;
+            let bar = super::progress::bar(total as u64, "render", "frames");
             let mut measure = |quality| {
                 let opts = RenderOptions {
                     quality,
@@ -343,11 +347,13 @@ pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
                         env.render(&camera, 224, 224, opts)
                             .map_err(|e| e.to_string())?;
                     }
+                    bar.inc(frames as u64);
                     Ok(())
                 })
             };
             let fast = measure(Quality::Fast)?;
             let look = measure(Quality::Reference)?;
+            bar.finish_and_clear();
             let r = reference(
                 &args.python,
                 &[

@@ -20,6 +20,9 @@ pub struct ContactSheetArgs {
     pub seed: u64,
 }
 
+/// Pixels between tiles.
+pub const GAP: usize = 8;
+
 /// Renders the sheet and writes it.
 pub fn run(args: ContactSheetArgs) -> Result<(), CliError> {
     let (out, size, seed) = (args.out.as_path(), args.size, args.seed);
@@ -29,8 +32,13 @@ pub fn run(args: ContactSheetArgs) -> Result<(), CliError> {
         .map(|e| e.spec.name)
         .collect();
     let cams = dexforge::envs::tools::CAMERAS;
-    let (w, h) = (size * cams.len(), size * tasks.len());
-    let mut rgb = vec![0u8; w * h * 3];
+    // White gaps between tiles (and none around the sheet) keep similar views apart.
+    let gap = GAP;
+    let (w, h) = (
+        size * cams.len() + gap * (cams.len() - 1),
+        size * tasks.len() + gap * (tasks.len().max(1) - 1),
+    );
+    let mut rgb = vec![255u8; w * h * 3];
     for (r, task) in tasks.iter().enumerate() {
         let mut env = Env::new(task).map_err(s)?;
         env.reset(seed);
@@ -40,7 +48,7 @@ pub fn run(args: ContactSheetArgs) -> Result<(), CliError> {
                 .map_err(s)?;
             for y in 0..size {
                 let src = &tile.rgb[y * size * 3..(y + 1) * size * 3];
-                let at = ((r * size + y) * w + c * size) * 3;
+                let at = ((r * (size + gap) + y) * w + c * (size + gap)) * 3;
                 rgb[at..at + size * 3].copy_from_slice(src);
             }
         }

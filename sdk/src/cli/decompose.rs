@@ -19,7 +19,8 @@ pub enum Method {
 pub struct DecomposeArgs {
     /// The mesh to decompose.
     pub mesh: PathBuf,
-    /// Output folder (hull_000.stl, ...).
+    /// Output folder (hull_000.stl, ..., and NAME.xml: an MJCF model of the hulls as one
+    /// body's geoms, NAME the mesh file's stem).
     #[arg(long)]
     pub out: PathBuf,
     /// The decomposition method.
@@ -47,20 +48,45 @@ pub fn run(args: DecomposeArgs) -> Result<(), CliError> {
     let m = Mesh::from_stl(&bytes).map_err(|e| CliError::at(mesh.display(), e))?;
     let hulls = match method {
         Method::Vhacd => decompose::vhacd(&m, resolution),
-        Method::Coacd => decompose::coacd(&m, threshold, &decompose::coacd_library()).map_err(s)?,
+        Method::Coacd => {
+            // CoACD reports no progress of its own: a spinner with the elapsed time.
+            let spin = super::progress::spinner(&format!("CoACD on {}", mesh.display()));
+            let r = decompose::coacd(&m, threshold, &decompose::coacd_library());
+            spin.finish_and_clear();
+            r.map_err(s)?
+        }
     };
     let method = method.to_possible_value().expect("no skipped variants");
     let method = method.get_name();
     std::fs::create_dir_all(&out).map_err(|e| CliError::at(out.display(), e))?;
+    let stem = mesh
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "mesh".into());
+    // An MJCF model holding the hulls as one body's collision geoms, to load, attach or
+    // include; its mesh paths are relative to the output folder.
+    let mut model = dexforge::mjcf::Mjcf::new(&stem);
+    model.set_dir(&out);
+    let mut body = dexforge::mjcf::Body::new(&stem);
     for (i, h) in hulls.iter().enumerate() {
-        let p = out.join(format!("hull_{i:03}.stl"));
+        let file = format!("hull_{i:03}.stl");
+        let p = out.join(&file);
         std::fs::write(&p, h.to_stl()).map_err(|e| CliError::at(p.display(), e))?;
+        let name = format!("{stem}_hull_{i:03}");
+        model.asset().add(dexforge::mjcf::Mesh::file(&name, &file));
+        body = body.add(dexforge::mjcf::Geom::mesh(&name).name(&name));
     }
+    model.worldbody().add(body);
+    let xml = out.join(format!("{stem}.xml"));
+    model
+        .save(&xml)
+        .map_err(|e| CliError::at(xml.display(), e))?;
     println!(
-        "{}: {} convex hulls ({method}) -> {}",
+        "{}: {} convex hulls ({method}) -> {}, MJCF {}",
         mesh.display(),
         hulls.len(),
-        out.display()
+        out.display(),
+        xml.display()
     );
     Ok(())
 }

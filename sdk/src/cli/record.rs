@@ -30,6 +30,46 @@ pub struct RecordArgs {
     /// Keep the base (the arm's joints) at its reset pose instead of following the wrist.
     #[arg(long)]
     pub hold_base: bool,
+    /// Frames per second of the input; it is resampled to the task's control rate (linear
+    /// in the joints and wrist positions, slerp in the wrist rotations). Without it, each
+    /// input frame is one control step.
+    #[arg(long)]
+    pub fps: Option<f64>,
+}
+
+/// `replay` resampled from `from` to `to` frames per second: output frame k is input time
+/// k * from / to, interpolated between its neighbouring frames; the last frame ends it.
+fn resample(replay: Replay, from: f64, to: f64) -> Replay {
+    let n = replay.joints.len();
+    if n < 2 {
+        return replay;
+    }
+    let out = ((n - 1) as f64 * to / from).floor() as usize + 1;
+    let at = |k: usize| {
+        let t = k as f64 * from / to;
+        let i = (t.floor() as usize).min(n - 2);
+        (i, t - i as f64)
+    };
+    let joints = (0..out)
+        .map(|k| {
+            let (i, f) = at(k);
+            let (a, b) = (&replay.joints[i], &replay.joints[i + 1]);
+            a.iter().zip(b).map(|(x, y)| x + (y - x) * f).collect()
+        })
+        .collect();
+    let wrists = replay.wrists.map(|w| {
+        (0..out)
+            .map(|k| {
+                let (i, f) = at(k);
+                w[i].interpolate(&w[i + 1], f)
+            })
+            .collect()
+    });
+    Replay {
+        joints,
+        wrists,
+        wrist_source: replay.wrist_source,
+    }
 }
 
 /// A hand trajectory to replay: joint targets per frame and, when known, the wrist pose of
@@ -126,6 +166,42 @@ fn read_trajectory(
     })
 }
 
+/// Joint targets against the hand's joint ranges: one far outside its range (by more than the
+/// range is wide: degrees, or another hand's joints) is an error naming the frame and joint;
+/// ones a little outside are reported (the joints stop at their limits).
+fn check_targets(
+    joints: &[Vec<f64>],
+    names: &[String],
+    ranges: &[[f64; 2]],
+) -> Result<Option<String>, String> {
+    let mut outside = 0;
+    let mut worst: Option<(f64, usize, usize)> = None;
+    for (t, frame) in joints.iter().enumerate() {
+        for (j, (&x, &[lo, hi])) in frame.iter().zip(ranges).enumerate() {
+            let by = (lo - x).max(x - hi);
+            if by <= 0.0 {
+                continue;
+            }
+            let place = format!("frame {t}, joint {}", names[j]);
+            if by > hi - lo {
+                return Err(format!(
+                    "{place}: target {x} is far outside the joint's range [{lo:.3}, {hi:.3}] (radians; degrees given?)"
+                ));
+            }
+            outside += 1;
+            if worst.is_none_or(|(w, _, _)| by > w) {
+                worst = Some((by, t, j));
+            }
+        }
+    }
+    Ok(worst.map(|(by, t, j)| {
+        format!(
+            "{outside} joint targets are outside their joint's range; the joints stop at their limits (worst: frame {t}, joint {}, {by:.3} beyond [{:.3}, {:.3}])",
+            names[j], ranges[j][0], ranges[j][1]
+        )
+    }))
+}
+
 /// How a recording drives the task's base joints.
 struct Base {
     /// The follower, when the base follows the wrist.
@@ -206,8 +282,29 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
     // The hand as the task simulates it: the tree below its wrist body.
     let hand = Kinematics::from_mujoco(env.model(), "wrist").map_err(s)?;
     let names: Vec<String> = hand.joints.iter().map(|j| j.name.clone()).collect();
+    let ranges: Vec<[f64; 2]> = hand.joints.iter().map(|j| j.range).collect();
     let cfg = dexforge::retarget::config::adroit().map_err(s)?;
-    let replay = read_trajectory(input, task, hand, &cfg)?;
+    let mut replay = read_trajectory(input, task, hand, &cfg)?;
+    if let Some(fps) = args.fps {
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(CliError::at(
+                "--fps",
+                format!("must be positive, got {fps}"),
+            ));
+        }
+        let (n, rate) = (replay.joints.len(), 1.0 / env.dt());
+        replay = resample(replay, fps, rate);
+        eprintln!(
+            "{}: {n} frames at {fps} fps resampled to {} control steps at {rate:.0} Hz",
+            input.display(),
+            replay.joints.len()
+        );
+    }
+    if let Some(note) = check_targets(&replay.joints, &names, &ranges)
+        .map_err(|e| CliError::at(input.display(), e))?
+    {
+        eprintln!("{}: {note}", input.display());
+    }
     env.set_action_noise(0.0).map_err(s)?;
     env.reset(seed);
     let init_state = env.get_state();
@@ -227,7 +324,9 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
     let mut servo = ServoController::new(&env, &driven);
     let mut last = None;
     let (mut base_err_mm, mut base_err_deg) = (0.0f64, 0.0f64);
+    let bar = super::progress::bar(replay.joints.len() as u64, task, "steps");
     for (t, frame) in replay.joints.iter().enumerate() {
+        bar.inc(1);
         let base_q = match (&mut base.follower, &replay.wrists) {
             (Some(f), Some(w)) => {
                 let b = f.follow(&w[t]);
@@ -248,6 +347,7 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
             break;
         }
     }
+    bar.finish_and_clear();
     let info = last.ok_or("the trajectory has no frames")?;
     let meta = EpisodeMeta {
         source: "record".into(),

@@ -16,6 +16,57 @@ pub struct ReplayArgs {
     /// The episode of the dataset to replay (from 0).
     #[arg(long)]
     pub episode: Option<usize>,
+    /// Also write the replay as an MP4 video (AV1, at the control rate; ffmpeg) of the
+    /// initial state and every step.
+    #[arg(long)]
+    pub video: Option<PathBuf>,
+    /// The video's camera (default: the task's first).
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// The video's frame size (square, even), pixels.
+    #[arg(long, default_value_t = 224)]
+    pub size: usize,
+}
+
+/// Renders each frame the replay hands it into an MP4 file.
+struct Recorder {
+    video: dexforge::datasets::video::VideoWriter,
+    camera: String,
+    size: usize,
+}
+
+impl Recorder {
+    fn new(
+        env: &Env,
+        path: &std::path::Path,
+        camera: Option<String>,
+        size: usize,
+    ) -> Result<Self, CliError> {
+        let spec = env.spec();
+        let camera = match camera {
+            Some(c) => c,
+            None => spec
+                .cameras
+                .first()
+                .ok_or_else(|| format!("task '{}' has no camera; pass --camera", spec.name))?
+                .to_string(),
+        };
+        let fps = (1.0 / env.dt()).round() as u32;
+        let video = dexforge::datasets::video::VideoWriter::create(path, size, size, fps)
+            .map_err(|e| CliError::at(path.display(), e))?;
+        Ok(Recorder {
+            video,
+            camera,
+            size,
+        })
+    }
+
+    fn frame(&mut self, env: &mut Env) -> Result<(), dexforge::envs::EnvError> {
+        let img = env.render(&self.camera, self.size, self.size, Default::default())?;
+        self.video
+            .write(&img.rgb)
+            .map_err(dexforge::envs::EnvError::Io)
+    }
 }
 
 /// Replays the demo and prints the outcome.
@@ -24,8 +75,19 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
         task,
         demo,
         episode,
+        video,
+        camera,
+        size,
     } = args;
     let mut env = Env::new(&task).map_err(s)?;
+    let mut recorder = match &video {
+        Some(p) => Some(Recorder::new(&env, p, camera, size)?),
+        None => None,
+    };
+    let mut observe = |env: &mut Env| match recorder.as_mut() {
+        Some(r) => r.frame(env),
+        None => Ok(()),
+    };
     if demo.is_dir() {
         let k = episode.ok_or_else(|| {
             CliError::at(
@@ -34,7 +96,11 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
             )
         })?;
         let stored = dexforge::demos::stored::read_episode(&demo, &task, k).map_err(s)?;
-        let result = dexforge::demos::stored::replay_episode(&mut env, &stored)
+        let d = dexforge::envs::replay::Demo {
+            init_state: stored.meta.init_state.clone(),
+            actions: stored.actions.clone(),
+        };
+        let result = dexforge::envs::replay::replay_observed(&mut env, &d, &mut observe)
             .map_err(|e| CliError::at(format!("{}: episode {k}", demo.display()), e))?;
         let mut line = serde_json::to_value(&result).map_err(s)?;
         line["episode"] = k.into();
@@ -48,7 +114,7 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
             && result.steps == stored.meta.steps)
             .into();
         println!("{line}");
-        return Ok(());
+        return finish_video(recorder, video);
     }
     if episode.is_some() {
         return Err(CliError::at(
@@ -57,8 +123,18 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
         ));
     }
     let d = dexforge::envs::replay::read_demo(&demo).map_err(s)?;
-    let result = dexforge::envs::replay::replay(&mut env, &d)
+    let result = dexforge::envs::replay::replay_observed(&mut env, &d, &mut observe)
         .map_err(|e| CliError::at(demo.display(), e))?;
     println!("{}", serde_json::to_string(&result).map_err(s)?);
+    finish_video(recorder, video)
+}
+
+/// Closes the video, if one is written, and says where it is (on stderr: stdout is the one
+/// JSON line).
+fn finish_video(recorder: Option<Recorder>, path: Option<PathBuf>) -> Result<(), CliError> {
+    if let (Some(r), Some(p)) = (recorder, path) {
+        let frames = r.video.finish().map_err(|e| CliError::at(p.display(), e))?;
+        eprintln!("wrote {} ({frames} frames)", p.display());
+    }
     Ok(())
 }

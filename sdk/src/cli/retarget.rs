@@ -36,6 +36,12 @@ pub fn run(args: RetargetArgs) -> Result<(), CliError> {
         args.mano,
     );
     use dexforge::retarget::{keypoints, wrist};
+    if out.extension().is_none_or(|e| e != "npy") {
+        return Err(CliError::at(
+            out.display(),
+            "--out must name a .npy file (the trajectory is written as NumPy's .npy)",
+        ));
+    }
     let (kin, config) = dexforge::retarget::hand::load_hand(hand, config).map_err(s)?;
     let dof = kin.dof();
     let names: Vec<String> = kin.joints.iter().map(|j| j.name.clone()).collect();

@@ -1,5 +1,5 @@
 """Type stubs of dexforge's native module."""
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -23,6 +23,7 @@ class Env:
     def get_state(self) -> dict[str, npt.NDArray[np.float64]]: ...
     def set_state(self, state: dict[str, Any]) -> None: ...
     def render(self, camera: str, width: int = 224, height: int = 224, quality: str = "fast") -> npt.NDArray[np.uint8]: ...
+    def render_depth(self, camera: str, width: int = 224, height: int = 224, quality: str = "fast") -> npt.NDArray[np.float32]: ...
 
 class Batch:
     def __init__(self, task: str, n: int, threads: int | None = None) -> None: ...
@@ -59,3 +60,19 @@ class Encoder:
     @property
     def id(self) -> str: ...
     def encode(self, frames: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]: ...
+
+def embed(
+    dataset: str,
+    encoder: Encoder | Callable[[npt.NDArray[np.uint8]], Any],
+    cameras: list[str],
+    augment: int = 0,
+    seed: int = 0,
+    batch: int = 32,
+    id: str | None = None,
+) -> list[dict[str, Any]]:
+    """Caches an encoder's features of a dataset's camera frames in the dataset (as ``dexforge
+    dataset embed`` does). ``encoder`` is a native :class:`Encoder` or any callable taking uint8
+    (N, H, W, 3) frames and returning (N, D) features; its cache key is ``id`` or its ``id``
+    attribute. Returns per camera: ``camera``, ``path`` (zarr array copies x steps x dim),
+    ``dim``, ``copies``, ``resumed_from``."""
+    ...
