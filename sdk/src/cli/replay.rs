@@ -37,7 +37,7 @@ struct Recorder {
 
 impl Recorder {
     fn new(
-        env: &Env,
+        env: &mut Env,
         path: &std::path::Path,
         camera: Option<String>,
         size: usize,
@@ -51,6 +51,9 @@ impl Recorder {
                 .ok_or_else(|| format!("task '{}' has no camera; pass --camera", spec.name))?
                 .to_string(),
         };
+        // A camera the scene lacks is refused before the file is touched.
+        env.render(&camera, 2, 2, Default::default())
+            .map_err(|e| CliError::at("--camera", e))?;
         let fps = (1.0 / env.dt()).round() as u32;
         let video = dexforge::datasets::video::VideoWriter::create(path, size, size, fps)
             .map_err(|e| CliError::at(path.display(), e))?;
@@ -81,7 +84,7 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
     } = args;
     let mut env = Env::new(&task).map_err(s)?;
     let mut recorder = match &video {
-        Some(p) => Some(Recorder::new(&env, p, camera, size)?),
+        Some(p) => Some(Recorder::new(&mut env, p, camera, size)?),
         None => None,
     };
     let mut observe = |env: &mut Env| match recorder.as_mut() {
