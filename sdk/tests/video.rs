@@ -70,7 +70,11 @@ fn replay_video_shows_the_initial_state_and_every_step() {
     ]);
     assert_eq!(code, 1);
     assert!(err.contains("nope"), "{err}");
-    assert_eq!(std::fs::read(&mp4).unwrap(), before, "the earlier video is left as it was");
+    assert_eq!(
+        std::fs::read(&mp4).unwrap(),
+        before,
+        "the earlier video is left as it was"
+    );
 }
 
 #[test]

@@ -49,7 +49,14 @@ impl VideoWriter {
             .args(if width < CODEC_MIN_SIZE || height < CODEC_MIN_SIZE {
                 ["-c:v", SMALL_CODEC, "-cpu-used", "8", "-b:v", "0"]
             } else {
-                ["-c:v", CODEC, "-preset", "8", "-svtav1-params", "log-level=1"]
+                [
+                    "-c:v",
+                    CODEC,
+                    "-preset",
+                    "8",
+                    "-svtav1-params",
+                    "log-level=1",
+                ]
             })
             .arg(path)
             .stdin(Stdio::piped())

@@ -26,8 +26,11 @@ fn tmp(tag: &str) -> PathBuf {
     d
 }
 
+/// A change to a checkpoint's tensors, and the folder the changed file goes to.
+type Edit<'a> = (&'a Path, fn(&mut HashMap<String, Tensor>));
+
 /// The small DINO ViT fixture (2 heads, width 32), or its tensors edited by `edit`.
-fn encoder(edit: Option<(&Path, fn(&mut HashMap<String, Tensor>))>) -> NativeEncoder {
+fn encoder(edit: Option<Edit<'_>>) -> NativeEncoder {
     let spec = EncoderSpec::named("dino-vitb16").unwrap().with_heads(2);
     let Some((dir, edit)) = edit else {
         return spec.load(fixture("vit_dino.pth"), &Device::Cpu).unwrap();

@@ -82,7 +82,10 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
             let d = dexforge::datasets::store::Dataset::open_existing(&path).map_err(s)?;
             let attrs = d.attrs().map_err(s)?;
             let recorded = match attrs["fps"].as_f64() {
-                Some(f) if f.fract() == 0.0 && f >= 1.0 && f <= u32::MAX as f64 => Some(f as u32),
+                // 1 / dt carries rounding from the time step's binary value.
+                Some(f) if (f - f.round()).abs() < 1e-6 && f >= 0.5 && f <= u32::MAX as f64 => {
+                    Some(f.round() as u32)
+                }
                 Some(f) => {
                     return Err(CliError::at(
                         path.display(),
