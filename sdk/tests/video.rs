@@ -125,3 +125,40 @@ fn demos_video_holds_the_stored_episodes_frames() {
     assert_eq!(code, 1);
     assert!(err.contains("pass --cameras"), "{err}");
 }
+
+#[test]
+fn record_video_holds_the_recorded_episode() {
+    let dir = tmp("record-video");
+    let traj = dir.join("traj.npy");
+    let v: Vec<f64> = (0..9 * 24).map(|k| 0.02 * (k / 24) as f64).collect();
+    std::fs::write(&traj, dexforge::retarget::keypoints::npy_f64(&v, &[9, 24])).unwrap();
+    let (out, mp4) = (dir.join("d.zarr"), dir.join("rec.mp4"));
+    let (t, o, m) = (
+        traj.to_str().unwrap(),
+        out.to_str().unwrap(),
+        mp4.to_str().unwrap(),
+    );
+    let args = [
+        "record",
+        "door",
+        t,
+        "--out",
+        o,
+        "--cameras",
+        "top",
+        "--size",
+        "16",
+        "--video",
+        m,
+    ];
+    for _ in 0..2 {
+        let (code, stdout, err) = dexforge(&args);
+        assert_eq!(code, 0, "{err}");
+        // The episode just recorded, not the whole dataset.
+        assert!(stdout.contains("(9 frames of camera top)"), "{stdout}");
+    }
+    assert_eq!(probe(&mp4).3, 9);
+    let (code, _, err) = dexforge(&["record", "door", t, "--out", o, "--video", m]);
+    assert_eq!(code, 1);
+    assert!(err.contains("pass --cameras"), "{err}");
+}

@@ -40,46 +40,6 @@ pub struct DemosArgs {
     pub video: Option<PathBuf>,
 }
 
-/// Writes the first camera's frames of episodes `from..` of the dataset at `out` to `video`;
-/// the frames written.
-fn write_video(
-    out: &std::path::Path,
-    camera: &str,
-    from: usize,
-    video: &std::path::Path,
-) -> Result<usize, CliError> {
-    use dexforge::datasets::{Column, Dataset, video::VideoWriter};
-    let d = Dataset::open_existing(out).map_err(s)?;
-    let fps = d.attrs().map_err(s)?["fps"]
-        .as_f64()
-        .map(|f| f.round() as u32)
-        .ok_or_else(|| CliError::at(out.display(), "no recorded fps"))?;
-    let key = format!("img_{camera}");
-    let ends = d.episode_ends().to_vec();
-    let mut writer: Option<VideoWriter> = None;
-    for ep in from..d.episodes() {
-        let a = if ep == 0 { 0 } else { ends[ep - 1] as usize };
-        let Column::U8 { tail, data } = d.read_steps(&key, a, ends[ep] as usize).map_err(s)? else {
-            return Err(CliError::at(
-                out.display(),
-                format!("data/{key} is not frames"),
-            ));
-        };
-        if writer.is_none() {
-            let w = VideoWriter::create(video, tail[1], tail[0], fps)
-                .map_err(|e| CliError::at(video.display(), e))?;
-            writer = Some(w);
-        }
-        let w = writer.as_mut().expect("created above");
-        w.write(&data)
-            .map_err(|e| CliError::at(video.display(), e))?;
-    }
-    match writer {
-        Some(w) => w.finish().map_err(|e| CliError::at(video.display(), e)),
-        None => Ok(0),
-    }
-}
-
 /// Generates the demonstrations, with a progress bar, and prints the tally.
 pub fn run(args: DemosArgs) -> Result<(), CliError> {
     use dexforge::demos::generate::{Options, generate};
@@ -144,7 +104,7 @@ pub fn run(args: DemosArgs) -> Result<(), CliError> {
         opts.threads
     );
     if let (Some(v), Some(cam)) = (&args.video, video_camera) {
-        let frames = write_video(&args.out, &cam, before, v)?;
+        let frames = super::video::episodes_video(&args.out, &cam, before, v)?;
         println!("wrote {} ({frames} frames of camera {cam})", v.display());
     }
     Ok(())

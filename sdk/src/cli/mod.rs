@@ -15,6 +15,7 @@ pub mod replay;
 pub mod retarget;
 pub mod scene;
 pub mod tasks;
+pub mod video;
 
 use clap::Subcommand;
 use std::fmt::Display;

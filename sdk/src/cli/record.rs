@@ -35,6 +35,10 @@ pub struct RecordArgs {
     /// input frame is one control step.
     #[arg(long)]
     pub fps: Option<f64>,
+    /// Also write the recorded episode as an MP4 video (AV1, at the control rate; ffmpeg) of
+    /// the first camera's frames.
+    #[arg(long)]
+    pub video: Option<PathBuf>,
 }
 
 /// `replay` resampled from `from` to `to` frames per second: output frame k is input time
@@ -278,6 +282,12 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
     use dexforge::demos::frames::{EpisodeMeta, FrameWriter, commit, open_for};
     use dexforge::envs::servo::ServoController;
     use dexforge::retarget::kinematics::Kinematics;
+    if let (Some(v), true) = (&args.video, cameras.is_empty()) {
+        return Err(CliError::at(
+            v.display(),
+            "a video needs frames: pass --cameras",
+        ));
+    }
     let mut env = Env::new(task).map_err(s)?;
     // The hand as the task simulates it: the tree below its wrist body.
     let hand = Kinematics::from_mujoco(env.model(), "wrist").map_err(s)?;
@@ -377,6 +387,10 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
         );
     } else {
         println!("base: {}", base.note);
+    }
+    if let (Some(v), Some(cam)) = (&args.video, cameras.first()) {
+        let frames = super::video::episodes_video(out, cam, d.episodes() - 1, v)?;
+        println!("wrote {} ({frames} frames of camera {cam})", v.display());
     }
     Ok(())
 }
