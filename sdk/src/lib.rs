@@ -4,7 +4,7 @@
 //! [`mjcf`] (typed MJCF), [`assets`] (asset locations), [`envs`] (tasks),
 //! [`retarget`] (hand-keypoint conventions and retargeting), [`datasets`] (demonstration
 //! datasets and their LeRobot export), [`demos`] (expert demonstrations), [`encoders`] (frozen
-//! visual encoders and the dataset feature cache).
+//! visual encoders and the dataset feature cache), [`eval`] (the scoring protocol).
 //!
 //! ```
 //! let door = dexforge::envs::reference::scene_path("door").unwrap();
@@ -19,5 +19,6 @@ pub use dexforge_datasets as datasets;
 pub use dexforge_demos as demos;
 pub use dexforge_encoders as encoders;
 pub use dexforge_envs as envs;
+pub use dexforge_eval as eval;
 pub use dexforge_mjcf as mjcf;
 pub use dexforge_retarget as retarget;
