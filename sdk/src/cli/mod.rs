@@ -9,6 +9,7 @@ pub mod demo;
 pub mod demos;
 pub mod eval;
 pub mod model;
+pub mod progress;
 pub mod record;
 pub mod render;
 pub mod replay;
@@ -16,6 +17,7 @@ pub mod retarget;
 pub mod scene;
 pub mod task;
 pub mod tasks;
+pub mod video;
 
 use clap::Subcommand;
 use std::fmt::Display;

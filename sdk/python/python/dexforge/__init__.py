@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import json
 
-from ._native import Batch, Encoder, Env, env_seed, task_names, task_spec_json
+from ._native import Batch, Encoder, Env, embed, env_seed, task_names, task_spec_json
 from .env import DexforgeEnv
 from .vector import VectorEnv
 from . import eval  # noqa: A004 (the submodule dexforge.eval; the builtin is untouched elsewhere)
 
-__all__ = ["Batch", "Encoder", "Env", "DexforgeEnv", "VectorEnv", "task_names", "spec", "task_spec", "env_id", "env_seed", "eval", "TASK_FILE_ID"]
+__all__ = ["Batch", "Encoder", "Env", "embed", "DexforgeEnv", "VectorEnv", "task_names", "spec", "task_spec", "env_id",
+           "env_seed", "eval", "TASK_FILE_ID"]
 
 
 def spec(task: str) -> dict:
