@@ -164,3 +164,57 @@ fn builder_values_are_checked_on_assignment() {
     let e = g.set("type", "blob").unwrap_err().to_string();
     assert!(e.contains("not one of"), "{e}");
 }
+
+#[test]
+fn nesting_deeper_than_the_parser_follows_is_refused_not_a_stack_overflow() {
+    let d = scratch("bad_deep");
+    let depth = 20_000;
+    let text = format!(
+        "<mujoco>\n<worldbody>\n{}{}</worldbody>\n</mujoco>\n",
+        "<body>\n".repeat(depth),
+        "</body>\n".repeat(depth)
+    );
+    let f = write(&d, "deep.xml", &text);
+    let (e, msg) = error_of(&f);
+    assert!(matches!(e, Error::TooDeep { .. }), "{msg}");
+    assert!(
+        msg.contains("deep.xml:") && msg.contains("nested more than"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn non_finite_numbers_and_a_timestep_that_cannot_step_are_refused() {
+    let d = scratch("bad_numbers");
+    let model = |option: &str, body: &str| {
+        format!(
+            "<mujoco>\n  <option {option}/>\n  <worldbody>\n    <body {body}>\n      <freejoint/>\n      <geom size=\"0.1\" mass=\"1\"/>\n    </body>\n  </worldbody>\n</mujoco>\n"
+        )
+    };
+    for (name, option, body, want) in [
+        ("pos.xml", "", "pos=\"0 NaN 0\"", "pos.xml:4"),
+        ("inf.xml", "", "pos=\"inf 0 0\"", "inf.xml:4"),
+        ("grav.xml", "gravity=\"0 0 nan\"", "", "grav.xml:2"),
+        ("dt.xml", "timestep=\"NaN\"", "", "dt.xml:2"),
+        (
+            "neg.xml",
+            "timestep=\"-0.01\"",
+            "",
+            "timestep -0.01 must be above 0",
+        ),
+    ] {
+        let f = write(&d, name, &model(option, body));
+        let (_, msg) = error_of(&f);
+        assert!(msg.contains(want), "{name}: {msg}");
+    }
+    let f = write(
+        &d,
+        "mass.xml",
+        "<mujoco>\n  <worldbody>\n    <body>\n      <geom size=\"0.1\" mass=\"nan\"/>\n    </body>\n  </worldbody>\n</mujoco>\n",
+    );
+    let (_, msg) = error_of(&f);
+    assert!(
+        msg.contains("mass.xml:4") && msg.contains("'mass'"),
+        "{msg}"
+    );
+}

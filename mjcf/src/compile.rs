@@ -21,13 +21,47 @@ pub(crate) fn load(written: &Written, files: &[(String, Vec<u8>)]) -> Result<MjM
         vfs.add_from_buffer(name, bytes)
             .map_err(|e| vfs_err(name, &e))?;
     }
-    MjModel::from_xml_vfs(MODEL_FILE, &vfs).map_err(|e| {
-        let raw = match e {
-            mujoco_rs::error::MjModelError::LoadFailed(m) => m,
-            other => other.to_string(),
-        };
-        located(written, &raw)
-    })
+    crate::messages::install();
+    crate::messages::take_warnings();
+    let loaded = crate::messages::while_doing("compiling a model", || {
+        MjModel::from_xml_vfs(MODEL_FILE, &vfs)
+    });
+    // A model MuJoCo warned about while compiling is one it had to guess at.
+    let warnings = crate::messages::take_warnings();
+    if loaded.is_ok() && !warnings.is_empty() {
+        return Err(Error::Compile {
+            at: None,
+            message: warnings.join("; "),
+        });
+    }
+    loaded
+        .map_err(|e| {
+            let raw = match e {
+                mujoco_rs::error::MjModelError::LoadFailed(m) => m,
+                other => other.to_string(),
+            };
+            located(written, &raw)
+        })
+        .and_then(check_options)
+}
+
+/// What MuJoCo compiles with a warning at most but cannot simulate: a timestep that is not
+/// positive, a gravity that is not finite (numbers written in the file are checked when read).
+fn check_options(model: MjModel) -> Result<MjModel> {
+    let opt = model.opt();
+    let refuse = |message: String| {
+        Err(Error::Compile {
+            at: None,
+            message: format!("<option> {message}"),
+        })
+    };
+    if !(opt.timestep.is_finite() && opt.timestep > 0.0) {
+        return refuse(format!("timestep {} must be above 0", opt.timestep));
+    }
+    if opt.gravity.iter().any(|g| !g.is_finite()) {
+        return refuse(format!("gravity {:?} is not finite", opt.gravity));
+    }
+    Ok(model)
 }
 
 /// MuJoCo ends most compile errors with "line N" (of the XML it was given); that line is

@@ -124,6 +124,14 @@ pub enum Error {
         /// The path it resolved to.
         resolved: PathBuf,
     },
+    /// Elements nested deeper than the parser follows.
+    #[error("{at}: elements nested more than {limit} deep")]
+    TooDeep {
+        /// The element at which the limit was passed.
+        at: Location,
+        /// The deepest nesting read.
+        limit: usize,
+    },
     /// A name used twice in one namespace.
     #[error("{at}: {namespace} name '{name}' is already used at {first}")]
     DuplicateName {

@@ -25,6 +25,7 @@ pub mod builder;
 mod compile;
 mod element;
 mod error;
+pub mod messages;
 mod model;
 mod parse;
 pub mod schema;

@@ -19,6 +19,7 @@ pub(crate) fn parse_file(path: &Path) -> Result<Element> {
 pub(crate) fn parse_text(text: &str, path: &Path) -> Result<Element> {
     let mut p = Parser {
         stack: vec![canonical(path)],
+        depth: 0,
     };
     let mut root = Element::new(Kind::Mujoco);
     p.parse_document(text, path, &mut root, true)?;
@@ -26,9 +27,40 @@ pub(crate) fn parse_text(text: &str, path: &Path) -> Result<Element> {
     Ok(root)
 }
 
+/// How deep elements may nest (across includes). Real models nest a few dozen levels; the
+/// element tree and the writer recurse, so a deeper file is refused before it can exhaust the
+/// stack.
+pub(crate) const MAX_DEPTH: usize = 256;
+
 struct Parser {
     /// Files being parsed, outermost first, for cycle detection.
     stack: Vec<PathBuf>,
+    /// Nesting depth of the element being read.
+    depth: usize,
+}
+
+/// Byte offsets of line starts, so that an element's line is a binary search instead of
+/// roxmltree's scan from the top of the text (which made parsing quadratic in file size).
+struct Lines(Vec<usize>);
+
+impl Lines {
+    fn of(text: &str) -> Lines {
+        let starts = std::iter::once(0)
+            .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+            .collect();
+        Lines(starts)
+    }
+
+    /// The 1-based line holding byte `pos`.
+    fn line(&self, pos: usize) -> u32 {
+        self.0.partition_point(|&start| start <= pos) as u32
+    }
+}
+
+/// What one document's elements need to say where they come from.
+struct Source {
+    lines: Lines,
+    file: Arc<Path>,
 }
 
 fn canonical(path: &Path) -> PathBuf {
@@ -47,14 +79,31 @@ impl Parser {
         if text.trim().is_empty() {
             return Err(Error::Empty { path: path.into() });
         }
+        // roxmltree's reader recurses once per level, so the depth is checked first.
+        let lines = Lines::of(text);
+        if let Some(at) = too_deep(text, MAX_DEPTH.saturating_sub(self.depth) + 2) {
+            return Err(Error::TooDeep {
+                at: Location {
+                    origin: Some(Origin {
+                        file: Arc::from(path),
+                        line: lines.line(at),
+                    }),
+                    element: "element".into(),
+                },
+                limit: MAX_DEPTH,
+            });
+        }
         let doc = roxmltree::Document::parse(text).map_err(|e| Error::Xml {
             path: path.into(),
             line: e.pos().row,
             message: e.to_string(),
         })?;
-        let file: Arc<Path> = Arc::from(path);
+        let src = Source {
+            lines,
+            file: Arc::from(path),
+        };
         let node = doc.root_element();
-        let origin = origin_of(&doc, &node, &file);
+        let origin = src.origin(&node);
         let tag = node.tag_name().name();
         let ok = if main {
             tag == "mujoco"
@@ -74,19 +123,18 @@ impl Parser {
             into.set_origin(Some(origin));
             read_attrs(&node, into)?;
         }
-        self.parse_children(&doc, &node, into, &file)
+        self.parse_children(&src, &node, into)
     }
 
     fn parse_children(
         &mut self,
-        doc: &roxmltree::Document,
+        src: &Source,
         node: &roxmltree::Node,
         parent: &mut Element,
-        file: &Arc<Path>,
     ) -> Result<()> {
         for child in node.children().filter(|n| n.is_element()) {
             let tag = child.tag_name().name();
-            let origin = origin_of(doc, &child, file);
+            let origin = src.origin(&child);
             let Some(kind) = parent.kind().child(tag) else {
                 return Err(Error::UnknownElement {
                     at: Location {
@@ -98,13 +146,25 @@ impl Parser {
                 });
             };
             if kind == Kind::Include {
-                self.include(&child, origin, parent, file)?;
+                self.include(&child, origin, parent, &src.file)?;
                 continue;
+            }
+            if self.depth >= MAX_DEPTH {
+                return Err(Error::TooDeep {
+                    at: Location {
+                        origin: Some(origin),
+                        element: tag.into(),
+                    },
+                    limit: MAX_DEPTH,
+                });
             }
             let mut el = Element::new(kind);
             el.set_origin(Some(origin));
             read_attrs(&child, &mut el)?;
-            self.parse_children(doc, &child, &mut el, file)?;
+            self.depth += 1;
+            let read = self.parse_children(src, &child, &mut el);
+            self.depth -= 1;
+            read?;
             parent.push_checked(el);
         }
         Ok(())
@@ -157,10 +217,66 @@ impl Parser {
     }
 }
 
-fn origin_of(doc: &roxmltree::Document, node: &roxmltree::Node, file: &Arc<Path>) -> Origin {
-    Origin {
-        file: file.clone(),
-        line: doc.text_pos_at(node.range().start).row,
+/// The byte offset of the first element nested `limit` deep (the root is depth 1), if any:
+/// a scan of the tags (comments, declarations, processing instructions and quoted
+/// attribute values skipped) that needs no stack.
+fn too_deep(text: &str, limit: usize) -> Option<usize> {
+    let b = text.as_bytes();
+    let (mut i, mut depth) = (0, 0usize);
+    let skip_to = |from: usize, end: &str| {
+        text[from..]
+            .find(end)
+            .map_or(b.len(), |k| from + k + end.len())
+    };
+    while i < b.len() {
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &text[i..];
+        if rest.starts_with("<!--") {
+            i = skip_to(i, "-->");
+        } else if rest.starts_with("<![CDATA[") {
+            i = skip_to(i, "]]>");
+        } else if rest.starts_with("<?") {
+            i = skip_to(i, "?>");
+        } else if rest.starts_with("<!") {
+            i = skip_to(i, ">");
+        } else if rest.starts_with("</") {
+            depth = depth.saturating_sub(1);
+            i = skip_to(i, ">");
+        } else {
+            let start = i;
+            // To the tag's end, past quoted values.
+            let mut quote = None;
+            i += 1;
+            while i < b.len() {
+                match (quote, b[i]) {
+                    (None, b'"' | b'\'') => quote = Some(b[i]),
+                    (Some(q), c) if c == q => quote = None,
+                    (None, b'>') => break,
+                    _ => {}
+                }
+                i += 1;
+            }
+            if b.get(i.wrapping_sub(1)) != Some(&b'/') {
+                depth += 1;
+                if depth >= limit {
+                    return Some(start);
+                }
+            }
+            i += 1;
+        }
+    }
+    None
+}
+
+impl Source {
+    fn origin(&self, node: &roxmltree::Node) -> Origin {
+        Origin {
+            file: self.file.clone(),
+            line: self.lines.line(node.range().start),
+        }
     }
 }
 

@@ -57,7 +57,11 @@ impl Value {
 
     /// Parses MJCF text as a value of type `ty`. The error says what was expected.
     pub fn parse(text: &str, ty: AttrType) -> Result<Value, String> {
-        let reals = || words::<f64>(text, "a number");
+        let reals = || {
+            let v = words::<f64>(text, "a number")?;
+            finite(&v)?;
+            Ok::<_, String>(v)
+        };
         let ints = || words::<i64>(text, "an integer");
         match ty {
             AttrType::Str | AttrType::File | AttrType::Name(_) | AttrType::Ref(_) => {
@@ -116,10 +120,16 @@ impl Value {
                 Value::parse(s, ty).map(|_| ())
             }
             (AttrType::Bool, Value::Bool(_)) => Ok(()),
-            (AttrType::Real, Value::Real(_) | Value::Int(_)) => Ok(()),
-            (AttrType::Reals(min, max), Value::Reals(v)) => check_count(v.len(), min, max),
-            (AttrType::Reals(min, max), Value::Real(_)) => check_count(1, min, max),
-            (AttrType::RealList, Value::Reals(_) | Value::Real(_)) => Ok(()),
+            (AttrType::Real, Value::Real(x)) => finite(&[*x]),
+            (AttrType::Real, Value::Int(_)) => Ok(()),
+            (AttrType::Reals(min, max), Value::Reals(v)) => {
+                check_count(v.len(), min, max).and_then(|()| finite(v))
+            }
+            (AttrType::Reals(min, max), Value::Real(x)) => {
+                check_count(1, min, max).and_then(|()| finite(&[*x]))
+            }
+            (AttrType::RealList, Value::Reals(v)) => finite(v),
+            (AttrType::RealList, Value::Real(x)) => finite(&[*x]),
             (AttrType::Int, Value::Int(_)) => Ok(()),
             (AttrType::Ints(n), Value::Ints(v)) => check_count(v.len(), n, n),
             (AttrType::IntList, Value::Ints(_) | Value::Int(_)) => Ok(()),
@@ -135,6 +145,15 @@ fn words<T: std::str::FromStr>(text: &str, what: &str) -> Result<Vec<T>, String>
     text.split_ascii_whitespace()
         .map(|w| w.parse().map_err(|_| format!("'{w}' is not {what}")))
         .collect()
+}
+
+/// MuJoCo takes NaN and infinity in any number and compiles a model that cannot be
+/// simulated; they are refused where they are written.
+fn finite(v: &[f64]) -> Result<(), String> {
+    match v.iter().find(|x| !x.is_finite()) {
+        Some(x) => Err(format!("{x} is not a finite number")),
+        None => Ok(()),
+    }
 }
 
 fn check_count(n: usize, min: usize, max: usize) -> Result<(), String> {
