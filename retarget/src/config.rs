@@ -14,11 +14,14 @@ use std::path::{Path, PathBuf};
 pub const ADROIT: &str = include_str!("../configs/adroit.yml");
 
 #[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 struct File {
     retargeting: Raw,
 }
 
+/// A misspelt key is refused (serde names it), so it cannot silently fall back to a default.
 #[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 struct Raw {
     #[serde(rename = "type")]
     kind: String,
@@ -42,6 +45,23 @@ struct Raw {
     normal_delta: f64,
     #[serde(default)]
     wrist_to_robot: Option<[[f64; 3]; 3]>,
+    /// dex-retargeting keys that the vector optimiser does not use, accepted so that its
+    /// configs load unchanged (read, never used).
+    #[allow(dead_code)]
+    #[serde(default)]
+    wrist_link_name: Option<serde::de::IgnoredAny>,
+    #[allow(dead_code)]
+    #[serde(default)]
+    finger_tip_link_names: Option<serde::de::IgnoredAny>,
+    #[allow(dead_code)]
+    #[serde(default)]
+    target_link_names: Option<serde::de::IgnoredAny>,
+    #[allow(dead_code)]
+    #[serde(default)]
+    add_dummy_free_joint: Option<serde::de::IgnoredAny>,
+    #[allow(dead_code)]
+    #[serde(default)]
+    ignore_mimic_joint: Option<serde::de::IgnoredAny>,
 }
 
 fn one() -> f64 {
@@ -96,6 +116,38 @@ pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
         )));
     }
     let n = r.target_task_link_names.len();
+    if n == 0 {
+        return Err(err(
+            "target_task_link_names is empty: no vector to retarget".into(),
+        ));
+    }
+    let positive = [
+        ("scaling_factor", r.scaling_factor),
+        ("huber_delta", r.huber_delta),
+    ];
+    for (key, v) in positive {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(err(format!("{key} = {v}: must be a finite number above 0")));
+        }
+    }
+    if !(r.normal_delta.is_finite() && r.normal_delta >= 0.0) {
+        return Err(err(format!(
+            "normal_delta = {}: must be a finite number, 0 or above",
+            r.normal_delta
+        )));
+    }
+    if !(0.0..=1.0).contains(&r.low_pass_alpha) {
+        return Err(err(format!(
+            "low_pass_alpha = {}: must lie in [0, 1]",
+            r.low_pass_alpha
+        )));
+    }
+    if let Some(m) = r
+        .wrist_to_robot
+        .filter(|m| m.iter().flatten().any(|v| !v.is_finite()))
+    {
+        return Err(err(format!("wrist_to_robot {m:?} is not finite")));
+    }
     if r.target_origin_link_names.len() != n {
         return Err(err(format!(
             "{} origin links for {} task links",
@@ -191,6 +243,62 @@ mod tests {
         );
         let e = refused("[-1, 0, 0]", "[1, 0, 0]");
         assert!(e.contains("wrist_to_robot is not a rotation"), "{e}");
+        // Numbers the optimiser cannot use, and a misspelt key, named.
+        for (from, to, want) in [
+            (
+                "scaling_factor: 1.2",
+                "scaling_factor: .nan",
+                "scaling_factor = NaN",
+            ),
+            (
+                "scaling_factor: 1.2",
+                "scaling_factor: -1.2",
+                "scaling_factor = -1.2",
+            ),
+            (
+                "huber_delta: 0.02",
+                "huber_delta: .inf",
+                "huber_delta = inf",
+            ),
+            (
+                "low_pass_alpha: 0.2",
+                "low_pass_alpha: 2",
+                "low_pass_alpha = 2",
+            ),
+            (
+                "low_pass_alpha: 0.2",
+                "low_pass_alpha: .nan",
+                "low_pass_alpha = NaN",
+            ),
+            (
+                "normal_delta: 0.004",
+                "normal_delta: -1",
+                "normal_delta = -1",
+            ),
+            ("[-1, 0, 0]", "[.nan, 0, 0]", "wrist_to_robot"),
+            (
+                "scaling_factor:",
+                "scaling_factr:",
+                "unknown field `scaling_factr`",
+            ),
+        ] {
+            let e = refused(from, to);
+            assert!(e.contains("a.yml") && e.contains(want), "{to}: {e}");
+        }
+        let e = refused(
+            "target_task_link_names: [S_thtip, S_fftip, S_mftip, S_rftip, S_lftip, thmiddle, ffmiddle, mfmiddle, rfmiddle, lfmiddle]",
+            "target_task_link_names: []",
+        );
+        assert!(e.contains("empty"), "{e}");
+        // Keys of dex-retargeting that the vector optimiser does not use still load.
+        parse(
+            &ADROIT.replace(
+                "  type: vector",
+                "  type: vector\n  wrist_link_name: palm\n  add_dummy_free_joint: true",
+            ),
+            Path::new("a.yml"),
+        )
+        .unwrap();
         let plain = ADROIT
             .lines()
             .filter(|l| !l.contains("wrist_to_robot"))

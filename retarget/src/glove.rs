@@ -196,6 +196,9 @@ struct BvhJoint {
     end: Option<[f64; 3]>,
 }
 
+/// The most channels one BVH joint can have.
+const MAX_CHANNELS: usize = 6;
+
 /// Reads a BVH file (positions of every joint by forward kinematics, offsets times `scale`)
 /// and builds the given hand's keypoints from bones named like Rokoko's (`RightHand`,
 /// `RightIndexProximal`, ...; the case of the first letter is ignored).
@@ -212,6 +215,12 @@ pub fn read_bvh(path: &Path, side: Side, scale: f64) -> Result<Vec<Frame>, Glove
     let num = |t: Option<&str>, what: &str| -> Result<f64, GloveError> {
         t.and_then(|s| s.parse::<f64>().ok())
             .ok_or_else(|| err(format!("expected a number for {what}")))
+    };
+    // Counts are whole numbers as written ("3.9", "-1" and "1e19" are refused, not rounded).
+    let count = |t: Option<&str>, what: &str| -> Result<usize, GloveError> {
+        let t = t.unwrap_or("");
+        t.parse::<usize>()
+            .map_err(|_| err(format!("{what} '{t}' is not a whole number")))
     };
     if tokens.next() != Some("HIERARCHY") {
         return Err(err("not a BVH file (no HIERARCHY)".into()));
@@ -268,10 +277,21 @@ pub fn read_bvh(path: &Path, side: Side, scale: f64) -> Result<Vec<Frame>, Glove
                 }
             }
             "CHANNELS" => {
-                let n = num(tokens.next(), "CHANNELS")? as usize;
+                let n = count(tokens.next(), "CHANNELS")?;
+                if n > MAX_CHANNELS {
+                    return Err(err(format!(
+                        "CHANNELS {n}: a joint has at most {MAX_CHANNELS} (3 positions, 3 rotations)"
+                    )));
+                }
                 let chans: Vec<String> = (0..n)
-                    .filter_map(|_| tokens.next().map(str::to_string))
+                    .map_while(|_| tokens.next().map(str::to_string))
                     .collect();
+                if chans.len() < n {
+                    return Err(err(format!(
+                        "CHANNELS {n}: the file ends after {}",
+                        chans.len()
+                    )));
+                }
                 joints
                     .last_mut()
                     .ok_or_else(|| err("CHANNELS before any joint".into()))?
@@ -284,17 +304,27 @@ pub fn read_bvh(path: &Path, side: Side, scale: f64) -> Result<Vec<Frame>, Glove
     if tokens.next() != Some("Frames:") {
         return Err(err("MOTION without 'Frames:'".into()));
     }
-    let nframes = num(tokens.next(), "Frames")? as usize;
+    let nframes = count(tokens.next(), "Frames")?;
     let _ = (tokens.next(), tokens.next()); // "Frame Time:"
     tokens.next(); // frame time value
     let nchan: usize = joints.iter().map(|j| j.channels.len()).sum();
+    if nchan == 0 {
+        return Err(err(
+            "the hierarchy has no CHANNELS: no motion to read".into()
+        ));
+    }
+    // The values are counted before anything is sized by the header's frame count.
     let values: Vec<&str> = tokens.collect();
-    if values.len() < nframes * nchan {
+    let held = values.len() / nchan;
+    if held != nframes || values.len() % nchan != 0 {
+        let why = if values.len() < nframes.saturating_mul(nchan) {
+            "truncated?"
+        } else {
+            "the header's frame count is wrong"
+        };
         return Err(err(format!(
-            "{} frames of {nchan} channels need {} values, the file has {} (truncated?)",
-            nframes,
-            nframes * nchan,
-            values.len()
+            "'Frames: {nframes}' of {nchan} channels each, but the motion holds {} values ({held} whole frames; {why})",
+            values.len(),
         )));
     }
     let lookup: HashMap<String, usize> = joints

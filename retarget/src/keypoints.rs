@@ -97,10 +97,16 @@ pub fn read(path: &Path) -> Result<Vec<Frame>, KeypointError> {
         .unwrap_or("")
         .to_ascii_lowercase();
     let frames = match ext.as_str() {
-        "npy" => to_frames(
-            &file,
-            &read_npy(&std::fs::read(path).map_err(io)?).map_err(fmt)?,
-        )?,
+        "npy" => {
+            let (shape, values) =
+                read_npy_shaped(&std::fs::read(path).map_err(io)?).map_err(fmt)?;
+            if !matches!(shape.as_slice(), [_, NUM_KEYPOINTS, 3]) {
+                return Err(fmt(format!(
+                    "array shape {shape:?} is not (frames, {NUM_KEYPOINTS}, 3)"
+                )));
+            }
+            to_frames(&file, &values)?
+        }
         "csv" => {
             let text = std::fs::read_to_string(path).map_err(io)?;
             let mut flat = Vec::new();
@@ -165,6 +171,17 @@ pub fn read_npy_shaped(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f64>), String> {
             npy.dtype()
         ));
     };
+    // The header's shape is checked against the file's size before anything is sized by it.
+    let count = shape
+        .iter()
+        .try_fold(1usize, |n, &d| n.checked_mul(d))
+        .ok_or_else(|| format!("shape {shape:?} is too large"))?;
+    let room = bytes.len() / ty.size_field().max(1) as usize;
+    if count > room {
+        return Err(format!(
+            "shape {shape:?} needs {count} values, the file holds at most {room} (truncated?)"
+        ));
+    }
     let values = match (ty.type_char(), ty.size_field()) {
         (npyz::TypeChar::Float, 8) => npy.into_vec::<f64>(),
         (npyz::TypeChar::Float, 4) => npy
@@ -174,10 +191,6 @@ pub fn read_npy_shaped(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f64>), String> {
     }
     .map_err(|e| format!("truncated or unreadable data: {e}"))?;
     Ok((shape, values))
-}
-
-fn read_npy(bytes: &[u8]) -> Result<Vec<f64>, String> {
-    read_npy_shaped(bytes).map(|(_, v)| v)
 }
 
 /// Writes frames as a float64 `.npy` of shape (T, 21, 3).

@@ -256,11 +256,16 @@ impl Kinematics {
             joints: Vec::new(),
             frames: HashMap::new(),
         };
-        let child_of: HashMap<&str, &urdf_rs::Joint> = robot
-            .joints
-            .iter()
-            .map(|j| (j.child.link.as_str(), j))
-            .collect();
+        let mut child_of: HashMap<&str, &urdf_rs::Joint> = HashMap::new();
+        for j in &robot.joints {
+            check_urdf_joint(j)?;
+            if let Some(first) = child_of.insert(j.child.link.as_str(), j) {
+                return Err(KinematicsError::Urdf(format!(
+                    "link '{}' is the child of two joints, '{}' and '{}' (a kinematic cycle?)",
+                    j.child.link, first.name, j.name
+                )));
+            }
+        }
         let roots: Vec<&str> = robot
             .links
             .iter()
@@ -286,7 +291,7 @@ impl Kinematics {
                         [o.rpy[0], o.rpy[1], o.rpy[2]],
                     );
                     let axis = Vec3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
-                    let axis = axis / axis.norm().max(1e-12);
+                    let axis = axis / axis.norm();
                     let range = [j.limit.lower, j.limit.upper];
                     let kind = match j.joint_type {
                         urdf_rs::JointType::Revolute => Some((JointKind::Hinge, range)),
@@ -329,6 +334,53 @@ impl Kinematics {
                 queue.push_back((j.child.link.clone(), Some(link)));
             }
         }
+        // Links that every parent chain leads away from the root are on a cycle.
+        let unreached: Vec<&str> = robot
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .filter(|n| !k.frames.contains_key(*n))
+            .collect();
+        if !unreached.is_empty() {
+            return Err(KinematicsError::Urdf(format!(
+                "links {unreached:?} are not reached from the root link '{}' (a kinematic cycle?)",
+                roots[0]
+            )));
+        }
         Ok(k)
     }
+}
+
+/// Refuses a URDF joint whose numbers cannot describe a motion: a non-finite origin, a zero
+/// or non-finite axis, non-finite limits or a lower limit above the upper one.
+fn check_urdf_joint(j: &urdf_rs::Joint) -> Result<(), KinematicsError> {
+    let bad = |what: String| Err(KinematicsError::Urdf(format!("joint '{}': {what}", j.name)));
+    let o = &j.origin;
+    if o.xyz.iter().chain(o.rpy.iter()).any(|v| !v.is_finite()) {
+        return bad(format!(
+            "origin xyz {:?} rpy {:?} is not finite",
+            o.xyz.0, o.rpy.0
+        ));
+    }
+    let moves = matches!(
+        j.joint_type,
+        urdf_rs::JointType::Revolute
+            | urdf_rs::JointType::Continuous
+            | urdf_rs::JointType::Prismatic
+    );
+    if !moves {
+        return Ok(());
+    }
+    let axis = j.axis.xyz.0;
+    let norm = axis.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if !norm.is_finite() || norm < 1e-9 {
+        return bad(format!("axis {axis:?} is zero or not finite"));
+    }
+    if j.joint_type != urdf_rs::JointType::Continuous {
+        let (lo, hi) = (j.limit.lower, j.limit.upper);
+        if !lo.is_finite() || !hi.is_finite() || lo > hi {
+            return bad(format!("limits lower {lo} upper {hi} are not an interval"));
+        }
+    }
+    Ok(())
 }

@@ -253,3 +253,46 @@ fn the_udp_stream_receiver_decodes_plain_and_lz4_packets_and_stays_bounded() {
     assert_eq!(rx.dropped(), 6);
     assert!((rx.latest().unwrap()[0][0] - 0.09).abs() < 1e-12);
 }
+
+#[test]
+fn bvh_counts_are_whole_numbers_and_bounded_by_the_file() {
+    let d = dir("bvh_counts");
+    let good = bvh(&[[0.0; 6]; 3]);
+    let refused = |name: &str, text: String| {
+        let p = d.join(name);
+        std::fs::write(&p, text).unwrap();
+        glove::read_bvh(&p, Side::Right, 0.01)
+            .unwrap_err()
+            .to_string()
+    };
+    let e = refused("frac.bvh", good.replacen("CHANNELS 3 ", "CHANNELS 3.9 ", 1));
+    assert!(
+        e.contains("frac.bvh") && e.contains("'3.9' is not a whole number"),
+        "{e}"
+    );
+    let e = refused(
+        "huge.bvh",
+        good.replacen("CHANNELS 3 ", "CHANNELS 1000000000000000000 ", 1),
+    );
+    assert!(e.contains("at most 6"), "{e}");
+    let e = refused("neg.bvh", good.replace("Frames: 3", "Frames: -1"));
+    assert!(e.contains("Frames '-1' is not a whole number"), "{e}");
+    let e = refused("exp.bvh", good.replace("Frames: 3", "Frames: 1e19"));
+    assert!(e.contains("Frames '1e19' is not a whole number"), "{e}");
+    let e = refused(
+        "big.bvh",
+        good.replace("Frames: 3", "Frames: 18446744073709551615"),
+    );
+    assert!(e.contains("holds") && e.contains("3 whole frames"), "{e}");
+    let e = refused("short.bvh", good.replace("Frames: 3", "Frames: 2"));
+    assert!(e.contains("frame count is wrong"), "{e}");
+    // No channels at all, with a huge frame count: refused before any allocation.
+    let none = good
+        .lines()
+        .filter(|l| !l.contains("CHANNELS"))
+        .collect::<Vec<_>>()
+        .join("\n")
+        .replace("Frames: 3", "Frames: 1000000000000000");
+    let e = refused("none.bvh", none);
+    assert!(e.contains("no CHANNELS"), "{e}");
+}

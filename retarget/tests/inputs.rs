@@ -144,3 +144,75 @@ fn bad_keypoint_files_name_the_file_frame_and_keypoint() {
             .contains("frame 0: expected 21 points")
     );
 }
+
+#[test]
+fn urdf_numbers_that_describe_no_motion_are_refused_naming_the_joint() {
+    let refused = |from: &str, to: &str| {
+        let text = TWO_LINK.replacen(from, to, 1);
+        Kinematics::from_urdf(&urdf_rs::read_from_string(&text).unwrap())
+            .unwrap_err()
+            .to_string()
+    };
+    let e = refused(r#"lower="-1.5""#, r#"lower="NaN""#);
+    assert!(e.contains("'shoulder'") && e.contains("limits"), "{e}");
+    let e = refused(r#"lower="-1.5" upper="1.5""#, r#"lower="1.5" upper="-1.5""#);
+    assert!(
+        e.contains("'shoulder'") && e.contains("not an interval"),
+        "{e}"
+    );
+    let e = refused(r#"upper="2""#, r#"upper="inf""#);
+    assert!(e.contains("'elbow'") && e.contains("limits"), "{e}");
+    let e = refused(r#"xyz="0.3 0 0""#, r#"xyz="NaN 0 0""#);
+    assert!(e.contains("'elbow'") && e.contains("origin"), "{e}");
+    let e = refused(r#"rpy="0 0 0""#, r#"rpy="0 inf 0""#);
+    assert!(e.contains("'shoulder'") && e.contains("origin"), "{e}");
+    let e = refused(r#"<axis xyz="0 0 1"/>"#, r#"<axis xyz="0 0 0"/>"#);
+    assert!(e.contains("'shoulder'") && e.contains("axis"), "{e}");
+    // upper -> lower -> upper: a cycle beside the root's chain.
+    let cycle = TWO_LINK.replace(
+        "</robot>",
+        r#"<joint name="back" type="fixed"><parent link="lower"/><child link="upper"/></joint></robot>"#,
+    );
+    let e = Kinematics::from_urdf(&urdf_rs::read_from_string(&cycle).unwrap())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("'upper'") && e.contains("cycle"), "{e}");
+    let detached = r#"<robot name="r"><link name="base"/><link name="a"/><link name="b"/>
+      <joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint>
+      <joint name="ba" type="fixed"><parent link="b"/><child link="a"/></joint></robot>"#;
+    let e = Kinematics::from_urdf(&urdf_rs::read_from_string(detached).unwrap())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("cycle") && e.contains("\"a\""), "{e}");
+}
+
+#[test]
+fn an_npy_header_shape_is_checked_against_the_reader_and_the_file() {
+    let d = scratch("npy_shape");
+    let good = keypoints::npy_bytes(&frames(2));
+    // The same data under a header declaring another shape (npy 1.0: magic, version, header
+    // length, the header padded to 64 bytes).
+    let data_at = 10 + u16::from_le_bytes([good[8], good[9]]) as usize;
+    let swap = |shape: &str| {
+        let mut h = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': {shape}, }}");
+        while (10 + h.len() + 1) % 64 != 0 {
+            h.push(' ');
+        }
+        h.push('\n');
+        let mut b = b"\x93NUMPY\x01\x00".to_vec();
+        b.extend_from_slice(&(h.len() as u16).to_le_bytes());
+        b.extend_from_slice(h.as_bytes());
+        b.extend_from_slice(&good[data_at..]);
+        b
+    };
+    for (shape, want) in [
+        ("(6, 7, 3)", "is not (frames, 21, 3)"),
+        ("(2000000, 21, 3)", "truncated"),
+        ("(-1, 21, 3)", "negative"),
+    ] {
+        let p = d.join("k.npy");
+        std::fs::write(&p, swap(shape)).unwrap();
+        let e = keypoints::read(&p).unwrap_err().to_string();
+        assert!(e.contains("k.npy") && e.contains(want), "{shape}: {e}");
+    }
+}
