@@ -9,9 +9,89 @@ use parry3d_f64::math::Vector;
 use parry3d_f64::transformation::vhacd::{VHACD, VHACDParameters};
 use std::path::{Path, PathBuf};
 
-/// V-HACD with voxel `resolution` (64 is coarse and fast, 128 finer). Returns closed convex
-/// hulls.
-pub fn vhacd(mesh: &Mesh, resolution: u32) -> Vec<Mesh> {
+/// The V-HACD voxel resolutions accepted: below 8 there is no interior to split, and the
+/// cost grows with the cube of the resolution (512 took a minute and 4 GB).
+pub const VHACD_RESOLUTION: std::ops::RangeInclusive<u32> = 8..=256;
+
+/// How far from the origin a vertex may lie, in metres: beyond it the voxel grid loses the
+/// object (and V-HACD's arithmetic overflows).
+pub const MAX_COORDINATE: f64 = 1e6;
+
+/// Why a mesh or a parameter cannot be decomposed.
+#[derive(Debug, thiserror::Error)]
+pub enum DecomposeError {
+    /// The mesh cannot describe a solid.
+    #[error("mesh: {0}")]
+    Mesh(String),
+    /// A parameter out of its range.
+    #[error("{0}")]
+    Parameter(String),
+    /// The decomposition found no hull.
+    #[error("the decomposition found no convex hull (is the mesh a closed solid?)")]
+    NoHulls,
+    /// CoACD could not run.
+    #[error(transparent)]
+    Coacd(#[from] CoacdError),
+}
+
+/// Checks what the decompositions assume of a mesh: vertices and triangles present, indices
+/// in range, coordinates finite and bounded, a non-flat extent.
+pub fn check_input(mesh: &Mesh) -> Result<(), DecomposeError> {
+    let bad = |m: String| Err(DecomposeError::Mesh(m));
+    if mesh.vertices.len() < 4 || mesh.faces.len() < 4 {
+        return bad(format!(
+            "{} vertices and {} triangles cannot close a solid",
+            mesh.vertices.len(),
+            mesh.faces.len()
+        ));
+    }
+    if let Some((i, v)) = mesh
+        .vertices
+        .iter()
+        .enumerate()
+        .find(|(_, v)| v.iter().any(|c| !c.is_finite() || c.abs() > MAX_COORDINATE))
+    {
+        return bad(format!(
+            "vertex {i} {v:?} is not finite or lies beyond {MAX_COORDINATE} m"
+        ));
+    }
+    let n = mesh.vertices.len();
+    if let Some((t, f)) = mesh
+        .faces
+        .iter()
+        .enumerate()
+        .find(|(_, f)| f.iter().any(|&i| i as usize >= n))
+    {
+        return bad(format!("triangle {t} {f:?} indexes past the {n} vertices"));
+    }
+    let extent = (0..3)
+        .map(|k| {
+            let (lo, hi) = mesh
+                .vertices
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(lo, hi), v| {
+                    (lo.min(v[k]), hi.max(v[k]))
+                });
+            hi - lo
+        })
+        .fold(f64::MAX, f64::min);
+    if extent <= 1e-9 {
+        return bad(format!("flat: its thinnest extent is {extent} m"));
+    }
+    Ok(())
+}
+
+/// V-HACD with voxel `resolution` (64 is coarse and fast, 128 finer; [`VHACD_RESOLUTION`]).
+/// Returns closed convex hulls, at least one.
+pub fn vhacd(mesh: &Mesh, resolution: u32) -> Result<Vec<Mesh>, DecomposeError> {
+    if !VHACD_RESOLUTION.contains(&resolution) {
+        return Err(DecomposeError::Parameter(format!(
+            "resolution {resolution} is outside {}..={}",
+            VHACD_RESOLUTION.start(),
+            VHACD_RESOLUTION.end()
+        )));
+    }
+    check_input(mesh)?;
     let points: Vec<Vector> = mesh
         .vertices
         .iter()
@@ -22,14 +102,19 @@ pub fn vhacd(mesh: &Mesh, resolution: u32) -> Vec<Mesh> {
         ..VHACDParameters::default()
     };
     let d = VHACD::decompose(&params, &points, &mesh.faces, true);
-    d.compute_exact_convex_hulls(&points, &mesh.faces)
+    let hulls: Vec<Mesh> = d
+        .compute_exact_convex_hulls(&points, &mesh.faces)
         .into_iter()
         .filter(|(v, f)| v.len() >= 4 && !f.is_empty())
         .map(|(v, f)| Mesh {
             vertices: v.iter().map(|p| [p.x, p.y, p.z]).collect(),
             faces: f,
         })
-        .collect()
+        .collect();
+    if hulls.is_empty() {
+        return Err(DecomposeError::NoHulls);
+    }
+    Ok(hulls)
 }
 
 /// Why CoACD could not run.
@@ -89,9 +174,17 @@ type FreeFn = unsafe extern "C" fn(CMeshArray);
 type LogFn = unsafe extern "C" fn(*const std::ffi::c_char);
 
 /// CoACD with concavity `threshold` (0.05 is CoACD's default), using the library at `lib`.
-pub fn coacd(mesh: &Mesh, threshold: f64, lib: &Path) -> Result<Vec<Mesh>, CoacdError> {
+/// The mesh is checked first ([`check_input`]), and `threshold` must lie in (0.01, 1]
+/// (CoACD's own range).
+pub fn coacd(mesh: &Mesh, threshold: f64, lib: &Path) -> Result<Vec<Mesh>, DecomposeError> {
+    if !(threshold > 0.01 && threshold <= 1.0) {
+        return Err(DecomposeError::Parameter(format!(
+            "threshold {threshold} is outside (0.01, 1]"
+        )));
+    }
+    check_input(mesh)?;
     if !lib.is_file() {
-        return Err(CoacdError::Missing(lib.to_path_buf()));
+        return Err(CoacdError::Missing(lib.to_path_buf()).into());
     }
     let load = |e: libloading::Error| CoacdError::Load(lib.to_path_buf(), e.to_string());
     // SAFETY: the signatures are those of CoACD 1.0.14's C API (as its Python wrapper declares
@@ -117,7 +210,7 @@ pub fn coacd(mesh: &Mesh, threshold: f64, lib: &Path) -> Result<Vec<Mesh>, Coacd
             0, 0, false,
         );
         let parts = std::slice::from_raw_parts(out.meshes, out.count as usize);
-        let hulls = parts
+        let hulls: Vec<Mesh> = parts
             .iter()
             .map(|p| {
                 let v = std::slice::from_raw_parts(p.vertices, 3 * p.vertices_count as usize);
@@ -132,6 +225,9 @@ pub fn coacd(mesh: &Mesh, threshold: f64, lib: &Path) -> Result<Vec<Mesh>, Coacd
             })
             .collect();
         free(out);
+        if hulls.is_empty() {
+            return Err(DecomposeError::NoHulls);
+        }
         Ok(hulls)
     }
 }
@@ -159,7 +255,7 @@ mod tests {
 
     #[test]
     fn vhacd_splits_a_non_convex_solid_into_closed_convex_hulls() {
-        let hulls = vhacd(&l_shape(), 64);
+        let hulls = vhacd(&l_shape(), 64).unwrap();
         assert!(hulls.len() >= 2, "{} hulls", hulls.len());
         let total: f64 = hulls.iter().map(|h| h.volume()).sum();
         let exact = 0.2 * 0.1 * 0.05 + 0.05 * 0.1 * 0.15;
@@ -167,6 +263,34 @@ mod tests {
         for h in &hulls {
             h.check().unwrap();
         }
+    }
+
+    #[test]
+    fn meshes_and_parameters_the_decompositions_cannot_use_are_refused_first() {
+        let lib = Path::new("/nonexistent/lib_coacd.so");
+        let msg = |r: Result<Vec<Mesh>, DecomposeError>| r.unwrap_err().to_string();
+        let empty = Mesh {
+            vertices: Vec::new(),
+            faces: Vec::new(),
+        };
+        assert!(msg(vhacd(&empty, 64)).contains("0 vertices"));
+        assert!(msg(coacd(&empty, 0.05, lib)).contains("0 vertices"));
+        let mut nan = l_shape();
+        nan.vertices[3][1] = f64::NAN;
+        assert!(msg(vhacd(&nan, 64)).contains("vertex 3"));
+        let mut huge = l_shape();
+        huge.vertices[0][0] = 1e300;
+        assert!(msg(vhacd(&huge, 64)).contains("vertex 0"));
+        let mut flat = l_shape();
+        flat.vertices.iter_mut().for_each(|v| v[2] = 0.0);
+        assert!(msg(vhacd(&flat, 64)).contains("flat"));
+        let mut index = l_shape();
+        index.faces[2][1] = 999;
+        assert!(msg(vhacd(&index, 64)).contains("triangle 2"));
+        for r in [0, 2048] {
+            assert!(msg(vhacd(&l_shape(), r)).contains(&format!("resolution {r}")));
+        }
+        assert!(msg(coacd(&l_shape(), f64::NAN, lib)).contains("threshold NaN"));
     }
 
     #[test]
