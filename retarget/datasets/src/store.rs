@@ -99,6 +99,67 @@ fn err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
     }
 }
 
+/// The lock file inside a store.
+const LOCK: &str = ".dexforge-lock";
+
+/// How long a writer waits for another one's append before giving up.
+const LOCK_WAIT: std::time::Duration = std::time::Duration::from_secs(60);
+
+/// Takes the store's exclusive lock (released when the file is dropped), writing who holds it
+/// into the lock file (the process id and its command line): appends from several processes
+/// follow one another instead of both writing "episode N", and a writer that waits too long
+/// is told who holds the store.
+fn lock(store: &Path) -> Result<std::fs::File, DatasetError> {
+    use std::io::{Read, Seek, Write};
+    let p = store.join(LOCK);
+    let mut f = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&p)
+        .map_err(|e| err(&p, e))?;
+    // Another writer holds the lock for one append (seconds at most): wait for it, within
+    // reason, before saying who it is.
+    let since = std::time::Instant::now();
+    let mut tried = fs4::FileExt::try_lock(&f);
+    while matches!(tried, Err(fs4::TryLockError::WouldBlock)) && since.elapsed() < LOCK_WAIT {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        tried = fs4::FileExt::try_lock(&f);
+    }
+    match tried {
+        Ok(()) => {
+            let me = format!(
+                "process {} ({})",
+                std::process::id(),
+                std::env::args().collect::<Vec<_>>().join(" ")
+            );
+            f.set_len(0)
+                .and_then(|()| f.rewind())
+                .and_then(|()| f.write_all(me.as_bytes()))
+                .map_err(|e| err(&p, e))?;
+            Ok(f)
+        }
+        Err(fs4::TryLockError::WouldBlock) => {
+            let mut holder = String::new();
+            let _ = f.read_to_string(&mut holder);
+            let holder = if holder.trim().is_empty() {
+                "another process".to_string()
+            } else {
+                holder.trim().to_string()
+            };
+            Err(err(
+                store,
+                format!(
+                    "the dataset is in use by {holder} (waited {} s); try again when it has finished",
+                    LOCK_WAIT.as_secs()
+                ),
+            ))
+        }
+        Err(fs4::TryLockError::Error(e)) => Err(err(&p, e)),
+    }
+}
+
 /// Writes `bytes` to `path` through a temporary file and a rename.
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), std::io::Error> {
     if let Some(dir) = path.parent() {
@@ -240,14 +301,26 @@ impl Dataset {
     /// Opens the dataset at `path`, creating an empty one if there is none (a missing or empty
     /// folder). Anything else that is not a readable replay buffer is refused untouched.
     pub fn open(path: &Path) -> Result<Dataset, DatasetError> {
-        let fresh = match std::fs::read_dir(path) {
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => true,
-            Err(e) => return Err(err(path, e)),
-            Ok(mut entries) => entries.next().is_none(),
+        let fresh = || match std::fs::read_dir(path) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(true),
+            Err(e) => Err(err(path, e)),
+            Ok(entries) => Ok(entries
+                .flatten()
+                .all(|e| e.file_name() == std::ffi::OsStr::new(LOCK))),
         };
-        if !fresh && !path.join(".zgroup").is_file() {
+        if !fresh()? && !path.join(".zgroup").is_file() {
             return Err(err(path, Self::not_a_store(path)));
         }
+        // Two processes creating one store make it once (an existing store is read as it is,
+        // without a lock file added).
+        let _lock = match path.join(".zgroup").is_file() {
+            true => None,
+            false => {
+                std::fs::create_dir_all(path).map_err(|e| err(path, e))?;
+                Some(lock(path)?)
+            }
+        };
+        let fresh = fresh()?;
         if fresh {
             for g in ["", "data", "meta"] {
                 let f = path.join(g).join(".zgroup");
@@ -616,11 +689,38 @@ impl Dataset {
     }
 
     /// Appends one episode (every column with the same number of steps) and commits it.
+    ///
+    /// The append holds the store's lock, and first takes in what other processes committed
+    /// since this one opened the store.
     pub fn append_episode(
         &mut self,
         columns: &BTreeMap<String, Column>,
     ) -> Result<(), DatasetError> {
-        let steps = self.write_chunks(columns)?;
+        let _lock = lock(&self.root)?;
+        self.catch_up()?;
+        self.append_locked(columns)
+    }
+
+    /// Re-reads the store when another process committed episodes since it was opened.
+    fn catch_up(&mut self) -> Result<(), DatasetError> {
+        let now = Self::open_existing(&self.root)?;
+        if now.episode_ends != self.episode_ends {
+            *self = now;
+        }
+        Ok(())
+    }
+
+    fn append_locked(&mut self, columns: &BTreeMap<String, Column>) -> Result<(), DatasetError> {
+        let committed = self.len();
+        let steps = match self.write_chunks(columns) {
+            Ok(steps) => steps,
+            Err(e) => {
+                // What the failed episode wrote past the committed steps is removed, so that a
+                // full disk does not stay full (the committed data is untouched).
+                self.discard_after(committed);
+                return Err(e);
+            }
+        };
         let total = self.len() + steps;
         for (name, (arr, _)) in &self.arrays {
             let dir = self.root.join("data").join(name);
@@ -639,11 +739,41 @@ impl Dataset {
         Ok(())
     }
 
+    /// Removes the chunk files (and interrupted temporary files) of every array that lie
+    /// wholly past step `committed`, and gives the arrays back their committed length.
+    fn discard_after(&mut self, committed: usize) {
+        for (name, (arr, _)) in &mut self.arrays {
+            let chunk = arr
+                .chunk_shape(&vec![0; arr.dimensionality()])
+                .ok()
+                .and_then(|c| c.first().map(|n| n.get() as usize))
+                .unwrap_or(1)
+                .max(1);
+            let keep = committed.div_ceil(chunk);
+            let dir = self.root.join("data").join(name);
+            for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+                let file = e.file_name().to_string_lossy().to_string();
+                let index = file.split('.').next().and_then(|i| i.parse::<usize>().ok());
+                let stale = file.ends_with(".dexforge-tmp") || index.is_some_and(|i| i >= keep);
+                if stale {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+            let mut shape = arr.shape().to_vec();
+            if let Some(s0) = shape.first_mut() {
+                *s0 = committed as u64;
+            }
+            let _ = arr.set_shape(shape);
+        }
+    }
+
     /// Appends an episode recorded against a schema and commits it. The first episode sets
     /// the dataset's schema (kept in the attributes with its names); later ones must have the
     /// dataset's keys and shapes (their reals are stored in the dataset's dtypes) and, where
     /// both name their components, the same names.
     pub fn append(&mut self, episode: &EpisodeBuffer) -> Result<(), DatasetError> {
+        let _lock = lock(&self.root)?;
+        self.catch_up()?;
         let new = episode.schema();
         if self.schema.is_empty() {
             let mut attrs = self.attrs()?;
@@ -673,6 +803,6 @@ impl Dataset {
                 ));
             }
         }
-        self.append_episode(episode.columns())
+        self.append_locked(episode.columns())
     }
 }

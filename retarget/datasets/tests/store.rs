@@ -379,3 +379,52 @@ fn any_numeric_dtype_is_read_and_appended_in_its_own_dtype() {
     assert_eq!((data[0], data[599]), (-100.0, 199.0));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn appends_from_two_handles_follow_one_another_and_lose_no_episode() {
+    let dir = std::env::temp_dir().join(format!("dexforge-ds-lock-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    // Two recordings open the store, then commit in turn: the second takes in the first's
+    // episode instead of writing over it as "episode 1".
+    let mut a = Dataset::open(&dir).unwrap();
+    let mut b = Dataset::open(&dir).unwrap();
+    a.append_episode(&episode(3, 0.0)).unwrap();
+    b.append_episode(&episode(4, 10.0)).unwrap();
+    assert_eq!((b.episodes(), b.len()), (2, 7));
+    let d = Dataset::open_existing(&dir).unwrap();
+    assert_eq!(d.episode_ends(), [3, 7]);
+    assert_eq!(read_f64(&dir, "action")[9], 10.0);
+    // While a writer holds the store, the lock file names it.
+    let holder = std::fs::read_to_string(dir.join(".dexforge-lock")).unwrap();
+    assert!(
+        holder.contains(&format!("process {}", std::process::id())),
+        "{holder}"
+    );
+}
+
+#[test]
+fn a_failed_append_removes_the_chunks_it_wrote_past_the_committed_steps() {
+    let dir = std::env::temp_dir().join(format!("dexforge-ds-fail-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut d = Dataset::open(&dir).unwrap();
+    d.append_episode(&episode(10, 0.0)).unwrap();
+    // The image array's folder turns into a file: the episode's image chunks cannot be
+    // written, after its action chunks (written first) were.
+    std::fs::rename(dir.join("data/img"), dir.join("img.moved")).unwrap();
+    std::fs::write(dir.join("data/img"), b"in the way").unwrap();
+    assert!(d.append_episode(&episode(3 * CHUNK, 1e6)).is_err());
+    let mut chunks: Vec<String> = std::fs::read_dir(dir.join("data/action"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| !n.starts_with('.'))
+        .collect();
+    chunks.sort();
+    assert_eq!(chunks, ["0.0"], "chunks past the committed steps stay");
+    std::fs::remove_file(dir.join("data/img")).unwrap();
+    std::fs::rename(dir.join("img.moved"), dir.join("data/img")).unwrap();
+    // The dataset goes on from its committed episode.
+    d.append_episode(&episode(2, 5.0)).unwrap();
+    drop(d);
+    let d = Dataset::open_existing(&dir).unwrap();
+    assert_eq!((d.episodes(), d.len()), (2, 12));
+}
