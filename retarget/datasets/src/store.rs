@@ -102,6 +102,9 @@ fn err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
 /// The lock file inside a store.
 const LOCK: &str = ".dexforge-lock";
 
+/// The most values one step of an array may hold (a 4K RGB image holds 25 million).
+const MAX_STEP_VALUES: u64 = 1 << 26;
+
 /// How long a writer waits for another one's append before giving up.
 const LOCK_WAIT: std::time::Duration = std::time::Duration::from_secs(60);
 
@@ -349,6 +352,7 @@ impl Dataset {
                 ),
             ));
         }
+        Self::check_chunks(&store, &ends, &ends_path, ends.shape()[0] as usize)?;
         let episode_ends: Vec<i64> = ends
             .retrieve_array_subset_elements(&ArraySubset::new_with_shape(ends.shape().to_vec()))
             .map_err(|e| err(&ends_path, e))?;
@@ -454,7 +458,52 @@ impl Dataset {
                     ),
                 ));
             }
+            let per_step = shape[1..].iter().try_fold(1u64, |n, &d| n.checked_mul(d));
+            if per_step.is_none_or(|n| n > MAX_STEP_VALUES) {
+                return Err(err(
+                    &dir,
+                    format!("shape {shape:?}: more than {MAX_STEP_VALUES} values per step"),
+                ));
+            }
             self.arrays.insert(name, (a, dtype));
+        }
+        Ok(())
+    }
+
+    /// Refuses an array whose chunks for its first `steps` entries are not all stored: a
+    /// missing chunk would read as the fill value (episode ends of zero), and a shape far past
+    /// the stored chunks would be allocated before anything is read. (Used for the episode
+    /// ends, which are never all zero; a data chunk of fill values is legitimately absent.)
+    fn check_chunks(
+        store: &AtomicStore,
+        a: &Array<AtomicStore>,
+        dir: &Path,
+        steps: usize,
+    ) -> Result<(), DatasetError> {
+        let dims = a.dimensionality();
+        let chunk = a
+            .chunk_shape(&vec![0; dims])
+            .map_err(|e| err(dir, e))?
+            .first()
+            .map_or(1, |n| n.get() as usize);
+        let needed = steps.div_ceil(chunk);
+        let stored = std::fs::read_dir(dir).map_or(0, |d| d.count());
+        if needed > stored {
+            return Err(err(
+                dir,
+                format!("{steps} entries need {needed} chunks, the folder holds {stored} files"),
+            ));
+        }
+        for i in 0..needed {
+            let mut at = vec![0u64; dims];
+            at[0] = i as u64;
+            let key = a.chunk_key(&at);
+            if !store.fs.key_to_fspath(&key).is_file() {
+                return Err(err(
+                    dir,
+                    format!("chunk '{key}' of the committed entries is missing"),
+                ));
+            }
         }
         Ok(())
     }

@@ -428,3 +428,19 @@ fn a_failed_append_removes_the_chunks_it_wrote_past_the_committed_steps() {
     let d = Dataset::open_existing(&dir).unwrap();
     assert_eq!((d.episodes(), d.len()), (2, 12));
 }
+
+#[test]
+fn episode_ends_past_their_stored_chunks_are_refused_before_anything_is_allocated() {
+    let dir = std::env::temp_dir().join(format!("dexforge-ds-ends-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut d = Dataset::open(&dir).unwrap();
+    d.append_episode(&episode(3, 0.0)).unwrap();
+    drop(d);
+    let meta = dir.join("meta/episode_ends/.zarray");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&meta).unwrap()).unwrap();
+    v["shape"] = serde_json::json!([100_000_000_000u64]);
+    std::fs::write(&meta, v.to_string()).unwrap();
+    let e = Dataset::open_existing(&dir).err().unwrap().to_string();
+    assert!(e.contains("episode_ends") && e.contains("chunks"), "{e}");
+}
