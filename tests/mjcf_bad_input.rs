@@ -218,3 +218,19 @@ fn non_finite_numbers_and_a_timestep_that_cannot_step_are_refused() {
         "{msg}"
     );
 }
+
+#[test]
+fn mujoco_errors_without_a_line_still_name_the_file_and_the_element() {
+    let d = scratch("bad_inertia");
+    let f = write(
+        &d,
+        "massless.xml",
+        "<mujoco>\n  <worldbody>\n    <body name=\"arm\">\n      <joint type=\"hinge\"/>\n      <geom size=\"0.1\" mass=\"0\"/>\n    </body>\n  </worldbody>\n</mujoco>\n",
+    );
+    let (_, msg) = error_of(&f);
+    assert!(
+        msg.contains("massless.xml:1") && msg.contains("mjMINVAL"),
+        "{msg}"
+    );
+    assert!(msg.contains("arm"), "{msg}");
+}

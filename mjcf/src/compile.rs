@@ -30,7 +30,7 @@ pub(crate) fn load(written: &Written, files: &[(String, Vec<u8>)]) -> Result<MjM
     let warnings = crate::messages::take_warnings();
     if loaded.is_ok() && !warnings.is_empty() {
         return Err(Error::Compile {
-            at: None,
+            at: written.element_at(1).cloned(),
             message: warnings.join("; "),
         });
     }
@@ -42,16 +42,16 @@ pub(crate) fn load(written: &Written, files: &[(String, Vec<u8>)]) -> Result<MjM
             };
             located(written, &raw)
         })
-        .and_then(check_options)
+        .and_then(|m| check_options(m, written))
 }
 
 /// What MuJoCo compiles with a warning at most but cannot simulate: a timestep that is not
 /// positive, a gravity that is not finite (numbers written in the file are checked when read).
-fn check_options(model: MjModel) -> Result<MjModel> {
+fn check_options(model: MjModel, written: &Written) -> Result<MjModel> {
     let opt = model.opt();
     let refuse = |message: String| {
         Err(Error::Compile {
-            at: None,
+            at: written.element_at(1).cloned(),
             message: format!("<option> {message}"),
         })
     };
@@ -67,16 +67,6 @@ fn check_options(model: MjModel) -> Result<MjModel> {
 /// MuJoCo ends most compile errors with "line N" (of the XML it was given); that line is
 /// one element of ours, which knows where it came from.
 fn located(written: &Written, raw: &str) -> Error {
-    let message = raw
-        .lines()
-        .map(str::trim)
-        .filter(|l| !l.is_empty() && !l.starts_with("Element") && !l.starts_with("Object name"))
-        .map(|l| {
-            l.trim_start_matches("XML Error: ")
-                .trim_start_matches("Error: ")
-        })
-        .collect::<Vec<_>>()
-        .join("; ");
     let line = raw.rfind("line ").and_then(|i| {
         raw[i + 5..]
             .trim_start_matches(['=', ' '])
@@ -84,8 +74,24 @@ fn located(written: &Written, raw: &str) -> Error {
             .next()
             .and_then(|d| d.parse::<usize>().ok())
     });
+    // Without a line, MuJoCo's element and object names are all there is to go by, and the
+    // model's own file is named (its root element, written first).
+    let names_kept = line.is_none();
+    let message = raw
+        .lines()
+        .map(str::trim)
+        .filter(|l| {
+            !l.is_empty()
+                && (names_kept || !l.starts_with("Element") && !l.starts_with("Object name"))
+        })
+        .map(|l| {
+            l.trim_start_matches("XML Error: ")
+                .trim_start_matches("Error: ")
+        })
+        .collect::<Vec<_>>()
+        .join("; ");
     Error::Compile {
-        at: line.and_then(|l| written.element_at(l).cloned()),
+        at: written.element_at(line.unwrap_or(1)).cloned(),
         message: if message.is_empty() {
             raw.trim().to_string()
         } else {

@@ -92,7 +92,17 @@ fn keypoints_from_bones(
 }
 
 /// Refuses sequences whose hand size says the units are not metres.
+/// Positions must be finite too: a huge offset or position overflows on its way through the
+/// bone chain.
 pub fn check_units(file: &str, frames: &[Frame]) -> Result<(), GloveError> {
+    for (t, f) in frames.iter().enumerate() {
+        if let Some(k) = f.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
+            return Err(GloveError {
+                file: file.into(),
+                message: format!("frame {t}, keypoint {k}: position {:?} is not finite", f[k]),
+            });
+        }
+    }
     let mut d: Vec<f64> = frames
         .iter()
         .map(|f| dexforge_mjcf::math::dist(f[9], f[0]))

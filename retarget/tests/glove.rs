@@ -284,6 +284,16 @@ fn bvh_counts_are_whole_numbers_and_bounded_by_the_file() {
         good.replace("Frames: 3", "Frames: 18446744073709551615"),
     );
     assert!(e.contains("holds") && e.contains("3 whole frames"), "{e}");
+    let e = refused(
+        "inf.bvh",
+        good.replacen("OFFSET 0 0 3", "OFFSET 0 0 inf", 1),
+    );
+    assert!(e.contains("not finite"), "{e}");
+    let e = refused(
+        "big.bvh",
+        good.replacen("OFFSET 0 0 3", "OFFSET 0 0 1e308", 1),
+    );
+    assert!(e.contains("not finite"), "{e}");
     let e = refused("short.bvh", good.replace("Frames: 3", "Frames: 2"));
     assert!(e.contains("frame count is wrong"), "{e}");
     // No channels at all, with a huge frame count: refused before any allocation.
