@@ -333,3 +333,61 @@ fn one_action_rule_everywhere_names_env_and_index() {
         .to_string();
     assert!(e.contains("action 1 value 3 is inf"), "{e}");
 }
+
+#[test]
+fn sizes_past_the_gl_limits_or_the_memory_are_refused_up_front() {
+    let mut env = Env::new("door").unwrap();
+    env.reset(0);
+    // MuJoCo would end the process ("Offscreen framebuffer is not complete").
+    let limits = dexforge_envs::render::gl_limits().unwrap();
+    let side = limits.renderbuffer as usize + 1;
+    let e = env
+        .render("top", side, 8, RenderOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(&format!("render size {side}x8")) && e.contains("limit"),
+        "{e}"
+    );
+    // The renderer still works after the refusal.
+    let img = env.render("top", 16, 16, RenderOptions::default()).unwrap();
+    assert_eq!(img.rgb.len(), 16 * 16 * 3);
+    let e = Batch::new("door", 1 << 40, Some(1))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("GB of memory") && e.contains("'door'"), "{e}");
+}
+
+#[test]
+fn restored_states_must_be_a_scene_the_task_can_hold() {
+    let mut env = Env::new("iron").unwrap();
+    env.reset(0);
+    let good = env.get_state();
+    let refused = |edit: &dyn Fn(&mut dexforge_envs::EnvState)| {
+        let mut s = good.clone();
+        edit(&mut s);
+        env_err(&mut Env::new("iron").unwrap(), &s)
+    };
+    fn env_err(env: &mut Env, s: &dexforge_envs::EnvState) -> String {
+        env.set_state(s).unwrap_err().to_string()
+    }
+    let e = refused(&|s| s.qpos[0] = 1e200);
+    assert!(e.contains("beyond"), "{e}");
+    let e = refused(&|s| s.qvel[1] = -1e300);
+    assert!(e.contains("beyond"), "{e}");
+    let e = refused(&|s| s.task_memory = vec![1.0; 1_000_000]);
+    assert!(e.contains("task_memory has 1000000 values"), "{e}");
+    let e = refused(&|s| s.task_memory = vec![f64::NAN; 1]);
+    assert!(e.contains("task_memory"), "{e}");
+    let e = refused(&|s| s.noise_state = Some([0; 4]));
+    assert!(e.contains("noise_state is all zero"), "{e}");
+    let mut env = Env::new("door").unwrap();
+    env.reset(0);
+    let mut s = env.get_state();
+    s.scene.get_mut("door_body_pos").unwrap()[0] = 1e300;
+    let e = env_err(&mut env, &s);
+    assert!(e.contains("beyond"), "{e}");
+    // The state as saved restores.
+    Env::new("iron").unwrap().set_state(&good).unwrap();
+}

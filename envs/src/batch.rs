@@ -55,7 +55,19 @@ impl Batch {
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |p| p.get()))
             .clamp(1, n);
         let physics = (0..threads).map(|_| shared.physics_copy()).collect();
-        let slots = (0..n).map(|_| Slot::new(&shared)).collect();
+        let first = Slot::new(&shared);
+        // Each environment holds one MjData (its buffer and its arena, the bulk of a slot).
+        let per_env = {
+            let d = first.data.ffi();
+            (d.nbuffer + d.narena) as u64
+        };
+        crate::memory::check(
+            &format!("a batch of {n} '{name}' environments"),
+            per_env.saturating_mul(n as u64),
+        )?;
+        let slots = std::iter::once(first)
+            .chain((1..n).map(|_| Slot::new(&shared)))
+            .collect();
         let mut b = Batch {
             shared,
             slots,

@@ -20,6 +20,9 @@ use dexforge_mjcf::mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
+/// The largest magnitude a restored position, velocity or scene parameter may have.
+pub const MAX_STATE_VALUE: f64 = 1e6;
+
 /// An episode state that restores a scene exactly: joint positions and velocities plus the
 /// randomised scene quantities under the reference `get_env_state` keys (for door:
 /// `door_body_pos`; hammer: `board_pos`; pen: `desired_orien`; relocate: `obj_pos`,
@@ -285,7 +288,8 @@ impl Slot {
         }
     }
 
-    /// Restores an episode state, after checking it fits the task; the episode counters
+    /// Restores an episode state, after checking it fits the task (sizes, finite values no
+    /// larger than [`MAX_STATE_VALUE`], the task's memory, a live noise state); the episode counters
     /// restart. `env` names the environment of a batch in errors.
     pub fn set_state(
         &mut self,
@@ -339,6 +343,38 @@ impl Slot {
             .chain(params.iter().flatten());
         if let Some(i) = all.clone().position(|x| !x.is_finite()) {
             return Err(bad(format!("value {i} of the state is not finite")));
+        }
+        // Positions, velocities and scene parameters beyond this are not a scene any task
+        // builds; the observations they give are as meaningless as NaN.
+        let sized = state
+            .qpos
+            .iter()
+            .chain(&state.qvel)
+            .chain(params.iter().flatten());
+        if let Some((i, x)) = sized.enumerate().find(|(_, x)| x.abs() > MAX_STATE_VALUE) {
+            return Err(bad(format!(
+                "value {i} of the state ({x}) is beyond {MAX_STATE_VALUE:e}"
+            )));
+        }
+        let mut memory = Vec::new();
+        shared.task.conditions(&self.data, &mut memory);
+        let m = &state.task_memory;
+        if (!m.is_empty() && m.len() != memory.len()) || m.iter().any(|x| !x.is_finite()) {
+            return Err(bad(format!(
+                "task_memory has {} values{}, the task keeps {}",
+                m.len(),
+                if m.iter().any(|x| !x.is_finite()) {
+                    " (not all finite)"
+                } else {
+                    ""
+                },
+                memory.len()
+            )));
+        }
+        if state.noise_state == Some([0; 4]) {
+            return Err(bad(
+                "noise_state is all zero (the noise generator would repeat one value)".into(),
+            ));
         }
         self.params = params;
         self.apply(shared, physics);

@@ -25,6 +25,7 @@ pub mod batch;
 pub mod dapg;
 pub mod env;
 pub mod episode;
+pub mod memory;
 mod pool;
 pub mod reference;
 pub mod registry;
@@ -91,6 +92,9 @@ pub enum EnvError {
     /// Rendering failed.
     #[error("rendering: {0}")]
     Render(String),
+    /// A size or count more than the machine (its memory, its GL limits) can hold.
+    #[error("{0}")]
+    TooLarge(String),
     /// Reading or writing a file failed.
     #[error("{0}")]
     Io(String),

@@ -8,6 +8,7 @@
 //!   shadow map, 8x MSAA and a 3024x1680 offscreen buffer), the look of the reference renders.
 
 use crate::EnvError;
+use dexforge_mjcf::messages;
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjvCamera};
 use dexforge_mjcf::mujoco_rs::renderer::MjRenderer;
 use std::path::Path;
@@ -134,6 +135,7 @@ impl Renderer {
             )));
         }
         let mut visual = model.clone();
+        check_size(&visual, width, height, options)?;
         {
             // SAFETY: `visual` is a private copy; nothing else references it.
             let vis = unsafe { &mut visual.ffi_mut().vis };
@@ -150,13 +152,27 @@ impl Renderer {
                 }
             }
         }
-        let inner = MjRenderer::builder()
-            .width(width as u32)
-            .height(height as u32)
-            .rgb(true)
-            .depth(options.depth)
-            .build(&visual)
-            .map_err(|e| EnvError::Render(format!("cannot open an offscreen EGL context: {e}")))?;
+        messages::install();
+        messages::take_warnings();
+        let inner = messages::while_doing(
+            &format!("creating a {width}x{height} render context"),
+            || {
+                MjRenderer::builder()
+                    .width(width as u32)
+                    .height(height as u32)
+                    .rgb(true)
+                    .depth(options.depth)
+                    .build(&visual)
+            },
+        )
+        .map_err(|e| EnvError::Render(format!("cannot open an offscreen EGL context: {e}")))?;
+        let warnings = messages::take_warnings();
+        if !warnings.is_empty() {
+            return Err(EnvError::Render(format!(
+                "{width}x{height} context: MuJoCo: {}",
+                warnings.join("; ")
+            )));
+        }
         Ok(Renderer {
             inner,
             width,
@@ -193,4 +209,145 @@ impl Renderer {
             depth: self.inner.depth_flat().map(<[f32]>::to_vec),
         })
     }
+}
+
+/// The GL limits that decide whether MuJoCo can make an offscreen buffer; past them it stops
+/// the process ("Offscreen framebuffer is not complete"), so they are checked first.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GlLimits {
+    /// `GL_MAX_RENDERBUFFER_SIZE`: the largest side of an offscreen buffer.
+    pub renderbuffer: u32,
+    /// `GL_MAX_TEXTURE_SIZE`: the largest shadow map.
+    pub texture: u32,
+    /// `GL_MAX_VIEWPORT_DIMS`: the largest viewport.
+    pub viewport: [u32; 2],
+    /// `GL_MAX_SAMPLES`: the most multisamples.
+    pub samples: u32,
+}
+
+/// The limits of the EGL device rendering uses, read once per process from a 1 x 1 context.
+pub fn gl_limits() -> Result<GlLimits, EnvError> {
+    static LIMITS: std::sync::OnceLock<Result<GlLimits, String>> = std::sync::OnceLock::new();
+    LIMITS
+        .get_or_init(query_gl_limits)
+        .clone()
+        .map_err(|e| EnvError::Render(format!("cannot open an offscreen EGL context: {e}")))
+}
+
+fn query_gl_limits() -> Result<GlLimits, String> {
+    use glutin::api::egl::{device::Device, display::Display};
+    use glutin::config::{ConfigSurfaceTypes, ConfigTemplateBuilder};
+    use glutin::context::{ContextApi, ContextAttributesBuilder, Version};
+    use glutin::prelude::{GlDisplay, NotCurrentGlContext, PossiblyCurrentGlContext};
+    use glutin::surface::{PbufferSurface, SurfaceAttributesBuilder};
+    use std::num::NonZero;
+    let one = NonZero::new(1).expect("1 is not zero");
+    let mut last = String::from("no EGL device");
+    for device in Device::query_devices().map_err(|e| e.to_string())? {
+        // SAFETY: as the renderer does: a device from query_devices, a config and a context of
+        // that display, a 1 x 1 pbuffer; GetIntegerv is GL 1.0's, called with the context
+        // current and arrays large enough for each query.
+        let limits = unsafe {
+            (|| -> Result<GlLimits, String> {
+                let display = Display::with_device(&device, None).map_err(|e| e.to_string())?;
+                let template = ConfigTemplateBuilder::new()
+                    .with_surface_type(ConfigSurfaceTypes::PBUFFER)
+                    .build();
+                let config = display
+                    .find_configs(template)
+                    .map_err(|e| e.to_string())?
+                    .next()
+                    .ok_or("no pbuffer config")?;
+                let attrs = ContextAttributesBuilder::new()
+                    .with_context_api(ContextApi::OpenGl(Some(Version::new(2, 0))))
+                    .build(None);
+                let context = display
+                    .create_context(&config, &attrs)
+                    .map_err(|e| e.to_string())?;
+                let surface = display
+                    .create_pbuffer_surface(
+                        &config,
+                        &SurfaceAttributesBuilder::<PbufferSurface>::new().build(one, one),
+                    )
+                    .map_err(|e| e.to_string())?;
+                let context = context.make_current(&surface).map_err(|e| e.to_string())?;
+                let get = display.get_proc_address(c"glGetIntegerv");
+                if get.is_null() {
+                    return Err("no glGetIntegerv".into());
+                }
+                let get: unsafe extern "C" fn(u32, *mut i32) = std::mem::transmute(get);
+                let query = |name: u32| {
+                    let mut v = [0i32; 2];
+                    get(name, v.as_mut_ptr());
+                    v.map(|x| x.max(0) as u32)
+                };
+                let limits = GlLimits {
+                    renderbuffer: query(0x84E8)[0],
+                    texture: query(0x0D33)[0],
+                    viewport: query(0x0D3A),
+                    samples: query(0x8D57)[0],
+                };
+                let _ = context.make_not_current();
+                Ok(limits)
+            })()
+        };
+        match limits {
+            Ok(l) => return Ok(l),
+            Err(e) => last = e,
+        }
+    }
+    Err(last)
+}
+
+/// Refuses an image size (and the preset's offscreen buffer, shadow map and samples) that the
+/// GL device or the free memory cannot hold, before MuJoCo is asked to allocate it.
+fn check_size(
+    model: &MjModel,
+    width: usize,
+    height: usize,
+    options: RenderOptions,
+) -> Result<(), EnvError> {
+    let too_large = |what: String| {
+        Err(EnvError::TooLarge(format!(
+            "render size {width}x{height}: {what}"
+        )))
+    };
+    // MuJoCo's own quality settings apply only to the reference preset.
+    let vis = &model.ffi().vis;
+    let (off, shadow, samples) = match options.quality {
+        Quality::Fast => ([width, height], 0, 0),
+        Quality::Reference => (
+            [
+                width.max(vis.global.offwidth.max(0) as usize),
+                height.max(vis.global.offheight.max(0) as usize),
+            ],
+            vis.quality.shadowsize.max(0) as usize,
+            vis.quality.offsamples.max(0) as usize,
+        ),
+    };
+    // RGB and depth read back, and the buffer's colour and depth renderbuffers (per sample).
+    let bytes = (width as u64 * height as u64).saturating_mul(7)
+        + (off[0] as u64 * off[1] as u64).saturating_mul(8 * (samples as u64 + 1));
+    crate::memory::check(&format!("a {width}x{height} render"), bytes)?;
+    let gl = gl_limits()?;
+    let side = gl.renderbuffer.min(gl.viewport[0]).min(gl.viewport[1]) as usize;
+    if off[0] > side || off[1] > side {
+        return too_large(format!(
+            "the offscreen buffer ({}x{}) passes this GL device's limit of {side} per side",
+            off[0], off[1]
+        ));
+    }
+    if shadow > gl.texture as usize {
+        return too_large(format!(
+            "the shadow map ({shadow}) passes this GL device's texture limit of {}",
+            gl.texture
+        ));
+    }
+    if samples > gl.samples as usize {
+        return too_large(format!(
+            "{samples} samples pass this GL device's limit of {}",
+            gl.samples
+        ));
+    }
+    Ok(())
 }
