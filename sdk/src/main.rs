@@ -14,10 +14,18 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    match cli::run(Cli::parse().command) {
+    use std::io::Write;
+    // What is still buffered must reach standard output for the command to have succeeded.
+    let done = cli::run(Cli::parse().command).and_then(|()| {
+        std::io::stdout()
+            .flush()
+            .map_err(|e| cli::CliError::at("standard output", e))
+    });
+    match done {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            // With standard error gone too, the exit status is all that is left to say it.
+            let _ = writeln!(std::io::stderr(), "error: {e}");
             ExitCode::FAILURE
         }
     }

@@ -746,3 +746,79 @@ fn imported_dapg_episodes_replay_from_the_dataset() {
         "{err}"
     );
 }
+
+/// Runs dexforge with standard output on `stdout`; exit code and standard error.
+fn dexforge_to(args: &[&str], stdout: std::process::Stdio) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_dexforge"))
+        .args(args)
+        .stdout(stdout)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn an_unwritable_standard_output_is_an_error_with_exit_1_not_a_panic() {
+    let door = scene("door");
+    let commands: [&[&str]; 4] = [
+        &["tasks"],
+        &["tasks", "--json"],
+        &["asset", "--list"],
+        &["validate", &door],
+    ];
+    for args in commands {
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap();
+        let (code, err) = dexforge_to(args, full.into());
+        assert_eq!(code, 1, "{args:?}: {err}");
+        assert!(
+            err.contains("standard output") && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
+        // A reader that has gone away (`dexforge tasks | head -0`): a broken pipe.
+        let mut child = Command::new(env!("CARGO_BIN_EXE_dexforge"))
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains("standard output") && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
+    }
+}
+
+#[test]
+fn record_refuses_an_unreadable_wrist_file_instead_of_holding_the_base() {
+    let dir = tmp("record_bad_wrist");
+    let traj = dir.join("traj.npy");
+    std::fs::write(
+        &traj,
+        dexforge::retarget::keypoints::npy_f64(&[0.0; 24 * 5], &[5, 24]),
+    )
+    .unwrap();
+    // A folder where the wrist poses should be: an error naming it, and no dataset written.
+    std::fs::create_dir_all(dir.join("traj.wrist.npy")).unwrap();
+    let out = dir.join("ds.zarr");
+    let (code, _, err) = dexforge(&[
+        "record",
+        "relocate",
+        traj.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("traj.wrist.npy"), "{err}");
+    assert!(!out.exists(), "nothing is recorded");
+}

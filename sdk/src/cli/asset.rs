@@ -32,9 +32,9 @@ pub fn run(args: AssetArgs) -> Result<(), CliError> {
     use dexforge::assets::tools;
     if list || name.is_none() {
         for k in tools::list() {
-            println!("{:<8} {}", k.name, k.summary);
+            say!("{:<8} {}", k.name, k.summary);
             for (p, d, what) in k.params {
-                println!("    {p}={d}  {what}");
+                say!("    {p}={d}  {what}");
             }
         }
         return Ok(());
@@ -46,7 +46,7 @@ pub fn run(args: AssetArgs) -> Result<(), CliError> {
     let path = out.join(format!("{name}.xml"));
     a.to_mjcf().map_err(s)?.save_with_assets(&path).map_err(s)?;
     let (mass, _, inertia, _) = a.mass_properties();
-    println!(
+    say!(
         "wrote {} ({} convex parts, {:.3} kg, principal inertia {:.2e} {:.2e} {:.2e} kg m^2, sites {})",
         path.display(),
         a.parts.len(),

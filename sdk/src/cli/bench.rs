@@ -159,10 +159,10 @@ pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
     let rounds = args.rounds;
     match args.what {
         What::Step { steps } => {
-            println!(
+            say!(
                 "| task | dexforge Env::step /s | 5 x mj_step floor /s | dexforge / floor | gymnasium-robotics env.step /s | dexforge / reference |"
             );
-            println!("|---|---|---|---|---|---|");
+            say!("|---|---|---|---|---|---|");
             for task in dexforge::envs::task_names() {
                 let mut env = Env::new(task).map_err(s)?;
                 let spec = env.spec();
@@ -228,7 +228,7 @@ pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
                         rounds.to_string(),
                     ],
                 )?;
-                println!(
+                say!(
                     "| {task} | {ours:.0} | {floor:.0} | {:.3} | {} | {} |",
                     ours / floor,
                     cell(r),
@@ -247,11 +247,11 @@ pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
                 }
                 Ok(())
             })?;
-            println!("task {task}; dexforge single Env::step: {single:.0} steps/s");
-            println!(
+            say!("task {task}; dexforge single Env::step: {single:.0} steps/s");
+            say!(
                 "| N | dexforge Batch steps/s (all cores) | same batch on 1 thread | speedup | vs single Env | AsyncVectorEnv steps/s | dexforge / AsyncVectorEnv |"
             );
-            println!("|---|---|---|---|---|---|---|");
+            say!("|---|---|---|---|---|---|---|");
             for n in n {
                 let flat: Vec<Vec<f64>> = actions(steps, spec.action_dim * n, 3);
                 // The same N environments (same seeds, same actions) on all cores and on one.
@@ -276,7 +276,7 @@ pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
                         rounds.to_string(),
                     ],
                 )?;
-                println!(
+                say!(
                     "| {n} | {ours:.0} | {one:.0} | {:.2}x | {:.2}x | {} | {} |",
                     ours / one,
                     ours / single,
@@ -321,7 +321,7 @@ pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
             )
             .map_err(|e| e.to_string())?;
             let (mean, p95) = super::retarget::mean_p95(&mut times);
-            println!(
+            say!(
                 "{{\"frames\": {}, \"ms_mean\": {mean:.4}, \"ms_p95\": {p95:.4}, \"loss_mean\": {loss:.6e}}}",
                 frames.len()
             );
@@ -358,11 +358,11 @@ pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
                     rounds.to_string(),
                 ],
             )?;
-            println!("| renderer (224x224, task {task}, camera {camera}) | frames/s |");
-            println!("|---|---|");
-            println!("| dexforge, fast preset | {fast:.0} |");
-            println!("| dexforge, reference-look preset | {look:.0} |");
-            println!("| Python mujoco.Renderer, XML settings | {} |", cell(r));
+            say!("| renderer (224x224, task {task}, camera {camera}) | frames/s |");
+            say!("|---|---|");
+            say!("| dexforge, fast preset | {fast:.0} |");
+            say!("| dexforge, reference-look preset | {look:.0} |");
+            say!("| Python mujoco.Renderer, XML settings | {} |", cell(r));
         }
     }
     Ok(())

@@ -52,7 +52,7 @@ pub fn run(args: ContactSheetArgs) -> Result<(), CliError> {
         depth: None,
     };
     sheet.save_png(out).map_err(s)?;
-    println!(
+    say!(
         "wrote {} (rows: {}; columns: {})",
         out.display(),
         tasks.join(", "),

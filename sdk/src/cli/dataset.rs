@@ -80,7 +80,7 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
                 robot_type: attrs["robot"].as_str().unwrap_or("unknown").to_string(),
             };
             let r = dexforge::datasets::lerobot::export(&d, &lerobot, &opts).map_err(s)?;
-            println!(
+            say!(
                 "{}: {} episodes, {} frames in {} data file(s); features {}",
                 lerobot.display(),
                 r.episodes,
@@ -91,7 +91,7 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
         }
         DatasetCmd::Info { path } => {
             let d = dexforge::datasets::store::Dataset::open_existing(&path).map_err(s)?;
-            println!(
+            say!(
                 "{}: {} episodes, {} steps, episode ends {:?}",
                 path.display(),
                 d.episodes(),
@@ -99,16 +99,16 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
                 d.episode_ends()
             );
             for (name, tail, dtype) in d.arrays() {
-                println!("  data/{name}: per step {tail:?} {dtype}");
+                say!("  data/{name}: per step {tail:?} {dtype}");
             }
             let meta = dexforge::demos::frames::episode_meta(&d, &path).map_err(s)?;
             let ok = meta.iter().flatten().filter(|m| m.success).count();
             if meta.iter().any(Option::is_some) {
-                println!("  episodes: {ok} successful of {}", meta.len());
+                say!("  episodes: {ok} successful of {}", meta.len());
             }
             for (k, m) in meta.iter().enumerate() {
                 let Some(m) = m else {
-                    println!("  episode {k}: (no per-episode entry)");
+                    say!("  episode {k}: (no per-episode entry)");
                     continue;
                 };
                 let from = match (m.seed, m.source_index) {
@@ -122,9 +122,12 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
                     }
                     _ => String::new(),
                 };
-                println!(
+                say!(
                     "  episode {k}: {} {from}, {} steps, goal on {}, success {}{horizon}",
-                    m.source, m.steps, m.goal_steps, m.success
+                    m.source,
+                    m.steps,
+                    m.goal_steps,
+                    m.success
                 );
             }
         }
@@ -139,13 +142,15 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
             let view = (cameras.as_slice(), size);
             let r =
                 dexforge::demos::dapg::import(&pickle, &task, &out, view, limit, &mut |k, m| {
-                    eprintln!(
+                    note!(
                         "episode {k}: {} steps, goal on {}, success {}",
-                        m.steps, m.goal_steps, m.success
+                        m.steps,
+                        m.goal_steps,
+                        m.success
                     )
                 })
                 .map_err(s)?;
-            println!(
+            say!(
                 "{}: {} episodes of {task} imported from {} ({} steps); {} succeed within the task's horizon, {} over all their steps",
                 out.display(),
                 r.episodes,

@@ -3,7 +3,7 @@
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
 
-use super::{CliError, s};
+use super::CliError;
 
 /// Convex decomposition methods.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -47,8 +47,9 @@ pub fn run(args: DecomposeArgs) -> Result<(), CliError> {
     let m = Mesh::from_stl(&bytes).map_err(|e| CliError::at(mesh.display(), e))?;
     let hulls = match method {
         Method::Vhacd => decompose::vhacd(&m, resolution),
-        Method::Coacd => decompose::coacd(&m, threshold, &decompose::coacd_library()).map_err(s)?,
-    };
+        Method::Coacd => decompose::coacd(&m, threshold, &decompose::coacd_library()),
+    }
+    .map_err(|e| CliError::at(mesh.display(), e))?;
     let method = method.to_possible_value().expect("no skipped variants");
     let method = method.get_name();
     std::fs::create_dir_all(&out).map_err(|e| CliError::at(out.display(), e))?;
@@ -56,7 +57,7 @@ pub fn run(args: DecomposeArgs) -> Result<(), CliError> {
         let p = out.join(format!("hull_{i:03}.stl"));
         std::fs::write(&p, h.to_stl()).map_err(|e| CliError::at(p.display(), e))?;
     }
-    println!(
+    say!(
         "{}: {} convex hulls ({method}) -> {}",
         mesh.display(),
         hulls.len(),

@@ -22,14 +22,21 @@ pub struct DemoArgs {
 /// Runs every task and prints the table.
 pub fn run(args: DemoArgs) -> Result<(), CliError> {
     let (out, seed) = (args.out.as_path(), args.seed);
-    println!(
+    say!(
         "dexforge {} on MuJoCo {}",
         env!("CARGO_PKG_VERSION"),
         dexforge::mjcf::mujoco_version()
     );
-    println!(
+    say!(
         "{:<20} {:>4} {:>4} {:>6} {:>7} {:>10} {:>9} {:>9}  files",
-        "task", "nq", "nu", "steps", "goal", "success", "steps/s", "frame"
+        "task",
+        "nq",
+        "nu",
+        "steps",
+        "goal",
+        "success",
+        "steps/s",
+        "frame"
     );
     for task in dexforge::envs::task_names() {
         let scene = write_scene(task, &out.join("scenes"), Some(seed))?;
@@ -75,7 +82,7 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
             .map_err(s)?;
         let png = out.join("frames").join(format!("{task}_{camera}.png"));
         frame.save_png(&png).map_err(s)?;
-        println!(
+        say!(
             "{:<20} {:>4} {:>4} {:>6} {:>7} {:>10} {:>9.0} {:>9}  {}, {}",
             task,
             summary.nq,
@@ -89,7 +96,7 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
             png.display()
         );
     }
-    println!(
+    say!(
         "(random actions; 'goal' counts steps with the goal achieved, 'frame' is the mean pixel value)"
     );
     Ok(())

@@ -83,7 +83,7 @@ pub fn run(args: DemosArgs) -> Result<(), CliError> {
     bar.finish_and_clear();
     let t = result.map_err(s)?;
     let secs = start.elapsed().as_secs_f64();
-    println!(
+    say!(
         "{}: {} episodes of {task} stored ({} steps) from {} attempts: {} successes, success rate {:.1} %; {:.2} s, {:.3} attempts/s on {} threads",
         args.out.display(),
         t.stored,

@@ -1,5 +1,25 @@
 //! The subcommands of the `dexforge` command line, one module each, and their one error type.
 
+/// Prints one line to standard output, returning a [`CliError`] from the enclosing function
+/// when standard output cannot be written (full disk, closed pipe) instead of panicking as
+/// `println!` does.
+macro_rules! say {
+    ($($arg:tt)*) => {
+        $crate::cli::write_line(&mut std::io::stdout().lock(), format_args!($($arg)*))
+            .map_err(|e| $crate::cli::CliError::at("standard output", e))?
+    };
+}
+
+/// Prints one progress line to standard error; a failure to write it is ignored, since there
+/// is nowhere left to report it.
+macro_rules! note {
+    ($($arg:tt)*) => {
+        {
+            let _ = $crate::cli::write_line(&mut std::io::stderr().lock(), format_args!($($arg)*));
+        }
+    };
+}
+
 pub mod asset;
 pub mod bench;
 pub mod contact_sheet;
@@ -112,6 +132,12 @@ pub enum Command {
     /// Render every tool task from its three cameras into one image (rows: pan, brush,
     /// drill, iron; columns: left, right, top).
     ContactSheet(contact_sheet::ContactSheetArgs),
+}
+
+/// Writes formatted text and a newline.
+pub fn write_line(out: &mut impl std::io::Write, args: std::fmt::Arguments) -> std::io::Result<()> {
+    out.write_fmt(args)?;
+    out.write_all(b"\n")
 }
 
 /// Runs one subcommand.

@@ -29,7 +29,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
     let model = Mjcf::from_file(&file)
         .and_then(|m| m.compile())
         .map_err(s)?;
-    println!("{}: {}", file.display(), ModelSummary::of(&model));
+    say!("{}: {}", file.display(), ModelSummary::of(&model));
     Ok(())
 }
 
@@ -37,6 +37,6 @@ pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
 pub fn fmt(args: FmtArgs) -> Result<(), CliError> {
     let FmtArgs { file, out } = args;
     Mjcf::from_file(&file).map_err(s)?.save(&out).map_err(s)?;
-    println!("wrote {}", out.display());
+    say!("wrote {}", out.display());
     Ok(())
 }

@@ -94,7 +94,13 @@ fn read_trajectory(
             // The wrist poses `dexforge retarget` wrote beside the trajectory, if any.
             let wf = wrist_file(input);
             let wrists = match std::fs::read(&wf) {
-                Err(_) => None,
+                // Absent only when nothing is there: a directory, a link loop, a dangling link
+                // or an unreadable file is an error, not a reason to hold the base.
+                Err(e) if wf.symlink_metadata().is_err() => {
+                    let _ = e;
+                    None
+                }
+                Err(e) => return Err(CliError::at(wf.display(), e)),
                 Ok(b) => {
                     let bad = |m: String| CliError::at(wf.display(), m);
                     let (shape, rows) = keypoints::read_npy_shaped(&b).map_err(bad)?;
@@ -261,7 +267,7 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
         success_in_horizon: None,
     };
     commit(&mut d, &writer.into_episode(), &meta).map_err(s)?;
-    println!(
+    say!(
         "{}: episode {} of {} steps (goal on {}, success {}), dataset now {} steps",
         out.display(),
         d.episodes(),
@@ -271,12 +277,12 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
         d.len()
     );
     if base.follower.is_some() {
-        println!(
+        say!(
             "base: {}; worst fit {base_err_mm:.1} mm, {base_err_deg:.2} deg (joint limits and missing degrees of freedom)",
             base.note
         );
     } else {
-        println!("base: {}", base.note);
+        say!("base: {}", base.note);
     }
     Ok(())
 }

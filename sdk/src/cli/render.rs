@@ -65,7 +65,7 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
         )
         .map_err(s)?;
     frame.save_png(&out).map_err(s)?;
-    println!(
+    say!(
         "wrote {} ({}x{}, {task}, camera {camera})",
         out.display(),
         size.0,

@@ -47,7 +47,7 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
             && result.goal_achieved_steps == stored.meta.goal_steps
             && result.steps == stored.meta.steps)
             .into();
-        println!("{line}");
+        say!("{line}");
         return Ok(());
     }
     if episode.is_some() {
@@ -59,6 +59,6 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
     let d = dexforge::envs::replay::read_demo(&demo).map_err(s)?;
     let result = dexforge::envs::replay::replay(&mut env, &d)
         .map_err(|e| CliError::at(demo.display(), e))?;
-    println!("{}", serde_json::to_string(&result).map_err(s)?);
+    say!("{}", serde_json::to_string(&result).map_err(s)?);
     Ok(())
 }

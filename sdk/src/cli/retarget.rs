@@ -62,24 +62,24 @@ pub fn run(args: RetargetArgs) -> Result<(), CliError> {
         .flat_map(|r| r.vector_error_mm.iter().copied())
         .fold(0.0f64, f64::max);
     let limits: usize = seq.reports.iter().map(|r| r.at_limits.len()).sum();
-    println!(
+    say!(
         "wrote {} ({} frames x {dof} joints: {})",
         out.display(),
         frames,
         names.join(",")
     );
-    println!(
+    say!(
         "wrote {} (the trajectory's column names)",
         joints_out.display()
     );
     let (travel, turn) = seq.wrist_travel();
-    println!(
+    say!(
         "wrote {} (wrist pose per frame: x, y, z, qw, qx, qy, qz in the input's frame; it moved up to {:.3} m and {:.1} deg from the first frame)",
         wrist_out.display(),
         travel,
         turn.to_degrees()
     );
-    println!(
+    say!(
         "loss mean {:.3e}, max vector error {:.1} mm, joints at a limit {:.1} per frame, {:.3} ms per frame (p95 {:.3})",
         loss_mean,
         worst,

@@ -21,7 +21,7 @@ pub struct SceneArgs {
 /// Writes the scene and says where.
 pub fn run(args: SceneArgs) -> Result<(), CliError> {
     let path = write_scene(&args.task, &args.out, args.seed)?;
-    println!("wrote {}", path.display());
+    say!("wrote {}", path.display());
     Ok(())
 }
 

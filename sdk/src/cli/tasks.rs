@@ -17,15 +17,20 @@ pub fn run(args: TasksArgs) -> Result<(), CliError> {
     let entries = dexforge::envs::registry::entries();
     if args.json {
         let specs: Vec<_> = entries.iter().map(|e| &e.spec).collect();
-        println!("{}", serde_json::to_string_pretty(&specs).map_err(s)?);
+        say!("{}", serde_json::to_string_pretty(&specs).map_err(s)?);
         return Ok(());
     }
-    println!(
+    say!(
         "{:<20} {:>6} {:>5} {:>7} {:>7} {:>8}  cameras",
-        "task", "action", "obs", "proprio", "horizon", "success"
+        "task",
+        "action",
+        "obs",
+        "proprio",
+        "horizon",
+        "success"
     );
     for t in entries.iter().map(|e| &e.spec) {
-        println!(
+        say!(
             "{:<20} {:>6} {:>5} {:>7} {:>7} {:>8}  {}",
             t.name,
             t.action_dim,
