@@ -9,6 +9,9 @@ bash scripts/test-env.sh
 bash scripts/test-env-zarr2.sh
 cargo build --release --workspace --bins
 cargo test --release --workspace
+# Every file reader fed a minute of seeded mutations of real files; fails on a panic, a hang
+# or an accepted non-finite value (RELIABILITY.md).
+target/release/fuzz_readers --seconds 60 --seed 1
 # A task registered from outside the envs crate, used like a built-in one (README: Tasks).
 cargo run --release --quiet -p dexforge-examples --example external_task -- "$ROOT/target/external-task"
 # The Python package, built from this checkout into the test virtualenv (README: Python).

@@ -1,0 +1,414 @@
+//! Every file reader of the command line, run in-process on one file, and the corpus of real
+//! files each starts from.
+
+use dexforge_assets::{decompose, mesh::Mesh};
+use dexforge_datasets::{Column, Dataset};
+use dexforge_envs::Env;
+use dexforge_retarget::glove::{self, Side};
+use dexforge_retarget::{config, keypoints, kinematics::Kinematics};
+use std::cell::RefCell;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// What a reader made of a file it accepted: the numbers it read (all must be finite) and a
+/// property it should have refused, if one is broken.
+#[derive(Default)]
+pub struct Accepted {
+    /// The numbers read.
+    pub values: Vec<f64>,
+    /// A consistency the file broke and the reader let through.
+    pub wrong: Option<String>,
+}
+
+/// A reader's verdict on one file.
+pub type Verdict = Result<Accepted, String>;
+
+/// One file reader and the seed files it is fuzzed from.
+pub struct Reader {
+    /// Its name in the report.
+    pub name: &'static str,
+    /// Seed files (for a zarr store, the files inside the store).
+    pub seeds: Vec<PathBuf>,
+    /// The store the seed files belong to, for a reader of folders.
+    pub store: Option<PathBuf>,
+    /// Where a mutated case is written: the file the reader is given (kept beside the seed's
+    /// folder, so that relative includes and meshes still resolve).
+    pub run: fn(&Path) -> Verdict,
+}
+
+fn values(frames: &[[[f64; 3]; 21]]) -> Vec<f64> {
+    frames.iter().flatten().flatten().copied().collect()
+}
+
+fn mjcf_parse(p: &Path) -> Verdict {
+    let m = dexforge_mjcf::Mjcf::from_file(p).map_err(|e| e.to_string())?;
+    let _ = m.to_xml();
+    Ok(Accepted::default())
+}
+
+fn mjcf_compile(p: &Path) -> Verdict {
+    let m = dexforge_mjcf::Mjcf::from_file(p).map_err(|e| e.to_string())?;
+    let model = m.compile().map_err(|e| e.to_string())?;
+    let opt = model.opt();
+    let mut v = vec![opt.timestep];
+    v.extend(opt.gravity);
+    v.extend(model.body_pos().iter().flatten());
+    v.extend(model.body_mass());
+    v.extend(model.geom_size().iter().flatten());
+    let wrong = (opt.timestep <= 0.0).then(|| format!("timestep {}", opt.timestep));
+    Ok(Accepted { values: v, wrong })
+}
+
+fn stl(p: &Path) -> Verdict {
+    // As `dexforge decompose` reports them: the mesh's path, then the reader's message.
+    let at = |e: String| format!("{}: {e}", p.display());
+    let bytes = std::fs::read(p).map_err(|e| at(e.to_string()))?;
+    let mesh = Mesh::from_stl(&bytes).map_err(at)?;
+    let mut v: Vec<f64> = mesh.vertices.iter().flatten().copied().collect();
+    // Small meshes go on through the decomposition (large ones would dominate the time).
+    if mesh.faces.len() <= 1500 {
+        let hulls = decompose::vhacd(&mesh, 8).map_err(|e| at(e.to_string()))?;
+        v.extend(hulls.iter().flat_map(|h| h.vertices.iter().flatten()));
+    } else {
+        decompose::check_input(&mesh).map_err(|e| at(e.to_string()))?;
+    }
+    Ok(Accepted {
+        values: v,
+        wrong: None,
+    })
+}
+
+fn keypoint_file(p: &Path) -> Verdict {
+    let f = keypoints::read(p).map_err(|e| e.to_string())?;
+    Ok(Accepted {
+        values: values(&f),
+        wrong: None,
+    })
+}
+
+fn bvh(p: &Path) -> Verdict {
+    let f = glove::read_bvh(p, Side::Right, 0.01).map_err(|e| e.to_string())?;
+    Ok(Accepted {
+        values: values(&f),
+        wrong: None,
+    })
+}
+
+fn rokoko(p: &Path) -> Verdict {
+    let f = glove::read_rokoko(p, Side::Right, None).map_err(|e| e.to_string())?;
+    Ok(Accepted {
+        values: values(&f),
+        wrong: None,
+    })
+}
+
+fn urdf(p: &Path) -> Verdict {
+    let robot = urdf_rs::read_file(p).map_err(|e| format!("{}: {e}", p.display()))?;
+    let k = Kinematics::from_urdf(&robot).map_err(|e| format!("{}: {e}", p.display()))?;
+    let mut v = Vec::new();
+    for j in &k.joints {
+        v.extend(j.axis.iter());
+        v.extend(j.range);
+    }
+    for l in &k.links {
+        v.extend(l.offset.pos.iter());
+        v.extend(l.offset.rot.iter());
+    }
+    let wrong = k
+        .joints
+        .iter()
+        .find(|j| j.range[0] > j.range[1])
+        .map(|j| format!("joint {} range {:?}", j.name, j.range));
+    Ok(Accepted { values: v, wrong })
+}
+
+fn yaml(p: &Path) -> Verdict {
+    let c = config::read(p).map_err(|e| e.to_string())?;
+    let v = &c.vector;
+    let mut values = vec![v.scaling, v.huber_delta, v.norm_delta, v.low_pass_alpha];
+    values.extend(c.wrist_to_robot.iter());
+    let wrong = (!(0.0..=1.0).contains(&v.low_pass_alpha) || v.scaling <= 0.0)
+        .then(|| format!("alpha {} scaling {}", v.low_pass_alpha, v.scaling));
+    Ok(Accepted { values, wrong })
+}
+
+thread_local! {
+    /// One door environment per thread, reused by every demo case.
+    static DOOR: RefCell<Option<Env>> = const { RefCell::new(None) };
+}
+
+fn demo(p: &Path) -> Verdict {
+    let demo = dexforge_envs::replay::read_demo(p).map_err(|e| e.to_string())?;
+    DOOR.with(|d| {
+        let mut d = d.borrow_mut();
+        if d.is_none() {
+            *d = Some(Env::new("door").map_err(|e| e.to_string())?);
+        }
+        let env = d.as_mut().expect("made above");
+        let r = dexforge_envs::replay::replay(env, &demo)
+            .map_err(|e| format!("{}: {e}", p.display()))?;
+        Ok(Accepted {
+            values: r.final_obs,
+            wrong: None,
+        })
+    })
+}
+
+fn zarr(p: &Path) -> Verdict {
+    let d = Dataset::open_existing(p).map_err(|e| e.to_string())?;
+    let mut v = Vec::new();
+    for (name, _, _) in d.arrays() {
+        match d.read(&name).map_err(|e| e.to_string())? {
+            Column::F64 { data, .. } => v.extend(data.iter().filter(|x| x.is_finite())),
+            Column::U8 { data, .. } => v.push(data.len() as f64),
+        }
+    }
+    let ends = d.episode_ends();
+    let ordered = ends.windows(2).all(|w| w[0] <= w[1]) && ends.first().is_none_or(|&e| e >= 0);
+    let wrong = (!ordered || ends.last().is_some_and(|&e| e as usize != d.len()))
+        .then(|| format!("episode_ends {ends:?} for {} steps", d.len()));
+    Ok(Accepted { values: v, wrong })
+}
+
+/// The folder beside the repository holding `benchmarks/` and `datasets/`.
+fn shared() -> PathBuf {
+    std::env::var_os("DEXFORGE_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared"))
+}
+
+fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(to)?;
+    for e in std::fs::read_dir(from)? {
+        let e = e?;
+        let target = to.join(e.file_name());
+        if e.file_type()?.is_dir() {
+            copy_dir(&e.path(), &target)?;
+        } else {
+            std::fs::copy(e.path(), &target)?;
+        }
+    }
+    Ok(())
+}
+
+fn files(dir: &Path, ext: &str) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == ext))
+        .collect();
+    v.sort();
+    v
+}
+
+const FINGERS: [&str; 5] = ["Thumb", "Index", "Middle", "Ring", "Little"];
+
+/// A BVH right hand in centimetres (Rokoko's bone names) over `frames` frames.
+fn bvh_text(frames: usize) -> String {
+    let mut s = String::from(
+        "HIERARCHY\nROOT RightHand\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n",
+    );
+    for (i, f) in FINGERS.iter().enumerate() {
+        let x = -4.0 + 2.0 * i as f64;
+        s += &format!(
+            "  JOINT Right{f}Proximal\n  {{\n    OFFSET {x} 1 9\n    CHANNELS 3 Zrotation Xrotation Yrotation\n"
+        );
+        s += &format!(
+            "    JOINT Right{f}Medial\n    {{\n      OFFSET 0 0 3\n      CHANNELS 3 Zrotation Xrotation Yrotation\n"
+        );
+        s += &format!(
+            "      JOINT Right{f}Distal\n      {{\n        OFFSET 0 0 3\n        CHANNELS 3 Zrotation Xrotation Yrotation\n"
+        );
+        s +=
+            "        End Site\n        {\n          OFFSET 0 0 2\n        }\n      }\n    }\n  }\n";
+    }
+    s += &format!("}}\nMOTION\nFrames: {frames}\nFrame Time: 0.01\n");
+    for t in 0..frames {
+        let mut row = vec![format!("{}", t as f64 * 0.1), "0".into(), "0".into()];
+        row.extend((0..48).map(|k| format!("{}", (k as f64 * 0.7 + t as f64).sin() * 10.0)));
+        s += &(row.join(" ") + "\n");
+    }
+    s
+}
+
+/// A Rokoko Studio v3 recording of a right hand in metres.
+fn rokoko_text(frames: usize) -> String {
+    let packets: Vec<serde_json::Value> = (0..frames)
+        .map(|t| {
+            let mut body = serde_json::Map::new();
+            let pos = |x: f64, y: f64, z: f64| serde_json::json!({"position": {"x": x, "y": y, "z": z}, "rotation": {"x": 0, "y": 0, "z": 0, "w": 1}});
+            body.insert("rightHand".into(), pos(0.0, 0.001 * t as f64, 0.0));
+            for (i, f) in FINGERS.iter().enumerate() {
+                for (k, s) in ["Proximal", "Medial", "Distal"].iter().enumerate() {
+                    body.insert(
+                        format!("right{f}{s}"),
+                        pos(-0.04 + 0.02 * i as f64, 0.09 + 0.03 * k as f64, 0.01),
+                    );
+                }
+            }
+            serde_json::json!({"version": 3, "fps": 100, "scene": {"timestamp": t, "actors": [{"name": "a", "meta": {"hasGloves": true}, "body": body}]}})
+        })
+        .collect();
+    serde_json::to_string_pretty(&packets).expect("plain JSON")
+}
+
+/// A small robot: a two-joint chain with a fixed tip.
+const URDF: &str = r#"<robot name="planar">
+  <link name="base"/>
+  <link name="upper"/>
+  <link name="lower"/>
+  <link name="tip"/>
+  <joint name="shoulder" type="revolute">
+    <parent link="base"/><child link="upper"/>
+    <origin xyz="0 0 0.1" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-1.5" upper="1.5" effort="1" velocity="1"/>
+  </joint>
+  <joint name="elbow" type="prismatic">
+    <parent link="upper"/><child link="lower"/>
+    <origin xyz="0.3 0 0" rpy="0 0.5 0"/><axis xyz="1 0 0"/>
+    <limit lower="0" upper="0.2" effort="1" velocity="1"/>
+  </joint>
+  <joint name="tip_fixed" type="fixed">
+    <parent link="lower"/><child link="tip"/>
+    <origin xyz="0.2 0 0" rpy="0 0 0"/>
+  </joint>
+</robot>"#;
+
+/// Writes the corpus under `dir` and lists every reader with its seeds.
+pub fn corpus(dir: &Path) -> Result<Vec<Reader>, String> {
+    let io = |p: &Path, e: std::io::Error| format!("{}: {e}", p.display());
+    let _ = std::fs::remove_dir_all(dir);
+    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+    let write = |name: &str, bytes: &[u8]| -> Result<PathBuf, String> {
+        let p = dir.join(name);
+        std::fs::write(&p, bytes).map_err(|e| io(&p, e))?;
+        Ok(p)
+    };
+    // MuJoCo's Adroit models as the project caches them, copied so that cases can sit beside
+    // their includes and meshes.
+    let adroit = dexforge_assets::adroit_dir().map_err(|e| e.to_string())?;
+    let models = dir.join("adroit");
+    copy_dir(&adroit, &models).map_err(|e| io(&models, e))?;
+    let xml = files(&models, "xml");
+    let mut meshes = files(&models.join("resources/meshes"), "stl");
+    meshes.sort_by_key(|p| std::fs::metadata(p).map_or(0, |m| m.len()));
+    meshes.truncate(8);
+    // The hand motion the retargeting benchmark replays, and the same frames as CSV and JSON.
+    let npy = Path::new(env!("CARGO_MANIFEST_DIR")).join("../retarget/bench/hand_motion.npy");
+    let frames = keypoints::read(&npy).map_err(|e| e.to_string())?;
+    let few = &frames[..frames.len().min(30)];
+    let npy = write("hand.npy", &keypoints::npy_bytes(few))?;
+    let csv: Vec<String> = few
+        .iter()
+        .map(|f| {
+            f.iter()
+                .flatten()
+                .map(|v| v.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        })
+        .collect();
+    let csv = write("hand.csv", csv.join("\n").as_bytes())?;
+    let json = write(
+        "hand.json",
+        serde_json::to_string(&few.iter().map(|f| f.to_vec()).collect::<Vec<_>>())
+            .expect("plain JSON")
+            .as_bytes(),
+    )?;
+    let mut urdfs = vec![write("planar.urdf", URDF.as_bytes())?];
+    let allegro = shared().join("benchmarks/hands/allegro_hand");
+    for p in files(&allegro, "urdf") {
+        let name = format!("allegro_{}", p.file_name().unwrap().to_string_lossy());
+        let text = std::fs::read(&p).map_err(|e| io(&p, e))?;
+        urdfs.push(write(&name, &text)?);
+    }
+    let cfg = write("adroit.yml", config::ADROIT.as_bytes())?;
+    // A door demonstration from its reset state.
+    let mut env = Env::new("door").map_err(|e| e.to_string())?;
+    env.reset(3);
+    let door_demo = dexforge_envs::replay::Demo {
+        init_state: env.get_state(),
+        actions: (0..4)
+            .map(|t| {
+                (0..env.spec().action_dim)
+                    .map(|i| ((t * 7 + i) as f64 * 0.37).sin())
+                    .collect()
+            })
+            .collect(),
+    };
+    let door_demo = write(
+        "door_demo.json",
+        serde_json::to_string_pretty(&door_demo)
+            .expect("plain JSON")
+            .as_bytes(),
+    )?;
+    // A dataset of two short episodes (reals and an image), in the project's own layout.
+    let store = dir.join("seed.zarr");
+    {
+        let mut d = Dataset::open(&store).map_err(|e| e.to_string())?;
+        for ep in 0..2 {
+            let steps = 5 + ep;
+            let mut cols = BTreeMap::new();
+            cols.insert(
+                "action".to_string(),
+                Column::F64 {
+                    tail: vec![3],
+                    data: (0..3 * steps).map(|i| i as f64 * 0.1).collect(),
+                },
+            );
+            cols.insert(
+                "img".to_string(),
+                Column::U8 {
+                    tail: vec![4, 4, 3],
+                    data: (0..48 * steps).map(|i| i as u8).collect(),
+                },
+            );
+            d.append_episode(&cols).map_err(|e| e.to_string())?;
+        }
+    }
+    let mut store_files = Vec::new();
+    let mut stack = vec![store.clone()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).map_err(|e| io(&d, e))?.flatten() {
+            if e.path().is_dir() {
+                stack.push(e.path());
+            } else {
+                store_files.push(e.path());
+            }
+        }
+    }
+    store_files.sort();
+    let reader = |name, seeds, run| Reader {
+        name,
+        seeds,
+        store: None,
+        run,
+    };
+    Ok(vec![
+        reader(
+            "mjcf parse",
+            xml.clone(),
+            mjcf_parse as fn(&Path) -> Verdict,
+        ),
+        reader("mjcf compile", xml, mjcf_compile),
+        reader("stl + decompose", meshes, stl),
+        reader("keypoints", vec![npy, csv, json], keypoint_file),
+        reader("bvh", vec![write("hand.bvh", bvh_text(6).as_bytes())?], bvh),
+        reader(
+            "rokoko",
+            vec![write("hand_rokoko.json", rokoko_text(4).as_bytes())?],
+            rokoko,
+        ),
+        reader("urdf", urdfs, urdf),
+        reader("retarget config", vec![cfg], yaml),
+        reader("demo json", vec![door_demo], demo),
+        Reader {
+            name: "zarr store",
+            seeds: store_files,
+            store: Some(store),
+            run: zarr,
+        },
+    ])
+}
