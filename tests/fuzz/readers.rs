@@ -205,74 +205,88 @@ fn files(dir: &Path, ext: &str) -> Vec<PathBuf> {
 
 const FINGERS: [&str; 5] = ["Thumb", "Index", "Middle", "Ring", "Little"];
 
-/// A BVH right hand in centimetres (Rokoko's bone names) over `frames` frames.
-fn bvh_text(frames: usize) -> String {
-    let mut s = String::from(
-        "HIERARCHY\nROOT RightHand\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n",
-    );
-    for (i, f) in FINGERS.iter().enumerate() {
-        let x = -4.0 + 2.0 * i as f64;
+/// Dexforge's z-up metres to the y-up centimetres of a BVH export.
+fn yup_cm(p: [f64; 3]) -> [f64; 3] {
+    [100.0 * p[0], 100.0 * p[2], 100.0 * p[1]]
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// The recorded hand as a BVH export: bone offsets from its first frame, the wrist's travel
+/// as the root's position channels, the finger rotations at zero.
+fn bvh_text(frames: &[keypoints::Frame]) -> String {
+    let f0 = &frames[0];
+    let off = |p: [f64; 3]| {
+        let [x, y, z] = yup_cm(p);
+        format!("{x} {y} {z}")
+    };
+    let mut s = String::from("HIERARCHY\nROOT RightHand\n{\n\tOFFSET 0 0 0\n");
+    s += "\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n";
+    for (i, finger) in FINGERS.iter().enumerate() {
+        let chain = [0, 1 + 4 * i, 2 + 4 * i, 3 + 4 * i, 4 + 4 * i];
+        for (depth, seg) in ["Proximal", "Medial", "Distal"].iter().enumerate() {
+            let pad = "\t".repeat(depth + 1);
+            s += &format!("{pad}JOINT Right{finger}{seg}\n{pad}{{\n");
+            s += &format!(
+                "{pad}\tOFFSET {}\n",
+                off(sub(f0[chain[depth + 1]], f0[chain[depth]]))
+            );
+            s += &format!("{pad}\tCHANNELS 3 Zrotation Xrotation Yrotation\n");
+        }
         s += &format!(
-            "  JOINT Right{f}Proximal\n  {{\n    OFFSET {x} 1 9\n    CHANNELS 3 Zrotation Xrotation Yrotation\n"
+            "\t\t\t\tEnd Site\n\t\t\t\t{{\n\t\t\t\t\tOFFSET {}\n\t\t\t\t}}\n",
+            off(sub(f0[chain[4]], f0[chain[3]]))
         );
-        s += &format!(
-            "    JOINT Right{f}Medial\n    {{\n      OFFSET 0 0 3\n      CHANNELS 3 Zrotation Xrotation Yrotation\n"
-        );
-        s += &format!(
-            "      JOINT Right{f}Distal\n      {{\n        OFFSET 0 0 3\n        CHANNELS 3 Zrotation Xrotation Yrotation\n"
-        );
-        s +=
-            "        End Site\n        {\n          OFFSET 0 0 2\n        }\n      }\n    }\n  }\n";
+        s += "\t\t\t}\n\t\t}\n\t}\n";
     }
-    s += &format!("}}\nMOTION\nFrames: {frames}\nFrame Time: 0.01\n");
-    for t in 0..frames {
-        let mut row = vec![format!("{}", t as f64 * 0.1), "0".into(), "0".into()];
-        row.extend((0..48).map(|k| format!("{}", (k as f64 * 0.7 + t as f64).sin() * 10.0)));
+    s += &format!("}}\nMOTION\nFrames: {}\nFrame Time: 0.0333\n", frames.len());
+    for f in frames {
+        let mut row = vec![off(f[0])];
+        row.extend(std::iter::repeat_n("0 0 0".to_string(), 16));
         s += &(row.join(" ") + "\n");
     }
     s
 }
 
-/// A Rokoko Studio v3 recording of a right hand in metres.
-fn rokoko_text(frames: usize) -> String {
-    let packets: Vec<serde_json::Value> = (0..frames)
-        .map(|t| {
+/// The recorded hand as a Rokoko Studio v3 recording (bones at the keypoints, y up).
+fn rokoko_text(frames: &[keypoints::Frame]) -> String {
+    let packets: Vec<serde_json::Value> = frames
+        .iter()
+        .enumerate()
+        .map(|(t, f)| {
+            let bone = |p: [f64; 3]| serde_json::json!({"position": {"x": p[0], "y": p[2], "z": p[1]}, "rotation": {"x": 0, "y": 0, "z": 0, "w": 1}});
             let mut body = serde_json::Map::new();
-            let pos = |x: f64, y: f64, z: f64| serde_json::json!({"position": {"x": x, "y": y, "z": z}, "rotation": {"x": 0, "y": 0, "z": 0, "w": 1}});
-            body.insert("rightHand".into(), pos(0.0, 0.001 * t as f64, 0.0));
-            for (i, f) in FINGERS.iter().enumerate() {
-                for (k, s) in ["Proximal", "Medial", "Distal"].iter().enumerate() {
-                    body.insert(
-                        format!("right{f}{s}"),
-                        pos(-0.04 + 0.02 * i as f64, 0.09 + 0.03 * k as f64, 0.01),
-                    );
+            body.insert("rightHand".into(), bone(f[0]));
+            for (i, finger) in FINGERS.iter().enumerate() {
+                for (k, seg) in ["Proximal", "Medial", "Distal"].iter().enumerate() {
+                    body.insert(format!("right{finger}{seg}"), bone(f[1 + 4 * i + k]));
                 }
             }
-            serde_json::json!({"version": 3, "fps": 100, "scene": {"timestamp": t, "actors": [{"name": "a", "meta": {"hasGloves": true}, "body": body}]}})
+            serde_json::json!({"version": 3, "fps": 30, "scene": {"timestamp": t, "actors": [{"name": "hand", "meta": {"hasGloves": true}, "body": body}]}})
         })
         .collect();
     serde_json::to_string_pretty(&packets).expect("plain JSON")
 }
 
-/// A small robot: a two-joint chain with a fixed tip.
-const URDF: &str = r#"<robot name="planar">
-  <link name="base"/>
-  <link name="upper"/>
-  <link name="lower"/>
-  <link name="tip"/>
-  <joint name="shoulder" type="revolute">
-    <parent link="base"/><child link="upper"/>
-    <origin xyz="0 0 0.1" rpy="0 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-1.5" upper="1.5" effort="1" velocity="1"/>
+/// A small hand-like tree: a fixed palm, a finger with a revolute and a continuous joint, a
+/// sliding finger.
+const URDF: &str = r#"<robot name="gripper">
+  <link name="mount"/><link name="palm"/><link name="f1a"/><link name="f1b"/><link name="f2"/>
+  <joint name="mount_palm" type="fixed">
+    <parent link="mount"/><child link="palm"/><origin xyz="0 0 0.05" rpy="0.1 0 0"/>
   </joint>
-  <joint name="elbow" type="prismatic">
-    <parent link="upper"/><child link="lower"/>
-    <origin xyz="0.3 0 0" rpy="0 0.5 0"/><axis xyz="1 0 0"/>
-    <limit lower="0" upper="0.2" effort="1" velocity="1"/>
+  <joint name="f1_base" type="revolute">
+    <parent link="palm"/><child link="f1a"/><origin xyz="0.02 0 0.08"/><axis xyz="0 1 0"/>
+    <limit lower="-0.3" upper="1.6" effort="2" velocity="3"/>
   </joint>
-  <joint name="tip_fixed" type="fixed">
-    <parent link="lower"/><child link="tip"/>
-    <origin xyz="0.2 0 0" rpy="0 0 0"/>
+  <joint name="f1_tip" type="continuous">
+    <parent link="f1a"/><child link="f1b"/><origin xyz="0 0 0.04" rpy="0 0.2 0"/><axis xyz="0 1 0"/>
+  </joint>
+  <joint name="f2_slide" type="prismatic">
+    <parent link="palm"/><child link="f2"/><origin xyz="-0.02 0 0.08"/><axis xyz="1 0 0"/>
+    <limit lower="-0.01" upper="0.03" effort="5" velocity="0.1"/>
   </joint>
 </robot>"#;
 
@@ -317,7 +331,7 @@ pub fn corpus(dir: &Path) -> Result<Vec<Reader>, String> {
             .expect("plain JSON")
             .as_bytes(),
     )?;
-    let mut urdfs = vec![write("planar.urdf", URDF.as_bytes())?];
+    let mut urdfs = vec![write("gripper.urdf", URDF.as_bytes())?];
     let allegro = shared().join("benchmarks/hands/allegro_hand");
     for p in files(&allegro, "urdf") {
         let name = format!("allegro_{}", p.file_name().unwrap().to_string_lossy());
@@ -395,10 +409,17 @@ pub fn corpus(dir: &Path) -> Result<Vec<Reader>, String> {
         reader("mjcf compile", xml, mjcf_compile),
         reader("stl + decompose", meshes, stl),
         reader("keypoints", vec![npy, csv, json], keypoint_file),
-        reader("bvh", vec![write("hand.bvh", bvh_text(6).as_bytes())?], bvh),
+        reader(
+            "bvh",
+            vec![write("hand.bvh", bvh_text(&few[..8]).as_bytes())?],
+            bvh,
+        ),
         reader(
             "rokoko",
-            vec![write("hand_rokoko.json", rokoko_text(4).as_bytes())?],
+            vec![write(
+                "hand_rokoko.json",
+                rokoko_text(&few[..4]).as_bytes(),
+            )?],
             rokoko,
         ),
         reader("urdf", urdfs, urdf),
