@@ -217,6 +217,17 @@ fn non_finite_numbers_and_a_timestep_that_cannot_step_are_refused() {
         msg.contains("mass.xml:4") && msg.contains("'mass'"),
         "{msg}"
     );
+    // Finite as written, infinite as compiled: a cylinder 1e308 wide weighs inf.
+    let f = write(
+        &d,
+        "huge.xml",
+        "<mujoco>\n  <worldbody>\n    <body name=\"leg\">\n      <freejoint/>\n      <geom type=\"cylinder\" size=\"1e308 0.5\"/>\n    </body>\n  </worldbody>\n</mujoco>\n",
+    );
+    let (_, msg) = error_of(&f);
+    assert!(
+        msg.contains("huge.xml:1") && msg.contains("'leg'") && msg.contains("not finite"),
+        "{msg}"
+    );
 }
 
 #[test]

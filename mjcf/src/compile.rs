@@ -46,7 +46,8 @@ pub(crate) fn load(written: &Written, files: &[(String, Vec<u8>)]) -> Result<MjM
 }
 
 /// What MuJoCo compiles with a warning at most but cannot simulate: a timestep that is not
-/// positive, a gravity that is not finite (numbers written in the file are checked when read).
+/// positive, a gravity that is not finite, bodies and geoms whose compiled numbers are not
+/// (numbers written in the file are checked when read).
 fn check_options(model: MjModel, written: &Written) -> Result<MjModel> {
     let opt = model.opt();
     let refuse = |message: String| {
@@ -60,6 +61,46 @@ fn check_options(model: MjModel, written: &Written) -> Result<MjModel> {
     }
     if opt.gravity.iter().any(|g| !g.is_finite()) {
         return refuse(format!("gravity {:?} is not finite", opt.gravity));
+    }
+    // Finite numbers can still compile to infinite ones (a geom of size 1e308 weighs inf).
+    use mujoco_rs::prelude::MjtObjBase as O;
+    let name = |kind, i: usize, what: &str| {
+        let n = model.id_to_name(kind, i).unwrap_or("");
+        format!("{what} {i} '{n}'")
+    };
+    let body = (0..model.ffi().nbody as usize).find(|&b| {
+        let v = [
+            &model.body_pos()[b][..],
+            &model.body_ipos()[b][..],
+            &model.body_inertia()[b][..],
+            &[model.body_mass()[b]][..],
+        ];
+        v.iter().any(|s| s.iter().any(|x| !x.is_finite()))
+    });
+    if let Some(b) = body {
+        return Err(Error::Compile {
+            at: written.element_at(1).cloned(),
+            message: format!(
+                "{}: compiled mass {}, inertia {:?}: not finite",
+                name(O::mjOBJ_BODY, b, "body"),
+                model.body_mass()[b],
+                model.body_inertia()[b]
+            ),
+        });
+    }
+    let geom = (0..model.ffi().ngeom as usize).find(|&g| {
+        model.geom_size()[g].iter().any(|x| !x.is_finite()) || !model.geom_rbound()[g].is_finite()
+    });
+    if let Some(g) = geom {
+        return Err(Error::Compile {
+            at: written.element_at(1).cloned(),
+            message: format!(
+                "{}: compiled size {:?}, bounding radius {}: not finite",
+                name(O::mjOBJ_GEOM, g, "geom"),
+                model.geom_size()[g],
+                model.geom_rbound()[g]
+            ),
+        });
     }
     Ok(model)
 }
