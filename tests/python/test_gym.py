@@ -222,3 +222,29 @@ def test_vector_info_carries_subconditions_with_gymnasium_masks():
     # The step after truncation resets both: nothing is reported, masks are off.
     _, _, _, _, info = venv.step(np.zeros((2, 24), np.float32))
     assert not info["_goal_achieved"].any() and not info["goal_achieved"].any()
+
+
+def test_hardening_refuses_what_would_end_or_mislead_the_process():
+    # A vector env stepped before its first reset.
+    venv = dexforge.VectorEnv("door", num_envs=2)
+    with pytest.raises(RuntimeError, match="before reset"):
+        venv.step(np.zeros((2, 28), np.float32))
+    # A batch larger than the machine's memory is refused up front, not killed part-way.
+    with pytest.raises(ValueError, match="GB of memory"):
+        dexforge.VectorEnv("door", num_envs=10**8)
+    # A render size past the GL device's limit is refused before MuJoCo allocates it.
+    env = dexforge.DexforgeEnv("door")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="render size 20000x20000"):
+        env.unwrapped._env.render("top", 20000, 20000, "fast")
+    # Absurd and inconsistent episode states are refused, naming what is wrong.
+    state = env.unwrapped.get_state()
+    for key, value, match in [
+        ("door_body_pos", [1e300, 0.0, 0.0], "beyond"),
+        ("qpos", [1e200] * 30, "beyond"),
+        ("task_memory", [1.0] * 10**6, "task_memory"),
+        ("task_memory", [float("nan")], "task_memory"),
+    ]:
+        bad = dict(state, **{key: value})
+        with pytest.raises(ValueError, match=match):
+            env.unwrapped.set_state(bad)

@@ -21,7 +21,8 @@ fn err(e: EnvError) -> PyErr {
         | EnvError::UnknownCamera { .. }
         | EnvError::BadAction(_)
         | EnvError::BadState(_)
-        | EnvError::NoSuchEnv { .. } => PyValueError::new_err(e.to_string()),
+        | EnvError::NoSuchEnv { .. }
+        | EnvError::TooLarge(_) => PyValueError::new_err(e.to_string()),
         _ => PyRuntimeError::new_err(e.to_string()),
     }
 }

@@ -64,6 +64,8 @@ class VectorEnv(GymVectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self._autoreset = np.zeros(num_envs, dtype=bool)
         self._rng = np.random.default_rng()
+        # Gymnasium's contract: no step before the first reset.
+        self._was_reset = False
 
     def _obs(self, obs: np.ndarray):
         if self.obs_mode == "state":
@@ -89,9 +91,12 @@ class VectorEnv(GymVectorEnv):
         for i, s in enumerate(seeds):
             self._batch.reset_env(i, s)
         self._autoreset[:] = False
+        self._was_reset = True
         return self._obs(self._batch.observations()), {}
 
     def step(self, actions):
+        if not self._was_reset:
+            raise RuntimeError(f"{self.spec_dict['name']}: VectorEnv.step before reset; call reset() first")
         a = as_actions(actions, self.action_space.shape, "actions")
         resetting = self._autoreset.copy()
         for i in np.flatnonzero(resetting):
