@@ -101,12 +101,51 @@ pub struct ConfigError {
     pub message: String,
 }
 
+/// How deep `[` and `{` may nest in a config (its deepest value is a 3 x 3 matrix). The YAML
+/// reader's time grows fast with nesting: 200,000 levels took minutes.
+const MAX_NESTING: usize = 32;
+
+/// The line on which flow brackets first nest past [`MAX_NESTING`] (quoted text and comments
+/// skipped), if they do.
+fn too_nested(text: &str) -> Option<usize> {
+    let (mut depth, mut line, mut quote, mut comment) = (0usize, 1, None, false);
+    let mut prev = ' ';
+    for c in text.chars() {
+        match (quote, c) {
+            (_, '\n') => {
+                line += 1;
+                comment = false;
+            }
+            _ if comment => {}
+            (Some(q), c) if c == q => quote = None,
+            (Some(_), _) => {}
+            (None, '"' | '\'') => quote = Some(c),
+            (None, '#') if prev.is_whitespace() => comment = true,
+            (None, '[' | '{') => {
+                depth += 1;
+                if depth > MAX_NESTING {
+                    return Some(line);
+                }
+            }
+            (None, ']' | '}') => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+        prev = c;
+    }
+    None
+}
+
 /// Parses config text; `path` names it in messages and anchors `urdf_path`.
 pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
     let err = |message: String| ConfigError {
         file: path.display().to_string(),
         message,
     };
+    if let Some(line) = too_nested(text) {
+        return Err(err(format!(
+            "line {line}: brackets nested more than {MAX_NESTING} deep"
+        )));
+    }
     let f: File = serde_yaml::from_str(text).map_err(|e| err(e.to_string()))?;
     let r = f.retargeting;
     if r.kind != "vector" {
@@ -285,6 +324,16 @@ mod tests {
             let e = refused(from, to);
             assert!(e.contains("a.yml") && e.contains(want), "{to}: {e}");
         }
+        let deep = format!(
+            "retargeting:\n  type: vector\n  target_task_link_names: {}{}\n",
+            "[".repeat(200_000),
+            "]".repeat(200_000)
+        );
+        let e = parse(&deep, Path::new("deep.yml")).unwrap_err().to_string();
+        assert!(
+            e.contains("deep.yml") && e.contains("line 3: brackets nested"),
+            "{e}"
+        );
         let e = refused(
             "target_task_link_names: [S_thtip, S_fftip, S_mftip, S_rftip, S_lftip, thmiddle, ffmiddle, mfmiddle, rfmiddle, lfmiddle]",
             "target_task_link_names: []",
