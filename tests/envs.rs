@@ -149,8 +149,9 @@ fn a_diverging_simulation_ends_the_episode_without_nan() {
     let mut env = Env::new("relocate").unwrap();
     env.reset(0);
     let mut s = env.get_state();
+    // The fastest state set_state takes (beyond it is refused): every joint flung at 1e9.
     for v in s.qvel.iter_mut() {
-        *v = 1e200;
+        *v = 1e9;
     }
     env.set_state(&s).unwrap();
     let step = env.step(&vec![0.0; 30]).unwrap();

@@ -54,12 +54,15 @@ impl Batch {
         let threads = threads
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |p| p.get()))
             .clamp(1, n);
-        let physics = (0..threads).map(|_| shared.physics_copy()).collect();
-        let first = Slot::new(&shared);
-        // Each environment holds one MjData (its buffer and its arena, the bulk of a slot).
+        let mut physics: Vec<MjModel> = (0..threads).map(|_| shared.physics_copy()).collect();
+        let mut first = Slot::new(&shared);
+        // Each environment holds one MjData: its buffer, and the part of its arena a step
+        // touches (the rest is reserved, never resident), measured on the reset pose with
+        // room for more contacts.
+        first.forward(&shared, &mut physics[0]);
         let per_env = {
             let d = first.data.ffi();
-            (d.nbuffer + d.narena) as u64
+            (d.nbuffer + 4 * d.maxuse_arena) as u64 + (64 << 10)
         };
         crate::memory::check(
             &format!("a batch of {n} '{name}' environments"),

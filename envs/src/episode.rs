@@ -20,8 +20,9 @@ use dexforge_mjcf::mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-/// The largest magnitude a restored position, velocity or scene parameter may have.
-pub const MAX_STATE_VALUE: f64 = 1e6;
+/// The largest magnitude a restored position, velocity or scene parameter may have: MuJoCo's
+/// own bound (`mjMAXVAL`), past which it declares a simulation unstable.
+pub const MAX_STATE_VALUE: f64 = 1e10;
 
 /// An episode state that restores a scene exactly: joint positions and velocities plus the
 /// randomised scene quantities under the reference `get_env_state` keys (for door:

@@ -221,7 +221,7 @@ pub struct GlLimits {
     pub texture: u32,
     /// `GL_MAX_VIEWPORT_DIMS`: the largest viewport.
     pub viewport: [u32; 2],
-    /// `GL_MAX_SAMPLES`: the most multisamples.
+    /// `GL_MAX_SAMPLES`: the most multisamples (MuJoCo uses fewer when it must).
     pub samples: u32,
 }
 
@@ -299,7 +299,7 @@ fn query_gl_limits() -> Result<GlLimits, String> {
     Err(last)
 }
 
-/// Refuses an image size (and the preset's offscreen buffer, shadow map and samples) that the
+/// Refuses an image size (and the preset's offscreen buffer and shadow map) that the
 /// GL device or the free memory cannot hold, before MuJoCo is asked to allocate it.
 fn check_size(
     model: &MjModel,
@@ -341,12 +341,6 @@ fn check_size(
         return too_large(format!(
             "the shadow map ({shadow}) passes this GL device's texture limit of {}",
             gl.texture
-        ));
-    }
-    if samples > gl.samples as usize {
-        return too_large(format!(
-            "{samples} samples pass this GL device's limit of {}",
-            gl.samples
         ));
     }
     Ok(())
