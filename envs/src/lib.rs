@@ -35,6 +35,7 @@ pub mod rng;
 mod scene;
 pub mod servo;
 pub mod task;
+pub mod taskfile;
 pub mod tools;
 pub mod twin;
 
@@ -98,6 +99,9 @@ pub enum EnvError {
     /// Reading or writing a file failed.
     #[error("{0}")]
     Io(String),
+    /// A task file that cannot be used (file, line, key).
+    #[error(transparent)]
+    TaskFile(Box<taskfile::TaskFileError>),
 }
 
 /// Names of every registered task.

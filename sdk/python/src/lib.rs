@@ -5,6 +5,7 @@
 //! exceptions carrying the Rust message (`ValueError` for bad arguments).
 
 mod encoders;
+mod eval;
 mod policies;
 
 use dexforge_envs::{Batch, Env, EnvError, EnvState, Quality, RenderOptions};
@@ -22,6 +23,7 @@ fn err(e: EnvError) -> PyErr {
         | EnvError::BadAction(_)
         | EnvError::BadState(_)
         | EnvError::NoSuchEnv { .. }
+        | EnvError::TaskFile(_)
         | EnvError::TooLarge(_) => PyValueError::new_err(e.to_string()),
         _ => PyRuntimeError::new_err(e.to_string()),
     }
@@ -437,5 +439,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyBatch>()?;
     m.add_class::<encoders::PyEncoder>()?;
     policies::register(m)?;
+    eval::register(m)?;
     Ok(())
 }

@@ -27,12 +27,14 @@ pub mod dataset;
 pub mod decompose;
 pub mod demo;
 pub mod demos;
+pub mod eval;
 pub mod model;
 pub mod record;
 pub mod render;
 pub mod replay;
 pub mod retarget;
 pub mod scene;
+pub mod task;
 pub mod tasks;
 
 use clap::Subcommand;
@@ -107,6 +109,9 @@ pub enum Command {
     /// in record's layout (actions as applied, proprio, state, goal and success flags, camera
     /// frames; per episode its seed, initial state and outcome).
     Demos(demos::DemosArgs),
+    /// The scoring protocol: train policies on demonstrations from frozen encoder features,
+    /// evaluate them in batched rollouts, and report the paper's table (see `eval run --help`).
+    Eval(eval::EvalArgs),
     /// Measure speed (see BENCHMARKS.md for the commands behind each table).
     Bench(bench::BenchArgs),
     /// List the procedural assets, or write one (meshes + MJCF of the asset alone).
@@ -132,6 +137,10 @@ pub enum Command {
     /// Render every tool task from its three cameras into one image (rows: pan, brush,
     /// drill, iron; columns: left, right, top).
     ContactSheet(contact_sheet::ContactSheetArgs),
+    /// Author tasks as task files: `task new NAME` writes a commented starting file,
+    /// `task check FILE` proves it describes a workable task. Every command that takes a
+    /// task also takes a task file (a path ending in .toml).
+    Task(task::TaskArgs),
 }
 
 /// Writes formatted text and a newline.
@@ -151,6 +160,7 @@ pub fn run(command: Command) -> Result<(), CliError> {
         Command::Replay(a) => replay::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Demos(a) => demos::run(a),
+        Command::Eval(a) => eval::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Asset(a) => asset::run(a),
         Command::Decompose(a) => decompose::run(a),
@@ -158,5 +168,6 @@ pub fn run(command: Command) -> Result<(), CliError> {
         Command::Record(a) => record::run(a),
         Command::Dataset(a) => dataset::run(a),
         Command::ContactSheet(a) => contact_sheet::run(a),
+        Command::Task(a) => task::run(a),
     }
 }
