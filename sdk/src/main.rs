@@ -14,17 +14,18 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    // A reader that stops early (`dexforge ... | head -1`) ends the program quietly, as it
-    // ends other Unix tools, instead of making the next println panic. SAFETY: the first
-    // thing the program does, before any thread exists; SIG_DFL is a valid disposition.
-    #[cfg(unix)]
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
-    match cli::run(Cli::parse().command) {
+    use std::io::Write;
+    // What is still buffered must reach standard output for the command to have succeeded.
+    let done = cli::run(Cli::parse().command).and_then(|()| {
+        std::io::stdout()
+            .flush()
+            .map_err(|e| cli::CliError::at("standard output", e))
+    });
+    match done {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            // With standard error gone too, the exit status is all that is left to say it.
+            let _ = writeln!(std::io::stderr(), "error: {e}");
             ExitCode::FAILURE
         }
     }

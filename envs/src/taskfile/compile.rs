@@ -346,7 +346,8 @@ fn mesh_asset(src: &Source, o: &ObjectDef, mesh: &Spanned<String>) -> Result<Ass
         .as_ref()
         .map(|d| (d.get_ref().as_str(), d.span()))
     {
-        None | Some(("vhacd", _)) => dexforge_assets::decompose::vhacd(&m, 64),
+        None | Some(("vhacd", _)) => dexforge_assets::decompose::vhacd(&m, 64)
+            .map_err(|e| src.err(mesh.span(), format!("{key}: mesh"), e.to_string()))?,
         Some(("coacd", span)) => {
             let lib = dexforge_assets::decompose::coacd_library();
             dexforge_assets::decompose::coacd(&m, 0.05, &lib)

@@ -23,7 +23,8 @@ fn err(e: EnvError) -> PyErr {
         | EnvError::BadAction(_)
         | EnvError::BadState(_)
         | EnvError::NoSuchEnv { .. }
-        | EnvError::TaskFile(_) => PyValueError::new_err(e.to_string()),
+        | EnvError::TaskFile(_)
+        | EnvError::TooLarge(_) => PyValueError::new_err(e.to_string()),
         _ => PyRuntimeError::new_err(e.to_string()),
     }
 }

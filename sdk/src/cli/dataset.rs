@@ -112,7 +112,7 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
             });
             bar.finish_and_clear();
             let r = r.map_err(s)?;
-            println!(
+            say!(
                 "{}: {} episodes, {} frames in {} data file(s) and {} video file(s); features {}",
                 lerobot.display(),
                 r.episodes,
@@ -125,7 +125,7 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
         DatasetCmd::Embed(a) => embed(a)?,
         DatasetCmd::Info { path } => {
             let d = dexforge::datasets::store::Dataset::open_existing(&path).map_err(s)?;
-            println!(
+            say!(
                 "{}: {} episodes, {} steps, episode ends {:?}",
                 path.display(),
                 d.episodes(),
@@ -137,16 +137,16 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
                 .as_f64()
                 .map(|f| format!("{f}"))
                 .unwrap_or("not recorded".into());
-            println!(
+            say!(
                 "  task {}, {fps} steps per second, robot {}",
                 attrs["task"].as_str().unwrap_or("not recorded"),
                 attrs["robot"].as_str().unwrap_or("not recorded"),
             );
             for (name, tail, dtype) in d.arrays() {
-                println!("  data/{name}: per step {tail:?} {dtype}");
+                say!("  data/{name}: per step {tail:?} {dtype}");
             }
             for c in d.embedding_caches().map_err(s)? {
-                println!(
+                say!(
                     "  {}: camera {}, {} copies x {} features of {} episodes, encoder {}",
                     c.path.strip_prefix(&path).unwrap_or(&c.path).display(),
                     c.spec.camera,
@@ -159,11 +159,11 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
             let meta = dexforge::demos::frames::episode_meta(&d, &path).map_err(s)?;
             let ok = meta.iter().flatten().filter(|m| m.success).count();
             if meta.iter().any(Option::is_some) {
-                println!("  episodes: {ok} successful of {}", meta.len());
+                say!("  episodes: {ok} successful of {}", meta.len());
             }
             for (k, m) in meta.iter().enumerate() {
                 let Some(m) = m else {
-                    println!("  episode {k}: (no per-episode entry)");
+                    say!("  episode {k}: (no per-episode entry)");
                     continue;
                 };
                 let from = match (m.seed, m.source_index) {
@@ -177,9 +177,12 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
                     }
                     _ => String::new(),
                 };
-                println!(
+                say!(
                     "  episode {k}: {} {from}, {} steps, goal on {}, success {}{horizon}",
-                    m.source, m.steps, m.goal_steps, m.success
+                    m.source,
+                    m.steps,
+                    m.goal_steps,
+                    m.success
                 );
             }
         }
@@ -194,13 +197,15 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
             let view = (cameras.as_slice(), size);
             let r =
                 dexforge::demos::dapg::import(&pickle, &task, &out, view, limit, &mut |k, m| {
-                    eprintln!(
+                    note!(
                         "episode {k}: {} steps, goal on {}, success {}",
-                        m.steps, m.goal_steps, m.success
+                        m.steps,
+                        m.goal_steps,
+                        m.success
                     )
                 })
                 .map_err(s)?;
-            println!(
+            say!(
                 "{}: {} episodes of {task} imported from {} ({} steps); {} succeed within the task's horizon, {} over all their steps",
                 out.display(),
                 r.episodes,
@@ -284,7 +289,7 @@ fn embed(a: EmbedArgs) -> Result<(), CliError> {
         } else {
             String::new()
         };
-        println!(
+        say!(
             "{}: camera {cam}: {} copies x {} steps x {dim} features{resumed}",
             dir.display(),
             1 + opts.augment,
@@ -292,7 +297,7 @@ fn embed(a: EmbedArgs) -> Result<(), CliError> {
         );
     }
     let secs = start.elapsed().as_secs_f64();
-    println!(
+    say!(
         "encoder {}; {} frames encoded in {secs:.2} s ({:.1} frames/s)",
         enc.id(),
         r.encoded,

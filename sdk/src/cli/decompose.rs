@@ -3,7 +3,7 @@
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
 
-use super::{CliError, s};
+use super::CliError;
 
 /// Convex decomposition methods.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -53,9 +53,10 @@ pub fn run(args: DecomposeArgs) -> Result<(), CliError> {
             let spin = super::progress::spinner(&format!("CoACD on {}", mesh.display()));
             let r = decompose::coacd(&m, threshold, &decompose::coacd_library());
             spin.finish_and_clear();
-            r.map_err(s)?
+            r
         }
-    };
+    }
+    .map_err(|e| CliError::at(mesh.display(), e))?;
     let method = method.to_possible_value().expect("no skipped variants");
     let method = method.get_name();
     std::fs::create_dir_all(&out).map_err(|e| CliError::at(out.display(), e))?;
@@ -81,7 +82,7 @@ pub fn run(args: DecomposeArgs) -> Result<(), CliError> {
     model
         .save(&xml)
         .map_err(|e| CliError::at(xml.display(), e))?;
-    println!(
+    say!(
         "{}: {} convex hulls ({method}) -> {}, MJCF {}",
         mesh.display(),
         hulls.len(),

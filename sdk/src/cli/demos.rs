@@ -91,7 +91,7 @@ pub fn run(args: DemosArgs) -> Result<(), CliError> {
     bar.finish_and_clear();
     let t = result.map_err(s)?;
     let secs = start.elapsed().as_secs_f64();
-    println!(
+    say!(
         "{}: {} episodes of {task} stored ({} steps) from {} attempts: {} successes, success rate {:.1} %; {:.2} s, {:.3} attempts/s on {} threads",
         args.out.display(),
         t.stored,
@@ -105,7 +105,7 @@ pub fn run(args: DemosArgs) -> Result<(), CliError> {
     );
     if let (Some(v), Some(cam)) = (&args.video, video_camera) {
         let frames = super::video::episodes_video(&args.out, &cam, before, v)?;
-        println!("wrote {} ({frames} frames of camera {cam})", v.display());
+        say!("wrote {} ({frames} frames of camera {cam})", v.display());
     }
     Ok(())
 }

@@ -113,7 +113,7 @@ fn run_spec(path: PathBuf, out: Option<PathBuf>) -> Result<(), CliError> {
     bar.finish_and_clear();
     let report = report.map_err(s)?;
     print!("{}", report.table());
-    println!(
+    say!(
         "{}: {} evaluations of {} runs in {:.1} s (table.md, results.csv, results.json, curves/)",
         out.display(),
         report.evaluations.len(),

@@ -1,5 +1,25 @@
 //! The subcommands of the `dexforge` command line, one module each, and their one error type.
 
+/// Prints one line to standard output, returning a [`CliError`] from the enclosing function
+/// when standard output cannot be written (full disk, closed pipe) instead of panicking as
+/// `println!` does.
+macro_rules! say {
+    ($($arg:tt)*) => {
+        $crate::cli::write_line(&mut std::io::stdout().lock(), format_args!($($arg)*))
+            .map_err(|e| $crate::cli::CliError::at("standard output", e))?
+    };
+}
+
+/// Prints one progress line to standard error; a failure to write it is ignored, since there
+/// is nowhere left to report it.
+macro_rules! note {
+    ($($arg:tt)*) => {
+        {
+            let _ = $crate::cli::write_line(&mut std::io::stderr().lock(), format_args!($($arg)*));
+        }
+    };
+}
+
 pub mod asset;
 pub mod bench;
 pub mod contact_sheet;
@@ -123,6 +143,12 @@ pub enum Command {
     /// `task check FILE` proves it describes a workable task. Every command that takes a
     /// task also takes a task file (a path ending in .toml).
     Task(task::TaskArgs),
+}
+
+/// Writes formatted text and a newline.
+pub fn write_line(out: &mut impl std::io::Write, args: std::fmt::Arguments) -> std::io::Result<()> {
+    out.write_fmt(args)?;
+    out.write_all(b"\n")
 }
 
 /// Runs one subcommand.

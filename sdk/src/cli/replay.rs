@@ -117,7 +117,7 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
             && result.goal_achieved_steps == stored.meta.goal_steps
             && result.steps == stored.meta.steps)
             .into();
-        println!("{line}");
+        say!("{line}");
         return finish_video(recorder, video);
     }
     if episode.is_some() {
@@ -129,7 +129,7 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
     let d = dexforge::envs::replay::read_demo(&demo).map_err(s)?;
     let result = dexforge::envs::replay::replay_observed(&mut env, &d, &mut observe)
         .map_err(|e| CliError::at(demo.display(), e))?;
-    println!("{}", serde_json::to_string(&result).map_err(s)?);
+    say!("{}", serde_json::to_string(&result).map_err(s)?);
     finish_video(recorder, video)
 }
 

@@ -76,7 +76,7 @@ pub fn run(args: TaskArgs) -> Result<(), CliError> {
             }
             std::fs::write(&out, taskfile::template::starting_file(&name))
                 .map_err(|e| CliError::at(out.display(), e))?;
-            println!(
+            say!(
                 "wrote {} (task '{name}'); next: dexforge task check {}",
                 out.display(),
                 out.display()
@@ -99,12 +99,12 @@ pub fn run(args: TaskArgs) -> Result<(), CliError> {
                 cost_steps,
             };
             let report = taskfile::check::check_task(&file, &options).map_err(s)?;
-            println!("task check {file} (task '{}')", report.task);
+            say!("task check {file} (task '{}')", report.task);
             for l in &report.lines {
-                println!("  {l}");
+                say!("  {l}");
             }
             if report.failures.is_empty() {
-                println!("passed");
+                say!("passed");
                 Ok(())
             } else {
                 Err(CliError::at(
