@@ -33,10 +33,10 @@ fn a_closed_pipe_ends_the_program_without_a_panic() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !err.contains("panicked") && !err.contains("Broken pipe"),
-        "{err}"
-    );
+    // No panic: the write error is reported, naming standard output, and the exit status is 1.
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(err.contains("standard output"), "{err}");
+    assert_eq!(out.status.code(), Some(1), "{err}");
 }
 
 #[test]
