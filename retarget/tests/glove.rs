@@ -289,10 +289,12 @@ fn bvh_counts_are_whole_numbers_and_bounded_by_the_file() {
         good.replacen("OFFSET 0 0 3", "OFFSET 0 0 inf", 1),
     );
     assert!(e.contains("not finite"), "{e}");
-    let e = refused(
-        "big.bvh",
-        good.replacen("OFFSET 0 0 3", "OFFSET 0 0 1e308", 1),
-    );
+    // Two offsets of 1e308 along one finger (metres: scale 1) sum to inf on the bone chain.
+    let p = d.join("overflow.bvh");
+    std::fs::write(&p, good.replacen("OFFSET 0 0 3", "OFFSET 0 0 1e308", 2)).unwrap();
+    let e = glove::read_bvh(&p, Side::Right, 1.0)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("not finite"), "{e}");
     let e = refused("short.bvh", good.replace("Frames: 3", "Frames: 2"));
     assert!(e.contains("frame count is wrong"), "{e}");
