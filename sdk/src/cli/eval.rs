@@ -58,58 +58,57 @@ fn run_spec(path: PathBuf, out: Option<PathBuf>) -> Result<(), CliError> {
     });
     let per_run = spec.eval_steps().len() as u64;
     let total = spec.runs().len() as u64 * per_run;
-    let style = |t: &str| {
-        indicatif::ProgressStyle::with_template(t)
-            .map(|s| s.progress_chars("=> "))
-            .map_err(s)
-    };
-    let bar = indicatif::ProgressBar::new(total);
-    bar.set_style(style(
-        "eval [{bar:30}] {pos}/{len} evaluations, {elapsed} elapsed, ETA {eta} {msg}",
-    )?);
-    let prep = style("{prefix} [{bar:30}] {pos}/{len} episodes, ETA {eta}")?;
+    // One bar over every evaluation of the grid; a second one while a task's demonstrations
+    // are generated or embedded.
+    let bar = super::progress::bar(total, "eval", "evaluations");
+    let mut prep: Option<(String, indicatif::ProgressBar)> = None;
     let mut current = String::new();
     let start = std::time::Instant::now();
-    let report =
-        dexforge::eval::run(&spec, &out, &mut |event| match event {
-            Event::Prepare { what, done, total } => {
-                bar.set_style(prep.clone());
-                bar.set_prefix(format!("{current}: {what}"));
-                bar.set_length(total as u64);
-                bar.set_position(done as u64);
-            }
-            Event::RunStart {
-                key,
-                index,
-                runs,
-                from_step,
-            } => {
-                current = key.to_string();
-                bar.set_style(style(
-                "eval [{bar:30}] {pos}/{len} evaluations, {elapsed} elapsed, ETA {eta} {msg}",
-            ).unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
-                bar.set_length(total);
-                bar.set_position(
-                    index as u64 * per_run
-                        + spec
-                            .eval_steps()
-                            .iter()
-                            .filter(|&&k| k <= from_step)
-                            .count() as u64,
-                );
-                bar.reset_eta();
-                bar.set_message(format!("run {}/{runs}: {key}", index + 1));
-            }
-            Event::Evaluated { eval, best } => {
-                bar.inc(1);
-                bar.set_message(format!(
-                    "{current}: step {} success {:.0} % (best {:.0} %)",
-                    eval.step,
-                    100.0 * eval.success_rate,
-                    100.0 * best
+    let report = dexforge::eval::run(&spec, &out, &mut |event| match event {
+        Event::Prepare { what, done, total } => {
+            let label = format!("{current}: {what}");
+            if prep.as_ref().map(|(l, _)| l) != Some(&label) {
+                prep = Some((
+                    label.clone(),
+                    super::progress::bar(total as u64, &label, "episodes"),
                 ));
             }
-        });
+            if let Some((_, b)) = &prep {
+                b.set_position(done as u64);
+            }
+        }
+        Event::RunStart {
+            key,
+            index,
+            runs,
+            from_step,
+        } => {
+            if let Some((_, b)) = prep.take() {
+                b.finish_and_clear();
+            }
+            current = key.to_string();
+            let logged = spec
+                .eval_steps()
+                .iter()
+                .filter(|&&k| k <= from_step)
+                .count() as u64;
+            bar.set_position(index as u64 * per_run + logged);
+            bar.reset_eta();
+            bar.set_message(format!("run {}/{runs}: {key}", index + 1));
+        }
+        Event::Evaluated { eval, best } => {
+            bar.inc(1);
+            bar.set_message(format!(
+                "{current}: step {} success {:.0} % (best {:.0} %)",
+                eval.step,
+                100.0 * eval.success_rate,
+                100.0 * best
+            ));
+        }
+    });
+    if let Some((_, b)) = prep.take() {
+        b.finish_and_clear();
+    }
     bar.finish_and_clear();
     let report = report.map_err(s)?;
     print!("{}", report.table());
