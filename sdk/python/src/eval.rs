@@ -55,6 +55,13 @@ fn to_json(v: &impl serde::Serialize) -> PyResult<String> {
     serde_json::to_string(v).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
+/// A spec file's fields as JSON, relative paths taken from the file's folder (as `eval_run`
+/// reads a file).
+#[pyfunction]
+fn eval_spec_file(path: std::path::PathBuf) -> PyResult<String> {
+    to_json(&EvalSpec::from_file(&path).map_err(err)?)
+}
+
 /// A sweep's first step: generates every task's demonstrations into `out/demos/` and returns
 /// the spec (JSON) with them named in `demos.paths`, then one spec per run (JSON list).
 #[pyfunction]
@@ -190,6 +197,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(eval_run, m)?)?;
     m.add_function(wrap_pyfunction!(eval_rollouts, m)?)?;
     m.add_function(wrap_pyfunction!(eval_prepare, m)?)?;
+    m.add_function(wrap_pyfunction!(eval_spec_file, m)?)?;
     m.add_function(wrap_pyfunction!(eval_merge, m)?)?;
     Ok(())
 }

@@ -25,7 +25,7 @@ import json
 import os
 from typing import Any, Callable
 
-from ._native import eval_merge, eval_prepare, eval_rollouts, eval_run
+from ._native import eval_merge, eval_prepare, eval_rollouts, eval_run, eval_spec_file
 
 __all__ = ["run", "rollouts", "sweep"]
 
@@ -40,19 +40,8 @@ def run(spec: "str | os.PathLike | dict", out: "str | os.PathLike") -> dict:
 def _spec_json(spec: "str | os.PathLike | dict") -> str:
     if isinstance(spec, dict):
         return json.dumps(spec)
-    import tomllib
-
-    with open(spec, "rb") as f:
-        d = tomllib.load(f)
-    # Paths in a spec file are relative to its folder.
-    base = os.path.dirname(os.path.abspath(os.fspath(spec)))
-    for e in d.get("encoders", []):
-        if "weights" in e:
-            e["weights"] = os.path.join(base, e["weights"])
-    paths = d.get("demos", {}).get("paths", {})
-    for t in paths:
-        paths[t] = os.path.join(base, paths[t])
-    return json.dumps(d)
+    # Read by the Rust side, as `run` and the CLI read it (relative paths from the file's folder).
+    return eval_spec_file(os.fspath(spec))
 
 
 def _one_run(spec_json: str, out: str) -> str:
