@@ -143,7 +143,7 @@ impl Report {
     pub fn table(&self) -> String {
         let mut s = String::from("| Encoder |");
         for t in &self.tasks {
-            s += &format!(" {t} |");
+            s += &format!(" {} |", crate::spec::task_name(t));
         }
         s += " Average |\n|---|";
         s += &"---|".repeat(self.tasks.len() + 1);
@@ -218,7 +218,7 @@ impl Report {
         let curves = out.join("curves");
         std::fs::create_dir_all(&curves).map_err(|e| EvalError::io(&curves, e))?;
         for task in &self.tasks {
-            let p = curves.join(format!("{task}.png"));
+            let p = curves.join(format!("{}.png", crate::spec::task_name(task)));
             crate::report::plot::learning_curves(self, task, &p)?;
         }
         Ok(())

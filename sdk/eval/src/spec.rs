@@ -16,7 +16,10 @@ pub const STATE: &str = "state";
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EvalSpec {
-    /// Tasks to score (registry names).
+    /// Tasks to score: registry names, task files (`*.toml`, relative to the spec's folder),
+    /// or a whole family as `family:dapg`, `family:tool` or `family:twin` (its tasks in the
+    /// registry's order).
+    #[serde(deserialize_with = "tasks_with_families")]
     pub tasks: Vec<String>,
     /// Encoders to compare (rows of the table).
     pub encoders: Vec<EncoderEntry>,
@@ -261,7 +264,7 @@ impl RunKey {
     /// The folder, below the output folder's `features/`, of the training samples this run
     /// shares with the other seeds of its (task, encoder, view).
     pub fn samples_dir(&self) -> PathBuf {
-        Path::new(&self.task)
+        Path::new(&task_name(&self.task))
             .join(sanitize(&self.encoder))
             .join(sanitize(&self.view))
     }
@@ -278,6 +281,60 @@ impl std::fmt::Display for RunKey {
 }
 
 /// A label as a file name: anything but letters, digits, `-`, `_` and `.` becomes `_`.
+/// How a `tasks` entry names a whole family.
+pub const FAMILY_PREFIX: &str = "family:";
+
+/// Replaces every `family:NAME` entry by that family's registered tasks, keeping the order
+/// and dropping repeats.
+fn tasks_with_families<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<String>, D::Error> {
+    let given = Vec::<String>::deserialize(d)?;
+    let mut out: Vec<String> = Vec::new();
+    for t in given {
+        let names = match t.strip_prefix(FAMILY_PREFIX) {
+            None => vec![t],
+            Some(f) => family_tasks(f).map_err(serde::de::Error::custom)?,
+        };
+        for n in names {
+            if !out.contains(&n) {
+                out.push(n);
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn family_tasks(family: &str) -> Result<Vec<String>, String> {
+    use dexforge_envs::Family;
+    let f = match family {
+        "dapg" => Family::Dapg,
+        "tool" => Family::Tool,
+        "twin" => Family::Twin,
+        "user" => Family::User,
+        _ => {
+            return Err(format!(
+                "unknown family '{family}' in `{FAMILY_PREFIX}{family}`; families: dapg, tool, twin, user"
+            ));
+        }
+    };
+    Ok(dexforge_envs::registry::entries()
+        .iter()
+        .filter(|e| e.spec.family == f)
+        .map(|e| e.spec.name.to_string())
+        .collect())
+}
+
+/// The name a task goes by in folders, file names and the table: the task's own name (for a
+/// task file, the name inside it rather than its path).
+pub fn task_name(task: &str) -> String {
+    if dexforge_envs::taskfile::is_path(task) {
+        if let Ok(s) = dexforge_envs::spec(task) {
+            return s.name.to_string();
+        }
+        return sanitize(task);
+    }
+    task.to_string()
+}
+
 fn sanitize(s: &str) -> String {
     s.chars()
         .map(|c| {
@@ -295,37 +352,57 @@ impl EvalSpec {
     /// file's folder.
     pub fn from_file(path: &Path) -> Result<EvalSpec, EvalError> {
         let text = std::fs::read_to_string(path).map_err(|e| EvalError::io(path, e))?;
-        let mut spec = EvalSpec::from_toml(&text).map_err(|e| match e {
+        let in_file = |e: EvalError| match e {
             EvalError::Spec { msg, .. } => EvalError::Spec {
                 file: path.display().to_string(),
                 msg,
             },
             e => e,
-        })?;
+        };
+        let mut spec = EvalSpec::parse(&text).map_err(in_file)?;
         let base = path.parent().unwrap_or(Path::new("."));
+        let resolve = |p: &Path| {
+            if p.is_relative() {
+                base.join(p)
+            } else {
+                p.to_path_buf()
+            }
+        };
         for e in &mut spec.encoders {
             if let Some(w) = &mut e.weights {
-                if w.is_relative() {
-                    *w = base.join(&*w);
-                }
+                *w = resolve(w);
             }
         }
         for p in spec.demos.paths.values_mut() {
-            if p.is_relative() {
-                *p = base.join(&*p);
+            *p = resolve(p);
+        }
+        // A task file is named relative to the spec, like every other file it names; the
+        // demonstrations given for it follow the new name.
+        for t in &mut spec.tasks {
+            if dexforge_envs::taskfile::is_path(t) {
+                let resolved = resolve(Path::new(t.as_str())).display().to_string();
+                if let Some(d) = spec.demos.paths.remove(t.as_str()) {
+                    spec.demos.paths.insert(resolved.clone(), d);
+                }
+                *t = resolved;
             }
         }
+        spec.check().map_err(in_file)?;
         Ok(spec)
     }
 
     /// Parses and checks a spec from TOML text.
     pub fn from_toml(text: &str) -> Result<EvalSpec, EvalError> {
-        let spec: EvalSpec = toml::from_str(text).map_err(|e| EvalError::Spec {
-            file: "spec".into(),
-            msg: e.to_string().trim_end().to_string(),
-        })?;
+        let spec = EvalSpec::parse(text)?;
         spec.check()?;
         Ok(spec)
+    }
+
+    fn parse(text: &str) -> Result<EvalSpec, EvalError> {
+        toml::from_str(text).map_err(|e| EvalError::Spec {
+            file: "spec".into(),
+            msg: e.to_string().trim_end().to_string(),
+        })
     }
 
     /// The spec as TOML (what the output folder keeps, to refuse resuming a different spec).

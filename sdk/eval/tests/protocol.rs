@@ -277,3 +277,54 @@ fn the_default_spec_is_the_published_protocol() {
     );
     assert_eq!(s.action_noise, None, "the task's own action noise");
 }
+
+#[test]
+fn tasks_are_chosen_by_family_in_the_papers_order() {
+    let s = spec(
+        "tasks = [\"family:dapg\", \"pen\", \"family:tool\"]\n[[encoders]]\nname = \"state\"\n[demos.paths]\nhammer = \"h.zarr\"\n",
+    );
+    let paper = [
+        "door", "hammer", "pen", "relocate", "pan", "brush", "drill", "iron",
+    ];
+    assert_eq!(
+        s.tasks, paper,
+        "a family expands in order, a repeat is dropped"
+    );
+    // The shipped protocol spec scores the eight tasks through the two families.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let p = EvalSpec::from_file(&root.join("examples/eval/protocol.toml")).unwrap();
+    assert_eq!(p.tasks, paper);
+    let e = EvalSpec::from_toml("tasks = [\"family:tools\"]\n[[encoders]]\nname = \"state\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("unknown family 'tools'") && e.contains("dapg, tool, twin"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_task_file_is_found_beside_the_spec_and_named_by_its_own_name() {
+    let dir = tmp("taskfile-spec");
+    std::fs::create_dir_all(dir.join("tasks")).unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let pan = std::fs::read_to_string(root.join("envs/tasks/pan.toml")).unwrap();
+    let mine = pan.replacen("name = \"pan\"", "name = \"eval_spec_pan\"", 1);
+    assert_ne!(mine, pan);
+    std::fs::write(dir.join("tasks/mine.toml"), mine).unwrap();
+    std::fs::write(
+        dir.join("spec.toml"),
+        "tasks = [\"tasks/mine.toml\"]\n[[encoders]]\nname = \"state\"\n[demos.paths]\n\"tasks/mine.toml\" = \"mine.zarr\"\n",
+    )
+    .unwrap();
+    // Read from another working directory: the paths resolve against the spec's folder.
+    let s = EvalSpec::from_file(&dir.join("spec.toml")).unwrap();
+    let task = dir.join("tasks/mine.toml").display().to_string();
+    assert_eq!(s.tasks, vec![task.clone()]);
+    assert_eq!(s.demos.paths[&task], dir.join("mine.zarr"));
+    // Folders and file names use the task's name, never its path (which would leave the
+    // output folder).
+    let key = &s.runs()[0];
+    assert!(key.dir().starts_with("eval_spec_pan"), "{:?}", key.dir());
+    assert_eq!(dexforge_eval::spec::task_name(&task), "eval_spec_pan");
+}

@@ -53,7 +53,10 @@ pub fn learning_curves(report: &Report, task: &str, path: &Path) -> Result<(), E
     let root = BitMapBackend::new(path, (800, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(format!("{task}: success rate"), ("sans-serif", 24))
+        .caption(
+            format!("{}: success rate", crate::spec::task_name(task)),
+            ("sans-serif", 24),
+        )
         .margin(16)
         .x_label_area_size(40)
         .y_label_area_size(56)
