@@ -4,6 +4,7 @@ pub mod brush;
 mod dapg_common;
 pub mod door;
 pub mod drill;
+pub mod hammer;
 pub mod iron;
 pub mod orca_sponge;
 pub mod pan;
@@ -20,6 +21,9 @@ pub type MakeExpert = fn(&Env) -> Result<Box<dyn Expert>, EnvError>;
 /// Every task that has an expert, with its constructor.
 pub const EXPERTS: &[(&str, MakeExpert)] = &[
     ("door", door::make),
+    ("hammer", |env| {
+        Ok(Box::new(hammer::HammerExpert::new(env)?))
+    }),
     ("pen", pen::make),
     ("relocate", relocate::make),
     ("orca-sponge", orca_sponge::OrcaSponge::boxed),
