@@ -109,6 +109,35 @@ pub fn run_episode_observed<O: Observer>(
     }
 }
 
+/// The expert of `env`'s task, or an error naming the tasks that have one.
+fn expert_of(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
+    let task = env.spec().name;
+    expert_for(task, env).ok_or_else(|| {
+        let known: Vec<&str> = EXPERTS.iter().map(|(n, _)| *n).collect();
+        EnvError::Model(format!(
+            "task '{task}' has no expert yet; tasks with experts: {}",
+            known.join(", ")
+        ))
+    })?
+}
+
+/// Runs the expert of `env`'s task from each of `seeds` in turn until an episode succeeds,
+/// and leaves `env` at that episode's success step (the state in which the task's goal
+/// holds for the deciding time). None if no seed's episode succeeded.
+pub fn run_to_success(
+    env: &mut Env,
+    seeds: impl IntoIterator<Item = u64>,
+) -> Result<Option<Episode>, EnvError> {
+    let mut expert = expert_of(env)?;
+    for seed in seeds {
+        let ep = run_episode(env, expert.as_mut(), seed)?;
+        if ep.success {
+            return Ok(Some(ep));
+        }
+    }
+    Ok(None)
+}
+
 /// Success statistics of a task's expert over a set of seeds.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Stats {
@@ -132,13 +161,7 @@ pub struct Stats {
 /// on the calling thread.
 pub fn success_stats(task: &str, seeds: impl IntoIterator<Item = u64>) -> Result<Stats, EnvError> {
     let mut env = Env::new(task)?;
-    let mut expert = expert_for(task, &env).ok_or_else(|| {
-        let known: Vec<&str> = EXPERTS.iter().map(|(n, _)| *n).collect();
-        EnvError::Model(format!(
-            "task '{task}' has no expert yet; tasks with experts: {}",
-            known.join(", ")
-        ))
-    })??;
+    let mut expert = expert_of(&env)?;
     let start = std::time::Instant::now();
     let (mut episodes, mut successes, mut steps) = (0, 0, 0);
     let mut failed_seeds = Vec::new();

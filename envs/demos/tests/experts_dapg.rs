@@ -50,6 +50,12 @@ fn relocate_expert_solves_and_replays() {
 }
 
 #[test]
+fn hammer_expert_solves_and_replays() {
+    // Each seed draws another board height (0.1-0.25 m).
+    solves_and_replays("hammer", &[0, 1, 2]);
+}
+
+#[test]
 fn door_expert_solves_and_replays() {
     solves_and_replays("door", &[0, 1, 2]);
 }

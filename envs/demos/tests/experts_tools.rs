@@ -2,7 +2,7 @@
 //! action noise on, and their recorded episodes replay: the applied actions, replayed from the
 //! initial state with the noise off, give the same success and goal-step count.
 
-use dexforge_demos::{expert_for, run_episode};
+use dexforge_demos::{expert_for, run_episode, run_to_success};
 use dexforge_envs::Env;
 use dexforge_envs::replay::{Demo, replay};
 
@@ -51,4 +51,20 @@ fn tool_experts_succeed_and_their_episodes_replay() {
             );
         }
     }
+}
+
+#[test]
+fn run_to_success_leaves_the_environment_where_the_goal_holds() {
+    // The contact sheet renders this state as the task's success moment.
+    let mut env = Env::new("drill").unwrap();
+    let ep = run_to_success(&mut env, 0..3)
+        .unwrap()
+        .expect("the drill expert succeeds from one of seeds 0..2");
+    assert!(ep.success && ep.steps <= env.spec().horizon);
+    let conditions = env.evaluate();
+    assert!(
+        !conditions.is_empty() && conditions.iter().all(|c| c.holds),
+        "drill seed {}: {conditions:?}",
+        ep.seed
+    );
 }

@@ -117,6 +117,20 @@ impl Servo {
         }
     }
 
+    /// Sets the targets of the four fingers' flexion joints (J2, J1, J0 of FF, MF, RF, LF)
+    /// to `curl` scaled by `c` in [0, 1], and the thumb's named joints to `thumb`.
+    pub(crate) fn curl(&self, q_des: &mut [f64], c: f64, curl: [f64; 3], thumb: &[(&str, f64)]) {
+        let mut t = Vec::new();
+        for f in ["FF", "MF", "RF", "LF"] {
+            for (j, v) in ["J2", "J1", "J0"].iter().zip(curl) {
+                t.push((format!("{f}{j}"), v * c));
+            }
+        }
+        let mut t: Vec<(&str, f64)> = t.iter().map(|(j, v)| (j.as_str(), *v)).collect();
+        t.extend_from_slice(thumb);
+        self.set(q_des, &t);
+    }
+
     /// Number of actuators.
     pub(crate) fn len(&self) -> usize {
         self.acts.len()

@@ -100,22 +100,13 @@ pub fn make(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
 impl Door {
     /// Finger targets: open, or hooked by `c` in [0, 1].
     fn fingers(&mut self, c: f64) {
-        let mut t = Vec::new();
-        for f in ["FF", "MF", "RF", "LF"] {
-            t.push((format!("{f}J2"), 1.2 * c));
-            t.push((format!("{f}J1"), 1.4 * c));
-            t.push((format!("{f}J0"), 1.0 * c));
-        }
-        for (j, v) in [
+        let thumb = [
             ("THJ4", 1.0),
             ("THJ3", 1.0 * c),
             ("THJ1", 0.4 * c),
             ("THJ0", -0.4 * c),
-        ] {
-            t.push((j.to_string(), v));
-        }
-        let t: Vec<(&str, f64)> = t.iter().map(|(j, v)| (j.as_str(), *v)).collect();
-        self.servo.set(&mut self.q_des, &t);
+        ];
+        self.servo.curl(&mut self.q_des, c, [1.2, 1.4, 1.0], &thumb);
     }
 }
 

@@ -15,7 +15,7 @@ use dexforge_envs::{Env, EnvError};
 
 /// Offset of the palm centre from the hammer's origin (the handle's centre) at the pinch (m,
 /// world frame): behind the handle and above its axis, so the curled fingers meet it from
-/// the front and the thumb from behind, near the handle's head end.
+/// the front and the thumb from behind.
 const GRASP_OFFSET: [f64; 3] = [-0.01, -0.03, 0.03];
 /// Height of the palm centre above the pinch while approaching (m).
 const HOVER: f64 = 0.06;
@@ -106,23 +106,14 @@ impl HammerExpert {
     /// Finger targets: open, or pinching by `c` in [0, 1] (the fingers curl to their limits
     /// so that they squeeze the handle against the thumb).
     fn fingers(&mut self, c: f64) {
-        let mut t = Vec::new();
-        for f in ["FF", "MF", "RF", "LF"] {
-            t.push((format!("{f}J2"), 1.6 * c));
-            t.push((format!("{f}J1"), 1.6 * c));
-            t.push((format!("{f}J0"), 1.0 * c));
-        }
-        for (j, v) in [
+        let thumb = [
             ("THJ4", 0.5),
             ("THJ3", 1.2 * c),
             ("THJ2", 0.0),
             ("THJ1", 0.5 * c),
             ("THJ0", 0.0),
-        ] {
-            t.push((j.to_string(), v));
-        }
-        let t: Vec<(&str, f64)> = t.iter().map(|(j, v)| (j.as_str(), *v)).collect();
-        self.servo.set(&mut self.q_des, &t);
+        ];
+        self.servo.curl(&mut self.q_des, c, [1.6, 1.6, 1.0], &thumb);
     }
 }
 
