@@ -194,7 +194,7 @@ fn decompose_writes_an_mjcf_model_of_its_hulls_that_compiles() {
 fn the_contact_sheet_has_gaps_between_its_tiles() {
     let dir = tmp("sheet");
     let png = dir.join("sheet.png");
-    let (code, _, err) = dexforge(&[
+    let (code, out, err) = dexforge(&[
         "contact-sheet",
         "--out",
         png.to_str().unwrap(),
@@ -207,13 +207,29 @@ fn the_contact_sheet_has_gaps_between_its_tiles() {
     let mut buf = vec![0; reader.output_buffer_size().unwrap()];
     let info = reader.next_frame(&mut buf).unwrap();
     let gap = 8u32;
+    // Two rows per tool task: after the reset, and at the expert's success.
     assert_eq!(
         (info.width, info.height),
-        (3 * 16 + 2 * gap, 4 * 16 + 3 * gap)
+        (3 * 16 + 2 * gap, 8 * 16 + 7 * gap)
     );
     let w = info.width as usize;
     let px = |x: usize, y: usize| &buf[(y * w + x) * 3..(y * w + x) * 3 + 3];
     // The column between the first two tiles and the row between the first two rows are white.
     assert!((0..info.height as usize).all(|y| px(16 + gap as usize / 2, y) == [255, 255, 255]));
     assert!((0..w).all(|x| px(x, 16 + gap as usize / 2) == [255, 255, 255]));
+    // Each task's second row is its expert at the success step: another state than the reset.
+    let tile = |row: usize| -> Vec<u8> {
+        let top = row * (16 + gap as usize);
+        (top..top + 16)
+            .flat_map(|y| (0..w).flat_map(move |x| px(x, y).to_vec()))
+            .collect()
+    };
+    for (k, task) in ["pan", "brush", "drill", "iron"].iter().enumerate() {
+        assert!(out.contains(&format!("{task} seed ")), "{out}");
+        assert_ne!(
+            tile(2 * k),
+            tile(2 * k + 1),
+            "{task}: the success row repeats the reset"
+        );
+    }
 }

@@ -1,4 +1,5 @@
-//! `dexforge contact-sheet`: every tool task from its three cameras in one image.
+//! `dexforge contact-sheet`: every tool task from its three cameras in one image, each task
+//! twice: after its reset, and at the success step of an expert episode.
 
 use clap::Args;
 use dexforge::envs::{Env, RenderOptions};
@@ -15,13 +16,17 @@ pub struct ContactSheetArgs {
     /// Size of each tile in pixels.
     #[arg(long, default_value_t = 224)]
     pub size: usize,
-    /// Reset seed.
+    /// Reset seed; the expert rows start from it too (see [`SUCCESS_TRIES`]).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
 }
 
 /// Pixels between tiles.
 pub const GAP: usize = 8;
+
+/// Seeds tried, from `--seed` on, for an expert episode that succeeds (the tool experts
+/// succeed on about nine seeds in ten, so a failure of all five means a broken expert).
+pub const SUCCESS_TRIES: u64 = 5;
 
 /// Renders the sheet and writes it.
 pub fn run(args: ContactSheetArgs) -> Result<(), CliError> {
@@ -36,22 +41,44 @@ pub fn run(args: ContactSheetArgs) -> Result<(), CliError> {
     let gap = GAP;
     let (w, h) = (
         size * cams.len() + gap * (cams.len() - 1),
-        size * tasks.len() + gap * (tasks.len().max(1) - 1),
+        size * 2 * tasks.len() + gap * (2 * tasks.len()).saturating_sub(1),
     );
     let mut rgb = vec![255u8; w * h * 3];
-    for (r, task) in tasks.iter().enumerate() {
-        let mut env = Env::new(task).map_err(s)?;
-        env.reset(seed);
+    let mut row = 0;
+    let mut put_row = |env: &mut Env| -> Result<(), CliError> {
         for (c, cam) in cams.iter().enumerate() {
             let tile = env
                 .render(cam, size, size, RenderOptions::default())
                 .map_err(s)?;
             for y in 0..size {
                 let src = &tile.rgb[y * size * 3..(y + 1) * size * 3];
-                let at = ((r * (size + gap) + y) * w + c * (size + gap)) * 3;
+                let at = ((row * (size + gap) + y) * w + c * (size + gap)) * 3;
                 rgb[at..at + size * 3].copy_from_slice(src);
             }
         }
+        row += 1;
+        Ok(())
+    };
+    let mut moments = Vec::new();
+    for task in &tasks {
+        let mut env = Env::new(task).map_err(s)?;
+        env.reset(seed);
+        put_row(&mut env)?;
+        // The expert runs from the seed on; its episode stops at the success step, so the
+        // environment is left in the state the success was judged on.
+        let ep = dexforge::demos::run_to_success(&mut env, seed..seed + SUCCESS_TRIES)
+            .map_err(s)?
+            .ok_or_else(|| {
+                CliError::at(
+                    format!("task '{task}'"),
+                    format!(
+                        "its expert succeeded from none of seeds {seed}..{}",
+                        seed + SUCCESS_TRIES - 1
+                    ),
+                )
+            })?;
+        put_row(&mut env)?;
+        moments.push(format!("{task} seed {} step {}", ep.seed, ep.steps));
     }
     let sheet = dexforge::envs::Image {
         width: w,
@@ -61,9 +88,10 @@ pub fn run(args: ContactSheetArgs) -> Result<(), CliError> {
     };
     sheet.save_png(out).map_err(s)?;
     say!(
-        "wrote {} (rows: {}; columns: {})",
+        "wrote {} (rows: each of {} after its reset, then at its expert's success ({}); columns: {})",
         out.display(),
         tasks.join(", "),
+        moments.join(", "),
         cams.join(", ")
     );
     Ok(())

@@ -137,7 +137,8 @@ pub enum Command {
     /// Inspect a dataset.
     Dataset(dataset::DatasetArgs),
     /// Render every tool task from its three cameras into one image (rows: pan, brush,
-    /// drill, iron; columns: left, right, top).
+    /// drill, iron, each after its reset and then at the success step of its expert's
+    /// episode; columns: left, right, top).
     ContactSheet(contact_sheet::ContactSheetArgs),
     /// Author tasks as task files: `task new NAME` writes a commented starting file,
     /// `task check FILE` proves it describes a workable task. Every command that takes a
