@@ -157,10 +157,17 @@ pub struct Stats {
     pub failed_seeds: Vec<u64>,
 }
 
-/// Runs the expert of `task` once from each seed's reset, with the task's own action noise,
-/// on the calling thread.
-pub fn success_stats(task: &str, seeds: impl IntoIterator<Item = u64>) -> Result<Stats, EnvError> {
+/// Runs the expert of `task` once from each seed's reset, on the calling thread, with the
+/// task's own action noise or, if given, `noise` (standard deviation, normalised units).
+pub fn success_stats(
+    task: &str,
+    seeds: impl IntoIterator<Item = u64>,
+    noise: Option<f64>,
+) -> Result<Stats, EnvError> {
     let mut env = Env::new(task)?;
+    if let Some(sigma) = noise {
+        env.set_action_noise(sigma)?;
+    }
     let mut expert = expert_of(&env)?;
     let start = std::time::Instant::now();
     let (mut episodes, mut successes, mut steps) = (0, 0, 0);
