@@ -44,6 +44,59 @@ fn every_task_is_found_by_name_and_builds_from_its_entry() {
     assert!(!SuccessRule::Once.judge(0) && SuccessRule::Once.judge(1));
 }
 
+/// Every built-in task names each observation value once, and a value named after a joint
+/// is that joint's position (or velocity) after a few steps: the names datasets record as
+/// the proprioception's and state's components say what the numbers are.
+#[test]
+fn every_task_names_its_observation_values_by_what_they_are() {
+    use dexforge_envs::names::{qpos_names, qvel_names};
+    for e in registry::entries() {
+        let name = e.spec.name;
+        let mut env = Env::new(name).unwrap();
+        env.reset(3);
+        let (lo, hi) = env.action_bounds();
+        for t in 0..5 {
+            let a: Vec<f64> = lo
+                .iter()
+                .zip(&hi)
+                .enumerate()
+                .map(|(i, (l, h))| l + (h - l) * (((i + t) % 7) as f64 / 6.0))
+                .collect();
+            env.step(&a).unwrap();
+        }
+        let names = env
+            .observation_names()
+            .unwrap_or_else(|| panic!("{name}: no names"));
+        assert_eq!(names.len(), e.spec.obs_dim, "{name}: one name per value");
+        let distinct: std::collections::BTreeSet<&String> = names.iter().collect();
+        assert_eq!(
+            distinct.len(),
+            names.len(),
+            "{name}: names repeat: {names:?}"
+        );
+        let (q, v) = (qpos_names(env.model()), qvel_names(env.model()));
+        let obs = env.observation();
+        let mut joints = 0;
+        for (i, n) in names.iter().enumerate() {
+            if let Some(j) = q.iter().position(|x| x == n) {
+                assert_eq!(obs[i], env.data().qpos()[j], "{name}: value {i} '{n}'");
+                joints += 1;
+            } else if let Some(j) = v.iter().position(|x| x == n) {
+                // hammer observes its object's velocities clipped to [-1, 1]
+                let x = env.data().qvel()[j];
+                assert!(
+                    obs[i] == x || obs[i] == x.clamp(-1.0, 1.0),
+                    "{name}: value {i} '{n}' is {} not {x}",
+                    obs[i]
+                );
+            }
+        }
+        assert!(joints > 0, "{name}: no value named after a joint");
+        let proprio = env.proprio_names().unwrap();
+        assert_eq!(proprio[..], names[..e.spec.proprio_dim], "{name}");
+    }
+}
+
 #[test]
 fn unknown_names_are_errors_that_suggest_the_spelling() {
     let e = Env::new("Door").err().unwrap().to_string();

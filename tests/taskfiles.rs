@@ -132,6 +132,17 @@ fn shipped_tool_task_files_match_the_rust_tasks_bit_for_bit() {
             let (mut f, mut r) = (Env::new(name).unwrap(), Env::new(rust.spec.name).unwrap());
             let (of, or) = (f.reset(seed).to_vec(), r.reset(seed).to_vec());
             assert_eq!(of, or, "{name} seed {seed}: reset");
+            let names = f.observation_names().unwrap();
+            assert_eq!(
+                names.len(),
+                of.len(),
+                "{name}: one name per observation value"
+            );
+            assert_eq!(
+                Some(names),
+                r.observation_names(),
+                "{name}: observation names"
+            );
             let noise = std::cell::RefCell::new(Rng::new(100 + seed));
             lockstep(
                 &mut f,

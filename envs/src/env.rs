@@ -129,6 +129,19 @@ impl Env {
         &self.slot.obs[..self.spec().proprio_dim]
     }
 
+    /// One name per observation value, when the task names them
+    /// ([`crate::task::TaskLogic::observation_names`]).
+    pub fn observation_names(&self) -> Option<Vec<String>> {
+        self.shared.task.observation_names(&self.shared.model)
+    }
+
+    /// Names of the proprioceptive values: the first `proprio_dim` observation names.
+    pub fn proprio_names(&self) -> Option<Vec<String>> {
+        let mut names = self.observation_names()?;
+        names.truncate(self.spec().proprio_dim);
+        Some(names)
+    }
+
     /// One control step. `action` is in [-1, 1] per actuator (values outside are clipped);
     /// ctrl = mid + action * half_range; the physics advances `frame_skip` steps.
     pub fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {

@@ -26,6 +26,7 @@ pub mod dapg;
 pub mod env;
 pub mod episode;
 pub mod memory;
+pub mod names;
 mod pool;
 pub mod reference;
 pub mod registry;

@@ -207,6 +207,12 @@ pub trait TaskLogic: Send + Sync {
     fn initial_qpos(&self, _rng: &mut Rng, _params: &[Vec<f64>], _qpos: &mut [f64]) {}
     /// Writes the observation vector (length `spec().obs_dim`).
     fn observe(&self, data: &Data, out: &mut [f64]);
+    /// One name per observation value, in order (the proprioception's, its first
+    /// `spec().proprio_dim`, are what datasets record as its component names); `None` (the
+    /// default) for a task that does not name them. [`crate::names`] names joint values.
+    fn observation_names(&self, _model: &MjModel) -> Option<Vec<String>> {
+        None
+    }
     /// The per-step goal's sub-conditions; the goal is achieved when all hold.
     /// `memory` is the episode's own state (cleared at every reset), for rules that count
     /// events over an episode.

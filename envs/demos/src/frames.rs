@@ -18,7 +18,7 @@
 use std::path::Path;
 
 use dexforge_datasets::{Dataset, Dtype, EpisodeBuffer, Feature, Schema, Value};
-use dexforge_envs::{Env, EnvState, Family, RenderOptions, StepInfo};
+use dexforge_envs::{Env, EnvState, Family, RenderOptions, StepInfo, names};
 use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase;
 
 use crate::{Error, Observer};
@@ -54,11 +54,17 @@ pub fn schema(env: &Env, cameras: &[String], size: usize) -> Result<Schema, Erro
     if actuators.len() == spec.action_dim {
         action = action.with_names(actuators);
     }
-    let (nq, nv) = (env.data().qpos().len(), env.data().qvel().len());
+    let mut proprio = Feature::new("proprio", Dtype::Float64, &[spec.proprio_dim]);
+    if let Some(names) = env.proprio_names() {
+        proprio = proprio.with_names(names);
+    }
+    // The state is qpos then qvel, named by joint.
+    let mut state_names = names::qpos_names(model);
+    state_names.extend(names::qvel_names(model));
     let mut features = vec![
         action,
-        Feature::new("proprio", Dtype::Float64, &[spec.proprio_dim]),
-        Feature::new("state", Dtype::Float64, &[nq + nv]).with_names(state_names(env)),
+        proprio,
+        Feature::new("state", Dtype::Float64, &[state_names.len()]).with_names(state_names),
         Feature::new("reward", Dtype::Float64, &[]),
         Feature::new("goal_achieved", Dtype::Float64, &[]),
         Feature::new("success", Dtype::Float64, &[]),
@@ -71,48 +77,6 @@ pub fn schema(env: &Env, cameras: &[String], size: usize) -> Result<Schema, Erro
         ));
     }
     Ok(Schema::new(features)?)
-}
-
-/// Names of the state's values: each joint's position values, then its velocity values
-/// (`<joint>` and `<joint>_vel` for a one-value joint, `<joint>_<i>` and `<joint>_vel_<i>` for a
-/// free or ball joint; unnamed joints are `joint<j>`).
-fn state_names(env: &Env) -> Vec<String> {
-    let model = env.model();
-    let njnt = model.ffi().njnt as usize;
-    let name = |j: usize| match model.id_to_name(MjtObjBase::mjOBJ_JOINT, j) {
-        Some(n) if !n.is_empty() => n.to_string(),
-        _ => format!("joint{j}"),
-    };
-    let spans = |adr: &[i32], total: usize| -> Vec<(usize, usize)> {
-        (0..njnt)
-            .map(|j| {
-                let a = adr[j] as usize;
-                let b = if j + 1 < njnt {
-                    adr[j + 1] as usize
-                } else {
-                    total
-                };
-                (a, b)
-            })
-            .collect()
-    };
-    let (nq, nv) = (env.data().qpos().len(), env.data().qvel().len());
-    let mut names = Vec::with_capacity(nq + nv);
-    for (suffix, adr, total) in [
-        ("", model.jnt_qposadr(), nq),
-        ("_vel", model.jnt_dofadr(), nv),
-    ] {
-        for (j, (a, b)) in spans(adr, total).into_iter().enumerate() {
-            for i in 0..b - a {
-                names.push(if b - a == 1 {
-                    format!("{}{suffix}", name(j))
-                } else {
-                    format!("{}{suffix}_{i}", name(j))
-                });
-            }
-        }
-    }
-    names
 }
 
 /// What the state before an action gave a frame.

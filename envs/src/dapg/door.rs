@@ -3,6 +3,7 @@
 
 use super::{ArmJoint, base_scene};
 use crate::EnvError;
+use crate::names;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
@@ -189,6 +190,17 @@ impl TaskLogic for Door {
             rng.uniform(0.25, 0.35),
             rng.uniform(0.252, 0.35),
         ]]
+    }
+
+    fn observation_names(&self, model: &MjModel) -> Option<Vec<String>> {
+        let q = names::qpos_names(model);
+        let mut out = q[1..q.len() - 2].to_vec();
+        out.extend([q[self.latch].clone(), q[self.hinge].clone()]);
+        out.extend(names::xyz("palm"));
+        out.extend(names::xyz("handle"));
+        out.extend(names::xyz("palm_minus_handle"));
+        out.push("door_open".into());
+        Some(out)
     }
 
     /// qpos[1:-2], latch, hinge, palm xyz, handle xyz, palm - handle, open flag (+1 if the

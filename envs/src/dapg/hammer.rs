@@ -4,6 +4,7 @@
 use super::{ArmJoint, base_scene, object_joints, prepend};
 use crate::EnvError;
 use crate::math::quat_to_euler;
+use crate::names;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
@@ -210,6 +211,18 @@ impl TaskLogic for Hammer {
 
     fn randomise(&self, rng: &mut Rng) -> Vec<Vec<f64>> {
         vec![vec![BOARD_POS[0], BOARD_POS[1], rng.uniform(0.1, 0.25)]]
+    }
+
+    fn observation_names(&self, model: &MjModel) -> Option<Vec<String>> {
+        let (q, v) = (names::qpos_names(model), names::qvel_names(model));
+        let mut out = q[..q.len() - 6].to_vec();
+        out.extend_from_slice(&v[v.len() - 6..]);
+        out.extend(names::xyz("palm"));
+        out.extend(names::xyz("hammer"));
+        out.extend(["hammer_roll", "hammer_pitch", "hammer_yaw"].map(String::from));
+        out.extend(names::xyz("nail"));
+        out.push("nail_touch".into());
+        Some(out)
     }
 
     /// qpos[:-6], clip(qvel[-6:], -1, 1), palm xyz, hammer xyz, hammer Euler angles, nail

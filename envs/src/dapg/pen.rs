@@ -5,6 +5,7 @@
 use super::{base_scene, object_joints};
 use crate::EnvError;
 use crate::math::euler_to_quat;
+use crate::names;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
@@ -226,6 +227,18 @@ impl TaskLogic for Pen {
         let roll = rng.uniform(-1.0, 1.0);
         let pitch = rng.uniform(-1.0, 1.0);
         vec![euler_to_quat([roll, pitch, 0.0]).to_vec()]
+    }
+
+    fn observation_names(&self, model: &MjModel) -> Option<Vec<String>> {
+        let (q, v) = (names::qpos_names(model), names::qvel_names(model));
+        let mut out = q[..q.len() - 6].to_vec();
+        out.extend(names::xyz("pen"));
+        out.extend_from_slice(&v[v.len() - 6..]);
+        out.extend(names::xyz("pen_axis"));
+        out.extend(names::xyz("target_axis"));
+        out.extend(names::xyz("pen_minus_home"));
+        out.extend(names::xyz("pen_axis_minus_target_axis"));
+        Some(out)
     }
 
     /// qpos[:-6], pen xyz, pen qvel (6), pen axis, target axis, pen - home, pen axis -

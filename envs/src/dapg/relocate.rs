@@ -3,6 +3,7 @@
 
 use super::{ArmJoint, base_scene, object_joints};
 use crate::EnvError;
+use crate::names;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
@@ -135,6 +136,15 @@ impl TaskLogic for Relocate {
             rng.uniform(0.15, 0.35),
         ];
         vec![ball, target]
+    }
+
+    fn observation_names(&self, model: &MjModel) -> Option<Vec<String>> {
+        let q = names::qpos_names(model);
+        let mut out = q[..q.len() - 6].to_vec();
+        out.extend(names::xyz("palm_minus_ball"));
+        out.extend(names::xyz("palm_minus_target"));
+        out.extend(names::xyz("ball_minus_target"));
+        Some(out)
     }
 
     /// qpos[:-6], palm - ball, palm - target, ball - target.

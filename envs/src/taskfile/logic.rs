@@ -7,9 +7,11 @@ use super::compile::{
 use super::format::TaskFile;
 use super::predicates::{Point, Pred, Resolver};
 use super::{Plan, Source, TaskFileError};
+use crate::names;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
+use toml::Spanned;
 
 /// A uniformly randomised pose about a nominal one.
 #[derive(Clone, Debug)]
@@ -81,6 +83,8 @@ pub(crate) struct FileTask {
     fixtures: Vec<Jitter>,
     inits: Vec<Init>,
     obs: Vec<Obs>,
+    /// One name per observation value (see [`obs_names`]).
+    obs_names: Vec<String>,
     pub(crate) conditions: Vec<(&'static str, Pred)>,
     reward: Option<Vec<RewardTerm>>,
     mem: usize,
@@ -164,6 +168,8 @@ impl FileTask {
         }
         let (nq, nv) = (model.ffi().nq as usize, model.ffi().nv as usize);
         let mut obs = Vec::new();
+        let mut obs_names = Vec::new();
+        let (qpos_names, qvel_names) = (names::qpos_names(model), names::qvel_names(model));
         for t in &f.observation.terms {
             let d = t.get_ref();
             let key = "observation.terms";
@@ -195,6 +201,8 @@ impl FileTask {
                     r.point(b, &format!("{key}.minus"))?,
                 )
             });
+            let term = obs.last().expect("just pushed");
+            obs_names.extend(term_names(term, d, &qpos_names, &qvel_names));
         }
         let mut conditions = Vec::new();
         for c in &f.condition {
@@ -267,10 +275,36 @@ impl FileTask {
             fixtures,
             inits,
             obs,
+            obs_names,
             conditions,
             reward,
             mem: r.mem,
         })
+    }
+}
+
+/// The names of an observation term's values: the joints' names for `qpos` and `qvel`,
+/// `<point>_x/y/z` for a point (its name as the file writes it, less a `body:`-style
+/// prefix), `<body>_qw/qx/qy/qz` for a quaternion, `<a>_minus_<b>_x/y/z` for a difference.
+fn term_names(
+    term: &Obs,
+    def: &super::format::ObsTermDef,
+    qpos: &[String],
+    qvel: &[String],
+) -> Vec<String> {
+    let bare = |s: &Spanned<String>| {
+        let s = s.get_ref();
+        s.split_once(':').map_or(s.as_str(), |(_, n)| n).to_string()
+    };
+    match term {
+        Obs::Qpos(a, b) => qpos[*a..*b].to_vec(),
+        Obs::Qvel(a, b) => qvel[*a..*b].to_vec(),
+        Obs::Point(_) => names::xyz(&bare(def.point.as_ref().expect("a point term"))),
+        Obs::Quat(_) => names::quat(&bare(def.quat.as_ref().expect("a quat term"))),
+        Obs::Minus(..) => {
+            let [a, b] = def.minus.as_ref().expect("a minus term");
+            names::xyz(&format!("{}_minus_{}", bare(a), bare(b)))
+        }
     }
 }
 
@@ -431,6 +465,10 @@ impl TaskLogic for FileTask {
                 }
             }
         }
+    }
+
+    fn observation_names(&self, _model: &MjModel) -> Option<Vec<String>> {
+        Some(self.obs_names.clone())
     }
 
     fn observe(&self, d: &Data, out: &mut [f64]) {

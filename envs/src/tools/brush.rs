@@ -171,6 +171,10 @@ impl TaskLogic for Brush {
             .copy_from_slice(&[pos[0], pos[1], pos[2], q[0], q[1], q[2], q[3]]);
     }
 
+    fn observation_names(&self, model: &MjModel) -> Option<Vec<String>> {
+        Some(self.common.observation_names(model, "board_face"))
+    }
+
     fn observe(&self, d: &Data, out: &mut [f64]) {
         self.common.observe(d, d.site_xpos()[self.face], out);
     }

@@ -109,6 +109,10 @@ impl TaskLogic for Drill {
         set_free(qpos, self.free, [xy[0], xy[1], 0.0], yaw);
     }
 
+    fn observation_names(&self, model: &MjModel) -> Option<Vec<String>> {
+        Some(self.common.observation_names(model, "board_face"))
+    }
+
     fn observe(&self, d: &Data, out: &mut [f64]) {
         self.common.observe(d, d.site_xpos()[self.face], out);
     }

@@ -92,6 +92,10 @@ impl TaskLogic for Iron {
         set_free(qpos, self.free, [xy[0], xy[1], 0.0], yaw);
     }
 
+    fn observation_names(&self, model: &MjModel) -> Option<Vec<String>> {
+        Some(self.common.observation_names(model, "nearest_marker"))
+    }
+
     fn observe(&self, d: &Data, out: &mut [f64]) {
         let (k, _) = self.nearest_marker(d);
         self.common.observe(d, d.site_xpos()[self.markers[k]], out);

@@ -224,6 +224,32 @@ impl Common {
         put((Vec3::from(point) - Vec3::from(goal)).as_slice());
     }
 
+    /// The names of [`Common::observe`]'s values, as the task files name them; `goal` names
+    /// the goal point.
+    pub fn observation_names(
+        &self,
+        model: &dexforge_mjcf::mujoco_rs::prelude::MjModel,
+        goal: &str,
+    ) -> Vec<String> {
+        use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase as O;
+        let name = |ty: O, i: usize| model.id_to_name(ty, i).unwrap_or("").to_string();
+        let (tool, handle) = (
+            name(O::mjOBJ_BODY, self.tool),
+            name(O::mjOBJ_SITE, self.handle),
+        );
+        let mut out = crate::names::qpos_names(model);
+        out.truncate(30);
+        out.extend(crate::names::xyz(&name(O::mjOBJ_SITE, self.grasp)));
+        out.extend(crate::names::xyz(&tool));
+        out.extend(crate::names::quat(&tool));
+        out.extend(crate::names::xyz(&handle));
+        out.extend(crate::names::xyz(&format!("S_grasp_minus_{handle}")));
+        out.extend(crate::names::xyz(goal));
+        let point = name(O::mjOBJ_SITE, self.tool_point);
+        out.extend(crate::names::xyz(&format!("{point}_minus_{goal}")));
+        out
+    }
+
     /// Distance from the palm site to the handle site.
     pub fn palm_to_handle(&self, d: &crate::task::Data) -> f64 {
         crate::math::dist(d.site_xpos()[self.grasp], d.site_xpos()[self.handle])

@@ -77,6 +77,10 @@ impl TaskLogic for Pan {
         set_free(qpos, self.free, [xy[0], xy[1], 0.0], yaw);
     }
 
+    fn observation_names(&self, model: &MjModel) -> Option<Vec<String>> {
+        Some(self.common.observation_names(model, "plate_center"))
+    }
+
     fn observe(&self, d: &Data, out: &mut [f64]) {
         self.common.observe(d, d.site_xpos()[self.plate], out);
     }

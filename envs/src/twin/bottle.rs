@@ -155,6 +155,10 @@ impl TaskLogic for Bottle {
         self.twin.arm.home(qpos);
     }
 
+    fn observation_names(&self, model: &MjModel) -> Option<Vec<String>> {
+        Some(self.twin.observation_names(model, "cap_angle"))
+    }
+
     fn observe(&self, d: &Data, out: &mut [f64]) {
         self.twin
             .observe(d, d.site_xpos()[self.cap], d.qpos()[self.hinge], out);

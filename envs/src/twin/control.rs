@@ -170,6 +170,11 @@ impl Arm {
         self.qadr.map(|a| d.qpos()[a])
     }
 
+    /// The qpos addresses of the arm's joints, then the hand's (the observation's order).
+    pub fn joint_qpos_adr(&self) -> Vec<usize> {
+        [&self.qadr[..], &self.hand_qadr[..]].concat()
+    }
+
     /// Measured hand joint positions.
     pub fn hand_qpos(&self, d: &Data) -> [f64; HAND_DIM] {
         self.hand_qadr.map(|a| d.qpos()[a])

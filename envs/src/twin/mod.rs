@@ -191,6 +191,20 @@ impl Twin {
         put(&[progress]);
     }
 
+    /// The names of [`Twin::observe`]'s values; `progress` names the task's progress value.
+    pub fn observation_names(&self, model: &MjModel, progress: &str) -> Vec<String> {
+        let mut out = crate::names::qpos_names_at(model, &self.arm.joint_qpos_adr());
+        out.extend(crate::names::xyz("ee"));
+        out.extend(crate::names::quat("ee"));
+        out.extend(crate::names::xyz("palm"));
+        out.extend(crate::names::xyz("object"));
+        out.extend(crate::names::quat("object"));
+        out.extend(crate::names::xyz("goal"));
+        out.extend(crate::names::xyz("object_minus_goal"));
+        out.push(progress.to_string());
+        out
+    }
+
     /// Palm-centre to object distance.
     pub fn palm_distance(&self, d: &Data) -> f64 {
         dexforge_mjcf::math::dist(d.site_xpos()[self.palm], d.xpos()[self.object])

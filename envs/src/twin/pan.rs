@@ -241,6 +241,10 @@ impl TaskLogic for Pan {
         );
     }
 
+    fn observation_names(&self, model: &MjModel) -> Option<Vec<String>> {
+        Some(self.twin.observation_names(model, "progress"))
+    }
+
     fn observe(&self, d: &Data, out: &mut [f64]) {
         self.twin.observe(d, d.site_xpos()[self.plate], 0.0, out);
     }

@@ -199,6 +199,10 @@ impl TaskLogic for Sponge {
         );
     }
 
+    fn observation_names(&self, model: &MjModel) -> Option<Vec<String>> {
+        Some(self.twin.observation_names(model, "progress"))
+    }
+
     fn observe(&self, d: &Data, out: &mut [f64]) {
         // The progress value is not in the state: the observation shows 0 (the episode
         // memory holds the swept angle).
