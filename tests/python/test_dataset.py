@@ -70,6 +70,12 @@ def test_lerobot_export_matches_the_zarr_store(dexforge_bin, tmp_path):
     env_names = feats["observation.environment_state"]["names"]
     assert len(env_names) == g["data/state"].shape[1] and env_names[:2] == ["ARRx", "ARRy"]
     assert "ARRx_vel" in env_names and "OBJTx" in env_names
+    # The proprioception is named by what each value is: hammer's is the hand's joints, the
+    # hammer's first joint and three of its clipped velocities (qpos[:-6], clip(qvel[-6:])).
+    state_names = feats["observation.state"]["names"]
+    assert len(state_names) == g["data/proprio"].shape[1] == 30
+    assert state_names[:2] == ["ARRx", "ARRy"] and state_names[:27] == env_names[:27]
+    assert all(n.endswith("_vel") for n in state_names[27:])
     assert feats["next.reward"] == {"dtype": "float32", "shape": [1], "names": None}
     assert feats["next.done"]["dtype"] == "bool" and feats["next.success"]["dtype"] == "bool"
 
@@ -167,6 +173,10 @@ def test_lerobot_export_with_video_writes_av1_mp4_that_ffmpeg_decodes(dexforge_b
     ft = info["features"]["observation.images.top"]
     assert ft["dtype"] == "video" and ft["shape"] == [size, size, 3]
     assert ft["info"]["video.codec"] == "av1" and ft["info"]["video.fps"] == 100
+    # LeRobot 0.7's keys: the depth flag as `is_depth_map` (the older `video.is_depth_map` is
+    # migrated with a warning), the encoder settings LeRobot re-encodes with.
+    assert ft["info"]["is_depth_map"] is False and "video.is_depth_map" not in ft["info"]
+    assert (ft["info"]["video.g"], ft["info"]["video.crf"]) == (2, 30)
     data = pq.read_table(out / "data" / "chunk-000" / "file-000.parquet")
     assert not any(c.startswith("observation.images") for c in data.column_names)
     eps = pd.read_parquet(out / "meta" / "episodes" / "chunk-000" / "file-000.parquet")

@@ -72,8 +72,9 @@ pub struct ExportSummary {
 
 /// Data file size at which a new file is started (LeRobot's default).
 const FILE_MB: usize = 100;
-/// Video file size LeRobot starts a new video file at (info.json records it).
-const VIDEO_MB: usize = 500;
+/// Video file size LeRobot 0.7 starts a new video file at (info.json records it; an export
+/// writes one file per camera).
+const VIDEO_MB: usize = 200;
 /// Files per chunk folder (LeRobot's default).
 const CHUNK_FILES: usize = 1000;
 
@@ -686,21 +687,32 @@ fn feature_json(f: &Feature, fps: u32) -> serde_json::Value {
             "shape": [h, w, 3],
             "names": ["height", "width", "channels"],
         }),
-        Kind::Video(h, w) => serde_json::json!({
-            "dtype": "video",
-            "shape": [h, w, 3],
-            "names": ["height", "width", "channels"],
-            "info": {
+        Kind::Video(h, w) => {
+            // What LeRobot 0.7 records of a video: the stream's properties, the encoder
+            // settings it would re-encode with (`video.<setting>`) and `is_depth_map`.
+            let mut info = serde_json::json!({
                 "video.height": h,
                 "video.width": w,
                 "video.codec": video::CODEC_NAME,
                 "video.pix_fmt": video::PIX_FMT,
-                "video.is_depth_map": false,
                 "video.fps": fps,
                 "video.channels": 3,
                 "has_audio": false,
-            },
-        }),
+                "video.g": video::GOP,
+                "video.crf": video::CRF,
+                "video.fast_decode": 0,
+                "is_depth_map": false,
+            });
+            if !video::uses_small_codec(*w, *h) {
+                info["video.preset"] = video::PRESET.into();
+            }
+            serde_json::json!({
+                "dtype": "video",
+                "shape": [h, w, 3],
+                "names": ["height", "width", "channels"],
+                "info": info,
+            })
+        }
     }
 }
 

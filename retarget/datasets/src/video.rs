@@ -19,6 +19,18 @@ pub const CODEC_MIN_SIZE: usize = 64;
 pub const CODEC_NAME: &str = "av1";
 /// Pixel format of the stream.
 pub const PIX_FMT: &str = "yuv420p";
+/// Keyframe interval (GOP size), LeRobot's `g`.
+pub const GOP: u32 = 2;
+/// Quality level, LeRobot's `crf`.
+pub const CRF: u32 = 30;
+/// [`CODEC`]'s speed preset (LeRobot's default is 12, the fastest; 8 compresses better at a
+/// cost export can afford).
+pub const PRESET: u32 = 8;
+
+/// Whether frames of this size go through [`SMALL_CODEC`] rather than [`CODEC`].
+pub fn uses_small_codec(width: usize, height: usize) -> bool {
+    width < CODEC_MIN_SIZE || height < CODEC_MIN_SIZE
+}
 
 /// An MP4 file being written.
 pub struct VideoWriter {
@@ -45,18 +57,20 @@ impl VideoWriter {
             .args(["-hide_banner", "-loglevel", "error", "-nostdin", "-y"])
             .args(["-f", "rawvideo", "-pix_fmt", "rgb24"])
             .args(["-s", &format!("{width}x{height}"), "-r", &fps.to_string()])
-            .args(["-i", "-", "-pix_fmt", PIX_FMT, "-g", "2", "-crf", "30"])
-            .args(if width < CODEC_MIN_SIZE || height < CODEC_MIN_SIZE {
-                ["-c:v", SMALL_CODEC, "-cpu-used", "8", "-b:v", "0"]
+            .args(["-i", "-", "-pix_fmt", PIX_FMT])
+            .args(["-g", &GOP.to_string(), "-crf", &CRF.to_string()])
+            .args(if uses_small_codec(width, height) {
+                ["-c:v", SMALL_CODEC, "-cpu-used", "8", "-b:v", "0"].map(String::from)
             } else {
                 [
                     "-c:v",
                     CODEC,
                     "-preset",
-                    "8",
+                    &PRESET.to_string(),
                     "-svtav1-params",
                     "log-level=1",
                 ]
+                .map(String::from)
             })
             .arg(path)
             .stdin(Stdio::piped())
