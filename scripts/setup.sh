@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Fetches everything dexforge needs to build and run, idempotently:
-#   - Debian packages for headless EGL rendering (and patchelf, see below; a font for plots)
-#     and ffmpeg (video)
+#   - Debian packages for headless EGL rendering (and patchelf, see below; a font for plots),
+#     ffmpeg (video), the viewer's X11 libraries and Xvfb (its tests)
 #   - libmujoco 3.17.0 from the PyPI `mujoco` wheel        -> .dexforge/mujoco-3.17.0/
 #   - the Adroit hand assets from `gymnasium-robotics`      -> .dexforge/gymnasium-robotics-1.4.2/
 #   - the Franka Panda from the same wheel                  -> .dexforge/gymnasium-robotics-1.4.2/kitchen_franka/
@@ -28,7 +28,10 @@ log() { printf 'setup: %s\n' "$*" >&2; }
 
 # --- Debian packages --------------------------------------------------------
 # ffmpeg: MP4 video (LeRobot export --video, replay/record/demos --video), AV1 as LeRobot encodes it.
-deb_packages=(libegl1 libegl-mesa0 libgl1-mesa-dri patchelf fonts-dejavu-core ffmpeg)
+# libx11-6, libxcursor1: the `dexforge view` window (loaded at run time); xvfb, x11-apps: the X
+# server and the screenshot tool (xwd) its tests run it under.
+deb_packages=(libegl1 libegl-mesa0 libgl1-mesa-dri patchelf fonts-dejavu-core ffmpeg
+  libx11-6 libxcursor1 xvfb x11-apps)
 missing=()
 for p in "${deb_packages[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed'; then

@@ -5,7 +5,7 @@ use crate::EnvError;
 use crate::episode::{ActionAt, Shared, Slot, StepInfo, check_action, check_horizon, check_noise};
 use crate::render::{Image, RenderOptions, Renderer};
 use crate::task::{RewardKind, TaskSpec};
-use dexforge_mjcf::mujoco_rs::prelude::MjModel;
+use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjvCamera};
 use std::sync::Arc;
 
 pub use crate::episode::EnvState;
@@ -230,7 +230,20 @@ impl Env {
         height: usize,
         options: RenderOptions,
     ) -> Result<Image, EnvError> {
-        crate::render::render_with(
+        let camera = crate::render::named_camera(&self.shared, camera)?;
+        self.render_from(camera, width, height, options)
+    }
+
+    /// Renders the current state from any MuJoCo camera: one of the model's cameras, or a free
+    /// camera (`MjvCamera::new_free(env.model())`, then moved), as an interactive viewer orbits.
+    pub fn render_from(
+        &mut self,
+        camera: MjvCamera,
+        width: usize,
+        height: usize,
+        options: RenderOptions,
+    ) -> Result<Image, EnvError> {
+        crate::render::render_from(
             &mut self.renderer,
             &self.shared,
             &mut self.slot.data,

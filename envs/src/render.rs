@@ -72,14 +72,18 @@ impl Image {
     }
 }
 
-/// The id of a named camera, or an error listing the task's cameras.
-fn camera_id(shared: &crate::episode::Shared, camera: &str) -> Result<usize, EnvError> {
+/// A named camera of the task, or an error listing the task's cameras.
+pub(crate) fn named_camera(
+    shared: &crate::episode::Shared,
+    camera: &str,
+) -> Result<MjvCamera, EnvError> {
     let spec = shared.spec();
     crate::task::id(
         &shared.model,
         dexforge_mjcf::mujoco_rs::prelude::MjtObjBase::mjOBJ_CAMERA,
         camera,
     )
+    .map(MjvCamera::new_fixed)
     .map_err(|_| EnvError::UnknownCamera {
         camera: camera.to_string(),
         task: spec.name.to_string(),
@@ -99,7 +103,28 @@ pub(crate) fn render_with(
     height: usize,
     options: RenderOptions,
 ) -> Result<Image, EnvError> {
-    let cam = camera_id(shared, camera)?;
+    render_from(
+        renderer,
+        shared,
+        data,
+        named_camera(shared, camera)?,
+        width,
+        height,
+        options,
+    )
+}
+
+/// Renders `data` from any MuJoCo camera (a fixed, tracking or free one) with `renderer`, as
+/// [`render_with`] does.
+pub(crate) fn render_from(
+    renderer: &mut Option<Renderer>,
+    shared: &crate::episode::Shared,
+    data: &mut crate::task::Data,
+    camera: MjvCamera,
+    width: usize,
+    height: usize,
+    options: RenderOptions,
+) -> Result<Image, EnvError> {
     if !renderer
         .as_ref()
         .is_some_and(|r| r.fits(width, height, options))
@@ -107,7 +132,10 @@ pub(crate) fn render_with(
         *renderer = None;
         *renderer = Some(Renderer::new(&shared.model, width, height, options)?);
     }
-    renderer.as_mut().expect("created above").render(data, cam)
+    renderer
+        .as_mut()
+        .expect("created above")
+        .render_camera(data, camera)
 }
 
 /// An offscreen renderer for one image size and preset. It owns a GL context, which is bound
@@ -193,9 +221,19 @@ impl Renderer {
         data: &mut crate::task::Data,
         camera: usize,
     ) -> Result<Image, EnvError> {
+        self.render_camera(data, MjvCamera::new_fixed(camera))
+    }
+
+    /// Renders `data` from any MuJoCo camera: a model camera (fixed or tracking) or a free one
+    /// placed by its look-at point, distance, azimuth and elevation.
+    pub fn render_camera(
+        &mut self,
+        data: &mut crate::task::Data,
+        camera: MjvCamera,
+    ) -> Result<Image, EnvError> {
         let err =
             |e: dexforge_mjcf::mujoco_rs::renderer::RendererError| EnvError::Render(e.to_string());
-        self.inner.set_camera(MjvCamera::new_fixed(camera));
+        self.inner.set_camera(camera);
         self.inner.sync_data(data).map_err(err)?;
         self.inner.render().map_err(err)?;
         Ok(Image {

@@ -4,7 +4,8 @@
 //! [`mjcf`] (typed MJCF), [`assets`] (asset locations), [`envs`] (tasks),
 //! [`retarget`] (hand-keypoint conventions and retargeting), [`datasets`] (demonstration
 //! datasets and their LeRobot export), [`demos`] (expert demonstrations), [`encoders`] (frozen
-//! visual encoders and the dataset feature cache), [`eval`] (the scoring protocol).
+//! visual encoders and the dataset feature cache), [`eval`] (the scoring protocol),
+//! [`viewer`] (an interactive window on a task).
 //!
 //! ```
 //! let door = dexforge::envs::reference::scene_path("door").unwrap();
@@ -22,3 +23,4 @@ pub use dexforge_envs as envs;
 pub use dexforge_eval as eval;
 pub use dexforge_mjcf as mjcf;
 pub use dexforge_retarget as retarget;
+pub use dexforge_viewer as viewer;

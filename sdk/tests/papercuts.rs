@@ -202,18 +202,12 @@ fn the_contact_sheet_has_gaps_between_its_tiles() {
         "16",
     ]);
     assert_eq!(code, 0, "{err}");
-    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
-    let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
-    let info = reader.next_frame(&mut buf).unwrap();
+    let (width, height, buf) = common::read_png(&png);
     let gap = 8u32;
-    assert_eq!(
-        (info.width, info.height),
-        (3 * 16 + 2 * gap, 4 * 16 + 3 * gap)
-    );
-    let w = info.width as usize;
+    assert_eq!((width, height), (3 * 16 + 2 * gap, 4 * 16 + 3 * gap));
+    let w = width as usize;
     let px = |x: usize, y: usize| &buf[(y * w + x) * 3..(y * w + x) * 3 + 3];
     // The column between the first two tiles and the row between the first two rows are white.
-    assert!((0..info.height as usize).all(|y| px(16 + gap as usize / 2, y) == [255, 255, 255]));
+    assert!((0..height as usize).all(|y| px(16 + gap as usize / 2, y) == [255, 255, 255]));
     assert!((0..w).all(|x| px(x, 16 + gap as usize / 2) == [255, 255, 255]));
 }

@@ -94,6 +94,10 @@ fn env_seed(seed: u64, i: usize) -> u64 {
 #[pyclass(name = "Env", unsendable)]
 struct PyEnv {
     env: Env,
+    /// The `render_mode="human"` window, opened by the first `show`.
+    viewer: Option<dexforge_viewer::Viewer>,
+    /// The window was closed by its user: later `show`s draw nothing.
+    viewer_closed: bool,
 }
 
 #[pymethods]
@@ -102,6 +106,8 @@ impl PyEnv {
     fn new(task: &str) -> PyResult<Self> {
         Ok(PyEnv {
             env: Env::new(task).map_err(err)?,
+            viewer: None,
+            viewer_closed: false,
         })
     }
 
@@ -205,6 +211,45 @@ impl PyEnv {
             .render(camera, width, height, render_options(quality)?)
             .map_err(err)?;
         image(py, img)
+    }
+
+    /// Shows the current state in the viewer window (opened on the first call, titled
+    /// `dexforge view: TASK`, paced to the control rate): the window of `dexforge view`, with
+    /// its cameras (C), free-camera orbit and Esc/Q to close it. Returns whether the window is
+    /// still open; once it is closed, later calls draw nothing.
+    #[pyo3(signature = (camera, width=224, height=224, quality="fast"))]
+    fn show(&mut self, camera: &str, width: usize, height: usize, quality: &str) -> PyResult<bool> {
+        if self.viewer_closed {
+            return Ok(false);
+        }
+        let view_err = |e: dexforge_viewer::ViewerError| match e {
+            dexforge_viewer::ViewerError::Env(e) => err(e),
+            dexforge_viewer::ViewerError::Options(e) => PyValueError::new_err(e),
+            e => PyRuntimeError::new_err(e.to_string()),
+        };
+        if self.viewer.is_none() {
+            let options = dexforge_viewer::ViewerOptions {
+                width,
+                height,
+                camera: Some(camera.to_string()),
+                quality: render_options(quality)?.quality,
+                fps: (1.0 / self.env.dt()).round() as usize,
+            };
+            self.viewer =
+                Some(dexforge_viewer::Viewer::open(&self.env, &options).map_err(view_err)?);
+        }
+        let viewer = self.viewer.as_mut().expect("opened above");
+        viewer.show(&mut self.env).map_err(view_err)?;
+        if !viewer.is_open() {
+            self.close_window();
+            self.viewer_closed = true;
+        }
+        Ok(!self.viewer_closed)
+    }
+
+    /// Closes the viewer window, if one is open.
+    fn close_window(&mut self) {
+        self.viewer = None;
     }
 
     /// Renders the current state's depth: an HxW float32 array, metres from the camera.

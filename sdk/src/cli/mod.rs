@@ -38,6 +38,7 @@ pub mod scene;
 pub mod task;
 pub mod tasks;
 pub mod video;
+pub mod view;
 
 use clap::Subcommand;
 use std::fmt::Display;
@@ -143,6 +144,11 @@ pub enum Command {
     /// `task check FILE` proves it describes a workable task. Every command that takes a
     /// task also takes a task file (a path ending in .toml).
     Task(task::TaskArgs),
+    /// An interactive window on a task, for a machine with an X display: space pause/run,
+    /// N one step, R reset (next seed), Z zero / A random actions, C cycle the cameras (the
+    /// task's and a free one: drag to orbit, wheel to zoom), Esc/Q quit. `--frames N`
+    /// (with `--screenshot`, `--hold`) runs it from a script.
+    View(view::ViewArgs),
 }
 
 /// Writes formatted text and a newline.
@@ -171,5 +177,6 @@ pub fn run(command: Command) -> Result<(), CliError> {
         Command::Dataset(a) => dataset::run(a),
         Command::ContactSheet(a) => contact_sheet::run(a),
         Command::Task(a) => task::run(a),
+        Command::View(a) => view::run(a),
     }
 }

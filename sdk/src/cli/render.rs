@@ -75,7 +75,8 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-fn parse_size(s: &str) -> Result<(usize, usize), String> {
+/// Parses WIDTHxHEIGHT, each side in 1..=8192.
+pub(crate) fn parse_size(s: &str) -> Result<(usize, usize), String> {
     let (w, h) = s
         .split_once('x')
         .ok_or_else(|| format!("'{s}' is not WIDTHxHEIGHT"))?;

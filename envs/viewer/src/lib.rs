@@ -1,0 +1,263 @@
+//! An interactive window on a task, for a machine with a display.
+//!
+//! Frames come from dexforge's own offscreen EGL renderer ([`Env::render_from`]), so the
+//! window shows exactly what `dexforge render` and the Python `rgb_array` mode show; the window
+//! itself is an X11 window (minifb) that presents them and reports the keys and the mouse.
+//! MuJoCo's own viewer is not used: it offers no hooks for a task's reset, actions and pause.
+//!
+//! Keys handled here: `C` cycles the cameras (the task's, then a free camera), left-drag
+//! orbits the free camera and the wheel zooms it, `Esc`/`Q` close the window. The other keys
+//! are reported as [`Control`]s for the caller's loop (`dexforge view`): space pause/run, `R`
+//! reset, `Z`/`A` zero/random actions, `N` one step.
+
+#![warn(missing_docs)]
+
+use dexforge_envs::{Env, EnvError, Image, Quality, RenderOptions};
+use dexforge_mjcf::mujoco_rs::prelude::MjvCamera;
+use minifb::{Key, KeyRepeat, MouseButton, MouseMode, Window, WindowOptions};
+
+/// The name under which the free camera is listed after the task's cameras.
+pub const FREE_CAMERA: &str = "free";
+
+/// Degrees the free camera turns per pixel dragged.
+const ORBIT_DEG_PER_PIXEL: f64 = 0.3;
+
+/// Why the viewer cannot go on.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewerError {
+    /// No X display to open a window on.
+    #[error("no display: {0}")]
+    NoDisplay(String),
+    /// The window could not be made or updated.
+    #[error("viewer window: {0}")]
+    Window(String),
+    /// Bad options (an unknown camera, an empty size).
+    #[error("{0}")]
+    Options(String),
+    /// The environment failed (rendering, stepping).
+    #[error(transparent)]
+    Env(#[from] EnvError),
+}
+
+/// A request from the keyboard that the caller's loop acts on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Control {
+    /// Space: pause, or run again.
+    Pause,
+    /// `R`: reset (with the next seed).
+    Reset,
+    /// `Z`: step with zero actions.
+    ZeroActions,
+    /// `A`: step with random actions.
+    RandomActions,
+    /// `N`: one step while paused.
+    Step,
+}
+
+/// How the window is made.
+#[derive(Clone, Debug)]
+pub struct ViewerOptions {
+    /// Window (and frame) width in pixels.
+    pub width: usize,
+    /// Window (and frame) height in pixels.
+    pub height: usize,
+    /// The camera shown first: one of the task's, or [`FREE_CAMERA`]; `None` is the task's
+    /// first camera.
+    pub camera: Option<String>,
+    /// Rendering preset of the frames.
+    pub quality: Quality,
+    /// The most frames presented per second (0: no limit); the window sleeps to keep to it.
+    pub fps: usize,
+}
+
+/// An open viewer window on one environment's task.
+pub struct Viewer {
+    window: Window,
+    width: usize,
+    height: usize,
+    cameras: Vec<String>,
+    current: usize,
+    free: MjvCamera,
+    quality: Quality,
+    drag: Option<(f32, f32)>,
+    pixels: Vec<u32>,
+    controls: Vec<Control>,
+    closed: bool,
+    moved: bool,
+}
+
+impl Viewer {
+    /// Opens a window titled `dexforge view: TASK` on `env`'s task. Fails with
+    /// [`ViewerError::NoDisplay`] when `$DISPLAY` is unset or names a display that cannot be
+    /// reached.
+    pub fn open(env: &Env, options: &ViewerOptions) -> Result<Viewer, ViewerError> {
+        let spec = env.spec();
+        let (width, height) = (options.width, options.height);
+        if width == 0 || height == 0 {
+            return Err(ViewerError::Options(format!(
+                "window size {width}x{height} is empty"
+            )));
+        }
+        let mut cameras: Vec<String> = spec.cameras.iter().map(|c| c.to_string()).collect();
+        cameras.push(FREE_CAMERA.to_string());
+        let current = match &options.camera {
+            None => 0,
+            Some(name) => cameras.iter().position(|c| c == name).ok_or_else(|| {
+                ViewerError::Options(format!(
+                    "task {} has no camera '{name}' (known: {})",
+                    spec.name,
+                    cameras.join(", ")
+                ))
+            })?,
+        };
+        let display = check_display()?;
+        let mut window = Window::new(&title(spec.name), width, height, WindowOptions::default())
+            .map_err(|e| window_error(&display, e))?;
+        window.set_target_fps(options.fps);
+        Ok(Viewer {
+            window,
+            width,
+            height,
+            cameras,
+            current,
+            free: MjvCamera::new_free(env.model()),
+            quality: options.quality,
+            drag: None,
+            pixels: vec![0; width * height],
+            controls: Vec::new(),
+            closed: false,
+            moved: false,
+        })
+    }
+
+    /// The camera now shown.
+    pub fn camera(&self) -> &str {
+        &self.cameras[self.current]
+    }
+
+    /// Is the window still open (not closed, no `Esc` or `Q` pressed)?
+    pub fn is_open(&self) -> bool {
+        !self.closed && self.window.is_open()
+    }
+
+    /// The controls pressed during the last [`show`](Self::show) or [`wait`](Self::wait).
+    pub fn controls(&self) -> &[Control] {
+        &self.controls
+    }
+
+    /// Renders `env`'s current state from the current camera, presents it and reads the input
+    /// (the cameras, the mouse, the controls). Returns the frame shown.
+    pub fn show(&mut self, env: &mut Env) -> Result<Image, ViewerError> {
+        let options = RenderOptions {
+            quality: self.quality,
+            depth: false,
+        };
+        let frame = if self.current + 1 == self.cameras.len() {
+            env.render_from(self.free.clone(), self.width, self.height, options)?
+        } else {
+            env.render(
+                &self.cameras[self.current],
+                self.width,
+                self.height,
+                options,
+            )?
+        };
+        for (p, rgb) in self.pixels.iter_mut().zip(frame.rgb.chunks_exact(3)) {
+            *p = u32::from(rgb[0]) << 16 | u32::from(rgb[1]) << 8 | u32::from(rgb[2]);
+        }
+        self.present()?;
+        Ok(frame)
+    }
+
+    /// Presents the last frame again and reads the input, without rendering (a paused loop
+    /// waiting for keys). Returns whether the view changed, so that the caller renders anew.
+    pub fn wait(&mut self) -> Result<bool, ViewerError> {
+        self.present()?;
+        Ok(std::mem::take(&mut self.moved))
+    }
+
+    fn present(&mut self) -> Result<(), ViewerError> {
+        self.window
+            .update_with_buffer(&self.pixels, self.width, self.height)
+            .map_err(|e| ViewerError::Window(e.to_string()))?;
+        self.read_input();
+        Ok(())
+    }
+
+    fn read_input(&mut self) {
+        self.controls.clear();
+        for key in self.window.get_keys_pressed(KeyRepeat::No) {
+            match key {
+                Key::Escape | Key::Q => self.closed = true,
+                Key::C => {
+                    self.current = (self.current + 1) % self.cameras.len();
+                    self.moved = true;
+                }
+                Key::Space => self.controls.push(Control::Pause),
+                Key::R => self.controls.push(Control::Reset),
+                Key::Z => self.controls.push(Control::ZeroActions),
+                Key::A => self.controls.push(Control::RandomActions),
+                Key::N => self.controls.push(Control::Step),
+                _ => {}
+            }
+        }
+        if self.current + 1 != self.cameras.len() {
+            self.drag = None;
+            return;
+        }
+        let pos = self.window.get_mouse_pos(MouseMode::Discard);
+        match (self.window.get_mouse_down(MouseButton::Left), pos) {
+            (true, Some((x, y))) => {
+                if let Some((x0, y0)) = self.drag {
+                    let (dx, dy) = (f64::from(x - x0), f64::from(y - y0));
+                    if dx != 0.0 || dy != 0.0 {
+                        self.free.azimuth -= dx * ORBIT_DEG_PER_PIXEL;
+                        self.free.elevation =
+                            (self.free.elevation - dy * ORBIT_DEG_PER_PIXEL).clamp(-89.0, 89.0);
+                        self.moved = true;
+                    }
+                }
+                self.drag = Some((x, y));
+            }
+            _ => self.drag = None,
+        }
+        if let Some((_, dy)) = self.window.get_scroll_wheel().filter(|&(_, dy)| dy != 0.0) {
+            self.free.distance *= 0.9f64.powf(f64::from(dy));
+            self.moved = true;
+        }
+    }
+}
+
+/// The window title of a task's viewer (what an X screenshot tool finds it by).
+pub fn title(task: &str) -> String {
+    format!("dexforge view: {task}")
+}
+
+/// `$DISPLAY`, or why there is none: minifb alone would report only "XOpenDisplay failed".
+fn check_display() -> Result<String, ViewerError> {
+    match std::env::var("DISPLAY") {
+        Ok(d) if !d.is_empty() => Ok(d),
+        _ => Err(ViewerError::NoDisplay(
+            "$DISPLAY is not set; the viewer needs an X11 display (on a headless machine run it \
+             under Xvfb, e.g. `xvfb-run dexforge view ...`, or write frames with `dexforge \
+             render`)"
+                .into(),
+        )),
+    }
+}
+
+fn window_error(display: &str, e: minifb::Error) -> ViewerError {
+    let text = e.to_string();
+    if text.contains("XOpenDisplay") {
+        ViewerError::NoDisplay(format!(
+            "cannot open the X display '{display}' named by $DISPLAY (is an X server running \
+             there, and may this user connect to it?)"
+        ))
+    } else if text.contains("load Xlib") || text.contains("load XCursor") {
+        ViewerError::Window(format!(
+            "{text} (install libx11-6 and libxcursor1; scripts/setup.sh does)"
+        ))
+    } else {
+        ViewerError::Window(text)
+    }
+}
