@@ -43,6 +43,7 @@ def test_every_command_of_the_tutorial_runs(tmp_path, dexforge_bin):
     # What the tutorial says the commands leave behind.
     assert (tmp_path / "cup_saucer.png").stat().st_size > 0
     assert (tmp_path / "cup_saucer_sheet.png").stat().st_size > 0
+    assert (tmp_path / "cup_saucer_view.png").stat().st_size > 0
     assert (tmp_path / "cup_saucer_scene" / "cup-saucer.xml").exists()
 
 

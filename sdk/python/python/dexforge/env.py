@@ -58,8 +58,12 @@ class DexforgeEnv(gymnasium.Env):
         width, height: image size.
         action_noise: standard deviation of Gaussian noise added to actions (normalised units);
             default: the task's spec (0.05 for the tool tasks, 0 for the DAPG tasks).
-        render_mode: ``None``, ``"rgb_array"`` (uint8 HxWx3 from ``render_camera``) or
-            ``"depth_array"`` (float32 HxW, metres from the camera).
+        render_mode: ``None``, ``"rgb_array"`` (uint8 HxWx3 from ``render_camera``),
+            ``"depth_array"`` (float32 HxW, metres from the camera) or ``"human"``: the
+            ``dexforge view`` window (X11; ``$DISPLAY`` must name a display), width x height,
+            drawn at every reset and step and paced to ``render_fps``. In it, C cycles the
+            cameras (the task's, then a free camera: drag to orbit, wheel to zoom) and Esc/Q
+            closes it; the episode stays driven from Python.
         render_camera: camera for ``render()`` (default: the first of ``cameras``, else the
             task's first camera); ``camera_name`` is accepted for it, as gymnasium-robotics
             names it.
@@ -77,7 +81,7 @@ class DexforgeEnv(gymnasium.Env):
     max_episode_steps=N)`` adds a shorter limit).
     """
 
-    metadata = {"render_modes": ["rgb_array", "depth_array"], "render_fps": 20}
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 20}
 
     def __init__(
         self,
@@ -99,8 +103,8 @@ class DexforgeEnv(gymnasium.Env):
         render_camera = render_camera or camera_name
         self.obs_mode = obs_mode
         self.cameras = check_options(self.spec_dict, obs_mode, cameras, width, height)
-        if render_mode not in (None, "rgb_array", "depth_array"):
-            raise ValueError(f"render_mode must be None, 'rgb_array' or 'depth_array', got {render_mode!r}")
+        if render_mode not in (None, "human", "rgb_array", "depth_array"):
+            raise ValueError(f"render_mode must be None, 'human', 'rgb_array' or 'depth_array', got {render_mode!r}")
         self.render_mode = render_mode
         self.render_camera = render_camera or (self.cameras[0] if self.cameras else self.spec_dict["cameras"][0])
         check_options(self.spec_dict, "state", [self.render_camera], width, height)
@@ -134,19 +138,30 @@ class DexforgeEnv(gymnasium.Env):
         if options and "initial_state_dict" in options:
             self._env.set_state(dict(options["initial_state_dict"]))
             obs = self._env.observation()
+        if self.render_mode == "human":
+            self.render()
         return self._obs(obs), {}
 
     def step(self, action):
         a = as_actions(action, self.action_space.shape)
         obs, reward, terminated, truncated, info = self._env.step(a)
+        if self.render_mode == "human":
+            self.render()
         return self._obs(obs), reward, terminated, truncated, info
 
     def render(self):
+        if self.render_mode == "human":
+            self._env.show(self.render_camera, self.width, self.height, self.quality)
+            return None
         if self.render_mode == "depth_array":
             return self._env.render_depth(self.render_camera, self.width, self.height, self.quality)
         if self.render_mode != "rgb_array":
             return None
         return self._env.render(self.render_camera, self.width, self.height, self.quality)
+
+    def close(self):
+        self._env.close_window()
+        super().close()
 
     def get_state(self) -> dict:
         """The episode state (qpos, qvel and the task's scene keys), for exact replay."""
