@@ -29,9 +29,10 @@ log() { printf 'setup: %s\n' "$*" >&2; }
 # --- Debian packages --------------------------------------------------------
 # ffmpeg: MP4 video (LeRobot export --video, replay/record/demos --video), AV1 as LeRobot encodes it.
 # libx11-6, libxcursor1: the `dexforge view` window (loaded at run time); xvfb, xauth (for
-# xvfb-run), x11-apps: the X server, and the screenshot tool (xwd), its tests run it under.
+# xvfb-run), x11-apps (xwd), xdotool: the X server its tests run it under, the screenshot tool
+# and the typed keys.
 deb_packages=(libegl1 libegl-mesa0 libgl1-mesa-dri patchelf fonts-dejavu-core ffmpeg
-  libx11-6 libxcursor1 xvfb xauth x11-apps)
+  libx11-6 libxcursor1 xvfb xauth x11-apps xdotool)
 missing=()
 for p in "${deb_packages[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed'; then

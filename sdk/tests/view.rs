@@ -1,8 +1,9 @@
 //! `dexforge view` on a real X server (Xvfb): an X screenshot of its window (xwd) shows the
 //! same pixels as the offscreen render of the same state and camera, when paused at reset,
-//! after seeded random steps and from the free camera; without a display it fails with the
+//! after seeded random steps and from the free camera; keys typed into it (xdotool) step,
+//! reset, switch actions and cameras, pause and quit; without a display it fails with the
 //! reason. Skipped, with the reason printed, only where Xvfb is not installed
-//! (scripts/setup.sh installs it, and xwd).
+//! (scripts/setup.sh installs it, xwd and xdotool).
 
 mod common;
 
@@ -277,4 +278,59 @@ fn without_a_display_view_says_why() {
     assert_eq!(code, Some(1), "{err}");
     assert!(err.contains("cannot open the X display ':65534'"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn the_keys_step_reset_switch_actions_and_cameras_pause_and_quit() {
+    let Some(x) = Xvfb::start() else { return };
+    let mut view = Command::new(env!("CARGO_BIN_EXE_dexforge"))
+        .args(["view", "relocate", "--size", "160x120", "--paused"])
+        .env("DISPLAY", &x.display)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Read on a thread, so that a key the window never gets fails the test instead of
+    // hanging it.
+    let (send, notes) = std::sync::mpsc::channel();
+    let stderr = view.stderr.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines() {
+            let _ = send.send(line.unwrap());
+        }
+    });
+    let next = || {
+        notes
+            .recv_timeout(std::time::Duration::from_secs(60))
+            .expect("no note from dexforge view")
+    };
+    // Printed once the first frame is up: keys typed from then on reach the window.
+    assert!(next().contains("space pause/run"));
+    // Typed through XTEST, as a keyboard would; the window is under the pointer, which the
+    // X server gives the keyboard when no window manager runs.
+    let press = |key: &str| {
+        let status = Command::new("xdotool")
+            .args(["key", key])
+            .env("DISPLAY", &x.display)
+            .status()
+            .expect("xdotool (scripts/setup.sh installs it)");
+        assert!(status.success(), "xdotool key {key}");
+    };
+    for (key, note) in [
+        ("n", "step 1"),
+        ("n", "step 2"),
+        ("r", "reset with seed 1"),
+        ("a", "random actions"),
+        ("n", "step 1"),
+        ("c", "camera vil_camera"),
+        ("space", "running"),
+        ("space", "paused"),
+        ("z", "zero actions"),
+    ] {
+        press(key);
+        assert_eq!(next(), note, "after key {key}");
+    }
+    press("q");
+    assert!(view.wait().unwrap().success());
 }

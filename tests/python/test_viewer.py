@@ -1,7 +1,6 @@
 """render_mode="human": the ``dexforge view`` window, on a private X server (Xvfb), checked by an
 X screenshot of it (xwd) against the ``rgb_array`` render of the same state. Skipped only where
 Xvfb is not installed (scripts/setup.sh installs it, xwd and ffmpeg)."""
-import os
 import shutil
 import subprocess
 
@@ -28,41 +27,43 @@ def display(monkeypatch):
     server.wait()
 
 
-def screenshot(task: str) -> np.ndarray | None:
+def screenshot(task: str, folder) -> np.ndarray | None:
     """The viewer window of `task` as an HxWx3 uint8 array (xwd, decoded by ffmpeg), or None
     when no such window exists."""
-    grab = subprocess.run(["xwd", "-silent", "-name", f"dexforge view: {task}"], capture_output=True)
+    from PIL import Image
+
+    xwd, png = folder / "window.xwd", folder / "window.png"
+    grab = subprocess.run(["xwd", "-silent", "-name", f"dexforge view: {task}", "-out", str(xwd)], capture_output=True)
     if grab.returncode != 0:
         return None
-    size = subprocess.run(["ffprobe", "-v", "error", "-show_entries", "stream=width,height", "-of", "csv=p=0", "-"],
-                          input=grab.stdout, capture_output=True, check=True).stdout.decode().strip()
-    width, height = (int(v) for v in size.split(","))
-    rgb = subprocess.run(["ffmpeg", "-v", "error", "-i", "-", "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
-                         input=grab.stdout, capture_output=True, check=True).stdout
-    return np.frombuffer(rgb, np.uint8).reshape(height, width, 3)
+    subprocess.run(["ffmpeg", "-v", "error", "-y", "-i", str(xwd), "-pix_fmt", "rgb24", str(png)], check=True)
+    return np.asarray(Image.open(png).convert("RGB"))
 
 
 @pytest.mark.parametrize("env_id, task", [("dexforge/Pan-v0", "pan"), ("dexforge/Relocate-v0", "relocate")])
-def test_human_mode_window_shows_every_step(display, env_id, task):
+def test_human_mode_window_shows_every_step(display, tmp_path, env_id, task):
     env = gymnasium.make(env_id, render_mode="human", width=160, height=120)
-    assert "human" in env.metadata["render_modes"]
-    native = env.unwrapped._env
-    camera = env.unwrapped.render_camera
-    env.reset(seed=2)
-    at_reset = native.render(camera, 160, 120, "fast")
-    window = screenshot(task)
-    assert window is not None, "reset opened no window"
-    assert np.abs(window.astype(int) - at_reset).max() <= 2
-    rng = np.random.default_rng(0)
-    for _ in range(6):
-        env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
-    stepped = native.render(camera, 160, 120, "fast")
-    assert not np.array_equal(stepped, at_reset), "the scene moved"
-    # The window shows the state after the last step, not the reset.
-    assert np.abs(screenshot(task).astype(int) - stepped).max() <= 2
-    assert env.render() is None
-    env.close()
-    assert screenshot(task) is None, "close() closes the window"
+    # Closed before the X server stops: Xlib ends a process whose display goes away.
+    try:
+        assert "human" in env.metadata["render_modes"]
+        native = env.unwrapped._env
+        camera = env.unwrapped.render_camera
+        env.reset(seed=2)
+        at_reset = native.render(camera, 160, 120, "fast")
+        window = screenshot(task, tmp_path)
+        assert window is not None, "reset opened no window"
+        assert np.abs(window.astype(int) - at_reset).max() <= 2
+        rng = np.random.default_rng(0)
+        for _ in range(6):
+            env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+        stepped = native.render(camera, 160, 120, "fast")
+        assert not np.array_equal(stepped, at_reset), "the scene moved"
+        # The window shows the state after the last step, not the reset.
+        assert np.abs(screenshot(task, tmp_path).astype(int) - stepped).max() <= 2
+        assert env.render() is None
+    finally:
+        env.close()
+    assert screenshot(task, tmp_path) is None, "close() closes the window"
 
 
 def test_human_mode_without_a_display_says_why(monkeypatch):

@@ -14,7 +14,9 @@
 
 use dexforge_envs::{Env, EnvError, Image, Quality, RenderOptions};
 use dexforge_mjcf::mujoco_rs::prelude::MjvCamera;
-use minifb::{Key, KeyRepeat, MouseButton, MouseMode, Window, WindowOptions};
+use minifb::{InputCallback, Key, MouseButton, MouseMode, Window, WindowOptions};
+use std::cell::RefCell;
+use std::rc::Rc;
 
 /// The name under which the free camera is listed after the task's cameras.
 pub const FREE_CAMERA: &str = "free";
@@ -81,6 +83,7 @@ pub struct Viewer {
     quality: Quality,
     drag: Option<(f32, f32)>,
     pixels: Vec<u32>,
+    presses: Rc<RefCell<Vec<Key>>>,
     controls: Vec<Control>,
     closed: bool,
     moved: bool,
@@ -114,6 +117,11 @@ impl Viewer {
         let mut window = Window::new(&title(spec.name), width, height, WindowOptions::default())
             .map_err(|e| window_error(&display, e))?;
         window.set_target_fps(options.fps);
+        let presses = Rc::new(RefCell::new(Vec::new()));
+        window.set_input_callback(Box::new(KeyPresses {
+            presses: presses.clone(),
+            down: Vec::new(),
+        }));
         Ok(Viewer {
             window,
             width,
@@ -124,6 +132,7 @@ impl Viewer {
             quality: options.quality,
             drag: None,
             pixels: vec![0; width * height],
+            presses,
             controls: Vec::new(),
             closed: false,
             moved: false,
@@ -186,7 +195,8 @@ impl Viewer {
 
     fn read_input(&mut self) {
         self.controls.clear();
-        for key in self.window.get_keys_pressed(KeyRepeat::No) {
+        let presses = std::mem::take(&mut *self.presses.borrow_mut());
+        for key in presses {
             match key {
                 Key::Escape | Key::Q => self.closed = true,
                 Key::C => {
@@ -224,6 +234,26 @@ impl Viewer {
         if let Some((_, dy)) = self.window.get_scroll_wheel().filter(|&(_, dy)| dy != 0.0) {
             self.free.distance *= 0.9f64.powf(f64::from(dy));
             self.moved = true;
+        }
+    }
+}
+
+/// Records every key press as it arrives: polling the keys down once a frame misses a tap
+/// pressed and released within one frame. A key held down (auto-repeat) counts once.
+struct KeyPresses {
+    presses: Rc<RefCell<Vec<Key>>>,
+    down: Vec<Key>,
+}
+
+impl InputCallback for KeyPresses {
+    fn add_char(&mut self, _: u32) {}
+
+    fn set_key_state(&mut self, key: Key, pressed: bool) {
+        if !pressed {
+            self.down.retain(|&k| k != key);
+        } else if !self.down.contains(&key) {
+            self.down.push(key);
+            self.presses.borrow_mut().push(key);
         }
     }
 }

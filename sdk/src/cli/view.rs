@@ -78,18 +78,19 @@ pub fn run(args: ViewArgs) -> Result<(), CliError> {
         },
     )
     .map_err(s)?;
-    if args.frames.is_none() {
-        note!(
-            "{task}: space pause/run, N step, R reset, Z zero / A random actions, C camera \
-             (drag to orbit the free one, wheel to zoom), Esc/Q quit"
-        );
-    }
     let (low, high) = env.action_bounds();
     let mut actions = args.actions;
     let mut paused = args.paused;
     let mut camera = viewer.camera().to_string();
     let mut frame = viewer.show(&mut env).map_err(s)?;
     let mut shown = 1;
+    // Printed once the window shows its first frame, when keys reach it.
+    if args.frames.is_none() {
+        note!(
+            "{task}: space pause/run, N step, R reset, Z zero / A random actions, C camera \
+             (drag to orbit the free one, wheel to zoom), Esc/Q quit"
+        );
+    }
     while viewer.is_open() && args.frames.is_none_or(|n| shown < n) {
         let mut step = !paused;
         let mut reset = false;
@@ -126,6 +127,9 @@ pub fn run(args: ViewArgs) -> Result<(), CliError> {
             };
             let info = env.step(&action).map_err(s)?.info;
             episode.steps = info.steps;
+            if paused {
+                note!("step {}", info.steps);
+            }
             if info.terminated || info.truncated {
                 note!(
                     "episode with seed {}: {} after {} steps; reset with seed {}",
