@@ -27,3 +27,31 @@ def dexforge_bin() -> str:
     path = os.environ.get("DEXFORGE_BIN", str(ROOT / "target" / "release" / "dexforge"))
     assert os.path.exists(path), f"build the CLI first (cargo build --release): {path}"
     return path
+
+
+@pytest.fixture(scope="session")
+def x_display():
+    """A private X server (Xvfb) for the whole session, set as $DISPLAY: `render_mode="human"`
+    opens the viewer window on it (and gymnasium's check_env tries every render mode). Skipped
+    where Xvfb is not installed (scripts/setup.sh installs it)."""
+    import shutil
+    import subprocess
+
+    if shutil.which("Xvfb") is None:
+        pytest.skip("Xvfb is not installed (scripts/setup.sh installs xvfb)")
+    server = subprocess.Popen(["Xvfb", "-displayfd", "1", "-screen", "0", "640x480x24", "-nolisten", "tcp"],
+                              stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
+    # Xvfb writes its display number once it accepts connections.
+    number = server.stdout.readline().decode().strip()
+    server.stdout.close()
+    assert number, "Xvfb printed no display number"
+    before = os.environ.get("DISPLAY")
+    os.environ["DISPLAY"] = f":{number}"
+    yield f":{number}"
+    # Every window is closed by now (Xlib ends a process whose display goes away).
+    if before is None:
+        del os.environ["DISPLAY"]
+    else:
+        os.environ["DISPLAY"] = before
+    server.kill()
+    server.wait()

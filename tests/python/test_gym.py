@@ -28,7 +28,7 @@ def test_check_env_state_mode(task):
 
 
 @pytest.mark.parametrize("task", TASKS)
-def test_check_env_pixels_mode(task):
+def test_check_env_pixels_mode(task, x_display):
     cams = dexforge.task_spec(task)["cameras"][:2]
     env = gymnasium.make(dexforge.env_id(task), obs_mode="pixels", cameras=cams, width=32, height=24,
                          render_mode="rgb_array").unwrapped

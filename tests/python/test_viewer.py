@@ -1,7 +1,6 @@
 """render_mode="human": the ``dexforge view`` window, on a private X server (Xvfb), checked by an
 X screenshot of it (xwd) against the ``rgb_array`` render of the same state. Skipped only where
 Xvfb is not installed (scripts/setup.sh installs it, xwd and ffmpeg)."""
-import shutil
 import subprocess
 
 import gymnasium
@@ -9,22 +8,6 @@ import numpy as np
 import pytest
 
 import dexforge  # noqa: F401  (registers the environments)
-
-
-@pytest.fixture
-def display(monkeypatch):
-    """A display of a fresh Xvfb, set as $DISPLAY for the test."""
-    if shutil.which("Xvfb") is None:
-        pytest.skip("Xvfb is not installed (scripts/setup.sh installs xvfb)")
-    server = subprocess.Popen(["Xvfb", "-displayfd", "1", "-screen", "0", "640x480x24", "-nolisten", "tcp"],
-                              stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
-    # Xvfb writes its display number once it accepts connections.
-    number = server.stdout.readline().decode().strip()
-    assert number, "Xvfb printed no display number"
-    monkeypatch.setenv("DISPLAY", f":{number}")
-    yield f":{number}"
-    server.kill()
-    server.wait()
 
 
 def screenshot(task: str, folder) -> np.ndarray | None:
@@ -41,7 +24,7 @@ def screenshot(task: str, folder) -> np.ndarray | None:
 
 
 @pytest.mark.parametrize("env_id, task", [("dexforge/Pan-v0", "pan"), ("dexforge/Relocate-v0", "relocate")])
-def test_human_mode_window_shows_every_step(display, tmp_path, env_id, task):
+def test_human_mode_window_shows_every_step(x_display, tmp_path, env_id, task):
     env = gymnasium.make(env_id, render_mode="human", width=160, height=120)
     # Closed before the X server stops: Xlib ends a process whose display goes away.
     try:
