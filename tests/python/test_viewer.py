@@ -49,6 +49,27 @@ def test_human_mode_window_shows_every_step(x_display, tmp_path, env_id, task):
     assert screenshot(task, tmp_path) is None, "close() closes the window"
 
 
+def test_q_in_the_window_closes_it_and_the_episode_goes_on(x_display, tmp_path):
+    env = gymnasium.make("dexforge/Door-v0", render_mode="human", width=160, height=120)
+    try:
+        env.reset(seed=0)
+        assert screenshot("door", tmp_path) is not None
+        # Typed through XTEST; with no window manager the keyboard goes to the window under the
+        # pointer, the screen's centre, where the window opens.
+        subprocess.run(["xdotool", "key", "q"], check=True)
+        # The window reads the key at its next frame (allowing a few, for the key's way
+        # through the X server).
+        for _ in range(10):
+            env.step(np.zeros(env.action_space.shape, np.float32))
+            if screenshot("door", tmp_path) is None:
+                break
+        assert screenshot("door", tmp_path) is None, "Q closed the window"
+        _, _, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape, np.float32))
+        assert not (terminated or truncated) and env.render() is None
+    finally:
+        env.close()
+
+
 def test_human_mode_without_a_display_says_why(monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     env = gymnasium.make("dexforge/Pan-v0", render_mode="human", width=32, height=32)
