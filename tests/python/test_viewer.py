@@ -1,6 +1,6 @@
 """render_mode="human": the ``dexforge view`` window, on a private X server (Xvfb), checked by an
 X screenshot of it (xwd) against the ``rgb_array`` render of the same state. Skipped only where
-Xvfb is not installed (scripts/setup.sh installs it, xwd and ffmpeg)."""
+Xvfb is not installed (scripts/setup.sh installs it, xwd, xdotool and ffmpeg)."""
 import subprocess
 
 import gymnasium
