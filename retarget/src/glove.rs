@@ -198,6 +198,39 @@ pub fn rokoko_frame(
     keypoints_from_bones(&bone, &|_| None, side)
 }
 
+/// The Rokoko Studio packet (`version` 3 or 2) of one actor named `hand` whose `side` hand
+/// bones sit at the keypoints of `f` (the tips are not bones: [`rokoko_frame`] puts them
+/// past the distal bones again). Replays keypoints as Studio's stream would send them.
+pub fn rokoko_packet(f: &Frame, side: Side, version: u8, timestamp: f64) -> serde_json::Value {
+    let s = side.prefix();
+    let bone = |p: [f64; 3]| {
+        let [x, y, z] = yup_to_zup(p);
+        serde_json::json!({"position": {"x": x, "y": y, "z": z}, "rotation": {"x": 0, "y": 0, "z": 0, "w": 1}})
+    };
+    let mut bones = serde_json::Map::new();
+    bones.insert(format!("{s}Hand"), bone(f[0]));
+    for (i, finger) in FINGERS.iter().enumerate() {
+        for (k, seg) in SEGMENTS.iter().enumerate() {
+            bones.insert(format!("{s}{finger}{seg}"), bone(f[1 + 4 * i + k]));
+        }
+    }
+    let meta = serde_json::json!({
+        "hasGloves": true,
+        "hasLeftGlove": side == Side::Left,
+        "hasRightGlove": side == Side::Right,
+        "hasBody": false,
+        "hasFace": false,
+    });
+    if version >= 3 {
+        let actor = serde_json::json!({"name": "hand", "meta": meta, "body": bones});
+        serde_json::json!({"version": 3, "fps": 30, "scene": {"timestamp": timestamp, "actors": [actor], "props": []}})
+    } else {
+        bones.insert("name".into(), "hand".into());
+        bones.insert("meta".into(), meta);
+        serde_json::json!({"version": 2, "fps": 30, "timestamp": timestamp, "actors": [bones], "props": [], "trackers": []})
+    }
+}
+
 struct BvhJoint {
     name: String,
     parent: Option<usize>,
@@ -424,106 +457,4 @@ pub fn read_any(path: &Path, side: Side, bvh_scale: f64) -> Result<Vec<Frame>, S
         }
     }
     crate::keypoints::read(path).map_err(|e| e.to_string())
-}
-
-/// The magic number that starts an LZ4 frame (Rokoko Studio's optional stream compression).
-const LZ4_MAGIC: [u8; 4] = [0x04, 0x22, 0x4d, 0x18];
-
-/// Decodes one Rokoko stream packet: JSON, or LZ4-frame-compressed JSON.
-pub fn decode_packet(bytes: &[u8]) -> Result<serde_json::Value, String> {
-    let json = if bytes.starts_with(&LZ4_MAGIC) {
-        let mut out = Vec::new();
-        std::io::Read::read_to_end(&mut lz4_flex::frame::FrameDecoder::new(bytes), &mut out)
-            .map_err(|e| format!("bad LZ4 frame: {e}"))?;
-        out
-    } else {
-        bytes.to_vec()
-    };
-    serde_json::from_slice(&json).map_err(|e| format!("bad JSON packet: {e}"))
-}
-
-/// A bounded, non-blocking receiver of Rokoko Studio's UDP live stream (default port
-/// 14043). [`UdpReceiver::poll`] drains what has arrived without waiting; the queue keeps the
-/// newest `capacity` frames and counts the ones it dropped.
-pub struct UdpReceiver {
-    socket: std::net::UdpSocket,
-    side: Side,
-    capacity: usize,
-    queue: std::collections::VecDeque<Frame>,
-    dropped: usize,
-    errors: Vec<String>,
-    buf: Vec<u8>,
-}
-
-impl UdpReceiver {
-    /// Listens on `addr` (for example `0.0.0.0:14043`) for the given hand.
-    pub fn bind(addr: &str, side: Side, capacity: usize) -> std::io::Result<UdpReceiver> {
-        let socket = std::net::UdpSocket::bind(addr)?;
-        socket.set_nonblocking(true)?;
-        Ok(UdpReceiver {
-            socket,
-            side,
-            capacity: capacity.max(1),
-            queue: Default::default(),
-            dropped: 0,
-            errors: Vec::new(),
-            buf: vec![0; 1 << 16],
-        })
-    }
-
-    /// The bound address.
-    pub fn local_addr(&self) -> std::io::Result<std::net::SocketAddr> {
-        self.socket.local_addr()
-    }
-
-    /// Reads every datagram that has arrived; returns how many frames it queued. Packets that
-    /// do not decode are kept in [`UdpReceiver::errors`], never a panic.
-    pub fn poll(&mut self) -> usize {
-        let mut n = 0;
-        loop {
-            match self.socket.recv(&mut self.buf) {
-                Ok(len) => match decode_packet(&self.buf[..len])
-                    .and_then(|v| rokoko_frame(&v, self.side, None))
-                {
-                    Ok(f) => {
-                        if self.queue.len() == self.capacity {
-                            self.queue.pop_front();
-                            self.dropped += 1;
-                        }
-                        self.queue.push_back(f);
-                        n += 1;
-                    }
-                    Err(e) => self.errors.push(e),
-                },
-                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return n,
-                Err(e) => {
-                    self.errors.push(e.to_string());
-                    return n;
-                }
-            }
-        }
-    }
-
-    /// The oldest queued frame.
-    pub fn next_frame(&mut self) -> Option<Frame> {
-        self.queue.pop_front()
-    }
-
-    /// The newest queued frame, discarding older ones.
-    pub fn latest(&mut self) -> Option<Frame> {
-        let last = self.queue.pop_back();
-        self.dropped += self.queue.len();
-        self.queue.clear();
-        last
-    }
-
-    /// Frames dropped because the queue was full (or skipped by [`UdpReceiver::latest`]).
-    pub fn dropped(&self) -> usize {
-        self.dropped
-    }
-
-    /// Why packets failed to decode.
-    pub fn errors(&self) -> &[String] {
-        &self.errors
-    }
 }

@@ -1,6 +1,7 @@
 //! Retargeting human hand motion onto robot hands.
 //!
 //! - [`glove`]: Rokoko Studio JSON (v3/v2) and BVH glove recordings as keypoints.
+//! - [`live`]: Rokoko Studio's UDP live stream, received into bounded state.
 //! - [`hand`]: loading a robot hand (Adroit, URDF, MJCF) with its retargeting config.
 //! - [`keypoints`]: 21-keypoint sequences (MediaPipe/OpenPose order) from `.npy`, `.csv`, `.json`.
 //! - [`kinematics`]: a robot hand's joint tree from a compiled MuJoCo model (MJCF) or a URDF,
@@ -26,6 +27,7 @@ pub mod glove;
 pub mod hand;
 pub mod keypoints;
 pub mod kinematics;
+pub mod live;
 pub mod vector;
 pub mod wrist;
 

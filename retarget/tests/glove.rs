@@ -201,60 +201,6 @@ fn bvh_errors_are_explained() {
 }
 
 #[test]
-fn the_udp_stream_receiver_decodes_plain_and_lz4_packets_and_stays_bounded() {
-    use std::io::Write;
-    let mut rx = glove::UdpReceiver::bind("127.0.0.1:0", Side::Right, 4).unwrap();
-    let addr = rx.local_addr().unwrap();
-    let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-    let packet = |x: f64| {
-        let mut b = bones("right", 1.0);
-        b.insert(
-            "rightHand".into(),
-            json!({"position": {"x": x, "y": 0.0, "z": 0.0}}),
-        );
-        json!({"version": 3, "scene": {"actors": [{"name": "a", "meta": {}, "body": b}]}})
-            .to_string()
-            .into_bytes()
-    };
-    let mut lz4 = lz4_flex::frame::FrameEncoder::new(Vec::new());
-    lz4.write_all(&packet(0.5)).unwrap();
-    let compressed = lz4.finish().unwrap();
-    tx.send_to(&packet(0.25), addr).unwrap();
-    tx.send_to(&compressed, addr).unwrap();
-    tx.send_to(b"not json", addr).unwrap();
-    let mut got = 0;
-    for _ in 0..200 {
-        got += rx.poll();
-        if got >= 2 && !rx.errors().is_empty() {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    }
-    assert_eq!(rx.next_frame().unwrap()[0][0], 0.25);
-    assert_eq!(rx.next_frame().unwrap()[0][0], 0.5);
-    assert!(
-        rx.errors()[0].contains("bad JSON packet"),
-        "{:?}",
-        rx.errors()
-    );
-    // Bounded: 10 packets into a queue of 4 keep the newest 4.
-    for i in 0..10 {
-        tx.send_to(&packet(i as f64 * 0.01), addr).unwrap();
-    }
-    let mut n = 0;
-    for _ in 0..200 {
-        n += rx.poll();
-        if n >= 10 {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    }
-    assert_eq!(n, 10);
-    assert_eq!(rx.dropped(), 6);
-    assert!((rx.latest().unwrap()[0][0] - 0.09).abs() < 1e-12);
-}
-
-#[test]
 fn bvh_counts_are_whole_numbers_and_bounded_by_the_file() {
     let d = dir("bvh_counts");
     let good = bvh(&[[0.0; 6]; 3]);
