@@ -435,6 +435,91 @@ fn retarget_writes_a_joint_trajectory_and_names_bad_frames() {
 }
 
 #[test]
+fn retarget_live_writes_what_retargeting_the_recording_of_its_packets_writes() {
+    use dexforge::retarget::glove::{self, Side};
+    use std::io::{BufRead, Write};
+    let dir = tmp("retarget_live");
+    // Studio's packets for a moving hand, v3 and v2 in turn, one LZ4-compressed.
+    let packets: Vec<serde_json::Value> = adroit_keypoints(6)
+        .iter()
+        .enumerate()
+        .map(|(t, f)| glove::rokoko_packet(f, Side::Right, 3 - (t % 2) as u8, t as f64 / 30.0))
+        .collect();
+    let recording = dir.join("recording.json");
+    std::fs::write(&recording, serde_json::to_string(&packets).unwrap()).unwrap();
+    let from_file = dir.join("file_traj.npy");
+    let (code, _, err) = dexforge(&[
+        "retarget",
+        recording.to_str().unwrap(),
+        "--out",
+        from_file.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let live = dir.join("live_traj.npy");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_dexforge"))
+        .args([
+            "retarget",
+            "--live",
+            "0",
+            "--bind",
+            "127.0.0.1",
+            "--frames",
+            "6",
+        ])
+        .args(["--seconds", "300", "--out", live.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+    let first = lines.next().unwrap().unwrap();
+    let addr: std::net::SocketAddr = first
+        .strip_prefix("listening on ")
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|a| a.parse().ok())
+        .unwrap_or_else(|| panic!("{first}"));
+    let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    for (t, p) in packets.iter().enumerate() {
+        tx.send_to(b"not a packet", addr).unwrap();
+        let mut bytes = p.to_string().into_bytes();
+        if t == 3 {
+            let mut e = lz4_flex::frame::FrameEncoder::new(Vec::new());
+            e.write_all(&bytes).unwrap();
+            bytes = e.finish().unwrap();
+        }
+        tx.send_to(&bytes, addr).unwrap();
+        // Paced like a stream, within what the socket's buffer holds.
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let stdout: Vec<String> = lines.map(Result::unwrap).collect();
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = stdout.join("\n");
+    assert!(
+        stdout.contains("received 12 packets: 6 frames, 6 retargeted, 0 dropped")
+            && stdout.contains("bad packets: 6 bad json"),
+        "{stdout}"
+    );
+    assert_eq!(read_npy(&live), read_npy(&from_file));
+    for side_file in ["live_traj.wrist.npy", "live_traj.joints.json"] {
+        let file_twin = side_file.replace("live", "file");
+        assert_eq!(
+            std::fs::read(dir.join(side_file)).unwrap(),
+            std::fs::read(dir.join(file_twin)).unwrap(),
+            "{side_file}"
+        );
+    }
+    // A live run needs to know when to stop.
+    let (code, _, err) = dexforge(&["retarget", "--live", "0", "--out", live.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("--seconds S or --frames N"), "{err}");
+}
+
+#[test]
 fn record_moves_the_base_as_the_wrist_moved() {
     use dexforge::datasets::{Column, Dataset};
     use dexforge::mjcf::mujoco_rs::prelude::MjtObjBase;

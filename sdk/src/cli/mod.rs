@@ -125,7 +125,8 @@ pub enum Command {
     /// export (centimetres; right hand). Each frame enters the robot hand's frame through its
     /// wrist frame (keypoints 0, 5, 9) and the config's wrist_to_robot rotation. Writes the
     /// joint trajectory as .npy (frames x joints), the wrist poses beside it as NAME.wrist.npy
-    /// (frames x 7: x, y, z, qw, qx, qy, qz) and prints per-sequence diagnostics.
+    /// (frames x 7: x, y, z, qw, qx, qy, qz) and prints per-sequence diagnostics. With
+    /// --live PORT, the input is Rokoko Studio's UDP stream, retargeted as frames arrive.
     Retarget(retarget::RetargetArgs),
     /// Record one episode into a dataset: replay a hand trajectory (a joint trajectory .npy
     /// from `dexforge retarget`, frames x 24 Adroit joints, with its NAME.wrist.npy when

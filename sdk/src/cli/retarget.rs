@@ -9,8 +9,22 @@ use super::{CliError, s};
 /// Arguments of `dexforge retarget`.
 #[derive(Args)]
 pub struct RetargetArgs {
-    /// The keypoint file.
-    pub input: PathBuf,
+    /// The keypoint file (or --live PORT).
+    #[arg(required_unless_present = "live")]
+    pub input: Option<PathBuf>,
+    /// Retarget Rokoko Studio's live stream received on this UDP port (Studio's default
+    /// is 14043; 0 picks a free port) instead of a file, until --seconds or --frames.
+    #[arg(long, value_name = "PORT", conflicts_with_all = ["input", "mano"])]
+    pub live: Option<u16>,
+    /// With --live: the address to listen on.
+    #[arg(long, default_value = "0.0.0.0", requires = "live")]
+    pub bind: String,
+    /// With --live: stop after this many seconds.
+    #[arg(long, requires = "live")]
+    pub seconds: Option<f64>,
+    /// With --live: stop after this many frames are retargeted.
+    #[arg(long, requires = "live")]
+    pub frames: Option<usize>,
     /// `adroit`, or a robot description: PATH.urdf or PATH.xml (MJCF).
     #[arg(long, default_value = "adroit")]
     pub hand: String,
@@ -28,12 +42,10 @@ pub struct RetargetArgs {
 
 /// Retargets the input and writes the trajectory files.
 pub fn run(args: RetargetArgs) -> Result<(), CliError> {
-    let (input, hand, config, out, mano) = (
-        args.input.as_path(),
+    let (hand, config, out) = (
         args.hand.as_str(),
         args.config.as_deref(),
         args.out.as_path(),
-        args.mano,
     );
     use dexforge::retarget::{keypoints, wrist};
     if out.extension().is_none_or(|e| e != "npy") {
@@ -45,7 +57,11 @@ pub fn run(args: RetargetArgs) -> Result<(), CliError> {
     let (kin, config) = dexforge::retarget::hand::load_hand(hand, config).map_err(s)?;
     let dof = kin.dof();
     let names: Vec<String> = kin.joints.iter().map(|j| j.name.clone()).collect();
-    let seq = retarget_file(input, kin, &config, mano)?;
+    let seq = match (&args.input, args.live) {
+        (_, Some(port)) => retarget_live(&args, port, kin, &config)?,
+        (Some(input), None) => retarget_file(input, kin, &config, args.mano)?,
+        (None, None) => return Err("give a keypoint file or --live PORT".into()),
+    };
     let frames = seq.q.len();
     let traj: Vec<f64> = seq.q.concat();
     std::fs::write(out, keypoints::npy_f64(&traj, &[frames, dof]))
@@ -131,6 +147,90 @@ pub(crate) fn retarget_file(
         .map_err(s)?
         .retarget_sequence(&frames, &config.wrist_to_robot)
         .map_err(|e| CliError::at(input.display(), e))
+}
+
+/// Retargets the right hand of Rokoko Studio's live stream on `port`, frame by frame as
+/// frames arrive (the same solver state a file's frames go through, so a stream retargets as
+/// the recording of its packets does), until `--seconds` or `--frames`. Frames that cannot be
+/// retargeted and packets that give no frame are counted and reported, not fatal.
+fn retarget_live(
+    args: &RetargetArgs,
+    port: u16,
+    mut kin: dexforge::retarget::kinematics::Kinematics,
+    config: &dexforge::retarget::config::Config,
+) -> Result<dexforge::retarget::vector::Sequence, CliError> {
+    use dexforge::retarget::live::{ErrorRecord, Fault, RokokoReceiver};
+    use dexforge::retarget::{glove::Side, vector::Sequence, vector::VectorRetargeter};
+    use std::time::{Duration, Instant};
+    if let Some(t) = args.seconds.filter(|t| !(t.is_finite() && *t > 0.0)) {
+        return Err(CliError::at(
+            "--seconds",
+            format!("{t} is not a positive duration"),
+        ));
+    }
+    if args.frames == Some(0) {
+        return Err(CliError::at("--frames", "0: give at least one frame"));
+    }
+    if args.seconds.is_none() && args.frames.is_none() {
+        return Err("--live needs --seconds S or --frames N to know when to stop".into());
+    }
+    if let Some(names) = &config.target_joints {
+        kin.freeze_except(names).map_err(s)?;
+    }
+    let mut solver = VectorRetargeter::new(kin, config.vector.clone()).map_err(s)?;
+    let place = format!("{}:{port}", args.bind);
+    let mut rx = RokokoReceiver::bind((args.bind.as_str(), port), Side::Right, 1024)
+        .map_err(|e| CliError::at(&place, e))?;
+    let addr = rx.local_addr().map_err(|e| CliError::at(&place, e))?;
+    say!("listening on {addr} for Rokoko Studio's stream (right hand)");
+    let end = args
+        .seconds
+        .map(|t| Instant::now() + Duration::from_secs_f64(t));
+    let enough = |seq: &Sequence| args.frames.is_some_and(|n| seq.q.len() >= n);
+    let mut seq = Sequence {
+        q: Vec::new(),
+        wrists: Vec::new(),
+        reports: Vec::new(),
+        ms: Vec::new(),
+    };
+    let mut refused = ErrorRecord::default();
+    let mut received = 0;
+    while !enough(&seq) {
+        let left = end.map_or(Duration::from_millis(100), |t| {
+            t.saturating_duration_since(Instant::now())
+        });
+        if left.is_zero() {
+            break;
+        }
+        rx.poll(left.min(Duration::from_millis(100)));
+        for f in rx.drain() {
+            if enough(&seq) {
+                break;
+            }
+            match solver.retarget_sequence(std::slice::from_ref(&f), &config.wrist_to_robot) {
+                Ok(one) => {
+                    seq.q.extend(one.q);
+                    seq.wrists.extend(one.wrists);
+                    seq.reports.extend(one.reports);
+                    seq.ms.extend(one.ms);
+                }
+                Err(e) => refused.add(Fault::Frame, &format!("frame {received}: {}", e.message)),
+            }
+            received += 1;
+        }
+    }
+    say!(
+        "received {} packets: {received} frames, {} retargeted, {} dropped; bad packets: {}; frames not retargeted: {}",
+        rx.packets(),
+        seq.q.len(),
+        rx.dropped(),
+        rx.errors().summary(),
+        refused.summary()
+    );
+    if seq.q.is_empty() {
+        return Err(CliError::at(addr, "no frame could be retargeted"));
+    }
+    Ok(seq)
 }
 
 /// Where `dexforge retarget` writes the wrist poses of trajectory `out`: `NAME.wrist.npy`
