@@ -27,7 +27,7 @@
 //! episodes' ([`crate::stats`]), so they equal what LeRobot recomputes from the episode table
 //! (after `delete_episodes`, for example).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use parquet::basic::Compression;
@@ -174,7 +174,70 @@ impl EpisodeRows {
 
 /// Writes the LeRobot v3.0 dataset for `ds` under `out` (created; must not hold one already);
 /// `progress(steps)` is told the steps of each episode written.
+///
+/// A failed export removes what it wrote: the folders it created, or, in a folder that was
+/// there before, every file and folder that was not.
 pub fn export(
+    ds: &Dataset,
+    out: &Path,
+    opts: &LeRobotOptions,
+    progress: &mut dyn FnMut(usize),
+) -> Result<ExportSummary, DatasetError> {
+    // The outermost folder the export creates, if `out` is not there yet.
+    let created = out
+        .ancestors()
+        .take_while(|p| !p.as_os_str().is_empty() && std::fs::symlink_metadata(p).is_err())
+        .last()
+        .map(Path::to_path_buf);
+    let before = match created {
+        Some(_) => std::collections::BTreeSet::new(),
+        None => tree(out),
+    };
+    let r = export_into(ds, out, opts, progress);
+    if r.is_err() {
+        match &created {
+            Some(dir) => {
+                let _ = std::fs::remove_dir_all(dir);
+            }
+            None => remove_new(out, &before),
+        }
+    }
+    r
+}
+
+/// Every path under `dir` (links are not followed).
+fn tree(dir: &Path) -> std::collections::BTreeSet<PathBuf> {
+    let mut all = std::collections::BTreeSet::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                todo.push(e.path());
+            }
+            all.insert(e.path());
+        }
+    }
+    all
+}
+
+/// Removes what is under `dir` but not in `before`.
+fn remove_new(dir: &Path, before: &std::collections::BTreeSet<PathBuf>) {
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let (p, is_dir) = (e.path(), e.file_type().is_ok_and(|t| t.is_dir()));
+        match (before.contains(&p), is_dir) {
+            (true, true) => remove_new(&p, before),
+            (true, false) => {}
+            (false, true) => {
+                let _ = std::fs::remove_dir_all(&p);
+            }
+            (false, false) => {
+                let _ = std::fs::remove_file(&p);
+            }
+        }
+    }
+}
+
+fn export_into(
     ds: &Dataset,
     out: &Path,
     opts: &LeRobotOptions,

@@ -14,6 +14,12 @@
 //! append overwrites it. The one chunk an episode shares with its predecessor is rewritten
 //! whole (decoded, extended, re-encoded) and replaced in one rename, so the earlier episode's
 //! values in it are never at risk.
+//!
+//! Stores created here write every chunk, fill values included (zarr omits chunks of fill
+//! values by default), and say so in their root attributes ([`EVERY_CHUNK_STORED`]): in such a
+//! store a committed chunk that is missing is a lost file, refused on opening with the array
+//! and chunk named. In other stores (Diffusion Policy's `ReplayBuffer`) a missing data chunk
+//! reads as the fill value, as zarr defines it.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -99,20 +105,31 @@ pub(crate) fn err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
     }
 }
 
+/// The root attribute that says the store holds every chunk of its committed steps.
+pub const EVERY_CHUNK_STORED: &str = "dexforge_every_chunk_stored";
+
+/// Codec options that write every chunk, fill values included.
+fn every_chunk() -> zarrs::array::codec::CodecOptions {
+    zarrs::array::codec::CodecOptionsBuilder::new()
+        .store_empty_chunks(true)
+        .build()
+}
+
 /// The lock file inside a store.
 const LOCK: &str = ".dexforge-lock";
 
 /// The most values one step of an array may hold (a 4K RGB image holds 25 million).
 const MAX_STEP_VALUES: u64 = 1 << 26;
 
-/// How long a writer waits for another one's append before giving up.
-const LOCK_WAIT: std::time::Duration = std::time::Duration::from_secs(60);
+/// How long a writer waits for another one's append before giving up (by default; see
+/// [`Dataset::set_lock_wait`]).
+pub const LOCK_WAIT: std::time::Duration = std::time::Duration::from_secs(60);
 
 /// Takes the store's exclusive lock (released when the file is dropped), writing who holds it
 /// into the lock file (the process id and its command line): appends from several processes
 /// follow one another instead of both writing "episode N", and a writer that waits too long
 /// is told who holds the store.
-fn lock(store: &Path) -> Result<std::fs::File, DatasetError> {
+fn lock(store: &Path, wait: std::time::Duration) -> Result<std::fs::File, DatasetError> {
     use std::io::{Read, Seek, Write};
     let p = store.join(LOCK);
     let mut f = std::fs::OpenOptions::new()
@@ -126,7 +143,7 @@ fn lock(store: &Path) -> Result<std::fs::File, DatasetError> {
     // reason, before saying who it is.
     let since = std::time::Instant::now();
     let mut tried = fs4::FileExt::try_lock(&f);
-    while matches!(tried, Err(fs4::TryLockError::WouldBlock)) && since.elapsed() < LOCK_WAIT {
+    while matches!(tried, Err(fs4::TryLockError::WouldBlock)) && since.elapsed() < wait {
         std::thread::sleep(std::time::Duration::from_millis(20));
         tried = fs4::FileExt::try_lock(&f);
     }
@@ -154,8 +171,8 @@ fn lock(store: &Path) -> Result<std::fs::File, DatasetError> {
             Err(err(
                 store,
                 format!(
-                    "the dataset is in use by {holder} (waited {} s); try again when it has finished",
-                    LOCK_WAIT.as_secs()
+                    "the dataset is in use by {holder} (waited {:.1} s); try again when it has finished",
+                    wait.as_secs_f64()
                 ),
             ))
         }
@@ -228,6 +245,9 @@ pub struct Dataset {
     ends: Array<AtomicStore>,
     schema: Schema,
     episode_ends: Vec<i64>,
+    /// The store says it holds every committed chunk ([`EVERY_CHUNK_STORED`]).
+    every_chunk: bool,
+    lock_wait: std::time::Duration,
 }
 
 fn dtype_of(dt: &DataType) -> Option<Dtype> {
@@ -320,7 +340,7 @@ impl Dataset {
             true => None,
             false => {
                 std::fs::create_dir_all(path).map_err(|e| err(path, e))?;
-                Some(lock(path)?)
+                Some(lock(path, LOCK_WAIT)?)
             }
         };
         let fresh = fresh()?;
@@ -329,6 +349,9 @@ impl Dataset {
                 let f = path.join(g).join(".zgroup");
                 write_atomic(&f, b"{\n    \"zarr_format\": 2\n}").map_err(|e| err(&f, e))?;
             }
+            let f = path.join(".zattrs");
+            let attrs = serde_json::json!({ EVERY_CHUNK_STORED: true });
+            write_atomic(&f, attrs.to_string().as_bytes()).map_err(|e| err(&f, e))?;
         }
         let fs = FilesystemStore::new(path).map_err(|e| err(path, e))?;
         let store = Arc::new(AtomicStore { fs });
@@ -374,7 +397,10 @@ impl Dataset {
             ends,
             schema: Schema::default(),
             episode_ends,
+            every_chunk: false,
+            lock_wait: LOCK_WAIT,
         };
+        d.every_chunk = d.attrs()?[EVERY_CHUNK_STORED] == true;
         d.open_arrays()?;
         d.schema = d.stored_schema()?;
         Ok(d)
@@ -465,6 +491,9 @@ impl Dataset {
                     format!("shape {shape:?}: more than {MAX_STEP_VALUES} values per step"),
                 ));
             }
+            if self.every_chunk {
+                Self::check_chunks(&self.store, &a, &dir, self.len())?;
+            }
             self.arrays.insert(name, (a, dtype));
         }
         Ok(())
@@ -473,7 +502,8 @@ impl Dataset {
     /// Refuses an array whose chunks for its first `steps` entries are not all stored: a
     /// missing chunk would read as the fill value (episode ends of zero), and a shape far past
     /// the stored chunks would be allocated before anything is read. (Used for the episode
-    /// ends, which are never all zero; a data chunk of fill values is legitimately absent.)
+    /// ends, which are never all zero, and for every array of a store that holds every chunk;
+    /// elsewhere a data chunk of fill values is legitimately absent.)
     fn check_chunks(
         store: &AtomicStore,
         a: &Array<AtomicStore>,
@@ -581,9 +611,16 @@ impl Dataset {
         }
     }
 
-    /// Replaces the store's root attributes.
+    /// Replaces the store's root attributes (keeping [`EVERY_CHUNK_STORED`] where the store
+    /// has it: it describes the chunks, not the caller's data).
     pub fn set_attrs(&self, attrs: &serde_json::Value) -> Result<(), DatasetError> {
         let p = self.root.join(".zattrs");
+        let mut attrs = attrs.clone();
+        if self.every_chunk
+            && let Some(map) = attrs.as_object_mut()
+        {
+            map.insert(EVERY_CHUNK_STORED.into(), true.into());
+        }
         write_atomic(&p, attrs.to_string().as_bytes()).map_err(|e| err(&p, e))
     }
 
@@ -705,8 +742,11 @@ impl Dataset {
             arr.set_shape(shape).map_err(|e| err(&dir, e))?;
             let sub = subset(start, start + steps, col.tail());
             let e = |e: zarrs::array::ArrayError| err(&dir, e);
+            let opt = every_chunk();
             match (col, *dtype) {
-                (Column::U8 { data, .. }, _) => arr.store_array_subset_elements(&sub, data),
+                (Column::U8 { data, .. }, _) => {
+                    arr.store_array_subset_elements_opt(&sub, data, &opt)
+                }
                 (Column::F64 { data, .. }, d) => {
                     fn cast<T: zarrs::array::Element>(
                         arr: &Array<AtomicStore>,
@@ -715,7 +755,7 @@ impl Dataset {
                         f: impl Fn(f64) -> T,
                     ) -> Result<(), zarrs::array::ArrayError> {
                         let v: Vec<T> = data.iter().map(|&x| f(x)).collect();
-                        arr.store_array_subset_elements(sub, &v)
+                        arr.store_array_subset_elements_opt(sub, &v, &every_chunk())
                     }
                     match d {
                         Dtype::Bool => cast(arr, &sub, data, |x| x != 0.0),
@@ -728,7 +768,7 @@ impl Dataset {
                         Dtype::Uint32 => cast(arr, &sub, data, |x| x as u32),
                         Dtype::Uint64 => cast(arr, &sub, data, |x| x as u64),
                         Dtype::Float32 => cast(arr, &sub, data, |x| x as f32),
-                        Dtype::Float64 => arr.store_array_subset_elements(&sub, data),
+                        Dtype::Float64 => arr.store_array_subset_elements_opt(&sub, data, &opt),
                     }
                 }
             }
@@ -745,15 +785,22 @@ impl Dataset {
         &mut self,
         columns: &BTreeMap<String, Column>,
     ) -> Result<(), DatasetError> {
-        let _lock = lock(&self.root)?;
+        let _lock = lock(&self.root, self.lock_wait)?;
         self.catch_up()?;
         self.append_locked(columns)
     }
 
+    /// How long an append waits for another writer's lock before it gives up, naming the
+    /// holder ([`LOCK_WAIT`] unless set).
+    pub fn set_lock_wait(&mut self, wait: std::time::Duration) {
+        self.lock_wait = wait;
+    }
+
     /// Re-reads the store when another process committed episodes since it was opened.
     fn catch_up(&mut self) -> Result<(), DatasetError> {
-        let now = Self::open_existing(&self.root)?;
+        let mut now = Self::open_existing(&self.root)?;
         if now.episode_ends != self.episode_ends {
+            now.lock_wait = self.lock_wait;
             *self = now;
         }
         Ok(())
@@ -781,7 +828,11 @@ impl Dataset {
             .set_shape(vec![n as u64 + 1])
             .map_err(|e| err(&dir, e))?;
         self.ends
-            .store_array_subset_elements(&subset(n, n + 1, &[]), &[total as i64])
+            .store_array_subset_elements_opt(
+                &subset(n, n + 1, &[]),
+                &[total as i64],
+                &every_chunk(),
+            )
             .map_err(|e| err(&dir, e))?;
         self.ends.store_metadata().map_err(|e| err(&dir, e))?;
         self.episode_ends.push(total as i64);
@@ -821,7 +872,7 @@ impl Dataset {
     /// dataset's keys and shapes (their reals are stored in the dataset's dtypes) and, where
     /// both name their components, the same names.
     pub fn append(&mut self, episode: &EpisodeBuffer) -> Result<(), DatasetError> {
-        let _lock = lock(&self.root)?;
+        let _lock = lock(&self.root, self.lock_wait)?;
         self.catch_up()?;
         let new = episode.schema();
         if self.schema.is_empty() {

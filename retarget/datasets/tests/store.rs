@@ -439,3 +439,143 @@ fn episode_ends_past_their_stored_chunks_are_refused_before_anything_is_allocate
     let e = Dataset::open_existing(&dir).err().unwrap().to_string();
     assert!(e.contains("episode_ends") && e.contains("chunks"), "{e}");
 }
+
+#[test]
+fn every_chunk_is_written_and_a_missing_one_is_refused_by_name_without_touching_the_store() {
+    use dexforge_datasets::store::EVERY_CHUNK_STORED;
+    let dir = std::env::temp_dir().join(format!("dexforge-ds-chunks-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut d = Dataset::open(&dir).unwrap();
+    // Chunks of fill values (zeros) are written too.
+    let mut zeros = episode(CHUNK + 10, 0.0);
+    if let Some(Column::F64 { data, .. }) = zeros.get_mut("action") {
+        data.fill(0.0);
+    }
+    d.append_episode(&zeros).unwrap();
+    d.append_episode(&episode(5, 1.0)).unwrap();
+    assert!(dir.join("data/action/0.0").is_file() && dir.join("data/action/1.0").is_file());
+    assert!(dir.join("data/img/0.0.0.0").is_file());
+    // The attributes say so, and keep saying so when a caller replaces them.
+    d.set_attrs(&serde_json::json!({"task": "door"})).unwrap();
+    let attrs = d.attrs().unwrap();
+    assert_eq!(
+        (attrs[EVERY_CHUNK_STORED].clone(), attrs["task"].clone()),
+        (true.into(), "door".into())
+    );
+    let mut writer = Dataset::open_existing(&dir).unwrap();
+    drop(d);
+    std::fs::remove_file(dir.join("data/action/1.0")).unwrap();
+    let before = snapshot(&dir);
+    let e = Dataset::open_existing(&dir).err().unwrap().to_string();
+    assert!(
+        e.contains("data/action") && e.contains("1.0") && e.contains("missing"),
+        "{e}"
+    );
+    let e = Dataset::open(&dir).err().unwrap().to_string();
+    assert!(e.contains("data/action") && e.contains("1.0"), "{e}");
+    // A handle opened before the chunk went missing refuses to append on top of it.
+    let e = writer
+        .append_episode(&episode(3, 2.0))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("data/action") && e.contains("1.0"), "{e}");
+    let mut after = snapshot(&dir);
+    after.retain(|k, _| !k.ends_with(".dexforge-lock"));
+    let mut before = before;
+    before.retain(|k, _| !k.ends_with(".dexforge-lock"));
+    assert_eq!(before, after, "the store was modified");
+    // Without the attribute (a store written by zarr-python's ReplayBuffer), a missing
+    // chunk is zarr's fill value.
+    let mut attrs = attrs;
+    attrs.as_object_mut().unwrap().remove(EVERY_CHUNK_STORED);
+    std::fs::write(dir.join(".zattrs"), attrs.to_string()).unwrap();
+    let action = read_f64(&dir, "action");
+    assert_eq!(action[3 * CHUNK..3 * (CHUNK + 10)], [0.0; 30]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_failed_lerobot_export_leaves_only_what_was_there_before() {
+    use dexforge_datasets::lerobot::{LeRobotOptions, export};
+    let root = std::env::temp_dir().join(format!("dexforge-lerobot-fail-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let opts = LeRobotOptions {
+        fps: 30,
+        task: "door".into(),
+        robot_type: "adroit".into(),
+        video: false,
+    };
+    let store = root.join("d.zarr");
+    let mut d = Dataset::open(&store).unwrap();
+    d.append_episode(&episode(CHUNK, 0.0)).unwrap();
+    d.append_episode(&episode(4, 1.0)).unwrap();
+    // The second episode's action chunk does not decode: the export fails after writing the
+    // first episode's rows.
+    std::fs::write(store.join("data/action/1.0"), b"not blosc").unwrap();
+    let mut written = 0;
+    let out = root.join("exports/lerobot");
+    let e = export(&d, &out, &opts, &mut |n| written += n).unwrap_err();
+    assert_eq!(
+        written, CHUNK,
+        "the first episode was written before the failure"
+    );
+    assert!(e.to_string().contains("data/action"), "{e}");
+    assert!(
+        !root.join("exports").exists(),
+        "the folders it created stay"
+    );
+    // Into a folder that was there, only what was there stays.
+    let mine = root.join("mine");
+    std::fs::create_dir_all(mine.join("meta")).unwrap();
+    std::fs::write(mine.join("notes.txt"), b"keep").unwrap();
+    std::fs::write(mine.join("meta/tasks.txt"), b"keep too").unwrap();
+    let before = snapshot(&mine);
+    assert!(export(&d, &mine, &opts, &mut |_| {}).is_err());
+    assert_eq!(snapshot(&mine), before);
+    assert_eq!(std::fs::read_dir(&mine).unwrap().count(), 2);
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+#[test]
+fn a_second_writer_is_refused_naming_the_holder_or_waits_for_it() {
+    use std::io::Write;
+    let dir = std::env::temp_dir().join(format!("dexforge-ds-holder-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut d = Dataset::open(&dir).unwrap();
+    d.append_episode(&episode(3, 0.0)).unwrap();
+    // Another writer takes the store's lock and says who it is, as an append does.
+    let hold = || {
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(dir.join(".dexforge-lock"))
+            .unwrap();
+        fs4::FileExt::try_lock(&f).unwrap();
+        f.set_len(0).unwrap();
+        f.write_all(b"process 4242 (dexforge record door traj.npy)")
+            .unwrap();
+        f
+    };
+    let held = hold();
+    let before = snapshot(&dir);
+    d.set_lock_wait(std::time::Duration::from_millis(200));
+    let e = d.append_episode(&episode(4, 1.0)).unwrap_err().to_string();
+    assert!(
+        e.contains("in use by process 4242 (dexforge record door traj.npy)"),
+        "{e}"
+    );
+    assert_eq!(snapshot(&dir), before, "the refused writer wrote");
+    assert_eq!(d.episodes(), 1);
+    drop(held);
+    // A writer that may wait long enough appends once the holder lets go.
+    let held = hold();
+    d.set_lock_wait(dexforge_datasets::store::LOCK_WAIT);
+    std::thread::scope(|s| {
+        s.spawn(move || {
+            std::thread::sleep(std::time::Duration::from_millis(300));
+            drop(held);
+        });
+        d.append_episode(&episode(4, 1.0)).unwrap();
+    });
+    assert_eq!(Dataset::open_existing(&dir).unwrap().episode_ends(), [3, 7]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
