@@ -5,6 +5,7 @@ use dexforge_assets::{decompose, mesh::Mesh};
 use dexforge_datasets::{Column, Dataset};
 use dexforge_envs::Env;
 use dexforge_retarget::glove::{self, Side};
+use dexforge_retarget::live::{self, RokokoReceiver};
 use dexforge_retarget::{config, keypoints, kinematics::Kinematics};
 use std::cell::RefCell;
 use std::collections::BTreeMap;
@@ -130,6 +131,57 @@ fn yaml(p: &Path) -> Verdict {
     let wrong = (!(0.0..=1.0).contains(&v.low_pass_alpha) || v.scaling <= 0.0)
         .then(|| format!("alpha {} scaling {}", v.low_pass_alpha, v.scaling));
     Ok(Accepted { values, wrong })
+}
+
+/// The largest UDP payload over IPv4.
+const MAX_DATAGRAM: usize = 65_507;
+
+thread_local! {
+    /// One live-stream receiver per thread on 127.0.0.1, with the socket that feeds it.
+    static STREAM: RefCell<Option<(RokokoReceiver, std::net::UdpSocket)>> =
+        const { RefCell::new(None) };
+}
+
+/// A packet of Rokoko Studio's live stream, sent through a receiver on 127.0.0.1 (a case too
+/// large for one datagram goes to the receiver's decoder directly).
+fn packet(p: &Path) -> Verdict {
+    let at = |e: &dyn std::fmt::Display| format!("{}: {e}", p.display());
+    let bytes = std::fs::read(p).map_err(|e| at(&e))?;
+    if bytes.len() > MAX_DATAGRAM {
+        let f = live::decode_frame(&bytes, Side::Right, None).map_err(|e| at(&e))?;
+        return Ok(Accepted {
+            values: values(&[f]),
+            wrong: None,
+        });
+    }
+    STREAM.with(|s| {
+        let mut s = s.borrow_mut();
+        if s.is_none() {
+            let rx = RokokoReceiver::bind("127.0.0.1:0", Side::Right, 1).map_err(|e| at(&e))?;
+            let tx = std::net::UdpSocket::bind("127.0.0.1:0").map_err(|e| at(&e))?;
+            *s = Some((rx, tx));
+        }
+        let (rx, tx) = s.as_mut().expect("made above");
+        let before = rx.packets();
+        let addr = rx.local_addr().map_err(|e| at(&e))?;
+        tx.send_to(&bytes, addr).map_err(|e| at(&e))?;
+        for _ in 0..100 {
+            if rx.packets() > before {
+                break;
+            }
+            rx.poll(std::time::Duration::from_millis(50));
+        }
+        if rx.packets() == before {
+            return Err(at(&"the packet did not arrive within 5 s"));
+        }
+        match rx.next_frame() {
+            Some(f) => Ok(Accepted {
+                values: values(&[f]),
+                wrong: None,
+            }),
+            None => Err(at(&rx.errors().last().last().unwrap_or("no frame"))),
+        }
+    })
 }
 
 thread_local! {
@@ -331,6 +383,21 @@ pub fn corpus(dir: &Path) -> Result<Vec<Reader>, String> {
             .expect("plain JSON")
             .as_bytes(),
     )?;
+    // Studio's live packets for the same hand: JSON v3, v2, and v3 LZ4-compressed.
+    let lz4 = |bytes: &[u8]| {
+        let mut e = lz4_flex::frame::FrameEncoder::new(Vec::new());
+        std::io::Write::write_all(&mut e, bytes)
+            .and_then(|()| e.finish().map_err(std::io::Error::other))
+    };
+    let packet_json = |t: usize, v: u8| {
+        glove::rokoko_packet(&few[t], Side::Right, v, t as f64 / 30.0).to_string()
+    };
+    let v3 = packet_json(0, 3);
+    let packets = vec![
+        write("packet_v3.json", v3.as_bytes())?,
+        write("packet_v2.json", packet_json(1, 2).as_bytes())?,
+        write("packet.lz4", &lz4(v3.as_bytes()).map_err(|e| io(dir, e))?)?,
+    ];
     let mut urdfs = vec![write("gripper.urdf", URDF.as_bytes())?];
     let allegro = shared().join("benchmarks/hands/allegro_hand");
     for p in files(&allegro, "urdf") {
@@ -422,6 +489,7 @@ pub fn corpus(dir: &Path) -> Result<Vec<Reader>, String> {
             )?],
             rokoko,
         ),
+        reader("rokoko packet", packets, packet),
         reader("urdf", urdfs, urdf),
         reader("retarget config", vec![cfg], yaml),
         reader("demo json", vec![door_demo], demo),
