@@ -6,6 +6,7 @@
 
 mod encoders;
 mod eval;
+mod live;
 mod policies;
 
 use dexforge_envs::{Batch, Env, EnvError, EnvState, Quality, RenderOptions};
@@ -460,6 +461,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(env_seed, m)?)?;
     m.add_class::<PyEnv>()?;
     m.add_class::<PyBatch>()?;
+    m.add_class::<live::PyRokokoReceiver>()?;
     m.add_class::<encoders::PyEncoder>()?;
     m.add_function(wrap_pyfunction!(encoders::embed, m)?)?;
     policies::register(m)?;

@@ -11,6 +11,9 @@ A task file (``docs/task-files.md``) is made through the one id ``dexforge/Task-
 
     env = gymnasium.make("dexforge/Task-v0", path="my_task.toml")
 
+``dexforge.RokokoReceiver(port)`` receives Rokoko Studio's live stream: ``poll(timeout)`` gives
+the frames received as 21 keypoints each, ``errors`` counts the bad packets by kind.
+
 ``dexforge.VectorEnv`` is the native vectorised environment (a Rust batch stepped on all cores).
 ``dexforge.eval`` runs the scoring protocol (``dexforge.eval.run(spec, out)``) and scores any
 Python policy in its batched rollouts (``dexforge.eval.rollouts(task, policy)``).
@@ -19,12 +22,12 @@ from __future__ import annotations
 
 import json
 
-from ._native import Batch, Encoder, Env, embed, env_seed, task_names, task_spec_json
+from ._native import Batch, Encoder, Env, RokokoReceiver, embed, env_seed, task_names, task_spec_json
 from .env import DexforgeEnv
 from .vector import VectorEnv
 from . import eval  # noqa: A004 (the submodule dexforge.eval; the builtin is untouched elsewhere)
 
-__all__ = ["Batch", "Encoder", "Env", "embed", "DexforgeEnv", "VectorEnv", "task_names", "spec", "task_spec", "env_id",
+__all__ = ["Batch", "Encoder", "Env", "RokokoReceiver", "embed", "DexforgeEnv", "VectorEnv", "task_names", "spec", "task_spec", "env_id",
            "env_seed", "eval", "TASK_FILE_ID"]
 
 
