@@ -239,7 +239,8 @@ impl RokokoReceiver {
     /// spent. Returns how many frames it queued; packets that give no frame are counted in
     /// [`RokokoReceiver::errors`].
     pub fn poll(&mut self, budget: Duration) -> usize {
-        let deadline = Instant::now() + budget;
+        // Capped so that the deadline is a representable instant (136 years is no limit).
+        let deadline = Instant::now() + budget.min(Duration::from_secs(1 << 32));
         let (mut frames, mut read) = (0, false);
         loop {
             let left = deadline.saturating_duration_since(Instant::now());

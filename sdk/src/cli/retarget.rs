@@ -162,10 +162,14 @@ fn retarget_live(
     use dexforge::retarget::live::{ErrorRecord, Fault, RokokoReceiver};
     use dexforge::retarget::{glove::Side, vector::Sequence, vector::VectorRetargeter};
     use std::time::{Duration, Instant};
-    if let Some(t) = args.seconds.filter(|t| !(t.is_finite() && *t > 0.0)) {
+    // Up to a year: the end must be a representable instant.
+    if let Some(t) = args
+        .seconds
+        .filter(|t| !(*t > 0.0 && *t <= 365.0 * 86400.0))
+    {
         return Err(CliError::at(
             "--seconds",
-            format!("{t} is not a positive duration"),
+            format!("{t} is not a duration from 0 to a year"),
         ));
     }
     if args.frames == Some(0) {
