@@ -520,6 +520,44 @@ fn retarget_live_writes_what_retargeting_the_recording_of_its_packets_writes() {
 }
 
 #[test]
+fn dataset_info_and_export_refuse_a_store_that_lost_a_chunk_naming_it() {
+    use dexforge::datasets::{Column, Dataset};
+    let dir = tmp("lost_chunk");
+    let store = dir.join("d.zarr");
+    let mut d = Dataset::open(&store).unwrap();
+    let mut cols = std::collections::BTreeMap::new();
+    cols.insert(
+        "action".to_string(),
+        Column::F64 {
+            tail: vec![2],
+            data: vec![0.0; 600],
+        },
+    );
+    d.append_episode(&cols).unwrap();
+    drop(d);
+    std::fs::remove_file(store.join("data/action/1.0")).unwrap();
+    let out = dir.join("lerobot");
+    for args in [
+        vec!["dataset", "info", store.to_str().unwrap()],
+        vec![
+            "dataset",
+            "export",
+            store.to_str().unwrap(),
+            "--lerobot",
+            out.to_str().unwrap(),
+        ],
+    ] {
+        let (code, _, err) = dexforge(&args);
+        assert_eq!(code, 1, "{args:?}");
+        assert!(
+            err.contains("data/action") && err.contains("1.0") && err.contains("missing"),
+            "{err}"
+        );
+    }
+    assert!(!out.exists());
+}
+
+#[test]
 fn record_moves_the_base_as_the_wrist_moved() {
     use dexforge::datasets::{Column, Dataset};
     use dexforge::mjcf::mujoco_rs::prelude::MjtObjBase;
