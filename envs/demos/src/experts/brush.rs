@@ -18,8 +18,10 @@ const GRIP_ALONG: f64 = 0.135;
 /// Grasp-site offset (m) along world x from the brush's axis: the grasp site lies 4.2 cm in
 /// front of the palm, the handle's radius is 8 mm.
 const GRIP_SIDE: f64 = -0.037;
-/// Grasp-site offset (m) behind the brush along the fingers.
-const GRIP_BEHIND: f64 = 0.02;
+/// Grasp-site offset (m) behind the brush along the fingers: the handle sits under the
+/// fingers' middle phalanges, so the bristles lead the knuckles to the board (at 0.02 the
+/// proximal phalanges met the board before the bristles on most failed seeds).
+const GRIP_BEHIND: f64 = 0.035;
 /// Sideways stand-off (m) from which the hand closes in.
 const STANDOFF: f64 = 0.08;
 /// Height (m) the brush is drawn up: its base clears the cup's rim.

@@ -1,7 +1,8 @@
 //! The drill expert: the hand rolled a quarter turn (thumb up, palm facing the grip's side)
-//! wraps the grip from the side with the index finger across its front at the trigger, lifts
-//! the drill a little and carries it until the bit tip rests just in front of the board,
-//! steering by feedback on the bit tip's own position.
+//! and yawed with the drill wraps the grip from the side with the index finger across its
+//! front at the trigger, lifts the drill a little and carries it, turning it square to the
+//! board, until the bit tip rests just in front of the board, steering by feedback on the bit
+//! tip's own position; there it holds still.
 
 use super::tool_common::{self as tc, Base, Pose, Script, posture};
 use crate::Expert;
@@ -57,6 +58,11 @@ pub struct DrillExpert {
     script: Script<Phase>,
     /// Grasp-site target when closing.
     grip: [f64; 3],
+    drill: usize,
+    /// The drill's yaw (rad) at reset, away from its bit pointing at the board: the hand
+    /// takes the grip at the same yaw, so that the index finger meets the trigger as it does
+    /// on an unturned drill.
+    yaw: f64,
 }
 
 /// Fingers wrapped round the grip, the index finger hooked less so that its tip stays at
@@ -81,6 +87,8 @@ impl DrillExpert {
             trigger: tc::id(m, O::mjOBJ_SITE, "drill_trigger")?,
             script: Script::new(Phase::Approach, tc::REST),
             grip: [0.0; 3],
+            drill: tc::id(m, O::mjOBJ_BODY, "drill")?,
+            yaw: 0.0,
         })
     }
 }
@@ -90,15 +98,25 @@ impl Expert for DrillExpert {
         let d = env.data();
         self.base.reset();
         let h = tc::site(d, self.handle);
-        self.grip = [h[0] + GRIP_SIDE, h[1] - GRIP_BEHIND, h[2] + GRIP_UP];
+        // The drill's x axis is its bit.
+        let bit = tc::body_axis(d, self.drill, 0);
+        self.yaw = (-bit[0]).atan2(bit[1]);
+        let (s, c) = self.yaw.sin_cos();
+        self.grip = [
+            h[0] + c * GRIP_SIDE + s * GRIP_BEHIND,
+            h[1] + s * GRIP_SIDE - c * GRIP_BEHIND,
+            h[2] + GRIP_UP,
+        ];
         self.script = Script::new(Phase::Approach, tc::current(d, self.grasp));
         Ok(())
     }
 
     fn act(&mut self, env: &Env) -> Result<Vec<f64>, EnvError> {
         let d = env.data();
-        let hinges = [0.0, 0.0, ROLL];
+        // ARRy turns the hand about the vertical.
+        let hinges = [0.0, self.yaw, ROLL];
         let at = |pos| Pose { pos, hinges };
+        let (ys, yc) = self.yaw.sin_cos();
         let palm = tc::site(d, self.grasp);
         let tip = tc::site(d, self.tip);
         let face = tc::site(d, self.face);
@@ -111,11 +129,15 @@ impl Expert for DrillExpert {
             tip[2],
         ];
         let want = tc::add(palm, tc::sub(aim, tip), 1.0);
-        let on_board = at([want[0], want[1], lifted[2]]);
+        // The carry turns the hand back to yaw 0, the bit square to the board.
+        let on_board = Pose {
+            pos: [want[0], want[1], lifted[2]],
+            hinges: [0.0, 0.0, ROLL],
+        };
         let s = &mut self.script;
         let (pose, hand) = match s.phase {
             Phase::Approach => {
-                let beside = at(tc::add(self.grip, [1.0, 0.0, 0.0], STANDOFF));
+                let beside = at(tc::add(self.grip, [yc, ys, 0.0], STANDOFF));
                 (
                     s.go(beside, APPROACH_STEPS, Phase::Sidle),
                     posture::open_thumb_away(),
@@ -132,7 +154,9 @@ impl Expert for DrillExpert {
             }
             Phase::Lift => (s.go(at(lifted), LIFT_STEPS, Phase::Carry), closed()),
             Phase::Carry => (s.go(on_board, CARRY_STEPS, Phase::Hold), closed()),
-            Phase::Hold => (on_board, closed()),
+            // Held where the carry ended: steering on while the bit touches the face levers
+            // the drill round in the grasp.
+            Phase::Hold => (s.from, closed()),
         };
         self.script.tick();
         let mut hand = hand;
@@ -142,7 +166,7 @@ impl Expert for DrillExpert {
             self.base
                 .finger_to(d, self.fftip, &INDEX, trigger, &mut hand);
         }
-        if matches!(self.script.phase, Phase::Carry | Phase::Hold) {
+        if self.script.phase == Phase::Carry {
             self.base.correct(d, self.grasp, pose.pos);
         }
         let base = self.base.solve(d, self.grasp, pose);
