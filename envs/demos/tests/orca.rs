@@ -1,7 +1,28 @@
 //! The twin's scripted experts solve their tasks through the action interface.
 
-use dexforge_demos::{experts::orca_sponge::OrcaSponge, run_episode};
-use dexforge_envs::twin::{control::ControlConfig, sponge::Sponge};
+use dexforge_demos::experts::{orca_bottle::OrcaBottle, orca_pan::OrcaPan};
+use dexforge_demos::{Expert, experts::orca_sponge::OrcaSponge, run_episode, success_stats};
+use dexforge_envs::Env;
+use dexforge_envs::twin::{bottle::Bottle, control::ControlConfig, pan::Pan, sponge::Sponge};
+
+/// Asserts that `expert` solves `env` from every seed of `seeds`, and that the first seed
+/// replays to the same episode.
+fn solves(env: &mut Env, expert: &mut dyn Expert, seeds: &[u64]) {
+    for (i, seed) in seeds.iter().enumerate() {
+        let ep = run_episode(env, expert, *seed).unwrap();
+        assert!(
+            ep.success,
+            "{} seed {seed}: {} steps, goal on {}",
+            env.spec().name,
+            ep.steps,
+            ep.goal_steps
+        );
+        if i == 0 {
+            let again = run_episode(env, expert, *seed).unwrap();
+            assert_eq!(again.actions, ep.actions, "seed {seed}");
+        }
+    }
+}
 
 #[test]
 fn the_sponge_expert_solves_orca_sponge_on_a_few_seeds() {
@@ -22,22 +43,34 @@ fn the_sponge_expert_solves_orca_sponge_on_a_few_seeds() {
     }
 }
 
-/// Success rate of the sponge expert over seeds 0..N (N from the environment variable
-/// `SEEDS`, default 100; `UNSEEN=1` for the unseen-object variant): `cargo test --release -p
-/// dexforge-demos --test orca sponge_expert_rate -- --ignored --nocapture`.
+#[test]
+fn the_bottle_expert_opens_the_cap_on_a_few_seeds() {
+    let mut env = Bottle::env(ControlConfig::default()).unwrap();
+    let mut expert = OrcaBottle::new(&env).unwrap();
+    solves(&mut env, &mut expert, &[0, 1, 2]);
+}
+
+#[test]
+fn the_pan_expert_places_the_pan_on_the_stove_on_a_few_seeds() {
+    let mut env = Pan::env(ControlConfig::default(), false).unwrap();
+    let mut expert = OrcaPan::new(&env).unwrap();
+    // Not every seed: its rate is in BENCHMARKS.md (seeds 0 and 5 are among its failures).
+    solves(&mut env, &mut expert, &[1, 2, 3]);
+}
+
+/// Success rate of a twin task's expert over seeds 0..N: the task from the environment
+/// variable `TASK` (default `orca-sponge`; also `orca-bottle`, `orca-pan`, the variants), N
+/// from `SEEDS` (default 100): `TASK=orca-pan cargo test --release -p dexforge-demos --test
+/// orca expert_rate -- --ignored --nocapture`.
 #[test]
 #[ignore]
-fn sponge_expert_rate() {
+fn expert_rate() {
     let n: u64 = std::env::var("SEEDS").map_or(100, |s| s.parse().unwrap());
-    let unseen = std::env::var_os("UNSEEN").is_some();
-    {
-        let mut env = Sponge::env(ControlConfig::default(), unseen).unwrap();
-        let mut expert = OrcaSponge::new(&env).unwrap();
-        let failed: Vec<u64> = (0..n)
-            .filter(|s| !run_episode(&mut env, &mut expert, *s).unwrap().success)
-            .collect();
-        let ok = n as usize - failed.len();
-        println!("failed seeds: {failed:?}");
-        println!("{}: {ok}/{n}", env.spec().name);
-    }
+    let task = std::env::var("TASK").unwrap_or_else(|_| "orca-sponge".into());
+    let s = success_stats(&task, 0..n).unwrap();
+    println!("failed seeds: {:?}", s.failed_seeds);
+    println!(
+        "{task}: {}/{n} (mean {:.0} control steps)",
+        s.successes, s.mean_steps
+    );
 }

@@ -5,6 +5,9 @@ mod dapg_common;
 pub mod door;
 pub mod drill;
 pub mod iron;
+pub mod orca_bottle;
+pub mod orca_common;
+pub mod orca_pan;
 pub mod orca_sponge;
 pub mod pan;
 pub mod pen;
@@ -22,6 +25,9 @@ pub const EXPERTS: &[(&str, MakeExpert)] = &[
     ("door", door::make),
     ("pen", pen::make),
     ("relocate", relocate::make),
+    ("orca-bottle", orca_bottle::OrcaBottle::boxed),
+    ("orca-pan", orca_pan::OrcaPan::boxed),
+    ("orca-pan-distractor", orca_pan::OrcaPan::boxed),
     ("orca-sponge", orca_sponge::OrcaSponge::boxed),
     ("orca-sponge-unseen", orca_sponge::OrcaSponge::boxed),
     ("pan", |env| Ok(Box::new(pan::PanExpert::new(env)?))),
