@@ -41,6 +41,47 @@ pub const TIP_BODIES: [&str; 5] = [
     "right_pinky_ip",
 ];
 
+/// Fingertip sites (the Adroit tasks' names) with their bodies and positions in the body
+/// frames: the pad's far end of each distal link, measured on the collision meshes.
+pub const TIPS: [(&str, &str, [f64; 3]); 5] = [
+    ("S_thtip", "right_thumb_dp", [0.0024, -0.0009, 0.0287]),
+    ("S_fftip", "right_index_ip", [-0.0062, 0.0025, 0.04]),
+    ("S_mftip", "right_middle_ip", [-0.0067, -0.0003, 0.0408]),
+    ("S_rftip", "right_ring_ip", [-0.0067, -0.0023, 0.0404]),
+    ("S_lftip", "right_pinky_ip", [-0.0057, -0.0048, 0.0396]),
+];
+
+/// Palm-centre site (`S_grasp`) position in the palm body's frame: 1 cm in front of the palm's
+/// surface.
+pub const PALM_CENTRE: [f64; 3] = [0.0, 0.035, 0.0];
+
+/// Adds the palm-centre site `S_grasp` and the fingertip sites [`TIPS`] to a model holding the
+/// hand, whose bodies are named `{prefix}/{body}` (`prefix` empty: the hand's own names). The
+/// sites keep their unprefixed names.
+pub fn add_sites(m: &mut Mjcf, prefix: &str) -> Result<()> {
+    use dexforge_mjcf::Site;
+    let body = |m: &mut Mjcf, name: &str, site: Site| {
+        let full = if prefix.is_empty() {
+            name.to_string()
+        } else {
+            format!("{prefix}/{name}")
+        };
+        m.find_mut(Kind::Body, &full)
+            .ok_or_else(|| dexforge_mjcf::Error::NotFound(format!("{full} in the ORCA hand")))?
+            .push(site)
+            .map(|_| ())
+    };
+    body(
+        m,
+        "right_palm",
+        Site::new("S_grasp").pos(PALM_CENTRE).size(&[0.008]),
+    )?;
+    for (site, b, pos) in TIPS {
+        body(m, b, Site::new(site).pos(pos).size(&[0.005]))?;
+    }
+    Ok(())
+}
+
 /// The `orca_sim` folder of the unpacked wheel.
 pub fn orca_dir() -> std::result::Result<PathBuf, MissingAsset> {
     let dir = crate::cache_dir()

@@ -31,18 +31,9 @@ pub const MOUNT_QUAT: [f64; 4] = [1.0, 0.0, 0.0, 0.0];
 /// datasheet's by the rotations its file writes into links 6 and 7).
 pub const ARM_HOME: [f64; 7] = [0.0, -0.3, 0.0, -2.2, 0.0, 0.33, 0.0];
 
-/// Fingertip sites (Adroit names) with their bodies and positions in the body frames: the
-/// pad's far end of each distal link, measured on the collision meshes.
-pub const TIPS: [(&str, &str, [f64; 3]); 5] = [
-    ("S_thtip", "right_thumb_dp", [0.0024, -0.0009, 0.0287]),
-    ("S_fftip", "right_index_ip", [-0.0062, 0.0025, 0.04]),
-    ("S_mftip", "right_middle_ip", [-0.0067, -0.0003, 0.0408]),
-    ("S_rftip", "right_ring_ip", [-0.0067, -0.0023, 0.0404]),
-    ("S_lftip", "right_pinky_ip", [-0.0057, -0.0048, 0.0396]),
-];
-
-/// Palm-centre site position in the palm body's frame: 1 cm in front of the palm's surface.
-pub const PALM_CENTRE: [f64; 3] = [0.0, 0.035, 0.0];
+/// Fingertip sites (Adroit names), their bodies and positions: the hand's own, from
+/// [`orca::TIPS`]; the palm centre `S_grasp` at [`orca::PALM_CENTRE`].
+pub use dexforge_assets::orca::{PALM_CENTRE, TIPS};
 
 /// DESIGN: the wrist camera in the flange frame: below the hand (on its palm side, +y, 0.075 m
 /// off the flange axis, 0.15 m down, where the wrist tower ends), looking along the fingers.
@@ -90,15 +81,7 @@ pub fn add_robot(m: &mut Mjcf) -> Result<()> {
         )));
     }
     // Sites go on after attaching, so their names stay unprefixed (the Adroit names).
-    fn body<'a>(m: &'a mut Mjcf, name: &str) -> Result<&'a mut dexforge_mjcf::Element> {
-        let full = hand_joint(name);
-        m.find_mut(Kind::Body, &full)
-            .ok_or_else(|| dexforge_mjcf::Error::NotFound(format!("{full} in the ORCA hand")))
-    }
-    body(m, "right_palm")?.push(Site::new("S_grasp").pos(PALM_CENTRE).size(&[0.008]))?;
-    for (site, b, pos) in TIPS {
-        body(m, b)?.push(Site::new(site).pos(pos).size(&[0.005]))?;
-    }
+    orca::add_sites(m, HAND_PREFIX)?;
     // The arm's position servos never command past the joints' ranges.
     for (a, j) in panda::ACTUATORS.iter().zip(panda::JOINTS) {
         let range = m
