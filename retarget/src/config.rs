@@ -12,6 +12,8 @@ use std::path::{Path, PathBuf};
 
 /// The config shipped for the Adroit hand.
 pub const ADROIT: &str = include_str!("../configs/adroit.yml");
+/// The config shipped for the ORCA v1 right hand (the digital twin's).
+pub const ORCA: &str = include_str!("../configs/orca.yml");
 
 #[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -239,6 +241,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
 /// The config shipped for the Adroit hand ([`ADROIT`]), parsed.
 pub fn adroit() -> Result<Config, ConfigError> {
     parse(ADROIT, Path::new("adroit.yml"))
+}
+
+/// The config shipped for the ORCA hand ([`ORCA`]), parsed.
+pub fn orca() -> Result<Config, ConfigError> {
+    parse(ORCA, Path::new("orca.yml"))
 }
 
 /// Reads a config file.

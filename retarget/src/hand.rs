@@ -40,13 +40,15 @@ fn err(what: &str, e: impl std::fmt::Display) -> HandError {
     }
 }
 
-/// The robot hand `hand` (`adroit`, `PATH.urdf` or `PATH.xml`, an MJCF file whose first body
-/// is the hand's root) and its retargeting config: `config` when given, else the shipped one
-/// for adroit (other hands need one).
+/// The robot hand `hand` (`adroit`, `orca`, `PATH.urdf` or `PATH.xml`, an MJCF file whose
+/// first body is the hand's root) and its retargeting config: `config` when given, else the
+/// shipped one for adroit and orca (other hands need one).
 pub fn load_hand(hand: &str, config: Option<&Path>) -> Result<(Kinematics, Config), HandError> {
     let kin = if hand == "adroit" {
         let model = dexforge_assets::adroit::hand_model().and_then(|m| m.compile())?;
         Kinematics::from_mujoco(&model, "wrist").map_err(|e| err(hand, e))?
+    } else if hand == "orca" {
+        orca_hand()?
     } else if hand.ends_with(".urdf") {
         let robot = urdf_rs::read_file(hand).map_err(|e| err(hand, e))?;
         Kinematics::from_urdf(&robot).map_err(|e| err(hand, e))?
@@ -60,13 +62,23 @@ pub fn load_hand(hand: &str, config: Option<&Path>) -> Result<(Kinematics, Confi
     } else {
         return Err(err(
             &format!("--hand '{hand}'"),
-            "use adroit, a .urdf or a .xml (MJCF) file",
+            "use adroit, orca, a .urdf or a .xml (MJCF) file",
         ));
     };
     let config = match (config, hand) {
         (Some(c), _) => config::read(c)?,
         (None, "adroit") => config::adroit()?,
+        (None, "orca") => config::orca()?,
         (None, _) => return Err(err(hand, "give --config CFG.yml for this hand")),
     };
     Ok((kin, config))
+}
+
+/// The ORCA v1 right hand with the twin's palm and fingertip sites, rooted at its wrist tower
+/// (`right_tower`): the hand of the `orca-*` tasks, under its own (unprefixed) names.
+pub fn orca_hand() -> Result<Kinematics, HandError> {
+    let mut m = dexforge_assets::orca::hand_model()?;
+    dexforge_assets::orca::add_sites(&mut m, "")?;
+    let model = m.compile()?;
+    Kinematics::from_mujoco(&model, "right_tower").map_err(|e| err("orca", e))
 }

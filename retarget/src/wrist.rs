@@ -111,6 +111,14 @@ pub fn to_robot_frame(f: &Frame, wrist: &Pose, wrist_to_robot: &Rotation) -> Fra
     f.map(|p| (wrist_to_robot * local.apply(p)).into())
 }
 
+/// How the wrist has moved from pose `first` to pose `wrist`, expressed in the robot hand's
+/// base frame (`wrist_to_robot` is the config's rotation): the hand's base frame at `start`
+/// goes to `start.then(&moved(..))` (see the module docs).
+pub fn moved(first: &Pose, wrist: &Pose, wrist_to_robot: &Rotation) -> Pose {
+    let a = Pose::rotation(*wrist_to_robot);
+    a.then(&first.inverse().then(wrist)).then(&a.inverse())
+}
+
 /// Base joint values for one frame, from [`BaseFollower::follow`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct BaseTarget {
@@ -259,9 +267,7 @@ impl BaseFollower {
     /// wrist has moved since the first pose followed.
     pub fn target(&mut self, wrist: &Pose) -> Pose {
         let first = *self.first.get_or_insert(*wrist);
-        let a = Pose::rotation(self.to_robot);
-        let moved = a.then(&first.inverse().then(wrist)).then(&a.inverse());
-        self.start.then(&moved)
+        self.start.then(&moved(&first, wrist, &self.to_robot))
     }
 
     /// Base joint values that bring the hand's base frame to [`BaseFollower::target`] for

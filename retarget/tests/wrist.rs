@@ -78,6 +78,26 @@ fn the_adroit_config_s_wrist_rotation_is_the_hand_s_own_knuckle_frame() {
 }
 
 #[test]
+fn the_orca_config_s_wrist_rotation_is_the_hand_s_own_knuckle_frame() {
+    let k = dexforge_retarget::hand::orca_hand().unwrap();
+    let poses = k.forward(&vec![0.0; k.dof()]);
+    let at = |name: &str| k.position(&poses, k.frame(name).unwrap()).into();
+    let mut f = [[0.0; 3]; 21];
+    f[0] = at("right_palm");
+    f[5] = at("right_index_mp");
+    f[9] = at("right_middle_mp");
+    let w = wrist::wrist_pose(&f).unwrap();
+    let a = config::orca().unwrap().wrist_to_robot;
+    assert!(
+        angle_between(&a, &w.rot) < 1e-6,
+        "config {a:?} vs the hand's {:?}",
+        w.rot
+    );
+    // Fingers along the base frame's +z, the palm facing +y.
+    assert!(a[(2, 2)] > 0.99 && a[(1, 0)] > 0.99);
+}
+
+#[test]
 fn a_hand_anywhere_in_the_room_retargets_to_its_own_joint_values() {
     let k = adroit();
     let mut cfg = adroit_config();
