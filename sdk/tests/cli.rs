@@ -822,3 +822,107 @@ fn record_refuses_an_unreadable_wrist_file_instead_of_holding_the_base() {
     assert!(err.contains("traj.wrist.npy"), "{err}");
     assert!(!out.exists(), "nothing is recorded");
 }
+
+/// A Rokoko Studio v3 recording of a right hand (Y up, Z forward; palm down, fingers forward)
+/// that moves `travel` m along its fingers (from the wrist towards the middle finger's base)
+/// over `n` frames while its fingers curl.
+fn rokoko_recording(n: usize, travel: f64) -> serde_json::Value {
+    use serde_json::json;
+    let fingers = ["Thumb", "Index", "Middle", "Ring", "Little"];
+    let segments = ["Proximal", "Medial", "Distal"];
+    let packets: Vec<serde_json::Value> = (0..n)
+        .map(|t| {
+            let s = t as f64 / (n - 1) as f64;
+            // The middle finger's base sits at (0, 0.01, 0.09).
+            let (dy, dz) = (travel * s * 0.01 / 0.0906, travel * s * 0.09 / 0.0906);
+            let bone = |x: f64, y: f64, z: f64| {
+                json!({"position": {"x": x, "y": y + dy, "z": z + dz},
+                       "rotation": {"x": 0, "y": 0, "z": 0, "w": 1}})
+            };
+            let mut body = serde_json::Map::new();
+            body.insert("rightHand".into(), bone(0.0, 0.0, 0.0));
+            for (i, f) in fingers.iter().enumerate() {
+                for (k, seg) in segments.iter().enumerate() {
+                    // Curling: the medial and distal bones go down, towards the palm side
+                    // (-y), and come back towards the wrist.
+                    let curl = 0.6 * s * k as f64;
+                    let (y, z) = (
+                        0.01 - 0.03 * curl.sin(),
+                        0.09 + 0.03 * k as f64 * curl.cos(),
+                    );
+                    body.insert(
+                        format!("right{f}{seg}"),
+                        bone(-0.04 + 0.02 * i as f64, y, z),
+                    );
+                }
+            }
+            let meta = json!({"hasGloves": true, "hasLeftGlove": false, "hasRightGlove": true});
+            json!({"version": 3, "fps": 10, "scene": {"timestamp": t as f64 * 0.1,
+                   "actors": [{"name": "a", "meta": meta, "body": body}]}})
+        })
+        .collect();
+    serde_json::Value::Array(packets)
+}
+
+#[test]
+fn a_rokoko_recording_drives_the_twin_end_to_end() {
+    use dexforge::datasets::{Column, Dataset};
+    let dir = tmp("twin_glove");
+    let glove = dir.join("glove.json");
+    std::fs::write(&glove, rokoko_recording(30, 0.05).to_string()).unwrap();
+    // Retargeted onto the shipped ORCA hand: 17 columns in the twin's joint order.
+    let traj = dir.join("traj.npy");
+    let (code, stdout, err) = dexforge(&[
+        "retarget",
+        glove.to_str().unwrap(),
+        "--hand",
+        "orca",
+        "--out",
+        traj.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("30 frames x 17 joints"), "{stdout}");
+    let names: Vec<String> =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("traj.joints.json")).unwrap())
+            .unwrap();
+    assert_eq!(names, dexforge::envs::twin::control::HAND_JOINTS);
+    // Recorded straight from the glove file and from the trajectory: the same episode.
+    for (input, ds) in [(&glove, "glove.zarr"), (&traj, "traj.zarr")] {
+        let out = dir.join(ds);
+        let (code, stdout, err) = dexforge(&[
+            "record",
+            "orca-pan",
+            input.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        assert!(
+            stdout.contains("episode 1 of 30 steps")
+                && stdout.contains("base: the end effector follows the wrist"),
+            "{stdout}"
+        );
+        let d = Dataset::open_existing(&out).unwrap();
+        let Column::F64 { tail, data } = d.read("action").unwrap() else {
+            panic!("action is not f64")
+        };
+        assert_eq!(tail, [24]);
+        let (first, last) = (&data[..24], &data[data.len() - 24..]);
+        // The hand moved 5 cm along its fingers; the twin's fingers point down at the reset,
+        // so the end-effector target went 5 cm down, its orientation unchanged.
+        assert!(
+            (last[2] - first[2] + 0.05).abs() < 1e-3,
+            "{first:?} {last:?}"
+        );
+        assert!((last[0] - first[0]).abs() < 1e-3 && (last[1] - first[1]).abs() < 1e-3);
+        assert!((3..7).all(|i| (last[i] - first[i]).abs() < 1e-9));
+        // The curling fingers bend the hand's flexion joints.
+        let mcp = 7 + names.iter().position(|n| n == "right_middle_mcp").unwrap();
+        assert!(
+            last[mcp] - first[mcp] > 0.1,
+            "{} -> {}",
+            first[mcp],
+            last[mcp]
+        );
+    }
+}

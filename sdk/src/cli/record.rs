@@ -1,5 +1,5 @@
 //! `dexforge record`: one episode recorded into a dataset by replaying a hand trajectory with
-//! servo controllers.
+//! servo controllers (the orca-* twin tasks: as their pose + hand joint actions).
 
 use clap::Args;
 use dexforge::envs::Env;
@@ -13,7 +13,8 @@ use super::{CliError, s};
 pub struct RecordArgs {
     /// Task name, or a task file (.toml).
     pub task: String,
-    /// Joint trajectory (.npy, frames x 24) or keypoints (.npy/.csv/.json).
+    /// Joint trajectory (.npy, frames x the hand's joints: 24 Adroit, 17 ORCA for the orca-*
+    /// tasks) or keypoints / a glove recording (.npy/.csv/.json, Rokoko JSON, BVH).
     pub input: PathBuf,
     /// The dataset (created when missing; episodes are appended).
     #[arg(long)]
@@ -27,7 +28,8 @@ pub struct RecordArgs {
     /// Reset seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Keep the base (the arm's joints) at its reset pose instead of following the wrist.
+    /// Keep the base (the arm's joints; the orca-* tasks: the end-effector target) at its reset
+    /// pose instead of following the wrist.
     #[arg(long)]
     pub hold_base: bool,
     /// Frames per second of the input; it is resampled to the task's control rate (linear
@@ -118,7 +120,7 @@ fn read_trajectory(
                 return Err(CliError::at(
                     input.display(),
                     format!(
-                        "{} columns, the Adroit hand has {} joints",
+                        "{} columns, task '{task}''s hand has {} joints",
                         shape[1],
                         names.len()
                     ),
@@ -212,6 +214,95 @@ fn check_targets(
     }))
 }
 
+/// How a recording drives a twin task: its action is the end-effector (flange) target pose
+/// and the hand's 17 joint targets. The flange moves as the wrist has moved since the first
+/// frame, expressed in the hand's base frame (the wrist tower, [`twin::robot::MOUNT_POS`] from
+/// the flange), from where the task's reset put it.
+struct TwinPose {
+    arm: twin::control::Arm,
+    /// The hand's base frame at the reset.
+    start: dexforge::retarget::kinematics::Pose,
+    /// The hand's base frame in the flange's.
+    mount: dexforge::retarget::kinematics::Pose,
+    to_robot: dexforge::retarget::wrist::Rotation,
+    first: Option<dexforge::retarget::kinematics::Pose>,
+    /// The flange's pose at the reset, for a held arm.
+    hold: Vec<f64>,
+    /// Per hand joint in action order: its column in the trajectory.
+    columns: Vec<usize>,
+    held: bool,
+}
+
+use dexforge::envs::twin;
+
+impl TwinPose {
+    fn new(
+        env: &Env,
+        names: &[String],
+        to_robot: dexforge::retarget::wrist::Rotation,
+        held: bool,
+    ) -> Result<TwinPose, String> {
+        use dexforge::retarget::kinematics::Pose;
+        let arm =
+            twin::control::Arm::bind(env.model(), Default::default()).map_err(|e| e.to_string())?;
+        let columns = twin::control::HAND_JOINTS
+            .iter()
+            .map(|j| {
+                names
+                    .iter()
+                    .position(|n| n == j)
+                    .ok_or_else(|| format!("the trajectory has no column for hand joint {j}"))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let (p, q) = arm.ee_pose(env.data());
+        let mount = Pose::from_quat(twin::robot::MOUNT_POS, twin::robot::MOUNT_QUAT);
+        let start = Pose::from_quat(p, q).then(&mount);
+        let hold = arm.hold_action(env.data());
+        Ok(TwinPose {
+            arm,
+            start,
+            mount,
+            to_robot,
+            first: None,
+            hold,
+            columns,
+            held,
+        })
+    }
+
+    /// Whether the flange follows the wrist (not held).
+    fn follows(&self) -> bool {
+        !self.held && self.first.is_some()
+    }
+
+    /// The action of one frame: hand joints `joints` (the trajectory's columns), the flange
+    /// from `wrist` (held at the reset pose without one).
+    fn action(
+        &mut self,
+        joints: &[f64],
+        wrist: Option<&dexforge::retarget::kinematics::Pose>,
+    ) -> Vec<f64> {
+        let mut a = self.hold[..7].to_vec();
+        if let (Some(w), false) = (wrist, self.held) {
+            let first = *self.first.get_or_insert(*w);
+            let moved = dexforge::retarget::wrist::moved(&first, w, &self.to_robot);
+            let flange = self.start.then(&moved).then(&self.mount.inverse());
+            a[..3].copy_from_slice(flange.pos.as_slice());
+            a[3..7].copy_from_slice(&dexforge::mjcf::math::mat_to_quat(&flange.rot));
+        }
+        a.extend(self.columns.iter().map(|&c| joints[c]));
+        a
+    }
+
+    /// Distance (mm) and angle (deg) between the flange's pose and the one `action` commands.
+    fn error(&self, env: &Env, action: &[f64]) -> (f64, f64) {
+        let (p, q) = self.arm.ee_pose(env.data());
+        let mm = 1e3 * dexforge::mjcf::math::dist(p, [action[0], action[1], action[2]]);
+        let target = [action[3], action[4], action[5], action[6]];
+        (mm, twin::control::angle_between(q, target).to_degrees())
+    }
+}
+
 /// How a recording drives the task's base joints.
 struct Base {
     /// The follower, when the base follows the wrist.
@@ -296,11 +387,20 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
         ));
     }
     let mut env = Env::new(task).map_err(s)?;
-    // The hand as the task simulates it: the tree below its wrist body.
-    let hand = Kinematics::from_mujoco(env.model(), "wrist").map_err(s)?;
+    // The twin's tasks take the ORCA hand's joints and an end-effector pose; the others an
+    // Adroit hand's joints.
+    let twin = env.spec().family == dexforge::envs::Family::Twin;
+    // The hand as the task simulates it: the tree below its wrist body (the twin: the ORCA
+    // hand under its own names).
+    let (hand, cfg) = if twin {
+        let hand = dexforge::retarget::hand::orca_hand().map_err(s)?;
+        (hand, dexforge::retarget::config::orca().map_err(s)?)
+    } else {
+        let hand = Kinematics::from_mujoco(env.model(), "wrist").map_err(s)?;
+        (hand, dexforge::retarget::config::adroit().map_err(s)?)
+    };
     let names: Vec<String> = hand.joints.iter().map(|j| j.name.clone()).collect();
     let ranges: Vec<[f64; 2]> = hand.joints.iter().map(|j| j.range).collect();
-    let cfg = dexforge::retarget::config::adroit().map_err(s)?;
     let mut replay = read_trajectory(input, task, hand, &cfg)?;
     if let Some(fps) = args.fps {
         if !(fps.is_finite() && fps > 0.0) {
@@ -330,7 +430,26 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
     // nothing.
     let mut writer = FrameWriter::new(&env, cameras, size).map_err(s)?;
     let mut d = open_for(out, &env, writer.schema()).map_err(s)?;
-    let mut base = base_follower(&env, &names, &replay, hold_base, cfg.wrist_to_robot)?;
+    let mut pose = if twin {
+        Some(TwinPose::new(&env, &names, cfg.wrist_to_robot, hold_base).map_err(s)?)
+    } else {
+        None
+    };
+    let mut base = if twin {
+        Base::held(match (&replay.wrists, hold_base) {
+            (_, true) => "the end effector held at its reset pose (--hold-base)".into(),
+            (Some(_), false) => format!(
+                "the end effector follows the wrist ({})",
+                replay.wrist_source
+            ),
+            (None, false) => format!(
+                "the end effector held at its reset pose; wrist poses: {}",
+                replay.wrist_source
+            ),
+        })
+    } else {
+        base_follower(&env, &names, &replay, hold_base, cfg.wrist_to_robot)?
+    };
     let base_joints = base
         .follower
         .as_ref()
@@ -353,11 +472,21 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
             }
             _ => vec![],
         };
-        let targets: Vec<f64> = frame.iter().chain(&base_q).copied().collect();
-        let action = servo.action(&env, &targets);
+        let action = match &mut pose {
+            Some(p) => p.action(frame, replay.wrists.as_ref().map(|w| &w[t])),
+            None => {
+                let targets: Vec<f64> = frame.iter().chain(&base_q).copied().collect();
+                servo.action(&env, &targets)
+            }
+        };
         writer.before_step(&mut env).map_err(s)?;
         let step = env.step(&action).map_err(s)?;
         writer.after_step(&env, &step.info).map_err(s)?;
+        if let Some(p) = &pose {
+            let (mm, deg) = p.error(&env, &action);
+            base_err_mm = base_err_mm.max(mm);
+            base_err_deg = base_err_deg.max(deg);
+        }
         let stop = step.info.terminated;
         last = Some(step.info);
         if stop {
@@ -387,7 +516,7 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
         info.success,
         d.len()
     );
-    if base.follower.is_some() {
+    if base.follower.is_some() || pose.as_ref().is_some_and(|p| p.follows()) {
         say!(
             "base: {}; worst fit {base_err_mm:.1} mm, {base_err_deg:.2} deg (joint limits and missing degrees of freedom)",
             base.note
