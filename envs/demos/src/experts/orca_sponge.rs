@@ -3,13 +3,12 @@
 //! the sponge with the hand open, close the fingers round it, lift it over the plate, set it
 //! down, then carry it round the plate's centre until the rule counts three turns.
 
+use super::orca_common::{OrcaHand, find};
 use crate::Expert;
-use dexforge_envs::twin::control::{Arm, ControlConfig, HAND_JOINTS};
 use dexforge_envs::{Env, EnvError};
 use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase;
 
-/// Palm-down rotation (rad) about world x from the home orientation (palm facing -y).
-pub const PALM_DOWN: f64 = std::f64::consts::FRAC_PI_2;
+pub use super::orca_common::PALM_DOWN;
 /// Height (m) of the palm site above the sponge's starting centre when grasping: below what the
 /// palm can reach, so the palm presses on the sponge while the fingers close.
 pub const GRASP_HEIGHT: f64 = 0.03;
@@ -46,13 +45,10 @@ enum Phase {
 
 /// The expert's state.
 pub struct OrcaSponge {
-    arm: Arm,
-    palm: usize,
+    hand: OrcaHand,
     sponge: usize,
     plate: usize,
     quat: [f64; 4],
-    open: Vec<f64>,
-    closed: Vec<f64>,
     phase: Phase,
     t: usize,
     /// Where the sponge was when the descent began (the grasp height stays there).
@@ -71,19 +67,11 @@ fn qmul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
 impl OrcaSponge {
     /// An expert for `env` (an `orca-sponge` environment).
     pub fn new(env: &Env) -> Result<Self, EnvError> {
-        let m = env.model();
-        let find = |ty, name: &str| {
-            m.name_to_id(ty, name)
-                .ok_or_else(|| EnvError::Model(format!("orca-sponge expert: no '{name}'")))
-        };
         Ok(OrcaSponge {
-            arm: Arm::bind(m, ControlConfig::default())?,
-            palm: find(MjtObjBase::mjOBJ_SITE, "S_grasp")?,
-            sponge: find(MjtObjBase::mjOBJ_BODY, "sponge")?,
-            plate: find(MjtObjBase::mjOBJ_SITE, "plate_center")?,
+            hand: OrcaHand::new(env, "orca-sponge")?,
+            sponge: find(env, "orca-sponge", MjtObjBase::mjOBJ_BODY, "sponge")?,
+            plate: find(env, "orca-sponge", MjtObjBase::mjOBJ_SITE, "plate_center")?,
             quat: [1.0, 0.0, 0.0, 0.0],
-            open: Vec::new(),
-            closed: Vec::new(),
             phase: Phase::Above,
             t: 0,
             grasp: [0.0; 3],
@@ -98,22 +86,10 @@ impl OrcaSponge {
 
 impl Expert for OrcaSponge {
     fn reset(&mut self, env: &Env) -> Result<(), EnvError> {
-        let hold = self.arm.hold_action(env.data());
+        let hold = self.hand.arm.hold_action(env.data());
         let r = [(PALM_DOWN / 2.0).cos(), (PALM_DOWN / 2.0).sin(), 0.0, 0.0];
         self.quat = qmul(r, [hold[3], hold[4], hold[5], hold[6]]);
-        self.open = hold[7..].to_vec();
-        let ranges = self.arm.hand_range();
-        self.closed = HAND_JOINTS
-            .iter()
-            .enumerate()
-            .map(|(i, j)| {
-                if j.ends_with("_mcp") || j.ends_with("_pip") || j.ends_with("_dip") {
-                    self.open[i] + CLOSE * (ranges[i][1] - self.open[i])
-                } else {
-                    self.open[i]
-                }
-            })
-            .collect();
+        self.hand.reset(env, CLOSE);
         self.phase = Phase::Above;
         self.t = 0;
         Ok(())
@@ -121,8 +97,8 @@ impl Expert for OrcaSponge {
 
     fn act(&mut self, env: &Env) -> Result<Vec<f64>, EnvError> {
         let d = env.data();
-        let (ee, _) = self.arm.ee_pose(d);
-        let palm = d.site_xpos()[self.palm];
+        let (ee, _) = self.hand.arm.ee_pose(d);
+        let palm = self.hand.palm(env);
         let s = d.xpos()[self.sponge];
         let c = d.site_xpos()[self.plate];
         let low = c[2] + PLATE_HEIGHT;
@@ -157,9 +133,10 @@ impl Expert for OrcaSponge {
         let mut action: Vec<f64> = (0..3).map(|i| target[i] - (palm[i] - ee[i])).collect();
         action.extend_from_slice(&self.quat);
         action.extend(
-            self.open
+            self.hand
+                .open
                 .iter()
-                .zip(&self.closed)
+                .zip(&self.hand.closed)
                 .map(|(o, k)| o + grip * (k - o)),
         );
         self.t += 1;
