@@ -67,7 +67,7 @@ fn the_pan_expert_places_the_pan_on_the_stove_on_a_few_seeds() {
 fn expert_rate() {
     let n: u64 = std::env::var("SEEDS").map_or(100, |s| s.parse().unwrap());
     let task = std::env::var("TASK").unwrap_or_else(|_| "orca-sponge".into());
-    let s = success_stats(&task, 0..n).unwrap();
+    let s = success_stats(&task, 0..n, None).unwrap();
     println!("failed seeds: {:?}", s.failed_seeds);
     println!(
         "{task}: {}/{n} (mean {:.0} control steps)",
