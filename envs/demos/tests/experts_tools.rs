@@ -68,3 +68,29 @@ fn run_to_success_leaves_the_environment_where_the_goal_holds() {
         ep.seed
     );
 }
+
+#[test]
+fn every_built_in_task_has_an_expert_and_every_tool_task_is_checked_here() {
+    // The registry is the list of tasks: a built-in task added without an expert, or a tool
+    // task left out of SEEDS above, fails here.
+    use dexforge_envs::{Family, registry};
+    for entry in registry::entries() {
+        let spec = &entry.spec;
+        if spec.family == Family::User {
+            continue;
+        }
+        let env = Env::new(spec.name).unwrap();
+        assert!(
+            expert_for(spec.name, &env).is_some(),
+            "{}: no expert",
+            spec.name
+        );
+        if spec.family == Family::Tool {
+            assert!(
+                SEEDS.iter().any(|(t, _)| *t == spec.name),
+                "{}: tool task without checked seeds",
+                spec.name
+            );
+        }
+    }
+}

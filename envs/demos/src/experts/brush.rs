@@ -151,3 +151,8 @@ impl Expert for BrushExpert {
         Ok(self.base.action(base, &hand))
     }
 }
+
+/// Makes the expert for `env` (the expert table's constructor).
+pub fn make(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
+    Ok(Box::new(BrushExpert::new(env)?))
+}

@@ -173,3 +173,8 @@ impl Expert for DrillExpert {
         Ok(self.base.action(base, &hand))
     }
 }
+
+/// Makes the expert for `env` (the expert table's constructor).
+pub fn make(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
+    Ok(Box::new(DrillExpert::new(env)?))
+}

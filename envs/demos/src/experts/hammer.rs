@@ -204,3 +204,8 @@ impl Expert for HammerExpert {
         Ok(self.servo.action(env, &self.q_des))
     }
 }
+
+/// Makes the expert for `env` (the expert table's constructor).
+pub fn make(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
+    Ok(Box::new(HammerExpert::new(env)?))
+}

@@ -164,3 +164,8 @@ impl Expert for IronExpert {
         Ok(self.base.action(base, &hand))
     }
 }
+
+/// Makes the expert for `env` (the expert table's constructor).
+pub fn make(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
+    Ok(Box::new(IronExpert::new(env)?))
+}

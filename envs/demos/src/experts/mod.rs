@@ -24,20 +24,18 @@ pub type MakeExpert = fn(&Env) -> Result<Box<dyn Expert>, EnvError>;
 /// Every task that has an expert, with its constructor.
 pub const EXPERTS: &[(&str, MakeExpert)] = &[
     ("door", door::make),
-    ("hammer", |env| {
-        Ok(Box::new(hammer::HammerExpert::new(env)?))
-    }),
+    ("hammer", hammer::make),
     ("pen", pen::make),
     ("relocate", relocate::make),
-    ("orca-bottle", orca_bottle::OrcaBottle::boxed),
-    ("orca-pan", orca_pan::OrcaPan::boxed),
-    ("orca-pan-distractor", orca_pan::OrcaPan::boxed),
-    ("orca-sponge", orca_sponge::OrcaSponge::boxed),
-    ("orca-sponge-unseen", orca_sponge::OrcaSponge::boxed),
-    ("pan", |env| Ok(Box::new(pan::PanExpert::new(env)?))),
-    ("brush", |env| Ok(Box::new(brush::BrushExpert::new(env)?))),
-    ("drill", |env| Ok(Box::new(drill::DrillExpert::new(env)?))),
-    ("iron", |env| Ok(Box::new(iron::IronExpert::new(env)?))),
+    ("orca-bottle", orca_bottle::make),
+    ("orca-pan", orca_pan::make),
+    ("orca-pan-distractor", orca_pan::make),
+    ("orca-sponge", orca_sponge::make),
+    ("orca-sponge-unseen", orca_sponge::make),
+    ("pan", pan::make),
+    ("brush", brush::make),
+    ("drill", drill::make),
+    ("iron", iron::make),
 ];
 
 /// The expert of task `name`, if it has one.

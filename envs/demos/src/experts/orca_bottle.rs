@@ -57,11 +57,6 @@ impl OrcaBottle {
             t: 0,
         })
     }
-
-    /// Boxed, for the expert table.
-    pub fn boxed(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
-        Ok(Box::new(Self::new(env)?))
-    }
 }
 
 impl Expert for OrcaBottle {
@@ -103,4 +98,9 @@ impl Expert for OrcaBottle {
         }
         Ok(action)
     }
+}
+
+/// Makes the expert for `env` (the expert table's constructor).
+pub fn make(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
+    Ok(Box::new(OrcaBottle::new(env)?))
 }

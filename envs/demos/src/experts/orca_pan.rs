@@ -81,11 +81,6 @@ impl OrcaPan {
         })
     }
 
-    /// Boxed, for the expert table.
-    pub fn boxed(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
-        Ok(Box::new(Self::new(env)?))
-    }
-
     /// The grip point on the pan's wall and the handle's direction (unit, horizontal, from
     /// the pan's centre outwards).
     fn handle(&self, env: &Env) -> ([f64; 3], [f64; 2]) {
@@ -194,4 +189,9 @@ impl Expert for OrcaPan {
         }
         Ok(action)
     }
+}
+
+/// Makes the expert for `env` (the expert table's constructor).
+pub fn make(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
+    Ok(Box::new(OrcaPan::new(env)?))
 }

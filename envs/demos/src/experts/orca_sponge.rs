@@ -77,11 +77,6 @@ impl OrcaSponge {
             grasp: [0.0; 3],
         })
     }
-
-    /// Boxed, for the expert table.
-    pub fn boxed(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
-        Ok(Box::new(Self::new(env)?))
-    }
 }
 
 impl Expert for OrcaSponge {
@@ -161,4 +156,9 @@ impl Expert for OrcaSponge {
         }
         Ok(action)
     }
+}
+
+/// Makes the expert for `env` (the expert table's constructor).
+pub fn make(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
+    Ok(Box::new(OrcaSponge::new(env)?))
 }
