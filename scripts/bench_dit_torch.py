@@ -2,7 +2,7 @@
 against the same model with the same weights in PyTorch (scripts/dit_torch.py + diffusers'
 DDIMScheduler), side by side, rounds alternating.
 
-    /work/refvenv/bin/python scripts/bench_dit_torch.py [--rounds 5] [--iters 10] [--threads N]
+    .dexforge/refvenv/bin/python scripts/bench_dit_torch.py [--rounds 5] [--iters 10] [--threads N]
 
 Builds and runs `cargo run --release -p dexforge-policies --example bench_dit`, which writes the
 weights and inputs it uses; each round times `iters` chunks in each implementation; prints the

@@ -1,7 +1,7 @@
 """Encoder throughput, candle (dexforge-encoders) beside torch, same weights, threads and frames.
 
-    /work/refvenv/bin/python scripts/gen_encoder_fixtures.py --full --out /tmp/enc_full
-    /work/refvenv/bin/python scripts/bench_encoders.py /tmp/enc_full --threads 2 --repeats 3
+    .dexforge/refvenv/bin/python scripts/gen_encoder_fixtures.py --full --out /tmp/enc_full
+    .dexforge/refvenv/bin/python scripts/bench_encoders.py /tmp/enc_full --threads 2 --repeats 3
 
 Times the network on the same normalised 224x224 frames at batch 1 and 32 (medians), runs the Rust
 example `bench_encoders` with RAYON_NUM_THREADS set to the same thread count, measures each side's

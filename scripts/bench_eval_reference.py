@@ -8,9 +8,9 @@ evaluation with `dexforge eval run`: all rollouts in one batch, their frames ren
 encoded together per control step. Both use the same ViT-B/16 weights (random, written here by
 timm itself), the same camera, frame size and number of rollout steps, in this one run.
 
-    /work/refvenv/bin/python scripts/bench_eval_reference.py [--rollouts 8] [--steps 25]
+    .dexforge/refvenv/bin/python scripts/bench_eval_reference.py [--rollouts 8] [--steps 25]
 
-(/work/refvenv: torch, timm, torchvision, mujoco 3.17.0, gymnasium-robotics 1.4.2.) Prints a
+(.dexforge/refvenv, built by scripts/refvenv.sh: torch, timm, torchvision, mujoco 3.17.0, gymnasium-robotics 1.4.2.) Prints a
 JSON line per side and the ratio; BENCHMARKS.md, section Protocol, records it.
 """
 import argparse

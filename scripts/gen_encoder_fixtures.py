@@ -4,8 +4,8 @@ Each model is built by its library (timm, open_clip, torchvision) with random we
 torch/safetensors in its public layout, and run on the same uint8 frames through the reference
 transforms (torchvision / PIL / open_clip). The Rust tests load the same files and compare.
 
-    /work/refvenv/bin/python scripts/gen_encoder_fixtures.py            # small models (CI)
-    /work/refvenv/bin/python scripts/gen_encoder_fixtures.py --full --out /tmp/enc_full
+    .dexforge/refvenv/bin/python scripts/gen_encoder_fixtures.py            # small models (CI)
+    .dexforge/refvenv/bin/python scripts/gen_encoder_fixtures.py --full --out /tmp/enc_full
 
 Small models (few layers, small width) go through the same code paths as the full-size ones;
 `--full` builds ViT-B/16, ViT-B/14 (DINOv2, 518 grid), CLIP ViT-B/16 and ResNet-50 instead.

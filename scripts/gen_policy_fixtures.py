@@ -1,7 +1,7 @@
 """Writes the torch/diffusers fixtures that sdk/policies/tests check against.
 
 Run with the reference virtualenv (torch, diffusers, safetensors):
-    /work/refvenv/bin/python scripts/gen_policy_fixtures.py
+    .dexforge/refvenv/bin/python scripts/gen_policy_fixtures.py
 
 - ddim.json: diffusers' DDIMScheduler as Diffusion Policy configures it (100 training steps,
   squaredcos_cap_v2, clip_sample, set_alpha_to_one, steps_offset 0), set to 8 inference steps:
