@@ -107,6 +107,11 @@ impl Env {
         self.slot.noise_sigma
     }
 
+    /// The control steps after which an episode is truncated (the spec's, unless set).
+    pub fn horizon(&self) -> usize {
+        self.slot.horizon
+    }
+
     /// Truncates episodes after `horizon` control steps instead of the spec's horizon.
     pub fn set_horizon(&mut self, horizon: usize) -> Result<(), EnvError> {
         check_horizon(horizon)?;

@@ -62,21 +62,59 @@ fn door_expert_solves_and_replays() {
 
 #[test]
 fn pen_expert_solves_and_replays() {
-    // The planner is the expensive expert (about 9,000 simulated steps per episode): two
-    // seeds.
-    solves_and_replays("pen", &[1, 2]);
+    // The planner is the expensive expert (about 9,000 simulated steps per rehearsed
+    // episode): three seeds. 45 is a large turn that eight rehearsals costing the target
+    // itself all miss and the first rehearsal costing the subgoal solves.
+    solves_and_replays("pen", &[1, 2, 45]);
 }
 
 #[test]
 fn planner_leaves_the_real_environment_alone() {
-    // Planning reads the real environment's state and simulates on its own copy: the real
-    // state is the same before and after.
+    // Rehearsing (at reset) and planning (per step) read the real environment's state and
+    // simulate on the expert's own copies: the real state is the same before and after.
     let mut env = Env::new("pen").unwrap();
     let mut expert = expert_for("pen", &env).unwrap().unwrap();
     env.reset(3);
-    expert.reset(&env).unwrap();
     let before = env.get_state();
+    expert.reset(&env).unwrap();
+    assert_eq!(env.get_state(), before, "rehearsing changed the real state");
     let action = expert.act(&env).unwrap();
-    assert_eq!(env.get_state(), before);
+    assert_eq!(env.get_state(), before, "acting changed the real state");
     assert_eq!(action.len(), env.spec().action_dim);
+}
+
+#[test]
+fn pen_expert_plans_step_by_step_when_the_real_episode_leaves_the_rehearsal() {
+    // Two pen episodes from the same reset, both rehearsed without noise; then one gets
+    // action noise, so it cannot follow its rehearsal. Its expert notices at the first step
+    // whose state differs and plans from there: its actions leave the rehearsed ones, while
+    // the quiet episode's expert keeps playing its rehearsal.
+    let mut quiet = Env::new("pen").unwrap();
+    let mut noisy = Env::new("pen").unwrap();
+    let mut a = expert_for("pen", &quiet).unwrap().unwrap();
+    let mut b = expert_for("pen", &noisy).unwrap().unwrap();
+    quiet.reset(4);
+    noisy.reset(4);
+    a.reset(&quiet).unwrap();
+    b.reset(&noisy).unwrap();
+    noisy.set_action_noise(0.05).unwrap();
+    let mut differed = false;
+    for step in 0..6 {
+        let (x, y) = (a.act(&quiet).unwrap(), b.act(&noisy).unwrap());
+        if step == 0 {
+            assert_eq!(
+                x, y,
+                "the first action differs although the states are equal"
+            );
+        } else {
+            differed |= x != y;
+        }
+        assert!(y.iter().all(|v| (-1.0..=1.0).contains(v)));
+        quiet.step(&x).unwrap();
+        noisy.step(&y).unwrap();
+    }
+    assert!(
+        differed,
+        "the noisy episode kept playing a rehearsal it had left"
+    );
 }
