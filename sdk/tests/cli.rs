@@ -824,6 +824,46 @@ fn demos_stores_expert_episodes_that_replay_and_needs_an_expert() {
 }
 
 #[test]
+fn demos_writes_successful_episodes_of_every_dapg_and_tool_task() {
+    // `dexforge demos pan --n 3 --out x.zarr --cameras top --size 64` at test scale for each
+    // of the eight benchmark tasks: one episode, a task camera at 16x16, then `dataset info`.
+    use dexforge::envs::{Family, registry};
+    let dir = tmp("demos-every");
+    let mut tasks = 0;
+    for entry in registry::entries() {
+        let spec = &entry.spec;
+        if !matches!(spec.family, Family::Dapg | Family::Tool) {
+            continue;
+        }
+        tasks += 1;
+        let out = dir.join(format!("{}.zarr", spec.name));
+        let camera = spec.cameras[0];
+        let (code, stdout, err) = dexforge(&[
+            "demos",
+            spec.name,
+            "--n",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+            "--cameras",
+            camera,
+            "--size",
+            "16",
+        ]);
+        assert_eq!(code, 0, "{}: {err}", spec.name);
+        assert!(stdout.contains("1 episodes of"), "{}: {stdout}", spec.name);
+        let (code, stdout, err) = dexforge(&["dataset", "info", out.to_str().unwrap()]);
+        assert_eq!(code, 0, "{}: {err}", spec.name);
+        assert!(
+            stdout.contains("episodes: 1 successful of 1") && stdout.contains(camera),
+            "{}: {stdout}",
+            spec.name
+        );
+    }
+    assert_eq!(tasks, 8, "the four DAPG and four tool tasks");
+}
+
+#[test]
 fn imported_dapg_episodes_replay_from_the_dataset() {
     let out = tmp("dapg").join("door.zarr");
     let shared = std::env::var_os("DEXFORGE_SHARED")
