@@ -1,8 +1,17 @@
 //! ResNet with torchvision's bottleneck layout (`conv1`, `bn1`, `layer{1..4}.N.{conv1..3, bn1..3,
 //! downsample.0, downsample.1}`), as R3M wraps it. Block counts and widths come from the
 //! checkpoint; BatchNorm runs in eval mode as a per-channel affine after each convolution.
+//!
+//! On the CPU the network runs on feature maps kept channels-last (NHWC), each convolution one
+//! GEMM over blocks of output pixels (the pixels' patches gathered as rows, a 1x1 convolution
+//! reading the maps in place) with BatchNorm, the residual add and ReLU applied in one pass over
+//! its output. candle's CPU `conv2d` converts NCHW to NHWC, gathers and multiplies in 512-pixel
+//! tiles and scatters back on every call, then each of BatchNorm, ReLU and the add is a further
+//! pass; this path ran ResNet-50 at batch 32 several times faster (BENCHMARKS.md). Other devices
+//! run the candle ops.
 
 use candle_core::{Device, Tensor};
+use rayon::prelude::*;
 
 use crate::checkpoint::Params;
 use crate::{Error, cerr};
@@ -18,6 +27,63 @@ struct ConvBn {
     b: Tensor,
     stride: usize,
     pad: usize,
+    /// The CPU path's copies: the weights as a `(k * k * cin, cout)` matrix whose rows run over
+    /// `(kh, kw, cin)`, matching a gathered patch, and the affine per channel.
+    wk: Vec<f32>,
+    a_host: Vec<f32>,
+    b_host: Vec<f32>,
+    k: usize,
+    cin: usize,
+}
+
+/// A batch of feature maps, channels last: `data[((i * h + y) * w + x) * c + ch]`.
+struct Maps {
+    n: usize,
+    h: usize,
+    w: usize,
+    c: usize,
+    data: Vec<f32>,
+}
+
+/// Upper bound on one block's gathered patches (floats): keeps the scratch a few MiB whatever the
+/// batch, while each block's GEMM stays large enough to run at full rate.
+const BLOCK_FLOATS: usize = 1 << 21;
+
+/// `dst (m x n) = lhs (m x k) * rhs (k x n)`, all row-major and contiguous, on gemm's kernels
+/// (the ones candle's matmul runs) over rayon's threads.
+fn matmul_into(dst: &mut [f32], lhs: &[f32], rhs: &[f32], m: usize, k: usize, n: usize) {
+    assert!(dst.len() == m * n && lhs.len() == m * k && rhs.len() == k * n);
+    let threads = rayon::current_num_threads();
+    let par = if threads > 1 {
+        gemm::Parallelism::Rayon(threads)
+    } else {
+        gemm::Parallelism::None
+    };
+    // SAFETY: the three slices hold exactly the m x n, m x k and k x n row-major matrices that
+    // the strides below describe, and `dst` is borrowed mutably, so nothing else aliases it.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            false,
+            lhs.as_ptr(),
+            1,
+            k as isize,
+            rhs.as_ptr(),
+            1,
+            n as isize,
+            0.0,
+            1.0,
+            false,
+            false,
+            false,
+            par,
+        );
+    }
 }
 
 impl ConvBn {
@@ -48,12 +114,25 @@ impl ConvBn {
             Ok((a.reshape((1, cout, 1, 1))?, b.reshape((1, cout, 1, 1))?))
         };
         let (a, b) = affine().map_err(cerr)?;
+        let host = |t: &Tensor| {
+            t.flatten_all()
+                .and_then(|t| t.to_vec1::<f32>())
+                .map_err(cerr)
+        };
+        let k = d[2];
+        // [cout, cin, kh, kw] -> rows (kh, kw, cin), columns cout.
+        let wk = host(&w.permute((2, 3, 1, 0)).map_err(cerr)?)?;
         Ok(Self {
+            a_host: host(&a)?,
+            b_host: host(&b)?,
             w,
             a,
             b,
             stride,
-            pad: d[2] / 2,
+            pad: k / 2,
+            wk,
+            k,
+            cin,
         })
     }
 
@@ -67,6 +146,105 @@ impl ConvBn {
             .broadcast_mul(&self.a)?
             .broadcast_add(&self.b)?;
         if relu { y.relu() } else { Ok(y) }
+    }
+
+    /// The convolution, BatchNorm, then `skip` added and ReLU where asked, in torch's order.
+    fn forward_cpu(&self, x: &Maps, skip: Option<&Maps>, relu: bool) -> Maps {
+        let (k, s, p, cin, cout) = (self.k, self.stride, self.pad, self.cin, self.out());
+        let oh = (x.h + 2 * p - k) / s + 1;
+        let ow = (x.w + 2 * p - k) / s + 1;
+        let rows_total = x.n * oh * ow;
+        let kk = k * k * cin;
+        let mut out = vec![0f32; rows_total * cout];
+        let in_place = k == 1 && s == 1;
+        let block = (BLOCK_FLOATS / kk).clamp(1, rows_total.max(1));
+        let mut col = if in_place {
+            Vec::new()
+        } else {
+            vec![0f32; block * kk]
+        };
+        for r0 in (0..rows_total).step_by(block) {
+            let rows = block.min(rows_total - r0);
+            let lhs: &[f32] = if in_place {
+                &x.data[r0 * cin..(r0 + rows) * cin]
+            } else {
+                // Each output pixel's k x k x cin patch as one row; outside the map is zero.
+                col[..rows * kk]
+                    .par_chunks_mut(kk)
+                    .enumerate()
+                    .for_each(|(i, row)| {
+                        let r = r0 + i;
+                        let (img, oy, ox) = (r / (oh * ow), (r / ow) % oh, r % ow);
+                        for kh in 0..k {
+                            for kw in 0..k {
+                                let dst = &mut row[(kh * k + kw) * cin..(kh * k + kw + 1) * cin];
+                                let iy = (oy * s + kh) as isize - p as isize;
+                                let ix = (ox * s + kw) as isize - p as isize;
+                                if iy < 0 || ix < 0 || iy >= x.h as isize || ix >= x.w as isize {
+                                    dst.fill(0.0);
+                                } else {
+                                    let at = ((img * x.h + iy as usize) * x.w + ix as usize) * cin;
+                                    dst.copy_from_slice(&x.data[at..at + cin]);
+                                }
+                            }
+                        }
+                    });
+                &col[..rows * kk]
+            };
+            matmul_into(
+                &mut out[r0 * cout..(r0 + rows) * cout],
+                lhs,
+                &self.wk,
+                rows,
+                kk,
+                cout,
+            );
+        }
+        let (a, b) = (&self.a_host, &self.b_host);
+        out.par_chunks_mut(cout).enumerate().for_each(|(r, row)| {
+            let sk = skip.map(|m| &m.data[r * cout..(r + 1) * cout]);
+            for (c, v) in row.iter_mut().enumerate() {
+                let mut y = *v * a[c] + b[c];
+                if let Some(sk) = sk {
+                    y += sk[c];
+                }
+                if relu {
+                    y = y.max(0.0);
+                }
+                *v = y;
+            }
+        });
+        Maps {
+            n: x.n,
+            h: oh,
+            w: ow,
+            c: cout,
+            data: out,
+        }
+    }
+}
+
+/// MaxPool(3, stride 2, padding 1) over the valid pixels of each window, as torch pads with -inf.
+fn max_pool_cpu(x: &Maps) -> Maps {
+    let (oh, ow, c) = ((x.h + 2 - 3) / 2 + 1, (x.w + 2 - 3) / 2 + 1, x.c);
+    let mut out = vec![f32::NEG_INFINITY; x.n * oh * ow * c];
+    out.par_chunks_mut(c).enumerate().for_each(|(r, dst)| {
+        let (img, oy, ox) = (r / (oh * ow), (r / ow) % oh, r % ow);
+        for iy in (oy * 2).saturating_sub(1)..(oy * 2 + 2).min(x.h) {
+            for ix in (ox * 2).saturating_sub(1)..(ox * 2 + 2).min(x.w) {
+                let at = ((img * x.h + iy) * x.w + ix) * c;
+                for (d, v) in dst.iter_mut().zip(&x.data[at..at + c]) {
+                    *d = d.max(*v);
+                }
+            }
+        }
+    });
+    Maps {
+        n: x.n,
+        h: oh,
+        w: ow,
+        c,
+        data: out,
     }
 }
 
@@ -139,6 +317,8 @@ impl ResNet {
                 w: c.w.to_device(device).map_err(cerr)?,
                 a: c.a.to_device(device).map_err(cerr)?,
                 b: c.b.to_device(device).map_err(cerr)?,
+                // The host copies serve only the CPU path.
+                wk: if device.is_cpu() { c.wk } else { Vec::new() },
                 ..c
             })
         };
@@ -168,6 +348,14 @@ impl ResNet {
 
     /// Images `(n, 3, h, w)`, already normalised, to pooled features `(n, out_dim)`.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor, Error> {
+        if x.device().is_cpu() {
+            return self.forward_cpu(x);
+        }
+        self.forward_ops(x)
+    }
+
+    /// The network on candle's ops (what other devices run).
+    fn forward_ops(&self, x: &Tensor) -> Result<Tensor, Error> {
         let run = || -> candle_core::Result<Tensor> {
             let x = self.stem.forward(x, true)?;
             // MaxPool(3, 2, padding 1): inputs are post-ReLU (>= 0), so zero padding equals -inf's.
@@ -188,5 +376,73 @@ impl ResNet {
             x.mean((2, 3))
         };
         run().map_err(cerr)
+    }
+
+    fn forward_cpu(&self, x: &Tensor) -> Result<Tensor, Error> {
+        let (n, c, h, w) = x.dims4().map_err(cerr)?;
+        let data = x
+            .permute((0, 2, 3, 1))
+            .and_then(|t| t.flatten_all())
+            .and_then(|t| t.to_vec1::<f32>())
+            .map_err(cerr)?;
+        let x = Maps { n, h, w, c, data };
+        let mut x = max_pool_cpu(&self.stem.forward_cpu(&x, None, true));
+        for b in &self.blocks {
+            let y = b.c1.forward_cpu(&x, None, true);
+            let y = b.c2.forward_cpu(&y, None, true);
+            let down = b.down.as_ref().map(|d| d.forward_cpu(&x, None, false));
+            x =
+                b.c3.forward_cpu(&y, Some(down.as_ref().unwrap_or(&x)), true);
+        }
+        // Mean over each image's pixels, per channel (torch's adaptive average pool to 1x1).
+        let hw = x.h * x.w;
+        let mut pooled = vec![0f32; x.n * x.c];
+        for (img, dst) in pooled.chunks_mut(x.c).enumerate() {
+            for px in x.data[img * hw * x.c..(img + 1) * hw * x.c].chunks(x.c) {
+                for (d, v) in dst.iter_mut().zip(px) {
+                    *d += v;
+                }
+            }
+            for d in dst.iter_mut() {
+                *d /= hw as f32;
+            }
+        }
+        Tensor::from_vec(pooled, (x.n, x.c), &Device::Cpu).map_err(cerr)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::checkpoint::Checkpoint;
+
+    #[test]
+    fn the_channels_last_cpu_path_equals_candles_ops() {
+        // The small R3M-layout checkpoint of the parity fixtures (a 5-block bottleneck ResNet).
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/r3m.pt");
+        let ckpt = Checkpoint::load(path).unwrap();
+        let net = ResNet::load(ckpt.params("module.convnet.", &Device::Cpu), &Device::Cpu).unwrap();
+        // Odd sizes exercise the padding and the stride-2 edges of every stage.
+        let x = Tensor::randn(0f32, 1.0, (3, 3, 45, 37), &Device::Cpu).unwrap();
+        let fast = net.forward_cpu(&x).unwrap();
+        let ops = net.forward_ops(&x).unwrap();
+        assert_eq!(fast.dims(), &[3, net.out_dim()]);
+        let diff = (fast - &ops)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap();
+        let size = ops
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap();
+        assert!(size > 1e-2, "features are not trivially small");
+        assert!(diff < 1e-5, "max abs difference {diff}");
     }
 }
