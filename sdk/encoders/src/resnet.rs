@@ -427,21 +427,11 @@ mod tests {
         let fast = net.forward_cpu(&x).unwrap();
         let ops = net.forward_ops(&x).unwrap();
         assert_eq!(fast.dims(), &[3, net.out_dim()]);
-        let diff = (fast - &ops)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .max_all()
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap();
-        let size = ops
-            .abs()
-            .unwrap()
-            .max_all()
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap();
+        let max_abs = |t: &Tensor| -> f32 {
+            let m = t.abs().and_then(|a| a.max_all());
+            m.and_then(|m| m.to_scalar::<f32>()).unwrap()
+        };
+        let (diff, size) = (max_abs(&(fast - &ops).unwrap()), max_abs(&ops));
         assert!(size > 1e-2, "features are not trivially small");
         assert!(diff < 1e-5, "max abs difference {diff}");
     }
