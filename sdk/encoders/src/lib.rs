@@ -17,6 +17,7 @@
 
 pub mod augment;
 pub mod checkpoint;
+mod cpu;
 pub mod embed;
 pub mod preprocess;
 pub mod resample;

@@ -14,6 +14,7 @@ use candle_core::{Device, Tensor};
 use rayon::prelude::*;
 
 use crate::checkpoint::Params;
+use crate::cpu::matmul_into;
 use crate::{Error, cerr};
 
 /// torchvision's BatchNorm epsilon.
@@ -48,43 +49,6 @@ struct Maps {
 /// Upper bound on one block's gathered patches (floats): keeps the scratch a few MiB whatever the
 /// batch, while each block's GEMM stays large enough to run at full rate.
 const BLOCK_FLOATS: usize = 1 << 21;
-
-/// `dst (m x n) = lhs (m x k) * rhs (k x n)`, all row-major and contiguous, on gemm's kernels
-/// (the ones candle's matmul runs) over rayon's threads.
-fn matmul_into(dst: &mut [f32], lhs: &[f32], rhs: &[f32], m: usize, k: usize, n: usize) {
-    assert!(dst.len() == m * n && lhs.len() == m * k && rhs.len() == k * n);
-    let threads = rayon::current_num_threads();
-    let par = if threads > 1 {
-        gemm::Parallelism::Rayon(threads)
-    } else {
-        gemm::Parallelism::None
-    };
-    // SAFETY: the three slices hold exactly the m x n, m x k and k x n row-major matrices that
-    // the strides below describe, and `dst` is borrowed mutably, so nothing else aliases it.
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            dst.as_mut_ptr(),
-            1,
-            n as isize,
-            false,
-            lhs.as_ptr(),
-            1,
-            k as isize,
-            rhs.as_ptr(),
-            1,
-            n as isize,
-            0.0,
-            1.0,
-            false,
-            false,
-            false,
-            par,
-        );
-    }
-}
 
 impl ConvBn {
     fn load(
@@ -195,9 +159,8 @@ impl ConvBn {
                 &mut out[r0 * cout..(r0 + rows) * cout],
                 lhs,
                 &self.wk,
-                rows,
-                kk,
-                cout,
+                (rows, kk, cout),
+                false,
             );
         }
         let (a, b) = (&self.a_host, &self.b_host);

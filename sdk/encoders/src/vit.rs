@@ -15,6 +15,7 @@ use candle_core::{Device, Tensor};
 use candle_nn::ops::{layer_norm, softmax_last_dim};
 
 use crate::checkpoint::Params;
+use crate::cpu::{gelu_erf_in_place, matmul_into, with_f32};
 use crate::resample::{Interp, interpolate_f32};
 use crate::{Error, cerr};
 
@@ -140,17 +141,50 @@ impl Linear {
     }
 
     fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
+        self.forward_act(x, false)
+    }
+
+    /// The layer then, with `gelu`, torch's exact GELU. On the CPU one GEMM accumulates onto the
+    /// bias (as torch's `addmm`) and the GELU is one parallel pass; elsewhere candle's ops.
+    fn forward_act(&self, x: &Tensor, gelu: bool) -> candle_core::Result<Tensor> {
         let dims = x.dims().to_vec();
         let k = dims[dims.len() - 1];
         let m = x.elem_count() / k;
+        let n = self.wt.dim(1)?;
+        let mut out = dims;
+        *out.last_mut().unwrap() = n;
+        let x = x.contiguous()?;
+        if let Some(y) = self.forward_cpu(&x, (m, k, n), gelu) {
+            return Tensor::from_vec(y, out, x.device());
+        }
         let y = x.reshape((m, k))?.matmul(&self.wt)?;
         let y = match &self.b {
             Some(b) => y.broadcast_add(b)?,
             None => y,
         };
-        let mut out = dims;
-        *out.last_mut().unwrap() = self.wt.dim(1)?;
+        let y = if gelu { y.gelu_erf()? } else { y };
         y.reshape(out)
+    }
+
+    /// `forward_act` on the floats of a contiguous CPU `x`; `None` where `x` is not one.
+    fn forward_cpu(&self, x: &Tensor, mkn: (usize, usize, usize), gelu: bool) -> Option<Vec<f32>> {
+        let (m, _, n) = mkn;
+        if !x.device().is_cpu() {
+            return None;
+        }
+        let mut y = match &self.b {
+            Some(b) => with_f32(b, |b| b.repeat(m))?,
+            None => vec![0f32; m * n],
+        };
+        let add = self.b.is_some();
+        with_f32(x, |xs| {
+            with_f32(&self.wt, |w| matmul_into(&mut y, xs, w, mkn, add))
+        })
+        .flatten()?;
+        if gelu {
+            gelu_erf_in_place(&mut y);
+        }
+        Some(y)
     }
 }
 
@@ -475,10 +509,13 @@ impl Vit {
                     return self.key_feature(&k, feature);
                 }
                 x = (x + scale(attn, &b.ls1)?)?;
-                let hdn = b.fc1.forward(&b.norm2.forward(&x)?)?;
+                let n2 = b.norm2.forward(&x)?;
                 let hdn = match self.cfg.activation {
-                    Activation::Gelu => hdn.gelu_erf()?,
-                    Activation::QuickGelu => (&hdn * candle_nn::ops::sigmoid(&(&hdn * 1.702)?)?)?,
+                    Activation::Gelu => b.fc1.forward_act(&n2, true)?,
+                    Activation::QuickGelu => {
+                        let hdn = b.fc1.forward(&n2)?;
+                        (&hdn * candle_nn::ops::sigmoid(&(&hdn * 1.702)?)?)?
+                    }
                 };
                 x = (x + scale(b.fc2.forward(&hdn)?, &b.ls2)?)?;
             }
