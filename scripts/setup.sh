@@ -30,9 +30,9 @@ log() { printf 'setup: %s\n' "$*" >&2; }
 # ffmpeg: MP4 video (LeRobot export --video, replay/record/demos --video), AV1 as LeRobot encodes it.
 # libx11-6, libxcursor1: the `dexforge view` window (loaded at run time); xvfb, xauth (for
 # xvfb-run), x11-apps (xwd), xdotool: the X server its tests run it under, the screenshot tool
-# and the typed keys.
+# and the typed keys. libopenblas-dev, pkg-config: the encoders' CPU matrix multiply.
 deb_packages=(libegl1 libegl-mesa0 libgl1-mesa-dri patchelf fonts-dejavu-core ffmpeg
-  libx11-6 libxcursor1 xvfb xauth x11-apps xdotool)
+  libx11-6 libxcursor1 xvfb xauth x11-apps xdotool libopenblas-dev pkg-config)
 missing=()
 for p in "${deb_packages[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed'; then

@@ -82,7 +82,15 @@ fn embed_caches_features_resumes_and_names_a_missing_camera() {
     let direct = enc
         .encode(Frames::new(&frames, 3, 20, 24).unwrap())
         .unwrap();
-    assert_eq!(cache.read(0, 0, 3).unwrap(), direct);
+    // The same features, up to the last bits that a BLAS product's batch size can move.
+    let cached = cache.read(0, 0, 3).unwrap();
+    assert_eq!(cached.len(), direct.len());
+    let worst = cached
+        .iter()
+        .zip(&direct)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0f32, f32::max);
+    assert!(worst < 1e-5, "cached features off by {worst}");
     // A new episode: the next run encodes only its frames.
     append(&mut ds, 1, 2);
     let (code, out, err) = dexforge(&args);

@@ -32,7 +32,8 @@ def test_native_encoder_features_are_cached_per_copy(dataset):
     frames = zarr.open(str(dataset), mode="r")["data/img_top"][:]
     feats = zarr.open(cache["path"], mode="r")[:]
     assert feats.shape == (3, len(frames), enc.dim) and feats.dtype == np.float32
-    np.testing.assert_array_equal(feats[0], enc.encode(frames))
+    # Batched differently from the cache: equal up to a BLAS product's last bits.
+    np.testing.assert_allclose(feats[0], enc.encode(frames), rtol=0, atol=1e-5)
     assert not np.array_equal(feats[1], feats[0]) and not np.array_equal(feats[1], feats[2])
     # A second call finds every episode cached.
     (again,) = dexforge.embed(str(dataset), enc, ["top"], augment=2, seed=4)

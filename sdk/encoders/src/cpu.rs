@@ -1,21 +1,58 @@
-//! The CPU paths' kernels: one GEMM on gemm's kernels written straight into its destination, and
+//! The CPU paths' kernels: one GEMM (OpenBLAS's, or gemm's) written straight into its destination, and
 //! zero-copy access to a tensor's floats, so that a layer's epilogue (bias, BatchNorm, residual,
 //! activation) is one parallel pass over the GEMM's output instead of one candle op per step.
 
 use candle_core::{Storage, Tensor};
 
-/// `dst (m x n) = [dst +] lhs (m x k) * rhs (k x n)`, all row-major and contiguous, over rayon's
-/// threads (the kernels and threading candle's own CPU matmul uses). With `accumulate` the
-/// product is added to what `dst` holds, as BLAS's `beta = 1` does (torch's `addmm` adds a
-/// linear layer's bias that way).
+/// Which kernels a product runs on, chosen per network from measurements on an AVX2 machine
+/// (BENCHMARKS.md, "Throughput").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Kernels {
+    /// OpenBLAS's `sgemm` where dexforge-encoders is built with its `openblas` feature (the
+    /// default), else gemm's: the ViT's linear layers (tokens x 768/3072), where OpenBLAS ran
+    /// 3-18 % faster than gemm alone and the whole ViT-B/16 a quarter faster.
+    PreferBlas,
+    /// gemm's kernels (those of candle's own CPU matmul): the ResNet's convolutions, where
+    /// OpenBLAS was up to twice as slow at 64-256 channels and ResNet-50 a sixth slower.
+    Gemm,
+}
+
+/// `dst (m x n) = [dst +] lhs (m x k) * rhs (k x n)`, all row-major and contiguous, on as many
+/// threads as rayon's pool has. With `accumulate` the product is added to what `dst` holds, as
+/// BLAS's `beta = 1` does (torch's `addmm` adds a linear layer's bias that way).
+///
+/// Like torch's, the result is reproducible for the same shapes and thread count, not across
+/// them: a row's last bits can depend on the number of rows multiplied with it.
 pub(crate) fn matmul_into(
     dst: &mut [f32],
     lhs: &[f32],
     rhs: &[f32],
     (m, k, n): (usize, usize, usize),
     accumulate: bool,
+    kernels: Kernels,
 ) {
     assert!(dst.len() == m * n && lhs.len() == m * k && rhs.len() == k * n);
+    if m == 0 || n == 0 {
+        return;
+    }
+    // BLAS takes 32-bit dimensions; a product beyond them (never a real encoder's) runs on gemm.
+    #[cfg(feature = "openblas")]
+    if kernels == Kernels::PreferBlas && [m, k, n].iter().all(|&d| i32::try_from(d).is_ok()) {
+        openblas::sgemm(dst, lhs, rhs, (m, k, n), accumulate);
+        return;
+    }
+    #[cfg(not(feature = "openblas"))]
+    let _ = kernels;
+    gemm_kernels(dst, lhs, rhs, (m, k, n), accumulate);
+}
+
+fn gemm_kernels(
+    dst: &mut [f32],
+    lhs: &[f32],
+    rhs: &[f32],
+    (m, k, n): (usize, usize, usize),
+    accumulate: bool,
+) {
     let threads = rayon::current_num_threads();
     let par = if threads > 1 {
         gemm::Parallelism::Rayon(threads)
@@ -49,6 +86,158 @@ pub(crate) fn matmul_into(
     }
 }
 
+#[cfg(feature = "openblas")]
+mod openblas {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    unsafe extern "C" {
+        // OpenBLAS's own (not CBLAS) call; sets the size of its thread pool.
+        fn openblas_set_num_threads(n: std::ffi::c_int);
+    }
+
+    /// The thread count last given to OpenBLAS (0: none yet), so that it follows rayon's pool
+    /// (`RAYON_NUM_THREADS`, the CLI's thread options) without a call on every product.
+    static THREADS: AtomicUsize = AtomicUsize::new(0);
+
+    pub(super) fn sgemm(
+        dst: &mut [f32],
+        lhs: &[f32],
+        rhs: &[f32],
+        (m, k, n): (usize, usize, usize),
+        accumulate: bool,
+    ) {
+        let threads = rayon::current_num_threads().max(1);
+        if THREADS.swap(threads, Ordering::Relaxed) != threads {
+            // SAFETY: a plain setter of OpenBLAS's pool size, safe to call at any time.
+            unsafe { openblas_set_num_threads(threads.min(i32::MAX as usize) as std::ffi::c_int) };
+        }
+        // In range: the caller only comes here when every dimension fits an i32.
+        let dim = |v: usize| v as i32;
+        use cblas_sys::{CBLAS_LAYOUT::CblasRowMajor, CBLAS_TRANSPOSE::CblasNoTrans};
+        // SAFETY: the slices hold exactly the row-major m x k, k x n and m x n matrices that the
+        // dimensions and leading dimensions describe (checked by the caller), and `dst`
+        // is borrowed mutably, so nothing else aliases it.
+        unsafe {
+            cblas_sys::cblas_sgemm(
+                CblasRowMajor,
+                CblasNoTrans,
+                CblasNoTrans,
+                dim(m),
+                dim(n),
+                dim(k),
+                1.0,
+                lhs.as_ptr(),
+                dim(k),
+                rhs.as_ptr(),
+                dim(n),
+                if accumulate { 1.0 } else { 0.0 },
+                dst.as_mut_ptr(),
+                dim(n),
+            );
+        }
+    }
+}
+
+/// Multi-head self-attention straight from a qkv projection's output, one task per image and
+/// head: `qkv` is `(n, t, 3, heads, hd)` row-major (timm's and CLIP's layout) and the result
+/// `(n, t, heads * hd)` is `softmax(q k^T / sqrt(hd)) v` per head. The strided products read q,
+/// k and v where the projection wrote them, so the five copies of a head-split attention (q, k
+/// transposed, v, the output transpose and its reshape) never happen.
+pub(crate) fn attention(qkv: &[f32], (n, t, heads, hd): (usize, usize, usize, usize)) -> Vec<f32> {
+    use rayon::prelude::*;
+    let c = heads * hd;
+    assert_eq!(qkv.len(), n * t * 3 * c);
+    let mut out = vec![0f32; n * t * c];
+    let dst = SharedOut(out.as_mut_ptr());
+    let scale = (hd as f32).powf(-0.5);
+    (0..n * heads).into_par_iter().for_each_init(
+        || vec![0f32; t * t],
+        |scores, task| {
+            let (img, head) = (task / heads, task % heads);
+            let base = img * t * 3 * c + head * hd;
+            let (q, k, v) = (&qkv[base..], &qkv[base + c..], &qkv[base + 2 * c..]);
+            // SAFETY (both products): every matrix lies inside its slice at the strides given
+            // (q, k, v: t rows 3c apart, hd contiguous values each; scores: t x t), and each task
+            // writes only its own image's rows in its own head's hd columns of `out`, so no two
+            // tasks touch the same element.
+            unsafe {
+                gemm::gemm(
+                    t,
+                    t,
+                    hd,
+                    scores.as_mut_ptr(),
+                    1,
+                    t as isize,
+                    false,
+                    q.as_ptr(),
+                    1,
+                    3 * c as isize,
+                    // k^T: hd x t, moving down a column steps along one key.
+                    k.as_ptr(),
+                    3 * c as isize,
+                    1,
+                    0.0,
+                    scale,
+                    false,
+                    false,
+                    false,
+                    gemm::Parallelism::None,
+                );
+            }
+            for row in scores.chunks_exact_mut(t) {
+                let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                let mut sum = 0f32;
+                for s in row.iter_mut() {
+                    *s = (*s - max).exp();
+                    sum += *s;
+                }
+                for s in row.iter_mut() {
+                    *s /= sum;
+                }
+            }
+            let dst = dst.ptr();
+            unsafe {
+                gemm::gemm(
+                    t,
+                    hd,
+                    t,
+                    dst.add(img * t * c + head * hd),
+                    1,
+                    c as isize,
+                    false,
+                    scores.as_ptr(),
+                    1,
+                    t as isize,
+                    v.as_ptr(),
+                    1,
+                    3 * c as isize,
+                    0.0,
+                    1.0,
+                    false,
+                    false,
+                    false,
+                    gemm::Parallelism::None,
+                );
+            }
+        },
+    );
+    out
+}
+
+/// The attention output's base pointer, handed to the tasks that each write their own block.
+#[derive(Clone, Copy)]
+struct SharedOut(*mut f32);
+// SAFETY: the tasks write disjoint elements (see `attention`), and `out` outlives them all.
+unsafe impl Send for SharedOut {}
+unsafe impl Sync for SharedOut {}
+
+impl SharedOut {
+    // A method, so that closures capture the wrapper (Send + Sync), not its raw field.
+    fn ptr(self) -> *mut f32 {
+        self.0
+    }
+}
+
 /// Runs `f` on the floats of a contiguous `f32` CPU tensor, without copying them; `None` for
 /// any other tensor (another device or dtype, or strided).
 pub(crate) fn with_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Option<R> {
@@ -60,13 +249,95 @@ pub(crate) fn with_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Option<R> 
     }
 }
 
-/// torch's exact GELU, `0.5 x (1 + erf(x / sqrt 2))`, in place and in parallel; the same
-/// expression, and so the same bits, as candle's `gelu_erf` (which runs on one thread).
+/// torch's GELU, `0.5 x (1 + erf(x / sqrt 2))`, in place and in parallel, eight lanes at a time.
+///
+/// erf is Abramowitz & Stegun's 7.1.26 (absolute error below 1.5e-7, the size of float32's own
+/// rounding near 1) with `wide`'s vectorised exp: libm's scalar `erff` made the GELU about a
+/// seventh of a ViT-B/16 forward, this about a twentieth. On the negative side `1 + erf` is the
+/// formula's `poly(t) exp(-a^2)` itself, so no cancellation.
 pub(crate) fn gelu_erf_in_place(xs: &mut [f32]) {
     use rayon::prelude::*;
-    xs.par_chunks_mut(1 << 14).for_each(|c| {
-        for v in c {
-            *v = (libm::erff(*v * std::f32::consts::FRAC_1_SQRT_2) + 1.0) * 0.5 * *v;
+    use wide::f32x8;
+    const P: f32 = 0.327_591_1;
+    const A: [f32; 5] = [
+        0.254_829_6,
+        -0.284_496_72,
+        1.421_413_7,
+        -1.453_152,
+        1.061_405_4,
+    ];
+    let gelu8 = |x: f32x8| {
+        let z = x * f32x8::splat(std::f32::consts::FRAC_1_SQRT_2);
+        let a = z.abs();
+        let t = f32x8::ONE / a.mul_add(f32x8::splat(P), f32x8::ONE);
+        let mut poly = f32x8::splat(A[4]);
+        for &c in A[..4].iter().rev() {
+            poly = poly.mul_add(t, f32x8::splat(c));
         }
+        let q = poly * t * (-(a * a)).exp();
+        // 1 + erf(z): q below zero, 2 - q above.
+        let one_plus_erf = z.simd_lt(f32x8::ZERO).select(q, f32x8::splat(2.0) - q);
+        f32x8::splat(0.5) * x * one_plus_erf
+    };
+    xs.par_chunks_mut(1 << 14).for_each(|c| {
+        let mut lanes = c.chunks_exact_mut(8);
+        for v in &mut lanes {
+            let mut a = [0f32; 8];
+            a.copy_from_slice(v);
+            v.copy_from_slice(&gelu8(f32x8::new(a)).to_array());
+        }
+        let rest = lanes.into_remainder();
+        let mut a = [0f32; 8];
+        a[..rest.len()].copy_from_slice(rest);
+        let y = gelu8(f32x8::new(a)).to_array();
+        rest.copy_from_slice(&y[..rest.len()]);
     });
+}
+
+#[cfg(test)]
+mod tests {
+    /// The vectorised GELU against the erf of the platform's libm, over the range where GELU is
+    /// neither 0 nor x in float32, every lane position and the scalar tail included.
+    #[test]
+    fn gelu_matches_the_exact_erf_form() {
+        let xs: Vec<f32> = (0..200_003).map(|i| -12.0 + i as f32 * 1.2e-4).collect();
+        let mut ys = xs.clone();
+        super::gelu_erf_in_place(&mut ys);
+        let worst = xs
+            .iter()
+            .zip(&ys)
+            .map(|(&x, &y)| {
+                let x = x as f64;
+                let exact = 0.5 * x * (1.0 + libm::erf(x / std::f64::consts::SQRT_2));
+                (y as f64 - exact).abs()
+            })
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-6, "worst abs error {worst:e}");
+        let mut nan = [f32::NAN, 1.0];
+        super::gelu_erf_in_place(&mut nan);
+        assert!(nan[0].is_nan() && (nan[1] - 0.841_344_7).abs() < 1e-6);
+    }
+
+    /// The strided per-head attention equals the head-split one of candle's ops (the CUDA path).
+    #[test]
+    fn attention_equals_candles_head_split_ops() -> candle_core::Result<()> {
+        use candle_core::{Device, Tensor};
+        let (n, t, h, hd) = (2, 7, 3, 4);
+        let qkv = Tensor::randn(0f32, 1.0, (n, t, 3 * h * hd), &Device::Cpu)?;
+        let fast = super::attention(&qkv.flatten_all()?.to_vec1()?, (n, t, h, hd));
+        let parts = qkv.reshape((n, t, 3, h, hd))?.permute((2, 0, 3, 1, 4))?;
+        let q = (parts.get(0)?.contiguous()? * (hd as f64).powf(-0.5))?;
+        let k = parts.get(1)?.contiguous()?;
+        let v = parts.get(2)?.contiguous()?;
+        let att = candle_nn::ops::softmax_last_dim(&q.matmul(&k.t()?.contiguous()?)?)?;
+        let want: Vec<f32> = att.matmul(&v)?.transpose(1, 2)?.flatten_all()?.to_vec1()?;
+        assert_eq!(fast.len(), want.len());
+        let worst = fast
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max);
+        assert!(worst < 1e-6, "attention off by {worst}");
+        Ok(())
+    }
 }

@@ -36,6 +36,13 @@ use resample::Filter;
 use resnet::ResNet;
 use vit::{Activation, PosResize, Vit, VitConfig, VitFeature, VitLayout};
 
+/// `dst = lhs (m x k) x rhs (k x n)`, row-major, on the kernels the ViT's linear layers use on
+/// the CPU: for the throughput benchmark's GEMM figure, not a supported interface.
+#[doc(hidden)]
+pub fn vit_linear_matmul(dst: &mut [f32], lhs: &[f32], rhs: &[f32], mkn: (usize, usize, usize)) {
+    cpu::matmul_into(dst, lhs, rhs, mkn, false, cpu::Kernels::PreferBlas);
+}
+
 /// Everything that can go wrong loading or running an encoder.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {

@@ -15,7 +15,7 @@ use candle_core::{Device, Tensor};
 use candle_nn::ops::{layer_norm, softmax_last_dim};
 
 use crate::checkpoint::Params;
-use crate::cpu::{gelu_erf_in_place, matmul_into, with_f32};
+use crate::cpu::{Kernels, attention as attention_cpu, gelu_erf_in_place, matmul_into, with_f32};
 use crate::resample::{Interp, interpolate_f32};
 use crate::{Error, cerr};
 
@@ -144,8 +144,8 @@ impl Linear {
         self.forward_act(x, false)
     }
 
-    /// The layer then, with `gelu`, torch's exact GELU. On the CPU one GEMM accumulates onto the
-    /// bias (as torch's `addmm`) and the GELU is one parallel pass; elsewhere candle's ops.
+    /// The layer then, with `gelu`, torch's GELU. On the CPU one GEMM accumulates onto the bias
+    /// (as torch's `addmm`) and the GELU is one parallel pass; elsewhere candle's ops.
     fn forward_act(&self, x: &Tensor, gelu: bool) -> candle_core::Result<Tensor> {
         let dims = x.dims().to_vec();
         let k = dims[dims.len() - 1];
@@ -178,7 +178,9 @@ impl Linear {
         };
         let add = self.b.is_some();
         with_f32(x, |xs| {
-            with_f32(&self.wt, |w| matmul_into(&mut y, xs, w, mkn, add))
+            with_f32(&self.wt, |w| {
+                matmul_into(&mut y, xs, w, mkn, add, Kernels::PreferBlas)
+            })
         })
         .flatten()?;
         if gelu {
@@ -543,11 +545,12 @@ impl Vit {
         let (n, t, c) = x.dims3()?;
         let h = self.cfg.heads;
         let hd = c / h;
-        let qkv = b
-            .qkv
-            .forward(x)?
-            .reshape((n, t, 3, h, hd))?
-            .permute((2, 0, 3, 1, 4))?;
+        let qkv = b.qkv.forward(x)?;
+        if !want_keys && let Some(y) = with_f32(&qkv, |f| attention_cpu(f, (n, t, h, hd))) {
+            let y = Tensor::from_vec(y, (n, t, c), x.device())?;
+            return Ok((b.proj.forward(&y)?, None));
+        }
+        let qkv = qkv.reshape((n, t, 3, h, hd))?.permute((2, 0, 3, 1, 4))?;
         let k = qkv.get(1)?;
         if want_keys {
             return Ok((k.clone(), Some(k)));

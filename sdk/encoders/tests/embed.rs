@@ -112,7 +112,17 @@ fn copy_zero_is_the_encoders_features_and_augmented_copies_are_seeded() {
         .flat_map(|ep| (0..[5, 3][ep]).flat_map(move |i| frame(ep, i)))
         .collect();
     let direct = enc.encode(Frames::new(&frames, 8, H, W).unwrap()).unwrap();
-    assert_eq!(got[0], direct);
+    // Copy 0 is the encoder's features; the cache encodes in batches of 4 and this call all 8
+    // frames at once, and a BLAS product's last bits may depend on how many rows it multiplies.
+    let worst = got[0]
+        .iter()
+        .zip(&direct)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0f32, f32::max);
+    assert!(
+        got[0].len() == direct.len() && worst < 1e-5,
+        "copy 0 off by {worst}"
+    );
     assert!(got[1] != got[0] && got[2] != got[0] && got[1] != got[2]);
     // The same seed gives the same copies in another dataset; another seed, others.
     let mut other = Dataset::open(&dir.join("e.zarr")).unwrap();
