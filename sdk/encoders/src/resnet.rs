@@ -14,7 +14,7 @@ use candle_core::{Device, Tensor};
 use rayon::prelude::*;
 
 use crate::checkpoint::Params;
-use crate::cpu::matmul_into;
+use crate::cpu::{Kernels, matmul_into};
 use crate::{Error, cerr};
 
 /// torchvision's BatchNorm epsilon.
@@ -113,19 +113,19 @@ impl ConvBn {
     }
 
     /// The convolution, BatchNorm, then `skip` added and ReLU where asked, in torch's order.
-    fn forward_cpu(&self, x: &Maps, skip: Option<&Maps>, relu: bool) -> Maps {
+    fn forward_cpu(&self, x: &Maps, skip: Option<&Maps>, relu: bool, pool: &mut Pool) -> Maps {
         let (k, s, p, cin, cout) = (self.k, self.stride, self.pad, self.cin, self.out());
         let oh = (x.h + 2 * p - k) / s + 1;
         let ow = (x.w + 2 * p - k) / s + 1;
         let rows_total = x.n * oh * ow;
         let kk = k * k * cin;
-        let mut out = vec![0f32; rows_total * cout];
+        let mut out = pool.take(rows_total * cout);
         let in_place = k == 1 && s == 1;
         let block = (BLOCK_FLOATS / kk).clamp(1, rows_total.max(1));
         let mut col = if in_place {
             Vec::new()
         } else {
-            vec![0f32; block * kk]
+            pool.take(block * kk)
         };
         for r0 in (0..rows_total).step_by(block) {
             let rows = block.min(rows_total - r0);
@@ -161,8 +161,10 @@ impl ConvBn {
                 &self.wk,
                 (rows, kk, cout),
                 false,
+                Kernels::Gemm,
             );
         }
+        pool.give(col);
         let (a, b) = (&self.a_host, &self.b_host);
         out.par_chunks_mut(cout).enumerate().for_each(|(r, row)| {
             let sk = skip.map(|m| &m.data[r * cout..(r + 1) * cout]);
@@ -184,6 +186,29 @@ impl ConvBn {
             c: cout,
             data: out,
         }
+    }
+}
+
+/// Feature-map buffers handed back for reuse within one forward: ResNet-50's largest maps are
+/// 100 MB at batch 32, and a fresh allocation of that size is fresh pages from the kernel, whose
+/// faults and zeroing took about a tenth of the forward.
+#[derive(Default)]
+struct Pool(Vec<Vec<f32>>);
+
+impl Pool {
+    /// A buffer of `len` zeros, reusing the smallest returned one that is large enough.
+    fn take(&mut self, len: usize) -> Vec<f32> {
+        let fit = (0..self.0.len())
+            .filter(|&i| self.0[i].capacity() >= len)
+            .min_by_key(|&i| self.0[i].capacity());
+        let mut v = fit.map_or_else(Vec::new, |i| self.0.swap_remove(i));
+        v.clear();
+        v.resize(len, 0.0);
+        v
+    }
+
+    fn give(&mut self, v: Vec<f32>) {
+        self.0.push(v);
     }
 }
 
@@ -349,13 +374,25 @@ impl ResNet {
             .and_then(|t| t.to_vec1::<f32>())
             .map_err(cerr)?;
         let x = Maps { n, h, w, c, data };
-        let mut x = max_pool_cpu(&self.stem.forward_cpu(&x, None, true));
+        let mut pool = Pool::default();
+        let stem = self.stem.forward_cpu(&x, None, true, &mut pool);
+        let mut x = max_pool_cpu(&stem);
+        pool.give(stem.data);
         for b in &self.blocks {
-            let y = b.c1.forward_cpu(&x, None, true);
-            let y = b.c2.forward_cpu(&y, None, true);
-            let down = b.down.as_ref().map(|d| d.forward_cpu(&x, None, false));
-            x =
-                b.c3.forward_cpu(&y, Some(down.as_ref().unwrap_or(&x)), true);
+            let y1 = b.c1.forward_cpu(&x, None, true, &mut pool);
+            let y2 = b.c2.forward_cpu(&y1, None, true, &mut pool);
+            pool.give(y1.data);
+            let down = b
+                .down
+                .as_ref()
+                .map(|d| d.forward_cpu(&x, None, false, &mut pool));
+            let next =
+                b.c3.forward_cpu(&y2, Some(down.as_ref().unwrap_or(&x)), true, &mut pool);
+            pool.give(y2.data);
+            pool.give(std::mem::replace(&mut x, next).data);
+            if let Some(d) = down {
+                pool.give(d.data);
+            }
         }
         // Mean over each image's pixels, per channel (torch's adaptive average pool to 1x1).
         let hw = x.h * x.w;
