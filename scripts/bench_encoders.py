@@ -99,13 +99,15 @@ def main():
         env["BENCH_ONLY"] = args.only
     out = subprocess.run(["cargo", "run", "--release", "-q", "-p", "dexforge-encoders", "--example", "bench_encoders",
                           "--", args.dir, str(args.repeats)], env=env, capture_output=True, text=True, check=True)
-    candle_peak = candle_block = None
+    candle_peak = candle_block = own_block = None
     for line in out.stdout.splitlines():
         r = json.loads(line)
         if "matmul_gflops" in r:
             candle_peak = r["matmul_gflops"]
         elif "vit_block_gemm_gflops" in r:
             candle_block = r["vit_block_gemm_gflops"]
+        elif "vit_block_own_gemm_gflops" in r:
+            own_block = r["vit_block_own_gemm_gflops"]
         else:
             table[(r["encoder"], r["batch"])]["candle"] = r["fps"]
             if "encode_fps" in r:
@@ -113,7 +115,8 @@ def main():
     peak = max(torch_peak, candle_peak)
     print(f"torch {torch.__version__}, {args.threads} threads; f32 matmul 2048^3: torch {torch_peak:.1f} GFLOP/s, "
           f"candle {candle_peak:.1f} GFLOP/s; peak = {peak:.1f}")
-    print(f"ViT-B block GEMMs at batch 32: torch {torch_block:.1f} GFLOP/s, candle {candle_block:.1f} GFLOP/s")
+    print(f"ViT-B block GEMMs at batch 32: torch {torch_block:.1f} GFLOP/s, candle's matmul {candle_block:.1f} GFLOP/s, "
+          f"dexforge-encoders' ViT GEMM {own_block:.1f} GFLOP/s")
     print("| encoder | GFLOP/frame | batch | torch frames/s | candle frames/s | candle/torch | candle % of peak | candle encode() frames/s |")
     print("|---|---|---|---|---|---|---|---|")
     for (name, batch), r in table.items():

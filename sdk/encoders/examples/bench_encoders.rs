@@ -1,6 +1,7 @@
 //! Encoder throughput on this machine (not a test): frames/s of the network on preprocessed
 //! 224x224 frames at batch 1 and 32, the full `encode` (preprocessing included) at batch 32, and
-//! candle's f32 matmul rate as the peak to compare against. One JSON object per line.
+//! candle's f32 matmul rate as the peak to compare against, and the rate of the encoders' own
+//! GEMM on one ViT-B block's products. One JSON object per line.
 //!
 //!     RAYON_NUM_THREADS=2 cargo run --release -p dexforge-encoders --example bench_encoders -- DIR [REPEATS]
 //!
@@ -68,6 +69,32 @@ fn main() {
         "{{\"side\":\"candle\",\"vit_block_gemm_gflops\":{:.1}}}",
         flops / t.elapsed().as_secs_f64() / 1e9
     );
+    // The same products on the kernels the encoders' ViT runs its linear layers on (OpenBLAS
+    // with the default features), after one warm-up round.
+    let host: Vec<(Vec<f32>, Vec<f32>)> = mats
+        .iter()
+        .map(|(x, w)| {
+            (
+                x.flatten_all().unwrap().to_vec1().unwrap(),
+                w.flatten_all().unwrap().to_vec1().unwrap(),
+            )
+        })
+        .collect();
+    let own = |timed: bool| {
+        let t = Instant::now();
+        for (&(k, n), (x, w)) in shapes.iter().zip(&host) {
+            let mut y = vec![0f32; m * n];
+            dexforge_encoders::vit_linear_matmul(&mut y, x, w, (m, k, n));
+        }
+        if timed {
+            println!(
+                "{{\"side\":\"candle\",\"vit_block_own_gemm_gflops\":{:.1}}}",
+                flops / t.elapsed().as_secs_f64() / 1e9
+            );
+        }
+    };
+    own(false);
+    own(true);
 
     for (name, file, heads) in [
         ("dino-vitb16", "vit_dino.pth", 12),
