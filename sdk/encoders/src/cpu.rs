@@ -3,6 +3,7 @@
 //! activation) is one parallel pass over the GEMM's output instead of one candle op per step.
 
 use candle_core::{Storage, Tensor};
+use wide::f32x8;
 
 /// Which kernels a product runs on, chosen per network from measurements on an AVX2 machine
 /// (BENCHMARKS.md, "Throughput").
@@ -139,15 +140,19 @@ mod openblas {
 }
 
 /// Multi-head self-attention straight from a qkv projection's output, one task per image and
-/// head: `qkv` is `(n, t, 3, heads, hd)` row-major (timm's and CLIP's layout) and the result
-/// `(n, t, heads * hd)` is `softmax(q k^T / sqrt(hd)) v` per head. The strided products read q,
+/// head: `qkv` is `(n, t, 3, heads, hd)` row-major (timm's and CLIP's layout) and `out`,
+/// `(n, t, heads * hd)`, receives `softmax(q k^T / sqrt(hd)) v` per head. The strided products read q,
 /// k and v where the projection wrote them, so the five copies of a head-split attention (q, k
 /// transposed, v, the output transpose and its reshape) never happen.
-pub(crate) fn attention(qkv: &[f32], (n, t, heads, hd): (usize, usize, usize, usize)) -> Vec<f32> {
+pub(crate) fn attention_into(
+    qkv: &[f32],
+    (n, t, heads, hd): (usize, usize, usize, usize),
+    out: &mut [f32],
+) {
     use rayon::prelude::*;
     let c = heads * hd;
     assert_eq!(qkv.len(), n * t * 3 * c);
-    let mut out = vec![0f32; n * t * c];
+    assert_eq!(out.len(), n * t * c);
     let dst = SharedOut(out.as_mut_ptr());
     let scale = (hd as f32).powf(-0.5);
     (0..n * heads).into_par_iter().for_each_init(
@@ -184,17 +189,7 @@ pub(crate) fn attention(qkv: &[f32], (n, t, heads, hd): (usize, usize, usize, us
                     gemm::Parallelism::None,
                 );
             }
-            for row in scores.chunks_exact_mut(t) {
-                let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-                let mut sum = 0f32;
-                for s in row.iter_mut() {
-                    *s = (*s - max).exp();
-                    sum += *s;
-                }
-                for s in row.iter_mut() {
-                    *s /= sum;
-                }
-            }
+            softmax_rows_in_place(scores, t);
             let dst = dst.ptr();
             unsafe {
                 gemm::gemm(
@@ -221,7 +216,34 @@ pub(crate) fn attention(qkv: &[f32], (n, t, heads, hd): (usize, usize, usize, us
             }
         },
     );
-    out
+}
+
+/// LayerNorm of each row of `x` (rows `w.len()` wide) into `out`, as torch computes it: the
+/// mean, then the biased variance about it, `(x - mean) / sqrt(var + eps) * w + b`.
+pub(crate) fn layer_norm_rows(x: &[f32], out: &mut [f32], w: &[f32], b: &[f32], eps: f32) {
+    use rayon::prelude::*;
+    let c = w.len();
+    assert!(x.len() == out.len() && b.len() == c && x.len() % c == 0);
+    out.par_chunks_mut(c)
+        .zip(x.par_chunks(c))
+        .for_each(|(o, r)| {
+            let mean = lane_sum(r.iter().copied()) / c as f32;
+            let var = lane_sum(r.iter().map(|v| (v - mean) * (v - mean))) / c as f32;
+            let inv = 1.0 / (var + eps).sqrt();
+            for (((o, &v), &w), &b) in o.iter_mut().zip(r).zip(w).zip(b) {
+                *o = (v - mean) * inv * w + b;
+            }
+        });
+}
+
+/// A sum in eight running partial sums, then those eight: shorter chains of rounding than one
+/// running sum.
+fn lane_sum(values: impl Iterator<Item = f32>) -> f32 {
+    let mut acc = [0f32; 8];
+    for (i, v) in values.enumerate() {
+        acc[i % 8] += v;
+    }
+    acc.iter().sum()
 }
 
 /// The attention output's base pointer, handed to the tasks that each write their own block.
@@ -249,15 +271,16 @@ pub(crate) fn with_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Option<R> 
     }
 }
 
-/// torch's GELU, `0.5 x (1 + erf(x / sqrt 2))`, in place and in parallel, eight lanes at a time.
+/// torch's GELU, `0.5 x (1 + erf(x / sqrt 2))`, in place and in parallel, eight lanes at a time,
+/// after adding `bias` to every row (rows are `bias.len()` long) where one is given.
 ///
 /// erf is Abramowitz & Stegun's 7.1.26 (absolute error below 1.5e-7, the size of float32's own
-/// rounding near 1) with `wide`'s vectorised exp: libm's scalar `erff` made the GELU about a
+/// rounding near 1) with a vectorised exp: libm's scalar `erff` made the GELU about a
 /// seventh of a ViT-B/16 forward, this about a twentieth. On the negative side `1 + erf` is the
-/// formula's `poly(t) exp(-a^2)` itself, so no cancellation.
-pub(crate) fn gelu_erf_in_place(xs: &mut [f32]) {
+/// formula's `poly(t) exp(-a^2)` itself, so no cancellation. Adding the bias here rather than
+/// before the product saves the pass that filled the output with it.
+pub(crate) fn bias_gelu_in_place(xs: &mut [f32], bias: Option<&[f32]>) {
     use rayon::prelude::*;
-    use wide::f32x8;
     const P: f32 = 0.327_591_1;
     const A: [f32; 5] = [
         0.254_829_6,
@@ -274,24 +297,87 @@ pub(crate) fn gelu_erf_in_place(xs: &mut [f32]) {
         for &c in A[..4].iter().rev() {
             poly = poly.mul_add(t, f32x8::splat(c));
         }
-        let q = poly * t * (-(a * a)).exp();
+        let q = poly * t * exp_nonpositive(-(a * a));
         // 1 + erf(z): q below zero, 2 - q above.
         let one_plus_erf = z.simd_lt(f32x8::ZERO).select(q, f32x8::splat(2.0) - q);
         f32x8::splat(0.5) * x * one_plus_erf
     };
-    xs.par_chunks_mut(1 << 14).for_each(|c| {
-        let mut lanes = c.chunks_exact_mut(8);
-        for v in &mut lanes {
-            let mut a = [0f32; 8];
-            a.copy_from_slice(v);
-            v.copy_from_slice(&gelu8(f32x8::new(a)).to_array());
+    const CHUNK: usize = 1 << 14;
+    let row = bias.map_or(CHUNK, <[f32]>::len).max(1);
+    xs.par_chunks_mut((CHUNK / row).max(1) * row).for_each(|c| {
+        for r in c.chunks_mut(row) {
+            match bias {
+                Some(b) => map8(r, Some(b), |x, b| gelu8(x + b)),
+                None => map8(r, None, |x, _| gelu8(x)),
+            }
         }
-        let rest = lanes.into_remainder();
-        let mut a = [0f32; 8];
-        a[..rest.len()].copy_from_slice(rest);
-        let y = gelu8(f32x8::new(a)).to_array();
-        rest.copy_from_slice(&y[..rest.len()]);
     });
+}
+
+/// `xs[i] = f(xs[i], add[i])` eight lanes at a time (`add` zero where not given); the tail is
+/// padded with zeros, whose results are dropped.
+fn map8(xs: &mut [f32], add: Option<&[f32]>, f: impl Fn(f32x8, f32x8) -> f32x8) {
+    let load = |s: &[f32]| {
+        let mut a = [0f32; 8];
+        a[..s.len()].copy_from_slice(s);
+        f32x8::new(a)
+    };
+    for (i, v) in xs.chunks_mut(8).enumerate() {
+        let b = add.map_or(f32x8::ZERO, |b| load(&b[i * 8..i * 8 + v.len()]));
+        let y = f(load(v), b).to_array();
+        v.copy_from_slice(&y[..v.len()]);
+    }
+}
+
+/// Each row of `scores` (rows `t` long) replaced by its softmax, exp eight lanes at a time:
+/// the subtracted row maximum keeps every exponent at or below zero, as candle's and torch's do.
+fn softmax_rows_in_place(scores: &mut [f32], t: usize) {
+    for row in scores.chunks_exact_mut(t) {
+        let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let mut lanes = row.chunks_exact_mut(8);
+        let mut acc = f32x8::ZERO;
+        for v in &mut lanes {
+            let x: [f32; 8] = (&*v).try_into().expect("eight lanes");
+            let e = exp_nonpositive(f32x8::from(x) - f32x8::splat(max));
+            acc += e;
+            v.copy_from_slice(&e.to_array());
+        }
+        let mut sum = acc.reduce_add();
+        for s in lanes.into_remainder() {
+            *s = (*s - max).exp();
+            sum += *s;
+        }
+        let inv = 1.0 / sum;
+        row.iter_mut().for_each(|s| *s *= inv);
+    }
+}
+
+/// e^x for x <= 0, eight lanes: within 1e-7 relative down to -87 (below it, and for NaN,
+/// e^-87 = 1.6e-38; both callers multiply it by a factor that carries a NaN through).
+///
+/// `wide`'s own `exp` rounds with `round_ties_even`, which without SSE4.1 (the baseline x86-64
+/// target this crate is built for) runs lane by lane; it made the attention's softmax cost
+/// more than its two products. Here adding 1.5 * 2^23 does the rounding, and the power of two
+/// is built from the rounded value's bits, both plain SSE2 operations.
+#[inline(always)]
+fn exp_nonpositive(x: f32x8) -> f32x8 {
+    use bytemuck::cast;
+    use wide::i32x8;
+    const ROUND: f32 = 12_582_912.0;
+    let x = x.max(f32x8::splat(-87.0));
+    let r = x.mul_add(f32x8::splat(std::f32::consts::LOG2_E), f32x8::splat(ROUND))
+        - f32x8::splat(ROUND);
+    // x - r ln 2, with ln 2 split in two so that the product loses nothing.
+    let f = r.mul_neg_add(f32x8::splat(0.693_359_4), x);
+    let f = r.mul_neg_add(f32x8::splat(-2.121_944_4e-4), f);
+    let mut p = f32x8::splat(1.0 / 5040.0);
+    for c in [1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5] {
+        p = p.mul_add(f, f32x8::splat(c));
+    }
+    let e_f = p.mul_add(f * f, f) + f32x8::ONE;
+    // 2^r: r + 127 + 2^23 holds r + 127 in its low mantissa bits; shifted, they are the exponent.
+    let two_r: f32x8 = cast(cast::<_, i32x8>(r + f32x8::splat(127.0 + 8_388_608.0)) << 23);
+    e_f * two_r
 }
 
 #[cfg(test)]
@@ -302,7 +388,7 @@ mod tests {
     fn gelu_matches_the_exact_erf_form() {
         let xs: Vec<f32> = (0..200_003).map(|i| -12.0 + i as f32 * 1.2e-4).collect();
         let mut ys = xs.clone();
-        super::gelu_erf_in_place(&mut ys);
+        super::bias_gelu_in_place(&mut ys, None);
         let worst = xs
             .iter()
             .zip(&ys)
@@ -314,8 +400,58 @@ mod tests {
             .fold(0.0, f64::max);
         assert!(worst < 1e-6, "worst abs error {worst:e}");
         let mut nan = [f32::NAN, 1.0];
-        super::gelu_erf_in_place(&mut nan);
+        super::bias_gelu_in_place(&mut nan, None);
         assert!(nan[0].is_nan() && (nan[1] - 0.841_344_7).abs() < 1e-6);
+    }
+
+    /// The vectorised exp against libm's, relative, over the whole range it serves.
+    #[test]
+    fn exp_nonpositive_matches_libm() {
+        use wide::f32x8;
+        let xs: Vec<f32> = (0..=100_000)
+            .map(|i| -87.0 * i as f32 / 100_000.0)
+            .collect();
+        let worst = xs
+            .chunks(8)
+            .flat_map(|c| {
+                let mut a = [0f32; 8];
+                a[..c.len()].copy_from_slice(c);
+                let y = super::exp_nonpositive(f32x8::from(a)).to_array();
+                (0..c.len()).map(move |i| ((y[i] as f64) / (a[i] as f64).exp() - 1.0).abs())
+            })
+            .fold(0.0, f64::max);
+        assert!(worst < 2e-7, "worst relative error {worst:e}");
+        assert_eq!(super::exp_nonpositive(f32x8::ZERO).to_array(), [1.0; 8]);
+    }
+
+    /// The host LayerNorm against the same formula in f64, on rows of a ViT's width whose mean
+    /// is large against their spread: there a one-pass variance (E[x^2] - mean^2, candle-nn's
+    /// CPU LayerNorm) is off by 1e-3, the two-pass one torch uses is not.
+    #[test]
+    fn layer_norm_rows_is_two_pass_exact() {
+        let (rows, c) = (37, 768);
+        let mut seed = 1u64;
+        let mut uniform = move || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5
+        };
+        let xs: Vec<f32> = (0..rows * c).map(|_| 30.0 + 4.0 * uniform()).collect();
+        let w: Vec<f32> = (0..c).map(|_| 1.0 + 0.4 * uniform()).collect();
+        let b: Vec<f32> = (0..c).map(|_| 0.4 * uniform()).collect();
+        let mut got = vec![0f32; rows * c];
+        super::layer_norm_rows(&xs, &mut got, &w, &b, 1e-6);
+        let mut worst = 0f64;
+        for (r, o) in xs.chunks(c).zip(got.chunks(c)) {
+            let mean = r.iter().map(|&v| v as f64).sum::<f64>() / c as f64;
+            let var = r.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / c as f64;
+            for i in 0..c {
+                let want = (r[i] as f64 - mean) / (var + 1e-6).sqrt() * w[i] as f64 + b[i] as f64;
+                worst = worst.max((o[i] as f64 - want).abs());
+            }
+        }
+        assert!(worst < 2e-5, "layer norm off by {worst:e}");
     }
 
     /// The strided per-head attention equals the head-split one of candle's ops (the CUDA path).
@@ -324,7 +460,8 @@ mod tests {
         use candle_core::{Device, Tensor};
         let (n, t, h, hd) = (2, 7, 3, 4);
         let qkv = Tensor::randn(0f32, 1.0, (n, t, 3 * h * hd), &Device::Cpu)?;
-        let fast = super::attention(&qkv.flatten_all()?.to_vec1()?, (n, t, h, hd));
+        let mut fast = vec![0f32; n * t * h * hd];
+        super::attention_into(&qkv.flatten_all()?.to_vec1()?, (n, t, h, hd), &mut fast);
         let parts = qkv.reshape((n, t, 3, h, hd))?.permute((2, 0, 3, 1, 4))?;
         let q = (parts.get(0)?.contiguous()? * (hd as f64).powf(-0.5))?;
         let k = parts.get(1)?.contiguous()?;

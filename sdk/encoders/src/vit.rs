@@ -15,7 +15,9 @@ use candle_core::{Device, Tensor};
 use candle_nn::ops::{layer_norm, softmax_last_dim};
 
 use crate::checkpoint::Params;
-use crate::cpu::{Kernels, attention as attention_cpu, gelu_erf_in_place, matmul_into, with_f32};
+use crate::cpu::{
+    Kernels, attention_into, bias_gelu_in_place, layer_norm_rows, matmul_into, with_f32,
+};
 use crate::resample::{Interp, interpolate_f32};
 use crate::{Error, cerr};
 
@@ -166,25 +168,41 @@ impl Linear {
         y.reshape(out)
     }
 
+    /// The bias's floats (`Some(None)` for a layer without one); `None` off the CPU.
+    fn host_bias(&self) -> Option<Option<Vec<f32>>> {
+        match &self.b {
+            Some(b) => with_f32(b, <[f32]>::to_vec).map(Some),
+            None => Some(None),
+        }
+    }
+
     /// `forward_act` on the floats of a contiguous CPU `x`; `None` where `x` is not one.
     fn forward_cpu(&self, x: &Tensor, mkn: (usize, usize, usize), gelu: bool) -> Option<Vec<f32>> {
+        use rayon::prelude::*;
         let (m, _, n) = mkn;
         if !x.device().is_cpu() {
             return None;
         }
-        let mut y = match &self.b {
-            Some(b) => with_f32(b, |b| b.repeat(m))?,
-            None => vec![0f32; m * n],
+        let bias = match &self.b {
+            Some(b) => Some(with_f32(b, <[f32]>::to_vec)?),
+            None => None,
         };
-        let add = self.b.is_some();
+        // Zeroed lazily by the allocator, so the first writes (in parallel) pay for the pages.
+        let mut y = vec![0f32; m * n];
+        // Without a GELU the product accumulates onto its bias (as torch's addmm); with one,
+        // the GELU's pass adds it.
+        let onto_bias = !gelu && bias.is_some();
+        if onto_bias && let Some(b) = &bias {
+            y.par_chunks_mut(n).for_each(|r| r.copy_from_slice(b));
+        }
         with_f32(x, |xs| {
             with_f32(&self.wt, |w| {
-                matmul_into(&mut y, xs, w, mkn, add, Kernels::PreferBlas)
+                matmul_into(&mut y, xs, w, mkn, onto_bias, Kernels::PreferBlas)
             })
         })
         .flatten()?;
         if gelu {
-            gelu_erf_in_place(&mut y);
+            bias_gelu_in_place(&mut y, bias.as_deref());
         }
         Some(y)
     }
@@ -208,6 +226,17 @@ impl Norm {
     fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
         layer_norm(&x.contiguous()?, &self.w, &self.b, self.eps)
     }
+
+    /// The same on host rows: `out` (resized to `x`'s length) gets each row of `x` normalised.
+    fn host_into(&self, x: &[f32], out: &mut Vec<f32>) -> Option<()> {
+        let (w, b) = (
+            with_f32(&self.w, <[f32]>::to_vec)?,
+            with_f32(&self.b, <[f32]>::to_vec)?,
+        );
+        out.resize(x.len(), 0.0);
+        layer_norm_rows(x, out, &w, &b, self.eps);
+        Some(())
+    }
 }
 
 struct Block {
@@ -219,6 +248,184 @@ struct Block {
     fc1: Linear,
     fc2: Linear,
     ls2: Option<Tensor>,
+}
+
+impl Block {
+    /// `fc2(act(fc1(x)))` on candle tensors (on the CPU, `forward_host` runs the exact-GELU
+    /// models' MLPs).
+    fn mlp(&self, x: &Tensor, act: Activation) -> candle_core::Result<Tensor> {
+        let hdn = match act {
+            Activation::Gelu => self.fc1.forward_act(x, true)?,
+            Activation::QuickGelu => {
+                let hdn = self.fc1.forward(x)?;
+                (&hdn * candle_nn::ops::sigmoid(&(&hdn * 1.702)?)?)?
+            }
+        };
+        self.fc2.forward(&hdn)
+    }
+
+    /// The heads' attention outputs `(n, t, c)` (before `proj`) for a contiguous CPU `x`;
+    /// `None` where `x` is not such a tensor.
+    fn attention_cpu(&self, x: &Tensor, heads: usize) -> Option<Vec<f32>> {
+        if !x.device().is_cpu() {
+            return None;
+        }
+        let (n, t, c) = x.dims3().ok()?;
+        let mut out = vec![0f32; n * t * c];
+        with_f32(x, |xs| {
+            self.heads_into(xs, (n, t, c), heads, &mut out, &mut Vec::new())
+        })??;
+        Some(out)
+    }
+
+    /// The heads' attention outputs of `xs` `(n, t, c)` into `out`, two images at a time: each
+    /// pair's qkv projection goes to `buf`, still in cache when the attention reads it, so the
+    /// whole projection (three times the width) is never allocated.
+    fn heads_into(
+        &self,
+        xs: &[f32],
+        (n, t, c): (usize, usize, usize),
+        heads: usize,
+        out: &mut [f32],
+        buf: &mut Vec<f32>,
+    ) -> Option<()> {
+        const IMAGES: usize = 2;
+        let w = self.qkv.wt.dim(1).ok()?;
+        let bias = self.qkv.host_bias()?;
+        buf.resize(IMAGES.min(n) * t * w, 0.0);
+        with_f32(&self.qkv.wt, |wq| {
+            for i0 in (0..n).step_by(IMAGES) {
+                let rows = IMAGES.min(n - i0) * t;
+                let buf = &mut buf[..rows * w];
+                match &bias {
+                    Some(b) => buf.chunks_mut(w).for_each(|r| r.copy_from_slice(b)),
+                    None => buf.fill(0.0),
+                }
+                let x_rows = &xs[i0 * t * c..i0 * t * c + rows * c];
+                matmul_into(
+                    buf,
+                    x_rows,
+                    wq,
+                    (rows, c, w),
+                    bias.is_some(),
+                    Kernels::PreferBlas,
+                );
+                let o = &mut out[i0 * t * c..i0 * t * c + rows * c];
+                attention_into(buf, (rows / t, t, heads, c / heads), o);
+            }
+        })
+    }
+
+    /// The exact-GELU MLP of `xs` (rows `c` wide) into `out`, 256 rows at a time: the hidden
+    /// layer (four times the width) lives in `h` one block at a time, still in cache for its
+    /// GELU and the second product.
+    fn mlp_into(&self, xs: &[f32], c: usize, out: &mut [f32], h: &mut Vec<f32>) -> Option<()> {
+        const ROWS: usize = 256;
+        let m = xs.len() / c;
+        let hidden = self.fc1.wt.dim(1).ok()?;
+        let (b1, b2) = (self.fc1.host_bias()?, self.fc2.host_bias()?);
+        fill_rows(out, b2.as_deref(), c);
+        h.resize(ROWS.min(m) * hidden, 0.0);
+        with_f32(&self.fc1.wt, |w1| {
+            with_f32(&self.fc2.wt, |w2| {
+                for r0 in (0..m).step_by(ROWS) {
+                    let rows = ROWS.min(m - r0);
+                    let h = &mut h[..rows * hidden];
+                    let x_rows = &xs[r0 * c..(r0 + rows) * c];
+                    matmul_into(h, x_rows, w1, (rows, c, hidden), false, Kernels::PreferBlas);
+                    bias_gelu_in_place(h, b1.as_deref());
+                    let y = &mut out[r0 * c..(r0 + rows) * c];
+                    matmul_into(
+                        y,
+                        h,
+                        w2,
+                        (rows, hidden, c),
+                        b2.is_some(),
+                        Kernels::PreferBlas,
+                    );
+                }
+            })
+        })
+        .flatten()
+    }
+
+    /// The whole block on host buffers, `x` `(n, t, c)` updated in place:
+    /// `x += ls1 * proj(attn(norm1 x))`, then `x += ls2 * mlp(norm2 x)`, with the exact GELU.
+    fn forward_host(
+        &self,
+        x: &mut [f32],
+        ntc: (usize, usize, usize),
+        heads: usize,
+        s: &mut Scratch,
+    ) -> Option<()> {
+        let c = ntc.2;
+        self.norm1.host_into(x, &mut s.normed)?;
+        self.heads_into(&s.normed, ntc, heads, &mut s.heads, &mut s.qkv)?;
+        let bias = self.proj.host_bias()?;
+        fill_rows(&mut s.y, bias.as_deref(), c);
+        with_f32(&self.proj.wt, |w| {
+            matmul_into(
+                &mut s.y,
+                &s.heads,
+                w,
+                (x.len() / c, c, c),
+                bias.is_some(),
+                Kernels::PreferBlas,
+            )
+        })?;
+        add_scaled_rows(x, &s.y, host(&self.ls1)?.as_deref());
+        self.norm2.host_into(x, &mut s.normed)?;
+        self.mlp_into(&s.normed, c, &mut s.y, &mut s.hidden)?;
+        add_scaled_rows(x, &s.y, host(&self.ls2)?.as_deref());
+        Some(())
+    }
+}
+
+/// The buffers a CPU forward reuses from block to block, so that no block allocates (the
+/// allocator hands maps this size out as fresh pages, and faulting them in cost about a tenth
+/// of a ViT-B/16 forward).
+struct Scratch {
+    normed: Vec<f32>,
+    heads: Vec<f32>,
+    y: Vec<f32>,
+    qkv: Vec<f32>,
+    hidden: Vec<f32>,
+}
+
+/// `dst`'s rows (`c` wide) set to `bias`, or zeros, in parallel.
+fn fill_rows(dst: &mut [f32], bias: Option<&[f32]>, c: usize) {
+    use rayon::prelude::*;
+    match bias {
+        Some(b) => dst.par_chunks_mut(c).for_each(|r| r.copy_from_slice(b)),
+        None => dst.par_iter_mut().for_each(|v| *v = 0.0),
+    }
+}
+
+/// `x += gamma * y` per row (`gamma` one value per channel; 1 without one), in parallel.
+fn add_scaled_rows(x: &mut [f32], y: &[f32], gamma: Option<&[f32]>) {
+    use rayon::prelude::*;
+    match gamma {
+        Some(g) => x
+            .par_chunks_mut(g.len())
+            .zip(y.par_chunks(g.len()))
+            .for_each(|(xr, yr)| {
+                for ((a, b), g) in xr.iter_mut().zip(yr).zip(g) {
+                    *a += g * b;
+                }
+            }),
+        None => x
+            .par_iter_mut()
+            .zip(y.par_iter())
+            .for_each(|(a, b)| *a += b),
+    }
+}
+
+/// An optional small CPU tensor's floats (`Some(None)` when absent); `None` off the CPU.
+fn host(t: &Option<Tensor>) -> Option<Option<Vec<f32>>> {
+    match t {
+        Some(t) => with_f32(t, <[f32]>::to_vec).map(Some),
+        None => Some(None),
+    }
 }
 
 fn linear(p: &mut Params, key: &str, out: usize, inp: usize, bias: bool) -> Result<Linear, Error> {
@@ -504,7 +711,20 @@ impl Vit {
             if let Some(ln) = &self.pre_norm {
                 x = ln.forward(&x)?;
             }
-            for (i, b) in self.blocks.iter().enumerate() {
+            // The blocks before the one that gives the keys (all of them for the other
+            // features) run on host buffers where they can.
+            let host_blocks = match feature {
+                VitFeature::ClsKey(k) | VitFeature::KeyFirstElems(k) => k,
+                _ => self.blocks.len(),
+            };
+            let done = match self.blocks_host(&x, host_blocks)? {
+                Some(xs) => {
+                    x = Tensor::from_vec(xs, x.dims(), x.device())?;
+                    host_blocks
+                }
+                None => 0,
+            };
+            for (i, b) in self.blocks.iter().enumerate().skip(done) {
                 let keys_here = matches!(feature, VitFeature::ClsKey(k) | VitFeature::KeyFirstElems(k) if k == i);
                 let (attn, keys) = self.attention(b, &b.norm1.forward(&x)?, keys_here)?;
                 if let Some(k) = keys {
@@ -512,14 +732,7 @@ impl Vit {
                 }
                 x = (x + scale(attn, &b.ls1)?)?;
                 let n2 = b.norm2.forward(&x)?;
-                let hdn = match self.cfg.activation {
-                    Activation::Gelu => b.fc1.forward_act(&n2, true)?,
-                    Activation::QuickGelu => {
-                        let hdn = b.fc1.forward(&n2)?;
-                        (&hdn * candle_nn::ops::sigmoid(&(&hdn * 1.702)?)?)?
-                    }
-                };
-                x = (x + scale(b.fc2.forward(&hdn)?, &b.ls2)?)?;
+                x = (x + scale(b.mlp(&n2, self.cfg.activation)?, &b.ls2)?)?;
             }
             match feature {
                 VitFeature::MeanPatch => self.norm.forward(&x)?.narrow(1, 1, gh * gw)?.mean(1),
@@ -535,6 +748,33 @@ impl Vit {
         run().map_err(cerr)
     }
 
+    /// The first `count` blocks on host buffers, for a CPU model with the exact GELU; `None` for
+    /// any other (candle's ops run those).
+    fn blocks_host(&self, x: &Tensor, count: usize) -> candle_core::Result<Option<Vec<f32>>> {
+        if self.cfg.activation != Activation::Gelu || !x.device().is_cpu() || count == 0 {
+            return Ok(None);
+        }
+        let (n, t, c) = x.dims3()?;
+        let Some(mut xs) = with_f32(&x.contiguous()?, <[f32]>::to_vec) else {
+            return Ok(None);
+        };
+        let mut s = Scratch {
+            normed: Vec::new(),
+            heads: vec![0f32; xs.len()],
+            y: vec![0f32; xs.len()],
+            qkv: Vec::new(),
+            hidden: Vec::new(),
+        };
+        for b in &self.blocks[..count] {
+            if b.forward_host(&mut xs, (n, t, c), self.cfg.heads, &mut s)
+                .is_none()
+            {
+                return Ok(None);
+            }
+        }
+        Ok(Some(xs))
+    }
+
     /// Multi-head self-attention; with `want_keys`, returns the keys `(n, heads, tokens, hd)` instead.
     fn attention(
         &self,
@@ -545,11 +785,12 @@ impl Vit {
         let (n, t, c) = x.dims3()?;
         let h = self.cfg.heads;
         let hd = c / h;
-        let qkv = b.qkv.forward(x)?;
-        if !want_keys && let Some(y) = with_f32(&qkv, |f| attention_cpu(f, (n, t, h, hd))) {
+        let x = x.contiguous()?;
+        if !want_keys && let Some(y) = b.attention_cpu(&x, h) {
             let y = Tensor::from_vec(y, (n, t, c), x.device())?;
             return Ok((b.proj.forward(&y)?, None));
         }
+        let qkv = b.qkv.forward(&x)?;
         let qkv = qkv.reshape((n, t, 3, h, hd))?.permute((2, 0, 3, 1, 4))?;
         let k = qkv.get(1)?;
         if want_keys {
