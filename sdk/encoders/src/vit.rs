@@ -170,30 +170,23 @@ impl Linear {
 
     /// The bias's floats (`Some(None)` for a layer without one); `None` off the CPU.
     fn host_bias(&self) -> Option<Option<Vec<f32>>> {
-        match &self.b {
-            Some(b) => with_f32(b, <[f32]>::to_vec).map(Some),
-            None => Some(None),
-        }
+        host(&self.b)
     }
 
     /// `forward_act` on the floats of a contiguous CPU `x`; `None` where `x` is not one.
     fn forward_cpu(&self, x: &Tensor, mkn: (usize, usize, usize), gelu: bool) -> Option<Vec<f32>> {
-        use rayon::prelude::*;
         let (m, _, n) = mkn;
         if !x.device().is_cpu() {
             return None;
         }
-        let bias = match &self.b {
-            Some(b) => Some(with_f32(b, <[f32]>::to_vec)?),
-            None => None,
-        };
+        let bias = self.host_bias()?;
         // Zeroed lazily by the allocator, so the first writes (in parallel) pay for the pages.
         let mut y = vec![0f32; m * n];
         // Without a GELU the product accumulates onto its bias (as torch's addmm); with one,
         // the GELU's pass adds it.
         let onto_bias = !gelu && bias.is_some();
-        if onto_bias && let Some(b) = &bias {
-            y.par_chunks_mut(n).for_each(|r| r.copy_from_slice(b));
+        if onto_bias {
+            fill_rows(&mut y, bias.as_deref(), n);
         }
         with_f32(x, |xs| {
             with_f32(&self.wt, |w| {
@@ -297,10 +290,7 @@ impl Block {
             for i0 in (0..n).step_by(IMAGES) {
                 let rows = IMAGES.min(n - i0) * t;
                 let buf = &mut buf[..rows * w];
-                match &bias {
-                    Some(b) => buf.chunks_mut(w).for_each(|r| r.copy_from_slice(b)),
-                    None => buf.fill(0.0),
-                }
+                fill_rows(buf, bias.as_deref(), w);
                 let x_rows = &xs[i0 * t * c..i0 * t * c + rows * c];
                 matmul_into(
                     buf,
