@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The reference environment for BENCHMARKS.md and for regenerating the committed fixtures:
-# .dexforge/refvenv with the test environment's pins plus PyTorch, torchvision, timm and
-# open_clip at the pins of tests/python/requirements-ref.txt, and the dexforge package built
-# from this checkout. Idempotent; prints the interpreter's path at the end.
+# .dexforge/refvenv with the test environment's pins plus PyTorch, torchvision, timm,
+# open_clip and diffusers (the DiT comparison) at the pins of
+# tests/python/requirements-ref.txt, and the dexforge package built from this checkout.
+# Idempotent; prints the interpreter's path at the end.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$ROOT"
