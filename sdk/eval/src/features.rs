@@ -21,8 +21,12 @@ pub enum FeatureSource {
 }
 
 impl FeatureSource {
-    /// Loads the encoder of `entry` for a task with `obs_dim` observation values.
-    pub fn load(entry: &EncoderEntry, obs_dim: usize) -> Result<FeatureSource, EvalError> {
+    /// Loads the encoder of `entry` for a task with `obs_dim` observation values, on `device`.
+    pub fn load(
+        entry: &EncoderEntry,
+        obs_dim: usize,
+        device: &Device,
+    ) -> Result<FeatureSource, EvalError> {
         if entry.is_state() {
             return Ok(FeatureSource::State { dim: obs_dim });
         }
@@ -32,7 +36,7 @@ impl FeatureSource {
             spec = spec.with_heads(h);
         }
         Ok(FeatureSource::Pixels(Box::new(
-            spec.load(weights, &Device::Cpu)?,
+            spec.load(weights, device)?,
         )))
     }
 

@@ -22,6 +22,8 @@ pub enum Trainer {
         trainer: MlpTrainer,
         /// Its samples as tensors.
         data: BcDataset,
+        /// Where the model and its samples live.
+        device: Device,
     },
     /// The DiT diffusion policy.
     Dit {
@@ -35,6 +37,8 @@ pub enum Trainer {
         batch: usize,
         /// Actions of each chunk executed before the next inference.
         execute: usize,
+        /// Where the model lives (its inputs are built there).
+        device: Device,
     },
 }
 
@@ -109,6 +113,7 @@ impl DitData {
         idx: &[usize],
         window: usize,
         chunk: usize,
+        device: &Device,
     ) -> Result<(Tensor, Tensor), EvalError> {
         let (d, a) = (self.obs_dim, self.action_dim);
         let mut o = Vec::with_capacity(idx.len() * window * d);
@@ -125,8 +130,8 @@ impl DitData {
             }
         }
         Ok((
-            Tensor::from_vec(o, (idx.len(), window, d), &Device::Cpu)?,
-            Tensor::from_vec(act, (idx.len(), chunk, a), &Device::Cpu)?,
+            Tensor::from_vec(o, (idx.len(), window, d), device)?,
+            Tensor::from_vec(act, (idx.len(), chunk, a), device)?,
         ))
     }
 
@@ -168,17 +173,22 @@ const SAMPLER: &str = "sampler.json";
 impl Trainer {
     /// A fresh policy for `samples`, initialised and sampled from `seed`.
     pub fn new(spec: &EvalSpec, samples: &Samples, seed: u64) -> Result<Trainer, EvalError> {
+        let device = spec.candle_device()?;
         match spec.policy {
             PolicyKind::Mlp => {
                 let cfg = MlpConfig::new(samples.dim, samples.proprio_dim, samples.action_dim);
-                let data = bc_data(&cfg, samples)?;
-                let trainer = MlpTrainer::new(MlpPolicy::new(cfg, seed, &Device::Cpu)?, seed)?;
-                Ok(Trainer::Mlp { trainer, data })
+                let data = bc_data(&cfg, samples, &device)?;
+                let trainer = MlpTrainer::new(MlpPolicy::new(cfg, seed, &device)?, seed)?;
+                Ok(Trainer::Mlp {
+                    trainer,
+                    data,
+                    device,
+                })
             }
             PolicyKind::Dit => {
                 let data = DitData::new(samples);
                 let cfg = dit_config(&spec.dit, data.obs_dim, data.action_dim);
-                let policy = DitPolicy::new(cfg, seed, &Device::Cpu)?;
+                let policy = DitPolicy::new(cfg, seed, &device)?;
                 Ok(Trainer::Dit {
                     trainer: DitTrainer::new(policy, dit_train_config(spec), seed)?,
                     data,
@@ -186,6 +196,7 @@ impl Trainer {
                     sampler: Rng::new(seed ^ 0x5a3d_1e9b),
                     batch: spec.dit.batch_size,
                     execute: spec.dit.execute.unwrap_or(spec.dit.chunk),
+                    device,
                 })
             }
         }
@@ -193,11 +204,16 @@ impl Trainer {
 
     /// The training state saved by [`Trainer::save`] in `dir`.
     pub fn load(spec: &EvalSpec, samples: &Samples, dir: &Path) -> Result<Trainer, EvalError> {
+        let device = spec.candle_device()?;
         match spec.policy {
             PolicyKind::Mlp => {
-                let trainer = MlpTrainer::load_state(dir, &Device::Cpu)?;
-                let data = bc_data(trainer.policy().config(), samples)?;
-                Ok(Trainer::Mlp { trainer, data })
+                let trainer = MlpTrainer::load_state(dir, &device)?;
+                let data = bc_data(trainer.policy().config(), samples, &device)?;
+                Ok(Trainer::Mlp {
+                    trainer,
+                    data,
+                    device,
+                })
             }
             PolicyKind::Dit => {
                 let p = dir.join(SAMPLER);
@@ -207,11 +223,12 @@ impl Trainer {
                 let sampler = Rng::from_state(&state)
                     .ok_or_else(|| EvalError::io(&p, "not a generator state"))?;
                 Ok(Trainer::Dit {
-                    trainer: DitTrainer::load_state(dir, &Device::Cpu)?,
+                    trainer: DitTrainer::load_state(dir, &device)?,
                     data: DitData::new(samples),
                     sampler,
                     batch: spec.dit.batch_size,
                     execute: spec.dit.execute.unwrap_or(spec.dit.chunk),
+                    device,
                 })
             }
         }
@@ -228,19 +245,20 @@ impl Trainer {
     /// `n` more gradient steps; each step's loss.
     pub fn fit(&mut self, n: usize) -> Result<Vec<f32>, EvalError> {
         match self {
-            Trainer::Mlp { trainer, data } => Ok(trainer.fit(data, n)?),
+            Trainer::Mlp { trainer, data, .. } => Ok(trainer.fit(data, n)?),
             Trainer::Dit {
                 trainer,
                 data,
                 sampler,
                 batch,
+                device,
                 ..
             } => {
                 let cfg = trainer.policy().config().clone();
                 let mut losses = Vec::with_capacity(n);
                 for _ in 0..n {
                     let idx = sampler.indices(*batch, data.bounds.len());
-                    let (o, a) = data.batch(&idx, cfg.obs_window, cfg.chunk)?;
+                    let (o, a) = data.batch(&idx, cfg.obs_window, cfg.chunk, device)?;
                     losses.push(trainer.train_step(&o, &a)?);
                 }
                 Ok(losses)
@@ -268,11 +286,17 @@ impl Trainer {
     /// queues, diffusion noise drawn from `seed`.
     pub fn actor(&self, n: usize, seed: u64) -> Actor<'_> {
         match self {
-            Trainer::Mlp { trainer, .. } => Actor::Mlp(trainer.policy()),
+            Trainer::Mlp {
+                trainer, device, ..
+            } => Actor::Mlp {
+                policy: trainer.policy(),
+                device: device.clone(),
+            },
             Trainer::Dit {
                 trainer,
                 data,
                 execute,
+                device,
                 ..
             } => {
                 let cfg = trainer.policy().config();
@@ -283,27 +307,33 @@ impl Trainer {
                     queues: vec![VecDeque::new(); n],
                     rng: Rng::new(seed ^ 0xd1f5_eed5),
                     execute: (*execute).clamp(1, cfg.chunk),
+                    device: device.clone(),
                 }
             }
         }
     }
 }
 
-fn bc_data(cfg: &MlpConfig, s: &Samples) -> Result<BcDataset, EvalError> {
+fn bc_data(cfg: &MlpConfig, s: &Samples, device: &Device) -> Result<BcDataset, EvalError> {
     Ok(BcDataset::new(
         cfg,
         &s.features,
         &s.proprio,
         s.proprio_dim,
         &s.actions,
-        &Device::Cpu,
+        device,
     )?)
 }
 
 /// A trained policy acting on the rollouts of one evaluation.
 pub enum Actor<'a> {
     /// One action per observation.
-    Mlp(&'a MlpPolicy),
+    Mlp {
+        /// The policy.
+        policy: &'a MlpPolicy,
+        /// Where it lives.
+        device: Device,
+    },
     /// A chunk of actions per inference, executed one per control step.
     Dit {
         /// The policy.
@@ -318,6 +348,8 @@ pub enum Actor<'a> {
         rng: Rng,
         /// Actions of a chunk executed before the next inference.
         execute: usize,
+        /// Where the policy lives.
+        device: Device,
     },
 }
 
@@ -332,10 +364,9 @@ impl Actor<'_> {
     ) -> Result<Vec<f32>, EvalError> {
         let k = live.len().max(1);
         match self {
-            Actor::Mlp(policy) => {
-                let f =
-                    Tensor::from_slice(features, (live.len(), features.len() / k), &Device::Cpu)?;
-                let p = Tensor::from_slice(proprio, (live.len(), proprio.len() / k), &Device::Cpu)?;
+            Actor::Mlp { policy, device } => {
+                let f = Tensor::from_slice(features, (live.len(), features.len() / k), device)?;
+                let p = Tensor::from_slice(proprio, (live.len(), proprio.len() / k), device)?;
                 Ok(policy.act_batch(&f, &p)?.flatten_all()?.to_vec1::<f32>()?)
             }
             Actor::Dit {
@@ -345,6 +376,7 @@ impl Actor<'_> {
                 queues,
                 rng,
                 execute,
+                device,
             } => {
                 let (fd, pd) = (features.len() / k, proprio.len() / k);
                 for (r, &i) in live.iter().enumerate() {
@@ -363,7 +395,7 @@ impl Actor<'_> {
                 if !need.is_empty() {
                     let obs: Vec<Tensor> = need
                         .iter()
-                        .map(|&i| windows[i].tensor(&Device::Cpu))
+                        .map(|&i| windows[i].tensor(device))
                         .collect::<Result<_, _>>()?;
                     let chunks = policy
                         .act_chunk(&Tensor::cat(&obs, 0)?, rng)?

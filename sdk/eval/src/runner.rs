@@ -147,7 +147,7 @@ pub fn run(
             &state_source
         } else {
             if !pixel_encoders.contains_key(&key.encoder) {
-                let s = FeatureSource::load(entry, task_spec.obs_dim)?;
+                let s = FeatureSource::load(entry, task_spec.obs_dim, &spec.candle_device()?)?;
                 pixel_encoders.insert(key.encoder.clone(), s);
             }
             &pixel_encoders[&key.encoder]
@@ -340,7 +340,11 @@ fn claim(out: &Path, spec: &EvalSpec) -> Result<(), EvalError> {
     let path = out.join("spec.toml");
     let text = spec.to_toml();
     match std::fs::read_to_string(&path) {
-        Ok(old) if old == text => Ok(()),
+        // Compared as specs, not text: a folder written before a field with a default
+        // existed (the same runs) still resumes.
+        Ok(old) if old == text || toml::from_str::<EvalSpec>(&old).is_ok_and(|o| &o == spec) => {
+            Ok(())
+        }
         Ok(_) => Err(EvalError::Invalid(format!(
             "{}: this output folder holds the runs of another spec; choose a new output folder (or delete it to start over)",
             path.display()

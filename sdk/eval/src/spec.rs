@@ -5,6 +5,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use dexforge_policies::Device;
 use serde::{Deserialize, Serialize};
 
 use crate::EvalError;
@@ -61,6 +62,11 @@ pub struct EvalSpec {
     /// Action noise of rollouts; default: the task's.
     #[serde(default)]
     pub action_noise: Option<f64>,
+    /// Where the policies train and act and the pixel encoders run: `cpu` (the default), or
+    /// `cuda` / `cuda:N` (GPU N) in a build with the `cuda` feature. A run is deterministic
+    /// for a seed on the CPU; being part of the spec, the device is also checked on resuming.
+    #[serde(default = "default_device")]
+    pub device: String,
 }
 
 /// One encoder of the comparison.
@@ -220,6 +226,9 @@ impl From<Look> for dexforge_envs::Quality {
     }
 }
 
+fn default_device() -> String {
+    "cpu".into()
+}
 fn default_seeds() -> Vec<u64> {
     vec![0, 1, 2]
 }
@@ -410,6 +419,36 @@ impl EvalSpec {
         toml::to_string(self).unwrap_or_default()
     }
 
+    /// The GPU ordinal `device` names (`None` for the CPU), or why it names none.
+    fn device_ordinal(&self) -> Result<Option<usize>, String> {
+        let d = self.device.as_str();
+        let ordinal = match d {
+            "cpu" => return Ok(None),
+            "cuda" => Some(0),
+            _ => d.strip_prefix("cuda:").and_then(|n| n.parse::<usize>().ok()),
+        };
+        match ordinal {
+            None => Err(format!("`device` is '{d}': use cpu, cuda or cuda:N")),
+            Some(_) if !cfg!(feature = "cuda") => Err(format!(
+                "`device` is '{d}', but this build has no CUDA support: build with `--features cuda` (the CUDA toolkit installed), or use device = \"cpu\""
+            )),
+            Some(n) => Ok(Some(n)),
+        }
+    }
+
+    /// The candle device the runs use ([`EvalSpec::device`]).
+    pub fn candle_device(&self) -> Result<Device, EvalError> {
+        let spec_error = |msg: String| EvalError::Spec {
+            file: "spec".into(),
+            msg,
+        };
+        match self.device_ordinal().map_err(spec_error)? {
+            None => Ok(Device::Cpu),
+            Some(n) => Device::new_cuda(n)
+                .map_err(|e| spec_error(format!("`device` is '{}': {e}", self.device))),
+        }
+    }
+
     /// Checks every name and number against the registry and the protocol's rules.
     pub fn check(&self) -> Result<(), EvalError> {
         let bad = |msg: String| {
@@ -418,6 +457,9 @@ impl EvalSpec {
                 msg,
             })
         };
+        if let Err(msg) = self.device_ordinal() {
+            return bad(msg);
+        }
         if self.tasks.is_empty() {
             return bad("`tasks` is empty: name at least one task".into());
         }

@@ -5,6 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
+use dexforge_eval::spec::{DitSpec, PolicyKind};
 use dexforge_eval::{EvalSpec, Evaluation, Event, run};
 
 fn tmp(name: &str) -> PathBuf {
@@ -141,6 +142,12 @@ fn resume_equals_uninterrupted(text: &str, name: &str) {
     let mut logged = std::fs::read_to_string(&log_path).unwrap();
     logged.push_str("{\"task\": \"relo");
     std::fs::write(&log_path, logged).unwrap();
+    // A folder written before the spec had `device` (its spec.toml without the line) resumes.
+    let saved_spec = cut.join("spec.toml");
+    let saved = std::fs::read_to_string(&saved_spec).unwrap();
+    let older = saved.replace("device = \"cpu\"\n", "");
+    assert_ne!(older, saved);
+    std::fs::write(&saved_spec, older).unwrap();
     let mut resumed_at = Vec::new();
     run(&s, &cut, &mut |e| {
         if let Event::RunStart { from_step, .. } = e {
@@ -259,6 +266,36 @@ fn bad_specs_are_refused_with_the_place() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("/nonexistent/w.pth"), "{e}");
+}
+
+#[test]
+fn the_device_is_the_cpu_unless_named_and_is_checked() {
+    let base = "tasks = [\"door\"]\n[[encoders]]\nname = \"state\"\n";
+    assert_eq!(spec(base).device, "cpu");
+    let err = |t: String| EvalSpec::from_toml(&t).unwrap_err().to_string();
+    let e = err(format!("device = \"gpu\"\n{base}"));
+    assert!(e.contains("'gpu'") && e.contains("cpu, cuda or cuda:N"), "{e}");
+    let e = err(format!("device = \"cuda:x\"\n{base}"));
+    assert!(e.contains("'cuda:x'"), "{e}");
+    #[cfg(not(feature = "cuda"))]
+    for d in ["cuda", "cuda:1"] {
+        let e = err(format!("device = \"{d}\"\n{base}"));
+        assert!(
+            e.contains("no CUDA support") && e.contains("--features cuda"),
+            "{e}"
+        );
+    }
+    // The shipped DiT spec: the paper's DiT under the published protocol.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let d = EvalSpec::from_file(&root.join("examples/eval/dit-state.toml")).unwrap();
+    assert_eq!(d.policy, PolicyKind::Dit);
+    assert_eq!(d.tasks, ["relocate", "pan"]);
+    assert_eq!(d.dit, DitSpec::default());
+    assert_eq!(
+        (d.dit.obs_window, d.dit.chunk, d.dit.hidden, d.dit.heads, d.dit.blocks, d.dit.ff),
+        (2, 10, 512, 8, 6, 2048)
+    );
+    assert_eq!((d.train_steps, d.eval_every, d.rollouts), (20_000, 1_000, 50));
 }
 
 #[test]
