@@ -8,7 +8,11 @@ evaluation with `dexforge eval run`: all rollouts in one batch, their frames ren
 encoded together per control step. Both use the same ViT-B/16 weights (random, written here by
 timm itself), the same camera, frame size and number of rollout steps, in this one run.
 
-    .dexforge/refvenv/bin/python scripts/bench_eval_reference.py [--rollouts 8] [--steps 25]
+    .dexforge/refvenv/bin/python scripts/bench_eval_reference.py [--rollouts 8] [--steps 25] [--device cuda]
+
+With `--device cuda` both sides put the encoder and the policy on the GPU (torch there, and
+dexforge's spec `device = "cuda"`, for which dexforge must be built with `--features cuda`);
+rendering and physics stay on the CPU on both sides.
 
 (.dexforge/refvenv, built by scripts/refvenv.sh: torch, timm, torchvision, mujoco 3.17.0, gymnasium-robotics 1.4.2.) Prints a
 JSON line per side and the ratio; BENCHMARKS.md, section Protocol, records it.
@@ -32,17 +36,18 @@ import torch
 from torchvision import transforms
 
 
-def reference_loop(weights, rollouts, steps, size, camera, threads):
+def reference_loop(weights, rollouts, steps, size, camera, threads, device):
     torch.set_num_threads(threads)
+    dev = torch.device(device)
     vit = timm.create_model("vit_base_patch16_224", pretrained=False, num_classes=0)
     vit.load_state_dict(torch.load(weights))
-    vit.eval()
+    vit.eval().to(dev)
     env = gymnasium.make("AdroitHandRelocate-v1", render_mode="rgb_array", width=size, height=size,
                          camera_name=camera, max_episode_steps=steps)
     proprio = 30
     mlp = torch.nn.Sequential(
         torch.nn.BatchNorm1d(768 + proprio), torch.nn.Linear(768 + proprio, 256), torch.nn.Tanh(),
-        torch.nn.Linear(256, 256), torch.nn.Tanh(), torch.nn.Linear(256, 30)).eval()
+        torch.nn.Linear(256, 256), torch.nn.Tanh(), torch.nn.Linear(256, 30)).eval().to(dev)
     prep = transforms.Compose([transforms.ToPILImage(), transforms.Resize(256), transforms.CenterCrop(224),
                                transforms.ToTensor(),
                                transforms.Normalize([0.485, 0.456, 0.406], [0.229, 0.224, 0.225])])
@@ -53,9 +58,9 @@ def reference_loop(weights, rollouts, steps, size, camera, threads):
             obs, _ = env.reset(seed=r)
             for _ in range(steps):
                 frame = env.render()
-                feat = vit(prep(frame.copy()).unsqueeze(0))
-                x = torch.cat([feat, torch.as_tensor(obs[:proprio], dtype=torch.float32)[None]], 1)
-                act = mlp(x)[0].numpy()
+                feat = vit(prep(frame.copy()).unsqueeze(0).to(dev))
+                x = torch.cat([feat, torch.as_tensor(obs[:proprio], dtype=torch.float32, device=dev)[None]], 1)
+                act = mlp(x)[0].cpu().numpy()
                 obs, _, term, trunc, _ = env.step(act)
                 n += 1
                 if term or trunc:
@@ -65,7 +70,7 @@ def reference_loop(weights, rollouts, steps, size, camera, threads):
             "steps_per_second": n / secs}
 
 
-def dexforge_eval(dexforge, weights, rollouts, steps, size, camera, out):
+def dexforge_eval(dexforge, weights, rollouts, steps, size, camera, device, out):
     spec = os.path.join(out, "spec.toml")
     with open(spec, "w") as f:
         f.write(f"""tasks = ["relocate"]
@@ -75,6 +80,7 @@ train_steps = 1
 eval_every = 1
 rollouts = {rollouts}
 horizon = {steps}
+device = "{device}"
 [demos]
 n = 1
 [render]
@@ -85,7 +91,9 @@ name = "dino-vitb16"
 weights = "{weights}"
 """)
     run = os.path.join(out, "run")
-    subprocess.run([dexforge, "eval", "run", spec, "--out", run], check=True, capture_output=True)
+    done = subprocess.run([dexforge, "eval", "run", spec, "--out", run], capture_output=True, text=True)
+    if done.returncode != 0:
+        sys.exit(f"dexforge eval run failed (exit {done.returncode}): {done.stderr.strip()}")
     with open(os.path.join(run, "evaluations.jsonl")) as f:
         e = json.loads(f.readline())
     n = int(round(e["mean_steps"] * e["rollouts"]))
@@ -101,14 +109,16 @@ def main():
     ap.add_argument("--camera", default="vil_camera")
     ap.add_argument("--threads", type=int, default=os.cpu_count())
     ap.add_argument("--dexforge", default="target/release/dexforge")
+    ap.add_argument("--device", default="cpu",
+                    help="cpu, or cuda / cuda:N for both sides (dexforge built with --features cuda)")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as out:
         torch.manual_seed(0)
         vit = timm.create_model("vit_base_patch16_224", pretrained=False, num_classes=0)
         weights = os.path.join(out, "vit_b16.pth")
         torch.save(vit.state_dict(), weights)
-        ours = dexforge_eval(a.dexforge, weights, a.rollouts, a.steps, a.size, a.camera, out)
-        ref = reference_loop(weights, a.rollouts, a.steps, a.size, a.camera, a.threads)
+        ours = dexforge_eval(a.dexforge, weights, a.rollouts, a.steps, a.size, a.camera, a.device, out)
+        ref = reference_loop(weights, a.rollouts, a.steps, a.size, a.camera, a.threads, a.device)
     for r in (ref, ours):
         print(json.dumps(r))
     print(json.dumps({"speedup": ours["steps_per_second"] / ref["steps_per_second"]}))
