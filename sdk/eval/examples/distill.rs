@@ -38,11 +38,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for round in 0..=rounds {
         let t0 = std::time::Instant::now();
         let (mut successes, mut samples) = (0, 0);
+        // Per condition of the task: in how many episodes it ever held, and held at the end.
+        let mut ever: Vec<(&'static str, usize, usize)> = Vec::new();
         for _ in 0..episodes {
             env.reset(seed);
             seed += 1;
             let mut expert = expert_for(task, &env).ok_or("no expert")??;
             expert.reset(&env)?;
+            let mut held: Vec<bool> = Vec::new();
             loop {
                 let obs = env.observation().to_vec();
                 let label: Vec<f64> = expert
@@ -69,8 +72,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 data.actions.extend(label.iter().map(|&x| x as f32));
                 samples += 1;
                 let info = env.step(&act)?.info;
+                held.resize(info.conditions.len(), false);
+                for (h, c) in held.iter_mut().zip(&info.conditions) {
+                    *h |= c.holds;
+                }
                 if info.terminated || info.truncated {
                     successes += usize::from(info.success);
+                    if ever.is_empty() {
+                        ever = info.conditions.iter().map(|c| (c.name, 0, 0)).collect();
+                    }
+                    for ((e, h), c) in ever.iter_mut().zip(&held).zip(&info.conditions) {
+                        e.1 += usize::from(*h);
+                        e.2 += usize::from(c.holds);
+                    }
                     break;
                 }
             }
@@ -85,9 +99,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         )?;
         let losses = trainer.fit(&ds, steps)?;
         let loss = losses.iter().sum::<f32>() / losses.len().max(1) as f32;
+        let conditions: Vec<String> = ever
+            .iter()
+            .map(|(n, e, end)| format!("{n} ever {e}, at the end {end}"))
+            .collect();
         println!(
-            "{task} round {round}: {} {successes}/{episodes} succeeded, {samples} samples added ({} in all), loss {loss:.4}, {:.0} s",
+            "{task} round {round}: {} {successes}/{episodes} succeeded ({}), {samples} samples added ({} in all), loss {loss:.4}, {:.0} s",
             if round == 0 { "expert" } else { "learner" },
+            conditions.join("; "),
             ds.len(),
             t0.elapsed().as_secs_f64()
         );
