@@ -148,7 +148,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
             "line {line}: brackets nested more than {MAX_NESTING} deep"
         )));
     }
-    let f: File = serde_yaml::from_str(text).map_err(|e| err(e.to_string()))?;
+    let f: File = serde_yaml_ng::from_str(text).map_err(|e| err(e.to_string()))?;
     let r = f.retargeting;
     if r.kind != "vector" {
         return Err(err(format!(

@@ -177,6 +177,10 @@ def test_lerobot_export_with_video_writes_av1_mp4_that_ffmpeg_decodes(dexforge_b
     # migrated with a warning), the encoder settings LeRobot re-encodes with.
     assert ft["info"]["is_depth_map"] is False and "video.is_depth_map" not in ft["info"]
     assert (ft["info"]["video.g"], ft["info"]["video.crf"]) == (2, 30)
+    # LeRobot's own defaults: decoded with PyAV, no extra encoder options; 32 x 32 frames go
+    # through libaom, which has no SVT-AV1 preset to record.
+    assert ft["info"]["video.video_backend"] == "pyav" and ft["info"]["video.extra_options"] == {}
+    assert "video.preset" not in ft["info"]
     data = pq.read_table(out / "data" / "chunk-000" / "file-000.parquet")
     assert not any(c.startswith("observation.images") for c in data.column_names)
     eps = pd.read_parquet(out / "meta" / "episodes" / "chunk-000" / "file-000.parquet")
@@ -196,3 +200,94 @@ def test_lerobot_export_with_video_writes_av1_mp4_that_ffmpeg_decodes(dexforge_b
         # Lossy (CRF 30), but every frame in its place and close to what was recorded.
         want = g[f"data/img_{cam}"][:].astype(float)
         assert np.abs(decoded - want).mean() < 8
+
+
+def _record_door(dexforge_bin, tmp_path, steps=10, seeds=("0",), extra=()):
+    traj = np.zeros((steps, 24))
+    traj[:, 2:] = np.linspace(0.0, 0.3, steps)[:, None]
+    np.save(tmp_path / "traj.npy", traj)
+    ds = tmp_path / "demo.zarr"
+    for seed in seeds:
+        subprocess.run([dexforge_bin, "record", "door", str(tmp_path / "traj.npy"), "--out", str(ds),
+                        "--seed", seed, *extra], check=True, capture_output=True)
+    return ds
+
+
+def test_lerobot_export_writes_snappy_parquet(dexforge_bin, tmp_path):
+    """Every parquet file of an export is snappy-compressed, as LeRobot writes its own."""
+    import pyarrow.parquet as pq
+
+    ds = _record_door(dexforge_bin, tmp_path)
+    out = tmp_path / "lerobot"
+    subprocess.run([dexforge_bin, "dataset", "export", str(ds), "--lerobot", str(out)], check=True,
+                   capture_output=True)
+    files = sorted(out.rglob("*.parquet"))
+    assert len(files) == 3  # data, episodes, tasks
+    for f in files:
+        meta = pq.ParquetFile(f).metadata
+        codecs = {meta.row_group(0).column(c).compression for c in range(meta.num_columns)}
+        assert codecs == {"SNAPPY"}, f
+
+
+def test_lerobot_export_renames_keys_and_refuses_clashes(dexforge_bin, tmp_path):
+    """`--rename KEY=NAME` maps a store's keys onto LeRobot's names; a rename onto another
+    feature's name, onto LeRobot's own columns or of a key the store lacks is refused."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    ds = _record_door(dexforge_bin, tmp_path)
+    out = tmp_path / "lerobot"
+    subprocess.run([dexforge_bin, "dataset", "export", str(ds), "--lerobot", str(out),
+                    "--rename", "state=observation.sim_state"], check=True, capture_output=True)
+    feats = json.loads((out / "meta" / "info.json").read_text())["features"]
+    assert "observation.sim_state" in feats and "observation.environment_state" not in feats
+    data = pq.read_table(out / "data" / "chunk-000" / "file-000.parquet")
+    g = zarr.open(str(ds), mode="r")
+    # LeRobot's features are float32.
+    np.testing.assert_array_equal(np.stack(data["observation.sim_state"].to_numpy(zero_copy_only=False)),
+                                  g["data/state"][:].astype(np.float32))
+    for rename, says in [("state=observation.state", "would both be exported as 'observation.state'"),
+                         ("state=index", "a column LeRobot's layout keeps for itself"),
+                         ("img=observation.images.top", "cannot rename 'img': the dataset has no such key"),
+                         ("state", "is not KEY=NAME")]:
+        r = subprocess.run([dexforge_bin, "dataset", "export", str(ds), "--lerobot", str(tmp_path / "x"),
+                            "--rename", rename], capture_output=True, text=True)
+        assert r.returncode != 0 and says in r.stderr, (rename, r.stderr)
+        assert not (tmp_path / "x" / "meta" / "info.json").exists()
+
+
+def test_lerobot_export_names_every_missing_setting_at_once(dexforge_bin, tmp_path):
+    """A store that records neither fps nor task (written by zarr alone, as a Diffusion Policy
+    store is) gets one error naming both flags."""
+    root = zarr.open_group(str(tmp_path / "dp.zarr"), mode="w", zarr_format=2)
+    for key, shape in [("action", (6, 2)), ("state", (6, 3))]:
+        root.require_group("data").create_array(key, shape=shape, dtype=np.float64)[:] = 0.0
+    root.require_group("meta").create_array("episode_ends", shape=(2,), dtype=np.int64)[:] = [3, 6]
+    r = subprocess.run([dexforge_bin, "dataset", "export", str(tmp_path / "dp.zarr"), "--lerobot",
+                        str(tmp_path / "x")], capture_output=True, text=True)
+    assert r.returncode != 0
+    assert "no fps and no task; pass --fps and --task" in r.stderr, r.stderr
+    info = subprocess.run([dexforge_bin, "dataset", "info", str(tmp_path / "dp.zarr")], capture_output=True,
+                          text=True, check=True).stdout
+    # Its episodes carry no success entry: unknown, not unsuccessful.
+    assert "success unknown" in info and "successful of" not in info, info
+
+
+def test_rollout_videos_default_to_h264_and_take_av1(dexforge_bin, tmp_path):
+    """`record --video` writes H.264 (yuv420p) unless `--codec av1`; ffprobe reads both."""
+    import json
+    import shutil
+
+    if shutil.which("ffprobe") is None:
+        pytest.fail("ffprobe is missing: scripts/setup.sh installs Debian's ffmpeg")
+    for codec, extra in [("h264", []), ("av1", ["--codec", "av1"])]:
+        mp4 = tmp_path / f"{codec}.mp4"
+        d = tmp_path / codec
+        d.mkdir()
+        _record_door(dexforge_bin, d, extra=("--cameras", "top", "--size", "64", "--video", str(mp4), *extra))
+        probe = json.loads(subprocess.run(
+            ["ffprobe", "-v", "error", "-count_frames", "-show_streams", "-of", "json", str(mp4)],
+            check=True, capture_output=True, text=True).stdout)["streams"][0]
+        assert (probe["codec_name"], probe["pix_fmt"]) == (codec, "yuv420p")
+        assert int(probe["nb_read_frames"]) == 10

@@ -53,6 +53,10 @@ pub struct LeRobotOptions {
     pub robot_type: String,
     /// Camera frames as MP4 video features instead of PNG images in the data files.
     pub video: bool,
+    /// Feature names chosen by dataset key, over the default mapping (`proprio` to
+    /// `observation.state`, `img_<camera>` to `observation.images.<camera>`, ...): a
+    /// Diffusion Policy store's `img` or `state`, say, to LeRobot's names.
+    pub rename: Vec<(String, String)>,
 }
 
 /// What an export wrote.
@@ -72,6 +76,9 @@ pub struct ExportSummary {
 
 /// Data file size at which a new file is started (LeRobot's default).
 const FILE_MB: usize = 100;
+/// The decoder LeRobot records in `video.video_backend` (its default, PyAV).
+pub const VIDEO_BACKEND: &str = "pyav";
+
 /// Video file size LeRobot 0.7 starts a new video file at (info.json records it; an export
 /// writes one file per camera).
 const VIDEO_MB: usize = 200;
@@ -256,21 +263,22 @@ fn export_into(
             "already holds a LeRobot dataset; choose a new folder",
         ));
     }
-    let features = features_of(ds, out, opts.video)?;
+    let features = features_of(ds, out, opts.video, &opts.rename)?;
     let ends: Vec<usize> = ds.episode_ends().iter().map(|&e| e as usize).collect();
     let starts: Vec<usize> = std::iter::once(0).chain(ends.iter().copied()).collect();
 
     let schema = Arc::new(parse_message_type(&data_schema(&features)).map_err(|e| perr(out, e))?);
     let props = Arc::new(
         WriterProperties::builder()
-            .set_compression(Compression::UNCOMPRESSED)
+            .set_compression(Compression::SNAPPY)
             .build(),
     );
     let mut videos: Vec<(String, VideoWriter)> = Vec::new();
     for f in &features {
         if let Kind::Video(h, w) = f.kind {
             let path = out.join(rel_path(&format!("videos/{}", f.name), 0, "mp4"));
-            let v = VideoWriter::create(&path, w, h, opts.fps).map_err(|e| perr(&path, e))?;
+            let v = VideoWriter::create(&path, w, h, opts.fps, video::Codec::Av1)
+                .map_err(|e| perr(&path, e))?;
             videos.push((f.name.clone(), v));
         }
     }
@@ -398,7 +406,20 @@ fn export_into(
 
 /// The exported features of `ds`, in the data files' column order (video features last; they
 /// have no column).
-fn features_of(ds: &Dataset, out: &Path, video: bool) -> Result<Vec<Feature>, DatasetError> {
+fn features_of(
+    ds: &Dataset,
+    out: &Path,
+    video: bool,
+    rename: &[(String, String)],
+) -> Result<Vec<Feature>, DatasetError> {
+    for (key, _) in rename {
+        if !ds.schema().features().any(|f| &f.key == key) {
+            return Err(perr(
+                out,
+                format!("cannot rename '{key}': the dataset has no such key"),
+            ));
+        }
+    }
     let mut features = Vec::new();
     for f in ds.schema().features() {
         let kind = if f.dtype == Dtype::Uint8 {
@@ -424,8 +445,30 @@ fn features_of(ds: &Dataset, out: &Path, video: bool) -> Result<Vec<Feature>, Da
         } else {
             Kind::Real(f.shape.clone())
         };
+        let name = match rename.iter().rev().find(|(k, _)| *k == f.key) {
+            Some((_, n)) => n.clone(),
+            None => lerobot_name(&f.key),
+        };
+        if INDEX_COLUMNS.contains(&name.as_str()) || name == "next.done" {
+            return Err(perr(
+                out,
+                format!(
+                    "'{}' cannot be exported as '{name}', a column LeRobot's layout keeps for itself",
+                    f.key
+                ),
+            ));
+        }
+        if let Some(other) = features.iter().find(|o: &&Feature| o.name == name) {
+            return Err(perr(
+                out,
+                format!(
+                    "'{}' and '{}' would both be exported as '{name}'; rename one",
+                    other.key, f.key
+                ),
+            ));
+        }
         features.push(Feature {
-            name: lerobot_name(&f.key),
+            name,
             key: f.key.clone(),
             kind,
             names: f.names.clone(),
@@ -723,7 +766,7 @@ fn write_table(
     fill: impl FnOnce(&mut SerializedRowGroupWriter<'_, std::fs::File>) -> parquet::errors::Result<()>,
 ) -> Result<(), DatasetError> {
     let schema = Arc::new(parse_message_type(schema).map_err(|e| perr(path, e))?);
-    let mut props = WriterProperties::builder();
+    let mut props = WriterProperties::builder().set_compression(Compression::SNAPPY);
     if let Some((k, v)) = meta {
         props = props.set_key_value_metadata(Some(vec![KeyValue::new(k.to_string(), v)]));
     }
@@ -764,6 +807,8 @@ fn feature_json(f: &Feature, fps: u32) -> serde_json::Value {
                 "video.g": video::GOP,
                 "video.crf": video::CRF,
                 "video.fast_decode": 0,
+                "video.video_backend": VIDEO_BACKEND,
+                "video.extra_options": {},
                 "is_depth_map": false,
             });
             if !video::uses_small_codec(*w, *h) {

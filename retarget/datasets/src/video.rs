@@ -1,9 +1,11 @@
 //! MP4 video written by the `ffmpeg` program (Debian's package, installed by
-//! `scripts/setup.sh`), raw RGB frames piped to it one at a time. LeRobot encodes its videos
-//! with ffmpeg's SVT-AV1 encoder (`libsvtav1`, yuv420p, keyframe every 2 frames, CRF 30) and
-//! decodes them with ffmpeg's libraries; no maintained Rust crate encodes AV1 into MP4 at that
-//! speed, so the same program writes the same stream here. SVT-AV1 takes frames of at least
-//! 64 x 64 pixels; smaller ones go through ffmpeg's other AV1 encoder, libaom, at the same CRF.
+//! `scripts/setup.sh`), raw RGB frames piped to it one at a time, in one of two codecs
+//! ([`Codec`]). LeRobot encodes its videos with ffmpeg's SVT-AV1 encoder (`libsvtav1`, yuv420p,
+//! keyframe every 2 frames, CRF 30, preset 12) and decodes them with ffmpeg's libraries; no
+//! maintained Rust crate encodes AV1 into MP4 at that speed, so the same program writes the
+//! same stream for LeRobot exports. SVT-AV1 takes frames of at least 64 x 64 pixels; smaller
+//! ones go through ffmpeg's other AV1 encoder, libaom, at the same CRF. Rollout videos, made
+//! to be watched, default to H.264 (libx264, yuv420p), which every player and browser opens.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -23,9 +25,47 @@ pub const PIX_FMT: &str = "yuv420p";
 pub const GOP: u32 = 2;
 /// Quality level, LeRobot's `crf`.
 pub const CRF: u32 = 30;
-/// [`CODEC`]'s speed preset (LeRobot's default is 12, the fastest; 8 compresses better at a
-/// cost export can afford).
-pub const PRESET: u32 = 8;
+/// [`CODEC`]'s speed preset, LeRobot's default (`video.preset` in its `info.json`).
+pub const PRESET: u32 = 12;
+/// Quality level of H.264 rollout videos (libx264's CRF; its default).
+pub const H264_CRF: u32 = 23;
+
+/// The codec a video is written in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Codec {
+    /// H.264 (libx264, yuv420p): plays everywhere; the default of rollout videos.
+    #[default]
+    H264,
+    /// AV1 as LeRobot writes it ([`CODEC`], or [`SMALL_CODEC`] for small frames).
+    Av1,
+}
+
+impl Codec {
+    /// The codec's name, as `ffprobe` and LeRobot's `video.codec` give it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Codec::H264 => "h264",
+            Codec::Av1 => CODEC_NAME,
+        }
+    }
+}
+
+impl std::str::FromStr for Codec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "h264" => Ok(Codec::H264),
+            "av1" => Ok(Codec::Av1),
+            _ => Err(format!("unknown video codec '{s}' (h264 or av1)")),
+        }
+    }
+}
+
+impl std::fmt::Display for Codec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 /// Whether frames of this size go through [`SMALL_CODEC`] rather than [`CODEC`].
 pub fn uses_small_codec(width: usize, height: usize) -> bool {
@@ -43,8 +83,15 @@ pub struct VideoWriter {
 }
 
 impl VideoWriter {
-    /// Starts `path` (its folder is created) for `width x height` frames at `fps`.
-    pub fn create(path: &Path, width: usize, height: usize, fps: u32) -> Result<Self, String> {
+    /// Starts `path` (its folder is created) for `width x height` frames at `fps`, in
+    /// `codec`.
+    pub fn create(
+        path: &Path,
+        width: usize,
+        height: usize,
+        fps: u32,
+        codec: Codec,
+    ) -> Result<Self, String> {
         if width % 2 != 0 || height % 2 != 0 {
             return Err(format!(
                 "{width}x{height} frames: {PIX_FMT} video needs an even width and height"
@@ -58,11 +105,38 @@ impl VideoWriter {
             .args(["-f", "rawvideo", "-pix_fmt", "rgb24"])
             .args(["-s", &format!("{width}x{height}"), "-r", &fps.to_string()])
             .args(["-i", "-", "-pix_fmt", PIX_FMT])
-            .args(["-g", &GOP.to_string(), "-crf", &CRF.to_string()])
-            .args(if uses_small_codec(width, height) {
-                ["-c:v", SMALL_CODEC, "-cpu-used", "8", "-b:v", "0"].map(String::from)
-            } else {
-                [
+            .args(match codec {
+                Codec::H264 => [
+                    "-c:v",
+                    "libx264",
+                    "-crf",
+                    &H264_CRF.to_string(),
+                    "-preset",
+                    "veryfast",
+                    "-movflags",
+                    "+faststart",
+                ]
+                .map(String::from)
+                .to_vec(),
+                Codec::Av1 if uses_small_codec(width, height) => [
+                    "-g",
+                    &GOP.to_string(),
+                    "-crf",
+                    &CRF.to_string(),
+                    "-c:v",
+                    SMALL_CODEC,
+                    "-cpu-used",
+                    "8",
+                    "-b:v",
+                    "0",
+                ]
+                .map(String::from)
+                .to_vec(),
+                Codec::Av1 => [
+                    "-g",
+                    &GOP.to_string(),
+                    "-crf",
+                    &CRF.to_string(),
                     "-c:v",
                     CODEC,
                     "-preset",
@@ -71,6 +145,7 @@ impl VideoWriter {
                     "log-level=1",
                 ]
                 .map(String::from)
+                .to_vec(),
             })
             .arg(path)
             .stdin(Stdio::piped())

@@ -155,6 +155,7 @@ fn lerobot_export_refuses_empty_datasets_bad_fps_and_existing_exports() {
         task: "door".into(),
         robot_type: "adroit".into(),
         video: false,
+        rename: Vec::new(),
     };
     let mut d = Dataset::open(&root.join("d.zarr")).unwrap();
     let out = root.join("lerobot");
@@ -504,6 +505,7 @@ fn a_failed_lerobot_export_leaves_only_what_was_there_before() {
         task: "door".into(),
         robot_type: "adroit".into(),
         video: false,
+        rename: Vec::new(),
     };
     let store = root.join("d.zarr");
     let mut d = Dataset::open(&store).unwrap();

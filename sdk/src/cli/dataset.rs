@@ -31,6 +31,11 @@ pub enum DatasetCmd {
         /// instead of PNG images in the data files.
         #[arg(long)]
         video: bool,
+        /// Export dataset key KEY as LeRobot feature NAME (repeatable), over the default
+        /// names: e.g. a Diffusion Policy store's `--rename img=observation.images.top
+        /// --rename state=observation.state`.
+        #[arg(long, value_name = "KEY=NAME", value_parser = key_name)]
+        rename: Vec<(String, String)>,
     },
     /// Cache a frozen encoder's features of camera frames in the dataset
     /// (`embeddings/<camera>/<key>`: copies x steps x dim float32), keyed by the encoder's id
@@ -69,6 +74,14 @@ pub struct DatasetArgs {
     pub what: DatasetCmd,
 }
 
+/// `KEY=NAME` of `--rename`.
+fn key_name(s: &str) -> Result<(String, String), String> {
+    match s.split_once('=') {
+        Some((k, n)) if !k.is_empty() && !n.is_empty() => Ok((k.to_string(), n.to_string())),
+        _ => Err(format!("'{s}' is not KEY=NAME")),
+    }
+}
+
 /// Runs the dataset subcommand.
 pub fn run(args: DatasetArgs) -> Result<(), CliError> {
     match args.what {
@@ -78,6 +91,7 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
             task,
             fps,
             video,
+            rename,
         } => {
             let d = dexforge::datasets::store::Dataset::open_existing(&path).map_err(s)?;
             let attrs = d.attrs().map_err(s)?;
@@ -96,15 +110,33 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
                 }
                 None => None,
             };
+            let fps = fps.or(recorded);
+            let task = task.or(attrs["task"].as_str().map(String::from));
+            // Everything missing is named at once, not one per try.
+            let missing: Vec<&str> = [(fps.is_none(), "--fps"), (task.is_none(), "--task")]
+                .into_iter()
+                .filter_map(|(m, flag)| m.then_some(flag))
+                .collect();
+            let (Some(fps), Some(task)) = (fps, task) else {
+                return Err(CliError::at(
+                    path.display(),
+                    format!(
+                        "the store records no {}; pass {}",
+                        missing
+                            .iter()
+                            .map(|f| &f[2..])
+                            .collect::<Vec<_>>()
+                            .join(" and no "),
+                        missing.join(" and ")
+                    ),
+                ));
+            };
             let opts = dexforge::datasets::lerobot::LeRobotOptions {
-                fps: fps
-                    .or(recorded)
-                    .ok_or_else(|| format!("{}: no recorded fps; pass --fps", path.display()))?,
-                task: task
-                    .or(attrs["task"].as_str().map(String::from))
-                    .ok_or_else(|| format!("{}: no recorded task; pass --task", path.display()))?,
+                fps,
+                task,
                 robot_type: attrs["robot"].as_str().unwrap_or("unknown").to_string(),
                 video,
+                rename,
             };
             let bar = super::progress::bar(d.len() as u64, "export", "frames");
             let r = dexforge::datasets::lerobot::export(&d, &lerobot, &opts, &mut |n| {
@@ -158,7 +190,16 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
             }
             let meta = dexforge::demos::frames::episode_meta(&d, &path).map_err(s)?;
             let ok = meta.iter().flatten().filter(|m| m.success).count();
-            if meta.iter().any(Option::is_some) {
+            let unknown = meta.iter().filter(|m| m.is_none()).count();
+            if unknown == meta.len() {
+                // A Diffusion Policy store, say: its episodes carry no success entry.
+                say!("  episodes: success unknown (no per-episode entries)");
+            } else if unknown > 0 {
+                say!(
+                    "  episodes: {ok} successful of {}, success unknown for {unknown}",
+                    meta.len() - unknown
+                );
+            } else {
                 say!("  episodes: {ok} successful of {}", meta.len());
             }
             for (k, m) in meta.iter().enumerate() {

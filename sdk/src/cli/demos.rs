@@ -34,10 +34,13 @@ pub struct DemosArgs {
     /// Give up after this many attempts (default: 20 n).
     #[arg(long)]
     pub max_attempts: Option<usize>,
-    /// Also write the episodes stored by this run, one after another, as an MP4 video (AV1,
-    /// at the control rate; ffmpeg) of the first camera's frames.
+    /// Also write the episodes stored by this run, one after another, as an MP4 video (H.264 unless
+    /// --codec av1, at the control rate; ffmpeg) of the first camera's frames.
     #[arg(long)]
     pub video: Option<PathBuf>,
+    /// The video's codec: h264 (plays everywhere) or av1 (LeRobot's).
+    #[arg(long, default_value_t = dexforge::datasets::video::Codec::H264)]
+    pub codec: dexforge::datasets::video::Codec,
     /// Who acts: the task's scripted expert (episodes cut at the success step, the task's
     /// action noise on), or a DAPG expert policy (whole horizons, its mean action, noise off,
     /// as the R3M harness collects them).
@@ -150,7 +153,7 @@ pub fn run(args: DemosArgs) -> Result<(), CliError> {
         opts.threads
     );
     if let (Some(v), Some(cam)) = (&args.video, video_camera) {
-        let frames = super::video::episodes_video(&args.out, &cam, before, v)?;
+        let frames = super::video::episodes_video(&args.out, &cam, before, v, args.codec)?;
         say!("wrote {} ({frames} frames of camera {cam})", v.display());
     }
     Ok(())

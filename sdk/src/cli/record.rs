@@ -37,10 +37,13 @@ pub struct RecordArgs {
     /// input frame is one control step.
     #[arg(long)]
     pub fps: Option<f64>,
-    /// Also write the recorded episode as an MP4 video (AV1, at the control rate; ffmpeg) of
+    /// Also write the recorded episode as an MP4 video (H.264 unless --codec av1, at the control rate; ffmpeg) of
     /// the first camera's frames.
     #[arg(long)]
     pub video: Option<PathBuf>,
+    /// The video's codec: h264 (plays everywhere) or av1 (LeRobot's).
+    #[arg(long, default_value_t = dexforge::datasets::video::Codec::H264)]
+    pub codec: dexforge::datasets::video::Codec,
 }
 
 /// `replay` resampled from `from` to `to` frames per second: output frame k is input time
@@ -526,7 +529,7 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
         say!("base: {}", base.note);
     }
     if let (Some(v), Some(cam)) = (&args.video, cameras.first()) {
-        let frames = super::video::episodes_video(out, cam, d.episodes() - 1, v)?;
+        let frames = super::video::episodes_video(out, cam, d.episodes() - 1, v, args.codec)?;
         say!("wrote {} ({frames} frames of camera {cam})", v.display());
     }
     Ok(())

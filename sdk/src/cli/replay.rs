@@ -16,10 +16,13 @@ pub struct ReplayArgs {
     /// The episode of the dataset to replay (from 0).
     #[arg(long)]
     pub episode: Option<usize>,
-    /// Also write the replay as an MP4 video (AV1, at the control rate; ffmpeg) of the
+    /// Also write the replay as an MP4 video (H.264 unless --codec av1, at the control rate; ffmpeg) of the
     /// initial state and every step.
     #[arg(long)]
     pub video: Option<PathBuf>,
+    /// The video's codec: h264 (plays everywhere) or av1 (LeRobot's).
+    #[arg(long, default_value_t = dexforge::datasets::video::Codec::H264)]
+    pub codec: dexforge::datasets::video::Codec,
     /// The video's camera (default: the task's first).
     #[arg(long)]
     pub camera: Option<String>,
@@ -41,6 +44,7 @@ impl Recorder {
         path: &std::path::Path,
         camera: Option<String>,
         size: usize,
+        codec: dexforge::datasets::video::Codec,
     ) -> Result<Self, CliError> {
         let spec = env.spec();
         let camera = match camera {
@@ -55,7 +59,7 @@ impl Recorder {
         env.render(&camera, 2, 2, Default::default())
             .map_err(|e| CliError::at("--camera", e))?;
         let fps = (1.0 / env.dt()).round() as u32;
-        let video = dexforge::datasets::video::VideoWriter::create(path, size, size, fps)
+        let video = dexforge::datasets::video::VideoWriter::create(path, size, size, fps, codec)
             .map_err(|e| CliError::at(path.display(), e))?;
         Ok(Recorder {
             video,
@@ -79,13 +83,14 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
         demo,
         episode,
         video,
+        codec,
         camera,
         size,
     } = args;
     let task = super::task::resolve(&task)?;
     let mut env = Env::new(&task).map_err(s)?;
     let mut recorder = match &video {
-        Some(p) => Some(Recorder::new(&mut env, p, camera, size)?),
+        Some(p) => Some(Recorder::new(&mut env, p, camera, size, codec)?),
         None => None,
     };
     let mut observe = |env: &mut Env| match recorder.as_mut() {

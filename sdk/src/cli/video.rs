@@ -4,12 +4,14 @@
 use super::{CliError, s};
 
 /// Writes camera `camera`'s frames of episodes `from..` of the dataset at `out`, one after
-/// another, to the MP4 file `video` at the dataset's control rate; the frames written.
+/// another, to the MP4 file `video` at the dataset's control rate, in `codec`; the frames
+/// written.
 pub fn episodes_video(
     out: &std::path::Path,
     camera: &str,
     from: usize,
     video: &std::path::Path,
+    codec: dexforge::datasets::video::Codec,
 ) -> Result<usize, CliError> {
     use dexforge::datasets::{Column, Dataset, video::VideoWriter};
     let d = Dataset::open_existing(out).map_err(s)?;
@@ -29,7 +31,7 @@ pub fn episodes_video(
             ));
         };
         if writer.is_none() {
-            let w = VideoWriter::create(video, tail[1], tail[0], fps)
+            let w = VideoWriter::create(video, tail[1], tail[0], fps, codec)
                 .map_err(|e| CliError::at(video.display(), e))?;
             writer = Some(w);
         }
