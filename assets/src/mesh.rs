@@ -399,7 +399,8 @@ impl Mesh {
 
     /// Reads a mesh file ([`Mesh::from_file_bytes`]); errors name the file.
     pub fn read(path: &Path) -> Result<Mesh, String> {
-        let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let bytes = dexforge_io::read(path, dexforge_io::MESH)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
         Mesh::from_file_bytes(&bytes, path).map_err(|e| format!("{}: {e}", path.display()))
     }
 }

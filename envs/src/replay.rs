@@ -35,8 +35,8 @@ pub struct ReplayResult {
 
 /// Reads a demo file, naming the file and the offending entry on error.
 pub fn read_demo(path: &Path) -> Result<Demo, EnvError> {
-    let bytes =
-        std::fs::read(path).map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
+    let bytes = dexforge_io::read(path, dexforge_io::DEMO)
+        .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
     let expected = "expected a JSON demo ({\"init_state\": {...}, \"actions\": [[...], ...]})";
     if bytes.starts_with(b"\x93NUMPY") {
         return Err(EnvError::Io(format!(

@@ -588,7 +588,8 @@ impl Mjcf {
                     .map(|f| f.to_string_lossy().to_string())
                     .unwrap_or_default();
                 let name = unique(&base, abs.clone());
-                let bytes = std::fs::read(&abs).map_err(|e| Error::io(&abs, e))?;
+                let bytes =
+                    dexforge_io::read(&abs, dexforge_io::MESH).map_err(|e| Error::io(&abs, e))?;
                 written.push((assets.join(&name), bytes));
                 Ok(format!("assets/{name}"))
             }
@@ -596,16 +597,16 @@ impl Mjcf {
                 .to_string_lossy()
                 .into_owned()),
         })?;
-        if !written.is_empty() {
-            std::fs::create_dir_all(&assets).map_err(|e| Error::io(&assets, e))?;
-        }
+        // Every file staged first and renamed into place together: a failed write (a full
+        // disk) leaves no partial folder, and the folders it created are removed.
+        let failed = |e: dexforge_io::WriteError| Error::io(&e.path, e.source);
+        let mut out = dexforge_io::Output::new();
         for (p, bytes) in written {
-            std::fs::write(&p, bytes).map_err(|e| Error::io(&p, e))?;
+            out.stage(&p, &bytes).map_err(failed)?;
         }
-        if !out_dir.as_os_str().is_empty() {
-            std::fs::create_dir_all(&out_dir).map_err(|e| Error::io(&out_dir, e))?;
-        }
-        std::fs::write(path, write::write(&root).xml).map_err(|e| Error::io(path, e))
+        out.stage(path, write::write(&root).xml.as_bytes())
+            .map_err(failed)?;
+        out.commit().map_err(failed)
     }
 
     /// Compiles the model with MuJoCo, entirely in memory: the XML and every asset file go
@@ -620,7 +621,8 @@ impl Mjcf {
             let (name, bytes) = match source {
                 FileSource::Memory(key, bytes) => (sanitize(key), bytes.to_vec()),
                 FileSource::Disk(p) => {
-                    let bytes = std::fs::read(&p).map_err(|e| Error::io(&p, e))?;
+                    let bytes =
+                        dexforge_io::read(&p, dexforge_io::MESH).map_err(|e| Error::io(&p, e))?;
                     (
                         p.file_name()
                             .map(|f| sanitize(&f.to_string_lossy()))

@@ -11,7 +11,8 @@ use std::sync::Arc;
 
 /// Parses the MJCF file at `path` (and the files it includes) into its root element.
 pub(crate) fn parse_file(path: &Path) -> Result<Element> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text =
+        dexforge_io::read_to_string(path, dexforge_io::MJCF).map_err(|e| Error::io(path, e))?;
     parse_text(&text, path)
 }
 
@@ -209,7 +210,8 @@ impl Parser {
                 chain: chain.join(" -> "),
             });
         }
-        let text = std::fs::read_to_string(&resolved).map_err(|e| Error::io(&resolved, e))?;
+        let text = dexforge_io::read_to_string(&resolved, dexforge_io::MJCF)
+            .map_err(|e| Error::io(&resolved, e))?;
         self.stack.push(canon);
         let result = self.parse_document(&text, &resolved, parent, false);
         self.stack.pop();

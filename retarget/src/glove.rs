@@ -128,7 +128,8 @@ pub fn read_rokoko(path: &Path, side: Side, actor: Option<&str>) -> Result<Vec<F
         file: file.clone(),
         message,
     };
-    let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+    let text = dexforge_io::read_to_string(path, dexforge_io::KEYPOINTS)
+        .map_err(|e| err(e.to_string()))?;
     let packets: Vec<serde_json::Value> = match serde_json::from_str::<serde_json::Value>(&text) {
         Ok(serde_json::Value::Array(a)) => a,
         Ok(v) => vec![v],
@@ -251,7 +252,8 @@ pub fn read_bvh(path: &Path, side: Side, scale: f64) -> Result<Vec<Frame>, Glove
         file: file.clone(),
         message,
     };
-    let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+    let text = dexforge_io::read_to_string(path, dexforge_io::KEYPOINTS)
+        .map_err(|e| err(e.to_string()))?;
     let mut tokens = text.split_whitespace().peekable();
     let mut joints: Vec<BvhJoint> = Vec::new();
     let mut stack: Vec<Option<usize>> = Vec::new();
@@ -450,7 +452,8 @@ pub fn read_any(path: &Path, side: Side, bvh_scale: f64) -> Result<Vec<Frame>, S
         return read_bvh(path, side, bvh_scale).map_err(|e| e.to_string());
     }
     if ext == "json" {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let text = dexforge_io::read_to_string(path, dexforge_io::KEYPOINTS)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
         let head = text.trim_start();
         if head.contains("\"actors\"") && (head.starts_with('{') || head.starts_with("[{")) {
             return read_rokoko(path, side, None).map_err(|e| e.to_string());

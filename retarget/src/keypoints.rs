@@ -99,7 +99,8 @@ pub fn read(path: &Path) -> Result<Vec<Frame>, KeypointError> {
     let frames = match ext.as_str() {
         "npy" => {
             let (shape, values) =
-                read_npy_shaped(&std::fs::read(path).map_err(io)?).map_err(fmt)?;
+                read_npy_shaped(&dexforge_io::read(path, dexforge_io::KEYPOINTS).map_err(io)?)
+                    .map_err(fmt)?;
             if !matches!(shape.as_slice(), [_, NUM_KEYPOINTS, 3]) {
                 return Err(fmt(format!(
                     "array shape {shape:?} is not (frames, {NUM_KEYPOINTS}, 3)"
@@ -108,7 +109,7 @@ pub fn read(path: &Path) -> Result<Vec<Frame>, KeypointError> {
             to_frames(&file, &values)?
         }
         "csv" => {
-            let text = std::fs::read_to_string(path).map_err(io)?;
+            let text = dexforge_io::read_to_string(path, dexforge_io::KEYPOINTS).map_err(io)?;
             let mut flat = Vec::new();
             for (i, line) in text
                 .lines()
@@ -133,7 +134,7 @@ pub fn read(path: &Path) -> Result<Vec<Frame>, KeypointError> {
             to_frames(&file, &flat)?
         }
         "json" => {
-            let text = std::fs::read_to_string(path).map_err(io)?;
+            let text = dexforge_io::read_to_string(path, dexforge_io::KEYPOINTS).map_err(io)?;
             let v: serde_json::Value =
                 serde_json::from_str(&text).map_err(|e| fmt(e.to_string()))?;
             let seq = v.get("keypoints").unwrap_or(&v);

@@ -5,7 +5,8 @@
 //! [`retarget`] (hand-keypoint conventions and retargeting), [`datasets`] (demonstration
 //! datasets and their LeRobot export), [`demos`] (expert demonstrations), [`encoders`] (frozen
 //! visual encoders and the dataset feature cache), [`eval`] (the scoring protocol),
-//! [`viewer`] (an interactive window on a task).
+//! [`viewer`] (an interactive window on a task), [`io`] (bounded reads, whole-or-absent
+//! writes).
 //!
 //! ```
 //! let door = dexforge::envs::reference::scene_path("door").unwrap();
@@ -21,6 +22,7 @@ pub use dexforge_demos as demos;
 pub use dexforge_encoders as encoders;
 pub use dexforge_envs as envs;
 pub use dexforge_eval as eval;
+pub use dexforge_io as io;
 pub use dexforge_mjcf as mjcf;
 pub use dexforge_retarget as retarget;
 pub use dexforge_viewer as viewer;

@@ -39,8 +39,8 @@ fn floats(v: &Value, at: &dyn Fn() -> String) -> Result<(Vec<usize>, Vec<f64>), 
 /// Reads the episodes of a DAPG demonstration pickle, with the restricted reader of
 /// [`crate::pickle`]. Errors name the file, the episode and the key.
 pub fn read_dapg(path: &Path) -> Result<Vec<DapgEpisode>, Error> {
-    let bytes =
-        std::fs::read(path).map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
+    let bytes = dexforge_io::read(path, dexforge_io::DEMO)
+        .map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
     let value =
         pickle::read(&bytes).map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
     let Value::List(episodes) = value else {

@@ -183,8 +183,8 @@ impl DapgPolicy {
 
     /// Reads the policy pickle at `path`.
     pub fn load(path: &Path) -> Result<DapgPolicy, Error> {
-        let bytes =
-            std::fs::read(path).map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
+        let bytes = dexforge_io::read(path, dexforge_io::CHECKPOINT)
+            .map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
         DapgPolicy::from_bytes(&bytes, &path.display().to_string())
     }
 

@@ -79,7 +79,7 @@ pub fn check_task(task: &str, options: &CheckOptions) -> Result<CheckReport, Env
         _ => {
             let path = Path::new(task);
             let entry = super::load(path)?;
-            let text = std::fs::read_to_string(path)
+            let text = dexforge_io::read_to_string(path, dexforge_io::TASK_FILE)
                 .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
             let src = Source {
                 file: path.display().to_string(),

@@ -307,7 +307,7 @@ fn mesh_asset(src: &Source, o: &ObjectDef, mesh: &Spanned<String>) -> Result<Ass
     use dexforge_assets::mesh::Mesh;
     let key = object_key(o);
     let path = src.asset_path(mesh, &format!("{key}: mesh"))?;
-    let bytes = std::fs::read(&path).map_err(|e| {
+    let bytes = dexforge_io::read(&path, dexforge_io::MESH).map_err(|e| {
         src.err(
             mesh.span(),
             format!("{key}: mesh"),

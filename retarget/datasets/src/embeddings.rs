@@ -89,7 +89,7 @@ pub struct CacheInfo {
 
 fn read_attrs(dir: &Path) -> Result<Option<serde_json::Value>, DatasetError> {
     let p = dir.join(".zattrs");
-    match std::fs::read_to_string(&p) {
+    match dexforge_io::read_to_string(&p, dexforge_io::METADATA) {
         Ok(t) => serde_json::from_str(&t).map(Some).map_err(|e| err(&p, e)),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
         Err(e) => Err(err(&p, e)),
@@ -211,7 +211,8 @@ impl Dataset {
                 continue;
             };
             let p = dir.join(".zarray");
-            let text = std::fs::read_to_string(&p).map_err(|e| err(&p, e))?;
+            let text =
+                dexforge_io::read_to_string(&p, dexforge_io::METADATA).map_err(|e| err(&p, e))?;
             let meta: serde_json::Value = serde_json::from_str(&text).map_err(|e| err(&p, e))?;
             out.push(CacheInfo {
                 spec: spec_of(&dir, &attrs)?,

@@ -166,6 +166,15 @@ impl ReadableStorageTraits for AtomicStore {
         key: &StoreKey,
         byte_ranges: ByteRangeIterator<'a>,
     ) -> Result<MaybeBytesIterator<'a>, StorageError> {
+        // A chunk file that is a device (a link to /dev/zero) or past the limit on chunks is
+        // refused before zarrs reads it.
+        let path = self.fs.key_to_fspath(key);
+        match dexforge_io::open(&path, dexforge_io::CHUNK) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(StorageError::Other(format!("{}: {e}", path.display())));
+            }
+            _ => {}
+        }
         self.fs.get_partial_many(key, byte_ranges)
     }
     fn size_key(&self, key: &StoreKey) -> Result<Option<u64>, StorageError> {
@@ -386,7 +395,8 @@ impl Dataset {
 
     fn check_group(dir: &Path) -> Result<(), DatasetError> {
         let f = dir.join(".zgroup");
-        let text = std::fs::read_to_string(&f).map_err(|e| err(&f, e))?;
+        let text =
+            dexforge_io::read_to_string(&f, dexforge_io::METADATA).map_err(|e| err(&f, e))?;
         let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| err(&f, e))?;
         if v["zarr_format"] != 2 {
             return Err(err(
@@ -419,7 +429,8 @@ impl Dataset {
         key: &str,
     ) -> Result<Array<AtomicStore>, DatasetError> {
         let f = dir.join(".zarray");
-        let text = std::fs::read_to_string(&f).map_err(|e| err(&f, e))?;
+        let text =
+            dexforge_io::read_to_string(&f, dexforge_io::METADATA).map_err(|e| err(&f, e))?;
         let mut v: serde_json::Value = serde_json::from_str(&text).map_err(|e| err(&f, e))?;
         if let Some(b) = v["fill_value"].as_bool() {
             v["fill_value"] = serde_json::json!(b as u8);
@@ -582,7 +593,7 @@ impl Dataset {
     /// an empty object when there are none.
     pub fn attrs(&self) -> Result<serde_json::Value, DatasetError> {
         let p = self.root.join(".zattrs");
-        match std::fs::read_to_string(&p) {
+        match dexforge_io::read_to_string(&p, dexforge_io::METADATA) {
             Ok(text) => serde_json::from_str(&text).map_err(|e| err(&p, e)),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(serde_json::json!({})),
             Err(e) => Err(err(&p, e)),

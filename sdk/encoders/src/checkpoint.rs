@@ -32,16 +32,21 @@ impl Checkpoint {
     /// whose top level has no tensors is searched one level down under the usual wrapper keys.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, Error> {
         let path = path.as_ref().to_path_buf();
+        let sha256;
         let ckpt_err = |msg: String| Error::Checkpoint {
             path: path.clone(),
             msg,
         };
-        let sha256 = file_sha256(&path).map_err(|e| ckpt_err(format!("cannot read: {e}")))?;
         let is_safetensors = path.extension().and_then(|e| e.to_str()) == Some("safetensors");
         let tensors: HashMap<String, Tensor> = if is_safetensors {
-            candle_core::safetensors::load(&path, &Device::Cpu)
+            // Read once, within the limit on checkpoints, for the hash and the tensors.
+            let bytes = dexforge_io::read(&path, dexforge_io::CHECKPOINT)
+                .map_err(|e| ckpt_err(format!("cannot read: {e}")))?;
+            sha256 = hex(&Sha256::digest(&bytes));
+            candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)
                 .map_err(|e| ckpt_err(format!("not a readable safetensors file: {e}")))?
         } else {
+            sha256 = file_sha256(&path).map_err(|e| ckpt_err(format!("cannot read: {e}")))?;
             let mut found = candle_core::pickle::read_all_with_key(&path, None)
                 .map_err(|e| ckpt_err(format!("not a readable PyTorch checkpoint: {e}")))?;
             for key in NESTED_KEYS {
@@ -231,7 +236,7 @@ impl Params<'_> {
 }
 
 fn file_sha256(path: &Path) -> std::io::Result<String> {
-    let mut f = std::fs::File::open(path)?;
+    let mut f = dexforge_io::reader(path, dexforge_io::CHECKPOINT)?;
     let mut h = Sha256::new();
     let mut buf = vec![0u8; 1 << 20];
     loop {

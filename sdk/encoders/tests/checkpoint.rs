@@ -151,6 +151,28 @@ fn an_unreadable_file_is_an_error_naming_it() {
 }
 
 #[test]
+fn a_checkpoint_linked_to_dev_zero_is_refused_at_once_naming_it() {
+    let dir = std::env::temp_dir().join(format!("dexforge-encoders-{}-zero", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for name in ["zero.safetensors", "zero.pt"] {
+        let p = dir.join(name);
+        let _ = std::fs::remove_file(&p);
+        std::os::unix::fs::symlink("/dev/zero", &p).unwrap();
+        let started = std::time::Instant::now();
+        let e = load_err(&p).to_string();
+        assert!(
+            e.contains(name) && e.contains("a character device, not a file: refused"),
+            "{e}"
+        );
+        assert!(
+            e.contains("a checkpoint is read whole, at most 8 GiB"),
+            "{e}"
+        );
+        assert!(started.elapsed().as_secs() < 5, "{name}");
+    }
+}
+
+#[test]
 fn frames_of_the_wrong_size_are_refused() {
     let px = vec![0u8; 2 * 10 * 12 * 3 - 1];
     let e = Frames::new(&px, 2, 10, 12).unwrap_err();

@@ -316,7 +316,7 @@ pub fn cached(
     compute: impl FnOnce() -> Result<Samples, EvalError>,
 ) -> Result<Samples, EvalError> {
     let key_path = dir.join("key.json");
-    if let Ok(text) = std::fs::read_to_string(&key_path) {
+    if let Ok(text) = dexforge_io::read_to_string(&key_path, dexforge_io::METADATA) {
         if serde_json::from_str::<CacheKey>(&text).ok().as_ref() == Some(key) {
             if let Ok(s) = read_samples(dir) {
                 return Ok(s);
@@ -347,7 +347,7 @@ fn write_npy(path: &Path, rows: usize, cols: usize, data: &[f32]) -> Result<(), 
 
 fn read_npy(path: &Path) -> Result<(Vec<u64>, Vec<f32>), EvalError> {
     let io = |e: std::io::Error| EvalError::io(path, e);
-    let bytes = std::fs::read(path).map_err(io)?;
+    let bytes = dexforge_io::read(path, dexforge_io::DEMO).map_err(io)?;
     let npy = npyz::NpyFile::new(&bytes[..]).map_err(io)?;
     let shape = npy.shape().to_vec();
     Ok((shape, npy.into_vec::<f32>().map_err(io)?))
@@ -371,7 +371,8 @@ fn read_samples(dir: &Path) -> Result<Samples, EvalError> {
     let (ps, proprio) = read_npy(&dir.join("proprio.npy"))?;
     let (as_, actions) = read_npy(&dir.join("actions.npy"))?;
     let p = dir.join("episode_ends.json");
-    let text = std::fs::read_to_string(&p).map_err(|e| EvalError::io(&p, e))?;
+    let text =
+        dexforge_io::read_to_string(&p, dexforge_io::METADATA).map_err(|e| EvalError::io(&p, e))?;
     let ends: Vec<usize> = serde_json::from_str(&text).map_err(|e| EvalError::io(&p, e))?;
     let col = |s: &[u64]| s.get(1).copied().unwrap_or(0) as usize;
     Ok(Samples {

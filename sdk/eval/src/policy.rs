@@ -217,7 +217,8 @@ impl Trainer {
             }
             PolicyKind::Dit => {
                 let p = dir.join(SAMPLER);
-                let text = std::fs::read_to_string(&p).map_err(|e| EvalError::io(&p, e))?;
+                let text = dexforge_io::read_to_string(&p, dexforge_io::METADATA)
+                    .map_err(|e| EvalError::io(&p, e))?;
                 let state: RngState =
                     serde_json::from_str(&text).map_err(|e| EvalError::io(&p, e))?;
                 let sampler = Rng::from_state(&state)

@@ -431,7 +431,7 @@ fn save_checkpoint(trainer: &Trainer, run_dir: &Path, step: usize) -> Result<(),
 fn claim(out: &Path, spec: &EvalSpec) -> Result<(), EvalError> {
     let path = out.join("spec.toml");
     let text = spec.to_toml();
-    match std::fs::read_to_string(&path) {
+    match dexforge_io::read_to_string(&path, dexforge_io::EVAL_SPEC) {
         // Compared as specs, not text: a folder written before a field with a default
         // existed (the same runs) still resumes.
         Ok(old) if old == text || toml::from_str::<EvalSpec>(&old).is_ok_and(|o| &o == spec) => {
@@ -469,7 +469,7 @@ fn hold(out: &Path) -> Result<std::fs::File, EvalError> {
 /// The evaluations logged so far. A last line cut short (the run was killed while writing
 /// it) is dropped from the file; any other unreadable line is an error naming it.
 pub fn read_log(path: &Path) -> Result<Vec<Evaluation>, EvalError> {
-    let text = match std::fs::read_to_string(path) {
+    let text = match dexforge_io::read_to_string(path, dexforge_io::METADATA) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
         Err(e) => return Err(EvalError::io(path, e)),

@@ -8,7 +8,7 @@ use crate::nn::Params;
 use crate::{PolicyError, Result};
 use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
 /// The weights file inside a checkpoint directory.
@@ -75,7 +75,7 @@ pub fn save<C: Serialize>(
 
 fn read_text(dir: &Path) -> Result<(PathBuf, String)> {
     let path = dir.join(CONFIG_FILE);
-    let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+    let text = dexforge_io::read_to_string(&path, dexforge_io::METADATA).map_err(io(&path))?;
     Ok((path, text))
 }
 
@@ -115,13 +115,21 @@ pub fn read_config<C: DeserializeOwned>(dir: &Path, want: CheckpointKind) -> Res
     Ok(h.config)
 }
 
+/// The tensors of the safetensors file at `path`, read within [`dexforge_io::CHECKPOINT`].
+fn load_tensors(path: &Path, device: &Device) -> Result<HashMap<String, Tensor>> {
+    let weights = |msg: String| PolicyError::Weights {
+        path: path.to_path_buf(),
+        msg,
+    };
+    let bytes =
+        dexforge_io::read(path, dexforge_io::CHECKPOINT).map_err(|e| weights(e.to_string()))?;
+    candle_core::safetensors::load_buffer(&bytes, device).map_err(|e| weights(e.to_string()))
+}
+
 /// Reads the weights of the checkpoint in `dir`; also returns the file's path for error messages.
 pub fn read_weights(dir: &Path, device: &Device) -> Result<(BTreeMap<String, Tensor>, String)> {
     let path = dir.join(WEIGHTS_FILE);
-    let map = candle_core::safetensors::load(&path, device).map_err(|e| PolicyError::Weights {
-        path: path.clone(),
-        msg: e.to_string(),
-    })?;
+    let map = load_tensors(&path, device)?;
     Ok((map.into_iter().collect(), path.display().to_string()))
 }
 
@@ -173,7 +181,7 @@ pub(crate) fn load_trainer<T: DeserializeOwned>(
     device: &Device,
 ) -> Result<(usize, crate::Rng, T)> {
     let path = dir.join(TRAINER_FILE);
-    let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+    let text = dexforge_io::read_to_string(&path, dexforge_io::METADATA).map_err(io(&path))?;
     let h: TrainerHeader<T> = serde_json::from_str(&text).map_err(|e| PolicyError::Config {
         path: path.clone(),
         msg: e.to_string(),
@@ -183,11 +191,7 @@ pub(crate) fn load_trainer<T: DeserializeOwned>(
         msg: "malformed generator state 'rng'".into(),
     })?;
     let w_path = dir.join(TRAINER_WEIGHTS_FILE);
-    let map =
-        candle_core::safetensors::load(&w_path, device).map_err(|e| PolicyError::Weights {
-            path: w_path.clone(),
-            msg: e.to_string(),
-        })?;
+    let map = load_tensors(&w_path, device)?;
     adam.restore(
         map.into_iter().collect(),
         h.steps,

@@ -110,3 +110,19 @@ fn dit_resume_equals_uninterrupted() {
 fn whole_lr_at(step: usize) -> f64 {
     1e-3 * dexforge_policies::lr::cosine_with_warmup(step, 3, 10)
 }
+
+#[test]
+fn weights_linked_to_dev_zero_are_refused_naming_the_file() {
+    let dir = tmp("zero");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let w = dir.join(dexforge_policies::checkpoint::WEIGHTS_FILE);
+    std::os::unix::fs::symlink("/dev/zero", &w).unwrap();
+    let e = dexforge_policies::checkpoint::read_weights(&dir, &Device::Cpu)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("model.safetensors") && e.contains("a character device, not a file: refused"),
+        "{e}"
+    );
+}

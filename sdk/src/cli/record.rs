@@ -97,7 +97,8 @@ fn read_trajectory(
     use dexforge::retarget::{keypoints, wrist};
     let names: Vec<String> = hand.joints.iter().map(|j| j.name.clone()).collect();
     if input.extension().is_some_and(|e| e == "npy") {
-        let bytes = std::fs::read(input).map_err(|e| CliError::at(input.display(), e))?;
+        let bytes = dexforge::io::read(input, dexforge::io::DEMO)
+            .map_err(|e| CliError::at(input.display(), e))?;
         // A 2-D array is a joint trajectory; anything else is read as keypoints below.
         if let Some((shape, v)) = keypoints::read_npy_shaped(&bytes)
             .ok()
@@ -139,7 +140,7 @@ fn read_trajectory(
             let joints: Vec<Vec<f64>> = v.chunks(shape[1]).map(<[f64]>::to_vec).collect();
             // The wrist poses `dexforge retarget` wrote beside the trajectory, if any.
             let wf = wrist_file(input);
-            let wrists = match std::fs::read(&wf) {
+            let wrists = match dexforge::io::read(&wf, dexforge::io::DEMO) {
                 // Absent only when nothing is there: a directory, a link loop, a dangling link
                 // or an unreadable file is an error, not a reason to hold the base.
                 Err(e) if wf.symlink_metadata().is_err() => {
