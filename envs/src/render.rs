@@ -46,24 +46,24 @@ pub struct Image {
 }
 
 impl Image {
-    /// Writes the RGB image as PNG.
-    pub fn save_png(&self, path: impl AsRef<Path>) -> Result<(), EnvError> {
-        let path = path.as_ref();
-        let io = |e: std::io::Error| EnvError::Io(format!("{}: {e}", path.display()));
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(io)?;
-        }
-        let file = std::fs::File::create(path).map_err(io)?;
-        let mut enc = png::Encoder::new(
-            std::io::BufWriter::new(file),
-            self.width as u32,
-            self.height as u32,
-        );
+    /// The RGB image encoded as PNG.
+    pub fn png(&self) -> Result<Vec<u8>, EnvError> {
+        let mut bytes = Vec::new();
+        let mut enc = png::Encoder::new(&mut bytes, self.width as u32, self.height as u32);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
-        let png_err = |e: png::EncodingError| EnvError::Io(format!("{}: {e}", path.display()));
+        let png_err = |e: png::EncodingError| EnvError::Io(format!("PNG encoding: {e}"));
         let mut w = enc.write_header().map_err(png_err)?;
-        w.write_image_data(&self.rgb).map_err(png_err)
+        w.write_image_data(&self.rgb).map_err(png_err)?;
+        w.finish().map_err(png_err)?;
+        Ok(bytes)
+    }
+
+    /// Writes the RGB image as PNG, whole or not at all: a failed write (a full disk) is an
+    /// error naming the file and leaves no file, nor the folders it would have created.
+    pub fn save_png(&self, path: impl AsRef<Path>) -> Result<(), EnvError> {
+        let path = path.as_ref();
+        dexforge_io::write(path, self.png()?).map_err(|e| EnvError::Io(e.to_string()))
     }
 
     /// Mean of all RGB bytes (a quick check that a frame is not blank).

@@ -91,6 +91,53 @@ pub struct Config {
     pub vector: VectorConfig,
     /// Rotation from the human wrist frame into the robot hand's base frame.
     pub wrist_to_robot: crate::wrist::Rotation,
+    /// The file the config was read from, as its errors name it (`adroit.yml` for the
+    /// shipped one).
+    pub file: String,
+}
+
+impl Config {
+    /// Checks that every joint, link and site the config names is in the hand `kin`: one
+    /// that is not is an error naming the config file and the key
+    /// (`cfg.yml: target_task_link_names[3]: no link or site named 'thtip' in the hand`).
+    pub fn check_names(&self, kin: &crate::kinematics::Kinematics) -> Result<(), ConfigError> {
+        let err = |key: String, message: String| ConfigError {
+            file: self.file.clone(),
+            message: format!("{key}: {message}"),
+        };
+        for (i, j) in self.target_joints.iter().flatten().enumerate() {
+            if kin.joint_index(j).is_none() {
+                let known: Vec<&str> = kin.joints.iter().map(|j| j.name.as_str()).collect();
+                return Err(err(
+                    format!("target_joint_names[{i}]"),
+                    format!(
+                        "no joint named '{j}' in the hand (its joints: {})",
+                        known.join(", ")
+                    ),
+                ));
+            }
+        }
+        let keys = [
+            ("target_origin_link_names", &self.vector.origin_frames),
+            ("target_task_link_names", &self.vector.task_frames),
+        ];
+        for (key, names) in keys {
+            for (i, f) in names.iter().enumerate() {
+                if kin.frame(f).is_err() {
+                    let mut known: Vec<&str> = kin.frames.keys().map(String::as_str).collect();
+                    known.sort();
+                    return Err(err(
+                        format!("{key}[{i}]"),
+                        format!(
+                            "no link or site named '{f}' in the hand (its links and sites: {})",
+                            known.join(", ")
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Why a config could not be used.
@@ -235,6 +282,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
             low_pass_alpha: r.low_pass_alpha,
         },
         wrist_to_robot,
+        file: path.display().to_string(),
     })
 }
 
@@ -250,9 +298,11 @@ pub fn orca() -> Result<Config, ConfigError> {
 
 /// Reads a config file.
 pub fn read(path: &Path) -> Result<Config, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
-        file: path.display().to_string(),
-        message: e.to_string(),
+    let text = dexforge_io::read_to_string(path, dexforge_io::RETARGET_CONFIG).map_err(|e| {
+        ConfigError {
+            file: path.display().to_string(),
+            message: e.to_string(),
+        }
     })?;
     parse(&text, path)
 }

@@ -50,7 +50,9 @@ pub fn load_hand(hand: &str, config: Option<&Path>) -> Result<(Kinematics, Confi
     } else if hand == "orca" {
         orca_hand()?
     } else if hand.ends_with(".urdf") {
-        let robot = urdf_rs::read_file(hand).map_err(|e| err(hand, e))?;
+        let text =
+            dexforge_io::read_to_string(hand, dexforge_io::URDF).map_err(|e| err(hand, e))?;
+        let robot = urdf_rs::read_from_string(&text).map_err(|e| err(hand, e))?;
         Kinematics::from_urdf(&robot).map_err(|e| err(hand, e))?
     } else if hand.ends_with(".xml") {
         let model = dexforge_mjcf::Mjcf::from_file(hand).and_then(|m| m.compile())?;
@@ -71,6 +73,7 @@ pub fn load_hand(hand: &str, config: Option<&Path>) -> Result<(Kinematics, Confi
         (None, "orca") => config::orca()?,
         (None, _) => return Err(err(hand, "give --config CFG.yml for this hand")),
     };
+    config.check_names(&kin)?;
     Ok((kin, config))
 }
 

@@ -32,7 +32,7 @@ pub use compile::compile;
 
 /// A task file that cannot be used, with the place in the file that is wrong.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error("{file}{at}: {key}{sep}{what}", at = self.at(), sep = if self.key.is_empty() { "" } else { ": " })]
+#[error("{}: {}", self.place(), self.detail())]
 pub struct TaskFileError {
     /// The file (as given).
     pub file: String,
@@ -47,11 +47,21 @@ pub struct TaskFileError {
 }
 
 impl TaskFileError {
-    fn at(&self) -> String {
+    /// Where: the file, and its line and column when known (`cup.toml:31:5`).
+    pub fn place(&self) -> String {
         match (self.line, self.col) {
-            (Some(l), Some(c)) => format!(":{l}:{c}"),
-            (Some(l), None) => format!(":{l}"),
-            _ => String::new(),
+            (Some(l), Some(c)) => format!("{}:{l}:{c}", self.file),
+            (Some(l), None) => format!("{}:{l}", self.file),
+            _ => self.file.clone(),
+        }
+    }
+
+    /// What: the key, when there is one, and what is wrong (`key 'seeds': invalid type`).
+    pub fn detail(&self) -> String {
+        if self.key.is_empty() {
+            self.what.clone()
+        } else {
+            format!("{}: {}", self.key, self.what)
         }
     }
 }
@@ -102,6 +112,16 @@ impl Source {
 /// Parses a task file's text into its records; syntax errors and unknown keys name their
 /// line and key.
 pub fn parse(text: &str, file: &str) -> Result<format::TaskFile, TaskFileError> {
+    parse_toml(text, file)
+}
+
+/// Parses any TOML file `file` (a task file, an eval spec) into `T`: a syntax error, an
+/// unknown, missing or duplicate key and a value of the wrong type name the file, the line,
+/// the column and the key (`spec.toml:3:14: key 'seeds': unclosed array, expected `]``).
+pub fn parse_toml<T: serde::de::DeserializeOwned>(
+    text: &str,
+    file: &str,
+) -> Result<T, TaskFileError> {
     toml::from_str(text).map_err(|e| {
         let src = Source {
             file: file.into(),
@@ -245,7 +265,7 @@ pub fn load(path: &Path) -> Result<&'static TaskEntry, EnvError> {
     if let Some(e) = loaded.get(&canonical) {
         return Ok(e);
     }
-    let text = std::fs::read_to_string(path)
+    let text = dexforge_io::read_to_string(path, dexforge_io::TASK_FILE)
         .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
     // A copy of a shipped file is the built-in task it defines.
     if let Some((file, _)) = SHIPPED.iter().find(|(_, t)| *t == text) {

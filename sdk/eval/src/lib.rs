@@ -39,9 +39,10 @@ pub enum EvalError {
     /// The spec is unusable.
     #[error("{file}: {msg}")]
     Spec {
-        /// The spec file.
+        /// The spec file, with the line and column of a syntax or type error
+        /// (`spec.toml:3:14`).
         file: String,
-        /// What is wrong, and where in it.
+        /// What is wrong (and the key it concerns).
         msg: String,
     },
     /// A file could not be read or written.

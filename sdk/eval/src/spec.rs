@@ -479,7 +479,8 @@ impl EvalSpec {
     /// Reads and checks a spec file; relative weight and dataset paths are taken from the
     /// file's folder.
     pub fn from_file(path: &Path) -> Result<EvalSpec, EvalError> {
-        let text = std::fs::read_to_string(path).map_err(|e| EvalError::io(path, e))?;
+        let text = dexforge_io::read_to_string(path, dexforge_io::EVAL_SPEC)
+            .map_err(|e| EvalError::io(path, e))?;
         let in_file = |e: EvalError| match e {
             EvalError::Spec { msg, .. } => EvalError::Spec {
                 file: path.display().to_string(),
@@ -487,7 +488,7 @@ impl EvalSpec {
             },
             e => e,
         };
-        let mut spec = EvalSpec::parse(&text).map_err(in_file)?;
+        let mut spec = EvalSpec::parse(&text, &path.display().to_string())?;
         let base = path.parent().unwrap_or(Path::new("."));
         let resolve = |p: &Path| {
             if p.is_relative() {
@@ -521,15 +522,17 @@ impl EvalSpec {
 
     /// Parses and checks a spec from TOML text.
     pub fn from_toml(text: &str) -> Result<EvalSpec, EvalError> {
-        let spec = EvalSpec::parse(text)?;
+        let spec = EvalSpec::parse(text, "spec")?;
         spec.check()?;
         Ok(spec)
     }
 
-    fn parse(text: &str) -> Result<EvalSpec, EvalError> {
-        toml::from_str(text).map_err(|e| EvalError::Spec {
-            file: "spec".into(),
-            msg: e.to_string().trim_end().to_string(),
+    /// Parses the spec text of `file`: errors name the file, line and column, and the key
+    /// (as task files' do, through the same parser).
+    fn parse(text: &str, file: &str) -> Result<EvalSpec, EvalError> {
+        dexforge_envs::taskfile::parse_toml(text, file).map_err(|e| EvalError::Spec {
+            file: e.place(),
+            msg: e.detail(),
         })
     }
 

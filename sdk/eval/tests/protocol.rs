@@ -570,7 +570,57 @@ fn counts_and_sizes_past_their_bounds_are_refused_naming_the_key() {
     }
     // A render quality that is not one is refused when the spec is read, naming it.
     let e = err(&format!("{base}[render]\nquality = \"bogus\"\n"));
-    assert!(e.contains("bogus") && e.contains("line 5"), "{e}");
+    assert!(e.contains("bogus") && e.contains("spec:5:"), "{e}");
     // The published protocol's numbers are within bounds.
     spec(&format!("seeds = [0, 1, 2]\ntrain_steps = 20000\n{base}"));
+}
+
+#[test]
+fn spec_syntax_and_type_errors_name_the_file_line_column_and_key() {
+    let d = std::env::temp_dir().join(format!("dexforge-spec-lines-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let base = "tasks = [\"door\"]\n[[encoders]]\nname = \"state\"\n";
+    let cases = [
+        // An array left open: toml finds it where the next line starts.
+        ("seeds = [0, 1\n".to_string(), ":2:1: ", "missing comma"),
+        // Past what any integer of the spec holds.
+        (
+            "train_steps = 18446744073709551616\n".to_string(),
+            ":1:15: key 'train_steps': ",
+            "",
+        ),
+        (
+            "rollouts = \"many\"\n".to_string(),
+            ":1:12: key 'rollouts': ",
+            "invalid type",
+        ),
+        (
+            "trian_steps = 3\n".to_string(),
+            ":1:1: ",
+            "unknown field `trian_steps`",
+        ),
+        // The probe's case: the file ends inside an array (after the encoder's table).
+        (
+            String::new(),
+            ":4:14: key 'seeds': ",
+            "unclosed array, expected `]`",
+        ),
+    ];
+    for (i, (extra, at, what)) in cases.into_iter().enumerate() {
+        let path = d.join(format!("s{i}.toml"));
+        let text = if extra.is_empty() {
+            format!("{base}seeds = [0, 1\n")
+        } else {
+            format!("{extra}{base}")
+        };
+        std::fs::write(&path, text).unwrap();
+        let e = EvalSpec::from_file(&path).unwrap_err().to_string();
+        let want = format!("{}{at}", path.display());
+        assert!(
+            e.starts_with(&want) && e.contains(what),
+            "{extra}: {e} (want {want})"
+        );
+        assert!(!e.contains('\n'), "one line: {e}");
+    }
 }

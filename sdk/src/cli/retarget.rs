@@ -67,17 +67,21 @@ pub fn run(args: RetargetArgs) -> Result<(), CliError> {
     };
     let frames = seq.q.len();
     let traj: Vec<f64> = seq.q.concat();
-    std::fs::write(out, keypoints::npy_f64(&traj, &[frames, dof]))
-        .map_err(|e| CliError::at(out.display(), e))?;
+    // The three files appear together or not at all (a full disk leaves none of them).
+    let failed = |e: dexforge::io::WriteError| CliError::at(e.path.display(), e.source);
+    let mut written = dexforge::io::Output::new();
+    written
+        .stage(out, &keypoints::npy_f64(&traj, &[frames, dof]))
+        .map_err(failed)?;
     let wrist_out = wrist_file(out);
-    std::fs::write(
-        &wrist_out,
-        keypoints::npy_f64(&wrist::pose_rows(&seq.wrists), &[frames, 7]),
-    )
-    .map_err(|e| CliError::at(wrist_out.display(), e))?;
+    let wrists = keypoints::npy_f64(&wrist::pose_rows(&seq.wrists), &[frames, 7]);
+    written.stage(&wrist_out, &wrists).map_err(failed)?;
     let joints_out = joints_file(out);
     let list = serde_json::to_string(&names).map_err(|e| CliError::at(joints_out.display(), e))?;
-    std::fs::write(&joints_out, list).map_err(|e| CliError::at(joints_out.display(), e))?;
+    written
+        .stage(&joints_out, list.as_bytes())
+        .map_err(failed)?;
+    written.commit().map_err(failed)?;
     let mut times = seq.ms.clone();
     let (ms_mean, ms_p95) = mean_p95(&mut times);
     let loss_mean = seq.reports.iter().map(|r| r.loss).sum::<f64>() / frames as f64;
@@ -255,7 +259,7 @@ pub(crate) fn joints_file(out: &Path) -> PathBuf {
 /// The joint names written beside trajectory `traj`, or `None` when there is no such file.
 pub(crate) fn read_joints(traj: &Path) -> Result<Option<Vec<String>>, CliError> {
     let file = joints_file(traj);
-    let text = match std::fs::read_to_string(&file) {
+    let text = match dexforge::io::read_to_string(&file, dexforge::io::METADATA) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(CliError::at(file.display(), e)),
