@@ -296,3 +296,14 @@ def test_a_longer_limit_than_the_horizon_is_the_one_that_truncates():
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     truncated_at = next(i for i in range(1, horizon + 10) if env.step(zero)[3])
     assert truncated_at == horizon + 3
+
+
+@pytest.mark.parametrize("size", [{"width": 10**12}, {"height": 10**12}, {"width": 0}, {"height": 2.5}])
+def test_image_sizes_out_of_bounds_are_a_value_error_naming_the_argument(size):
+    (name, value), = size.items()
+    want = rf"^{name} must be an integer from 1 to 8192 \(pixels\), got {value!r}$"
+    with pytest.raises(ValueError, match=want):
+        gymnasium.make("dexforge/Door-v0", obs_mode="pixels", cameras=["top"], **size)
+    with pytest.raises(ValueError, match=want):
+        gymnasium.make_vec("dexforge/Door-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                           obs_mode="pixels", cameras=["top"], **size)

@@ -22,6 +22,10 @@ def observation_space(spec: dict, obs_mode: str, cameras: Sequence[str], width: 
     return spaces.Dict(parts)
 
 
+MAX_IMAGE_SIDE = 8192
+"""The largest width or height of a rendered image, as ``dexforge render --size`` takes."""
+
+
 def check_options(spec: dict, obs_mode: str, cameras: Sequence[str] | None, width: int, height: int) -> list[str]:
     """Validates the keyword arguments shared by the single and vector environments."""
     if obs_mode not in ("state", "pixels"):
@@ -30,8 +34,10 @@ def check_options(spec: dict, obs_mode: str, cameras: Sequence[str] | None, widt
     for cam in cams:
         if cam not in spec["cameras"]:
             raise ValueError(f"task '{spec['name']}' has no camera '{cam}'; its cameras: {', '.join(spec['cameras'])}")
-    if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
-        raise ValueError(f"width and height must be positive integers, got {width}x{height}")
+    for name, value in (("width", width), ("height", height)):
+        # Bounded before gymnasium's Box allocates its (height, width, 3) bounds.
+        if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_IMAGE_SIDE:
+            raise ValueError(f"{name} must be an integer from 1 to {MAX_IMAGE_SIDE} (pixels), got {value!r}")
     return cams
 
 
