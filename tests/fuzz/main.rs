@@ -31,6 +31,8 @@ struct Counts {
     panicked: usize,
     non_finite: usize,
     wrong: usize,
+    /// Time spent in the reader, over all its cases.
+    seconds: f64,
 }
 
 struct Job {
@@ -59,12 +61,31 @@ fn main() -> std::process::ExitCode {
     }
 }
 
+/// One case in this many is not a mutation but a link to `/dev/zero` in the file's place.
+const DEV_ZERO_ONE_IN: u64 = 64;
+
+/// Puts the case at `target`: the mutated bytes, or a link to `/dev/zero` (a file without
+/// end). A link left by an earlier case is removed first (writing through it would write
+/// to the device).
+fn put(target: &Path, mutated: &[u8], zero: bool) -> std::io::Result<()> {
+    match std::fs::remove_file(target) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+        _ => {}
+    }
+    if zero {
+        std::os::unix::fs::symlink("/dev/zero", target)
+    } else {
+        std::fs::write(target, mutated)
+    }
+}
+
 /// Writes case `case` of `reader` and returns the path the reader is to read.
 fn write_case(reader: &Reader, root: &Path, rng: &mut Rng, case: u64) -> Result<PathBuf, String> {
     let io = |p: &Path, e: std::io::Error| format!("{}: {e}", p.display());
     let seed = &reader.seeds[(rng.next_u64() % reader.seeds.len() as u64) as usize];
     let bytes = std::fs::read(seed).map_err(|e| io(seed, e))?;
     let mutated = mutate::mutate(&bytes, rng);
+    let zero = rng.next_u64() % DEV_ZERO_ONE_IN == 0;
     match &reader.store {
         // A store is copied whole and one of its files replaced.
         Some(store) => {
@@ -72,7 +93,7 @@ fn write_case(reader: &Reader, root: &Path, rng: &mut Rng, case: u64) -> Result<
             let _ = std::fs::remove_dir_all(&copy);
             copy_tree(store, &copy).map_err(|e| io(&copy, e))?;
             let target = copy.join(seed.strip_prefix(store).expect("inside the store"));
-            std::fs::write(&target, mutated).map_err(|e| io(&target, e))?;
+            put(&target, &mutated, zero).map_err(|e| io(&target, e))?;
             Ok(copy)
         }
         None => {
@@ -81,7 +102,7 @@ fn write_case(reader: &Reader, root: &Path, rng: &mut Rng, case: u64) -> Result<
                 .map_or(String::new(), |e| e.to_string_lossy().to_string());
             let name = format!("fuzz_case_{}.{ext}", case % 2);
             let target = seed.with_file_name(name);
-            std::fs::write(&target, mutated).map_err(|e| io(&target, e))?;
+            put(&target, &mutated, zero).map_err(|e| io(&target, e))?;
             Ok(target)
         }
     }
@@ -154,7 +175,10 @@ fn run() -> Result<bool, String> {
                 file.display()
             )
         };
-        match done.recv_timeout(Duration::from_secs(case_seconds)) {
+        let asked = Instant::now();
+        let answer = done.recv_timeout(Duration::from_secs(case_seconds));
+        c.seconds += asked.elapsed().as_secs_f64();
+        match answer {
             Err(_) => {
                 failures.push(what(&format!("no answer within {case_seconds} s")));
                 report(&counts, &failures, case + 1, start);
@@ -204,7 +228,7 @@ fn run() -> Result<bool, String> {
 
 fn report(counts: &BTreeMap<&str, Counts>, failures: &[String], cases: u64, start: Instant) {
     println!(
-        "{cases} cases in {:.0} s\n{:<18} {:>8} {:>10} {:>8} {:>8} {:>10} {:>6}",
+        "{cases} cases in {:.0} s\n{:<18} {:>8} {:>10} {:>8} {:>8} {:>10} {:>6} {:>8}",
         start.elapsed().as_secs_f64(),
         "reader",
         "refused",
@@ -212,12 +236,19 @@ fn report(counts: &BTreeMap<&str, Counts>, failures: &[String], cases: u64, star
         "accepted",
         "panicked",
         "non-finite",
-        "wrong"
+        "wrong",
+        "seconds"
     );
     for (name, c) in counts {
         println!(
-            "{name:<18} {:>8} {:>10} {:>8} {:>8} {:>10} {:>6}",
-            c.refused, c.refused_unlocated, c.accepted, c.panicked, c.non_finite, c.wrong
+            "{name:<18} {:>8} {:>10} {:>8} {:>8} {:>10} {:>6} {:>8.1}",
+            c.refused,
+            c.refused_unlocated,
+            c.accepted,
+            c.panicked,
+            c.non_finite,
+            c.wrong,
+            c.seconds
         );
     }
     for f in failures.iter().take(50) {

@@ -24,6 +24,21 @@ const NUMBERS: [&str; 18] = [
     "-0.01",
 ];
 
+/// Format directives put in place of a quoted name (an MJCF `name` or `class`, a URDF link, a
+/// JSON key): C's printf reads them as arguments that are not there.
+const FORMATS: [&str; 5] = ["%n", "%s%s%s%s", "%lx.%lx.%lx", "%99999999d", "100%"];
+
+/// The byte ranges inside double quotes (the values of attributes and JSON strings).
+fn quoted(bytes: &[u8]) -> Vec<(usize, usize)> {
+    let starts: Vec<usize> = bytes
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| **b == b'"')
+        .map(|(i, _)| i)
+        .collect();
+    starts.chunks_exact(2).map(|q| (q[0] + 1, q[1])).collect()
+}
+
 /// No mutated file grows past this (a repeated slice stays a blow-up, not an out-of-memory).
 const MAX_LEN: usize = 4 << 20;
 
@@ -62,13 +77,21 @@ pub fn mutate(seed: &[u8], rng: &mut Rng) -> Vec<u8> {
     let mut b = seed.to_vec();
     for _ in 0..1 + below(rng, 3) {
         let n = b.len();
-        match below(rng, 8) {
+        match below(rng, 9) {
             // A number replaced by an awkward one (most of the silent acceptances).
             0..=2 => {
                 let spans = numbers(&b);
                 if let Some(&(s, e)) = spans.get(below(rng, spans.len())) {
                     let v = NUMBERS[below(rng, NUMBERS.len())];
                     b.splice(s..e, v.bytes());
+                }
+            }
+            // A quoted name replaced by format directives.
+            8 => {
+                let spans = quoted(&b);
+                if let Some(&(s, e)) = spans.get(below(rng, spans.len())) {
+                    let f = FORMATS[below(rng, FORMATS.len())];
+                    b.splice(s..e, f.bytes());
                 }
             }
             3 => {

@@ -63,7 +63,7 @@ fn mjcf_compile(p: &Path) -> Verdict {
 fn stl(p: &Path) -> Verdict {
     // As `dexforge decompose` reports them: the mesh's path, then the reader's message.
     let at = |e: String| format!("{}: {e}", p.display());
-    let bytes = std::fs::read(p).map_err(|e| at(e.to_string()))?;
+    let bytes = dexforge_io::read(p, dexforge_io::MESH).map_err(|e| at(e.to_string()))?;
     let mesh = Mesh::from_stl(&bytes).map_err(at)?;
     let mut v: Vec<f64> = mesh.vertices.iter().flatten().copied().collect();
     // Small meshes go on through the decomposition (large ones would dominate the time).
@@ -104,7 +104,10 @@ fn rokoko(p: &Path) -> Verdict {
 }
 
 fn urdf(p: &Path) -> Verdict {
-    let robot = urdf_rs::read_file(p).map_err(|e| format!("{}: {e}", p.display()))?;
+    // As `retarget --hand X.urdf` reads it: bounded, then parsed.
+    let text = dexforge_io::read_to_string(p, dexforge_io::URDF)
+        .map_err(|e| format!("{}: {e}", p.display()))?;
+    let robot = urdf_rs::read_from_string(&text).map_err(|e| format!("{}: {e}", p.display()))?;
     let k = Kinematics::from_urdf(&robot).map_err(|e| format!("{}: {e}", p.display()))?;
     let mut v = Vec::new();
     for j in &k.joints {
@@ -146,7 +149,7 @@ thread_local! {
 /// large for one datagram goes to the receiver's decoder directly).
 fn packet(p: &Path) -> Verdict {
     let at = |e: &dyn std::fmt::Display| format!("{}: {e}", p.display());
-    let bytes = std::fs::read(p).map_err(|e| at(&e))?;
+    let bytes = dexforge_io::read(p, dexforge_io::KEYPOINTS).map_err(|e| at(&e))?;
     if bytes.len() > MAX_DATAGRAM {
         let f = live::decode_frame(&bytes, Side::Right, None).map_err(|e| at(&e))?;
         return Ok(Accepted {
@@ -204,6 +207,59 @@ fn demo(p: &Path) -> Verdict {
             wrong: None,
         })
     })
+}
+
+/// An evaluation spec, read and checked as `dexforge eval run` does before it runs.
+fn eval_spec(p: &Path) -> Verdict {
+    let s = dexforge_eval::EvalSpec::from_file(p).map_err(|e| e.to_string())?;
+    let values = vec![
+        s.train_steps as f64,
+        s.rollouts as f64,
+        s.horizon.unwrap_or(0) as f64,
+    ];
+    let wrong = (s.seeds.is_empty() || s.tasks.is_empty())
+        .then(|| format!("{} seeds, {} tasks", s.seeds.len(), s.tasks.len()));
+    Ok(Accepted { values, wrong })
+}
+
+/// The expansion budget of the harness's first pass over a pickle: a memo bomb reaches the
+/// reader's default budget (512 MiB) in about a second, which would crowd out the other
+/// readers; the same reader with a smaller budget refuses it in milliseconds. (The default
+/// budget's refusal is tested in `envs/demos/tests/dapg_policy.rs`.)
+const PICKLE_BUDGET: usize = 16 << 20;
+
+/// DAPG's human demonstrations, through the restricted pickle reader: a first pass with
+/// [`PICKLE_BUDGET`], then `read_dapg` as `dataset import-dapg` calls it.
+fn dapg_pickle(p: &Path) -> Verdict {
+    use dexforge_demos::pickle;
+    let at = |e: &dyn std::fmt::Display| format!("{}: {e}", p.display());
+    let bytes = dexforge_io::read(p, dexforge_io::DEMO).map_err(|e| at(&e))?;
+    pickle::read_with(&bytes, pickle::Allow::Data, PICKLE_BUDGET).map_err(|e| at(&e))?;
+    let eps = dexforge_demos::dapg::read_dapg(p).map_err(|e| e.to_string())?;
+    let values = eps
+        .iter()
+        .flat_map(|e| e.actions.iter().flatten().copied())
+        .collect();
+    Ok(Accepted {
+        values,
+        wrong: None,
+    })
+}
+
+/// A pickle of 1 KB whose memo-shared lists expand to 10^30 values: a list, then 30 times a
+/// list of ten references to the one before (protocol 2: MARK, BINGET 0 ten times, LIST,
+/// BINPUT 0), as a list of one episode.
+fn memo_bomb() -> Vec<u8> {
+    let mut b = b"\x80\x02]q\x00".to_vec();
+    for _ in 0..30 {
+        b.push(b'(');
+        for _ in 0..10 {
+            b.extend(b"h\x00");
+        }
+        b.extend(b"lq\x00");
+    }
+    b.extend(b"h\x00\x85.");
+    b
 }
 
 fn zarr(p: &Path) -> Verdict {
@@ -406,6 +462,21 @@ pub fn corpus(dir: &Path) -> Result<Vec<Reader>, String> {
         urdfs.push(write(&name, &text)?);
     }
     let cfg = write("adroit.yml", config::ADROIT.as_bytes())?;
+    // The shipped eval specs (their relative paths resolve from the corpus folder as they
+    // would from their own) and DAPG's demonstration excerpt, with a memo bomb beside it.
+    let examples = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples");
+    let mut specs = Vec::new();
+    for p in files(&examples.join("eval"), "toml") {
+        let text = std::fs::read(&p).map_err(|e| io(&p, e))?;
+        let name = format!("spec_{}", p.file_name().unwrap().to_string_lossy());
+        specs.push(write(&name, &text)?);
+    }
+    let excerpt = examples.join("data/door-v0_demos_excerpt.pickle");
+    let excerpt_bytes = std::fs::read(&excerpt).map_err(|e| io(&excerpt, e))?;
+    let pickles = vec![
+        write("door_demos.pickle", &excerpt_bytes)?,
+        write("memo_bomb.pickle", &memo_bomb())?,
+    ];
     // A door demonstration from its reset state.
     let mut env = Env::new("door").map_err(|e| e.to_string())?;
     env.reset(3);
@@ -493,6 +564,8 @@ pub fn corpus(dir: &Path) -> Result<Vec<Reader>, String> {
         reader("urdf", urdfs, urdf),
         reader("retarget config", vec![cfg], yaml),
         reader("demo json", vec![door_demo], demo),
+        reader("eval spec", specs, eval_spec),
+        reader("dapg pickle", pickles, dapg_pickle),
         Reader {
             name: "zarr store",
             seeds: store_files,
