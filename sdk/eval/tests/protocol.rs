@@ -330,7 +330,7 @@ fn copy_dir(from: &Path, to: &Path) {
 fn bad_specs_are_refused_with_the_place() {
     let err = |t: &str| EvalSpec::from_toml(t).unwrap_err().to_string();
     let e = err("tasks = [\"door\"]\nrolouts = 5\n[[encoders]]\nname = \"state\"\n");
-    assert!(e.contains("rolouts") && e.contains("line 2"), "{e}");
+    assert!(e.contains("rolouts") && e.contains("spec:2:1: "), "{e}");
     let e = err("tasks = [\"dooor\"]\n[[encoders]]\nname = \"state\"\n");
     assert!(e.contains("dooor"), "{e}");
     let e = err("tasks = [\"door\"]\n[[encoders]]\nname = \"dino-vitb61\"\nweights = \"w.pth\"\n");
