@@ -437,6 +437,55 @@ pub fn read_bvh(path: &Path, side: Side, scale: f64) -> Result<Vec<Frame>, Glove
     Ok(frames)
 }
 
+/// The frame rate (frames per second) a hand-motion file declares: a BVH's `Frame Time:`
+/// (its inverse) or the `fps` of a Rokoko Studio recording's first packet; `None` for a
+/// keypoint file, which declares none. A declared rate that is not a positive number is an
+/// error naming the file.
+pub fn frame_rate(path: &Path) -> Result<Option<f64>, String> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    if ext != "bvh" && ext != "json" {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let bad = |what: String| format!("{}: {what}", path.display());
+    if ext == "bvh" {
+        let mut tokens = text.split_whitespace();
+        while let Some(t) = tokens.next() {
+            if t == "Time:" {
+                let v = tokens.next().unwrap_or("");
+                return match v.parse::<f64>() {
+                    Ok(dt) if dt.is_finite() && dt > 0.0 => Ok(Some(1.0 / dt)),
+                    _ => Err(bad(format!("Frame Time '{v}' is not a positive number"))),
+                };
+            }
+        }
+        return Err(bad("no 'Frame Time:' in the MOTION section".into()));
+    }
+    let head = text.trim_start();
+    if !head.contains("\"actors\"") {
+        return Ok(None);
+    }
+    let first = match serde_json::from_str::<serde_json::Value>(head) {
+        Ok(serde_json::Value::Array(mut a)) if !a.is_empty() => a.swap_remove(0),
+        Ok(v) => v,
+        Err(_) => {
+            let line = head.lines().next().unwrap_or("");
+            serde_json::from_str(line).map_err(|e| bad(format!("line 1: {e}")))?
+        }
+    };
+    match first.get("fps") {
+        None => Ok(None),
+        Some(v) => match v.as_f64() {
+            Some(f) if f.is_finite() && f > 0.0 => Ok(Some(f)),
+            _ => Err(bad(format!("packet 0: fps {v} is not a positive number"))),
+        },
+    }
+}
+
 /// Reads any supported hand-motion file as keypoints: `.bvh` (scale `bvh_scale`), Rokoko
 /// Studio `.json` (recognised by its `version` and actors), or a keypoint file
 /// (see [`crate::keypoints::read`]).

@@ -253,6 +253,19 @@ impl BaseFollower {
             .collect()
     }
 
+    /// Takes `origin` as the wrist pose that maps to the start ([`BaseFollower::start`]) from
+    /// now on, in place of the first pose followed: a live session's calibration. The joints
+    /// go on from where they are.
+    pub fn set_origin(&mut self, origin: Pose) {
+        self.first = Some(origin);
+    }
+
+    /// The base joints' values of the last fit (their start values before the first), in the
+    /// order of [`BaseFollower::joints`].
+    pub fn base_q(&self) -> Vec<f64> {
+        self.base.iter().map(|&j| self.q[j]).collect()
+    }
+
     /// Where the hand's base frame is at the start.
     pub fn start(&self) -> Pose {
         self.start

@@ -16,6 +16,7 @@
 
 #![warn(missing_docs)]
 
+pub mod command;
 pub mod dapg;
 pub mod dapg_policy;
 mod error;

@@ -214,156 +214,6 @@ fn check_targets(
     }))
 }
 
-/// How a recording drives a twin task: its action is the end-effector (flange) target pose
-/// and the hand's 17 joint targets. The flange moves as the wrist has moved since the first
-/// frame, expressed in the hand's base frame (the wrist tower, [`twin::robot::MOUNT_POS`] from
-/// the flange), from where the task's reset put it.
-struct TwinPose {
-    arm: twin::control::Arm,
-    /// The hand's base frame at the reset.
-    start: dexforge::retarget::kinematics::Pose,
-    /// The hand's base frame in the flange's.
-    mount: dexforge::retarget::kinematics::Pose,
-    to_robot: dexforge::retarget::wrist::Rotation,
-    first: Option<dexforge::retarget::kinematics::Pose>,
-    /// The flange's pose at the reset, for a held arm.
-    hold: Vec<f64>,
-    /// Per hand joint in action order: its column in the trajectory.
-    columns: Vec<usize>,
-    held: bool,
-}
-
-use dexforge::envs::twin;
-
-impl TwinPose {
-    fn new(
-        env: &Env,
-        names: &[String],
-        to_robot: dexforge::retarget::wrist::Rotation,
-        held: bool,
-    ) -> Result<TwinPose, String> {
-        use dexforge::retarget::kinematics::Pose;
-        let arm =
-            twin::control::Arm::bind(env.model(), Default::default()).map_err(|e| e.to_string())?;
-        let columns = twin::control::HAND_JOINTS
-            .iter()
-            .map(|j| {
-                names
-                    .iter()
-                    .position(|n| n == j)
-                    .ok_or_else(|| format!("the trajectory has no column for hand joint {j}"))
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        let (p, q) = arm.ee_pose(env.data());
-        let mount = Pose::from_quat(twin::robot::MOUNT_POS, twin::robot::MOUNT_QUAT);
-        let start = Pose::from_quat(p, q).then(&mount);
-        let hold = arm.hold_action(env.data());
-        Ok(TwinPose {
-            arm,
-            start,
-            mount,
-            to_robot,
-            first: None,
-            hold,
-            columns,
-            held,
-        })
-    }
-
-    /// Whether the flange follows the wrist (not held).
-    fn follows(&self) -> bool {
-        !self.held && self.first.is_some()
-    }
-
-    /// The action of one frame: hand joints `joints` (the trajectory's columns), the flange
-    /// from `wrist` (held at the reset pose without one).
-    fn action(
-        &mut self,
-        joints: &[f64],
-        wrist: Option<&dexforge::retarget::kinematics::Pose>,
-    ) -> Vec<f64> {
-        let mut a = self.hold[..7].to_vec();
-        if let (Some(w), false) = (wrist, self.held) {
-            let first = *self.first.get_or_insert(*w);
-            let moved = dexforge::retarget::wrist::moved(&first, w, &self.to_robot);
-            let flange = self.start.then(&moved).then(&self.mount.inverse());
-            a[..3].copy_from_slice(flange.pos.as_slice());
-            a[3..7].copy_from_slice(&dexforge::mjcf::math::mat_to_quat(&flange.rot));
-        }
-        a.extend(self.columns.iter().map(|&c| joints[c]));
-        a
-    }
-
-    /// Distance (mm) and angle (deg) between the flange's pose and the one `action` commands.
-    fn error(&self, env: &Env, action: &[f64]) -> (f64, f64) {
-        let (p, q) = self.arm.ee_pose(env.data());
-        let mm = 1e3 * dexforge::mjcf::math::dist(p, [action[0], action[1], action[2]]);
-        let target = [action[3], action[4], action[5], action[6]];
-        (mm, twin::control::angle_between(q, target).to_degrees())
-    }
-}
-
-/// How a recording drives the task's base joints.
-struct Base {
-    /// The follower, when the base follows the wrist.
-    follower: Option<dexforge::retarget::wrist::BaseFollower>,
-    /// What the base does, for the summary line.
-    note: String,
-}
-
-impl Base {
-    fn held(note: String) -> Base {
-        Base {
-            follower: None,
-            note,
-        }
-    }
-}
-
-/// Follows the replay's wrist poses with the task's base joints (those above the hand's
-/// `wrist` body that are not hand joints), or says why the base is held.
-fn base_follower(
-    env: &Env,
-    names: &[String],
-    replay: &Replay,
-    hold_base: bool,
-    wrist_to_robot: dexforge::retarget::wrist::Rotation,
-) -> Result<Base, CliError> {
-    use dexforge::retarget::wrist::BaseFollower;
-    if hold_base {
-        return Ok(Base::held("held at the reset pose (--hold-base)".into()));
-    }
-    if replay.wrists.is_none() {
-        return Ok(Base::held(format!(
-            "held at the reset pose; wrist poses: {}",
-            replay.wrist_source
-        )));
-    }
-    let f = BaseFollower::for_scene(
-        env.model(),
-        env.data().qpos(),
-        "wrist",
-        names,
-        wrist_to_robot,
-    )
-    .map_err(s)?;
-    let base = f.joints();
-    if base.is_empty() {
-        return Ok(Base::held(format!(
-            "task '{}' has no base joints; the wrist poses are not used",
-            env.spec().name
-        )));
-    }
-    Ok(Base {
-        follower: Some(f),
-        note: format!(
-            "follows the wrist ({}) with {}",
-            replay.wrist_source,
-            base.join(", ")
-        ),
-    })
-}
-
 /// Records the episode and appends it to the dataset.
 pub fn run(args: RecordArgs) -> Result<(), CliError> {
     let task = super::task::resolve(&args.task)?;
@@ -377,9 +227,8 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
         args.hold_base,
     );
     use dexforge::demos::Observer;
+    use dexforge::demos::command::Commander;
     use dexforge::demos::frames::{EpisodeMeta, FrameWriter, commit, open_for};
-    use dexforge::envs::servo::ServoController;
-    use dexforge::retarget::kinematics::Kinematics;
     if let (Some(v), true) = (&args.video, cameras.is_empty()) {
         return Err(CliError::at(
             v.display(),
@@ -387,18 +236,8 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
         ));
     }
     let mut env = Env::new(task).map_err(s)?;
-    // The twin's tasks take the ORCA hand's joints and an end-effector pose; the others an
-    // Adroit hand's joints.
-    let twin = env.spec().family == dexforge::envs::Family::Twin;
-    // The hand as the task simulates it: the tree below its wrist body (the twin: the ORCA
-    // hand under its own names).
-    let (hand, cfg) = if twin {
-        let hand = dexforge::retarget::hand::orca_hand().map_err(s)?;
-        (hand, dexforge::retarget::config::orca().map_err(s)?)
-    } else {
-        let hand = Kinematics::from_mujoco(env.model(), "wrist").map_err(s)?;
-        (hand, dexforge::retarget::config::adroit().map_err(s)?)
-    };
+    // The hand as the task simulates it (the twin: the ORCA hand, the others an Adroit hand).
+    let (hand, cfg) = dexforge::demos::command::hand_for(&env).map_err(s)?;
     let names: Vec<String> = hand.joints.iter().map(|j| j.name.clone()).collect();
     let ranges: Vec<[f64; 2]> = hand.joints.iter().map(|j| j.range).collect();
     let mut replay = read_trajectory(input, task, hand, &cfg)?;
@@ -430,63 +269,25 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
     // nothing.
     let mut writer = FrameWriter::new(&env, cameras, size).map_err(s)?;
     let mut d = open_for(out, &env, writer.schema()).map_err(s)?;
-    let mut pose = if twin {
-        Some(TwinPose::new(&env, &names, cfg.wrist_to_robot, hold_base).map_err(s)?)
-    } else {
-        None
-    };
-    let mut base = if twin {
-        Base::held(match (&replay.wrists, hold_base) {
-            (_, true) => "the end effector held at its reset pose (--hold-base)".into(),
-            (Some(_), false) => format!(
-                "the end effector follows the wrist ({})",
-                replay.wrist_source
-            ),
-            (None, false) => format!(
-                "the end effector held at its reset pose; wrist poses: {}",
-                replay.wrist_source
-            ),
-        })
-    } else {
-        base_follower(&env, &names, &replay, hold_base, cfg.wrist_to_robot)?
-    };
-    let base_joints = base
-        .follower
-        .as_ref()
-        .map(|f| f.joints())
-        .unwrap_or_default();
-    // Hand joints take the trajectory's targets, base joints the follower's; the rest hold.
-    let driven: Vec<String> = names.iter().chain(&base_joints).cloned().collect();
-    let mut servo = ServoController::new(&env, &driven);
+    let mut commander = Commander::new(
+        &env,
+        &names,
+        cfg.wrist_to_robot,
+        replay.wrists.is_some(),
+        &replay.wrist_source,
+        hold_base,
+    )
+    .map_err(s)?;
     let mut last = None;
-    let (mut base_err_mm, mut base_err_deg) = (0.0f64, 0.0f64);
     let bar = super::progress::bar(replay.joints.len() as u64, task, "steps");
     for (t, frame) in replay.joints.iter().enumerate() {
         bar.inc(1);
-        let base_q = match (&mut base.follower, &replay.wrists) {
-            (Some(f), Some(w)) => {
-                let b = f.follow(&w[t]);
-                base_err_mm = base_err_mm.max(1e3 * b.position_error);
-                base_err_deg = base_err_deg.max(b.rotation_error.to_degrees());
-                b.q
-            }
-            _ => vec![],
-        };
-        let action = match &mut pose {
-            Some(p) => p.action(frame, replay.wrists.as_ref().map(|w| &w[t])),
-            None => {
-                let targets: Vec<f64> = frame.iter().chain(&base_q).copied().collect();
-                servo.action(&env, &targets)
-            }
-        };
+        let wrist = replay.wrists.as_ref().map(|w| &w[t]);
+        let action = commander.action(&env, frame, wrist);
         writer.before_step(&mut env).map_err(s)?;
         let step = env.step(&action).map_err(s)?;
         writer.after_step(&env, &step.info).map_err(s)?;
-        if let Some(p) = &pose {
-            let (mm, deg) = p.error(&env, &action);
-            base_err_mm = base_err_mm.max(mm);
-            base_err_deg = base_err_deg.max(deg);
-        }
+        commander.observe(&env, &action);
         let stop = step.info.terminated;
         last = Some(step.info);
         if stop {
@@ -517,13 +318,14 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
         info.success,
         d.len()
     );
-    if base.follower.is_some() || pose.as_ref().is_some_and(|p| p.follows()) {
+    if commander.follows() {
+        let (mm, deg) = commander.worst_fit();
         say!(
-            "base: {}; worst fit {base_err_mm:.1} mm, {base_err_deg:.2} deg (joint limits and missing degrees of freedom)",
-            base.note
+            "base: {}; worst fit {mm:.1} mm, {deg:.2} deg (joint limits and missing degrees of freedom)",
+            commander.note()
         );
     } else {
-        say!("base: {}", base.note);
+        say!("base: {}", commander.note());
     }
     if let (Some(v), Some(cam)) = (&args.video, cameras.first()) {
         let frames = super::video::episodes_video(out, cam, d.episodes() - 1, v)?;
