@@ -26,6 +26,7 @@ pub mod generate;
 pub mod pickle;
 pub mod planner;
 pub mod stored;
+pub mod teleop;
 
 pub use error::Error;
 pub use experts::{EXPERTS, expert_for};

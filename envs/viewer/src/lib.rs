@@ -8,7 +8,9 @@
 //! Keys handled here: `C` cycles the cameras (the task's, then a free camera), left-drag
 //! orbits the free camera and the wheel zooms it, `Esc`/`Q` close the window. The other keys
 //! are reported as [`Control`]s for the caller's loop (`dexforge view`): space pause/run, `R`
-//! reset, `Z`/`A` zero/random actions, `N` one step.
+//! reset, `Z`/`A` zero/random actions, `N` one step; for `dexforge teleop` also `S` start/stop
+//! recording, `D` discard, `O` set the wrist origin. [`Viewer::set_status`] draws a status line
+//! over the bottom of the frames shown (not over the frames returned).
 
 #![warn(missing_docs)]
 
@@ -54,6 +56,12 @@ pub enum Control {
     RandomActions,
     /// `N`: one step while paused.
     Step,
+    /// `S`: start or stop recording an episode.
+    Record,
+    /// `D`: discard the episode being recorded.
+    Discard,
+    /// `O`: set the wrist origin (calibration).
+    Origin,
 }
 
 /// How the window is made.
@@ -87,6 +95,72 @@ pub struct Viewer {
     controls: Vec<Control>,
     closed: bool,
     moved: bool,
+    status: Vec<String>,
+    font: Option<ab_glyph::FontVec>,
+}
+
+/// Where the status line's font is looked for (Debian's `fonts-dejavu-core`, which
+/// scripts/setup.sh installs).
+const FONTS: [&str; 3] = [
+    "/usr/share/fonts/truetype/dejavu/DejaVuSansMono.ttf",
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+];
+
+/// The status line's text height, pixels.
+const STATUS_PX: f32 = 13.0;
+
+fn load_font() -> Option<ab_glyph::FontVec> {
+    FONTS
+        .iter()
+        .find_map(|p| ab_glyph::FontVec::try_from_vec(std::fs::read(p).ok()?).ok())
+}
+
+/// Draws `lines` over a dark strip at the bottom of `pixels` (0RGB, `width` x `height`).
+fn draw_status(
+    pixels: &mut [u32],
+    width: usize,
+    height: usize,
+    font: &ab_glyph::FontVec,
+    lines: &[String],
+) {
+    use ab_glyph::{Font, ScaleFont};
+    let line_h = (STATUS_PX + 3.0).ceil() as usize;
+    let strip = (lines.len() * line_h + 2).min(height);
+    for p in &mut pixels[(height - strip) * width..] {
+        // Darkened to a third, so the scene still shows through.
+        let (r, g, b) = ((*p >> 16) & 0xff, (*p >> 8) & 0xff, *p & 0xff);
+        *p = (r / 3) << 16 | (g / 3) << 8 | (b / 3);
+    }
+    let scaled = font.as_scaled(STATUS_PX);
+    for (i, line) in lines.iter().enumerate() {
+        let baseline = (height - strip + 1 + i * line_h) as f32 + scaled.ascent();
+        let mut x = 4.0f32;
+        for c in line.chars() {
+            let id = scaled.glyph_id(c);
+            let glyph = id.with_scale_and_position(STATUS_PX, ab_glyph::point(x, baseline));
+            x += scaled.h_advance(id);
+            let Some(outline) = font.outline_glyph(glyph) else {
+                continue;
+            };
+            let bounds = outline.px_bounds();
+            outline.draw(|gx, gy, cov| {
+                let (px, py) = (
+                    bounds.min.x as i64 + gx as i64,
+                    bounds.min.y as i64 + gy as i64,
+                );
+                if px < 0 || py < 0 || px as usize >= width || py as usize >= height {
+                    return;
+                }
+                let p = &mut pixels[py as usize * width + px as usize];
+                let blend = |c: u32| -> u32 {
+                    let v = f32::from(c as u8) * (1.0 - cov) + 255.0 * cov;
+                    v.round().clamp(0.0, 255.0) as u32
+                };
+                *p = blend(*p >> 16) << 16 | blend(*p >> 8) << 8 | blend(*p);
+            });
+        }
+    }
 }
 
 impl Viewer {
@@ -136,7 +210,19 @@ impl Viewer {
             controls: Vec::new(),
             closed: false,
             moved: false,
+            status: Vec::new(),
+            font: None,
         })
+    }
+
+    /// Sets the status line drawn over the bottom of the frames shown from the next
+    /// [`show`](Self::show) on, one entry a line (none: no status line). Without a font
+    /// installed (fonts-dejavu-core), nothing is drawn.
+    pub fn set_status(&mut self, lines: Vec<String>) {
+        if !lines.is_empty() && self.font.is_none() {
+            self.font = load_font();
+        }
+        self.status = lines;
     }
 
     /// The camera now shown.
@@ -174,6 +260,15 @@ impl Viewer {
         for (p, rgb) in self.pixels.iter_mut().zip(frame.rgb.chunks_exact(3)) {
             *p = u32::from(rgb[0]) << 16 | u32::from(rgb[1]) << 8 | u32::from(rgb[2]);
         }
+        if let (Some(font), false) = (&self.font, self.status.is_empty()) {
+            draw_status(
+                &mut self.pixels,
+                self.width,
+                self.height,
+                font,
+                &self.status,
+            );
+        }
         self.present()?;
         Ok(frame)
     }
@@ -208,6 +303,9 @@ impl Viewer {
                 Key::Z => self.controls.push(Control::ZeroActions),
                 Key::A => self.controls.push(Control::RandomActions),
                 Key::N => self.controls.push(Control::Step),
+                Key::S => self.controls.push(Control::Record),
+                Key::D => self.controls.push(Control::Discard),
+                Key::O => self.controls.push(Control::Origin),
                 _ => {}
             }
         }

@@ -37,6 +37,7 @@ pub mod retarget;
 pub mod scene;
 pub mod task;
 pub mod tasks;
+pub mod teleop;
 pub mod video;
 pub mod view;
 
@@ -154,6 +155,16 @@ pub enum Command {
     /// task's and a free one: drag to orbit, wheel to zoom), Esc/Q quit. `--frames N`
     /// (with `--screenshot`, `--hold`) runs it from a script.
     View(view::ViewArgs),
+    /// Live teleoperation: a glove drives the task's hand in real time in the viewer window
+    /// (or headless), and keys record demonstrations into a store. The glove is Rokoko
+    /// Studio's live stream (--live PORT) or a recording played as if live (--replay FILE);
+    /// each frame becomes an action as `record` makes it (retargeted fingers, the base
+    /// following the wrist, the task's actuators). Keys: S start/stop recording, D discard,
+    /// R reset (next seed), space pause, O set the wrist origin, C camera, Esc/Q quit.
+    /// Episodes are stored as `demos` stores them, with the glove frames, the retargeted
+    /// targets and the calibration beside them (STORE/teleop/episode_K.json). Prints one JSON
+    /// line at the end: steps, control rate, latency and jitter, frames, stored episodes.
+    Teleop(teleop::TeleopArgs),
 }
 
 /// Writes formatted text and a newline.
@@ -183,5 +194,6 @@ pub fn run(command: Command) -> Result<(), CliError> {
         Command::ContactSheet(a) => contact_sheet::run(a),
         Command::Task(a) => task::run(a),
         Command::View(a) => view::run(a),
+        Command::Teleop(a) => teleop::run(a),
     }
 }

@@ -111,6 +111,8 @@ pub fn run(args: ViewArgs) -> Result<(), CliError> {
                     note!("random actions");
                 }
                 Control::Step => step = step || paused,
+                // Recording keys: `dexforge teleop`'s.
+                Control::Record | Control::Discard | Control::Origin => {}
             }
         }
         if reset {
