@@ -7,57 +7,20 @@
 
 mod common;
 
-use common::{dexforge, read_png, tmp};
+use common::{Xvfb, dexforge, read_png, tmp};
 use dexforge::envs::rng::Rng;
 use dexforge::envs::{Env, Image, RenderOptions};
 use dexforge::mjcf::mujoco_rs::prelude::MjvCamera;
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 
-/// A private X server on a display number of its own choosing, stopped when dropped.
-struct Xvfb {
-    child: Child,
-    display: String,
+/// Runs `dexforge view` on a private X server.
+trait Grab {
+    fn view_and_grab(&self, dir: &Path, args: &[&str]) -> (Image, String);
 }
 
-impl Xvfb {
-    /// Starts Xvfb, or `None` (with the reason printed) where it is not installed.
-    fn start() -> Option<Xvfb> {
-        let spawned = Command::new("Xvfb")
-            .args([
-                "-displayfd",
-                "1",
-                "-screen",
-                "0",
-                "640x480x24",
-                "-nolisten",
-                "tcp",
-            ])
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn();
-        let mut child = match spawned {
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                eprintln!("skipped: Xvfb is not installed (scripts/setup.sh installs xvfb)");
-                return None;
-            }
-            r => r.expect("starting Xvfb"),
-        };
-        // Xvfb writes its display number once it accepts connections.
-        let mut line = String::new();
-        BufReader::new(child.stdout.take().unwrap())
-            .read_line(&mut line)
-            .unwrap();
-        let number = line.trim();
-        assert!(!number.is_empty(), "Xvfb printed no display number");
-        Some(Xvfb {
-            child,
-            display: format!(":{number}"),
-        })
-    }
-
+impl Grab for Xvfb {
     /// Runs `dexforge view ARGS --hold` on this display until its frames are shown, takes an
     /// X screenshot of its window, lets it exit, and returns the screenshot and its stdout line.
     fn view_and_grab(&self, dir: &Path, args: &[&str]) -> (Image, String) {
@@ -98,13 +61,6 @@ impl Xvfb {
             "xwd failed"
         );
         (xwd_image(&xwd), line)
-    }
-}
-
-impl Drop for Xvfb {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
 
