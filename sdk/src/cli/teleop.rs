@@ -109,6 +109,8 @@ trait Source {
     fn counts(&self) -> (usize, usize, usize);
     /// The last bad packet, if any.
     fn last_error(&self) -> Option<String>;
+    /// The session's clock starts at `at` (a replay's frame i comes at `at` + i / fps).
+    fn clock_starts(&mut self, _at: Instant) {}
 }
 
 /// A recording played at its own frame rate: frame i comes at i / fps.
@@ -151,6 +153,10 @@ impl Source for ReplaySource {
 
     fn last_error(&self) -> Option<String> {
         None
+    }
+
+    fn clock_starts(&mut self, at: Instant) {
+        self.start = at;
     }
 }
 
@@ -400,6 +406,7 @@ pub fn run(args: TeleopArgs) -> Result<(), CliError> {
     let mut started = false;
     let mut steps = 0usize;
     let clock = Instant::now();
+    source.clock_starts(clock);
     let mut k = 0u64;
     let say_stored = |session: &Session, episodes: &mut Vec<usize>| {
         if let Some((k, n, success)) = session.last_stored() {
