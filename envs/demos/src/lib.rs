@@ -16,6 +16,7 @@
 
 #![warn(missing_docs)]
 
+pub mod command;
 pub mod dapg;
 pub mod dapg_policy;
 mod error;
@@ -25,6 +26,7 @@ pub mod generate;
 pub mod pickle;
 pub mod planner;
 pub mod stored;
+pub mod teleop;
 
 pub use error::Error;
 pub use experts::{EXPERTS, expert_for};
