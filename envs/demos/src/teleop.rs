@@ -53,6 +53,44 @@ pub struct Sample {
     pub wrist: Option<Pose>,
 }
 
+impl Sample {
+    /// A sample from plain rows: 63 keypoint values (21 x, y, z, metres) and an optional wrist
+    /// pose as x, y, z, qw, qx, qy, qz (the quaternion is normalised; a zero one is refused).
+    pub fn from_rows(keypoints: &[f64], wrist: Option<[f64; 7]>) -> Result<Sample, Error> {
+        if keypoints.len() != 63 {
+            return Err(Error::Invalid(format!(
+                "a hand sample has 21 keypoints of x, y, z (63 values), got {} values",
+                keypoints.len()
+            )));
+        }
+        let mut frame: Frame = [[0.0; 3]; 21];
+        for (k, p) in frame.iter_mut().enumerate() {
+            p.copy_from_slice(&keypoints[3 * k..3 * k + 3]);
+        }
+        let wrist = match wrist {
+            None => None,
+            Some(w) => {
+                let n = (w[3] * w[3] + w[4] * w[4] + w[5] * w[5] + w[6] * w[6]).sqrt();
+                if !(n.is_finite() && n > 1e-9) {
+                    return Err(Error::Invalid(format!(
+                        "the wrist quaternion ({}, {}, {}, {}) has no direction",
+                        w[3], w[4], w[5], w[6]
+                    )));
+                }
+                let q = [w[3] / n, w[4] / n, w[5] / n, w[6] / n];
+                Some(Pose {
+                    rot: dexforge_mjcf::math::quat_to_mat(q),
+                    pos: [w[0], w[1], w[2]].into(),
+                })
+            }
+        };
+        Ok(Sample {
+            keypoints: frame,
+            wrist,
+        })
+    }
+}
+
 /// How the glove's wrist maps onto the hand's base: the glove pose that maps to the hand's
 /// start pose (the reset's), and the scale of wrist translation away from it.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]

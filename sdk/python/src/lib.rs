@@ -9,6 +9,7 @@ mod encoders;
 mod eval;
 mod live;
 mod policies;
+mod teleop;
 
 use dexforge_envs::{Batch, Env, EnvError, EnvState, Quality, RenderOptions};
 use numpy::ndarray::{Array2, Array3};
@@ -514,6 +515,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEnv>()?;
     m.add_class::<PyBatch>()?;
     m.add_class::<live::PyRokokoReceiver>()?;
+    m.add_class::<teleop::PyTeleopSession>()?;
     m.add_class::<encoders::PyEncoder>()?;
     m.add_function(wrap_pyfunction!(encoders::embed, m)?)?;
     policies::register(m)?;
