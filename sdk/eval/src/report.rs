@@ -174,7 +174,36 @@ impl Report {
                 s += " - |\n";
             }
         }
+        s += &self.caption();
         s
+    }
+
+    /// The table's caption: the metric, what the ± is, and n.
+    fn caption(&self) -> String {
+        // A value when every item agrees, else its range.
+        fn one_or_range(mut v: Vec<usize>) -> String {
+            v.sort_unstable();
+            v.dedup();
+            match (v.first(), v.last()) {
+                (Some(a), Some(b)) if a == b => a.to_string(),
+                (Some(a), Some(b)) => format!("{a}-{b}"),
+                _ => "0".into(),
+            }
+        }
+        let rollouts = one_or_range(self.evaluations.iter().map(|e| e.rollouts).collect());
+        let evals = one_or_range(self.runs.iter().map(|r| r.evaluations).collect());
+        let n = one_or_range(
+            self.cells
+                .iter()
+                .filter(|c| c.runs > 0)
+                .map(|c| c.runs)
+                .collect(),
+        );
+        format!(
+            "\nSuccess rate (%): each run's best of its {evals} evaluations of {rollouts} \
+             rollouts; mean ± standard deviation over a cell's n = {n} runs (policy seeds x \
+             camera views); Average: the mean of the row's cells.\n"
+        )
     }
 
     /// Every evaluation as CSV (one row each, a header first).
@@ -224,29 +253,52 @@ impl Report {
         Ok(())
     }
 
-    /// Per encoder, the mean success rate over the runs of `task` at each evaluation step.
-    pub fn curves(&self, task: &str) -> Vec<(String, Vec<(usize, f64)>)> {
+    /// Per encoder, the success rate over the runs of `task` at each evaluation step: mean,
+    /// spread and count.
+    pub fn curves(&self, task: &str) -> Vec<(String, Vec<CurvePoint>)> {
         self.encoders
             .iter()
             .map(|enc| {
-                let mut at: BTreeMap<usize, (f64, usize)> = BTreeMap::new();
+                let mut at: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
                 for e in self
                     .evaluations
                     .iter()
                     .filter(|e| e.task == task && &e.encoder == enc)
                 {
-                    let c = at.entry(e.step).or_default();
-                    c.0 += e.success_rate;
-                    c.1 += 1;
+                    at.entry(e.step).or_default().push(e.success_rate);
                 }
                 let pts = at
                     .into_iter()
-                    .map(|(s, (sum, n))| (s, sum / n as f64))
+                    .map(|(step, rates)| {
+                        let n = rates.len();
+                        let mean = rates.iter().sum::<f64>() / n as f64;
+                        let var = rates.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n as f64;
+                        CurvePoint {
+                            step,
+                            mean,
+                            std: var.sqrt(),
+                            n,
+                        }
+                    })
                     .collect();
                 (enc.clone(), pts)
             })
             .collect()
     }
+}
+
+/// One point of a learning curve: the success rates of an encoder's runs (seeds and views) at
+/// one gradient step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CurvePoint {
+    /// Gradient steps.
+    pub step: usize,
+    /// Mean success rate over the runs evaluated there.
+    pub mean: f64,
+    /// Their standard deviation (population).
+    pub std: f64,
+    /// How many runs were evaluated there.
+    pub n: usize,
 }
 
 /// A CSV field, quoted when it holds a comma, a quote or a line break.

@@ -69,6 +69,12 @@ fn bc_from_state_learns_relocate_from_dapg_policy_rollouts() {
         table.contains(&format!("{:.1} ± 0.0", 100.0 * best)),
         "{table}"
     );
+    // The caption says what the number is and over how much.
+    assert!(
+        table.contains("each run's best of its 2 evaluations of 20 rollouts")
+            && table.contains("n = 1 runs"),
+        "{table}"
+    );
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     assert_eq!(
         csv.lines().count(),

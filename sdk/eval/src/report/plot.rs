@@ -1,5 +1,6 @@
 //! Learning curves: success rate against gradient steps, one line per encoder (the mean over
-//! its views and seeds at each evaluation), drawn with plotters.
+//! its views and seeds at each evaluation) in a band of one standard deviation across them,
+//! the legend beside the plot, never over the data; drawn with plotters.
 
 use std::path::Path;
 use std::sync::OnceLock;
@@ -45,14 +46,16 @@ pub fn learning_curves(report: &Report, task: &str, path: &Path) -> Result<(), E
     let curves = report.curves(task);
     let max_step = curves
         .iter()
-        .flat_map(|(_, pts)| pts.iter().map(|p| p.0))
+        .flat_map(|(_, pts)| pts.iter().map(|p| p.step))
         .max()
         .unwrap_or(1)
         .max(1);
     let err = |e: &dyn std::fmt::Display| EvalError::io(path, e);
-    let root = BitMapBackend::new(path, (800, 500)).into_drawing_area();
+    let root = BitMapBackend::new(path, (900, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
+    // The legend gets its own column to the right of the plot.
+    let (plot, legend) = root.split_horizontally(680);
+    let mut chart = ChartBuilder::on(&plot)
         .caption(
             format!("{}: success rate", crate::spec::task_name(task)),
             ("sans-serif", 24),
@@ -68,23 +71,59 @@ pub fn learning_curves(report: &Report, task: &str, path: &Path) -> Result<(), E
         .y_desc("success rate (%)")
         .draw()
         .map_err(|e| err(&e))?;
-    for (i, (enc, pts)) in curves.iter().enumerate() {
+    let pct = |x: f64| (100.0 * x).clamp(0.0, 100.0);
+    for (i, (_, pts)) in curves.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
-        let line: Vec<(usize, f64)> = pts.iter().map(|&(s, r)| (s, 100.0 * r)).collect();
+        if pts.iter().any(|p| p.n > 1) {
+            // The band: up along mean + std, back along mean - std.
+            let band: Vec<(usize, f64)> = pts
+                .iter()
+                .map(|p| (p.step, pct(p.mean + p.std)))
+                .chain(pts.iter().rev().map(|p| (p.step, pct(p.mean - p.std))))
+                .collect();
+            chart
+                .draw_series(std::iter::once(Polygon::new(
+                    band,
+                    color.mix(0.18).filled(),
+                )))
+                .map_err(|e| err(&e))?;
+        }
+        let line: Vec<(usize, f64)> = pts.iter().map(|p| (p.step, pct(p.mean))).collect();
         chart
             .draw_series(LineSeries::new(line.clone(), color.stroke_width(2)))
-            .map_err(|e| err(&e))?
-            .label(enc.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+            .map_err(|e| err(&e))?;
         chart
             .draw_series(line.iter().map(|&p| Circle::new(p, 3, color.filled())))
             .map_err(|e| err(&e))?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(&e))?;
+    let text = ("sans-serif", 16).into_font();
+    for (i, (enc, pts)) in curves.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        let y = 60 + 28 * i as i32;
+        legend
+            .draw(&PathElement::new(
+                vec![(8, y), (36, y)],
+                color.stroke_width(3),
+            ))
+            .map_err(|e| err(&e))?;
+        let runs = pts.iter().map(|p| p.n).max().unwrap_or(0);
+        legend
+            .draw(&Text::new(
+                format!("{enc} (n = {runs})"),
+                (44, y - 8),
+                text.clone(),
+            ))
+            .map_err(|e| err(&e))?;
+    }
+    if curves.iter().any(|(_, pts)| pts.iter().any(|p| p.n > 1)) {
+        let y = 60 + 28 * curves.len() as i32 + 8;
+        legend
+            .draw(&Text::new(
+                "band: mean ± 1 std over runs",
+                (8, y),
+                ("sans-serif", 13).into_font(),
+            ))
+            .map_err(|e| err(&e))?;
+    }
     root.present().map_err(|e| err(&e))
 }
