@@ -722,3 +722,43 @@ fn a_box_site_compiles_with_its_type_and_size_and_renders() {
         "{e}"
     );
 }
+
+#[test]
+fn an_edited_task_file_is_loaded_again_and_a_clashing_name_names_its_file() {
+    let dir = std::env::temp_dir().join(format!("dexforge-reload-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("reload.toml");
+    let text = dexforge_envs::taskfile::template::starting_file("reload-me");
+    std::fs::write(&path, &text).unwrap();
+    let first = Env::new(path.to_str().unwrap()).unwrap();
+    assert_eq!(first.spec().horizon, 400);
+    // Unchanged: the same entry.
+    assert!(std::ptr::eq(
+        Env::new(path.to_str().unwrap()).unwrap().spec(),
+        first.spec()
+    ));
+    // Edited in place: the new version, under the same name; the earlier env keeps its own.
+    std::fs::write(&path, text.replace("horizon = 400", "horizon = 123")).unwrap();
+    let edited = Env::new(path.to_str().unwrap()).unwrap();
+    assert_eq!(edited.spec().horizon, 123);
+    assert_eq!(first.spec().horizon, 400);
+    assert_eq!(Env::new("reload-me").unwrap().spec().horizon, 123);
+    // Another file with the same name: refused, naming the file that holds it.
+    let other = dir.join("other.toml");
+    std::fs::write(&other, text.replace("horizon = 400", "horizon = 50")).unwrap();
+    let e = Env::new(other.to_str().unwrap()).err().unwrap().to_string();
+    assert!(
+        e.contains("task name 'reload-me' is already taken by the task file")
+            && e.contains("reload.toml"),
+        "{e}"
+    );
+    // A built-in task's name: refused as such.
+    let door = dir.join("door.toml");
+    std::fs::write(
+        &door,
+        dexforge_envs::taskfile::template::starting_file("door"),
+    )
+    .unwrap();
+    let e = Env::new(door.to_str().unwrap()).err().unwrap().to_string();
+    assert!(e.contains("task name 'door' is a built-in task's"), "{e}");
+}

@@ -141,6 +141,29 @@ pub fn register(entry: TaskEntry) -> Result<&'static TaskEntry, EnvError> {
     Ok(e)
 }
 
+/// Puts `entry` in place of the task file task of the same name (a task file edited and loaded
+/// again); environments made from the old entry keep it. Refused for a built-in task or a name
+/// not registered.
+pub(crate) fn replace(entry: TaskEntry) -> Result<&'static TaskEntry, EnvError> {
+    check(&entry.spec)?;
+    let mut t = REGISTRY.write().unwrap_or_else(|p| p.into_inner());
+    let Some(slot) = t.iter_mut().find(|e| e.spec.name == entry.spec.name) else {
+        return Err(EnvError::Registry(format!(
+            "no task named '{}' to replace",
+            entry.spec.name
+        )));
+    };
+    if slot.spec.family != crate::task::Family::User {
+        return Err(EnvError::Registry(format!(
+            "'{}' is a built-in task and cannot be replaced",
+            entry.spec.name
+        )));
+    }
+    let e: &'static TaskEntry = Box::leak(Box::new(entry));
+    *slot = e;
+    Ok(e)
+}
+
 fn check(s: &TaskSpec) -> Result<(), EnvError> {
     let bad = |what: String| Err(EnvError::Registry(format!("task '{}': {what}", s.name)));
     let ident = |c: char| c.is_ascii_alphanumeric() || c == '-' || c == '_';

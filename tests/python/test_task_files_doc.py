@@ -76,3 +76,32 @@ def test_task_files_make_vector_envs_and_refuse_broken_files(tmp_path, dexforge_
     broken.write_text(path.read_text().replace('b = "saucer_center", axes', 'b = "saucer_centre", axes'))
     r = subprocess.run([sys.executable, "-c", VECTOR_AND_ERRORS, str(path), str(broken)], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+RELOAD = r"""
+import sys
+import gymnasium
+import dexforge
+
+path = sys.argv[1]
+first = gymnasium.make(dexforge.TASK_FILE_ID, path=path)
+text = open(path).read()
+open(path, "w").write(text.replace("horizon = 400", "horizon = 77"))
+# The edited file, in the same process: the new version, not the one loaded first.
+again = gymnasium.make(dexforge.TASK_FILE_ID, path=path)
+_, _ = again.reset(seed=0)
+steps = 0
+while True:
+    steps += 1
+    _, _, terminated, truncated, _ = again.step(again.action_space.sample() * 0)
+    if terminated or truncated:
+        break
+assert steps == 77, steps
+"""
+
+
+def test_an_edited_task_file_is_made_anew_in_the_same_process(tmp_path, dexforge_bin):
+    path = tmp_path / "reload_task.toml"
+    subprocess.run([dexforge_bin, "task", "new", "reload-task", "--out", str(path)], check=True, capture_output=True)
+    r = subprocess.run([sys.executable, "-c", RELOAD, str(path)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr

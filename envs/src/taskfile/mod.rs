@@ -247,8 +247,14 @@ impl Source {
     }
 }
 
-// Files already loaded in this process, by canonical path.
-static LOADED: LazyLock<Mutex<HashMap<PathBuf, &'static TaskEntry>>> =
+/// A task file loaded in this process: its text when loaded, and the entry made from it.
+struct Loaded {
+    text: String,
+    entry: &'static TaskEntry,
+}
+
+// Files loaded in this process, by canonical path.
+static LOADED: LazyLock<Mutex<HashMap<PathBuf, Loaded>>> =
     LazyLock::new(|| Mutex::new(HashMap::new()));
 
 /// Whether a task argument names a task file rather than a registered task.
@@ -256,17 +262,21 @@ pub fn is_path(task: &str) -> bool {
     task.ends_with(".toml")
 }
 
-/// Loads a task file and registers its task (once per process: a second load of the same
-/// file returns the same entry).
+/// Loads a task file and registers its task. A second load of the same file returns the same
+/// entry while the file is unchanged; a file edited since is loaded again and its task
+/// replaces the one it defined before (environments made earlier keep the old version). A
+/// name another task file or a built-in task already holds is refused, naming the holder.
 pub fn load(path: &Path) -> Result<&'static TaskEntry, EnvError> {
     let canonical = std::fs::canonicalize(path)
         .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
-    let mut loaded = LOADED.lock().unwrap_or_else(|p| p.into_inner());
-    if let Some(e) = loaded.get(&canonical) {
-        return Ok(e);
-    }
     let text = dexforge_io::read_to_string(path, dexforge_io::TASK_FILE)
         .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
+    let mut loaded = LOADED.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some(l) = loaded.get(&canonical)
+        && l.text == text
+    {
+        return Ok(l.entry);
+    }
     // A copy of a shipped file is the built-in task it defines.
     if let Some((file, _)) = SHIPPED.iter().find(|(_, t)| *t == text) {
         let name = Path::new(file)
@@ -277,8 +287,32 @@ pub fn load(path: &Path) -> Result<&'static TaskEntry, EnvError> {
     }
     let dir = canonical.parent().unwrap_or(Path::new("/")).to_path_buf();
     let entry = entry_from_str(&text, &path.display().to_string(), &dir, Family::User)?;
-    let e = crate::registry::register(entry)?;
-    loaded.insert(canonical, e);
+    let name = entry.spec.name;
+    let holder = loaded
+        .iter()
+        .find(|(p, l)| l.entry.spec.name == name && **p != canonical)
+        .map(|(p, _)| p.clone());
+    if let Some(other) = holder {
+        return Err(EnvError::Registry(format!(
+            "{}: task name '{name}' is already taken by the task file {}: rename one",
+            path.display(),
+            other.display()
+        )));
+    }
+    let e = match loaded.get(&canonical) {
+        // This file's earlier version holds the name: the edited one replaces it.
+        Some(old) if old.entry.spec.name == name => crate::registry::replace(entry)?,
+        _ => crate::registry::register(entry).map_err(|e| match e {
+            EnvError::Registry(m) if crate::registry::names().contains(&name) => {
+                EnvError::Registry(format!(
+                    "{}: task name '{name}' is a built-in task's ({m}): rename it",
+                    path.display()
+                ))
+            }
+            e => e,
+        })?,
+    };
+    loaded.insert(canonical, Loaded { text, entry: e });
     Ok(e)
 }
 
