@@ -762,3 +762,63 @@ fn an_edited_task_file_is_loaded_again_and_a_clashing_name_names_its_file() {
     let e = Env::new(door.to_str().unwrap()).err().unwrap().to_string();
     assert!(e.contains("task name 'door' is a built-in task's"), "{e}");
 }
+
+#[test]
+fn check_fails_goal_configurations_that_cannot_hold_at_rest() {
+    // The goal square off the table: the cup put there falls.
+    let (path, _) = crafted(
+        "offtable",
+        &[(
+            "pos = [0.12, 0.1, 0.0]\nsize = 0.05",
+            "pos = [1.2, 0.1, 0.0]\nsize = 0.05",
+        )],
+    );
+    let report = check(&path);
+    let hit = report
+        .failures
+        .iter()
+        .find(|f| f.contains("does not hold at rest"))
+        .unwrap_or_else(|| panic!("{:#?}", report.lines));
+    assert!(
+        hit.contains("check.goal") && hit.contains("cup moved") && hit.contains("height -"),
+        "{hit}"
+    );
+    // A goal that holds where it is set but not for the rule's 10 steps: the cup held in the
+    // air by nothing.
+    let (path, _) = crafted(
+        "airborne",
+        &[
+            ("min = -0.005, max = 0.01", "min = 0.05, max = 0.1"),
+            (
+                "offset = [0.0, 0.0, 0.001] }]",
+                "offset = [0.0, 0.0, 0.06] }]",
+            ),
+        ],
+    );
+    let report = check(&path);
+    assert!(
+        report
+            .lines
+            .iter()
+            .any(|l| l.contains("every condition holds after the 1 goal configuration")),
+        "{:#?}",
+        report.lines
+    );
+    let hit = report
+        .failures
+        .iter()
+        .find(|f| f.contains("does not hold at rest"))
+        .unwrap_or_else(|| panic!("{:#?}", report.lines));
+    assert!(
+        hit.contains("condition 'cup_on_saucer' stops holding"),
+        "{hit}"
+    );
+    // The starting file's own goal rests on the saucer.
+    let (path, _) = crafted("resting", &[]);
+    let report = check(&path);
+    assert!(
+        report.failures.is_empty() && report.lines.iter().any(|l| l.contains("holds at rest")),
+        "{:#?}",
+        report.lines
+    );
+}

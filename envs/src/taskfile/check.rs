@@ -24,6 +24,9 @@ pub const SETTLE_TURN: f64 = 2.0;
 pub const PENETRATION: f64 = 0.002;
 /// Control steps the scene settles for.
 pub const SETTLE_STEPS: usize = 200;
+/// Control steps a goal configuration is simulated for, on top of the steps the success rule
+/// needs, before its goal must hold.
+pub const GOAL_SETTLE_STEPS: usize = 50;
 /// Remaining distance (m) within which a reached site counts as at its target, when the
 /// predicate's own threshold is looser.
 pub const REACH: f64 = 0.02;
@@ -105,6 +108,26 @@ fn objects(f: &TaskFile, model: &MjModel) -> Vec<(String, Option<usize>, usize)>
                 .name_to_id(MjtObjBase::mjOBJ_JOINT, &format!("{name}_free"))
                 .map(|j| model.jnt_qposadr()[j] as usize);
             Some((name, free, body))
+        })
+        .collect()
+}
+
+/// The normalised action whose servo targets are the actuated joints' positions now: the hand
+/// holds where it is. Actuators not on a joint get their range's middle.
+fn hold_action(env: &Env) -> Vec<f64> {
+    let model = env.model();
+    let q = env.data().qpos();
+    (0..model.ffi().nu as usize)
+        .map(|a| {
+            let [lo, hi] = model.actuator_ctrlrange()[a];
+            let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+            let on_joint = model.actuator_trntype()[a]
+                == dexforge_mjcf::mujoco_rs::prelude::MjtTrn::mjTRN_JOINT;
+            if !on_joint || half <= 0.0 {
+                return 0.0;
+            }
+            let j = model.actuator_trnid()[a][0] as usize;
+            ((q[model.jnt_qposadr()[j] as usize] - mid) / half).clamp(-1.0, 1.0)
         })
         .collect()
 }
@@ -448,11 +471,75 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
                 ));
             }
         }
+        let rest = c
+            .goal
+            .last()
+            .is_none_or(|g| g.get_ref().rest.unwrap_or(true));
         if last.iter().all(|c| c.holds) {
             report.pass(format!(
                 "every condition holds after the {} goal configuration(s)",
                 c.goal.len()
             ));
+        }
+        if last.iter().all(|c| c.holds) && !rest {
+            report.pass(
+                "the last goal configuration is not simulated at rest (rest = false: a grasp holds it)"
+                    .into(),
+            );
+        } else if last.iter().all(|c| c.holds) {
+            // Set is not at rest: the configuration must also hold under physics, the hand
+            // holding its joints where they are, for as many steps as the success rule needs.
+            let need = match env.spec().success {
+                crate::task::SuccessRule::MoreThan(n) => n + 1,
+                crate::task::SuccessRule::AtLeast(n) => n.max(1),
+                crate::task::SuccessRule::Once => 1,
+            };
+            let hold = hold_action(&env);
+            let placed: Vec<[f64; 3]> = bodies.iter().map(|b| env.data().xpos()[b.2]).collect();
+            let steps = GOAL_SETTLE_STEPS + need;
+            let mut run = 0;
+            let mut broke: Option<crate::Condition> = None;
+            for _ in 0..steps {
+                let info = env.step(&hold)?.info;
+                if info.goal_achieved {
+                    run += 1;
+                } else {
+                    run = 0;
+                    broke = info.conditions.iter().find(|c| !c.holds).cloned();
+                }
+            }
+            if run >= need {
+                report.pass(format!(
+                    "the goal configuration holds at rest: the goal holds on the last {run} of {steps} steps simulated from it (the rule needs {need})"
+                ));
+            } else {
+                let moved: Vec<String> = bodies
+                    .iter()
+                    .zip(&placed)
+                    .map(|((name, _, b), p0)| {
+                        let p = env.data().xpos()[*b];
+                        let d = (Vec3::from(p) - Vec3::from(*p0)).norm();
+                        let dz = p[2] - p0[2];
+                        format!(
+                            "{name} moved {:.0} mm (height {:+.0} mm)",
+                            d * 1e3,
+                            dz * 1e3
+                        )
+                    })
+                    .collect();
+                let why = match &broke {
+                    Some(b) => format!(
+                        "condition '{}' stops holding (value {:.4})",
+                        b.name, b.value
+                    ),
+                    None => "the goal does not hold on enough steps".into(),
+                };
+                report.fail(format!(
+                    "{}: check.goal: the goal configuration does not hold at rest: simulated {steps} steps from it with the hand held, {why}; {}: an object placed where it cannot rest (off the table, in the air, inside another) falls, slides or sinks",
+                    src.file,
+                    moved.join(", ")
+                ));
+            }
         }
     }
     for k in 0..n {

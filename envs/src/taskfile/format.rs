@@ -371,6 +371,9 @@ pub struct GoalDef {
     pub reach: Vec<Spanned<ReachDef>>,
     /// Times the conditions are evaluated in this configuration (for `held`).
     pub repeat: Option<i64>,
+    /// Whether the configuration must also hold at rest, simulated with the hand holding its
+    /// joints (default true); false where only a grasp keeps it (a tool pressed to a board).
+    pub rest: Option<bool>,
 }
 
 /// Puts a free object so that one of its sites (or its origin) is at a point plus an offset.
