@@ -774,11 +774,7 @@ fn check_fails_goal_configurations_that_cannot_hold_at_rest() {
         )],
     );
     let report = check(&path);
-    let hit = report
-        .failures
-        .iter()
-        .find(|f| f.contains("does not hold at rest"))
-        .unwrap_or_else(|| panic!("{:#?}", report.lines));
+    let hit = failure_with(&report, "does not hold at rest");
     assert!(
         hit.contains("check.goal") && hit.contains("cup moved") && hit.contains("height -"),
         "{hit}"
@@ -821,4 +817,16 @@ fn check_fails_goal_configurations_that_cannot_hold_at_rest() {
         "{:#?}",
         report.lines
     );
+}
+
+/// The check's failure that contains `needle`; the report's lines in the panic otherwise.
+fn failure_with<'a>(
+    report: &'a dexforge_envs::taskfile::check::CheckReport,
+    needle: &str,
+) -> &'a String {
+    report
+        .failures
+        .iter()
+        .find(|f| f.contains(needle))
+        .unwrap_or_else(|| panic!("no failure with '{needle}': {:#?}", report.lines))
 }
