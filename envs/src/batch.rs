@@ -148,6 +148,12 @@ impl Batch {
         Ok(())
     }
 
+    /// The step info of environment `i`'s state as it is, without stepping: after a reset,
+    /// the conditions at reset (as [`crate::Env::info`]).
+    pub fn info(&self, i: usize) -> Result<crate::StepInfo, EnvError> {
+        Ok(self.slots[self.index(i)?].info_now(&self.shared))
+    }
+
     /// The episode state of environment `i` (see [`EnvState`]).
     pub fn get_state(&self, i: usize) -> Result<EnvState, EnvError> {
         Ok(self.slots[self.index(i)?].get_state(&self.shared))

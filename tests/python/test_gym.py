@@ -61,6 +61,20 @@ def test_reset_info_gives_the_conditions_at_reset_without_counting_a_step():
     assert again == info
 
 
+def test_vector_reset_info_gives_each_envs_conditions_at_reset():
+    venv = dexforge.VectorEnv("pen", num_envs=3)
+    _, info = venv.reset(seed=3)
+    _, _, _, _, step_info = venv.step(np.zeros((3, 24), np.float32))
+    assert set(info) == set(step_info), (info, step_info)
+    assert info["goal_steps"].tolist() == [0, 0, 0] and info["_goal_steps"].all()
+    assert info["pen_in_place"].dtype == bool and info["pen_in_place"].shape == (3,)
+    # Each environment's own: the same as a single env reset with that env's seed.
+    single = gymnasium.make("dexforge/Pen-v0").unwrapped
+    for i in range(3):
+        _, one = single.reset(seed=int(dexforge.env_seed(3, i)))
+        assert one["pen_in_place"] == info["pen_in_place"][i]
+
+
 def test_state_round_trip_replays_exactly():
     env = gymnasium.make("dexforge/Hammer-v0").unwrapped
     env.reset(seed=4)

@@ -404,6 +404,12 @@ impl PyBatch {
         self.batch.reset_env(i, seed).map_err(err)
     }
 
+    /// The step info of environment `i`'s state as it is, without stepping: after a reset,
+    /// the conditions at reset (the keys a step's info has).
+    fn info<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
+        info_dict(py, &self.batch.info(i).map_err(err)?)
+    }
+
     /// All observations, (n, obs_dim).
     fn observations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (n, d) = (self.batch.len(), self.batch.spec().obs_dim);

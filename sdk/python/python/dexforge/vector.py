@@ -92,7 +92,9 @@ class VectorEnv(GymVectorEnv):
             self._batch.reset_env(i, s)
         self._autoreset[:] = False
         self._was_reset = True
-        return self._obs(self._batch.observations()), {}
+        # The conditions at reset, under the keys a step's info has (no goal step counted).
+        infos = [self._batch.info(i) for i in range(self.num_envs)]
+        return self._obs(self._batch.observations()), self._info(infos, np.ones(self.num_envs, dtype=bool))
 
     def step(self, actions):
         if not self._was_reset:
