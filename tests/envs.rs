@@ -341,6 +341,12 @@ fn sizes_past_the_gl_limits_or_the_memory_are_refused_up_front() {
     env.reset(0);
     // MuJoCo would end the process ("Offscreen framebuffer is not complete").
     let limits = dexforge_envs::render::gl_limits().unwrap();
+    // The same context names its device (the GPU check's EGL row).
+    let device = dexforge_envs::render::gl_device().unwrap();
+    assert!(
+        !device.vendor.is_empty() && !device.renderer.is_empty(),
+        "{device:?}"
+    );
     let side = limits.renderbuffer as usize + 1;
     let e = env
         .render("top", side, 8, RenderOptions::default())

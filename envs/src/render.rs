@@ -263,16 +263,45 @@ pub struct GlLimits {
     pub samples: u32,
 }
 
-/// The limits of the EGL device rendering uses, read once per process from a 1 x 1 context.
-pub fn gl_limits() -> Result<GlLimits, EnvError> {
-    static LIMITS: std::sync::OnceLock<Result<GlLimits, String>> = std::sync::OnceLock::new();
-    LIMITS
+/// The EGL device rendering uses, as its OpenGL driver names it (`GL_VENDOR`, `GL_RENDERER`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct GlDevice {
+    /// `GL_VENDOR`: "NVIDIA Corporation" on an NVIDIA GPU, "Mesa" for Mesa's devices.
+    pub vendor: String,
+    /// `GL_RENDERER`: the GPU's name, or "llvmpipe (...)" for Mesa's software device.
+    pub renderer: String,
+}
+
+impl GlDevice {
+    /// Whether frames are rasterised by a GPU rather than by Mesa's software devices.
+    pub fn is_gpu(&self) -> bool {
+        let r = self.renderer.to_ascii_lowercase();
+        !(r.contains("llvmpipe") || r.contains("softpipe") || r.contains("swrast"))
+    }
+}
+
+type GlQuery = Result<(GlLimits, GlDevice), String>;
+
+fn gl_query() -> Result<&'static (GlLimits, GlDevice), EnvError> {
+    static QUERY: std::sync::OnceLock<GlQuery> = std::sync::OnceLock::new();
+    QUERY
         .get_or_init(query_gl_limits)
-        .clone()
+        .as_ref()
         .map_err(|e| EnvError::Render(format!("cannot open an offscreen EGL context: {e}")))
 }
 
-fn query_gl_limits() -> Result<GlLimits, String> {
+/// The limits of the EGL device rendering uses, read once per process from a 1 x 1 context.
+pub fn gl_limits() -> Result<GlLimits, EnvError> {
+    gl_query().map(|q| q.0)
+}
+
+/// The EGL device rendering uses (the first that opens a context, as the renderer picks it),
+/// read with [`gl_limits`].
+pub fn gl_device() -> Result<GlDevice, EnvError> {
+    gl_query().map(|q| q.1.clone())
+}
+
+fn query_gl_limits() -> GlQuery {
     use glutin::api::egl::{device::Device, display::Display};
     use glutin::config::{ConfigSurfaceTypes, ConfigTemplateBuilder};
     use glutin::context::{ContextApi, ContextAttributesBuilder, Version};
@@ -284,9 +313,10 @@ fn query_gl_limits() -> Result<GlLimits, String> {
     for device in Device::query_devices().map_err(|e| e.to_string())? {
         // SAFETY: as the renderer does: a device from query_devices, a config and a context of
         // that display, a 1 x 1 pbuffer; GetIntegerv is GL 1.0's, called with the context
-        // current and arrays large enough for each query.
+        // current and arrays large enough for each query; GetString is GL 1.0's too and returns
+        // a static NUL-terminated string (or null).
         let limits = unsafe {
-            (|| -> Result<GlLimits, String> {
+            (|| -> GlQuery {
                 let display = Display::with_device(&device, None).map_err(|e| e.to_string())?;
                 let template = ConfigTemplateBuilder::new()
                     .with_surface_type(ConfigSurfaceTypes::PBUFFER)
@@ -325,8 +355,26 @@ fn query_gl_limits() -> Result<GlLimits, String> {
                     viewport: query(0x0D3A),
                     samples: query(0x8D57)[0],
                 };
+                let get_string = display.get_proc_address(c"glGetString");
+                let name = |id: u32| {
+                    if get_string.is_null() {
+                        return String::new();
+                    }
+                    let get_string: unsafe extern "C" fn(u32) -> *const std::ffi::c_char =
+                        std::mem::transmute(get_string);
+                    let p = get_string(id);
+                    if p.is_null() {
+                        String::new()
+                    } else {
+                        std::ffi::CStr::from_ptr(p).to_string_lossy().into_owned()
+                    }
+                };
+                let device = GlDevice {
+                    vendor: name(0x1F00),
+                    renderer: name(0x1F01),
+                };
                 let _ = context.make_not_current();
-                Ok(limits)
+                Ok((limits, device))
             })()
         };
         match limits {
