@@ -18,6 +18,8 @@
 //! [`report`] (the table, the CSV/JSON and the learning curves).
 #![warn(missing_docs)]
 
+#[cfg(feature = "cuda")]
+pub mod cuda;
 pub mod demos;
 pub mod features;
 pub mod policy;

@@ -65,8 +65,9 @@ pub struct EvalSpec {
     #[serde(default)]
     pub action_noise: Option<f64>,
     /// Where the policies train and act and the pixel encoders run: `cpu` (the default), or
-    /// `cuda` / `cuda:N` (GPU N) in a build with the `cuda` feature. A run is deterministic
-    /// for a seed on the CPU; being part of the spec, the device is also checked on resuming.
+    /// `cuda` / `cuda:N` (GPU N) in a build with the `cuda` feature, where a GPU this machine
+    /// cannot open is refused when the spec is read (`cuda::probe`). A run is deterministic for
+    /// a seed on the CPU; being part of the spec, the device is also checked on resuming.
     #[serde(default = "default_device")]
     pub device: String,
 }
@@ -538,7 +539,10 @@ impl EvalSpec {
         toml::to_string(self).unwrap_or_default()
     }
 
-    /// The GPU ordinal `device` names (`None` for the CPU), or why it names none.
+    /// The GPU ordinal `device` names (`None` for the CPU), or why it names none. In a build
+    /// with the `cuda` feature the GPU is probed here (`cuda::probe`): a spec naming
+    /// a GPU this machine cannot open is refused when it is read, as a CPU-only build refuses
+    /// any.
     fn device_ordinal(&self) -> Result<Option<usize>, String> {
         let d = self.device.as_str();
         let ordinal = match d {
@@ -553,6 +557,13 @@ impl EvalSpec {
             Some(_) if !cfg!(feature = "cuda") => Err(format!(
                 "`device` is '{d}', but this build has no CUDA support: build with `--features cuda` (the CUDA toolkit installed), or use device = \"cpu\""
             )),
+            #[cfg(feature = "cuda")]
+            Some(n) => crate::cuda::probe(n).map(|_| Some(n)).map_err(|why| {
+                format!(
+                    "`device` is '{d}', but {why}: run it on a machine with an NVIDIA GPU and its driver, or use device = \"cpu\""
+                )
+            }),
+            #[cfg(not(feature = "cuda"))]
             Some(n) => Ok(Some(n)),
         }
     }

@@ -408,6 +408,19 @@ fn the_device_is_the_cpu_unless_named_and_is_checked() {
             "{e}"
         );
     }
+    // A CUDA build takes a GPU the driver sees and refuses one it does not, saying why.
+    #[cfg(feature = "cuda")]
+    {
+        match dexforge_eval::cuda::probe(0) {
+            Ok(_) => assert_eq!(spec(&format!("device = \"cuda\"\n{base}")).device, "cuda"),
+            Err(why) => {
+                let e = err(format!("device = \"cuda\"\n{base}"));
+                assert!(e.contains(&why) && e.contains("device = \"cpu\""), "{e}");
+            }
+        }
+        let e = err(format!("device = \"cuda:4096\"\n{base}"));
+        assert!(e.contains("'cuda:4096', but "), "{e}");
+    }
     // The shipped DiT spec: the paper's DiT under the published protocol.
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let d = EvalSpec::from_file(&root.join("examples/eval/dit-state.toml")).unwrap();
