@@ -76,17 +76,19 @@ if [ -z "$CUDARC_SRC" ]; then
 fi
 [ -n "$CUDARC_SRC" ] || die "cudarc $CUDARC_VERSION is not in cargo's registry after cargo fetch"
 CUDARC_PATCHED="$CARGO_TARGET_DIR/cudarc-loading"
-if [ ! -f "$CUDARC_PATCHED/.from" ] || [ "$(cat "$CUDARC_PATCHED/.from")" != "$CUDARC_SRC" ]; then
+CUDARC_MARK="2 $CUDARC_SRC" # the first field: this script's way of patching
+if [ ! -f "$CUDARC_PATCHED/.from" ] || [ "$(cat "$CUDARC_PATCHED/.from")" != "$CUDARC_MARK" ]; then
     rm -rf "$CUDARC_PATCHED"
     mkdir -p "$CARGO_TARGET_DIR"
     cp -r "$CUDARC_SRC" "$CUDARC_PATCHED"
     # `dynamic-linking` turns on the fallback that build.rs resolves to `dynamic-loading`, and
-    # build.rs no longer sees it (so it neither links the libraries nor refuses the pair).
+    # build.rs no longer sees it (so it neither links the libraries nor refuses the pair); the
+    # name it sees instead is declared, so that cargo's cfg check stays quiet.
     grep -q '^dynamic-linking = \[\]$' "$CUDARC_PATCHED/Cargo.toml" ||
         die "cudarc $CUDARC_VERSION's Cargo.toml has no plain dynamic-linking feature to redirect"
-    sed -i 's/^dynamic-linking = \[\]$/dynamic-linking = ["fallback-dynamic-loading"]/' "$CUDARC_PATCHED/Cargo.toml"
+    sed -i 's/^dynamic-linking = \[\]$/dynamic-linking = ["fallback-dynamic-loading"]\ndynamic-linking-not-used = []/' "$CUDARC_PATCHED/Cargo.toml"
     sed -i 's/feature = "dynamic-linking"/feature = "dynamic-linking-not-used"/g' "$CUDARC_PATCHED/build.rs"
-    echo "$CUDARC_SRC" > "$CUDARC_PATCHED/.from"
+    echo "$CUDARC_MARK" > "$CUDARC_PATCHED/.from"
 fi
 CUDA_CARGO_ARGS=(--config "patch.crates-io.cudarc.path = \"$CUDARC_PATCHED\"")
 say "nvcc: $(nvcc --version | tail -1); CUDA_ROOT=$CUDA_ROOT; CUDA_COMPUTE_CAP=$CUDA_COMPUTE_CAP"
