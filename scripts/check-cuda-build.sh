@@ -22,6 +22,8 @@ die() {
     printf '[check-cuda-build] error: %s\n' "$*" >&2
     exit 1
 }
+ls .dexforge/mujoco-*/lib/libmujoco.so* > /dev/null 2>&1 ||
+    die "no libmujoco under .dexforge (the build links it): run bash scripts/setup.sh first"
 # shellcheck source=scripts/cuda-env.sh
 source "$ROOT/scripts/cuda-env.sh"
 
