@@ -57,7 +57,22 @@ fn replay_video_shows_the_initial_state_and_every_step() {
     assert_eq!(code, 0, "{err}");
     assert_eq!(out.lines().count(), 1, "stdout stays one JSON line");
     assert!(err.contains("13 frames"), "{err}");
-    assert_eq!(probe(&mp4), ("av1".into(), 32, 32, 13, "100/1".into()));
+    // H.264 by default, which every player opens; AV1 when asked.
+    assert_eq!(probe(&mp4), ("h264".into(), 32, 32, 13, "100/1".into()));
+    let av1 = dir.join("replay-av1.mp4");
+    let (code, _, err) = dexforge(&[
+        "replay",
+        "door",
+        file.to_str().unwrap(),
+        "--video",
+        av1.to_str().unwrap(),
+        "--size",
+        "32",
+        "--codec",
+        "av1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(probe(&av1), ("av1".into(), 32, 32, 13, "100/1".into()));
     let before = std::fs::read(&mp4).unwrap();
     let (code, _, err) = dexforge(&[
         "replay",
@@ -110,7 +125,7 @@ fn demos_video_holds_the_stored_episodes_frames() {
         "{stdout}"
     );
     let (codec, w, h, frames, _) = probe(&mp4);
-    assert_eq!((codec.as_str(), w, h, frames), ("av1", 16, 16, steps));
+    assert_eq!((codec.as_str(), w, h, frames), ("h264", 16, 16, steps));
     // Without frames there is nothing to show: refused before any attempt.
     let (code, _, err) = dexforge(&[
         "demos",
