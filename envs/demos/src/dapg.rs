@@ -64,6 +64,15 @@ pub fn read_dapg(path: &Path) -> Result<Vec<DapgEpisode>, Error> {
                 at("actions")
             )));
         };
+        if let Some(i) = data.iter().position(|x| !x.is_finite()) {
+            return Err(Error::Invalid(format!(
+                "{}: step {}, value {} is {} (a demonstration's actions must be finite)",
+                at("actions"),
+                i / width.max(1),
+                i % width.max(1),
+                data[i]
+            )));
+        }
         let actions: Vec<Vec<f64>> = data.chunks(width.max(1)).map(<[f64]>::to_vec).collect();
         if steps == 0 {
             return Err(Error::Invalid(format!("{}: no steps", at("actions"))));
