@@ -231,7 +231,7 @@ const PICKLE_BUDGET: usize = 16 << 20;
 /// DAPG's human demonstrations, through the restricted pickle reader: a first pass with
 /// [`PICKLE_BUDGET`], then `read_dapg` as `dataset import-dapg` calls it.
 fn dapg_pickle(p: &Path) -> Verdict {
-    use dexforge_demos::pickle;
+    use dexforge_datasets::pickle;
     let at = |e: &dyn std::fmt::Display| format!("{}: {e}", p.display());
     let bytes = dexforge_io::read(p, dexforge_io::DEMO).map_err(|e| at(&e))?;
     pickle::read_with(&bytes, pickle::Allow::Data, PICKLE_BUDGET).map_err(|e| at(&e))?;

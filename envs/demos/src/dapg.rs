@@ -9,8 +9,8 @@ use std::path::Path;
 use dexforge_envs::{Env, EnvState};
 
 use crate::frames::{EpisodeMeta, FrameWriter, commit, open_for};
-use crate::pickle::{self, Value};
 use crate::{Error, Observer};
+use dexforge_datasets::pickle::{self, Value};
 
 /// One DAPG episode: where it starts and what the glove commanded.
 #[derive(Clone, Debug)]
@@ -37,7 +37,7 @@ fn floats(v: &Value, at: &dyn Fn() -> String) -> Result<(Vec<usize>, Vec<f64>), 
 }
 
 /// Reads the episodes of a DAPG demonstration pickle, with the restricted reader of
-/// [`crate::pickle`]. Errors name the file, the episode and the key.
+/// [`dexforge_datasets::pickle`]. Errors name the file, the episode and the key.
 pub fn read_dapg(path: &Path) -> Result<Vec<DapgEpisode>, Error> {
     let bytes = dexforge_io::read(path, dexforge_io::DEMO)
         .map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;

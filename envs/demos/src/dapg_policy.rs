@@ -15,8 +15,8 @@ use std::sync::Arc;
 use dexforge_envs::{Env, EnvError};
 use dexforge_math::nalgebra::{DMatrix, DVector};
 
-use crate::pickle::{self, Allow, NdArray, Value};
 use crate::{Error, Expert};
+use dexforge_datasets::pickle::{self, Allow, NdArray, Value};
 
 /// The tasks with a shipped DAPG policy, and the pickle of each.
 pub const SHIPPED: &[(&str, &[u8])] = &[

@@ -15,7 +15,7 @@ pub enum Error {
     Dataset(#[from] DatasetError),
     /// A pickle was malformed or held something the restricted reader refuses.
     #[error(transparent)]
-    Pickle(#[from] crate::pickle::PickleError),
+    Pickle(#[from] dexforge_datasets::pickle::PickleError),
     /// Input that does not fit: a dataset of another task, a missing episode, a bad key.
     #[error("{0}")]
     Invalid(String),

@@ -11,7 +11,7 @@
 //! Around the experts: [`generate`] stores successful expert episodes in a dataset, through the
 //! one frame layout of [`frames`] (shared with `dexforge record`); [`stored`] reads an episode
 //! back and replays it; [`dapg`] imports the DAPG human demonstrations, read by the restricted
-//! pickle reader of [`pickle`]; [`dapg_policy`] runs the DAPG expert policies, whose rollouts
+//! pickle reader of `dexforge_datasets::pickle`; [`dapg_policy`] runs the DAPG expert policies, whose rollouts
 //! are the published protocol's demonstrations of the four DAPG tasks.
 
 #![warn(missing_docs)]
@@ -23,7 +23,6 @@ mod error;
 pub mod experts;
 pub mod frames;
 pub mod generate;
-pub mod pickle;
 pub mod planner;
 pub mod stored;
 pub mod teleop;

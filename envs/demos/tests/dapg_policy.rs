@@ -2,8 +2,8 @@
 //! mean actions equal the reference stack's, and the restricted reader refuses pickles that
 //! would run code or expand past its budget.
 
+use dexforge_datasets::pickle::{self, Allow, Value};
 use dexforge_demos::dapg_policy::{DapgPolicy, SHIPPED};
-use dexforge_demos::pickle::{self, Allow, Value};
 
 #[test]
 fn the_shipped_policies_have_the_published_layer_sizes() {

@@ -9,6 +9,8 @@
 //!   augmented copy, kept in the dataset (`embeddings/`) and resumable.
 //! - [`lerobot`]: export of a dataset to LeRobot's v3.0 layout (parquet, JSON, optional MP4
 //!   video), with LeRobot's per-episode statistics ([`stats`]); [`video`] runs ffmpeg.
+//! - [`pickle`]: a restricted reader of Python pickles (the DAPG demonstrations and expert
+//!   policies) that never runs code.
 //!
 //! ```
 //! use dexforge_datasets::{Dataset, Dtype, EpisodeBuffer, Feature, Schema, Value};
@@ -27,6 +29,7 @@
 pub mod embeddings;
 pub mod lerobot;
 pub mod lockfile;
+pub mod pickle;
 pub mod schema;
 pub mod stats;
 pub mod store;
