@@ -115,7 +115,9 @@ fn unknown_names_are_errors_that_suggest_the_spelling() {
 fn registration_refuses_taken_names_and_impossible_numbers() {
     let door = registry::get("door").unwrap().clone();
     let e = registry::register(door.clone()).unwrap_err();
-    assert!(matches!(e, EnvError::Registry(_)) && e.to_string().contains("already registered"));
+    assert!(
+        matches!(e, EnvError::NameTaken { .. }) && e.to_string().contains("already registered")
+    );
     for (what, change) in [
         (
             "horizon",

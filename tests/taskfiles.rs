@@ -1,9 +1,11 @@
-//! Task files: the shipped tool-task files reproduce the Rust tool tasks bit for bit, and
+//! Task files: the shipped tool-task files reproduce the tool tasks' Rust references
+//! (`envs/tests/tool_references/`) bit for bit, and
 //! broken files are refused with the file, line and key of what is wrong.
 
+use dexforge_envs::Env;
 use dexforge_envs::registry::{self, TaskEntry};
 use dexforge_envs::rng::Rng;
-use dexforge_envs::{Env, tools};
+use dexforge_envs::tool_references as tools;
 
 /// The Rust definitions of the tool tasks, registered under `<name>-rust`.
 fn rust_entry(name: &str) -> &'static TaskEntry {

@@ -2,7 +2,7 @@
 //! conditions hold in goal configurations and fail for near misses, every randomised tool is
 //! reachable, and seeds determine resets and noisy rollouts.
 
-use dexforge_envs::{Env, tools};
+use dexforge_envs::Env;
 use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase;
 
 const TASKS: [(&str, &str, &str); 4] = [
@@ -148,7 +148,11 @@ fn seeds_fix_resets_and_noisy_rollouts() {
             b.get_state().qpos,
             "{task}: another seed, another pose"
         );
-        assert_eq!(a.observation().len(), tools::OBS_DIM);
+        assert_eq!(
+            a.observation().len(),
+            52,
+            "{task}: the tool tasks' observation"
+        );
     }
 }
 

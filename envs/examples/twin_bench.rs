@@ -3,7 +3,7 @@
 //! raw `mj_step` (50 per control step, controls held), and the IK tracking error over the test
 //! trajectory. `cargo run --release -p dexforge-envs --example twin_bench -- [STEPS] [RUNS]`.
 
-use dexforge_envs::twin::{CAMERAS, FRAME_SKIP, IMAGE_SIZE, bottle, control, pan, sponge};
+use dexforge_envs::twin::{self, CAMERAS, FRAME_SKIP, IMAGE_SIZE, bottle, control, pan, sponge};
 use dexforge_envs::{Env, RenderOptions};
 use dexforge_mjcf::mujoco_rs::mujoco_c::mj_step;
 use dexforge_mjcf::mujoco_rs::prelude::MjData;
@@ -27,17 +27,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     )> = vec![
         (
             "orca-bottle",
-            Box::new(move || bottle::Bottle::env(c)),
+            Box::new(move || twin::bottle_env(c)),
             bottle::scene()?,
         ),
         (
             "orca-pan",
-            Box::new(move || pan::Pan::env(c, false)),
+            Box::new(move || twin::pan_env(c, false)),
             pan::scene()?,
         ),
         (
             "orca-sponge",
-            Box::new(move || sponge::Sponge::env(c, false)),
+            Box::new(move || twin::sponge_env(c, false)),
             sponge::scene()?,
         ),
     ];
@@ -89,8 +89,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             median(cams)
         );
     }
-    let mut env = bottle::Bottle::env(c)?;
-    let (pe, oe) = control::track_circle(&mut env, 80)?;
+    let mut env = twin::bottle_env(c)?;
+    let (pe, oe) = twin::track_circle(&mut env, 80)?;
     let stats = |v: &[f64]| {
         (
             v.iter().sum::<f64>() / v.len() as f64,

@@ -2,7 +2,7 @@
 //! `cargo run --release -p dexforge-envs --example twin_render -- OUT_DIR`.
 
 use dexforge_envs::RenderOptions;
-use dexforge_envs::twin::{bottle::Bottle, control::ControlConfig, pan::Pan, sponge::Sponge};
+use dexforge_envs::twin::{self, control::ControlConfig};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out =
@@ -10,11 +10,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all(&out)?;
     let c = ControlConfig::default();
     let envs = [
-        Bottle::env(c)?,
-        Pan::env(c, false)?,
-        Pan::env(c, true)?,
-        Sponge::env(c, false)?,
-        Sponge::env(c, true)?,
+        twin::bottle_env(c)?,
+        twin::pan_env(c, false)?,
+        twin::pan_env(c, true)?,
+        twin::sponge_env(c, false)?,
+        twin::sponge_env(c, true)?,
     ];
     let (w, h) = dexforge_envs::twin::IMAGE_SIZE;
     for mut env in envs {

@@ -2,12 +2,12 @@
 //! `cargo run --release -p dexforge-envs --example twin_render_cost -- [FRAMES]`.
 
 use dexforge_envs::RenderOptions;
-use dexforge_envs::twin::{CAMERAS, IMAGE_SIZE, bottle::Bottle, control::ControlConfig};
+use dexforge_envs::twin::{CAMERAS, IMAGE_SIZE, control::ControlConfig};
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let n: usize = std::env::args().nth(1).map_or(Ok(20), |s| s.parse())?;
-    let mut env = Bottle::env(ControlConfig::default())?;
+    let mut env = dexforge_envs::twin::bottle_env(ControlConfig::default())?;
     env.reset(0);
     let (w, h) = IMAGE_SIZE;
     for cam in CAMERAS {

@@ -10,8 +10,8 @@
 //! modified.
 
 use crate::EnvError;
-use crate::registry::TaskEntry;
 use crate::rng::Rng;
+use crate::task::TaskEntry;
 use crate::task::{
     Condition, Data, RewardContext, RewardKind, StateKey, Target, TaskLogic, TaskSpec,
 };

@@ -19,72 +19,16 @@
 //! let env = dexforge_envs::Env::new("my-task").unwrap();
 //! ```
 
-use crate::task::{TaskLogic, TaskSpec};
-use crate::{EnvError, dapg, twin};
+use crate::builtins::builtins;
+use crate::episode::Shared;
+use crate::task::{Family, Target, TaskSpec};
+use crate::{EnvError, rng, taskfile};
 use dexforge_mjcf::Mjcf;
-use dexforge_mjcf::mujoco_rs::prelude::MjModel;
-use std::sync::{Arc, LazyLock, RwLock};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::{LazyLock, Mutex, RwLock};
 
-/// Builds a task's scene.
-pub type SceneFn = Arc<dyn Fn() -> Result<Mjcf, EnvError> + Send + Sync>;
-/// Binds a task's logic to the ids of its compiled scene.
-pub type BindFn = Arc<dyn Fn(&MjModel) -> Result<Box<dyn TaskLogic>, EnvError> + Send + Sync>;
-
-/// One task: its numbers, its scene and its logic.
-#[derive(Clone)]
-pub struct TaskEntry {
-    /// The task's numbers.
-    pub spec: TaskSpec,
-    /// Builds the task's scene (nominal layout).
-    pub scene: SceneFn,
-    /// Binds the task's logic to a compiled scene.
-    pub bind: BindFn,
-}
-
-impl TaskEntry {
-    /// An entry from a spec, a scene builder and a binder returning the task's logic.
-    pub fn new<L, S, B>(spec: TaskSpec, scene: S, bind: B) -> Self
-    where
-        L: TaskLogic + 'static,
-        S: Fn() -> Result<Mjcf, EnvError> + Send + Sync + 'static,
-        B: Fn(&MjModel) -> Result<L, EnvError> + Send + Sync + 'static,
-    {
-        TaskEntry {
-            spec,
-            scene: Arc::new(scene),
-            bind: Arc::new(move |m| Ok(Box::new(bind(m)?) as Box<dyn TaskLogic>)),
-        }
-    }
-}
-
-impl std::fmt::Debug for TaskEntry {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("TaskEntry")
-            .field("spec", &self.spec)
-            .finish_non_exhaustive()
-    }
-}
-
-/// The built-in tasks, in the order they are listed. The tool tasks are the shipped task
-/// files (pan, brush, drill, iron), loaded as a user's file is; their Rust definitions
-/// (`tools::pan::entry()`, ...) stay as the reference the files are tested against.
-fn builtins() -> Vec<TaskEntry> {
-    let mut all = vec![
-        dapg::door::entry(),
-        dapg::hammer::entry(),
-        dapg::pen::entry(),
-        dapg::relocate::entry(),
-    ];
-    all.extend(crate::taskfile::shipped());
-    all.extend([
-        twin::bottle::entry(),
-        twin::pan::entry(),
-        twin::pan::distractor_entry(),
-        twin::sponge::entry(),
-        twin::sponge::unseen_entry(),
-    ]);
-    all
-}
+pub use crate::task::{BindFn, SceneFn, TaskEntry};
 
 // Entries are never removed, so each is leaked once and handed out as `&'static`.
 static REGISTRY: LazyLock<RwLock<Vec<&'static TaskEntry>>> = LazyLock::new(|| {
@@ -112,16 +56,128 @@ pub fn names() -> Vec<&'static str> {
 }
 
 /// The entry of task `name`; a name ending in `.toml` is a task file, loaded and registered
-/// on its first use ([`crate::taskfile::load`]).
+/// on its first use ([`load_file`]).
 pub fn get(name: &str) -> Result<&'static TaskEntry, EnvError> {
-    if crate::taskfile::is_path(name) {
-        return crate::taskfile::load(std::path::Path::new(name));
+    if taskfile::is_path(name) {
+        return load_file(Path::new(name));
     }
-    table()
-        .iter()
+    let t = table();
+    t.iter()
         .copied()
         .find(|e| e.spec.name == name)
-        .ok_or_else(|| EnvError::UnknownTask(name.into()))
+        .ok_or_else(|| EnvError::UnknownTask {
+            name: name.into(),
+            suggestion: t
+                .iter()
+                .map(|e| e.spec.name)
+                .find(|n| n.eq_ignore_ascii_case(name)),
+            known: t.iter().map(|e| e.spec.name).collect(),
+        })
+}
+
+/// Names of every registered task.
+pub fn task_names() -> Vec<&'static str> {
+    names()
+}
+
+/// The numbers of task `name`.
+pub fn spec(name: &str) -> Result<&'static TaskSpec, EnvError> {
+    Ok(&get(name)?.spec)
+}
+
+/// The MJCF scene of task `name`.
+pub fn scene(name: &str) -> Result<Mjcf, EnvError> {
+    (get(name)?.scene)()
+}
+
+/// The MJCF scene of task `name` with the scene parameters of `seed`'s reset written into it
+/// (the door's position, the pen target's orientation, the brush's cup, ...), as
+/// [`crate::Env::reset`] would draw them. The joint state a reset draws on top (a tool's
+/// starting pose on its free joint, the brush resting in its cup) is not part of the file: the
+/// scene holds the tools at their nominal places.
+pub fn scene_for_seed(name: &str, seed: u64) -> Result<Mjcf, EnvError> {
+    let entry = get(name)?;
+    let mut m = (entry.scene)()?;
+    let shared = Shared::of(entry)?;
+    let values = shared.task.randomise(&mut rng::Rng::new(seed));
+    for (k, v) in shared.state_keys().iter().zip(values) {
+        use dexforge_mjcf::{Kind, Value};
+        let (kind, name, attr) = match k.target {
+            Target::BodyPos(n) => (Kind::Body, n, "pos"),
+            Target::BodyQuat(n) => (Kind::Body, n, "quat"),
+            Target::SitePos(n) => (Kind::Site, n, "pos"),
+        };
+        let el = m.find_mut(kind, name).ok_or(EnvError::MissingElement {
+            kind: kind.tag(),
+            name: name.into(),
+        })?;
+        if attr == "quat" {
+            for o in ["euler", "axisangle", "xyaxes", "zaxis"] {
+                el.remove(o);
+            }
+        }
+        el.set(attr, Value::Reals(v))?;
+    }
+    Ok(m)
+}
+
+/// A task file loaded in this process: its text when loaded, and the entry made from it.
+struct Loaded {
+    text: String,
+    entry: &'static TaskEntry,
+}
+
+// Task files loaded in this process, by canonical path: the registry keeps them, so a file is
+// compiled once while it is unchanged and the task-file compiler never needs the registry.
+static LOADED: LazyLock<Mutex<HashMap<PathBuf, Loaded>>> =
+    LazyLock::new(|| Mutex::new(HashMap::new()));
+
+/// Loads a task file and registers its task. A second load of the same file returns the same
+/// entry while the file is unchanged; a file edited since is loaded again and its task
+/// replaces the one it defined before (environments made earlier keep the old version). A
+/// name another task file or a built-in task already holds is refused, naming the holder.
+pub fn load_file(path: &Path) -> Result<&'static TaskEntry, EnvError> {
+    let canonical = std::fs::canonicalize(path).map_err(|e| EnvError::io(path, e))?;
+    let text = dexforge_io::read_to_string(path, dexforge_io::TASK_FILE)
+        .map_err(|e| EnvError::io(path, e))?;
+    let mut loaded = LOADED.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some(l) = loaded.get(&canonical)
+        && l.text == text
+    {
+        return Ok(l.entry);
+    }
+    // A copy of a shipped file is the built-in task it defines.
+    if let Some(name) = taskfile::shipped_name(&text) {
+        return get(name);
+    }
+    let dir = canonical.parent().unwrap_or(Path::new("/")).to_path_buf();
+    let entry = taskfile::entry_from_str(&text, &path.display().to_string(), &dir, Family::User)?;
+    let name = entry.spec.name;
+    let holder = loaded
+        .iter()
+        .find(|(p, l)| l.entry.spec.name == name && **p != canonical)
+        .map(|(p, _)| p.clone());
+    if holder.is_some() {
+        return Err(EnvError::NameTaken {
+            name: name.into(),
+            file: Some(path.into()),
+            holder,
+        });
+    }
+    let e = match loaded.get(&canonical) {
+        // This file's earlier version holds the name: the edited one replaces it.
+        Some(old) if old.entry.spec.name == name => replace(entry)?,
+        _ => register(entry).map_err(|e| match e {
+            EnvError::NameTaken { name, .. } => EnvError::NameTaken {
+                name,
+                file: Some(path.into()),
+                holder: None,
+            },
+            e => e,
+        })?,
+    };
+    loaded.insert(canonical, Loaded { text, entry: e });
+    Ok(e)
 }
 
 /// Adds a task to the registry. Refused: a name already taken or not usable as an
@@ -131,10 +187,11 @@ pub fn register(entry: TaskEntry) -> Result<&'static TaskEntry, EnvError> {
     check(&entry.spec)?;
     let mut t = REGISTRY.write().unwrap_or_else(|p| p.into_inner());
     if t.iter().any(|e| e.spec.name == entry.spec.name) {
-        return Err(EnvError::Registry(format!(
-            "a task named '{}' is already registered",
-            entry.spec.name
-        )));
+        return Err(EnvError::NameTaken {
+            name: entry.spec.name.into(),
+            file: None,
+            holder: None,
+        });
     }
     let e: &'static TaskEntry = Box::leak(Box::new(entry));
     t.push(e);
@@ -144,20 +201,18 @@ pub fn register(entry: TaskEntry) -> Result<&'static TaskEntry, EnvError> {
 /// Puts `entry` in place of the task file task of the same name (a task file edited and loaded
 /// again); environments made from the old entry keep it. Refused for a built-in task or a name
 /// not registered.
-pub(crate) fn replace(entry: TaskEntry) -> Result<&'static TaskEntry, EnvError> {
+fn replace(entry: TaskEntry) -> Result<&'static TaskEntry, EnvError> {
     check(&entry.spec)?;
     let mut t = REGISTRY.write().unwrap_or_else(|p| p.into_inner());
-    let Some(slot) = t.iter_mut().find(|e| e.spec.name == entry.spec.name) else {
-        return Err(EnvError::Registry(format!(
-            "no task named '{}' to replace",
-            entry.spec.name
-        )));
+    let not = |what| EnvError::NotReplaceable {
+        task: entry.spec.name.into(),
+        what,
     };
-    if slot.spec.family != crate::task::Family::User {
-        return Err(EnvError::Registry(format!(
-            "'{}' is a built-in task and cannot be replaced",
-            entry.spec.name
-        )));
+    let Some(slot) = t.iter_mut().find(|e| e.spec.name == entry.spec.name) else {
+        return Err(not("no task of that name to replace"));
+    };
+    if slot.spec.family != Family::User {
+        return Err(not("a built-in task cannot be replaced"));
     }
     let e: &'static TaskEntry = Box::leak(Box::new(entry));
     *slot = e;
@@ -165,7 +220,12 @@ pub(crate) fn replace(entry: TaskEntry) -> Result<&'static TaskEntry, EnvError> 
 }
 
 fn check(s: &TaskSpec) -> Result<(), EnvError> {
-    let bad = |what: String| Err(EnvError::Registry(format!("task '{}': {what}", s.name)));
+    let bad = |what: String| {
+        Err(EnvError::BadSpec {
+            task: s.name.into(),
+            what,
+        })
+    };
     let ident = |c: char| c.is_ascii_alphanumeric() || c == '-' || c == '_';
     if s.name.is_empty() || !s.name.chars().all(ident) {
         return bad("the name must be non-empty ASCII letters, digits, '-' or '_'".into());

@@ -52,7 +52,7 @@ impl Image {
         let mut enc = png::Encoder::new(&mut bytes, self.width as u32, self.height as u32);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
-        let png_err = |e: png::EncodingError| EnvError::Io(format!("PNG encoding: {e}"));
+        let png_err = EnvError::Png;
         let mut w = enc.write_header().map_err(png_err)?;
         w.write_image_data(&self.rgb).map_err(png_err)?;
         w.finish().map_err(png_err)?;
@@ -63,7 +63,7 @@ impl Image {
     /// error naming the file and leaves no file, nor the folders it would have created.
     pub fn save_png(&self, path: impl AsRef<Path>) -> Result<(), EnvError> {
         let path = path.as_ref();
-        dexforge_io::write(path, self.png()?).map_err(|e| EnvError::Io(e.to_string()))
+        dexforge_io::write(path, self.png()?).map_err(|e| EnvError::io(e.path, e.source))
     }
 
     /// Mean of all RGB bytes (a quick check that a frame is not blank).

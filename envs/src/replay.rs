@@ -35,20 +35,20 @@ pub struct ReplayResult {
 
 /// Reads a demo file, naming the file and the offending entry on error.
 pub fn read_demo(path: &Path) -> Result<Demo, EnvError> {
-    let bytes = dexforge_io::read(path, dexforge_io::DEMO)
-        .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
+    let bytes = dexforge_io::read(path, dexforge_io::DEMO).map_err(|e| EnvError::io(path, e))?;
+    let bad = |what: String| EnvError::BadFile {
+        path: path.into(),
+        what,
+    };
     let expected = "expected a JSON demo ({\"init_state\": {...}, \"actions\": [[...], ...]})";
     if bytes.starts_with(b"\x93NUMPY") {
-        return Err(EnvError::Io(format!(
-            "{}: is a NumPy .npy file; {expected} or a dataset with --episode (`dexforge record` turns a joint trajectory into one)",
-            path.display()
+        return Err(bad(format!(
+            "is a NumPy .npy file; {expected} or a dataset with --episode (`dexforge record` turns a joint trajectory into one)"
         )));
     }
-    let text = String::from_utf8(bytes)
-        .map_err(|_| EnvError::Io(format!("{}: is not text; {expected}", path.display())))?;
+    let text = String::from_utf8(bytes).map_err(|_| bad(format!("is not text; {expected}")))?;
     // JSON has no NaN; a file holding one (as Python writes it) fails here with its line.
-    serde_json::from_str(&text)
-        .map_err(|e| EnvError::Io(format!("{}: {expected}: {e}", path.display())))
+    serde_json::from_str(&text).map_err(|e| bad(format!("{expected}: {e}")))
 }
 
 /// Replays `demo` in `env` from its initial state.

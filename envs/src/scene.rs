@@ -1,7 +1,7 @@
 //! Scene parts shared by every task: light and ground, the table (top surface at z = 0),
 //! the forearm carrying the arm joints, and the Adroit hand attached to it.
 
-use dexforge_mjcf::{Body, Geom, Inertial, Joint, Light, Mjcf, Result};
+use dexforge_mjcf::{Body, Geom, Inertial, Joint, Kind, Light, Mjcf, Result, Value};
 
 /// One joint of the forearm's base ("ARTx" slides, "ARRx" hinges), in the forearm's frame.
 #[derive(Clone, Copy, Debug)]
@@ -114,5 +114,39 @@ pub(crate) fn forearm(pos: [f64; 3], euler: [f64; 3], arm: &[ArmJoint]) -> Body 
 pub(crate) fn attach_hand(m: &mut Mjcf) -> Result<()> {
     let hand = dexforge_assets::adroit::hand_model()?;
     m.attach(&hand, "", Some("forearm"))?;
+    Ok(())
+}
+
+/// Wrist actuator gains the reference environments set at run time (baked into the MJCF).
+pub const WRIST_GAIN: f64 = 10.0;
+/// Finger actuator gains the reference environments set at run time (baked into the MJCF).
+pub const FINGER_GAIN: f64 = 1.0;
+
+/// Writes the reference run-time gain overrides into the hand's actuators, so the MJCF file
+/// alone is the benchmark model.
+pub(crate) fn bake_hand_gains(m: &mut Mjcf) -> Result<()> {
+    let names: Vec<String> = m
+        .find_all(Kind::General)
+        .iter()
+        .filter_map(|a| a.name().map(str::to_string))
+        .collect();
+    let hand = ["WRJ", "FFJ", "MFJ", "RFJ", "LFJ", "THJ"];
+    for name in names {
+        let Some(joint) = name.strip_prefix("A_") else {
+            continue;
+        };
+        let Some(group) = hand.iter().find(|h| joint.starts_with(**h)) else {
+            continue;
+        };
+        let k = if *group == "WRJ" {
+            WRIST_GAIN
+        } else {
+            FINGER_GAIN
+        };
+        let a = m.find_mut(Kind::General, &name).expect("listed above");
+        a.set("biastype", "affine")?;
+        a.set("gainprm", Value::from([k, 0.0, 0.0]))?;
+        a.set("biasprm", Value::from([0.0, -k, 0.0]))?;
+    }
     Ok(())
 }

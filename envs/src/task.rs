@@ -1,7 +1,9 @@
 //! What every task provides: its numbers ([`TaskSpec`]), the scene parameters that a reset
 //! randomises and an episode state records ([`StateKey`]), and its logic ([`TaskLogic`]).
 
+use crate::EnvError;
 use crate::rng::Rng;
+use dexforge_mjcf::Mjcf;
 use dexforge_mjcf::mujoco_rs::prelude::{MjData, MjModel};
 use std::sync::Arc;
 
@@ -268,4 +270,44 @@ pub fn id(
     model
         .name_to_id(ty, name)
         .ok_or_else(|| crate::EnvError::Model(format!("the scene has no {ty:?} named '{name}'")))
+}
+
+/// Builds a task's scene.
+pub type SceneFn = Arc<dyn Fn() -> Result<Mjcf, EnvError> + Send + Sync>;
+/// Binds a task's logic to the ids of its compiled scene.
+pub type BindFn = Arc<dyn Fn(&MjModel) -> Result<Box<dyn TaskLogic>, EnvError> + Send + Sync>;
+
+/// One task: its numbers, its scene and its logic.
+#[derive(Clone)]
+pub struct TaskEntry {
+    /// The task's numbers.
+    pub spec: TaskSpec,
+    /// Builds the task's scene (nominal layout).
+    pub scene: SceneFn,
+    /// Binds the task's logic to a compiled scene.
+    pub bind: BindFn,
+}
+
+impl TaskEntry {
+    /// An entry from a spec, a scene builder and a binder returning the task's logic.
+    pub fn new<L, S, B>(spec: TaskSpec, scene: S, bind: B) -> Self
+    where
+        L: TaskLogic + 'static,
+        S: Fn() -> Result<Mjcf, EnvError> + Send + Sync + 'static,
+        B: Fn(&MjModel) -> Result<L, EnvError> + Send + Sync + 'static,
+    {
+        TaskEntry {
+            spec,
+            scene: Arc::new(scene),
+            bind: Arc::new(move |m| Ok(Box::new(bind(m)?) as Box<dyn TaskLogic>)),
+        }
+    }
+}
+
+impl std::fmt::Debug for TaskEntry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TaskEntry")
+            .field("spec", &self.spec)
+            .finish_non_exhaustive()
+    }
 }

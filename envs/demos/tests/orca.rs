@@ -3,7 +3,7 @@
 use dexforge_demos::experts::{orca_bottle::OrcaBottle, orca_pan::OrcaPan};
 use dexforge_demos::{Expert, experts::orca_sponge::OrcaSponge, run_episode, success_stats};
 use dexforge_envs::Env;
-use dexforge_envs::twin::{bottle::Bottle, control::ControlConfig, pan::Pan, sponge::Sponge};
+use dexforge_envs::twin::control::ControlConfig;
 
 /// Asserts that `expert` solves `env` from every seed of `seeds`, and that the first seed
 /// replays to the same episode.
@@ -26,7 +26,7 @@ fn solves(env: &mut Env, expert: &mut dyn Expert, seeds: &[u64]) {
 
 #[test]
 fn the_sponge_expert_solves_orca_sponge_on_a_few_seeds() {
-    let mut env = Sponge::env(ControlConfig::default(), false).unwrap();
+    let mut env = dexforge_envs::twin::sponge_env(ControlConfig::default(), false).unwrap();
     let mut expert = OrcaSponge::new(&env).unwrap();
     // Not every seed: the expert's rate is in BENCHMARKS.md (seeds 0, 1 and 8 are among its failures),
     // and it rarely solves the unseen variant's round sponge.
@@ -45,14 +45,14 @@ fn the_sponge_expert_solves_orca_sponge_on_a_few_seeds() {
 
 #[test]
 fn the_bottle_expert_opens_the_cap_on_a_few_seeds() {
-    let mut env = Bottle::env(ControlConfig::default()).unwrap();
+    let mut env = dexforge_envs::twin::bottle_env(ControlConfig::default()).unwrap();
     let mut expert = OrcaBottle::new(&env).unwrap();
     solves(&mut env, &mut expert, &[0, 1, 2]);
 }
 
 #[test]
 fn the_pan_expert_places_the_pan_on_the_stove_on_a_few_seeds() {
-    let mut env = Pan::env(ControlConfig::default(), false).unwrap();
+    let mut env = dexforge_envs::twin::pan_env(ControlConfig::default(), false).unwrap();
     let mut expert = OrcaPan::new(&env).unwrap();
     // Not every seed: its rate is in BENCHMARKS.md (seeds 0 and 5 are among its failures).
     solves(&mut env, &mut expert, &[1, 2, 3]);

@@ -1,10 +1,11 @@
 //! Door: unlatch and swing open a door. Goal: the door hinge is open by at least
 //! [`OPEN_ANGLE`] rad. Episode success: the goal holds on more than 25 of 200 steps.
 
-use super::{ArmJoint, base_scene};
+use super::base::base_scene;
 use crate::EnvError;
 use crate::names;
 use crate::rng::{Draws, NumpyRng, Rng};
+use crate::scene::ArmJoint;
 use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{Body, Geom, Inertial, Joint, Mjcf, Result, Site};
@@ -13,20 +14,20 @@ use dexforge_mjcf::{Body, Geom, Inertial, Joint, Mjcf, Result, Site};
 pub const OPEN_ANGLE: f64 = 1.35;
 
 /// The door task's numbers.
-pub const SPEC: TaskSpec = super::dapg_spec(
+pub const SPEC: TaskSpec = super::base::dapg_spec(
     "door",
     "unlatch the handle and swing the door open",
     [28, 39, 30],
     200,
     25,
-    super::TASK_CAMERAS,
+    super::base::TASK_CAMERAS,
     "AdroitHandDoor-v1",
     "adroit_door.xml",
 );
 
 /// The door task's registry entry.
-pub fn entry() -> crate::registry::TaskEntry {
-    crate::registry::TaskEntry::new(SPEC, || Ok(scene()?), Door::bind)
+pub fn entry() -> crate::task::TaskEntry {
+    crate::task::TaskEntry::new(SPEC, || Ok(scene()?), Door::bind)
 }
 
 const STATE_KEYS: &[StateKey] = &[StateKey {

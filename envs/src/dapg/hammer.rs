@@ -1,11 +1,12 @@
 //! Hammer: pick up the hammer and drive the nail into the board. Goal: the nail head is
 //! within [`NAIL_TOLERANCE`] m of its goal site. Episode success: more than 25 of 200 steps.
 
-use super::{ArmJoint, base_scene, object_joints, prepend};
+use super::base::{base_scene, object_joints, prepend};
 use crate::EnvError;
 use crate::math::quat_to_euler;
 use crate::names;
 use crate::rng::{Draws, NumpyRng, Rng};
+use crate::scene::ArmJoint;
 use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{
@@ -16,20 +17,20 @@ use dexforge_mjcf::{
 pub const NAIL_TOLERANCE: f64 = 0.01;
 
 /// The hammer task's numbers.
-pub const SPEC: TaskSpec = super::dapg_spec(
+pub const SPEC: TaskSpec = super::base::dapg_spec(
     "hammer",
     "pick up the hammer and drive the nail into the board",
     [26, 46, 30],
     200,
     25,
-    super::TASK_CAMERAS,
+    super::base::TASK_CAMERAS,
     "AdroitHandHammer-v1",
     "adroit_hammer.xml",
 );
 
 /// The hammer task's registry entry.
-pub fn entry() -> crate::registry::TaskEntry {
-    crate::registry::TaskEntry::new(SPEC, || Ok(scene()?), Hammer::bind)
+pub fn entry() -> crate::task::TaskEntry {
+    crate::task::TaskEntry::new(SPEC, || Ok(scene()?), Hammer::bind)
 }
 
 const STATE_KEYS: &[StateKey] = &[StateKey {

@@ -2,7 +2,7 @@
 //! [`POSITION_TOLERANCE`] m of its home and its axis within [`ALIGNMENT`] (cosine) of the
 //! target's. Episode success (R3M/DAPG): more than 20 of 100 steps.
 
-use super::{base_scene, object_joints};
+use super::base::{base_scene, object_joints};
 use crate::EnvError;
 use crate::math::euler_to_quat;
 use crate::names;
@@ -29,7 +29,7 @@ const CAMERAS: &[&str] = &[
 ];
 
 /// The pen task's numbers.
-pub const SPEC: TaskSpec = super::dapg_spec(
+pub const SPEC: TaskSpec = super::base::dapg_spec(
     "pen",
     "reorient the pen in hand to the target orientation",
     [24, 45, 24],
@@ -41,8 +41,8 @@ pub const SPEC: TaskSpec = super::dapg_spec(
 );
 
 /// The pen task's registry entry.
-pub fn entry() -> crate::registry::TaskEntry {
-    crate::registry::TaskEntry::new(SPEC, || Ok(scene()?), Pen::bind)
+pub fn entry() -> crate::task::TaskEntry {
+    crate::task::TaskEntry::new(SPEC, || Ok(scene()?), Pen::bind)
 }
 
 const STATE_KEYS: &[StateKey] = &[StateKey {

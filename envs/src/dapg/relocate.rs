@@ -1,10 +1,11 @@
 //! Relocate: pick up the ball and carry it to the target. Goal: the ball is within
 //! [`TARGET_TOLERANCE`] m of the target site. Episode success: more than 25 of 200 steps.
 
-use super::{ArmJoint, base_scene, object_joints};
+use super::base::{base_scene, object_joints};
 use crate::EnvError;
 use crate::names;
 use crate::rng::{Draws, NumpyRng, Rng};
+use crate::scene::ArmJoint;
 use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{Body, Geom, Inertial, Mjcf, Result, Site};
@@ -15,20 +16,20 @@ pub const TARGET_TOLERANCE: f64 = 0.1;
 pub const BALL_RADIUS: f64 = 0.035;
 
 /// The relocate task's numbers.
-pub const SPEC: TaskSpec = super::dapg_spec(
+pub const SPEC: TaskSpec = super::base::dapg_spec(
     "relocate",
     "pick up the ball and carry it to the green target",
     [30, 39, 30],
     200,
     25,
-    super::TASK_CAMERAS,
+    super::base::TASK_CAMERAS,
     "AdroitHandRelocate-v1",
     "adroit_relocate.xml",
 );
 
 /// The relocate task's registry entry.
-pub fn entry() -> crate::registry::TaskEntry {
-    crate::registry::TaskEntry::new(SPEC, || Ok(scene()?), Relocate::bind)
+pub fn entry() -> crate::task::TaskEntry {
+    crate::task::TaskEntry::new(SPEC, || Ok(scene()?), Relocate::bind)
 }
 
 const STATE_KEYS: &[StateKey] = &[

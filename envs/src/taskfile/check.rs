@@ -81,9 +81,9 @@ pub fn check_task(task: &str, options: &CheckOptions) -> Result<CheckReport, Env
         ),
         _ => {
             let path = Path::new(task);
-            let entry = super::load(path)?;
+            let entry = crate::registry::load_file(path)?;
             let text = dexforge_io::read_to_string(path, dexforge_io::TASK_FILE)
-                .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
+                .map_err(|e| EnvError::io(path, e))?;
             let src = Source {
                 file: path.display().to_string(),
                 text,

@@ -4,7 +4,7 @@
 use super::format::{ObjectDef, TaskFile};
 use super::{Plan, Source, TaskFileError};
 use crate::EnvError;
-use crate::registry::TaskEntry;
+use crate::task::TaskEntry;
 use crate::task::{Family, SuccessRule, TaskSpec};
 use dexforge_assets::tools::{self, Asset};
 use dexforge_mjcf::{Kind, Mjcf, Orientation, Site, SiteType};
@@ -436,7 +436,7 @@ pub(crate) fn rest_pose(
             "rest_in needs a cup (an object with radius, wall and height) and an object with a handle_radius (a brush)",
         ));
     }
-    Ok(crate::tools::brush::resting_pose(holder, asset))
+    Ok(crate::tool_scene::resting_pose(holder, asset))
 }
 
 /// The index of the object `holder` names, which must come before object `before`
@@ -522,8 +522,8 @@ pub(crate) fn scene(plan: &Plan) -> Result<Mjcf, TaskFileError> {
     let cameras = f
         .camera
         .iter()
-        .map(|c| crate::tools::look_at(c.name.get_ref(), c.pos, c.look_at));
-    let mut m = crate::tools::robot_scene(
+        .map(|c| crate::tool_scene::look_at(c.name.get_ref(), c.pos, c.look_at));
+    let mut m = crate::tool_scene::robot_scene(
         &format!("dexforge-{}", f.task.name.get_ref()),
         cameras,
         free,

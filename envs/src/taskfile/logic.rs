@@ -438,7 +438,7 @@ impl TaskLogic for FileTask {
             match init {
                 Init::Jitter { adr, jitter } => {
                     let (pos, yaw) = jitter.draw(rng);
-                    crate::tools::set_free(qpos, *adr, pos, yaw);
+                    crate::tool_scene::set_free(qpos, *adr, pos, yaw);
                 }
                 Init::Rest {
                     adr,

@@ -3,7 +3,7 @@
 //! composed from predicates over named sites, geoms and bodies. A file becomes an ordinary
 //! registry entry, so a task file works wherever a task name does (`Env`, `Batch`, rendering,
 //! replay, recording, demonstrations, the CLI, Python): every lookup of a name ending in
-//! `.toml` loads the file (once per process) through [`load`].
+//! `.toml` loads the file (once per process) through [`crate::registry::load_file`].
 //!
 //! The four tool tasks (pan, brush, drill, iron) are shipped as task files
 //! (`envs/tasks/*.toml`), loaded through the same path as a user's file. The reference of
@@ -21,56 +21,14 @@ mod predicates;
 pub mod template;
 
 use crate::EnvError;
-use crate::registry::TaskEntry;
 use crate::task::Family;
-use std::collections::HashMap;
+use crate::task::TaskEntry;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, LazyLock, Mutex};
 
+pub use crate::error::TaskFileError;
 pub use compile::compile;
-
-/// A task file that cannot be used, with the place in the file that is wrong.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error("{}: {}", self.place(), self.detail())]
-pub struct TaskFileError {
-    /// The file (as given).
-    pub file: String,
-    /// Line (1-based), when the error is about one place.
-    pub line: Option<usize>,
-    /// Column (1-based).
-    pub col: Option<usize>,
-    /// The key concerned (`object 'pan': params.radius`).
-    pub key: String,
-    /// What is wrong.
-    pub what: String,
-}
-
-impl TaskFileError {
-    /// Where: the file, and its line and column when known (`cup.toml:31:5`).
-    pub fn place(&self) -> String {
-        match (self.line, self.col) {
-            (Some(l), Some(c)) => format!("{}:{l}:{c}", self.file),
-            (Some(l), None) => format!("{}:{l}", self.file),
-            _ => self.file.clone(),
-        }
-    }
-
-    /// What: the key, when there is one, and what is wrong (`key 'seeds': invalid type`).
-    pub fn detail(&self) -> String {
-        if self.key.is_empty() {
-            self.what.clone()
-        } else {
-            format!("{}: {}", self.key, self.what)
-        }
-    }
-}
-
-impl From<TaskFileError> for EnvError {
-    fn from(e: TaskFileError) -> EnvError {
-        EnvError::TaskFile(Box::new(e))
-    }
-}
 
 /// The text of a task file, for turning byte spans into lines and columns.
 #[derive(Clone, Debug)]
@@ -180,8 +138,7 @@ pub const ALLOW_ASSETS_VAR: &str = "DEXFORGE_ALLOW_ASSETS";
 /// besides its own folder (`dexforge --allow-assets DIR`). Errors when `dir` cannot be
 /// resolved.
 pub fn allow_assets_under(dir: &Path) -> Result<(), EnvError> {
-    let d =
-        std::fs::canonicalize(dir).map_err(|e| EnvError::Io(format!("{}: {e}", dir.display())))?;
+    let d = std::fs::canonicalize(dir).map_err(|e| EnvError::io(dir, e))?;
     let mut allowed = ALLOWED.lock().unwrap_or_else(|p| p.into_inner());
     if !allowed.contains(&d) {
         allowed.push(d);
@@ -247,73 +204,20 @@ impl Source {
     }
 }
 
-/// A task file loaded in this process: its text when loaded, and the entry made from it.
-struct Loaded {
-    text: String,
-    entry: &'static TaskEntry,
-}
-
-// Files loaded in this process, by canonical path.
-static LOADED: LazyLock<Mutex<HashMap<PathBuf, Loaded>>> =
-    LazyLock::new(|| Mutex::new(HashMap::new()));
-
 /// Whether a task argument names a task file rather than a registered task.
 pub fn is_path(task: &str) -> bool {
     task.ends_with(".toml")
 }
 
-/// Loads a task file and registers its task. A second load of the same file returns the same
-/// entry while the file is unchanged; a file edited since is loaded again and its task
-/// replaces the one it defined before (environments made earlier keep the old version). A
-/// name another task file or a built-in task already holds is refused, naming the holder.
-pub fn load(path: &Path) -> Result<&'static TaskEntry, EnvError> {
-    let canonical = std::fs::canonicalize(path)
-        .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
-    let text = dexforge_io::read_to_string(path, dexforge_io::TASK_FILE)
-        .map_err(|e| EnvError::Io(format!("{}: {e}", path.display())))?;
-    let mut loaded = LOADED.lock().unwrap_or_else(|p| p.into_inner());
-    if let Some(l) = loaded.get(&canonical)
-        && l.text == text
-    {
-        return Ok(l.entry);
-    }
-    // A copy of a shipped file is the built-in task it defines.
-    if let Some((file, _)) = SHIPPED.iter().find(|(_, t)| *t == text) {
-        let name = Path::new(file)
+/// The built-in task a shipped task file's text defines (a copy of `envs/tasks/pan.toml` is
+/// the task `pan`), if `text` is one.
+pub fn shipped_name(text: &str) -> Option<&'static str> {
+    SHIPPED.iter().find(|(_, t)| *t == text).map(|(file, _)| {
+        Path::new(file)
             .file_stem()
             .and_then(|s| s.to_str())
-            .unwrap_or("");
-        return crate::registry::get(name);
-    }
-    let dir = canonical.parent().unwrap_or(Path::new("/")).to_path_buf();
-    let entry = entry_from_str(&text, &path.display().to_string(), &dir, Family::User)?;
-    let name = entry.spec.name;
-    let holder = loaded
-        .iter()
-        .find(|(p, l)| l.entry.spec.name == name && **p != canonical)
-        .map(|(p, _)| p.clone());
-    if let Some(other) = holder {
-        return Err(EnvError::Registry(format!(
-            "{}: task name '{name}' is already taken by the task file {}: rename one",
-            path.display(),
-            other.display()
-        )));
-    }
-    let e = match loaded.get(&canonical) {
-        // This file's earlier version holds the name: the edited one replaces it.
-        Some(old) if old.entry.spec.name == name => crate::registry::replace(entry)?,
-        _ => crate::registry::register(entry).map_err(|e| match e {
-            EnvError::Registry(m) if crate::registry::names().contains(&name) => {
-                EnvError::Registry(format!(
-                    "{}: task name '{name}' is a built-in task's ({m}): rename it",
-                    path.display()
-                ))
-            }
-            e => e,
-        })?,
-    };
-    loaded.insert(canonical, Loaded { text, entry: e });
-    Ok(e)
+            .unwrap_or("")
+    })
 }
 
 /// The task files shipped with dexforge: the four tool tasks.

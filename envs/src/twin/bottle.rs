@@ -9,7 +9,8 @@
 //! can turn the cap, so a turned cap was turned with the fingers. Episode success: the goal
 //! holds on one step.
 
-use super::{MEMORY_LEN, Twin, control::ControlConfig, twin_spec};
+use super::base::{MEMORY_LEN, Twin, twin_spec};
+use super::control::ControlConfig;
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
@@ -57,15 +58,15 @@ pub fn entry() -> crate::TaskEntry {
     entry_with(ControlConfig::default())
 }
 
-fn entry_with(config: ControlConfig) -> crate::TaskEntry {
-    crate::TaskEntry::new(SPEC, super::configured(scene, config), move |m| {
+pub(super) fn entry_with(config: ControlConfig) -> crate::TaskEntry {
+    crate::TaskEntry::new(SPEC, super::base::configured(scene, config), move |m| {
         Bottle::bind(m, config)
     })
 }
 
 /// The bottle scene.
 pub fn scene() -> Result<Mjcf, EnvError> {
-    let mut m = super::base_scene("dexforge-orca-bottle")?;
+    let mut m = super::base::base_scene("dexforge-orca-bottle")?;
     let [r, h] = BOTTLE_SIZE;
     let [cr, ch] = CAP_SIZE;
     m.worldbody().add(
@@ -126,12 +127,6 @@ impl Bottle {
             cap: id(model, MjtObjBase::mjOBJ_SITE, "cap_top")?,
         })
     }
-
-    /// An environment of this task with controller settings `config` (the hand's gravity
-    /// compensation included: [`ControlConfig::hand_gravcomp`]).
-    pub fn env(config: ControlConfig) -> Result<crate::Env, EnvError> {
-        super::env_with(entry_with(config))
-    }
 }
 
 // Task memory after the twin's: attempts so far, whether the palm is inside an attempt.
@@ -144,7 +139,7 @@ impl TaskLogic for Bottle {
     }
 
     fn randomise(&self, rng: &mut Rng) -> Vec<Vec<f64>> {
-        let d = super::uniform(
+        let d = super::base::uniform(
             rng,
             &[
                 (-BOTTLE_RANGE[0], BOTTLE_RANGE[0]),

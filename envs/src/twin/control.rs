@@ -28,6 +28,13 @@ use dexforge_mjcf::math::nalgebra::{SMatrix, SVector};
 use dexforge_mjcf::mujoco_rs::mujoco_c::{mj_comPos, mj_jacSite, mj_kinematics};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 
+/// Control rate (Hz) of arm and hand, as on the real robot.
+pub const CONTROL_HZ: f64 = 10.0;
+/// Physics time step (s): the Panda and ORCA files' own.
+pub const TIMESTEP: f64 = 0.002;
+/// Physics steps per control step (0.1 s / 0.002 s).
+pub const FRAME_SKIP: usize = 50;
+
 /// The hand's joints, in action order.
 pub use dexforge_assets::orca::JOINTS as HAND_JOINTS;
 
@@ -296,7 +303,7 @@ impl Arm {
             }
         }
         // One control step moves each joint by at most its share of the velocity limit.
-        let dt = 1.0 / super::CONTROL_HZ;
+        let dt = 1.0 / CONTROL_HZ;
         let ratio = (0..ARM_DIM)
             .map(|i| {
                 (q[i] - start[i]).abs()
@@ -426,7 +433,7 @@ pub const CIRCLE_RADIUS: f64 = 0.1;
 /// bobbing 0.05 m vertically, the orientation rocking +-0.2 rad about world x, one lap per
 /// [`CIRCLE_PERIOD`]; the hand targets stay those of `hold`.
 pub fn circle_action(hold: &[f64], k: usize) -> Vec<f64> {
-    let t = k as f64 / super::CONTROL_HZ;
+    let t = k as f64 / CONTROL_HZ;
     let w = 2.0 * std::f64::consts::PI / CIRCLE_PERIOD;
     let (s, c) = (w * t).sin_cos();
     let q0 = [hold[3], hold[4], hold[5], hold[6]];
@@ -447,35 +454,4 @@ pub fn circle_action(hold: &[f64], k: usize) -> Vec<f64> {
     ]);
     action[3..7].copy_from_slice(&q);
     action
-}
-
-/// Runs [`circle_action`] for `steps` control steps from a reset with seed 0 and returns the
-/// position error (m) and orientation error (rad) of the measured end-effector pose against
-/// the command at every step after the first second. Fails if an abort ends the episode.
-pub fn track_circle(env: &mut crate::Env, steps: usize) -> Result<(Vec<f64>, Vec<f64>), EnvError> {
-    env.reset(0);
-    let arm = Arm::bind(env.model(), ControlConfig::default())?;
-    let hold = arm.hold_action(env.data());
-    let (mut pe, mut oe) = (Vec::new(), Vec::new());
-    for k in 0..steps {
-        let action = circle_action(&hold, k);
-        let s = env.step(&action)?;
-        if let Some(why) = s.info.abort {
-            return Err(EnvError::Model(format!(
-                "tracking run aborted at step {k}: {why}"
-            )));
-        }
-        if k as f64 >= super::CONTROL_HZ {
-            let (p, q) = arm.ee_pose(env.data());
-            pe.push(dexforge_mjcf::math::dist(
-                p,
-                [action[0], action[1], action[2]],
-            ));
-            oe.push(angle_between(
-                q,
-                [action[3], action[4], action[5], action[6]],
-            ));
-        }
-    }
-    Ok((pe, oe))
 }

@@ -125,7 +125,7 @@ impl Tracker {
         } else {
             m[IDLE_STEPS] = 0.0;
         }
-        let idle_steps = IDLE_SECONDS * super::CONTROL_HZ;
+        let idle_steps = IDLE_SECONDS * super::control::CONTROL_HZ;
         if m[MISSES] > 0.0 && m[IDLE_STEPS] >= idle_steps {
             m[IDLE_AFTER_MISS] = 1.0;
         }
@@ -205,7 +205,7 @@ mod tests {
 
     #[test]
     fn each_class_from_its_evidence() {
-        let idle = (IDLE_SECONDS * super::super::CONTROL_HZ) as usize;
+        let idle = (IDLE_SECONDS * super::super::control::CONTROL_HZ) as usize;
         // Hand never closes, arm still for 15 s: stuck.
         let still = Observation {
             ee_speed: 0.0,

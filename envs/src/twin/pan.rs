@@ -11,15 +11,22 @@
 //! The `orca-pan-distractor` variant adds a second pan ([`distractor_scene`]), the zero-shot
 //! "distractor object".
 
-use super::{Twin, control::ControlConfig, failure::Tracker, twin_spec};
+use super::base::{Twin, twin_spec};
+use super::control::ControlConfig;
+use super::failure::Tracker;
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use dexforge_mjcf::{Body, Freejoint, Geom, Mjcf, Site};
 
-// The placement thresholds are the tool task's (one rule for "a pan on a plate").
-pub use crate::tools::pan::{BELOW_TOLERANCE, PLATE_ABOVE, PLATE_XY};
+/// Horizontal distance (m) from pan bottom to plate centre within which the pan is on target
+/// (the same as the tool task `pan`'s).
+pub const PLATE_XY: f64 = 0.05;
+/// Height (m) above the plate surface within which the pan counts as placed.
+pub const PLATE_ABOVE: f64 = 0.02;
+/// Depth (m) below the plate surface still accepted (contact penetration).
+pub const BELOW_TOLERANCE: f64 = 0.005;
 /// Largest tilt (rad) of a pan placed stably: 10 degrees.
 pub const MAX_TILT: f64 = 10.0 * std::f64::consts::PI / 180.0;
 /// Largest speed (m/s) of a pan placed stably.
@@ -79,16 +86,16 @@ pub fn distractor_entry() -> crate::TaskEntry {
     entry_with(ControlConfig::default(), true)
 }
 
-fn entry_with(config: ControlConfig, distractor: bool) -> crate::TaskEntry {
+pub(super) fn entry_with(config: ControlConfig, distractor: bool) -> crate::TaskEntry {
     let bind = move |m: &MjModel| Pan::bind(m, config);
     if distractor {
         crate::TaskEntry::new(
             DISTRACTOR_SPEC,
-            super::configured(distractor_scene, config),
+            super::base::configured(distractor_scene, config),
             bind,
         )
     } else {
-        crate::TaskEntry::new(SPEC, super::configured(scene, config), bind)
+        crate::TaskEntry::new(SPEC, super::base::configured(scene, config), bind)
     }
 }
 
@@ -136,7 +143,7 @@ fn pan_body(name: &str, xy: [f64; 2], rgba: [f64; 4]) -> Result<Body, EnvError> 
 
 /// The pan scene.
 pub fn scene() -> Result<Mjcf, EnvError> {
-    let mut m = super::base_scene("dexforge-orca-pan")?;
+    let mut m = super::base::base_scene("dexforge-orca-pan")?;
     let [hx, hy, hz] = STOVE_HALF;
     m.worldbody().add(
         Body::new("stove")
@@ -194,15 +201,9 @@ impl Pan {
             twin: Twin::bind(model, config, "pan")?,
             bottom: id(model, MjtObjBase::mjOBJ_SITE, "pan_bottom")?,
             plate: id(model, MjtObjBase::mjOBJ_SITE, "plate_center")?,
-            free: crate::tools::free_adr(model, "pan_free")?,
+            free: crate::tool_scene::free_adr(model, "pan_free")?,
             pan: id(model, MjtObjBase::mjOBJ_BODY, "pan")?,
         })
-    }
-
-    /// An environment of this task or its distractor variant, with controller settings
-    /// `config` (the hand's gravity compensation included: [`ControlConfig::hand_gravcomp`]).
-    pub fn env(config: ControlConfig, distractor: bool) -> Result<crate::Env, EnvError> {
-        super::env_with(entry_with(config, distractor))
     }
 }
 
@@ -212,7 +213,7 @@ impl TaskLogic for Pan {
     }
 
     fn randomise(&self, rng: &mut Rng) -> Vec<Vec<f64>> {
-        let d = super::uniform(
+        let d = super::base::uniform(
             rng,
             &[
                 (-STOVE_RANGE[0], STOVE_RANGE[0]),
@@ -229,7 +230,7 @@ impl TaskLogic for Pan {
 
     fn initial_qpos(&self, rng: &mut Rng, _params: &[Vec<f64>], qpos: &mut [f64]) {
         self.twin.arm.home(qpos);
-        let d = super::uniform(
+        let d = super::base::uniform(
             rng,
             &[
                 (-PAN_RANGE[0], PAN_RANGE[0]),
@@ -237,7 +238,7 @@ impl TaskLogic for Pan {
                 (-YAW_RANGE, YAW_RANGE),
             ],
         );
-        crate::tools::set_free(
+        crate::tool_scene::set_free(
             qpos,
             self.free,
             [PAN_XY[0] + d[0], PAN_XY[1] + d[1], 0.006],
@@ -255,10 +256,7 @@ impl TaskLogic for Pan {
 
     fn conditions(&self, d: &Data, memory: &mut Vec<f64>) -> Vec<Condition> {
         self.twin.track(d, memory);
-        let [over, on] = crate::tools::pan::plate_conditions(
-            d.site_xpos()[self.bottom],
-            d.site_xpos()[self.plate],
-        );
+        let [over, on] = plate_conditions(d.site_xpos()[self.bottom], d.site_xpos()[self.plate]);
         // Tilt: the angle between the pan's z axis and the world's.
         let zz = d.xmat()[self.pan][8].clamp(-1.0, 1.0);
         let tilt = zz.acos();
@@ -297,4 +295,23 @@ impl Pan {
         let q = d.qvel();
         (q[v] * q[v] + q[v + 1] * q[v + 1] + q[v + 2] * q[v + 2]).sqrt()
     }
+}
+
+/// `pan_over_plate` and `pan_on_plate` for a pan bottom and a plate centre (the tool task's
+/// Rust reference uses it too).
+pub(crate) fn plate_conditions(bottom: [f64; 3], plate: [f64; 3]) -> [Condition; 2] {
+    let xy = ((bottom[0] - plate[0]).powi(2) + (bottom[1] - plate[1]).powi(2)).sqrt();
+    let dz = bottom[2] - plate[2];
+    [
+        Condition {
+            name: "pan_over_plate",
+            holds: xy < PLATE_XY,
+            value: xy,
+        },
+        Condition {
+            name: "pan_on_plate",
+            holds: (-BELOW_TOLERANCE..=PLATE_ABOVE).contains(&dz),
+            value: dz,
+        },
+    ]
 }

@@ -10,7 +10,9 @@
 //! success: the goal holds on one step. The `orca-sponge-unseen` variant swaps the yellow box
 //! sponge for a blue round one ([`unseen_scene`]), the zero-shot "unseen object".
 
-use super::{MEMORY_LEN, Twin, control::ControlConfig, failure::Tracker, twin_spec};
+use super::base::{MEMORY_LEN, Twin, twin_spec};
+use super::control::ControlConfig;
+use super::failure::Tracker;
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
@@ -72,12 +74,16 @@ pub fn unseen_entry() -> crate::TaskEntry {
     entry_with(ControlConfig::default(), true)
 }
 
-fn entry_with(config: ControlConfig, unseen: bool) -> crate::TaskEntry {
+pub(super) fn entry_with(config: ControlConfig, unseen: bool) -> crate::TaskEntry {
     let bind = move |m: &MjModel| Sponge::bind(m, config);
     if unseen {
-        crate::TaskEntry::new(UNSEEN_SPEC, super::configured(unseen_scene, config), bind)
+        crate::TaskEntry::new(
+            UNSEEN_SPEC,
+            super::base::configured(unseen_scene, config),
+            bind,
+        )
     } else {
-        crate::TaskEntry::new(SPEC, super::configured(scene, config), bind)
+        crate::TaskEntry::new(SPEC, super::base::configured(scene, config), bind)
     }
 }
 
@@ -106,7 +112,7 @@ fn sponge_xy() -> [f64; 3] {
 }
 
 fn with_sponge(name: &str, sponge: Geom) -> Result<Mjcf, EnvError> {
-    let mut m = super::base_scene(name)?;
+    let mut m = super::base::base_scene(name)?;
     m.worldbody().add(plate());
     m.worldbody().add(
         Body::new("sponge")
@@ -151,14 +157,8 @@ impl Sponge {
         Ok(Sponge {
             twin: Twin::bind(model, config, "sponge")?,
             plate: id(model, MjtObjBase::mjOBJ_SITE, "plate_center")?,
-            free: crate::tools::free_adr(model, "sponge_free")?,
+            free: crate::tool_scene::free_adr(model, "sponge_free")?,
         })
-    }
-
-    /// An environment of this task or its unseen-object variant, with controller settings
-    /// `config` (the hand's gravity compensation included: [`ControlConfig::hand_gravcomp`]).
-    pub fn env(config: ControlConfig, unseen: bool) -> Result<crate::Env, EnvError> {
-        super::env_with(entry_with(config, unseen))
     }
 }
 
@@ -174,7 +174,7 @@ impl TaskLogic for Sponge {
     }
 
     fn randomise(&self, rng: &mut Rng) -> Vec<Vec<f64>> {
-        let d = super::uniform(
+        let d = super::base::uniform(
             rng,
             &[
                 (-PLATE_RANGE[0], PLATE_RANGE[0]),
@@ -188,7 +188,7 @@ impl TaskLogic for Sponge {
         self.twin.arm.home(qpos);
         let yaw = rng.uniform(-YAW_RANGE, YAW_RANGE);
         let p = &params[0];
-        crate::tools::set_free(
+        crate::tool_scene::set_free(
             qpos,
             self.free,
             [

@@ -21,7 +21,7 @@ use std::collections::BTreeMap;
 
 fn err(e: EnvError) -> PyErr {
     match e {
-        EnvError::UnknownTask(_)
+        EnvError::UnknownTask { .. }
         | EnvError::UnknownCamera { .. }
         | EnvError::BadAction(_)
         | EnvError::BadState(_)

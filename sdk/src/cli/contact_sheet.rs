@@ -36,7 +36,15 @@ pub fn run(args: ContactSheetArgs) -> Result<(), CliError> {
         .filter(|e| e.spec.family == dexforge::envs::Family::Tool)
         .map(|e| e.spec.name)
         .collect();
-    let cams = dexforge::envs::tools::CAMERAS;
+    // Every tool task has the same cameras (`left`, `right`, `top`): the first one's.
+    let cams = match tasks.first() {
+        Some(t) => {
+            dexforge::envs::spec(t)
+                .map_err(|e| CliError::at(t, e))?
+                .cameras
+        }
+        None => &[],
+    };
     // White gaps between tiles (and none around the sheet) keep similar views apart.
     let gap = GAP;
     let (w, h) = (

@@ -72,7 +72,7 @@ impl Recorder {
         let img = env.render(&self.camera, self.size, self.size, Default::default())?;
         self.video
             .write(&img.rgb)
-            .map_err(dexforge::envs::EnvError::Io)
+            .map_err(|e| dexforge::envs::EnvError::Render(format!("video: {e}")))
     }
 }
 

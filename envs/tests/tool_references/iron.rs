@@ -8,10 +8,11 @@
 //! The iron starts nose (and handle) along x, across the fingers of the hand as it comes over
 //! the table, and is slid along the leg (along y) sideways.
 
-use super::{Common, PALM_NEAR_HANDLE, jitter, set_free};
+use super::{Common, PALM_NEAR_HANDLE, jitter};
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, TaskLogic, TaskSpec, id};
+use crate::tool_scene::set_free;
 use dexforge_assets::tools::LEG_MARKERS;
 use dexforge_mjcf::Mjcf;
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
@@ -38,8 +39,8 @@ pub const SPEC: TaskSpec = super::tool_spec(
 );
 
 /// The iron task's registry entry.
-pub fn entry() -> crate::registry::TaskEntry {
-    crate::registry::TaskEntry::new(SPEC, scene, Iron::bind)
+pub fn entry() -> crate::task::TaskEntry {
+    crate::task::TaskEntry::new(SPEC, scene, Iron::bind)
 }
 
 /// The iron scene.
@@ -66,7 +67,7 @@ impl Iron {
         Ok(Iron {
             common: Common::bind(model, "iron", "iron_handle", "iron_bottom")?,
             markers,
-            free: super::free_adr(model, "iron_free")?,
+            free: crate::tool_scene::free_adr(model, "iron_free")?,
         })
     }
 

@@ -4,10 +4,11 @@
 //! front face (and inside its outline). Episode success: the goal holds on at least 10 steps.
 
 use super::GOAL_STEPS;
-use super::{Common, asset_err, jitter, set_free};
+use super::{Common, jitter};
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, TaskLogic, TaskSpec, id};
+use crate::tool_scene::set_free;
 use dexforge_assets::tools;
 use dexforge_mjcf::Mjcf;
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
@@ -33,8 +34,8 @@ pub const SPEC: TaskSpec = super::tool_spec(
 );
 
 /// The drill task's registry entry.
-pub fn entry() -> crate::registry::TaskEntry {
-    crate::registry::TaskEntry::new(SPEC, scene, Drill::bind)
+pub fn entry() -> crate::task::TaskEntry {
+    crate::task::TaskEntry::new(SPEC, scene, Drill::bind)
 }
 
 /// The drill scene.
@@ -87,13 +88,13 @@ pub struct Drill {
 impl Drill {
     /// Resolves the ids the task reads.
     pub fn bind(model: &MjModel) -> Result<Self, EnvError> {
-        let board = tools::build("board", &[]).map_err(asset_err)?;
+        let board = tools::build("board", &[])?;
         Ok(Drill {
             common: Common::bind(model, "drill", "drill_handle", "drill_bit_tip")?,
             face: id(model, MjtObjBase::mjOBJ_SITE, "board_face")?,
             fftip: id(model, MjtObjBase::mjOBJ_SITE, "S_fftip")?,
             trigger: id(model, MjtObjBase::mjOBJ_SITE, "drill_trigger")?,
-            free: super::free_adr(model, "drill_free")?,
+            free: crate::tool_scene::free_adr(model, "drill_free")?,
             face_half: face_half(&board),
         })
     }

@@ -5,11 +5,11 @@
 //! pose randomised at reset); the brush rests in it, leaning on the rim.
 
 use super::GOAL_STEPS;
-use super::asset_err;
 use super::{Common, PALM_NEAR_HANDLE, jitter};
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, StateKey, Target, TaskLogic, TaskSpec, id};
+use crate::tool_scene::resting_pose;
 use dexforge_assets::tools;
 use dexforge_mjcf::Mjcf;
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
@@ -38,53 +38,18 @@ pub const SPEC: TaskSpec = super::tool_spec(
 );
 
 /// The brush task's registry entry.
-pub fn entry() -> crate::registry::TaskEntry {
-    crate::registry::TaskEntry::new(SPEC, scene, Brush::bind)
-}
-
-/// How the brush rests in the cup: its base on the cup's floor against the wall, leaning
-/// onto the opposite rim. Returns (lean angle about y, position of the brush origin) in the
-/// cup's frame.
-pub fn resting_pose(cup: &tools::Asset, brush: &tools::Asset) -> (f64, [f64; 3]) {
-    // Built assets carry every parameter of their kind.
-    let p = |a: &tools::Asset, n: &str| a.param(n).expect("a built asset has all its parameters");
-    let (r_cup, wall, h) = (p(cup, "radius"), p(cup, "wall"), p(cup, "height"));
-    let r = p(brush, "handle_radius");
-    let r_in = r_cup - wall;
-    let gap = 0.0005;
-    // The handle is a capsule: its bottom sphere (centre r above the brush origin) sits in
-    // the corner of floor and wall at -x, whatever the lean.
-    let c0 = [-r_in + r + gap, 0.0, wall + r + gap];
-    let origin = |t: f64| [c0[0] - r * t.sin(), 0.0, c0[2] - r * t.cos()];
-    // Signed distance from the rim point at +x to the handle's axis (positive while the rim
-    // is still beside the handle), minus the handle radius.
-    let clearance = |t: f64| {
-        let a = [t.sin(), 0.0, t.cos()];
-        let v = [r_in - c0[0], 0.0, h - c0[2]];
-        v[0] * a[2] - v[2] * a[0] - r
-    };
-    // The largest lean that still clears the rim (clearance falls as the lean grows): the
-    // brush then rests on it.
-    let (mut lo, mut hi) = (0.0, 1.2);
-    for _ in 0..60 {
-        let mid = 0.5 * (lo + hi);
-        if clearance(mid) > gap {
-            lo = mid
-        } else {
-            hi = mid
-        }
-    }
-    (lo, origin(lo))
+pub fn entry() -> crate::task::TaskEntry {
+    crate::task::TaskEntry::new(SPEC, scene, Brush::bind)
 }
 
 /// The brush scene.
 pub fn scene() -> Result<Mjcf, EnvError> {
     let mut m = super::base_scene("dexforge-brush")?;
     super::place(&mut m, "board", BOARD_XY, 0.0)?;
-    let mut cup = tools::build("cup", &[]).map_err(asset_err)?;
+    let mut cup = tools::build("cup", &[])?;
     cup.free = false;
     let cup = super::place_at(&mut m, cup, [CUP_XY[0], CUP_XY[1], 0.0], 0.0)?;
-    let brush = tools::build("brush", &[]).map_err(asset_err)?;
+    let brush = tools::build("brush", &[])?;
     let (lean, o) = resting_pose(&cup, &brush);
     super::place_at(
         &mut m,
@@ -113,14 +78,14 @@ pub struct Brush {
 impl Brush {
     /// Resolves the ids the task reads.
     pub fn bind(model: &MjModel) -> Result<Self, EnvError> {
-        let cup = tools::build("cup", &[]).map_err(asset_err)?;
-        let brush = tools::build("brush", &[]).map_err(asset_err)?;
+        let cup = tools::build("cup", &[])?;
+        let brush = tools::build("brush", &[])?;
         Ok(Brush {
             common: Common::bind(model, "brush", "brush_handle", "brush_tip")?,
             face: id(model, MjtObjBase::mjOBJ_SITE, "board_face")?,
             tip_geom: id(model, MjtObjBase::mjOBJ_GEOM, "brush_tip")?,
             front_geom: id(model, MjtObjBase::mjOBJ_GEOM, "board_front")?,
-            brush_free: super::free_adr(model, "brush_free")?,
+            brush_free: crate::tool_scene::free_adr(model, "brush_free")?,
             rest: resting_pose(&cup, &brush),
         })
     }

@@ -1,12 +1,14 @@
-//! Tests of the twin: the robot model, the controller, the aborts, the tasks' rules.
+//! Tests of the twin: the robot model, the controller, the aborts, the tasks' rules. Unit
+//! tests of `envs/src/twin/` (compiled into it, as they read its crate-private numbers), kept
+//! in the tests folder.
 
 use super::control::{self, ControlConfig, angle_between};
-use super::{bottle::Bottle, pan::Pan, robot, sponge::Sponge};
+use super::robot;
 use crate::Env;
 use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase as O;
 
 fn bottle() -> Env {
-    Bottle::env(ControlConfig::default()).unwrap()
+    super::bottle_env(ControlConfig::default()).unwrap()
 }
 
 fn robot_bodies(env: &Env) -> Vec<bool> {
@@ -29,8 +31,8 @@ fn robot_hand(env: &Env) -> Vec<bool> {
 fn no_contacts_touch_the_robot_at_home() {
     for mut env in [
         bottle(),
-        Pan::env(Default::default(), true).unwrap(),
-        Sponge::env(Default::default(), false).unwrap(),
+        super::pan_env(Default::default(), true).unwrap(),
+        super::sponge_env(Default::default(), false).unwrap(),
     ] {
         env.reset(3);
         let robot = robot_bodies(&env);
@@ -149,7 +151,7 @@ fn the_servos_hold_a_static_pose() {
 #[test]
 fn the_arm_tracks_a_pose_trajectory() {
     let mut env = bottle();
-    let (pe, oe) = control::track_circle(&mut env, 80).unwrap();
+    let (pe, oe) = super::track_circle(&mut env, 80).unwrap();
     let stats = |v: &[f64]| {
         [
             v.iter().sum::<f64>() / v.len() as f64,
@@ -221,7 +223,7 @@ fn each_abort_reason_is_triggered_by_a_crafted_action() {
         abort_velocity_scale: 0.1,
         ..Default::default()
     };
-    let mut env = Bottle::env(fast).unwrap();
+    let mut env = super::bottle_env(fast).unwrap();
     env.reset(0);
     let mut a = arm.hold_action(env.data());
     a[1] += 0.4;
@@ -237,11 +239,11 @@ fn each_abort_reason_is_triggered_by_a_crafted_action() {
 fn all_envs() -> Vec<Env> {
     let c = ControlConfig::default();
     vec![
-        Bottle::env(c).unwrap(),
-        Pan::env(c, false).unwrap(),
-        Pan::env(c, true).unwrap(),
-        Sponge::env(c, false).unwrap(),
-        Sponge::env(c, true).unwrap(),
+        super::bottle_env(c).unwrap(),
+        super::pan_env(c, false).unwrap(),
+        super::pan_env(c, true).unwrap(),
+        super::sponge_env(c, false).unwrap(),
+        super::sponge_env(c, true).unwrap(),
     ]
 }
 
@@ -317,7 +319,7 @@ fn bottle_reattempts_are_counted() {
 #[test]
 fn pan_success_both_ways() {
     for distractor in [false, true] {
-        let mut env = Pan::env(ControlConfig::default(), distractor).unwrap();
+        let mut env = super::pan_env(ControlConfig::default(), distractor).unwrap();
         env.reset(2);
         let c = env.evaluate();
         assert!(!holds(&c, "lifted") && !holds(&c, "pan_over_plate"));
@@ -365,7 +367,7 @@ fn pan_success_both_ways() {
 fn sponge_success_both_ways() {
     let arm: Vec<&str> = dexforge_assets::panda::JOINTS.to_vec();
     for unseen in [false, true] {
-        let mut env = Sponge::env(ControlConfig::default(), unseen).unwrap();
+        let mut env = super::sponge_env(ControlConfig::default(), unseen).unwrap();
         env.reset(4);
         let c = env.evaluate();
         assert!(!c.iter().any(|c| c.holds), "{c:?}");
@@ -551,7 +553,7 @@ fn the_hand_s_gravity_compensation_is_an_option() {
         hand_gravcomp: 0.0,
         ..Default::default()
     };
-    let mut env = Bottle::env(off).unwrap();
+    let mut env = super::bottle_env(off).unwrap();
     let g = gravcomp(&env);
     for b in 0..g.len() {
         let want = match (robot[b], hand[b]) {
@@ -575,6 +577,9 @@ fn the_hand_s_gravity_compensation_is_an_option() {
         hand_gravcomp: f64::NAN,
         ..Default::default()
     };
-    let err = Bottle::env(bad).err().expect("NaN refused").to_string();
+    let err = super::bottle_env(bad)
+        .err()
+        .expect("NaN refused")
+        .to_string();
     assert!(err.contains("gravcomp"), "{err}");
 }

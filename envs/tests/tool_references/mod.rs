@@ -1,11 +1,10 @@
-//! The four tool tasks of the MAPLE benchmark (pan, brush, drill, iron), on dexforge's own
-//! procedural assets. No public scene files exist; every number here is a dexforge design,
-//! named and documented in the task's module, which also holds the task's success rule.
+//! The Rust references of the four tool tasks (pan, brush, drill, iron). The live tasks are
+//! the shipped task files `envs/tasks/*.toml`; these modules are the tasks as first written in
+//! Rust, kept only so that the files are tested against them bit for bit (the test at the end).
+//! Compiled into the envs crate's own tests, as they build on its crate-private scene helpers.
 //!
-//! Shared design: the Adroit hand on a free-moving 6-DoF base (slides ARTx, ARTy, ARTz and
-//! hinges ARRx, ARRy, ARRz, position servos), gravity-compensated like a hand carried by an
-//! arm; the DAPG table with its top at z = 0; cameras `left`, `right`, `top`; horizon 750
-//! control steps; Gaussian action noise of sigma 0.05 by default; tool pose randomised at
+//! Shared design: the scene of [`crate::tool_scene`]; cameras `left`, `right`, `top`; horizon
+//! 750 control steps; Gaussian action noise of sigma 0.05 by default; tool pose randomised at
 //! reset (xy within +/-0.08 m of nominal, yaw within +/-30 degrees).
 
 pub mod brush;
@@ -15,8 +14,8 @@ pub mod pan;
 
 use crate::math::Vec3;
 use crate::rng::Rng;
-use crate::scene::{self, ArmJoint};
-use dexforge_mjcf::{Actuator, Camera, Kind, Mjcf, Result, Value};
+use crate::tool_scene::{look_at, robot_scene};
+use dexforge_mjcf::{Mjcf, Result};
 
 /// Half range of the tool's initial xy offset from its nominal position (m).
 pub const POSITION_JITTER: f64 = 0.08;
@@ -26,44 +25,8 @@ pub const YAW_JITTER: f64 = 30.0 * std::f64::consts::PI / 180.0;
 pub const HORIZON: usize = 750;
 /// Default action noise (normalised units).
 pub const ACTION_NOISE: f64 = 0.05;
-/// Ratio of frictional to normal contact impedance (MuJoCo `impratio`).
-pub const IMPRATIO: f64 = 10.0;
 /// Cameras of every tool task.
 pub const CAMERAS: &[&str] = &["left", "right", "top"];
-
-/// The base joints, in the forearm's frame: forearm x is world -x, forearm y is world +z
-/// (up), forearm z is world +y (towards the far side of the table).
-pub(crate) const ARM: [ArmJoint; 6] = [
-    ArmJoint::slide("ARTx", [1.0, 0.0, 0.0], [-0.4, 0.4]),
-    ArmJoint::slide("ARTy", [0.0, 1.0, 0.0], [-0.25, 0.15]),
-    ArmJoint::slide("ARTz", [0.0, 0.0, 1.0], [-0.1, 0.6]),
-    ArmJoint::hinge("ARRx", [1.0, 0.0, 0.0], [-1.2, 1.2]),
-    ArmJoint::hinge("ARRy", [0.0, 1.0, 0.0], [-1.2, 1.2]),
-    ArmJoint::hinge("ARRz", [0.0, 0.0, 1.0], [-1.6, 1.6]),
-];
-
-/// Position-servo stiffness of the base slides (N/m).
-pub const SLIDE_KP: f64 = 800.0;
-/// Velocity gain of the base slides (N s/m): near critical damping of the ~5 kg hand.
-pub const SLIDE_KV: f64 = 120.0;
-/// Force limit of the base slides (N), the push of a person's arm.
-pub const SLIDE_FORCE: f64 = 150.0;
-/// Position-servo stiffness of the base hinges (N m/rad).
-pub const HINGE_KP: f64 = 150.0;
-/// Velocity gain of the base hinges (N m s/rad).
-pub const HINGE_KV: f64 = 10.0;
-/// Torque limit of the base hinges (N m).
-pub const HINGE_FORCE: f64 = 30.0;
-
-/// Where the forearm's base sits (world), as in the DAPG relocate scene but higher.
-const FOREARM_POS: [f64; 3] = [0.0, -0.7, 0.3];
-
-/// A camera at `pos` looking at `target`, image up towards world +z.
-pub(crate) fn look_at(name: &str, pos: [f64; 3], target: [f64; 3]) -> Camera {
-    Camera::new(name)
-        .pos(pos)
-        .xyaxes(crate::math::look_at(pos, target))
-}
 
 /// The shared part of every tool-task scene.
 pub(crate) fn base_scene(model: &str) -> Result<Mjcf> {
@@ -76,64 +39,6 @@ pub(crate) fn base_scene(model: &str) -> Result<Mjcf> {
     robot_scene(model, cameras, true)
 }
 
-/// The table, the cameras and the Adroit hand, on the free 6-DoF base (`free_base`: 30
-/// actuators) or on a forearm fixed in place (24 actuators).
-pub(crate) fn robot_scene(
-    model: &str,
-    cameras: impl IntoIterator<Item = Camera>,
-    free_base: bool,
-) -> Result<Mjcf> {
-    let mut m = Mjcf::new(model);
-    scene::add_light_and_ground(&mut m);
-    for c in cameras {
-        m.worldbody().add(c);
-    }
-    m.worldbody().add(scene::table());
-    let arm: &[ArmJoint] = if free_base { &ARM } else { &[] };
-    m.worldbody()
-        .add(scene::forearm(FOREARM_POS, [-1.57, 0.0, 3.14], arm));
-    for j in arm {
-        let (kp, kv, f) = if j.slide {
-            (SLIDE_KP, SLIDE_KV, SLIDE_FORCE)
-        } else {
-            (HINGE_KP, HINGE_KV, HINGE_FORCE)
-        };
-        m.actuator().add(
-            Actuator::position(&format!("A_{}", j.name), j.name, kp)
-                .ctrlrange(j.range)
-                .forcerange([-f, f])
-                .attr("kv", kv)?,
-        );
-    }
-    scene::attach_hand(&mut m)?;
-    crate::dapg::bake_hand_gains(&mut m)?;
-    // Friction for grasping tools: elliptic cones with impratio 10 (MuJoCo's recommended
-    // setting against slip in grasps) instead of the DAPG scenes' 20 no-slip iterations, which
-    // cost a quarter of every step once tools rest on the table with 3-4 contacts each.
-    // (MuJoCo's island sleeping would also save that cost, but its state is not all in
-    // mjData's saved state, so restored episodes would not replay exactly; it stays off.)
-    let option = m.section(Kind::Option);
-    option.set("cone", "elliptic")?;
-    option.set("impratio", IMPRATIO)?;
-    option.set("noslip_iterations", 0)?;
-    // The hand and forearm are carried as by an arm: gravity-compensated.
-    let hand_bodies: Vec<String> = m
-        .find(Kind::Body, "forearm")
-        .map(|f| {
-            f.find_all(Kind::Body)
-                .iter()
-                .filter_map(|b| b.name().map(str::to_string))
-                .collect()
-        })
-        .unwrap_or_default();
-    for b in hand_bodies {
-        m.find_mut(Kind::Body, &b)
-            .expect("listed")
-            .set("gravcomp", Value::Real(1.0))?;
-    }
-    Ok(m)
-}
-
 /// Builds procedural asset `name` with its default parameters and places it on the table at
 /// `xy` (its base on the table top) turned by `yaw`; returns the built asset.
 pub(crate) fn place(
@@ -144,7 +49,7 @@ pub(crate) fn place(
 ) -> std::result::Result<dexforge_assets::tools::Asset, crate::EnvError> {
     place_at(
         m,
-        dexforge_assets::tools::build(name, &[]).map_err(asset_err)?,
+        dexforge_assets::tools::build(name, &[])?,
         [xy[0], xy[1], 0.0],
         yaw,
     )
@@ -157,13 +62,8 @@ pub(crate) fn place_at(
     pos: [f64; 3],
     yaw: f64,
 ) -> std::result::Result<dexforge_assets::tools::Asset, crate::EnvError> {
-    asset.add_to(m, pos, yaw).map_err(asset_err)?;
+    asset.add_to(m, pos, yaw)?;
     Ok(asset)
-}
-
-/// An asset that could not be built or placed, as an environment error.
-pub(crate) fn asset_err(e: dexforge_assets::tools::AssetError) -> crate::EnvError {
-    crate::EnvError::Model(e.to_string())
 }
 
 /// Draws a tool pose: nominal xy plus uniform jitter, nominal yaw plus uniform jitter.
@@ -172,12 +72,6 @@ pub(crate) fn jitter(rng: &mut Rng, xy: [f64; 2], yaw: f64) -> ([f64; 2], f64) {
     let dy = rng.uniform(-POSITION_JITTER, POSITION_JITTER);
     let dyaw = rng.uniform(-YAW_JITTER, YAW_JITTER);
     ([xy[0] + dx, xy[1] + dy], yaw + dyaw)
-}
-
-/// Writes a free joint's qpos: position and a yaw rotation.
-pub(crate) fn set_free(qpos: &mut [f64], adr: usize, pos: [f64; 3], yaw: f64) {
-    let (s, c) = (yaw / 2.0).sin_cos();
-    qpos[adr..adr + 7].copy_from_slice(&[pos[0], pos[1], pos[2], c, 0.0, 0.0, s]);
 }
 
 /// Ids every tool task reads, for the shared observation.
@@ -298,16 +192,3 @@ pub const GOAL_STEPS: usize = 10;
 
 /// Palm-to-handle distance (m) within which the hand counts as holding the tool.
 pub const PALM_NEAR_HANDLE: f64 = 0.08;
-
-/// The qpos address of a body's free joint.
-pub(crate) fn free_adr(
-    model: &dexforge_mjcf::mujoco_rs::prelude::MjModel,
-    joint: &str,
-) -> std::result::Result<usize, crate::EnvError> {
-    let j = crate::task::id(
-        model,
-        dexforge_mjcf::mujoco_rs::prelude::MjtObjBase::mjOBJ_JOINT,
-        joint,
-    )?;
-    Ok(model.jnt_qposadr()[j] as usize)
-}

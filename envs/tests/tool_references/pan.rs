@@ -9,10 +9,11 @@
 //! aluminium pan from 26.
 
 use super::GOAL_STEPS;
-use super::{Common, jitter, set_free};
+use super::{Common, jitter};
 use crate::EnvError;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, TaskLogic, TaskSpec, id};
+use crate::tool_scene::set_free;
 use dexforge_mjcf::Mjcf;
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 
@@ -37,8 +38,8 @@ pub const SPEC: TaskSpec = super::tool_spec(
 );
 
 /// The pan task's registry entry.
-pub fn entry() -> crate::registry::TaskEntry {
-    crate::registry::TaskEntry::new(SPEC, scene, Pan::bind)
+pub fn entry() -> crate::task::TaskEntry {
+    crate::task::TaskEntry::new(SPEC, scene, Pan::bind)
 }
 
 /// The pan scene.
@@ -62,7 +63,7 @@ impl Pan {
         Ok(Pan {
             common: Common::bind(model, "pan", "pan_handle", "pan_bottom")?,
             plate: id(model, MjtObjBase::mjOBJ_SITE, "plate_center")?,
-            free: super::free_adr(model, "pan_free")?,
+            free: crate::tool_scene::free_adr(model, "pan_free")?,
         })
     }
 }
@@ -86,29 +87,11 @@ impl TaskLogic for Pan {
     }
 
     fn conditions(&self, d: &Data, _memory: &mut Vec<f64>) -> Vec<Condition> {
-        plate_conditions(
+        // One rule for "a pan on a plate", the twin's.
+        crate::twin::pan::plate_conditions(
             d.site_xpos()[self.common.tool_point],
             d.site_xpos()[self.plate],
         )
         .to_vec()
     }
-}
-
-/// `pan_over_plate` and `pan_on_plate` for a pan bottom and a plate centre (shared with the
-/// twin's `orca-pan`).
-pub(crate) fn plate_conditions(bottom: [f64; 3], plate: [f64; 3]) -> [Condition; 2] {
-    let xy = ((bottom[0] - plate[0]).powi(2) + (bottom[1] - plate[1]).powi(2)).sqrt();
-    let dz = bottom[2] - plate[2];
-    [
-        Condition {
-            name: "pan_over_plate",
-            holds: xy < PLATE_XY,
-            value: xy,
-        },
-        Condition {
-            name: "pan_on_plate",
-            holds: (-BELOW_TOLERANCE..=PLATE_ABOVE).contains(&dz),
-            value: dz,
-        },
-    ]
 }
