@@ -9,7 +9,7 @@
 use super::format::{CheckDef, TaskFile};
 use super::logic::FileTask;
 use super::predicates::Point;
-use super::{Plan, Source};
+use super::source::{Plan, Source};
 use crate::math::{Vec3, axis_angle, mat_to_quat, quat_to_mat};
 use crate::{Env, EnvError, RenderOptions};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
@@ -67,11 +67,11 @@ impl CheckReport {
 /// (pan, brush, drill, iron). An error: the file cannot be used at all (its line and key); a
 /// report with failures: it loads, but the task does not work.
 pub fn check_task(task: &str, options: &CheckOptions) -> Result<CheckReport, EnvError> {
-    let (name, src) = match super::SHIPPED
+    let (name, src) = match super::shipped::SHIPPED
         .iter()
         .find(|(f, _)| Path::new(f).file_stem().and_then(|s| s.to_str()) == Some(task))
     {
-        Some((file, text)) if !super::is_path(task) => (
+        Some((file, text)) if !super::shipped::is_path(task) => (
             task.to_string(),
             Source {
                 file: file.to_string(),
@@ -92,7 +92,7 @@ pub fn check_task(task: &str, options: &CheckOptions) -> Result<CheckReport, Env
             (entry.spec.name.to_string(), src)
         }
     };
-    let file = super::parse(&src.text, &src.file)?;
+    let file = super::source::parse(&src.text, &src.file)?;
     let plan: Plan = Arc::new((src, file));
     check_entry(&name, &plan, options)
 }
@@ -102,7 +102,7 @@ fn objects(f: &TaskFile, model: &MjModel) -> Vec<(String, Option<usize>, usize)>
     f.object
         .iter()
         .filter_map(|o| {
-            let name = super::compile::object_name(o);
+            let name = super::objects::object_name(o);
             let body = model.name_to_id(MjtObjBase::mjOBJ_BODY, &name)?;
             let free = model
                 .name_to_id(MjtObjBase::mjOBJ_JOINT, &format!("{name}_free"))
@@ -202,7 +202,7 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
         }
         (None, None) => 3,
     };
-    let free_base = super::compile::free_base(src, f)?;
+    let free_base = super::objects::free_base(src, f)?;
     let mut env = Env::new(task)?;
     env.set_action_noise(0.0)?;
     let logic = FileTask::bind(plan, env.model())?;
@@ -215,7 +215,7 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
             .or(o.asset.as_ref())
             .or(o.mesh.as_ref())
             .map_or(0..0, |s| s.span());
-        src.err(span, super::compile::object_key(o), what)
+        src.err(span, super::objects::object_key(o), what)
             .to_string()
     };
     let cond_err = |k: usize, what: String| -> String {
@@ -268,7 +268,7 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
             let obj = f
                 .object
                 .iter()
-                .position(|o| &super::compile::object_name(o) == name)
+                .position(|o| &super::objects::object_name(o) == name)
                 .expect("listed from the file");
             if free.is_some() && (moved > SETTLE_MOVE || turned > SETTLE_TURN) {
                 settle_ok = false;

@@ -1,12 +1,13 @@
 //! The logic of a task file, bound to one compiled model: the reset randomisation of its
 //! objects, its observation, its conditions and its reward ([`TaskLogic`]).
 
-use super::compile::{
+use super::format::TaskFile;
+use super::objects::{
     exactly_one, find_holder, non_negative, object_key, object_name, radians, yaw,
 };
-use super::format::TaskFile;
 use super::predicates::{Point, Pred, Resolver};
-use super::{Plan, Source, TaskFileError};
+use super::source::{Plan, Source};
+use crate::error::TaskFileError;
 use crate::names;
 use crate::rng::Rng;
 use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic};
@@ -88,13 +89,6 @@ pub(crate) struct FileTask {
     pub(crate) conditions: Vec<(&'static str, Pred)>,
     reward: Option<Vec<RewardTerm>>,
     mem: usize,
-}
-
-/// The quaternion of a yaw about z followed by a lean about the turned y axis.
-pub(crate) fn yaw_then_lean(yaw: f64, lean: f64) -> [f64; 4] {
-    let (sz, cz) = (yaw / 2.0).sin_cos();
-    let (sy, cy) = (lean / 2.0).sin_cos();
-    [cz * cy, -sz * sy, cz * sy, sz * cy]
 }
 
 fn leak(s: String) -> &'static str {
@@ -386,9 +380,9 @@ fn objects(r: &Resolver<'_>, f: &TaskFile) -> Result<Objects, TaskFileError> {
             (Some(adr), None, Some(holder)) => {
                 let h = find_holder(src, f, holder, i, &key)?;
                 let ho = &f.object[h];
-                let cup = super::compile::build_asset(src, ho)?;
-                let this = super::compile::build_asset(src, o)?;
-                let (lean, off) = super::compile::rest_pose(src, o, &cup, &this)?;
+                let cup = super::objects::build_asset(src, ho)?;
+                let this = super::objects::build_asset(src, o)?;
+                let (lean, off) = super::objects::rest_pose(src, o, &cup, &this)?;
                 let holder = match key_of[h] {
                     Some(k) => Holder::Params(k),
                     None => Holder::Nominal(ho.pos, yaw(src, ho, &key)?),
@@ -459,7 +453,7 @@ impl TaskLogic for FileTask {
                         c[1] + s * o[0] + cs * o[1],
                         c[2] + o[2],
                     ];
-                    let q = yaw_then_lean(yaw, *lean);
+                    let q = super::objects::yaw_then_lean(yaw, *lean);
                     qpos[*adr..*adr + 7]
                         .copy_from_slice(&[pos[0], pos[1], pos[2], q[0], q[1], q[2], q[3]]);
                 }

@@ -2,10 +2,10 @@
 //! evaluation on a simulation state. Each predicate gives whether it holds and the value it
 //! is judged on (a distance, a height, an angle, a count), as the built-in tasks' conditions do.
 
-use super::Source;
-use super::TaskFileError;
-use super::compile::{exactly_one, non_negative};
 use super::format::PredicateDef;
+use super::objects::{exactly_one, non_negative};
+use super::source::Source;
+use crate::error::TaskFileError;
 use crate::task::{Condition, Data};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use toml::Spanned;
