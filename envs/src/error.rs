@@ -22,11 +22,7 @@ pub enum EnvError {
         known: Vec<&'static str>,
     },
     /// A task name another task already holds.
-    #[error(
-        "{}a task named '{name}' is already registered{}",
-        file_prefix(file),
-        holder_suffix(holder)
-    )]
+    #[error("{}", name_taken(name, file, holder))]
     NameTaken {
         /// The name.
         name: String,
@@ -127,16 +123,18 @@ pub enum EnvError {
     TaskFile(Box<TaskFileError>),
 }
 
-fn file_prefix(file: &Option<PathBuf>) -> String {
-    file.as_ref()
-        .map(|f| format!("{}: ", f.display()))
-        .unwrap_or_default()
-}
-
-fn holder_suffix(holder: &Option<PathBuf>) -> String {
-    match holder {
-        Some(h) => format!(" by the task file {}: rename one", h.display()),
-        None => String::new(),
+fn name_taken(name: &str, file: &Option<PathBuf>, holder: &Option<PathBuf>) -> String {
+    match (file, holder) {
+        (None, _) => format!("a task named '{name}' is already registered"),
+        (Some(f), Some(h)) => format!(
+            "{}: task name '{name}' is already taken by the task file {}: rename one",
+            f.display(),
+            h.display()
+        ),
+        (Some(f), None) => format!(
+            "{}: task name '{name}' is a built-in task's (or one registered by code): rename it",
+            f.display()
+        ),
     }
 }
 

@@ -1,4 +1,8 @@
-use super::*;
+use super::limit::Capped;
+use super::limit::*;
+use super::output::*;
+use std::io::Read;
+use std::path::PathBuf;
 
 /// A fresh folder for one test.
 fn tmp(name: &str) -> PathBuf {

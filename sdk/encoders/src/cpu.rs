@@ -624,3 +624,10 @@ mod tests {
         Ok(())
     }
 }
+
+/// `dst = lhs (m x k) x rhs (k x n)`, row-major, on the kernels the ViT's linear layers use on
+/// the CPU: for the throughput benchmark's GEMM figure, not a supported interface.
+#[doc(hidden)]
+pub fn vit_linear_matmul(dst: &mut [f32], lhs: &[f32], rhs: &[f32], mkn: (usize, usize, usize)) {
+    matmul_into(dst, lhs, rhs, mkn, false, Kernels::PreferBlas);
+}

@@ -13,9 +13,10 @@
 use candle_core::{Device, Tensor};
 use rayon::prelude::*;
 
+use crate::Error;
 use crate::checkpoint::Params;
 use crate::cpu::{Kernels, matmul_into};
-use crate::{Error, cerr};
+use crate::error::cerr;
 
 /// torchvision's BatchNorm epsilon.
 const BN_EPS: f64 = 1e-5;

@@ -14,12 +14,13 @@
 use candle_core::{Device, Tensor};
 use candle_nn::ops::{layer_norm, softmax_last_dim};
 
+use crate::Error;
 use crate::checkpoint::Params;
 use crate::cpu::{
     Kernels, attention_into, bias_gelu_in_place, layer_norm_rows, matmul_into, with_f32,
 };
+use crate::error::cerr;
 use crate::resample::{Interp, interpolate_f32};
-use crate::{Error, cerr};
 
 /// Which checkpoint layout (and so which forward details) a [`Vit`] follows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -22,10 +22,11 @@
 
 use crate::checkpoint::{self, CheckpointKind};
 use crate::ddim::{DdimConfig, DdimScheduler};
+use crate::error::expect_shape;
 use crate::lr::cosine_with_warmup;
 use crate::nn::{Init, ParamSpec, Params, layer_norm, linear, linear_spec, push, softmax};
 use crate::optim::{Adam, AdamParams};
-use crate::{PolicyError, Result, Rng, expect_shape};
+use crate::{PolicyError, Result, Rng};
 use candle_core::{D, Device, Tensor};
 use serde::{Deserialize, Serialize};
 use std::path::Path;

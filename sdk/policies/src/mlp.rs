@@ -15,9 +15,10 @@
 //! leaves off. [`MlpTrainer::fit`] takes the minibatch steps alone, as the harness does.
 
 use crate::checkpoint::{self, CheckpointKind};
+use crate::error::expect_shape;
 use crate::nn::{Init, ParamSpec, Params, linear, linear_spec};
 use crate::optim::{Adam, AdamParams};
-use crate::{PolicyError, Result, Rng, expect_shape};
+use crate::{PolicyError, Result, Rng};
 use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
