@@ -1,19 +1,10 @@
 //! The command line: validate, fmt, exit codes.
 
+mod common;
+
+use common::{dexforge, tmp};
 use std::path::PathBuf;
 use std::process::Command;
-
-fn dexforge(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_dexforge"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 fn scene(task: &str) -> String {
     dexforge::envs::reference::scene_path(task)
@@ -87,13 +78,6 @@ fn help_explains_every_subcommand() {
         fmt_help.contains("--out") && fmt_help.contains("Where to write"),
         "{fmt_help}"
     );
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("dexforge-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 #[test]
