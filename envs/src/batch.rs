@@ -1,7 +1,7 @@
 //! [`Batch`]: N environments of one task stepped in parallel on all cores.
 //!
 //! All environments share one compiled model; each has its own `MjData` and scene parameters.
-//! Each stepping thread (the caller and the [`crate::pool`] workers) owns a physics copy of
+//! Each stepping thread (the caller and the `crate::pool` workers) owns a physics copy of
 //! the model into which it writes the parameters of the environment it is about to step (see
 //! [`crate::episode`]), so results do not depend on how environments are spread over threads.
 //! Every environment runs the same episode core as [`crate::Env`].

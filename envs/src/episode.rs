@@ -4,7 +4,7 @@
 //!
 //! Resets randomise model quantities (a door's position, a pen target's orientation), as the
 //! reference environments do. So that many environments can share one compiled model, those
-//! quantities live with each environment ([`Slot::params`]) and are written into a *physics
+//! quantities live with each environment (`Slot::params`) and are written into a *physics
 //! copy* of the model right before that environment is stepped. Each thread owns one physics
 //! copy; the shared model (which every `MjData` points to, and rendering reads) is never
 //! modified.
@@ -22,7 +22,7 @@ use std::sync::Arc;
 
 /// The largest magnitude a restored position, velocity or scene parameter may have: MuJoCo's
 /// own bound (`mjMAXVAL`), past which it declares a simulation unstable.
-pub const MAX_STATE_VALUE: f64 = 1e10;
+pub(crate) const MAX_STATE_VALUE: f64 = 1e10;
 
 /// An episode state that restores a scene exactly: joint positions and velocities plus the
 /// randomised scene quantities under the reference `get_env_state` keys (for door:

@@ -5,7 +5,7 @@
 //!   as named constants.
 //! - [`Env`]: reset / step / state / render for one environment; [`Batch`]: N environments
 //!   stepped in parallel; [`replay`]: run a recorded action sequence.
-//! - [`reference`]: the unmodified gymnasium-robotics scenes, as a baseline.
+//! - [`reference`](mod@reference): the unmodified gymnasium-robotics scenes, as a baseline.
 //!
 //! ```no_run
 //! use dexforge_envs::{Env, RenderOptions};

@@ -118,9 +118,9 @@ pub(crate) fn attach_hand(m: &mut Mjcf) -> Result<()> {
 }
 
 /// Wrist actuator gains the reference environments set at run time (baked into the MJCF).
-pub const WRIST_GAIN: f64 = 10.0;
+pub(crate) const WRIST_GAIN: f64 = 10.0;
 /// Finger actuator gains the reference environments set at run time (baked into the MJCF).
-pub const FINGER_GAIN: f64 = 1.0;
+pub(crate) const FINGER_GAIN: f64 = 1.0;
 
 /// Writes the reference run-time gain overrides into the hand's actuators, so the MJCF file
 /// alone is the benchmark model.

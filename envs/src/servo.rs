@@ -11,11 +11,11 @@ use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase;
 use crate::Env;
 
 /// Proportional gain of the controllers on every driven joint.
-pub const KP: f64 = 0.5;
+pub(crate) const KP: f64 = 0.5;
 /// Integral gain (1/s).
-pub const KI: f64 = 2.0;
+pub(crate) const KI: f64 = 2.0;
 /// Derivative gain (s).
-pub const KD: f64 = 0.01;
+pub(crate) const KD: f64 = 0.01;
 
 /// One actuator: the joint it drives, its servo gains and what sets its target.
 #[derive(Clone, Debug)]

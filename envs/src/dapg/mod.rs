@@ -1,6 +1,6 @@
 //! The four DAPG Adroit tasks (door, hammer, pen, relocate), rebuilt with dexforge's builder
 //! API around the Adroit hand parsed from the gymnasium-robotics assets. Each task module holds
-//! its scene, its randomisation, its observation and its success rule; [`base`] holds what
+//! its scene, its randomisation, its observation and its success rule; `base` holds what
 //! they share: the table, lights, cameras, the forearm with its arm joints, and the hand.
 
 mod base;
@@ -9,5 +9,4 @@ pub mod hammer;
 pub mod pen;
 pub mod relocate;
 
-pub use crate::scene::{FINGER_GAIN, WRIST_GAIN};
 pub use base::{CAMERAS, TASK_CAMERAS};

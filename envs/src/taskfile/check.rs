@@ -17,16 +17,16 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// Largest displacement (m) of an object while the scene settles.
-pub const SETTLE_MOVE: f64 = 0.005;
+pub(crate) const SETTLE_MOVE: f64 = 0.005;
 /// Largest turn (degrees) of an object while the scene settles.
-pub const SETTLE_TURN: f64 = 2.0;
+pub(crate) const SETTLE_TURN: f64 = 2.0;
 /// Deepest contact penetration (m) accepted while settling.
-pub const PENETRATION: f64 = 0.002;
+pub(crate) const PENETRATION: f64 = 0.002;
 /// Control steps the scene settles for.
-pub const SETTLE_STEPS: usize = 200;
+pub(crate) const SETTLE_STEPS: usize = 200;
 /// Control steps a goal configuration is simulated for, on top of the steps the success rule
 /// needs, before its goal must hold.
-pub const GOAL_SETTLE_STEPS: usize = 50;
+pub(crate) const GOAL_SETTLE_STEPS: usize = 50;
 /// Remaining distance (m) within which a reached site counts as at its target, when the
 /// predicate's own threshold is looser.
 pub const REACH: f64 = 0.02;

@@ -1,11 +1,11 @@
 //! `orca-bottle`: open a bottle cap with the fingers (DESIGN).
 //!
-//! A bottle stands fixed on the table (its position randomised within [`BOTTLE_RANGE`]); its
-//! cap turns on a hinge about the bottle's axis with friction ([`CAP_FRICTION`], the thread's
+//! A bottle stands fixed on the table (its position randomised within `BOTTLE_RANGE`); its
+//! cap turns on a hinge about the bottle's axis with friction (`CAP_FRICTION`, the thread's
 //! resistance). Per-step goal: `cap_turned`, the cap's hinge past [`CAP_OPEN_ANGLE`] in the
 //! opening direction (counter-clockwise seen from above), AND `attempts_left`, no more than
 //! [`MAX_REATTEMPTS`] re-attempts used: an attempt starts whenever the palm comes within
-//! [`ATTEMPT_RADIUS`] of the cap after having been beyond [`RELEASE_RADIUS`]. Only the hand
+//! `ATTEMPT_RADIUS` of the cap after having been beyond `RELEASE_RADIUS`. Only the hand
 //! can turn the cap, so a turned cap was turned with the fingers. Episode success: the goal
 //! holds on one step.
 
@@ -20,19 +20,19 @@ use dexforge_mjcf::{Body, Geom, Joint, Mjcf, Site};
 /// Angle (rad) the cap must turn to count as opened: a quarter turn.
 pub const CAP_OPEN_ANGLE: f64 = std::f64::consts::FRAC_PI_2;
 /// Dry friction (N m) of the cap's thread.
-pub const CAP_FRICTION: f64 = 0.01;
+pub(crate) const CAP_FRICTION: f64 = 0.01;
 /// Viscous damping (N m s/rad) of the cap's thread.
-pub const CAP_DAMPING: f64 = 0.002;
+pub(crate) const CAP_DAMPING: f64 = 0.002;
 /// Re-attempts allowed after the first attempt (the paper: up to 6).
 pub const MAX_REATTEMPTS: usize = 6;
 /// Palm-to-cap distance (m) that starts an attempt.
-pub const ATTEMPT_RADIUS: f64 = 0.08;
+pub(crate) const ATTEMPT_RADIUS: f64 = 0.08;
 /// Palm-to-cap distance (m) the palm must leave to before a new attempt starts.
-pub const RELEASE_RADIUS: f64 = 0.15;
+pub(crate) const RELEASE_RADIUS: f64 = 0.15;
 /// Nominal bottle position (xy, m) and the half ranges of its randomisation.
-pub const BOTTLE_XY: [f64; 2] = [0.05, 0.0];
+pub(crate) const BOTTLE_XY: [f64; 2] = [0.05, 0.0];
 /// Half ranges (m) of the bottle's xy randomisation.
-pub const BOTTLE_RANGE: [f64; 2] = [0.08, 0.1];
+pub(crate) const BOTTLE_RANGE: [f64; 2] = [0.08, 0.1];
 /// Bottle radius and height (m).
 pub const BOTTLE_SIZE: [f64; 2] = [0.035, 0.16];
 /// Cap radius and height (m).

@@ -49,51 +49,51 @@ pub const ACTION_DIM: usize = 7 + HAND_DIM;
 /// (its shoulder sits 0.333 m above the base).
 pub const REACH: f64 = 0.855;
 /// Default IK speed: fraction of each joint's velocity limit one control step may use.
-pub const VELOCITY_SCALE: f64 = 0.4;
+pub(crate) const VELOCITY_SCALE: f64 = 0.4;
 /// Default Gauss-Newton iterations of the IK per control step.
-pub const IK_ITERATIONS: usize = 8;
+pub(crate) const IK_ITERATIONS: usize = 8;
 /// Default damping of the least-squares solve (the damped pseudo-inverse's lambda).
-pub const IK_DAMPING: f64 = 0.05;
-/// Default null-space gain pulling the joints towards [`ARM_HOME`] (per iteration).
-pub const POSTURE_GAIN: f64 = 0.05;
+pub(crate) const IK_DAMPING: f64 = 0.05;
+/// Default null-space gain pulling the joints towards `ARM_HOME` (per iteration).
+pub(crate) const POSTURE_GAIN: f64 = 0.05;
 /// Default margin (rad) inside each joint's range that IK commands keep.
-pub const LIMIT_MARGIN: f64 = 0.02;
+pub(crate) const LIMIT_MARGIN: f64 = 0.02;
 /// Default abort margin (rad): a measured joint this close to its range aborts.
-pub const ABORT_LIMIT_MARGIN: f64 = 0.03;
+pub(crate) const ABORT_LIMIT_MARGIN: f64 = 0.03;
 /// Default abort speed: this multiple of a joint's velocity limit aborts.
-pub const ABORT_VELOCITY_SCALE: f64 = 1.0;
+pub(crate) const ABORT_VELOCITY_SCALE: f64 = 1.0;
 /// Default abort tracking error (rad) between an arm joint's command and its measured position
 /// at the end of a control step. Commands start from the measured joints and move each at most
-/// [`VELOCITY_SCALE`] of its velocity limit over the step (0.087 rad for joints 1-4, 0.104 for
+/// `VELOCITY_SCALE` of its velocity limit over the step (0.087 rad for joints 1-4, 0.104 for
 /// 5-7); in free motion the servos close all but 0.07 rad of that (the IK test trajectory and
 /// 0.5 m target jumps), while an arm held up by a contact keeps nearly all of it.
-pub const ABORT_TRACKING: f64 = 0.08;
+pub(crate) const ABORT_TRACKING: f64 = 0.08;
 
 /// Default gravity compensation of the hand's bodies (MuJoCo `gravcomp`): 1, the whole
 /// weight, as the arm's. See [`ControlConfig::hand_gravcomp`].
-pub const HAND_GRAVCOMP: f64 = 1.0;
+pub(crate) const HAND_GRAVCOMP: f64 = 1.0;
 
 /// Settings of the controller and the safety checks; the defaults are the named constants.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControlConfig {
-    /// See [`VELOCITY_SCALE`].
+    /// See `VELOCITY_SCALE`.
     pub velocity_scale: f64,
-    /// See [`IK_ITERATIONS`].
+    /// See `IK_ITERATIONS`.
     pub ik_iterations: usize,
-    /// See [`IK_DAMPING`].
+    /// See `IK_DAMPING`.
     pub ik_damping: f64,
-    /// See [`POSTURE_GAIN`].
+    /// See `POSTURE_GAIN`.
     pub posture_gain: f64,
-    /// See [`LIMIT_MARGIN`].
+    /// See `LIMIT_MARGIN`.
     pub limit_margin: f64,
-    /// See [`ABORT_LIMIT_MARGIN`].
+    /// See `ABORT_LIMIT_MARGIN`.
     pub abort_limit_margin: f64,
-    /// See [`ABORT_VELOCITY_SCALE`].
+    /// See `ABORT_VELOCITY_SCALE`.
     pub abort_velocity_scale: f64,
-    /// See [`ABORT_TRACKING`].
+    /// See `ABORT_TRACKING`.
     pub abort_tracking: f64,
     /// The fraction of their weight that gravity compensation takes off the hand's bodies
-    /// (MuJoCo `gravcomp`, default [`HAND_GRAVCOMP`]). The arm's bodies always carry 1: the
+    /// (MuJoCo `gravcomp`, default `HAND_GRAVCOMP`). The arm's bodies always carry 1: the
     /// Panda's controller compensates its links and the hand's load, as on the real robot.
     /// MuJoCo applies the compensation to each body itself, so with 1 the ORCA hand's own
     /// joints carry no weight either, which the real hand's do (orca-sim's model has no
@@ -222,7 +222,7 @@ impl Arm {
         (d.site_xpos()[self.site], math::mat_to_quat(&r))
     }
 
-    /// Puts the arm at [`ARM_HOME`] (the hand stays at the model's reference pose).
+    /// Puts the arm at `ARM_HOME` (the hand stays at the model's reference pose).
     pub fn home(&self, qpos: &mut [f64]) {
         for (a, q) in self.qadr.iter().zip(ARM_HOME) {
             qpos[*a] = q;
@@ -424,14 +424,14 @@ pub fn angle_between(a: [f64; 4], b: [f64; 4]) -> f64 {
 }
 
 /// Period (s) of [`circle_action`]'s test trajectory.
-pub const CIRCLE_PERIOD: f64 = 4.0;
+pub(crate) const CIRCLE_PERIOD: f64 = 4.0;
 /// Radius (m) of [`circle_action`]'s test trajectory.
 pub const CIRCLE_RADIUS: f64 = 0.1;
 
 /// The IK test trajectory at control step `k` from the pose of `hold` (an action, see
 /// [`Arm::hold_action`]): a [`CIRCLE_RADIUS`] circle in the horizontal plane through the start,
 /// bobbing 0.05 m vertically, the orientation rocking +-0.2 rad about world x, one lap per
-/// [`CIRCLE_PERIOD`]; the hand targets stay those of `hold`.
+/// `CIRCLE_PERIOD`; the hand targets stay those of `hold`.
 pub fn circle_action(hold: &[f64], k: usize) -> Vec<f64> {
     let t = k as f64 / CONTROL_HZ;
     let w = 2.0 * std::f64::consts::PI / CIRCLE_PERIOD;

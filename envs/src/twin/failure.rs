@@ -1,36 +1,36 @@
 //! The paper's failure classes, labelled at the end of a failed episode from the simulator
-//! state that [`Tracker`] records at every control step (in the first [`TRACKER_LEN`] values
+//! state that [`Tracker`] records at every control step (in the first `TRACKER_LEN` values
 //! of the task's episode memory).
 //!
 //! Rules, in order (DESIGN thresholds, named below):
 //! - [`FailureClass::Abort`]: a safety abort ended the episode.
 //! - [`FailureClass::Stuck`]: the hand never closed and the arm stood still for at least
-//!   [`IDLE_SECONDS`].
+//!   `IDLE_SECONDS`.
 //! - [`FailureClass::CoarseMisgrasp`]: the hand closed on nothing, the object was never
-//!   touched, and then the arm stood still for at least [`IDLE_SECONDS`] or the hand closed
-//!   [`MISS_ATTEMPTS`] further times without touching it.
-//! - [`FailureClass::FineMisgrasp`]: the palm came within [`GRASP_RANGE`] of the object, or
-//!   touched it, but never lifted it by [`LIFT_HEIGHT`].
+//!   touched, and then the arm stood still for at least `IDLE_SECONDS` or the hand closed
+//!   `MISS_ATTEMPTS` further times without touching it.
+//! - [`FailureClass::FineMisgrasp`]: the palm came within `GRASP_RANGE` of the object, or
+//!   touched it, but never lifted it by `LIFT_HEIGHT`.
 //! - [`FailureClass::Other`]: anything else (knocked over, wrong place, cap not opened
 //!   despite a grasp).
 
 use crate::task::Data;
 
 /// Seconds of arm stillness that make an episode stuck (the paper: 15 s).
-pub const IDLE_SECONDS: f64 = 15.0;
+pub(crate) const IDLE_SECONDS: f64 = 15.0;
 /// End-effector speed (m/s) below which the arm counts as still.
-pub const IDLE_SPEED: f64 = 0.01;
+pub(crate) const IDLE_SPEED: f64 = 0.01;
 /// Hand closings without touching the object after which a miss is coarse (the paper: 6).
-pub const MISS_ATTEMPTS: usize = 6;
+pub(crate) const MISS_ATTEMPTS: usize = 6;
 /// Mean flexion (rad) of the finger mcp and pip targets above which the hand counts as closed.
-pub const CLOSED_FLEXION: f64 = 0.6;
+pub(crate) const CLOSED_FLEXION: f64 = 0.6;
 /// Palm-to-object distance (m) within which the arm is in grasping range.
-pub const GRASP_RANGE: f64 = 0.08;
+pub(crate) const GRASP_RANGE: f64 = 0.08;
 /// Height (m) above its start that counts as a lift.
-pub const LIFT_HEIGHT: f64 = 0.03;
+pub(crate) const LIFT_HEIGHT: f64 = 0.03;
 
 /// Length of the tracker's part of the episode memory.
-pub const TRACKER_LEN: usize = 11;
+pub(crate) const TRACKER_LEN: usize = 11;
 
 /// One failure class.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -153,7 +153,7 @@ impl Tracker {
         }
     }
 
-    /// Whether the object was lifted by [`LIFT_HEIGHT`] at some step.
+    /// Whether the object was lifted by `LIFT_HEIGHT` at some step.
     pub fn lifted(memory: &[f64]) -> bool {
         memory.get(LIFTED).is_some_and(|x| *x != 0.0)
     }

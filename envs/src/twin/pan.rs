@@ -2,12 +2,12 @@
 //! (DESIGN).
 //!
 //! The pan lies free on the table; the stove's position and yaw and the pan's position and yaw
-//! are randomised ([`STOVE_RANGE`], [`PAN_RANGE`], [`YAW_RANGE`]). Per-step goal: `lifted`, the
-//! pan rose [`crate::twin::failure::LIFT_HEIGHT`] above its start at some step of the episode;
+//! are randomised (`STOVE_RANGE`, `PAN_RANGE`, `YAW_RANGE`). Per-step goal: `lifted`, the
+//! pan rose `crate::twin::failure::LIFT_HEIGHT` above its start at some step of the episode;
 //! `pan_over_plate`, its bottom centre within [`PLATE_XY`] (horizontally) of the plate
 //! centre; `pan_on_plate`, within [`BELOW_TOLERANCE`] below to [`PLATE_ABOVE`] above the
-//! plate surface; `pan_level`, tilted less than [`MAX_TILT`]; `pan_still`, slower than
-//! [`MAX_SPEED`]. Episode success: the goal holds on at least 10 steps (1 s).
+//! plate surface; `pan_level`, tilted less than `MAX_TILT`; `pan_still`, slower than
+//! `MAX_SPEED`. Episode success: the goal holds on at least 10 steps (1 s).
 //! The `orca-pan-distractor` variant adds a second pan ([`distractor_scene`]), the zero-shot
 //! "distractor object".
 
@@ -28,25 +28,25 @@ pub const PLATE_ABOVE: f64 = 0.02;
 /// Depth (m) below the plate surface still accepted (contact penetration).
 pub const BELOW_TOLERANCE: f64 = 0.005;
 /// Largest tilt (rad) of a pan placed stably: 10 degrees.
-pub const MAX_TILT: f64 = 10.0 * std::f64::consts::PI / 180.0;
+pub(crate) const MAX_TILT: f64 = 10.0 * std::f64::consts::PI / 180.0;
 /// Largest speed (m/s) of a pan placed stably.
-pub const MAX_SPEED: f64 = 0.05;
+pub(crate) const MAX_SPEED: f64 = 0.05;
 /// Nominal pan position (xy, m); the handle points towards -y (the robot's right).
 pub const PAN_XY: [f64; 2] = [0.1, 0.15];
 /// Half ranges (m) of the pan's xy randomisation.
-pub const PAN_RANGE: [f64; 2] = [0.05, 0.05];
+pub(crate) const PAN_RANGE: [f64; 2] = [0.05, 0.05];
 /// Nominal stove position (xy, m).
 pub const STOVE_XY: [f64; 2] = [0.1, -0.2];
 /// Half ranges (m) of the stove's xy randomisation.
-pub const STOVE_RANGE: [f64; 2] = [0.05, 0.04];
+pub(crate) const STOVE_RANGE: [f64; 2] = [0.05, 0.04];
 /// Half range (rad) of the pan's and the stove's yaw randomisation: 20 degrees.
-pub const YAW_RANGE: f64 = 20.0 * std::f64::consts::PI / 180.0;
+pub(crate) const YAW_RANGE: f64 = 20.0 * std::f64::consts::PI / 180.0;
 /// Pan radius, wall height and handle length (m).
-pub const PAN_SIZE: [f64; 3] = [0.09, 0.03, 0.14];
+pub(crate) const PAN_SIZE: [f64; 3] = [0.09, 0.03, 0.14];
 /// Pan mass (kg): a light aluminium pan the ORCA hand can lift.
-pub const PAN_MASS: f64 = 0.35;
+pub(crate) const PAN_MASS: f64 = 0.35;
 /// Stove body half sizes (m); the plate sits on top.
-pub const STOVE_HALF: [f64; 3] = [0.14, 0.14, 0.015];
+pub(crate) const STOVE_HALF: [f64; 3] = [0.14, 0.14, 0.015];
 /// Episode length in control steps (45 s at 10 Hz).
 pub const HORIZON: usize = 450;
 
@@ -172,7 +172,7 @@ pub fn scene() -> Result<Mjcf, EnvError> {
 }
 
 /// Where the distractor pan starts (xy, m): beyond the stove from the robot.
-pub const DISTRACTOR_XY: [f64; 2] = [0.3, 0.0];
+pub(crate) const DISTRACTOR_XY: [f64; 2] = [0.3, 0.0];
 
 /// The distractor variant's scene: a second, copper-coloured pan.
 pub fn distractor_scene() -> Result<Mjcf, EnvError> {

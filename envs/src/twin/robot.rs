@@ -3,7 +3,7 @@
 //! the tasks and the controller read.
 //!
 //! Names: the arm keeps its file's names (`robot:panda0_joint1` ..., actuators
-//! `panda0_joint1` ...); the hand is attached with the prefix [`HAND_PREFIX`], so its joints
+//! `panda0_joint1` ...); the hand is attached with the prefix `HAND_PREFIX`, so its joints
 //! are `orca/right_wrist` ... and its actuators `orca/right_wrist_actuator` ... Sites follow
 //! the Adroit tasks' conventions: `S_grasp` (palm centre), `S_thtip`, `S_fftip` (index),
 //! `S_mftip`, `S_rftip`, `S_lftip` (little finger), plus `S_flange` (the end effector the
@@ -13,10 +13,10 @@ use dexforge_assets::{orca, panda};
 use dexforge_mjcf::{Camera, Kind, Mjcf, Result, Site, Value};
 
 /// Prefix of every name of the attached hand.
-pub const HAND_PREFIX: &str = "orca";
+pub(crate) const HAND_PREFIX: &str = "orca";
 
 /// Where the arm's base stands (world): behind the table's near edge, on the table top.
-pub const BASE_POS: [f64; 3] = [-0.55, 0.0, 0.0];
+pub(crate) const BASE_POS: [f64; 3] = [-0.55, 0.0, 0.0];
 
 /// DESIGN: the mount transform, flange frame to the hand model's frame. The hand model's
 /// origin is the bottom of its wrist tower, whose centre lies 0.0805 m along the model's x; the
@@ -29,7 +29,7 @@ pub const MOUNT_QUAT: [f64; 4] = [1.0, 0.0, 0.0, 0.0];
 /// The arm's home joint positions (rad): the flange 0.5 m above the table top, pointing
 /// down, the palm centre 0.24 m above the table, palm facing world -y (this chain's joint 6 and 7 zeros differ from the
 /// datasheet's by the rotations its file writes into links 6 and 7).
-pub const ARM_HOME: [f64; 7] = [0.0, -0.3, 0.0, -2.2, 0.0, 0.33, 0.0];
+pub(crate) const ARM_HOME: [f64; 7] = [0.0, -0.3, 0.0, -2.2, 0.0, 0.33, 0.0];
 
 /// Fingertip sites (Adroit names), their bodies and positions: the hand's own, from
 /// [`orca::TIPS`]; the palm centre `S_grasp` at [`orca::PALM_CENTRE`].
@@ -37,18 +37,18 @@ pub use dexforge_assets::orca::{PALM_CENTRE, TIPS};
 
 /// DESIGN: the wrist camera in the flange frame: below the hand (on its palm side, +y, 0.075 m
 /// off the flange axis, 0.15 m down, where the wrist tower ends), looking along the fingers.
-pub const WRIST_CAM_POS: [f64; 3] = [0.0, 0.075, 0.15];
+pub(crate) const WRIST_CAM_POS: [f64; 3] = [0.0, 0.075, 0.15];
 /// DESIGN: the wrist camera's tilt (rad) from the flange axis towards the fingers: 25 degrees.
-pub const WRIST_CAM_TILT: f64 = 25.0 * std::f64::consts::PI / 180.0;
+pub(crate) const WRIST_CAM_TILT: f64 = 25.0 * std::f64::consts::PI / 180.0;
 /// Vertical field of view of both cameras (degrees): the OAK-D's colour camera, about 55.
-pub const FOVY: f64 = 55.0;
+pub(crate) const FOVY: f64 = 55.0;
 
 /// The prefixed name of one of the hand's elements ([`orca::JOINTS`], bodies).
 pub fn hand_joint(j: &str) -> String {
     format!("{HAND_PREFIX}/{j}")
 }
 
-/// Adds the arm and hand to `m`: the arm's base at [`BASE_POS`], the hand on the flange,
+/// Adds the arm and hand to `m`: the arm's base at `BASE_POS`, the hand on the flange,
 /// every robot body gravity-compensated (the Panda's controller compensates gravity and
 /// the hand's load, as on the real robot; the hand's factor is an option, see
 /// [`set_hand_gravcomp`]), sites and the `wrist` camera.

@@ -1,11 +1,11 @@
 //! `orca-sponge` ("wash the dish"): grasp a sponge, lift it, place it on a plate and move it
 //! round the plate's interior at least three times while holding it (DESIGN).
 //!
-//! Sponge and plate are randomised together: one offset ([`PLATE_RANGE`]) moves both, and the
-//! sponge's yaw is drawn within [`YAW_RANGE`]. Per-step goal: `lifted`, the sponge rose
-//! [`crate::twin::failure::LIFT_HEIGHT`] above its start at some step; `circles`, the angle the
+//! Sponge and plate are randomised together: one offset (`PLATE_RANGE`) moves both, and the
+//! sponge's yaw is drawn within `YAW_RANGE`. Per-step goal: `lifted`, the sponge rose
+//! `crate::twin::failure::LIFT_HEIGHT` above its start at some step; `circles`, the angle the
 //! sponge swept round the plate centre, counted only on steps where it is on the plate (within
-//! [`PLATE_INNER`] of the centre horizontally and less than [`ON_PLATE_HEIGHT`] above the
+//! `PLATE_INNER` of the centre horizontally and less than `ON_PLATE_HEIGHT` above the
 //! plate's top) and held (touched by the hand), reached [`CIRCLES`] full turns. Episode
 //! success: the goal holds on one step. The `orca-sponge-unseen` variant swaps the yellow box
 //! sponge for a blue round one ([`unseen_scene`]), the zero-shot "unseen object".
@@ -23,24 +23,24 @@ use std::f64::consts::PI;
 /// Full turns round the plate that complete the task (the paper: at least three).
 pub const CIRCLES: f64 = 3.0;
 /// Radius (m) of the plate's interior the sponge must stay within to count.
-pub const PLATE_INNER: f64 = 0.1;
+pub(crate) const PLATE_INNER: f64 = 0.1;
 /// Height (m) of the sponge's centre above the plate's top below which it counts as on the
 /// plate (its half height, 0.02, plus a held sponge's tilt and lift).
-pub const ON_PLATE_HEIGHT: f64 = 0.05;
+pub(crate) const ON_PLATE_HEIGHT: f64 = 0.05;
 /// Plate radius (m).
-pub const PLATE_RADIUS: f64 = 0.13;
+pub(crate) const PLATE_RADIUS: f64 = 0.13;
 /// Nominal plate position (xy, m).
 pub const PLATE_XY: [f64; 2] = [0.12, -0.05];
 /// Half ranges (m) of the plate's (and sponge's) xy randomisation.
-pub const PLATE_RANGE: [f64; 2] = [0.05, 0.05];
+pub(crate) const PLATE_RANGE: [f64; 2] = [0.05, 0.05];
 /// Where the sponge starts relative to the plate (xy, m): beside it, towards +y.
-pub const SPONGE_OFFSET: [f64; 2] = [0.0, 0.22];
+pub(crate) const SPONGE_OFFSET: [f64; 2] = [0.0, 0.22];
 /// Half range (rad) of the sponge's yaw randomisation: 30 degrees.
-pub const YAW_RANGE: f64 = 30.0 * PI / 180.0;
+pub(crate) const YAW_RANGE: f64 = 30.0 * PI / 180.0;
 /// Sponge half sizes (m).
-pub const SPONGE_HALF: [f64; 3] = [0.045, 0.03, 0.02];
+pub(crate) const SPONGE_HALF: [f64; 3] = [0.045, 0.03, 0.02];
 /// Sponge mass (kg).
-pub const SPONGE_MASS: f64 = 0.03;
+pub(crate) const SPONGE_MASS: f64 = 0.03;
 /// Episode length in control steps (60 s at 10 Hz).
 pub const HORIZON: usize = 600;
 
