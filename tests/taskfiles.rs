@@ -214,12 +214,30 @@ fn load_error(path: &std::path::Path) -> String {
 }
 
 fn check(path: &std::path::Path) -> dexforge_envs::taskfile::check::CheckReport {
+    check_with_sheet(path, None)
+}
+
+fn check_with_sheet(
+    path: &std::path::Path,
+    sheet: Option<std::path::PathBuf>,
+) -> dexforge_envs::taskfile::check::CheckReport {
     let options = dexforge_envs::taskfile::check::CheckOptions {
         seeds: Some(2),
-        sheet: None,
+        sheet,
         cost_steps: 0,
     };
     dexforge_envs::taskfile::check::check_task(path.to_str().unwrap(), &options).unwrap()
+}
+
+/// A PNG's width, height and RGB bytes.
+fn read_png(path: &std::path::Path) -> (usize, usize, Vec<u8>) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let frame = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(frame.color_type, png::ColorType::Rgb);
+    buf.truncate(frame.buffer_size());
+    (frame.width as usize, frame.height as usize, buf)
 }
 
 #[test]
@@ -773,12 +791,49 @@ fn check_fails_goal_configurations_that_cannot_hold_at_rest() {
             "pos = [1.2, 0.1, 0.0]\nsize = 0.05",
         )],
     );
-    let report = check(&path);
+    let sheet = path.with_extension("sheet.png");
+    let report = check_with_sheet(&path, Some(sheet.clone()));
     let hit = failure_with(&report, "does not hold at rest");
     assert!(
-        hit.contains("check.goal") && hit.contains("cup moved") && hit.contains("height -"),
+        hit.contains("check.goal")
+            && hit.contains("cup moved")
+            && hit.contains("height -")
+            && hit.contains(": falls"),
         "{hit}"
     );
+    // The contact sheet: a row per seed, then the settled goal configuration labelled with
+    // the reason.
+    let line = sheet_line(&report);
+    assert!(
+        line.contains("rows: seeds 0..2; row 3: the last goal configuration after its steps at rest, cup falls;"),
+        "{line}"
+    );
+    let (w, h, rgb) = read_png(&sheet);
+    let size = 160;
+    assert_eq!((w % size, h), (0, 3 * size), "{line}");
+    let rows: Vec<&[u8]> = rgb.chunks(w * size * 3).collect();
+    // The label: a dark strip with white text across the top of the last row.
+    let strip = &rows[2][..w * 18 * 3];
+    let white = strip
+        .chunks(3)
+        .filter(|p| p.iter().all(|v| *v > 200))
+        .count();
+    let dark = strip
+        .chunks(3)
+        .filter(|p| p.iter().all(|v| *v < 64))
+        .count();
+    assert!(
+        white > 50 && dark > strip.len() / 3 / 2,
+        "white {white}, dark {dark}"
+    );
+    // Below it, the scene rendered after the fall, not the reset of seed 0.
+    let below = |r: &[u8]| r[w * 20 * 3..].to_vec();
+    let differ = below(rows[2])
+        .iter()
+        .zip(below(rows[0]))
+        .filter(|(a, b)| a.abs_diff(*b) > 30)
+        .count();
+    assert!(differ > 300, "{differ} bytes differ from seed 0's row");
     // A goal that holds where it is set but not for the rule's 10 steps: the cup held in the
     // air by nothing.
     let (path, _) = crafted(
@@ -800,23 +855,23 @@ fn check_fails_goal_configurations_that_cannot_hold_at_rest() {
         "{:#?}",
         report.lines
     );
-    let hit = report
-        .failures
-        .iter()
-        .find(|f| f.contains("does not hold at rest"))
-        .unwrap_or_else(|| panic!("{:#?}", report.lines));
+    let hit = failure_with(&report, "does not hold at rest");
     assert!(
         hit.contains("condition 'cup_on_saucer' stops holding"),
         "{hit}"
     );
-    // The starting file's own goal rests on the saucer.
+    // The starting file's own goal rests on the saucer: no row for it on the sheet.
     let (path, _) = crafted("resting", &[]);
-    let report = check(&path);
+    let sheet = path.with_extension("sheet.png");
+    let report = check_with_sheet(&path, Some(sheet.clone()));
     assert!(
         report.failures.is_empty() && report.lines.iter().any(|l| l.contains("holds at rest")),
         "{:#?}",
         report.lines
     );
+    let line = sheet_line(&report);
+    assert!(line.contains("(rows: seeds 0..2; columns"), "{line}");
+    assert_eq!(read_png(&sheet).1, 2 * 160);
 }
 
 /// The check's failure that contains `needle`; the report's lines in the panic otherwise.
@@ -829,4 +884,13 @@ fn failure_with<'a>(
         .iter()
         .find(|f| f.contains(needle))
         .unwrap_or_else(|| panic!("no failure with '{needle}': {:#?}", report.lines))
+}
+
+/// The check's line naming its contact sheet; the report's lines in the panic otherwise.
+fn sheet_line(report: &dexforge_envs::taskfile::check::CheckReport) -> &String {
+    report
+        .lines
+        .iter()
+        .find(|l| l.starts_with("sheet "))
+        .unwrap_or_else(|| panic!("no sheet line: {:#?}", report.lines))
 }

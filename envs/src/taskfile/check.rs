@@ -30,6 +30,8 @@ pub const GOAL_SETTLE_STEPS: usize = 50;
 /// Remaining distance (m) within which a reached site counts as at its target, when the
 /// predicate's own threshold is looser.
 pub const REACH: f64 = 0.02;
+/// Drop (m) past which an object that left its goal place is said to fall rather than sink.
+pub const FALL: f64 = 0.02;
 
 /// What `task check` does besides the checks.
 #[derive(Clone, Debug, Default)]
@@ -112,6 +114,21 @@ fn objects(f: &TaskFile, model: &MjModel) -> Vec<(String, Option<usize>, usize)>
         .collect()
 }
 
+/// How an object left the place a goal configuration put it, from its horizontal move and
+/// its change of height (m): "falls", "slides away", "sinks", or none while it stays within
+/// the settling limit.
+fn how_it_left(horizontal: f64, dz: f64) -> Option<&'static str> {
+    if dz < -FALL {
+        Some("falls")
+    } else if horizontal > SETTLE_MOVE {
+        Some("slides away")
+    } else if dz < -SETTLE_MOVE {
+        Some("sinks")
+    } else {
+        None
+    }
+}
+
 /// The normalised action whose servo targets are the actuated joints' positions now: the hand
 /// holds where it is. Actuators not on a joint get their range's middle.
 fn hold_action(env: &Env) -> Vec<f64> {
@@ -192,6 +209,9 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
         miss: Vec::new(),
     };
     let c = f.check.as_ref().unwrap_or(&none);
+    // The last goal configuration after it failed to hold at rest, and the reason: the
+    // contact sheet's last row.
+    let mut settled: Option<(crate::EnvState, String)> = None;
     let seeds = match (options.seeds, &c.seeds) {
         (Some(n), _) => n,
         (None, Some(n)) if *n.get_ref() >= 1 => *n.get_ref() as u64,
@@ -513,6 +533,9 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
                     "the goal configuration holds at rest: the goal holds on the last {run} of {steps} steps simulated from it (the rule needs {need})"
                 ));
             } else {
+                // The object that moved farthest names the reason; none past the settling
+                // limit: the condition that stopped holding does.
+                let mut farthest: Option<(f64, String)> = None;
                 let moved: Vec<String> = bodies
                     .iter()
                     .zip(&placed)
@@ -520,13 +543,23 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
                         let p = env.data().xpos()[*b];
                         let d = (Vec3::from(p) - Vec3::from(*p0)).norm();
                         let dz = p[2] - p0[2];
+                        let how = how_it_left((p[0] - p0[0]).hypot(p[1] - p0[1]), dz);
+                        if let Some(how) = how
+                            && farthest.as_ref().is_none_or(|(far, _)| d > *far)
+                        {
+                            farthest = Some((d, format!("{name} {how}")));
+                        }
                         format!(
-                            "{name} moved {:.0} mm (height {:+.0} mm)",
+                            "{name} moved {:.0} mm (height {:+.0} mm{})",
                             d * 1e3,
-                            dz * 1e3
+                            dz * 1e3,
+                            how.map_or(String::new(), |h| format!(": {h}"))
                         )
                     })
                     .collect();
+                let stopped = broke
+                    .as_ref()
+                    .map(|b| format!("condition '{}' stops holding", b.name));
                 let why = match &broke {
                     Some(b) => format!(
                         "condition '{}' stops holding (value {:.4})",
@@ -534,6 +567,11 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
                     ),
                     None => "the goal does not hold on enough steps".into(),
                 };
+                let label = farthest
+                    .map(|(_, l)| l)
+                    .or(stopped)
+                    .unwrap_or_else(|| "the goal does not hold on enough steps".into());
+                settled = Some((env.get_state(), label));
                 report.fail(format!(
                     "{}: check.goal: the goal configuration does not hold at rest: simulated {steps} steps from it with the hand held, {why}; {}: an object placed where it cannot rest (off the table, in the air, inside another) falls, slides or sinks",
                     src.file,
@@ -624,7 +662,8 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
         ));
     }
 
-    // A contact sheet: one row per seed, one column per camera.
+    // A contact sheet: one row per seed, one column per camera; a last row shows the goal
+    // configuration that failed to hold at rest, after its steps, labelled with the reason.
     if let Some(out) = &options.sheet {
         let cams = env.spec().cameras;
         if cams.is_empty() {
@@ -634,10 +673,16 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
         } else {
             let size = 160;
             let rows = seeds.min(3) as usize;
-            let (w, h) = (size * cams.len(), size * rows);
+            let total = rows + usize::from(settled.is_some());
+            let (w, h) = (size * cams.len(), size * total);
             let mut rgb = vec![0u8; w * h * 3];
-            for r in 0..rows {
-                env.reset(r as u64);
+            for r in 0..total {
+                match &settled {
+                    Some((state, _)) if r == rows => env.set_state(state)?,
+                    _ => {
+                        env.reset(r as u64);
+                    }
+                }
                 for (col, cam) in cams.iter().enumerate() {
                     let tile = env.render(cam, size, size, RenderOptions::default())?;
                     for y in 0..size {
@@ -647,6 +692,20 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
                     }
                 }
             }
+            let mut last = String::new();
+            if let Some((_, why)) = &settled {
+                let text = format!("goal at rest fails: {why}");
+                let drawn = label::draw(&mut rgb, w, rows * size, &text);
+                last = format!(
+                    "; row {}: the last goal configuration after its steps at rest, {why}{}",
+                    rows + 1,
+                    if drawn {
+                        ""
+                    } else {
+                        " (no font to label it with: install fonts-dejavu-core)"
+                    }
+                );
+            }
             crate::Image {
                 width: w,
                 height: h,
@@ -655,11 +714,77 @@ fn check_entry(task: &str, plan: &Plan, options: &CheckOptions) -> Result<CheckR
             }
             .save_png(out)?;
             report.lines.push(format!(
-                "sheet {} (rows: seeds 0..{rows}; columns: {})",
+                "sheet {} (rows: seeds 0..{rows}{last}; columns: {})",
                 out.display(),
                 cams.join(", ")
             ));
         }
     }
     Ok(report)
+}
+
+/// The label over a contact sheet row, drawn with a TrueType font through ab_glyph.
+mod label {
+    use ab_glyph::{Font, FontVec, PxScale, ScaleFont, point};
+    use std::sync::OnceLock;
+
+    /// Where a sans-serif font is looked for (Debian's `fonts-dejavu-core`, which
+    /// `scripts/setup.sh` installs, first).
+    const FONTS: [&str; 3] = [
+        "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+        "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+        "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    ];
+    /// Text height, pixels.
+    const PX: f32 = 13.0;
+
+    fn font() -> Option<&'static FontVec> {
+        static FONT: OnceLock<Option<FontVec>> = OnceLock::new();
+        FONT.get_or_init(|| {
+            FONTS.iter().find_map(|p| {
+                // A fixed system path, as the viewer's and the eval plots' fonts.
+                FontVec::try_from_vec(std::fs::read(p).ok()?).ok()
+            })
+        })
+        .as_ref()
+    }
+
+    /// Draws `text` in white on a dark strip across the top of the row starting at pixel row
+    /// `top` of `rgb` (`width` pixels wide, 3 bytes each); text past the width is cut. False
+    /// when no font is installed (nothing drawn).
+    pub fn draw(rgb: &mut [u8], width: usize, top: usize, text: &str) -> bool {
+        let Some(font) = font() else {
+            return false;
+        };
+        let height = rgb.len() / (3 * width);
+        let strip = ((PX + 5.0).ceil() as usize).min(height - top);
+        // Darkened to a quarter, so the scene under the strip still shows.
+        for v in &mut rgb[top * width * 3..(top + strip) * width * 3] {
+            *v /= 4;
+        }
+        let scaled = font.as_scaled(PxScale::from(PX));
+        let baseline = top as f32 + 2.0 + scaled.ascent();
+        let mut x = 4.0f32;
+        for c in text.chars() {
+            let id = scaled.glyph_id(c);
+            let glyph = id.with_scale_and_position(PX, point(x, baseline));
+            x += scaled.h_advance(id);
+            let Some(outline) = font.outline_glyph(glyph) else {
+                continue;
+            };
+            let bounds = outline.px_bounds();
+            outline.draw(|gx, gy, cov| {
+                let px = bounds.min.x as i64 + i64::from(gx);
+                let py = bounds.min.y as i64 + i64::from(gy);
+                if px < 0 || py < top as i64 || px as usize >= width || py as usize >= top + strip {
+                    return;
+                }
+                let at = (py as usize * width + px as usize) * 3;
+                for v in &mut rgb[at..at + 3] {
+                    *v = (f32::from(*v) * (1.0 - cov) + 255.0 * cov).round() as u8;
+                }
+            });
+        }
+        true
+    }
 }
