@@ -2,9 +2,12 @@
 export with and without video and every frame it returns is the recorded one, `delete_episodes`
 keeps the statistics of the episodes it keeps, and `lerobot-train` trains on it.
 
-Runs in the reference environment (docs/reference/datasets.md, LeRobot: the
-command there); skipped where lerobot is not installed, as in CI (torch alone is larger
-than the suite's install budget)."""
+Those run in the reference environment (docs/reference/datasets.md, LeRobot: the command
+there) and are skipped where lerobot is not installed, as in CI (torch alone is larger than
+the suite's install budget). The export's `meta/info.json` is compared everywhere with the one
+LeRobot wrote in that environment, committed as fixtures/lerobot_info_reference.json by
+reference_lerobot.py."""
+import importlib.util
 import json
 import os
 import pathlib
@@ -14,10 +17,14 @@ import sys
 import numpy as np
 import pytest
 
-pytest.importorskip("lerobot", reason="LeRobot is in the reference environment only (docs/reference/datasets.md)")
 zarr = pytest.importorskip("zarr")
-from lerobot.datasets.dataset_tools import delete_episodes  # noqa: E402
-from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: E402
+HAVE_LEROBOT = importlib.util.find_spec("lerobot") is not None
+needs_lerobot = pytest.mark.skipif(not HAVE_LEROBOT, reason="LeRobot is in the reference environment only "
+                                   "(docs/reference/datasets.md)")
+if HAVE_LEROBOT:
+    from lerobot.datasets.dataset_tools import delete_episodes
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+REFERENCE = pathlib.Path(__file__).resolve().parent / "fixtures" / "lerobot_info_reference.json"
 
 # 64 x 64: the smallest frames LeRobot's own encoder (SVT-AV1) takes.
 STEPS, EPISODES, SIZE = 12, 3, 64
@@ -51,6 +58,7 @@ def values(store, key):
     return zarr.open(str(store), mode="r")[f"data/{key}"][:]
 
 
+@needs_lerobot
 def test_lerobot_dataset_loads_the_export_and_returns_every_recorded_frame(store, export):
     root, video = export
     ds = LeRobotDataset("local/door", root=root)
@@ -88,6 +96,7 @@ def test_lerobot_dataset_loads_the_export_and_returns_every_recorded_frame(store
     np.testing.assert_allclose(ds.meta.stats["action"]["std"], a.std(0), atol=1e-6)
 
 
+@needs_lerobot
 def test_delete_episodes_keeps_the_statistics_of_the_kept_episodes(store, export, tmp_path):
     root, video = export
     ds = LeRobotDataset("local/door", root=root)
@@ -115,6 +124,7 @@ def test_delete_episodes_keeps_the_statistics_of_the_kept_episodes(store, export
         assert np.abs(frame - want).mean() < 8 / 255
 
 
+@needs_lerobot
 def test_lerobot_train_runs_on_the_export(export, tmp_path):
     root, video = export
     train = pathlib.Path(sys.executable).parent / "lerobot-train"
@@ -130,6 +140,7 @@ def test_lerobot_train_runs_on_the_export(export, tmp_path):
     assert "step:3" in log.replace(" ", "") or "step:3" in log, log[-2000:]
 
 
+@needs_lerobot
 def test_the_export_has_the_layout_lerobot_writes(store, export, tmp_path):
     """LeRobot's own writer, given the export's features and one episode of the same frames,
     writes the same info fields, video info keys, episode-table and data-file columns."""
@@ -160,13 +171,37 @@ def test_the_export_has_the_layout_lerobot_writes(store, export, tmp_path):
         assert {k: v for k, v in ours["features"][name].items() if k != "info"} == \
             {k: v for k, v in ft.items() if k != "info"}, name
         if "info" in ft:
-            # The encoding backend and its extra options are LeRobot's own (PyAV); the export
-            # runs the ffmpeg program, so it leaves them to LeRobot's defaults.
-            assert set(ours["features"][name]["info"]) == set(ft["info"]) - {"video.video_backend",
-                                                                             "video.extra_options"}, name
+            # The export records LeRobot's encoder settings, backend and extra options included.
+            assert set(ours["features"][name]["info"]) == set(ft["info"]), name
             for k in ("video.codec", "video.pix_fmt", "video.fps", "video.g", "video.crf", "is_depth_map"):
                 assert ours["features"][name]["info"][k] == ft["info"][k], (name, k)
     episodes = "meta/episodes/chunk-000/file-000.parquet"
     assert pq.read_schema(root / episodes).names == pq.read_schema(tmp_path / "ref" / episodes).names
     data = "data/chunk-000/file-000.parquet"
     assert pq.read_schema(root / data).names == pq.read_schema(tmp_path / "ref" / data).names
+
+
+def test_info_json_matches_the_one_lerobot_writes(export):
+    """Key by key against LeRobot 0.7.1's own info.json for a dataset of the same features,
+    fps and robot type (reference_lerobot.py). The counts differ by design (the reference holds
+    2 episodes, the export 3): they are compared by type and by their agreement with `splits`."""
+    root, video = export
+    ref = json.loads(REFERENCE.read_text())
+    assert ref["lerobot"] == "0.7.1"
+    theirs = ref["video" if video else "images"]
+    ours = json.loads((root / "meta" / "info.json").read_text())
+    assert sorted(ours) == sorted(theirs)
+    counts = ("total_episodes", "total_frames", "splits")
+    for k in sorted(set(theirs) - set(counts) - {"features"}):
+        assert ours[k] == theirs[k], k
+    for info in (ours, theirs):
+        assert all(type(info[k]) is int for k in counts[:2]), info
+        assert info["splits"] == {"train": f"0:{info['total_episodes']}"}
+    assert (ours["total_episodes"], ours["total_frames"]) == (EPISODES, N)
+    # The features: the same names with the same dtype, shape, names and (video) encoder info,
+    # LeRobot's own columns (timestamp, the indices) included.
+    assert sorted(ours["features"]) == sorted(theirs["features"])
+    for name, ft in theirs["features"].items():
+        assert sorted(ours["features"][name]) == sorted(ft), name
+        for k, v in ft.items():
+            assert ours["features"][name][k] == v, (name, k)
