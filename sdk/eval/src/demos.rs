@@ -55,10 +55,14 @@ pub fn episodes(
                 let policy = std::sync::Arc::new(DapgPolicy::shipped(task)?);
                 let mut opts = dexforge_demos::dapg_policy::rollout_options(n);
                 opts.seed = spec.demos.seed;
-                dexforge_demos::dapg_policy::generate(task, policy, partial, &opts, &mut |t| {
-                    progress(t.successes, n)
-                })?;
-                Ok(())
+                let tally = dexforge_demos::dapg_policy::generate(
+                    task,
+                    policy,
+                    partial,
+                    &opts,
+                    &mut |t| progress(t.successes, n),
+                )?;
+                keep_tally(partial, &tally)
             })?;
             path
         }
@@ -82,10 +86,10 @@ pub fn episodes(
                 opts.seed = spec.demos.seed;
                 opts.whole_episodes = spec.demos.whole_episodes;
                 opts.action_noise = spec.demos.expert_noise;
-                generate(task, make, partial, &opts, &mut |t| {
+                let tally = generate(task, make, partial, &opts, &mut |t| {
                     progress(t.successes, n)
                 })?;
-                Ok(())
+                keep_tally(partial, &tally)
             })?;
             path
         }
@@ -105,6 +109,70 @@ pub fn episodes(
         )));
     }
     Ok((path, chosen))
+}
+
+/// The root attribute of a generated dataset that keeps its [`Demonstrator`] tally.
+pub const DEMONSTRATOR_ATTR: &str = "demonstrator";
+
+/// How the demonstrations' maker did while making them: its attempts and how many succeeded,
+/// as `dexforge demos` counts them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Demonstrator {
+    /// Attempts judged.
+    pub attempts: usize,
+    /// Successful ones.
+    pub successes: usize,
+}
+
+impl Demonstrator {
+    /// Successes per attempt.
+    pub fn success_rate(&self) -> f64 {
+        self.successes as f64 / self.attempts.max(1) as f64
+    }
+}
+
+/// Keeps the generation's tally in the dataset's root attributes: a later run that finds the
+/// dataset made knows the demonstrator's success without making it again.
+fn keep_tally(dataset: &Path, tally: &dexforge_demos::generate::Tally) -> Result<(), EvalError> {
+    let d = dexforge_datasets::store::Dataset::open_existing(dataset)
+        .map_err(|e| EvalError::Invalid(e.to_string()))?;
+    let kept = Demonstrator {
+        attempts: tally.attempts,
+        successes: tally.successes,
+    };
+    let value = serde_json::to_value(kept).map_err(|e| EvalError::Invalid(e.to_string()))?;
+    d.update_attrs(|attrs| attrs[DEMONSTRATOR_ATTR] = value)
+        .map_err(|e| EvalError::Invalid(e.to_string()))
+}
+
+/// The demonstrator's tally kept with the dataset at `path`; none where the dataset has none
+/// (made before the tally was kept, imported human demonstrations, or a dataset made by
+/// other means). A tally that does not read is an error naming the dataset.
+pub fn demonstrator(path: &Path) -> Result<Option<Demonstrator>, EvalError> {
+    let d = dexforge_datasets::store::Dataset::open_existing(path)
+        .map_err(|e| EvalError::Invalid(e.to_string()))?;
+    let attrs = d.attrs().map_err(|e| EvalError::Invalid(e.to_string()))?;
+    match attrs.get(DEMONSTRATOR_ATTR) {
+        None | Some(serde_json::Value::Null) => Ok(None),
+        Some(v) => {
+            let t: Demonstrator = serde_json::from_value(v.clone()).map_err(|e| {
+                EvalError::Invalid(format!(
+                    "{}/.zattrs: {DEMONSTRATOR_ATTR}: {e}",
+                    path.display()
+                ))
+            })?;
+            if t.successes > t.attempts {
+                return Err(EvalError::Invalid(format!(
+                    "{}/.zattrs: {DEMONSTRATOR_ATTR}: {} successes in {} attempts",
+                    path.display(),
+                    t.successes,
+                    t.attempts
+                )));
+            }
+            Ok(Some(t))
+        }
+    }
 }
 
 /// Makes the dataset at `path` with `make` unless it exists. It is made under another name

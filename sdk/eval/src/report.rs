@@ -45,6 +45,32 @@ pub struct Cell {
     pub runs_planned: usize,
 }
 
+/// The demonstrator's own success on one task: how often the policy or expert that made the
+/// demonstrations succeeded while making them, the reference a learning curve is read against.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DemonstratorSuccess {
+    /// The task.
+    pub task: String,
+    /// Attempts it made (none: unknown).
+    pub attempts: Option<usize>,
+    /// Successful ones (none: unknown).
+    pub successes: Option<usize>,
+    /// `successes / attempts` (none: unknown).
+    pub success_rate: Option<f64>,
+}
+
+impl DemonstratorSuccess {
+    /// The legend's words for it: the rate and its counts, or that it is unknown and why.
+    pub fn legend(&self) -> String {
+        match (self.success_rate, self.attempts, self.successes) {
+            (Some(r), Some(a), Some(k)) => {
+                format!("demonstrator: {:.1} % ({k} of {a} attempts)", 100.0 * r)
+            }
+            _ => "demonstrator: unknown (no tally kept, no line)".into(),
+        }
+    }
+}
+
 /// Everything an evaluation produced.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Report {
@@ -56,6 +82,8 @@ pub struct Report {
     pub runs: Vec<RunResult>,
     /// Per task and encoder.
     pub cells: Vec<Cell>,
+    /// Per task, in the spec's order: the demonstrator's own success.
+    pub demonstrators: Vec<DemonstratorSuccess>,
     /// Every evaluation.
     pub evaluations: Vec<Evaluation>,
 }
@@ -121,13 +149,37 @@ impl Report {
         }
         let mut evaluations = log.to_vec();
         evaluations.sort_by(|a, b| (a.key(), a.step).cmp(&(b.key(), b.step)));
+        // A task's runs train on one set of demonstrations: any evaluation that knows its
+        // demonstrator's tally gives it (one resumed from an older log may not).
+        let demonstrators = spec
+            .tasks
+            .iter()
+            .map(|task| {
+                let d = evaluations
+                    .iter()
+                    .filter(|e| &e.task == task)
+                    .find_map(|e| e.demonstrator);
+                DemonstratorSuccess {
+                    task: task.clone(),
+                    attempts: d.map(|d| d.attempts),
+                    successes: d.map(|d| d.successes),
+                    success_rate: d.map(|d| d.success_rate()),
+                }
+            })
+            .collect();
         Report {
             tasks: spec.tasks.clone(),
             encoders,
             runs,
             cells,
+            demonstrators,
             evaluations,
         }
+    }
+
+    /// The demonstrator's success on `task`.
+    pub fn demonstrator(&self, task: &str) -> Option<&DemonstratorSuccess> {
+        self.demonstrators.iter().find(|d| d.task == task)
     }
 
     /// The cell of `task` and `encoder`.
@@ -199,21 +251,44 @@ impl Report {
                 .map(|c| c.runs)
                 .collect(),
         );
+        let demonstrators: Vec<String> = self
+            .demonstrators
+            .iter()
+            .map(|d| match (d.success_rate, d.attempts, d.successes) {
+                (Some(r), Some(a), Some(k)) => format!(
+                    "{} {:.1} ({k} of {a} attempts)",
+                    crate::spec::task_name(&d.task),
+                    100.0 * r
+                ),
+                _ => format!("{} unknown", crate::spec::task_name(&d.task)),
+            })
+            .collect();
         format!(
             "\nSuccess rate (%): each run's best of its {evals} evaluations of {rollouts} \
              rollouts; mean ± standard deviation over a cell's n = {n} runs (policy seeds x \
-             camera views); Average: the mean of the row's cells.\n"
+             camera views); Average: the mean of the row's cells. The demonstrator's own \
+             success (%) while making the demonstrations: {} (unknown: no tally was kept with \
+             them, as for imported human demonstrations).\n",
+            demonstrators.join(", ")
         )
     }
 
     /// Every evaluation as CSV (one row each, a header first).
     pub fn csv(&self) -> String {
         let mut s = String::from(
-            "task,encoder,view,seed,step,successes,rollouts,success_rate,train_loss,mean_steps,render,encoder_id,seconds\n",
+            "task,encoder,view,seed,step,successes,rollouts,success_rate,train_loss,mean_steps,render,encoder_id,seconds,demonstrator_attempts,demonstrator_successes,demonstrator_success_rate\n",
         );
         for e in &self.evaluations {
+            // Unknown: empty fields.
+            let (da, ds, dr) = e.demonstrator.map_or_else(Default::default, |d| {
+                (
+                    d.attempts.to_string(),
+                    d.successes.to_string(),
+                    d.success_rate().to_string(),
+                )
+            });
             s += &format!(
-                "{},{},{},{},{},{},{},{},{},{},{},{},{:.3}\n",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{:.3},{da},{ds},{dr}\n",
                 csv_field(&e.task),
                 csv_field(&e.encoder),
                 csv_field(&e.view),

@@ -59,6 +59,11 @@ pub struct Evaluation {
     /// it was recorded.
     #[serde(default)]
     pub demos: String,
+    /// The demonstrator's own success while making those demonstrations; none where it is
+    /// unknown (imported human demonstrations, a dataset without its tally, logs written
+    /// before it was recorded).
+    #[serde(default)]
+    pub demonstrator: Option<demos::Demonstrator>,
     /// Wall time of the training since the previous evaluation and of this evaluation, s.
     pub seconds: f64,
 }
@@ -189,6 +194,7 @@ pub fn run_with(
     let runs = spec.runs();
     let mut pixel_encoders: BTreeMap<String, FeatureSource> = BTreeMap::new();
     let mut episodes: BTreeMap<String, (PathBuf, Vec<StoredEpisode>)> = BTreeMap::new();
+    let mut demonstrators: BTreeMap<String, Option<demos::Demonstrator>> = BTreeMap::new();
     let mut samples: Option<(PathBuf, Samples)> = None;
     let mut rollouts: Option<(String, Rollouts)> = None;
     for (index, key) in runs.iter().enumerate() {
@@ -237,6 +243,8 @@ pub fn run_with(
                     total,
                 })
             })?;
+            // Read back from the dataset, fresh or found made: the same either way.
+            demonstrators.insert(key.task.clone(), demos::demonstrator(&got.0)?);
             episodes.insert(key.task.clone(), got);
         }
         // A run resumes only with the encoder it was trained with.
@@ -334,6 +342,7 @@ pub fn run_with(
                 },
                 encoder_id: source.id(),
                 demos: demos::sources(eps),
+                demonstrator: demonstrators[&key.task],
                 seconds: t0.elapsed().as_secs_f64(),
             };
             append_log(&log_path, &eval)?;

@@ -643,3 +643,98 @@ fn spec_syntax_and_type_errors_name_the_file_line_column_and_key() {
         assert!(!e.contains('\n'), "one line: {e}");
     }
 }
+
+/// The demonstrator's own success (the DAPG policy's, while making door's demonstrations) is
+/// reported on a fresh run, on a run that finds the demonstrations made, and as unknown where
+/// the dataset carries no tally.
+#[test]
+fn the_demonstrators_success_is_kept_with_its_demonstrations_and_reported() {
+    let text = "tasks = [\"door\"]\nseeds = [0]\ntrain_steps = 10\neval_every = 10\nrollouts = 1\nhorizon = 5\n[demos]\nn = 2\n[[encoders]]\nname = \"state\"\n";
+    let generated = |out: &Path| {
+        let mut made = false;
+        let report = run(&spec(text), out, &mut |e| {
+            if let Event::Prepare { what, .. } = e {
+                made |= what == "demonstrations";
+            }
+        })
+        .unwrap();
+        (report, made)
+    };
+    let out = tmp("demonstrator");
+    let (report, made) = generated(&out);
+    assert!(made);
+    let d = report.demonstrator("door").unwrap().clone();
+    let (attempts, successes) = (d.attempts.unwrap(), d.successes.unwrap());
+    assert!(successes == 2 && attempts >= 2, "{d:?}");
+    assert_eq!(d.success_rate, Some(successes as f64 / attempts as f64));
+    let tally = dexforge_eval::demos::Demonstrator {
+        attempts,
+        successes,
+    };
+    assert_eq!(log(&out)[0].demonstrator, Some(tally));
+    let dataset = out.join("demos/door-dapg-policy.zarr");
+    assert_eq!(
+        dexforge_eval::demos::demonstrator(&dataset).unwrap(),
+        Some(tally)
+    );
+    // The results carry it: JSON per task, CSV per evaluation, the table's caption.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    assert_eq!(json["demonstrators"][0]["attempts"], attempts);
+    assert_eq!(json["demonstrators"][0]["successes"], successes);
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert!(
+        rows[0]
+            .ends_with(",demonstrator_attempts,demonstrator_successes,demonstrator_success_rate"),
+        "{csv}"
+    );
+    let rate = successes as f64 / attempts as f64;
+    assert!(
+        rows[1].ends_with(&format!(",{attempts},{successes},{rate}")),
+        "{csv}"
+    );
+    let table = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(
+        table.contains(&format!("({successes} of {attempts} attempts)")),
+        "{table}"
+    );
+    assert!(d.legend().contains(&format!("{:.1} %", 100.0 * rate)));
+
+    // Found made in another folder: not generated again, the same tally from its attributes.
+    let copied = |name: &str| {
+        let to = tmp(name);
+        copy_dir(&dataset, &to.join("demos/door-dapg-policy.zarr"));
+        to
+    };
+    let cached = copied("demonstrator-cached");
+    let (again, made) = generated(&cached);
+    assert!(!made, "the demonstrations were generated again");
+    assert_eq!(again.demonstrator("door"), Some(&d));
+    assert_eq!(log(&cached)[0].demonstrator, Some(tally));
+
+    // A dataset made before the tally was kept: unknown, and said so; the CSV fields empty.
+    let old = copied("demonstrator-old");
+    let attrs_path = old.join("demos/door-dapg-policy.zarr/.zattrs");
+    let mut attrs: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&attrs_path).unwrap()).unwrap();
+    attrs
+        .as_object_mut()
+        .unwrap()
+        .remove("demonstrator")
+        .unwrap();
+    std::fs::write(&attrs_path, attrs.to_string()).unwrap();
+    let (unknown, _) = generated(&old);
+    let u = unknown.demonstrator("door").unwrap();
+    assert_eq!(
+        (u.attempts, u.successes, u.success_rate),
+        (None, None, None)
+    );
+    assert!(u.legend().contains("unknown"), "{}", u.legend());
+    assert_eq!(log(&old)[0].demonstrator, None);
+    let csv = std::fs::read_to_string(old.join("results.csv")).unwrap();
+    assert!(csv.lines().nth(1).unwrap().ends_with(",,,"), "{csv}");
+    let table = std::fs::read_to_string(old.join("table.md")).unwrap();
+    assert!(table.contains("unknown"), "{table}");
+    assert!(old.join("curves/door.png").exists());
+}

@@ -96,6 +96,19 @@ pub fn learning_curves(report: &Report, task: &str, path: &Path) -> Result<(), E
             .draw_series(line.iter().map(|&p| Circle::new(p, 3, color.filled())))
             .map_err(|e| err(&e))?;
     }
+    // The demonstrator's own success: a dashed line across the plot, where it is known.
+    let demonstrator = report.demonstrator(task);
+    let dash = BLACK.mix(0.7).stroke_width(2);
+    if let Some(rate) = demonstrator.and_then(|d| d.success_rate) {
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(0, pct(rate)), (max_step, pct(rate))],
+                8,
+                6,
+                dash,
+            ))
+            .map_err(|e| err(&e))?;
+    }
     let text = ("sans-serif", 16).into_font();
     for (i, (enc, pts)) in curves.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
@@ -115,8 +128,39 @@ pub fn learning_curves(report: &Report, task: &str, path: &Path) -> Result<(), E
             ))
             .map_err(|e| err(&e))?;
     }
+    // Its legend entry: the rate and counts beside a dash, or that it is unknown (no line).
+    let below = 60 + 28 * curves.len() as i32;
+    if let Some(d) = demonstrator {
+        let known = d.success_rate.is_some();
+        if known {
+            legend
+                .draw(&plotters::element::DashedPathElement::new(
+                    vec![(8, below), (36, below)],
+                    8,
+                    6,
+                    dash,
+                ))
+                .map_err(|e| err(&e))?;
+        }
+        // The legend column is narrow: the counts go on a second line.
+        let words = d.legend();
+        let (first, second) = words.split_once(" (").unwrap_or((&words, ""));
+        let x = if known { 44 } else { 8 };
+        legend
+            .draw(&Text::new(first.to_string(), (x, below - 8), text.clone()))
+            .map_err(|e| err(&e))?;
+        if !second.is_empty() {
+            legend
+                .draw(&Text::new(
+                    format!("({second}"),
+                    (x, below + 10),
+                    ("sans-serif", 13).into_font(),
+                ))
+                .map_err(|e| err(&e))?;
+        }
+    }
     if curves.iter().any(|(_, pts)| pts.iter().any(|p| p.n > 1)) {
-        let y = 60 + 28 * curves.len() as i32 + 8;
+        let y = below + 28 + 8;
         legend
             .draw(&Text::new(
                 "band: mean ± 1 std over runs",
