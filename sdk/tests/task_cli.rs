@@ -100,6 +100,27 @@ fn task_check_exits_1_with_the_reason_and_its_line() {
             && err.contains("object 'cup': does not stay where it is put"),
         "{err}"
     );
+    // A goal configuration off the table: the cup falls from it, and the sheet's last row
+    // shows where it went.
+    std::fs::write(
+        &path,
+        std::fs::read_to_string(&path)
+            .unwrap()
+            .replace("pos = [-0.1, -0.05, 0.2]", "pos = [-0.1, -0.05, 0.0]")
+            .replace(
+                "pos = [0.12, 0.1, 0.0]\nsize = 0.05",
+                "pos = [1.2, 0.1, 0.0]\nsize = 0.05",
+            ),
+    )
+    .unwrap();
+    let (code, out, err) = dexforge(&dir, &["task", "check", "floater.toml", "--seeds", "1"]);
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(err.contains("does not hold at rest"), "{err}");
+    assert!(
+        out.contains("row 2: the last goal configuration after its steps at rest, cup falls"),
+        "{out}"
+    );
+    assert!(dir.join("floater.sheet.png").exists());
     // A file that cannot be read at all: the key and its line.
     std::fs::write(&path, text.replace("horizon = 400", "horizon = -4")).unwrap();
     let (code, _, err) = dexforge(&dir, &["task", "check", "floater.toml"]);
