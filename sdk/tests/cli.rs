@@ -792,18 +792,23 @@ fn demos_stores_expert_episodes_that_replay_and_needs_an_expert() {
         return;
     };
     let out = dir.join("expert.zarr");
-    let (code, stdout, err) = dexforge(&[
-        "demos",
-        task,
-        "--n",
-        "1",
-        "--out",
-        out.to_str().unwrap(),
-        "--cameras",
-        dexforge::envs::spec(task).unwrap().cameras[0],
-        "--size",
-        "16",
-    ]);
+    let demos = |seed: &str| {
+        dexforge(&[
+            "demos",
+            task,
+            "--seed",
+            seed,
+            "--n",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+            "--cameras",
+            dexforge::envs::spec(task).unwrap().cameras[0],
+            "--size",
+            "16",
+        ])
+    };
+    let (code, stdout, err) = demos("0");
     assert_eq!(code, 0, "{err}");
     assert!(
         stdout.contains("1 episodes of") && stdout.contains("success rate"),
@@ -813,6 +818,18 @@ fn demos_stores_expert_episodes_that_replay_and_needs_an_expert() {
     assert_eq!(code, 0);
     assert!(stdout.contains("episodes: 1 successful of 1"), "{stdout}");
     assert!(stdout.contains("episode 0: expert seed "), "{stdout}");
+    // The expert's tally stays with its episodes (eval's reference line), and adds up over a
+    // second generation into the same store.
+    let tally = || dexforge::eval::demos::demonstrator(&out).unwrap().unwrap();
+    let first = tally();
+    assert!(first.successes == 1 && first.attempts >= 1, "{first:?}");
+    let (code, _, err) = demos("100");
+    assert_eq!(code, 0, "{err}");
+    let both = tally();
+    assert!(
+        both.successes == 2 && both.attempts > first.attempts,
+        "{first:?} then {both:?}"
+    );
     let (code, stdout, err) = dexforge(&["replay", task, out.to_str().unwrap(), "--episode", "0"]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();

@@ -135,15 +135,41 @@ impl Demonstrator {
 /// Keeps the generation's tally in the dataset's root attributes: a later run that finds the
 /// dataset made knows the demonstrator's success without making it again.
 fn keep_tally(dataset: &Path, tally: &dexforge_demos::generate::Tally) -> Result<(), EvalError> {
+    add_tally(dataset, 0, tally)
+}
+
+/// Adds a generation's tally to the one kept in the dataset's root attributes, for a
+/// generation that appended to a dataset holding `before` episodes: the first tally of a new
+/// dataset, the sum with the one kept, or nothing where earlier episodes came without one
+/// (their attempts are unknown, so the whole stays unknown).
+pub fn add_tally(
+    dataset: &Path,
+    before: usize,
+    tally: &dexforge_demos::generate::Tally,
+) -> Result<(), EvalError> {
     let d = dexforge_datasets::store::Dataset::open_existing(dataset)
         .map_err(|e| EvalError::Invalid(e.to_string()))?;
-    let kept = Demonstrator {
-        attempts: tally.attempts,
-        successes: tally.successes,
-    };
-    let value = serde_json::to_value(kept).map_err(|e| EvalError::Invalid(e.to_string()))?;
-    d.update_attrs(|attrs| attrs[DEMONSTRATOR_ATTR] = value)
-        .map_err(|e| EvalError::Invalid(e.to_string()))
+    // Read and written under the store's lock: another process's tally is not lost.
+    d.update_attrs(|attrs| {
+        let kept = match before {
+            0 => Some(Demonstrator {
+                attempts: 0,
+                successes: 0,
+            }),
+            // A kept tally that does not read stays as it is: reading it names the dataset.
+            _ => attrs
+                .get(DEMONSTRATOR_ATTR)
+                .and_then(|v| serde_json::from_value::<Demonstrator>(v.clone()).ok()),
+        };
+        if let Some(kept) = kept {
+            let sum = Demonstrator {
+                attempts: kept.attempts + tally.attempts,
+                successes: kept.successes + tally.successes,
+            };
+            attrs[DEMONSTRATOR_ATTR] = serde_json::json!(sum);
+        }
+    })
+    .map_err(|e| EvalError::Invalid(e.to_string()))
 }
 
 /// The demonstrator's tally kept with the dataset at `path`; none where the dataset has none

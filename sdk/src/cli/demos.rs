@@ -139,6 +139,8 @@ pub fn run(args: DemosArgs) -> Result<(), CliError> {
     });
     bar.finish_and_clear();
     let t = result.map_err(s)?;
+    // Kept with the episodes, so that `eval` trained on them reports the expert's success.
+    dexforge::eval::demos::add_tally(&args.out, before, &t).map_err(s)?;
     let secs = start.elapsed().as_secs_f64();
     say!(
         "{}: {} episodes of {task} stored ({} steps) from {} attempts: {} successes, success rate {:.1} %; {:.2} s, {:.3} attempts/s on {} threads",
