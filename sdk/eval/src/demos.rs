@@ -55,10 +55,14 @@ pub fn episodes(
                 let policy = std::sync::Arc::new(DapgPolicy::shipped(task)?);
                 let mut opts = dexforge_demos::dapg_policy::rollout_options(n);
                 opts.seed = spec.demos.seed;
-                dexforge_demos::dapg_policy::generate(task, policy, partial, &opts, &mut |t| {
-                    progress(t.successes, n)
-                })?;
-                Ok(())
+                let tally = dexforge_demos::dapg_policy::generate(
+                    task,
+                    policy,
+                    partial,
+                    &opts,
+                    &mut |t| progress(t.successes, n),
+                )?;
+                keep_tally(partial, &tally)
             })?;
             path
         }
@@ -82,10 +86,10 @@ pub fn episodes(
                 opts.seed = spec.demos.seed;
                 opts.whole_episodes = spec.demos.whole_episodes;
                 opts.action_noise = spec.demos.expert_noise;
-                generate(task, make, partial, &opts, &mut |t| {
+                let tally = generate(task, make, partial, &opts, &mut |t| {
                     progress(t.successes, n)
                 })?;
-                Ok(())
+                keep_tally(partial, &tally)
             })?;
             path
         }
@@ -105,6 +109,96 @@ pub fn episodes(
         )));
     }
     Ok((path, chosen))
+}
+
+/// The root attribute of a generated dataset that keeps its [`Demonstrator`] tally.
+pub const DEMONSTRATOR_ATTR: &str = "demonstrator";
+
+/// How the demonstrations' maker did while making them: its attempts and how many succeeded,
+/// as `dexforge demos` counts them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Demonstrator {
+    /// Attempts judged.
+    pub attempts: usize,
+    /// Successful ones.
+    pub successes: usize,
+}
+
+impl Demonstrator {
+    /// Successes per attempt.
+    pub fn success_rate(&self) -> f64 {
+        self.successes as f64 / self.attempts.max(1) as f64
+    }
+}
+
+/// Keeps the generation's tally in the dataset's root attributes: a later run that finds the
+/// dataset made knows the demonstrator's success without making it again.
+fn keep_tally(dataset: &Path, tally: &dexforge_demos::generate::Tally) -> Result<(), EvalError> {
+    add_tally(dataset, 0, tally)
+}
+
+/// Adds a generation's tally to the one kept in the dataset's root attributes, for a
+/// generation that appended to a dataset holding `before` episodes: the first tally of a new
+/// dataset, the sum with the one kept, or nothing where earlier episodes came without one
+/// (their attempts are unknown, so the whole stays unknown).
+pub fn add_tally(
+    dataset: &Path,
+    before: usize,
+    tally: &dexforge_demos::generate::Tally,
+) -> Result<(), EvalError> {
+    let d = dexforge_datasets::store::Dataset::open_existing(dataset)
+        .map_err(|e| EvalError::Invalid(e.to_string()))?;
+    // Read and written under the store's lock: another process's tally is not lost.
+    d.update_attrs(|attrs| {
+        let kept = match before {
+            0 => Some(Demonstrator {
+                attempts: 0,
+                successes: 0,
+            }),
+            // A kept tally that does not read stays as it is: reading it names the dataset.
+            _ => attrs
+                .get(DEMONSTRATOR_ATTR)
+                .and_then(|v| serde_json::from_value::<Demonstrator>(v.clone()).ok()),
+        };
+        if let Some(kept) = kept {
+            let sum = Demonstrator {
+                attempts: kept.attempts + tally.attempts,
+                successes: kept.successes + tally.successes,
+            };
+            attrs[DEMONSTRATOR_ATTR] = serde_json::json!(sum);
+        }
+    })
+    .map_err(|e| EvalError::Invalid(e.to_string()))
+}
+
+/// The demonstrator's tally kept with the dataset at `path`; none where the dataset has none
+/// (made before the tally was kept, imported human demonstrations, or a dataset made by
+/// other means). A tally that does not read is an error naming the dataset.
+pub fn demonstrator(path: &Path) -> Result<Option<Demonstrator>, EvalError> {
+    let d = dexforge_datasets::store::Dataset::open_existing(path)
+        .map_err(|e| EvalError::Invalid(e.to_string()))?;
+    let attrs = d.attrs().map_err(|e| EvalError::Invalid(e.to_string()))?;
+    match attrs.get(DEMONSTRATOR_ATTR) {
+        None | Some(serde_json::Value::Null) => Ok(None),
+        Some(v) => {
+            let t: Demonstrator = serde_json::from_value(v.clone()).map_err(|e| {
+                EvalError::Invalid(format!(
+                    "{}/.zattrs: {DEMONSTRATOR_ATTR}: {e}",
+                    path.display()
+                ))
+            })?;
+            if t.successes > t.attempts {
+                return Err(EvalError::Invalid(format!(
+                    "{}/.zattrs: {DEMONSTRATOR_ATTR}: {} successes in {} attempts",
+                    path.display(),
+                    t.successes,
+                    t.attempts
+                )));
+            }
+            Ok(Some(t))
+        }
+    }
 }
 
 /// Makes the dataset at `path` with `make` unless it exists. It is made under another name
