@@ -9,7 +9,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::EvalError;
-use crate::runner::Evaluation;
+use crate::evaluation::Evaluation;
 use crate::spec::{EvalSpec, RunKey};
 
 /// One run's result.
@@ -43,32 +43,6 @@ pub struct Cell {
     pub runs: usize,
     /// Runs the spec asks for.
     pub runs_planned: usize,
-}
-
-/// The demonstrator's own success on one task: how often the policy or expert that made the
-/// demonstrations succeeded while making them, the reference a learning curve is read against.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct DemonstratorSuccess {
-    /// The task.
-    pub task: String,
-    /// Attempts it made (none: unknown).
-    pub attempts: Option<usize>,
-    /// Successful ones (none: unknown).
-    pub successes: Option<usize>,
-    /// `successes / attempts` (none: unknown).
-    pub success_rate: Option<f64>,
-}
-
-impl DemonstratorSuccess {
-    /// The legend's words for it: the rate and its counts, or that it is unknown and why.
-    pub fn legend(&self) -> String {
-        match (self.success_rate, self.attempts, self.successes) {
-            (Some(r), Some(a), Some(k)) => {
-                format!("demonstrator: {:.1} % ({k} of {a} attempts)", 100.0 * r)
-            }
-            _ => "demonstrator: unknown (no tally kept, no line)".into(),
-        }
-    }
 }
 
 /// Everything an evaluation produced.
@@ -323,7 +297,7 @@ impl Report {
         std::fs::create_dir_all(&curves).map_err(|e| EvalError::io(&curves, e))?;
         for task in &self.tasks {
             let p = curves.join(format!("{}.png", crate::spec::task_name(task)));
-            crate::report::plot::learning_curves(self, task, &p)?;
+            plot::learning_curves(&self.curves(task), self.demonstrator(task), task, &p)?;
         }
         Ok(())
     }
@@ -362,20 +336,6 @@ impl Report {
     }
 }
 
-/// One point of a learning curve: the success rates of an encoder's runs (seeds and views) at
-/// one gradient step.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CurvePoint {
-    /// Gradient steps.
-    pub step: usize,
-    /// Mean success rate over the runs evaluated there.
-    pub mean: f64,
-    /// Their standard deviation (population).
-    pub std: f64,
-    /// How many runs were evaluated there.
-    pub n: usize,
-}
-
 /// A CSV field, quoted when it holds a comma, a quote or a line break.
 fn csv_field(s: &str) -> String {
     if s.contains([',', '"', '\n']) {
@@ -386,3 +346,6 @@ fn csv_field(s: &str) -> String {
 }
 
 pub mod plot;
+mod series;
+
+pub use series::{CurvePoint, DemonstratorSuccess};

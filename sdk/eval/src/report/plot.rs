@@ -7,7 +7,7 @@ use std::sync::OnceLock;
 
 use plotters::prelude::*;
 
-use super::Report;
+use super::series::{CurvePoint, DemonstratorSuccess};
 use crate::EvalError;
 
 /// Where a sans-serif TrueType font is looked for (Debian's `fonts-dejavu-core`, which
@@ -36,14 +36,18 @@ fn font() -> bool {
 }
 
 /// Writes the learning curves of `task` as a PNG at `path`.
-pub fn learning_curves(report: &Report, task: &str, path: &Path) -> Result<(), EvalError> {
+pub fn learning_curves(
+    curves: &[(String, Vec<CurvePoint>)],
+    demonstrator: Option<&DemonstratorSuccess>,
+    task: &str,
+    path: &Path,
+) -> Result<(), EvalError> {
     if !font() {
         return Err(EvalError::Invalid(format!(
             "{}: no font to label the plot with; install Debian's fonts-dejavu-core (scripts/setup.sh does)",
             path.display()
         )));
     }
-    let curves = report.curves(task);
     let max_step = curves
         .iter()
         .flat_map(|(_, pts)| pts.iter().map(|p| p.step))
@@ -97,7 +101,6 @@ pub fn learning_curves(report: &Report, task: &str, path: &Path) -> Result<(), E
             .map_err(|e| err(&e))?;
     }
     // The demonstrator's own success: a dashed line across the plot, where it is known.
-    let demonstrator = report.demonstrator(task);
     let dash = BLACK.mix(0.7).stroke_width(2);
     if let Some(rate) = demonstrator.and_then(|d| d.success_rate) {
         chart
