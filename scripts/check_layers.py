@@ -231,7 +231,9 @@ def check_files(crate_dir: Path, name: str) -> list[str]:
                 edges.setdefault(path, set()).add(t)
 
     bad = []
-    rel = lambda m: str(mods[m].relative_to(ROOT))
+    def rel(m):
+        f = mods[m]
+        return str(f.relative_to(ROOT)) if f.is_relative_to(ROOT) else str(f)
     for a, ts in sorted(edges.items()):
         for b in sorted(ts):
             if len(b) < len(a) and a[: len(b)] == b:
