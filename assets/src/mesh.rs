@@ -294,7 +294,7 @@ impl Mesh {
     /// position). A file whose size is that of the binary STL its header announces is binary,
     /// even when its free-text header starts with `solid`; otherwise one starting with `solid`
     /// is ASCII. Errors describe the file's structure and never quote its bytes.
-    pub fn from_stl(bytes: &[u8]) -> Result<Mesh, String> {
+    pub fn from_stl(bytes: &[u8]) -> Result<Mesh, MeshError> {
         let declared = (bytes.len() >= 84)
             .then(|| u32::from_le_bytes(bytes[80..84].try_into().expect("4 bytes")) as u64);
         let binary_size = declared.is_some_and(|n| bytes.len() as u64 == 84 + 50 * n);
@@ -306,26 +306,38 @@ impl Mesh {
             let eol = rest.iter().position(|&c| c == b'\n').unwrap_or(rest.len());
             let mut data = b"solid mesh".to_vec();
             data.extend_from_slice(&rest[eol..]);
-            read(data).map_err(|e| format!("ASCII STL: {}", without_quotes(&e.to_string())))?
+            read(data).map_err(|e| MeshError::Stl {
+                ascii: true,
+                what: without_quotes(&e.to_string()),
+            })?
         } else {
             let Some(n) = declared else {
-                return Err(format!(
-                    "{} bytes is too short for a binary STL, and an ASCII STL starts with 'solid'",
-                    bytes.len()
-                ));
+                return Err(MeshError::Stl {
+                    ascii: false,
+                    what: format!(
+                        "{} bytes is too short for one, and an ASCII STL starts with 'solid'",
+                        bytes.len()
+                    ),
+                });
             };
             if (bytes.len() as u64) < 84 + 50 * n {
-                return Err(format!(
-                    "binary STL: the header says {n} triangles, the file holds {} \
-                     (an ASCII STL starts with 'solid')",
-                    (bytes.len() - 84) / 50
-                ));
+                return Err(MeshError::Stl {
+                    ascii: false,
+                    what: format!(
+                        "the header says {n} triangles, the file holds {} \
+                         (an ASCII STL starts with 'solid')",
+                        (bytes.len() - 84) / 50
+                    ),
+                });
             }
             // The 80-byte header is free text: blanked, one starting `solid ` is not taken for
             // ASCII.
             let mut data = bytes[..84 + 50 * n as usize].to_vec();
             data[..80].fill(0);
-            read(data).map_err(|e| format!("binary STL: {e}"))?
+            read(data).map_err(|e| MeshError::Stl {
+                ascii: false,
+                what: e.to_string(),
+            })?
         };
         Ok(Mesh {
             vertices: indexed
@@ -344,7 +356,7 @@ impl Mesh {
     /// Parses Wavefront OBJ text (through `tobj`): every object and group of the file, its
     /// polygons split into triangles; points, lines, normals, texture coordinates and materials
     /// are ignored.
-    pub fn from_obj(bytes: &[u8]) -> Result<Mesh, String> {
+    pub fn from_obj(bytes: &[u8]) -> Result<Mesh, MeshError> {
         let options = tobj::LoadOptions {
             triangulate: true,
             ignore_points: true,
@@ -354,7 +366,7 @@ impl Mesh {
         let (models, _) = tobj::load_obj_buf(&mut std::io::Cursor::new(bytes), &options, |_| {
             Ok(Default::default())
         })
-        .map_err(|e| format!("OBJ: {e}"))?;
+        .map_err(MeshError::Obj)?;
         let mut m = Mesh {
             vertices: Vec::new(),
             faces: Vec::new(),
@@ -373,14 +385,14 @@ impl Mesh {
             );
         }
         if m.faces.is_empty() {
-            return Err("OBJ: the file holds no faces".into());
+            return Err(MeshError::NoFaces);
         }
         Ok(m)
     }
 
     /// Parses a mesh file's bytes by the file's extension: `.stl` (binary or ASCII, see
     /// [`Mesh::from_stl`]) or `.obj` ([`Mesh::from_obj`]).
-    pub fn from_file_bytes(bytes: &[u8], path: &Path) -> Result<Mesh, String> {
+    pub fn from_file_bytes(bytes: &[u8], path: &Path) -> Result<Mesh, MeshError> {
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
@@ -389,24 +401,63 @@ impl Mesh {
         match ext.as_str() {
             "stl" => Mesh::from_stl(bytes),
             "obj" => Mesh::from_obj(bytes),
-            _ => Err(format!(
-                "unknown mesh format '{}'; {MESH_FORMATS}",
+            _ => Err(MeshError::UnknownFormat(
                 path.extension()
-                    .map_or(String::new(), |e| format!(".{}", e.to_string_lossy()))
+                    .map_or(String::new(), |e| format!(".{}", e.to_string_lossy())),
             )),
         }
     }
 
     /// Reads a mesh file ([`Mesh::from_file_bytes`]); errors name the file.
-    pub fn read(path: &Path) -> Result<Mesh, String> {
-        let bytes = dexforge_io::read(path, dexforge_io::MESH)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        Mesh::from_file_bytes(&bytes, path).map_err(|e| format!("{}: {e}", path.display()))
+    pub fn read(path: &Path) -> Result<Mesh, MeshFileError> {
+        let at = |error| MeshFileError {
+            path: path.to_path_buf(),
+            error,
+        };
+        let bytes = dexforge_io::read(path, dexforge_io::MESH).map_err(|e| at(MeshError::Io(e)))?;
+        Mesh::from_file_bytes(&bytes, path).map_err(at)
     }
 }
 
 /// The mesh files read, for messages.
 pub const MESH_FORMATS: &str = "mesh files are .stl (binary or ASCII) or .obj";
+
+/// Why a mesh's bytes are not a mesh. The messages describe the file's structure and never
+/// quote its bytes.
+#[derive(Debug, thiserror::Error)]
+pub enum MeshError {
+    /// An STL file that cannot be read.
+    #[error("{} STL: {what}", if *ascii { "ASCII" } else { "binary" })]
+    Stl {
+        /// Whether it was read as ASCII.
+        ascii: bool,
+        /// What is wrong.
+        what: String,
+    },
+    /// An OBJ file `tobj` refuses.
+    #[error("OBJ: {0}")]
+    Obj(#[source] tobj::LoadError),
+    /// An OBJ file without a face.
+    #[error("OBJ: the file holds no faces")]
+    NoFaces,
+    /// A file name whose extension is no mesh format.
+    #[error("unknown mesh format '{0}'; {MESH_FORMATS}")]
+    UnknownFormat(String),
+    /// The file could not be read.
+    #[error("{0}")]
+    Io(#[source] std::io::Error),
+}
+
+/// A mesh file that cannot be read: the file, and why.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {error}", path.display())]
+pub struct MeshFileError {
+    /// The file.
+    pub path: std::path::PathBuf,
+    /// Why.
+    #[source]
+    pub error: MeshError,
+}
 
 /// A reader's message without what it quotes of the file (`expected "facet", got "..."`
 /// becomes `expected "facet"`), so that no error shows a file's contents.
@@ -531,16 +582,20 @@ mod tests {
     #[test]
     fn unreadable_meshes_are_refused_without_quoting_them() {
         let secret = "solid x\n  facet normal 0 0 0\n    outer loop\n      vertex hunter2 0 0\n";
-        let e = Mesh::from_stl(secret.as_bytes()).unwrap_err();
+        let e = Mesh::from_stl(secret.as_bytes()).unwrap_err().to_string();
         assert!(
             e.starts_with("ASCII STL: ") && !e.contains("hunter2"),
             "{e}"
         );
-        let e = Mesh::from_stl(&[7u8; 200]).unwrap_err();
+        let e = Mesh::from_stl(&[7u8; 200]).unwrap_err().to_string();
         assert!(e.contains("header says 117901063 triangles"), "{e}");
-        let e = Mesh::from_obj(b"root:$6$hunter2:19000:0:99999:7:::\n").unwrap_err();
+        let e = Mesh::from_obj(b"root:$6$hunter2:19000:0:99999:7:::\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("OBJ: ") && !e.contains("hunter2"), "{e}");
-        let e = Mesh::from_file_bytes(b"ply", Path::new("a.ply")).unwrap_err();
+        let e = Mesh::from_file_bytes(b"ply", Path::new("a.ply"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("unknown mesh format '.ply'"), "{e}");
     }
 }

@@ -64,7 +64,7 @@ fn stl(p: &Path) -> Verdict {
     // As `dexforge decompose` reports them: the mesh's path, then the reader's message.
     let at = |e: String| format!("{}: {e}", p.display());
     let bytes = dexforge_io::read(p, dexforge_io::MESH).map_err(|e| at(e.to_string()))?;
-    let mesh = Mesh::from_stl(&bytes).map_err(at)?;
+    let mesh = Mesh::from_stl(&bytes).map_err(|e| at(e.to_string()))?;
     let mut v: Vec<f64> = mesh.vertices.iter().flatten().copied().collect();
     // Small meshes go on through the decomposition (large ones would dominate the time).
     if mesh.faces.len() <= 1500 {

@@ -50,7 +50,7 @@ pub fn run(args: DecomposeArgs) -> Result<(), CliError> {
         threshold,
     } = args;
     use dexforge::assets::{decompose, mesh::Mesh};
-    let m = Mesh::read(&mesh)?;
+    let m = Mesh::read(&mesh).map_err(super::s)?;
     let hulls = match method {
         Method::Auto if decompose::is_convex(&m) => Ok(vec![m.clone()]),
         Method::Auto | Method::Vhacd => decompose::vhacd_at_most(&m, resolution, max_hulls),
