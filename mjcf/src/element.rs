@@ -233,11 +233,11 @@ impl Element {
         }
     }
 
-    pub(crate) fn bad_attr(&self, attr: &str, message: String) -> Error {
+    pub(crate) fn bad_attr(&self, attr: &str, message: impl std::fmt::Display) -> Error {
         Error::BadAttribute {
             at: self.location(),
             attr: attr.into(),
-            message,
+            message: message.to_string(),
         }
     }
 

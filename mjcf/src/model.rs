@@ -240,6 +240,7 @@ impl Mjcf {
             child: child.name().to_string(),
             message,
         };
+        let conflict = |c: SettingConflict| fail(c.to_string());
         let mut prefix = prefix.to_string();
         if !prefix.is_empty() && !prefix.ends_with('/') {
             prefix.push('/');
@@ -293,7 +294,7 @@ impl Mjcf {
                         }
                     }
                     match self.root.children_mut().iter_mut().find(|c| c.kind() == k) {
-                        Some(mine) => merge_global(mine, &section).map_err(fail)?,
+                        Some(mine) => merge_global(mine, &section).map_err(conflict)?,
                         None => {
                             *self.section(k) = section;
                         }
@@ -318,7 +319,7 @@ impl Mjcf {
                                 .iter_mut()
                                 .find(|m| m.kind() == c.kind() && c.kind() != Kind::Default);
                             match same {
-                                Some(m) => merge_global(m, &c).map_err(fail)?,
+                                Some(m) => merge_global(m, &c).map_err(conflict)?,
                                 None => mine.children_mut().push(c),
                             }
                         }
@@ -667,8 +668,18 @@ fn scope_names(root: &mut Element, prefix: &str) {
     });
 }
 
+/// One global setting two attached models give different values.
+#[derive(Debug, thiserror::Error)]
+#[error("<{section}> {setting}: this model has '{mine}', the attached one '{theirs}'")]
+struct SettingConflict {
+    section: &'static str,
+    setting: String,
+    mine: String,
+    theirs: String,
+}
+
 /// Merges global settings `theirs` into `mine`; differing values of one setting conflict.
-fn merge_global(mine: &mut Element, theirs: &Element) -> std::result::Result<(), String> {
+fn merge_global(mine: &mut Element, theirs: &Element) -> std::result::Result<(), SettingConflict> {
     // Settings whose absence means a default that differs from common explicit values.
     let implicit = |kind: Kind, attr: &str| match (kind, attr) {
         (Kind::Compiler, "angle") => Some(Value::from("degree")),
@@ -682,10 +693,12 @@ fn merge_global(mine: &mut Element, theirs: &Element) -> std::result::Result<(),
             .or_else(|| implicit(mine.kind(), name));
         match current {
             Some(v) if v != *value => {
-                return Err(format!(
-                    "<{}> {name}: this model has '{v}', the attached one '{value}'",
-                    mine.kind().tag()
-                ));
+                return Err(SettingConflict {
+                    section: mine.kind().tag(),
+                    setting: name.to_string(),
+                    mine: v.to_string(),
+                    theirs: value.to_string(),
+                });
             }
             Some(_) if mine.get(name).is_some() => {}
             _ => mine.put(name, value.clone()),

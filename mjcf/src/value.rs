@@ -56,11 +56,11 @@ impl Value {
     }
 
     /// Parses MJCF text as a value of type `ty`. The error says what was expected.
-    pub fn parse(text: &str, ty: AttrType) -> Result<Value, String> {
+    pub fn parse(text: &str, ty: AttrType) -> Result<Value, ValueError> {
         let reals = || {
             let v = words::<f64>(text, "a number")?;
             finite(&v)?;
-            Ok::<_, String>(v)
+            Ok::<_, ValueError>(v)
         };
         let ints = || words::<i64>(text, "an integer");
         match ty {
@@ -72,19 +72,27 @@ impl Value {
                 if options.contains(&t) {
                     Ok(Value::Str(t.to_string()))
                 } else {
-                    Err(format!("'{t}' is not one of {}", options.join(", ")))
+                    Err(ValueError::NotOneOf {
+                        text: t.to_string(),
+                        options: options.join(", "),
+                    })
                 }
             }
             AttrType::Bool => match text.trim() {
                 "true" => Ok(Value::Bool(true)),
                 "false" => Ok(Value::Bool(false)),
-                t => Err(format!("'{t}' is not true or false")),
+                t => Err(ValueError::NotBool(t.to_string())),
             },
             AttrType::Real => {
                 let v = reals()?;
                 match v.as_slice() {
                     [x] => Ok(Value::Real(*x)),
-                    _ => Err(format!("expected one number, found {}", v.len())),
+                    _ => Err(ValueError::Count {
+                        what: "number",
+                        min: 1,
+                        max: 1,
+                        found: v.len(),
+                    }),
                 }
             }
             AttrType::Reals(min, max) => {
@@ -97,7 +105,12 @@ impl Value {
                 let v = ints()?;
                 match v.as_slice() {
                     [x] => Ok(Value::Int(*x)),
-                    _ => Err(format!("expected one integer, found {}", v.len())),
+                    _ => Err(ValueError::Count {
+                        what: "integer",
+                        min: 1,
+                        max: 1,
+                        found: v.len(),
+                    }),
                 }
             }
             AttrType::Ints(n) => {
@@ -110,7 +123,7 @@ impl Value {
     }
 
     /// Checks that this value fits type `ty` (used when a value is assigned in code).
-    pub fn check(&self, ty: AttrType) -> Result<(), String> {
+    pub fn check(&self, ty: AttrType) -> Result<(), ValueError> {
         match (ty, self) {
             (
                 AttrType::Str | AttrType::File | AttrType::Name(_) | AttrType::Ref(_),
@@ -134,37 +147,102 @@ impl Value {
             (AttrType::Ints(n), Value::Ints(v)) => check_count(v.len(), n, n),
             (AttrType::IntList, Value::Ints(_) | Value::Int(_)) => Ok(()),
             (_, Value::Str(s)) => Value::parse(s, ty).map(|_| ()),
-            (ty, v) => Err(format!("a {} cannot hold {v:?}", describe(ty))),
+            (ty, v) => Err(ValueError::CannotHold {
+                ty: describe(ty),
+                value: format!("{v:?}"),
+            }),
         }
     }
 }
 
 /// The whitespace-separated words of `text` parsed as `T`; the error names the first word that
 /// is not `what` ("a number").
-fn words<T: std::str::FromStr>(text: &str, what: &str) -> Result<Vec<T>, String> {
+fn words<T: std::str::FromStr>(text: &str, what: &'static str) -> Result<Vec<T>, ValueError> {
     text.split_ascii_whitespace()
-        .map(|w| w.parse().map_err(|_| format!("'{w}' is not {what}")))
+        .map(|w| {
+            w.parse().map_err(|_| ValueError::NotA {
+                word: w.to_string(),
+                what,
+            })
+        })
         .collect()
 }
 
 /// MuJoCo takes NaN and infinity in any number and compiles a model that cannot be
 /// simulated; they are refused where they are written.
-fn finite(v: &[f64]) -> Result<(), String> {
+fn finite(v: &[f64]) -> Result<(), ValueError> {
     match v.iter().find(|x| !x.is_finite()) {
-        Some(x) => Err(format!("{x} is not a finite number")),
+        Some(x) => Err(ValueError::NotFinite(*x)),
         None => Ok(()),
     }
 }
 
-fn check_count(n: usize, min: usize, max: usize) -> Result<(), String> {
+fn check_count(n: usize, min: usize, max: usize) -> Result<(), ValueError> {
     if n < min || n > max {
-        if min == max {
-            Err(format!("expected {min} numbers, found {n}"))
-        } else {
-            Err(format!("expected {min} to {max} numbers, found {n}"))
-        }
+        Err(ValueError::Count {
+            what: "numbers",
+            min,
+            max,
+            found: n,
+        })
     } else {
         Ok(())
+    }
+}
+
+/// Why a text or a value does not fit an attribute's type.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ValueError {
+    /// A keyword that is none of the attribute's.
+    #[error("'{text}' is not one of {options}")]
+    NotOneOf {
+        /// The text given.
+        text: String,
+        /// The keywords allowed, comma-separated.
+        options: String,
+    },
+    /// A boolean that is neither `true` nor `false`.
+    #[error("'{0}' is not true or false")]
+    NotBool(String),
+    /// A word that is not a number (or an integer).
+    #[error("'{word}' is not {what}")]
+    NotA {
+        /// The word.
+        word: String,
+        /// What it should be (`a number`, `an integer`).
+        what: &'static str,
+    },
+    /// NaN or infinity.
+    #[error("{0} is not a finite number")]
+    NotFinite(f64),
+    /// The wrong count of numbers.
+    #[error("expected {}, found {found}", count(*what, *min, *max))]
+    Count {
+        /// What is counted.
+        what: &'static str,
+        /// The fewest allowed.
+        min: usize,
+        /// The most allowed.
+        max: usize,
+        /// How many were given.
+        found: usize,
+    },
+    /// A value of another kind than the attribute's type.
+    #[error("a {ty} cannot hold {value}")]
+    CannotHold {
+        /// The attribute's type, in words.
+        ty: String,
+        /// The value.
+        value: String,
+    },
+}
+
+fn count(what: &str, min: usize, max: usize) -> String {
+    match (what, min == max) {
+        ("number", _) => "one number".into(),
+        ("integer", _) => "one integer".into(),
+        (_, true) => format!("{min} {what}"),
+        (_, false) => format!("{min} to {max} {what}"),
     }
 }
 
@@ -291,9 +369,15 @@ mod tests {
         assert!(
             Value::parse("a b", t)
                 .unwrap_err()
+                .to_string()
                 .contains("'a' is not a number")
         );
-        assert!(Value::parse("1 2 3 4", t).unwrap_err().contains("1 to 3"));
+        assert!(
+            Value::parse("1 2 3 4", t)
+                .unwrap_err()
+                .to_string()
+                .contains("1 to 3")
+        );
         assert!(Value::parse("maybe", AttrType::Bool).is_err());
         assert!(Value::parse("1.5", AttrType::Int).is_err());
         assert!(
