@@ -67,9 +67,9 @@ fn keypoints_from_bones(
     bone: &dyn Fn(&str) -> Option<[f64; 3]>,
     tip: &dyn Fn(&str) -> Option<[f64; 3]>,
     side: Side,
-) -> Result<Frame, String> {
+) -> Result<Frame, PacketError> {
     let s = side.prefix();
-    let get = |name: String| bone(&name).ok_or_else(|| format!("bone '{name}' missing"));
+    let get = |name: String| bone(&name).ok_or(PacketError::MissingBone(name));
     let mut f = [[0.0; 3]; 21];
     f[0] = get(format!("{s}Hand"))?;
     for (i, finger) in FINGERS.iter().enumerate() {
@@ -152,25 +152,56 @@ pub fn read_rokoko(path: &Path, side: Side, actor: Option<&str>) -> Result<Vec<F
     Ok(frames)
 }
 
+/// Why one glove frame (a Rokoko packet, or a BVH frame's bones) gives no keypoints.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PacketError {
+    /// The packet lists no actor.
+    #[error("no actors")]
+    NoActors,
+    /// No actor has the name asked for.
+    #[error("no actor named '{0}'")]
+    NoSuchActor(String),
+    /// The actor wears the other hand's glove only.
+    #[error("the actor wears only a {} glove; this is a {}-hand retargeting", other(*.0), side_word(*.0))]
+    OtherGlove(Side),
+    /// A bone the keypoints are made from is missing (or not finite).
+    #[error("bone '{0}' missing")]
+    MissingBone(String),
+}
+
+fn side_word(s: Side) -> &'static str {
+    match s {
+        Side::Left => "left",
+        Side::Right => "right",
+    }
+}
+
+fn other(s: Side) -> &'static str {
+    match s {
+        Side::Left => "right",
+        Side::Right => "left",
+    }
+}
+
 /// Decodes one Rokoko packet (v3: `scene.actors[].body.<bone>`; v2: `actors[].<bone>`).
 pub fn rokoko_frame(
     p: &serde_json::Value,
     side: Side,
     actor: Option<&str>,
-) -> Result<Frame, String> {
+) -> Result<Frame, PacketError> {
     let version = p.get("version").and_then(|v| v.as_i64()).unwrap_or(3);
     let actors = if version >= 3 {
         &p["scene"]["actors"]
     } else {
         &p["actors"]
     };
-    let actors = actors.as_array().ok_or("no actors")?;
+    let actors = actors.as_array().ok_or(PacketError::NoActors)?;
     let a = match actor {
         Some(n) => actors
             .iter()
             .find(|a| a["name"] == n)
-            .ok_or_else(|| format!("no actor named '{n}'"))?,
-        None => actors.first().ok_or("no actors")?,
+            .ok_or_else(|| PacketError::NoSuchActor(n.to_string()))?,
+        None => actors.first().ok_or(PacketError::NoActors)?,
     };
     let meta = &a["meta"];
     let (has_left, has_right) = (
@@ -178,16 +209,8 @@ pub fn rokoko_frame(
         meta["hasRightGlove"].as_bool(),
     );
     match (side, has_left, has_right) {
-        (Side::Right, Some(true), Some(false)) => {
-            return Err(
-                "the actor wears only a left glove; this is a right-hand retargeting".into(),
-            );
-        }
-        (Side::Left, Some(false), Some(true)) => {
-            return Err(
-                "the actor wears only a right glove; this is a left-hand retargeting".into(),
-            );
-        }
+        (Side::Right, Some(true), Some(false)) => return Err(PacketError::OtherGlove(side)),
+        (Side::Left, Some(false), Some(true)) => return Err(PacketError::OtherGlove(side)),
         _ => {}
     }
     let bones = if version >= 3 { &a["body"] } else { a };

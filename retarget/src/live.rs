@@ -117,7 +117,7 @@ pub fn decode_packet(bytes: &[u8]) -> Result<serde_json::Value, PacketError> {
 /// named `actor`), refusing positions that are not finite or not in metres.
 pub fn decode_frame(bytes: &[u8], side: Side, actor: Option<&str>) -> Result<Frame, PacketError> {
     let v = decode_packet(bytes)?;
-    let f = rokoko_frame(&v, side, actor).map_err(|m| fault(Fault::Frame, m))?;
+    let f = rokoko_frame(&v, side, actor).map_err(|m| fault(Fault::Frame, m.to_string()))?;
     check_units("packet", std::slice::from_ref(&f)).map_err(|e| fault(Fault::Frame, e.message))?;
     Ok(f)
 }
