@@ -1,6 +1,6 @@
 //! dexforge's math vocabulary, on [nalgebra]: vectors, rotations, poses, the conversions to and
 //! from the arrays MuJoCo's model and data hand out, and the two linear solves the project uses
-//! (an SPD solve and one damped least-squares step).
+//! (an SPD solve and one damped least-squares step, with or without a null-space motion).
 //!
 //! # Conventions
 //! - Vectors are [`Vec3`]; MuJoCo hands them out as `[f64; 3]`, and `Vec3::from(a)` /
@@ -9,7 +9,8 @@
 //!   stores them column-major, so go through [`mat3_from_row_major`] / [`mat3_to_row_major`]
 //!   (or [`mat3_from_rows`] / [`mat3_to_rows`] for `[[f64; 3]; 3]`).
 //! - Quaternions are `[f64; 4]` in MuJoCo's order (w, x, y, z); [`quat_from_wxyz`] gives
-//!   nalgebra's [`Quat`].
+//!   nalgebra's [`Quat`], and [`UnitQuat`] (nalgebra's `UnitQuaternion`) composes
+//!   orientations.
 //! - Euler angles (a, b, c) are intrinsic x-y-z rotations, R = Rx(a) Ry(b) Rz(c): MuJoCo's
 //!   `euler="a b c"` with the default `eulerseq="xyz"`, and the convention of the DAPG reference
 //!   environments' observations and pen targets.
@@ -44,6 +45,8 @@ pub type Vec3 = nalgebra::Vector3<f64>;
 pub type Mat3 = nalgebra::Matrix3<f64>;
 /// A quaternion (nalgebra's storage order is x, y, z, w; see [`quat_from_wxyz`]).
 pub type Quat = nalgebra::Quaternion<f64>;
+/// A unit quaternion: an orientation (see [`unit_quat_from_wxyz`]).
+pub type UnitQuat = nalgebra::UnitQuaternion<f64>;
 /// A dynamically sized matrix, for Jacobians and normal equations.
 pub type MatX = nalgebra::DMatrix<f64>;
 /// A dynamically sized vector.
@@ -74,6 +77,22 @@ pub fn mat3_to_rows(m: &Mat3) -> [[f64; 3]; 3] {
 /// nalgebra's quaternion of MuJoCo's (w, x, y, z).
 pub fn quat_from_wxyz(q: [f64; 4]) -> Quat {
     Quat::new(q[0], q[1], q[2], q[3])
+}
+
+/// The orientation of MuJoCo's (w, x, y, z), normalised by nalgebra (None for a zero or
+/// non-finite quaternion).
+///
+/// ```
+/// let q = dexforge_math::unit_quat_from_wxyz([2.0, 0.0, 0.0, 0.0]).unwrap();
+/// assert_eq!(dexforge_math::quat_to_wxyz(&q), [1.0, 0.0, 0.0, 0.0]);
+/// assert!(dexforge_math::unit_quat_from_wxyz([0.0; 4]).is_none());
+/// ```
+pub fn unit_quat_from_wxyz(q: [f64; 4]) -> Option<UnitQuat> {
+    let q = quat_from_wxyz(q);
+    if !q.coords.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    UnitQuat::try_new(q, f64::EPSILON)
 }
 
 /// MuJoCo's (w, x, y, z) of a quaternion.

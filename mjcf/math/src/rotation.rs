@@ -1,7 +1,7 @@
 //! Rotation conversions: quaternions (w, x, y, z), matrices, intrinsic x-y-z Euler angles,
 //! axis rotations and roll-pitch-yaw.
 
-use crate::{Mat3, Vec3};
+use crate::{Mat3, UnitQuat, Vec3};
 
 /// Rotation matrix of a quaternion (w, x, y, z), normalised first; the identity for a zero
 /// quaternion.
@@ -196,6 +196,30 @@ pub fn angle_between(a: &Mat3, b: &Mat3) -> f64 {
     (0.5 * skew.norm()).atan2(cos)
 }
 
+/// The rotation vector (unit axis times angle in [0, π], world frame) of the shorter rotation
+/// taking orientation `from` to `to`: the logarithm of `to from⁻¹`.
+///
+/// The angle comes from an arctangent of the vector and scalar parts, accurate near zero,
+/// where nalgebra's `scaled_axis` (an arccosine of the scalar part) loses half its digits.
+///
+/// ```
+/// use dexforge_math::{UnitQuat, Vec3, rotation_vector};
+/// let (a, b) = (UnitQuat::identity(), UnitQuat::from_axis_angle(&Vec3::z_axis(), 0.3));
+/// assert!((rotation_vector(&a, &b) - Vec3::new(0.0, 0.0, 0.3)).norm() < 1e-12);
+/// ```
+pub fn rotation_vector(from: &UnitQuat, to: &UnitQuat) -> Vec3 {
+    let mut q = (to * from.inverse()).into_inner();
+    if q.w < 0.0 {
+        q = -q;
+    }
+    let v = q.imag();
+    let s = v.norm();
+    if s < 1e-12 {
+        return Vec3::zeros();
+    }
+    v / s * (2.0 * s.atan2(q.w))
+}
+
 /// Checks that `m` is a rotation (orthonormal rows, determinant +1) to within 1e-6; the error
 /// says what is wrong.
 pub fn check_rotation(m: &Mat3) -> Result<(), String> {
@@ -249,6 +273,28 @@ mod tests {
         for (i, r) in [rot_x(0.4), rot_y(0.4), rot_z(0.4)].iter().enumerate() {
             assert_eq!(rot_axis(i, 0.4), *r);
         }
+    }
+
+    #[test]
+    fn rotation_vectors_agree_with_nalgebras_and_take_the_shorter_way() {
+        let from = UnitQuat::from_euler_angles(0.3, -0.2, 0.9);
+        for (axis, angle) in [
+            (Vec3::new(0.3, -0.5, 0.8), 1.1),
+            (Vec3::x(), 3.0),
+            (Vec3::y(), 1e-9),
+        ] {
+            let turn = UnitQuat::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle);
+            let v = rotation_vector(&from, &(turn * from));
+            assert!((v - turn.scaled_axis()).norm() < 1e-9, "{v:?}");
+            assert!((v.norm() - angle).abs() < 1e-12 * angle.max(1.0));
+        }
+        // Past a half turn the other way round is shorter; q and -q are one orientation.
+        let far = UnitQuat::from_axis_angle(&Vec3::z_axis(), 4.0);
+        let v = rotation_vector(&UnitQuat::identity(), &far);
+        assert!((v - Vec3::new(0.0, 0.0, 4.0 - std::f64::consts::TAU)).norm() < 1e-12);
+        let neg = UnitQuat::new_unchecked(-far.into_inner());
+        assert_eq!(rotation_vector(&UnitQuat::identity(), &neg), v);
+        assert_eq!(rotation_vector(&from, &from), Vec3::zeros());
     }
 
     #[test]

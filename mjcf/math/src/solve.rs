@@ -1,6 +1,7 @@
 //! Linear solves: symmetric positive definite systems and damped least squares.
 
 use crate::{MatX, VecX};
+use nalgebra::{SMatrix, SVector};
 
 /// Solves the symmetric positive definite system `a x = b` (nalgebra's Cholesky); None if `a`
 /// is not positive definite.
@@ -64,6 +65,41 @@ impl DampedLeastSquares {
         }
         Some(dq)
     }
+
+    /// The step with a secondary motion `z` projected onto J's null space:
+    /// `dq = J⁺ e + (I − J⁺ J) z`, `J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹`, each component then clamped to
+    /// `±max_step` when set. To first order `z` moves the unknowns without changing `J dq`
+    /// (exactly so when λ = 0 and J has full row rank): a posture pull that leaves the
+    /// primary task alone. None when `J Jᵀ + λ² I` is singular.
+    ///
+    /// Fixed sizes (an arm's 6 × n Jacobian): the projector needs `J⁺` as a matrix, so it is
+    /// formed from nalgebra's inverse of the R × R system rather than by a solve per column.
+    ///
+    /// ```
+    /// use dexforge_math::{DampedLeastSquares, nalgebra::{SMatrix, SVector}};
+    /// // One coordinate from two joints; z pulls along (1, -1), which leaves it unchanged.
+    /// let j = SMatrix::<f64, 1, 2>::new(1.0, 1.0);
+    /// let dls = DampedLeastSquares { lambda: 0.0, max_step: None };
+    /// let (e, z) = (SVector::<f64, 1>::new(1.0), SVector::<f64, 2>::new(0.2, -0.2));
+    /// let dq = dls.step_with_nullspace(&j, &e, &z).unwrap();
+    /// assert!((dq - SVector::<f64, 2>::new(0.7, 0.3)).norm() < 1e-12);
+    /// ```
+    pub fn step_with_nullspace<const R: usize, const C: usize>(
+        &self,
+        j: &SMatrix<f64, R, C>,
+        e: &SVector<f64, R>,
+        z: &SVector<f64, C>,
+    ) -> Option<SVector<f64, C>> {
+        let l2 = self.lambda * self.lambda;
+        let a = j * j.transpose() + SMatrix::<f64, R, R>::identity() * l2;
+        let pinv = j.transpose() * a.try_inverse()?;
+        let null = SMatrix::<f64, C, C>::identity() - pinv * j;
+        let mut dq = pinv * e + null * z;
+        if let Some(m) = self.max_step {
+            dq.iter_mut().for_each(|x| *x = x.clamp(-m, m));
+        }
+        Some(dq)
+    }
 }
 
 #[cfg(test)]
@@ -99,5 +135,53 @@ mod tests {
         let flat = MatX::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 0.0]);
         assert!(exact.step(&flat, &VecX::from_vec(vec![1.0, 0.0])).is_none());
         assert!(dls.step(&flat, &VecX::from_vec(vec![1.0, 0.0])).is_some());
+    }
+
+    #[test]
+    fn the_null_space_step_adds_only_what_leaves_the_residual_alone() {
+        let j = SMatrix::<f64, 2, 3>::new(1.0, 0.5, -0.2, 0.3, 2.0, 0.7);
+        let e = SVector::<f64, 2>::new(0.4, -0.3);
+        let z = SVector::<f64, 3>::new(0.05, -0.1, 0.2);
+        let dls = DampedLeastSquares {
+            lambda: 0.1,
+            max_step: None,
+        };
+        // Without a secondary motion it is the plain damped step.
+        let plain = dls
+            .step(
+                &MatX::from_column_slice(2, 3, j.as_slice()),
+                &VecX::from_column_slice(e.as_slice()),
+            )
+            .unwrap();
+        let zero = dls.step_with_nullspace(&j, &e, &SVector::zeros()).unwrap();
+        assert!((VecX::from_column_slice(zero.as_slice()) - plain).norm() < 1e-12);
+        // Undamped, z changes dq but not J dq, and the primary task is solved exactly.
+        let exact = DampedLeastSquares {
+            lambda: 0.0,
+            max_step: None,
+        };
+        let dq0 = exact
+            .step_with_nullspace(&j, &e, &SVector::zeros())
+            .unwrap();
+        let dq = exact.step_with_nullspace(&j, &e, &z).unwrap();
+        assert!((j * dq - e).norm() < 1e-12);
+        assert!((dq - dq0).norm() > 1e-3 && (j * (dq - dq0)).norm() < 1e-12);
+        // A z in the null space already passes through whole.
+        let n = j.row(0).transpose().cross(&j.row(1).transpose());
+        let through = exact.step_with_nullspace(&j, &e, &n).unwrap();
+        assert!((through - dq0 - n).norm() < 1e-12);
+        // Clamped, and a singular undamped system refused.
+        let clamped = DampedLeastSquares {
+            lambda: 0.1,
+            max_step: Some(0.01),
+        };
+        let c = clamped.step_with_nullspace(&j, &e, &z).unwrap();
+        assert!(c.iter().all(|x| x.abs() <= 0.01));
+        let flat = SMatrix::<f64, 2, 2>::new(1.0, 0.0, 0.0, 0.0);
+        assert!(
+            exact
+                .step_with_nullspace(&flat, &SVector::zeros(), &SVector::zeros())
+                .is_none()
+        );
     }
 }
