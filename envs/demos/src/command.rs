@@ -102,7 +102,7 @@ impl TwinPose {
         let (p, q) = self.arm.ee_pose(env.data());
         let mm = 1e3 * dexforge_mjcf::math::dist(p, [action[0], action[1], action[2]]);
         let target = [action[3], action[4], action[5], action[6]];
-        (mm, twin::control::angle_between(q, target).to_degrees())
+        (mm, twin::control::quat_angle(q, target).to_degrees())
     }
 }
 

@@ -413,10 +413,6 @@ fn objects(r: &Resolver<'_>, f: &TaskFile) -> Result<Objects, TaskFileError> {
     Ok((Box::leak(keys.into_boxed_slice()), fixtures, inits))
 }
 
-fn norm(v: &[f64]) -> f64 {
-    v.iter().map(|x| x * x).sum::<f64>().sqrt()
-}
-
 impl TaskLogic for FileTask {
     fn state_keys(&self) -> &'static [StateKey] {
         self.state_keys
@@ -507,7 +503,7 @@ impl TaskLogic for FileTask {
             let x = match t {
                 RewardTerm::MinusDistance(a, b) => {
                     let (p, q) = (a.pos(r.data), b.pos(r.data));
-                    -norm(&[p[0] - q[0], p[1] - q[1], p[2] - q[2]])
+                    -crate::math::dist(p, q)
                 }
                 RewardTerm::Bonus(x) if r.goal => *x,
                 RewardTerm::Bonus(_) => continue,

@@ -6,6 +6,7 @@ use super::Source;
 use super::TaskFileError;
 use super::compile::{exactly_one, non_negative};
 use super::format::PredicateDef;
+use crate::math::Vec3;
 use crate::task::{Condition, Data};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use toml::Spanned;
@@ -159,9 +160,8 @@ impl Pred {
                 let w: [f64; 3] = std::array::from_fn(|i| {
                     r[3 * i] * axis[0] + r[3 * i + 1] * axis[1] + r[3 * i + 2] * axis[2]
                 });
-                let n = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-                let cos =
-                    (w[0] * target[0] + w[1] * target[1] + w[2] * target[2]) / (n(&w) * n(target));
+                let (w, t) = (Vec3::from(w), Vec3::from(*target));
+                let cos = w.dot(&t) / (w.norm() * t.norm());
                 let angle = cos.clamp(-1.0, 1.0).acos().to_degrees();
                 (angle <= *within, angle)
             }
@@ -495,7 +495,7 @@ impl Resolver<'_> {
         if let Some(x) = &d.orientation {
             let k = format!("{key}: orientation");
             let o = x.get_ref();
-            let n = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            let n = |v: [f64; 3]| Vec3::from(v).norm();
             if !(n(o.axis) > 0.0 && n(o.target) > 0.0) {
                 return Err(src.err(x.span(), k, "axis and target must be non-zero directions"));
             }

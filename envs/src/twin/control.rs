@@ -25,6 +25,7 @@ use crate::EnvError;
 use crate::task::{Data, id};
 use dexforge_assets::{orca, panda};
 use dexforge_mjcf::math::nalgebra::{SMatrix, SVector};
+use dexforge_mjcf::math::{self, DampedLeastSquares, UnitQuat, Vec3};
 use dexforge_mjcf::mujoco_rs::mujoco_c::{mj_comPos, mj_jacSite, mj_kinematics};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 
@@ -210,7 +211,6 @@ impl Arm {
 
     /// The end-effector pose: position and quaternion (w, x, y, z) of site `S_flange`.
     pub fn ee_pose(&self, d: &Data) -> ([f64; 3], [f64; 4]) {
-        use dexforge_mjcf::math;
         let r = math::mat3_from_row_major(&d.site_xmat()[self.site]);
         (d.site_xpos()[self.site], math::mat_to_quat(&r))
     }
@@ -239,10 +239,12 @@ impl Arm {
         // Commands start from the measured joints, so the controller is a function of the
         // saved state (episodes replay exactly from a restored state).
         let start = self.arm_qpos(d);
-        let target_p = [action[0], action[1], action[2]];
+        let target_p = Vec3::new(action[0], action[1], action[2]);
         let n = (action[3..7].iter().map(|x| x * x).sum::<f64>()).sqrt();
         let target_q = if n > 1e-9 && n.is_finite() {
-            Some([action[3] / n, action[4] / n, action[5] / n, action[6] / n])
+            // Already unit: normalising again through nalgebra would change the last bits.
+            let q = [action[3] / n, action[4] / n, action[5] / n, action[6] / n];
+            Some(UnitQuat::new_unchecked(math::quat_from_wxyz(q)))
         } else {
             None // no orientation given: keep the current one
         };
@@ -252,7 +254,10 @@ impl Arm {
         let home = SVector::<f64, ARM_DIM>::from(ARM_HOME);
         let mut jacp = vec![0.0; 3 * self.nv];
         let mut jacr = vec![0.0; 3 * self.nv];
-        let lambda2 = self.config.ik_damping * self.config.ik_damping;
+        let dls = DampedLeastSquares {
+            lambda: self.config.ik_damping,
+            max_step: None,
+        };
         for _ in 0..self.config.ik_iterations {
             for (a, x) in self.qadr.iter().zip(q.iter()) {
                 d.qpos_mut()[*a] = *x;
@@ -270,8 +275,10 @@ impl Arm {
                 );
             }
             let (p, cur) = self.ee_pose(d);
-            let ep = [target_p[0] - p[0], target_p[1] - p[1], target_p[2] - p[2]];
-            let er = target_q.map_or([0.0; 3], |t| rotation_error(t, cur));
+            let ep = target_p - Vec3::from(p);
+            // mat_to_quat's quaternion is unit already.
+            let cur = UnitQuat::new_unchecked(math::quat_from_wxyz(cur));
+            let er = target_q.map_or(Vec3::zeros(), |t| math::rotation_vector(&cur, &t));
             let e = SVector::<f64, 6>::from([ep[0], ep[1], ep[2], er[0], er[1], er[2]]);
             let mut j = SMatrix::<f64, 6, ARM_DIM>::zeros();
             for (c, dof) in self.dadr.iter().enumerate() {
@@ -284,11 +291,10 @@ impl Arm {
                     };
                 }
             }
-            let jjt = j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * lambda2;
-            let Some(inv) = jjt.try_inverse() else { break };
-            let pinv = j.transpose() * inv;
-            let null = SMatrix::<f64, ARM_DIM, ARM_DIM>::identity() - pinv * j;
-            let dq = pinv * e + null * ((home - q) * self.config.posture_gain);
+            let posture = (home - q) * self.config.posture_gain;
+            let Some(dq) = dls.step_with_nullspace(&j, &e, &posture) else {
+                break;
+            };
             q += dq;
             for (i, x) in q.iter_mut().enumerate() {
                 let [lo, hi] = self.range[i];
@@ -388,32 +394,11 @@ impl Arm {
     }
 }
 
-/// The rotation (axis times angle, world frame) taking orientation `cur` to `target`.
-pub fn rotation_error(target: [f64; 4], cur: [f64; 4]) -> [f64; 3] {
-    // q = target * conj(cur)
-    let [a, b, c, d] = target;
-    let [e, f, g, h] = [cur[0], -cur[1], -cur[2], -cur[3]];
-    let mut q = [
-        a * e - b * f - c * g - d * h,
-        a * f + b * e + c * h - d * g,
-        a * g - b * h + c * e + d * f,
-        a * h + b * g - c * f + d * e,
-    ];
-    if q[0] < 0.0 {
-        q = q.map(|x| -x);
-    }
-    let s = (q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-    if s < 1e-12 {
-        return [0.0; 3];
-    }
-    let angle = 2.0 * s.atan2(q[0]);
-    [q[1] / s * angle, q[2] / s * angle, q[3] / s * angle]
-}
-
-/// The angle (rad) between two orientations.
-pub fn angle_between(a: [f64; 4], b: [f64; 4]) -> f64 {
-    let e = rotation_error(a, b);
-    (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()
+/// The angle (rad) between two orientations given as unit quaternions (w, x, y, z).
+pub fn quat_angle(a: [f64; 4], b: [f64; 4]) -> f64 {
+    // Taken as unit, not normalised again: the tracking figures stay as they were.
+    let u = |q| UnitQuat::new_unchecked(math::quat_from_wxyz(q));
+    math::rotation_vector(&u(b), &u(a)).norm()
 }
 
 /// Period (s) of [`circle_action`]'s test trajectory.
@@ -429,16 +414,11 @@ pub fn circle_action(hold: &[f64], k: usize) -> Vec<f64> {
     let t = k as f64 / super::CONTROL_HZ;
     let w = 2.0 * std::f64::consts::PI / CIRCLE_PERIOD;
     let (s, c) = (w * t).sin_cos();
-    let q0 = [hold[3], hold[4], hold[5], hold[6]];
-    let a = 0.2 * s;
-    let (rw, rx) = ((a / 2.0).cos(), (a / 2.0).sin());
-    // r * q0, with r a rotation about world x.
-    let q = [
-        rw * q0[0] - rx * q0[1],
-        rw * q0[1] + rx * q0[0],
-        rw * q0[2] - rx * q0[3],
-        rw * q0[3] + rx * q0[2],
-    ];
+    let q0 = math::quat_from_wxyz([hold[3], hold[4], hold[5], hold[6]]);
+    // A rotation about world x, applied after the start orientation.
+    let q = math::quat_to_wxyz(
+        &(UnitQuat::from_axis_angle(&Vec3::x_axis(), 0.2 * s).into_inner() * q0),
+    );
     let mut action = hold.to_vec();
     action[..3].copy_from_slice(&[
         hold[0] + CIRCLE_RADIUS * s,
@@ -471,10 +451,8 @@ pub fn track_circle(env: &mut crate::Env, steps: usize) -> Result<(Vec<f64>, Vec
                 p,
                 [action[0], action[1], action[2]],
             ));
-            oe.push(angle_between(
-                q,
-                [action[3], action[4], action[5], action[6]],
-            ));
+            let target = [action[3], action[4], action[5], action[6]];
+            oe.push(quat_angle(q, target));
         }
     }
     Ok((pe, oe))

@@ -1,6 +1,6 @@
 //! Tests of the twin: the robot model, the controller, the aborts, the tasks' rules.
 
-use super::control::{self, ControlConfig, angle_between};
+use super::control::{self, ControlConfig, quat_angle};
 use super::{bottle::Bottle, pan::Pan, robot, sponge::Sponge};
 use crate::Env;
 use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase as O;
@@ -180,7 +180,7 @@ fn a_reached_pose_is_held_exactly() {
     let (p, q) = arm.ee_pose(env.data());
     let e = dexforge_mjcf::math::dist(p, [a[0], a[1], a[2]]);
     assert!(e < 2e-3, "static position error {e}");
-    assert!(angle_between(q, [a[3], a[4], a[5], a[6]]) < 0.01);
+    assert!(quat_angle(q, [a[3], a[4], a[5], a[6]]) < 0.01);
 }
 
 fn run_until_abort(env: &mut Env, action: &[f64], steps: usize) -> Option<String> {

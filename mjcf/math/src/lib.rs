@@ -45,7 +45,7 @@ pub type Vec3 = nalgebra::Vector3<f64>;
 pub type Mat3 = nalgebra::Matrix3<f64>;
 /// A quaternion (nalgebra's storage order is x, y, z, w; see [`quat_from_wxyz`]).
 pub type Quat = nalgebra::Quaternion<f64>;
-/// A unit quaternion: an orientation (see [`unit_quat_from_wxyz`]).
+/// A unit quaternion: an orientation (`UnitQuat::new_normalize(quat_from_wxyz(q))`).
 pub type UnitQuat = nalgebra::UnitQuaternion<f64>;
 /// A dynamically sized matrix, for Jacobians and normal equations.
 pub type MatX = nalgebra::DMatrix<f64>;
@@ -77,22 +77,6 @@ pub fn mat3_to_rows(m: &Mat3) -> [[f64; 3]; 3] {
 /// nalgebra's quaternion of MuJoCo's (w, x, y, z).
 pub fn quat_from_wxyz(q: [f64; 4]) -> Quat {
     Quat::new(q[0], q[1], q[2], q[3])
-}
-
-/// The orientation of MuJoCo's (w, x, y, z), normalised by nalgebra (None for a zero or
-/// non-finite quaternion).
-///
-/// ```
-/// let q = dexforge_math::unit_quat_from_wxyz([2.0, 0.0, 0.0, 0.0]).unwrap();
-/// assert_eq!(dexforge_math::quat_to_wxyz(&q), [1.0, 0.0, 0.0, 0.0]);
-/// assert!(dexforge_math::unit_quat_from_wxyz([0.0; 4]).is_none());
-/// ```
-pub fn unit_quat_from_wxyz(q: [f64; 4]) -> Option<UnitQuat> {
-    let q = quat_from_wxyz(q);
-    if !q.coords.iter().all(|x| x.is_finite()) {
-        return None;
-    }
-    UnitQuat::try_new(q, f64::EPSILON)
 }
 
 /// MuJoCo's (w, x, y, z) of a quaternion.

@@ -20,6 +20,7 @@
 use super::dapg_common::site;
 use crate::Expert;
 use crate::planner::{Planner, PlannerConfig};
+use dexforge_envs::math::Vec3;
 use dexforge_envs::rng::Rng;
 use dexforge_envs::{Env, EnvError};
 
@@ -51,22 +52,18 @@ struct Sites {
 
 /// The pen's misalignment (1 - cos of the angle between pen and target axes) and its
 /// distance from home.
-fn errors(env: &Env, s: Sites, goal: Option<[f64; 3]>) -> (f64, f64, f64) {
+fn errors(env: &Env, s: Sites, goal: Option<Vec3>) -> (f64, f64, f64) {
     let x = env.data().site_xpos();
     let p = axis(x[s.top], x[s.bottom]);
     let t = goal.unwrap_or_else(|| axis(x[s.target_top], x[s.target_bottom]));
-    let cos = p[0] * t[0] + p[1] * t[1] + p[2] * t[2];
-    let centre = [0, 1, 2].map(|k| 0.5 * (x[s.top][k] + x[s.bottom][k]));
-    let h = x[s.home];
-    let dist =
-        ((centre[0] - h[0]).powi(2) + (centre[1] - h[1]).powi(2) + (centre[2] - h[2]).powi(2))
-            .sqrt();
-    (1.0 - cos, dist, centre[2])
+    let centre = (Vec3::from(x[s.top]) + Vec3::from(x[s.bottom])) * 0.5;
+    let dist = (centre - Vec3::from(x[s.home])).norm();
+    (1.0 - p.dot(&t), dist, centre[2])
 }
 
 /// The planner's running cost: misalignment (with the target's axis, or with `goal` if
 /// given), distance from home, and a penalty once the pen is dropped.
-fn cost(s: Sites, goal: Option<[f64; 3]>) -> impl Fn(&Env) -> f64 {
+fn cost(s: Sites, goal: Option<Vec3>) -> impl Fn(&Env) -> f64 {
     move |e: &Env| {
         let (mis, dist, z) = errors(e, s, goal);
         ALIGN_WEIGHT * mis + POSITION_WEIGHT * dist + if z < DROP_Z { 10.0 } else { 0.0 }
@@ -74,31 +71,30 @@ fn cost(s: Sites, goal: Option<[f64; 3]>) -> impl Fn(&Env) -> f64 {
 }
 
 /// Unit axis from `b` to `a`.
-fn axis(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-    let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt().max(1e-9);
-    d.map(|v| v / n)
+fn axis(a: [f64; 3], b: [f64; 3]) -> Vec3 {
+    let d = Vec3::from(a) - Vec3::from(b);
+    d / d.norm().max(1e-9)
 }
 
 /// An intermediate goal axis: the pen's current axis turned toward the target's by at most
 /// `max_angle` (rad), about their common normal.
-fn subgoal(env: &Env, s: Sites, max_angle: f64) -> [f64; 3] {
+fn subgoal(env: &Env, s: Sites, max_angle: f64) -> Vec3 {
     let x = env.data().site_xpos();
     let p = axis(x[s.top], x[s.bottom]);
     let t = axis(x[s.target_top], x[s.target_bottom]);
-    let cos = (p[0] * t[0] + p[1] * t[1] + p[2] * t[2]).clamp(-1.0, 1.0);
+    let cos = p.dot(&t).clamp(-1.0, 1.0);
     let angle = cos.acos();
     if angle <= max_angle {
         return t;
     }
     // Orthonormal direction of t within the plane of p and t.
-    let o = [t[0] - cos * p[0], t[1] - cos * p[1], t[2] - cos * p[2]];
-    let n = (o[0] * o[0] + o[1] * o[1] + o[2] * o[2]).sqrt();
+    let o = t - p * cos;
+    let n = o.norm();
     if n < 1e-9 {
         return t;
     }
     let (c, sn) = (max_angle.cos(), max_angle.sin());
-    [0, 1, 2].map(|k| c * p[k] + sn * o[k] / n)
+    p * c + o * sn / n
 }
 
 /// One step of a rehearsed episode: the state it was chosen in, and the action.

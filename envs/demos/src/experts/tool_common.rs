@@ -6,6 +6,7 @@
 //! ARRz) followed by the Adroit hand's 24 (wrist, then fingers, then thumb). All are position
 //! servos, so an action is a vector of joint targets scaled into [-1, 1].
 
+use dexforge_envs::math::Vec3;
 use dexforge_envs::task::Data;
 use dexforge_envs::{Env, EnvError};
 use dexforge_mjcf::mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
@@ -34,19 +35,19 @@ pub fn body_axis(d: &Data, id: usize, k: usize) -> [f64; 3] {
     [r[k], r[3 + k], r[6 + k]]
 }
 
-/// `a + s * b`.
+/// `a + s * b`, for points as MuJoCo's data hands them out.
 pub fn add(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 3] {
-    [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]]
+    (Vec3::from(a) + Vec3::from(b) * s).into()
 }
 
-/// `a - b`.
+/// `a - b`, for points as MuJoCo's data hands them out.
 pub fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+    (Vec3::from(a) - Vec3::from(b)).into()
 }
 
 /// Euclidean norm.
 pub fn norm(a: [f64; 3]) -> f64 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+    Vec3::from(a).norm()
 }
 
 /// Wraps an angle into (-pi, pi].
