@@ -81,7 +81,7 @@ impl Expert for OrcaBottle {
         };
         // The home orientation (fingers down, palm facing -y), turned about the vertical.
         let r = self.hand.orientation(0.0, yaw);
-        let action = self.hand.action(env, target, &r, grip);
+        let action = self.hand.action(env, target.into(), &r, grip);
         self.t += 1;
         let next = match self.phase {
             Phase::Above if self.t >= MOVE_STEPS => Some(Phase::Down),

@@ -68,8 +68,8 @@ impl OrcaHand {
     }
 
     /// The palm centre (world).
-    pub fn palm(&self, env: &Env) -> [f64; 3] {
-        env.data().site_xpos()[self.palm]
+    pub fn palm(&self, env: &Env) -> Vec3 {
+        env.data().site_xpos()[self.palm].into()
     }
 
     /// The home orientation turned by `tilt` about world x, then by `yaw` about world z.
@@ -80,12 +80,12 @@ impl OrcaHand {
     /// The action that puts the palm centre at `target` with the flange at orientation `r`,
     /// the hand `grip` of the way (0 open, 1 closed) from open to closed: the palm's offset
     /// from the flange, measured in the flange's frame now, turned into `r`.
-    pub fn action(&self, env: &Env, target: [f64; 3], r: &Mat3, grip: f64) -> Vec<f64> {
+    pub fn action(&self, env: &Env, target: Vec3, r: &Mat3, grip: f64) -> Vec<f64> {
         let d = env.data();
         let now = mat3_from_row_major(&d.site_xmat()[self.flange]);
         let ee = Vec3::from(d.site_xpos()[self.flange]);
-        let local = now.transpose() * (Vec3::from(self.palm(env)) - ee);
-        let flange = Vec3::from(target) - r * local;
+        let local = now.transpose() * (self.palm(env) - ee);
+        let flange = target - r * local;
         let mut a: Vec<f64> = flange.iter().copied().collect();
         a.extend_from_slice(&mat_to_quat(r));
         a.extend(

@@ -164,7 +164,7 @@ impl Expert for OrcaPan {
             _ => CARRY_YAW,
         };
         let r = self.hand.orientation(PALM_DOWN, self.yaw + turn);
-        let action = self.hand.action(env, target, &r, grip);
+        let action = self.hand.action(env, target.into(), &r, grip);
         self.t += 1;
         let next = match self.phase {
             Phase::Above if self.t >= MOVE_STEPS => Some(Phase::Down),
@@ -182,7 +182,7 @@ impl Expert for OrcaPan {
         };
         if let Some(p) = next {
             if p == Phase::Close {
-                self.grip = palm;
+                self.grip = palm.into();
             }
             self.phase = p;
             self.t = 0;

@@ -5,6 +5,7 @@
 
 use super::orca_common::{OrcaHand, find};
 use crate::Expert;
+use dexforge_envs::math::{UnitQuat, Vec3, quat_from_wxyz, quat_to_wxyz};
 use dexforge_envs::{Env, EnvError};
 use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase;
 
@@ -55,15 +56,6 @@ pub struct OrcaSponge {
     grasp: [f64; 3],
 }
 
-fn qmul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
-    [
-        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
-        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
-        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
-        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
-    ]
-}
-
 impl OrcaSponge {
     /// An expert for `env` (an `orca-sponge` environment).
     pub fn new(env: &Env) -> Result<Self, EnvError> {
@@ -82,8 +74,8 @@ impl OrcaSponge {
 impl Expert for OrcaSponge {
     fn reset(&mut self, env: &Env) -> Result<(), EnvError> {
         let hold = self.hand.arm.hold_action(env.data());
-        let r = [(PALM_DOWN / 2.0).cos(), (PALM_DOWN / 2.0).sin(), 0.0, 0.0];
-        self.quat = qmul(r, [hold[3], hold[4], hold[5], hold[6]]);
+        let r = UnitQuat::from_axis_angle(&Vec3::x_axis(), PALM_DOWN).into_inner();
+        self.quat = quat_to_wxyz(&(r * quat_from_wxyz([hold[3], hold[4], hold[5], hold[6]])));
         self.hand.reset(env, CLOSE);
         self.phase = Phase::Above;
         self.t = 0;
@@ -114,10 +106,7 @@ impl Expert for OrcaSponge {
                 low,
             ],
         };
-        let err = ((palm[0] - target[0]).powi(2)
-            + (palm[1] - target[1]).powi(2)
-            + (palm[2] - target[2]).powi(2))
-        .sqrt();
+        let err = (palm - Vec3::from(target)).norm();
         let grip = match self.phase {
             Phase::Above | Phase::Down => 0.0,
             Phase::Close => (self.t as f64 / CLOSE_STEPS as f64).min(1.0),
