@@ -36,17 +36,88 @@ pub fn hand_for(env: &Env) -> Result<(Kinematics, Config), Error> {
     }
 }
 
-/// How a recording drives a twin task: its action is the end-effector (flange) target pose
-/// and the hand's 17 joint targets. The flange moves as the wrist has moved since its origin
-/// (the first frame, or the calibrated one), expressed in the hand's base frame (the wrist
-/// tower, [`twin::robot::MOUNT_POS`] from the flange), from where the task's reset put it.
-struct TwinPose {
-    arm: twin::control::Arm,
-    /// The hand's base frame at the reset.
+/// The twin's wrist-to-flange mapping: the end effector (flange) moves as the wrist has moved
+/// since its origin (the first frame, or the calibrated one), expressed in the hand's base
+/// frame (the wrist tower, [`twin::robot::MOUNT_POS`] from the flange), from where the flange
+/// was when the map was made.
+///
+/// ```no_run
+/// use dexforge_demos::command::{FlangeMap, hand_for};
+/// use dexforge_envs::Env;
+/// let mut env = Env::new("orca-bottle").unwrap();
+/// env.reset(0);
+/// let (_, cfg) = hand_for(&env).unwrap();
+/// let map = FlangeMap::new(&env, cfg.wrist_to_robot).unwrap();
+/// let w = dexforge_retarget::kinematics::Pose::IDENTITY;
+/// // The origin itself maps to the flange's pose at the reset.
+/// let _flange = map.flange(&w, &w);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FlangeMap {
+    /// The hand's base frame at the start.
     start: Pose,
     /// The hand's base frame in the flange's.
     mount: Pose,
     to_robot: Rotation,
+}
+
+impl FlangeMap {
+    /// The map for a flange at `flange` now (world frame); `wrist_to_robot` is the retargeting
+    /// config's rotation from the recording's wrist frame to the robot hand's base frame.
+    pub fn from_flange(flange: &Pose, wrist_to_robot: Rotation) -> FlangeMap {
+        let mount = Pose::from_quat(twin::robot::MOUNT_POS, twin::robot::MOUNT_QUAT);
+        FlangeMap {
+            start: flange.then(&mount),
+            mount,
+            to_robot: wrist_to_robot,
+        }
+    }
+
+    /// The map for twin task `env` in its current state (its flange's pose now); an error for
+    /// a task that is not a twin task.
+    pub fn new(env: &Env, wrist_to_robot: Rotation) -> Result<FlangeMap, Error> {
+        if env.spec().family != Family::Twin {
+            return Err(Error::Invalid(format!(
+                "task '{}' is not a twin (orca-*) task: it has no flange",
+                env.spec().name
+            )));
+        }
+        let arm = twin::control::Arm::bind(env.model(), Default::default()).map_err(invalid)?;
+        let (p, q) = arm.ee_pose(env.data());
+        Ok(FlangeMap::from_flange(
+            &Pose::from_quat(p, q),
+            wrist_to_robot,
+        ))
+    }
+
+    /// The flange pose (world frame) for wrist pose `wrist` when `origin` maps to the start.
+    pub fn flange(&self, origin: &Pose, wrist: &Pose) -> Pose {
+        let moved = dexforge_retarget::wrist::moved(origin, wrist, &self.to_robot);
+        self.start.then(&moved).then(&self.mount.inverse())
+    }
+
+    /// The flange target of each wrist pose, the first the origin, as rows of (x, y, z, qw,
+    /// qx, qy, qz): the first 7 values of the actions `dexforge record` gives a twin task.
+    pub fn targets(&self, wrists: &[Pose]) -> Vec<[f64; 7]> {
+        let Some(origin) = wrists.first() else {
+            return vec![];
+        };
+        wrists
+            .iter()
+            .map(|w| {
+                let f = self.flange(origin, w);
+                let q = dexforge_mjcf::math::mat_to_quat(&f.rot);
+                [f.pos[0], f.pos[1], f.pos[2], q[0], q[1], q[2], q[3]]
+            })
+            .collect()
+    }
+}
+
+/// How a recording drives a twin task: its action is the end-effector (flange) target pose
+/// ([`FlangeMap`]) and the hand's 17 joint targets.
+struct TwinPose {
+    arm: twin::control::Arm,
+    map: FlangeMap,
     first: Option<Pose>,
     /// The flange's pose at the reset, for a held arm.
     hold: Vec<f64>,
@@ -67,14 +138,11 @@ impl TwinPose {
             })
             .collect::<Result<Vec<_>, _>>()?;
         let (p, q) = arm.ee_pose(env.data());
-        let mount = Pose::from_quat(twin::robot::MOUNT_POS, twin::robot::MOUNT_QUAT);
-        let start = Pose::from_quat(p, q).then(&mount);
+        let map = FlangeMap::from_flange(&Pose::from_quat(p, q), to_robot);
         let hold = arm.hold_action(env.data());
         Ok(TwinPose {
             arm,
-            start,
-            mount,
-            to_robot,
+            map,
             first: None,
             hold,
             columns,
@@ -88,8 +156,7 @@ impl TwinPose {
         let mut a = self.hold[..7].to_vec();
         if let (Some(w), false) = (wrist, self.held) {
             let first = *self.first.get_or_insert(*w);
-            let moved = dexforge_retarget::wrist::moved(&first, w, &self.to_robot);
-            let flange = self.start.then(&moved).then(&self.mount.inverse());
+            let flange = self.map.flange(&first, w);
             a[..3].copy_from_slice(flange.pos.as_slice());
             a[3..7].copy_from_slice(&dexforge_mjcf::math::mat_to_quat(&flange.rot));
         }
@@ -239,5 +306,49 @@ impl Commander {
             self.worst_mm = self.worst_mm.max(mm);
             self.worst_deg = self.worst_deg.max(deg);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dexforge_mjcf::math::{Vec3, rot_x, rot_z};
+
+    #[test]
+    fn the_flange_moves_as_the_wrist_moved_in_the_hands_base_frame() {
+        let flange = Pose::from_rpy([0.4, 0.1, 0.6], [3.1, 0.2, -0.5]);
+        let to_robot = rot_x(0.7);
+        let map = FlangeMap::from_flange(&flange, to_robot);
+        let first = Pose::from_rpy([0.2, -0.3, 1.0], [0.3, 0.4, 0.5]);
+        // The origin maps to the flange's own pose.
+        let same = map.flange(&first, &first);
+        assert!((same.pos - flange.pos).norm() < 1e-12 && (same.rot - flange.rot).norm() < 1e-12);
+        // A wrist shifted by d (world) shifts the flange by start.rot · to_robot · firstᵀ d.
+        let d = Vec3::new(0.01, -0.02, 0.03);
+        let shifted = Pose {
+            pos: first.pos + d,
+            ..first
+        };
+        let start = flange.then(&Pose::from_quat(
+            twin::robot::MOUNT_POS,
+            twin::robot::MOUNT_QUAT,
+        ));
+        let want = start.rot * to_robot * first.rot.transpose() * d;
+        let got = map.flange(&first, &shifted).pos - flange.pos;
+        assert!((got - want).norm() < 1e-12, "{got:?} {want:?}");
+        // Turned rather than shifted: the flange turns, the hand's base frame stays put.
+        let turned = first.then(&Pose::rotation(rot_z(0.3)));
+        let f = map.flange(&first, &turned);
+        let base = f.then(&Pose::from_quat(
+            twin::robot::MOUNT_POS,
+            twin::robot::MOUNT_QUAT,
+        ));
+        assert!((base.pos - start.pos).norm() < 1e-12);
+        assert!((dexforge_mjcf::math::angle_between(&f.rot, &flange.rot) - 0.3).abs() < 1e-12);
+        // Rows as the actions carry them, the first the origin.
+        let rows = map.targets(&[first, shifted]);
+        assert_eq!(rows.len(), 2);
+        assert!((Vec3::new(rows[0][0], rows[0][1], rows[0][2]) - flange.pos).norm() < 1e-12);
+        assert!(map.targets(&[]).is_empty());
     }
 }

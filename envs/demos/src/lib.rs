@@ -24,6 +24,7 @@ pub mod experts;
 pub mod frames;
 pub mod generate;
 pub mod planner;
+pub mod record;
 pub mod stored;
 pub mod teleop;
 

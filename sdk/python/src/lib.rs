@@ -9,6 +9,7 @@ mod encoders;
 mod eval;
 mod live;
 mod policies;
+mod record;
 mod teleop;
 
 use dexforge_envs::{Batch, Env, EnvError, EnvState, Quality, RenderOptions};
@@ -526,6 +527,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(encoders::embed, m)?)?;
     policies::register(m)?;
     demos::register(m)?;
+    record::register(m)?;
     eval::register(m)?;
     Ok(())
 }

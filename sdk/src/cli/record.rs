@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use super::retarget::{joints_file, read_joints, retarget_file, wrist_file};
 use super::{CliError, s};
+use dexforge::demos::record::{Trajectory, check_targets};
 
 /// Arguments of `dexforge record`.
 #[derive(Args)]
@@ -46,47 +47,9 @@ pub struct RecordArgs {
     pub codec: dexforge::datasets::video::Codec,
 }
 
-/// `replay` resampled from `from` to `to` frames per second: output frame k is input time
-/// k * from / to, interpolated between its neighbouring frames; the last frame ends it.
-fn resample(replay: Replay, from: f64, to: f64) -> Replay {
-    let n = replay.joints.len();
-    if n < 2 {
-        return replay;
-    }
-    let out = ((n - 1) as f64 * to / from).floor() as usize + 1;
-    let at = |k: usize| {
-        let t = k as f64 * from / to;
-        let i = (t.floor() as usize).min(n - 2);
-        (i, t - i as f64)
-    };
-    let joints = (0..out)
-        .map(|k| {
-            let (i, f) = at(k);
-            let (a, b) = (&replay.joints[i], &replay.joints[i + 1]);
-            a.iter().zip(b).map(|(x, y)| x + (y - x) * f).collect()
-        })
-        .collect();
-    let wrists = replay.wrists.map(|w| {
-        (0..out)
-            .map(|k| {
-                let (i, f) = at(k);
-                w[i].interpolate(&w[i + 1], f)
-            })
-            .collect()
-    });
-    Replay {
-        joints,
-        wrists,
-        wrist_source: replay.wrist_source,
-    }
-}
-
-/// A hand trajectory to replay: joint targets per frame and, when known, the wrist pose of
-/// each frame (which drives the task's base joints).
+/// A hand trajectory to replay, and where its wrist poses came from (for the summary line).
 struct Replay {
-    joints: Vec<Vec<f64>>,
-    wrists: Option<Vec<dexforge::retarget::kinematics::Pose>>,
-    /// Where the wrist poses came from, for the summary line.
+    traj: Trajectory,
     wrist_source: String,
 }
 
@@ -168,54 +131,19 @@ fn read_trajectory(
                 None => format!("none ({} not found)", wf.display()),
             };
             return Ok(Replay {
-                joints,
-                wrists,
+                traj: Trajectory { joints, wrists },
                 wrist_source,
             });
         }
     }
     let seq = retarget_file(input, hand, cfg, false)?;
     Ok(Replay {
-        joints: seq.q,
-        wrists: Some(seq.wrists),
+        traj: Trajectory {
+            joints: seq.q,
+            wrists: Some(seq.wrists),
+        },
         wrist_source: format!("the wrist keypoints of {}", input.display()),
     })
-}
-
-/// Joint targets against the hand's joint ranges: one far outside its range (by more than the
-/// range is wide: degrees, or another hand's joints) is an error naming the frame and joint;
-/// ones a little outside are reported (the joints stop at their limits).
-fn check_targets(
-    joints: &[Vec<f64>],
-    names: &[String],
-    ranges: &[[f64; 2]],
-) -> Result<Option<String>, String> {
-    let mut outside = 0;
-    let mut worst: Option<(f64, usize, usize)> = None;
-    for (t, frame) in joints.iter().enumerate() {
-        for (j, (&x, &[lo, hi])) in frame.iter().zip(ranges).enumerate() {
-            let by = (lo - x).max(x - hi);
-            if by <= 0.0 {
-                continue;
-            }
-            let place = format!("frame {t}, joint {}", names[j]);
-            if by > hi - lo {
-                return Err(format!(
-                    "{place}: target {x} is far outside the joint's range [{lo:.3}, {hi:.3}] (radians; degrees given?)"
-                ));
-            }
-            outside += 1;
-            if worst.is_none_or(|(w, _, _)| by > w) {
-                worst = Some((by, t, j));
-            }
-        }
-    }
-    Ok(worst.map(|(by, t, j)| {
-        format!(
-            "{outside} joint targets are outside their joint's range; the joints stop at their limits (worst: frame {t}, joint {}, {by:.3} beyond [{:.3}, {:.3}])",
-            names[j], ranges[j][0], ranges[j][1]
-        )
-    }))
 }
 
 /// Records the episode and appends it to the dataset.
@@ -252,15 +180,15 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
                 format!("must be positive, got {fps}"),
             ));
         }
-        let (n, rate) = (replay.joints.len(), 1.0 / env.dt());
-        replay = resample(replay, fps, rate);
+        let (n, rate) = (replay.traj.len(), 1.0 / env.dt());
+        replay.traj = replay.traj.resample(fps, rate).map_err(s)?;
         eprintln!(
             "{}: {n} frames at {fps} fps resampled to {} control steps at {rate:.0} Hz",
             input.display(),
-            replay.joints.len()
+            replay.traj.len()
         );
     }
-    if let Some(note) = check_targets(&replay.joints, &names, &ranges)
+    if let Some(note) = check_targets(&replay.traj.joints, &names, &ranges)
         .map_err(|e| CliError::at(input.display(), e))?
     {
         eprintln!("{}: {note}", input.display());
@@ -277,16 +205,16 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
         &env,
         &names,
         cfg.wrist_to_robot,
-        replay.wrists.is_some(),
+        replay.traj.wrists.is_some(),
         &replay.wrist_source,
         hold_base,
     )
     .map_err(s)?;
     let mut last = None;
-    let bar = super::progress::bar(replay.joints.len() as u64, task, "steps");
-    for (t, frame) in replay.joints.iter().enumerate() {
+    let bar = super::progress::bar(replay.traj.len() as u64, task, "steps");
+    for (t, frame) in replay.traj.joints.iter().enumerate() {
         bar.inc(1);
-        let wrist = replay.wrists.as_ref().map(|w| &w[t]);
+        let wrist = replay.traj.wrists.as_ref().map(|w| &w[t]);
         let action = commander.action(&env, frame, wrist);
         writer.before_step(&mut env).map_err(s)?;
         let step = env.step(&action).map_err(s)?;

@@ -17,6 +17,8 @@ the frames received as 21 keypoints each, ``errors`` counts the bad packets by k
 ``dexforge.VectorEnv`` is the native vectorised environment (a Rust batch stepped on all cores).
 ``dexforge.demos.dapg_policy(task)`` is a DAPG task's expert policy as a callable.
 ``dexforge.teleop.Session(task, source)`` records demonstrations from a hand source of your own.
+``dexforge.record`` resamples a finished hand recording as ``dexforge record`` does, and maps its
+wrist poses onto the twin's end effector.
 ``dexforge.eval`` runs the scoring protocol (``dexforge.eval.run(spec, out)``) and scores any
 Python policy in its batched rollouts (``dexforge.eval.rollouts(task, policy)``).
 """
@@ -29,10 +31,11 @@ from .env import DexforgeEnv
 from .vector import VectorEnv
 from . import demos
 from . import eval  # noqa: A004 (the submodule dexforge.eval; the builtin is untouched elsewhere)
+from . import record
 from . import teleop
 
 __all__ = ["Batch", "Encoder", "Env", "RokokoReceiver", "embed", "DexforgeEnv", "VectorEnv", "task_names", "spec", "task_spec", "env_id",
-           "env_seed", "demos", "eval", "teleop", "TASK_FILE_ID"]
+           "env_seed", "demos", "eval", "record", "teleop", "TASK_FILE_ID"]
 
 
 def spec(task: str) -> dict:
