@@ -2,7 +2,7 @@
 //! tasks' defaults, the failure class of an episode just run, and the arm's circle-tracking
 //! check.
 
-use super::control::{Arm, CONTROL_HZ, ControlConfig, angle_between, circle_action};
+use super::control::{Arm, CONTROL_HZ, ControlConfig, circle_action, quat_angle};
 use super::failure::{FailureClass, Tracker};
 use super::{bottle, pan, sponge};
 use crate::task::TaskEntry;
@@ -59,10 +59,8 @@ pub fn track_circle(env: &mut Env, steps: usize) -> Result<(Vec<f64>, Vec<f64>),
                 p,
                 [action[0], action[1], action[2]],
             ));
-            oe.push(angle_between(
-                q,
-                [action[3], action[4], action[5], action[6]],
-            ));
+            let target = [action[3], action[4], action[5], action[6]];
+            oe.push(quat_angle(q, target));
         }
     }
     Ok((pe, oe))
