@@ -141,7 +141,12 @@ def reexports(code: str, here: tuple, children) -> dict[str, tuple]:
     names = {}
     for m in re.finditer(r"\bpub\s+use\s+([^;]+);", code):
         for p in expand(tidy(m.group(1))):
-            if not p or p[-1] in ("*", "self"):
+            if p and p[-1] == "*":
+                absolute = resolve_rel(p[:-1], here)
+                if absolute is not None:
+                    names.setdefault("*", []).append(absolute)
+                continue
+            if not p or p[-1] == "self":
                 continue
             name = p[-1]
             if p[0] not in ("crate", "self", "super") and not children(here, p[0]):
@@ -189,6 +194,15 @@ def check_files(crate_dir: Path, name: str) -> list[str]:
                 k -= 1
             module = absolute[:k]
             rest = absolute[k:]
+            globbed = [
+                g
+                for g in exported.get(module, {}).get("*", [])
+                if g in codes
+                and re.search(rf"\b(fn|struct|enum|const|static|type|trait)\s+{rest[0]}\b", codes[g])
+            ] if rest else []
+            if rest and rest[0] not in exported.get(module, {}) and globbed:
+                absolute = globbed[0] + rest
+                continue
             if rest and rest[0] in exported.get(module, {}):
                 if exported[module][rest[0]] is None:
                     return None
