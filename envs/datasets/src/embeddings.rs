@@ -127,6 +127,13 @@ impl Dataset {
     /// Opens the cache of `spec`'s features, or prepares a new one (nothing is written before
     /// the first episode). The camera must be one the dataset holds frames of.
     pub fn embeddings(&self, spec: &EmbeddingSpec) -> Result<Embeddings, DatasetError> {
+        // The cache's arrays and their progress attributes are written in v2's files.
+        if self.format() != crate::ZarrFormat::V2 {
+            return Err(err(
+                &self.root,
+                "image embeddings are kept in zarr v2 stores only; this store is zarr v3",
+            ));
+        }
         let image = format!("img_{}", spec.camera);
         match self.schema().get(&image) {
             Some(f) if f.dtype == Dtype::Uint8 && f.shape.len() == 3 && f.shape[2] == 3 => {}

@@ -4,7 +4,8 @@
 //!   component names), shared by the writer, the store and the exporter; every frame appended
 //!   is checked against it.
 //! - [`store`]: datasets in Diffusion Policy's zarr replay-buffer layout (`data/<key>`,
-//!   `meta/episode_ends`), append-only and safe against a recording killed mid-episode.
+//!   `meta/episode_ends`), zarr v2 or v3, append-only and safe against a recording killed
+//!   mid-episode.
 //! - [`embeddings`]: cached image features of the camera frames, per encoder, camera and
 //!   augmented copy, kept in the dataset (`embeddings/`) and resumable.
 //! - [`lerobot`]: export of a dataset to LeRobot's v3.0 layout (parquet, JSON, optional MP4
@@ -36,5 +37,5 @@ pub mod store;
 pub mod video;
 
 pub use embeddings::{EmbeddingSpec, Embeddings};
-pub use schema::{Dtype, EpisodeBuffer, Feature, Schema, Value};
-pub use store::{Column, Dataset, DatasetError};
+pub use schema::{Dtype, EpisodeBuffer, Feature, Reals, Schema, Value};
+pub use store::{Column, Dataset, DatasetError, ZarrFormat};

@@ -54,6 +54,23 @@ impl Dtype {
         }
     }
 
+    /// The zarr v3 (and numpy) name: `bool`, `int8` ... `float64`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Dtype::Bool => "bool",
+            Dtype::Int8 => "int8",
+            Dtype::Int16 => "int16",
+            Dtype::Int32 => "int32",
+            Dtype::Int64 => "int64",
+            Dtype::Uint8 => "uint8",
+            Dtype::Uint16 => "uint16",
+            Dtype::Uint32 => "uint32",
+            Dtype::Uint64 => "uint64",
+            Dtype::Float32 => "float32",
+            Dtype::Float64 => "float64",
+        }
+    }
+
     /// True for the dtypes whose values are held as reals in a [`Column::F64`] (every dtype
     /// but bytes).
     pub fn is_real(self) -> bool {
@@ -61,7 +78,7 @@ impl Dtype {
     }
 
     /// Whether `x` can be stored in this dtype without changing its meaning: booleans are 0
-    /// or 1, integers whole and in range, reals finite (float32 rounds).
+    /// or 1, integers whole and in range, reals finite (float32 rounds, within its range).
     pub fn check(self, x: f64) -> Result<(), String> {
         let whole = |lo: f64, hi: f64| {
             if x.fract() == 0.0 && x >= lo && x <= hi {
@@ -83,9 +100,60 @@ impl Dtype {
             Dtype::Uint16 => whole(0.0, u16::MAX as f64),
             Dtype::Uint32 => whole(0.0, u32::MAX as f64),
             Dtype::Uint64 => whole(0.0, 2f64.powi(64) - 2048.0),
+            Dtype::Float32 if x.is_finite() && (x as f32).is_finite() => Ok(()),
+            Dtype::Float32 if x.is_finite() => Err(format!("{x} is beyond float32's range")),
             Dtype::Float32 | Dtype::Float64 if x.is_finite() => Ok(()),
             Dtype::Float32 | Dtype::Float64 => Err(format!("{x} is not finite")),
         }
+    }
+}
+
+/// The dtype a recording stores its reals in (observations, actions, rewards): float32, as
+/// Diffusion Policy and LeRobot store them (the default), or float64. Flags are bool and the
+/// simulator state float64 either way.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Reals {
+    /// Single precision.
+    #[default]
+    Float32,
+    /// Double precision.
+    Float64,
+}
+
+impl Reals {
+    /// The dtype the reals are stored in.
+    pub fn dtype(self) -> Dtype {
+        match self {
+            Reals::Float32 => Dtype::Float32,
+            Reals::Float64 => Dtype::Float64,
+        }
+    }
+
+    /// The choice a stored dtype makes: float64 for float64, float32 for anything else that
+    /// rounds reals (float32 itself).
+    pub fn of(dtype: Dtype) -> Option<Reals> {
+        match dtype {
+            Dtype::Float32 => Some(Reals::Float32),
+            Dtype::Float64 => Some(Reals::Float64),
+            _ => None,
+        }
+    }
+}
+
+impl std::str::FromStr for Reals {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "float32" => Ok(Reals::Float32),
+            "float64" => Ok(Reals::Float64),
+            _ => Err(format!("unknown dtype '{s}' (float32 or float64)")),
+        }
+    }
+}
+
+impl std::fmt::Display for Reals {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.dtype().name())
     }
 }
 

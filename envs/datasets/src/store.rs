@@ -1,15 +1,22 @@
-//! Demonstration datasets in Diffusion Policy's replay-buffer layout, as a zarr v2 store read
-//! and written through the `zarrs` crate: `data/<key>` holds all episodes concatenated on
-//! axis 0, `meta/episode_ends` the cumulative episode ends (int64). Stores written by
-//! zarr-python 2 (Diffusion Policy's `ReplayBuffer`) open with any numeric dtype, any chunking
-//! and the Blosc, zstd and gzip codecs; arrays created here are Blosc-lz4 compressed (the
-//! `ReplayBuffer` default), images one step per chunk.
+//! Demonstration datasets in Diffusion Policy's replay-buffer layout, as a zarr v2 or v3
+//! store read and written through the `zarrs` crate: `data/<key>` holds all episodes
+//! concatenated on axis 0, `meta/episode_ends` the cumulative episode ends (int64). Stores
+//! written by zarr-python 2 (Diffusion Policy's `ReplayBuffer`) or zarr-python 3 (whose default
+//! is zarr v3) open with any numeric dtype, any chunking and the Blosc, zstd and gzip codecs.
+//! A new store is zarr v2 unless asked for v3 ([`ZarrFormat`]; Diffusion Policy pins zarr 2);
+//! an existing store keeps its format. Arrays created here are Blosc-lz4 compressed in v2
+//! (the `ReplayBuffer` default) and zstd compressed in v3 (zarr-python 3's default), images
+//! one step per chunk.
+//!
+//! A store with consolidated metadata (zarr's `consolidate_metadata`: `.zmetadata` in v2,
+//! `consolidated_metadata` in a v3 root `zarr.json`) is read, but never written: an append
+//! would leave the consolidated copy describing the old shapes, which zarr readers trust.
 //!
 //! Opening checks the whole store (groups, every array's metadata and codecs, the episode
 //! ends against the arrays' lengths) and refuses, with the reason, a store it cannot interpret,
 //! before anything is written. Appending writes the new episode's chunks, then each array's
-//! `.zarray` (new shape), then `meta/episode_ends`, every file through a temporary file and a
-//! rename. A recording killed before the last step leaves the store describing the episodes
+//! metadata (`.zarray` or `zarr.json`: the new shape), then `meta/episode_ends`, every file
+//! through a temporary file and a rename. A recording killed before the last step leaves the store describing the episodes
 //! completed before it: the next open ignores data past the last episode end, and the next
 //! append overwrites it. The one chunk an episode shares with its predecessor is rewritten
 //! whole (decoded, extended, re-encoded) and replaced in one rename, so the earlier episode's
@@ -25,7 +32,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use zarrs::array::{Array, ArrayMetadata, ArrayMetadataV2, DataType};
+use zarrs::array::{Array, ArrayMetadata, DataType};
 use zarrs::array_subset::ArraySubset;
 use zarrs::filesystem::FilesystemStore;
 use zarrs::storage::byte_range::ByteRangeIterator;
@@ -105,6 +112,67 @@ pub(crate) fn err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
     }
 }
 
+/// The zarr format of a store: chosen when a store is created, kept by every append.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ZarrFormat {
+    /// zarr v2 (`.zgroup`, `.zarray`, `.zattrs`): what Diffusion Policy's `ReplayBuffer` reads
+    /// (it pins zarr-python 2); the default for new stores.
+    #[default]
+    V2,
+    /// zarr v3 (`zarr.json`): zarr-python 3's default format.
+    V3,
+}
+
+impl ZarrFormat {
+    /// The format's number, as `zarr_format` gives it.
+    pub fn number(self) -> u8 {
+        match self {
+            ZarrFormat::V2 => 2,
+            ZarrFormat::V3 => 3,
+        }
+    }
+
+    /// The file that marks a group of this format.
+    fn group_file(self) -> &'static str {
+        match self {
+            ZarrFormat::V2 => ".zgroup",
+            ZarrFormat::V3 => "zarr.json",
+        }
+    }
+
+    /// The file that holds an array's metadata in this format.
+    fn array_file(self) -> &'static str {
+        match self {
+            ZarrFormat::V2 => ".zarray",
+            ZarrFormat::V3 => "zarr.json",
+        }
+    }
+
+    /// The format of the store whose root group is at `path`, if it has one.
+    fn of_store(path: &Path) -> Option<ZarrFormat> {
+        [ZarrFormat::V2, ZarrFormat::V3]
+            .into_iter()
+            .find(|f| path.join(f.group_file()).is_file())
+    }
+}
+
+impl std::str::FromStr for ZarrFormat {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "2" => Ok(ZarrFormat::V2),
+            "3" => Ok(ZarrFormat::V3),
+            _ => Err(format!("unknown zarr format '{s}' (2 or 3)")),
+        }
+    }
+}
+
+impl std::fmt::Display for ZarrFormat {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.number())
+    }
+}
+
 /// The root attribute that says the store holds every chunk of its committed steps.
 pub const EVERY_CHUNK_STORED: &str = "dexforge_every_chunk_stored";
 
@@ -152,6 +220,18 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), std::io::Err
     tmp.push(".dexforge-tmp");
     std::fs::write(&tmp, bytes)?;
     std::fs::rename(&tmp, path)
+}
+
+/// Removes the temporary files an interrupted write left anywhere under `dir`.
+fn remove_tmp(dir: &Path) {
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let path = e.path();
+        if path.is_dir() {
+            remove_tmp(&path);
+        } else if e.file_name().to_string_lossy().ends_with(".dexforge-tmp") {
+            let _ = std::fs::remove_file(path);
+        }
+    }
 }
 
 /// The filesystem store with every write replacing its file in one rename, so that a killed
@@ -220,6 +300,10 @@ pub struct Dataset {
     /// The store says it holds every committed chunk ([`EVERY_CHUNK_STORED`]).
     every_chunk: bool,
     lock_wait: std::time::Duration,
+    /// The store's zarr format (its root group's).
+    format: ZarrFormat,
+    /// The store has consolidated metadata, which writes would leave stale.
+    consolidated: bool,
 }
 
 fn dtype_of(dt: &DataType) -> Option<Dtype> {
@@ -268,6 +352,43 @@ pub(crate) fn new_metadata(
     })
 }
 
+/// Metadata of a new array in `format`: [`new_metadata`] in v2; in v3 the codecs zarr-python 3
+/// gives a new array (little-endian bytes, then zstd level 0 when compressed).
+pub(crate) fn new_metadata_in(
+    format: ZarrFormat,
+    shape: &[usize],
+    chunks: &[usize],
+    dtype: Dtype,
+    compress: bool,
+) -> serde_json::Value {
+    if format == ZarrFormat::V2 {
+        return new_metadata(shape, chunks, dtype, compress);
+    }
+    let fill = match dtype {
+        Dtype::Bool => serde_json::json!(false),
+        Dtype::Float32 | Dtype::Float64 => serde_json::json!(0.0),
+        _ => serde_json::json!(0),
+    };
+    let mut codecs =
+        vec![serde_json::json!({"name": "bytes", "configuration": {"endian": "little"}})];
+    if compress {
+        codecs.push(
+            serde_json::json!({"name": "zstd", "configuration": {"level": 0, "checksum": false}}),
+        );
+    }
+    serde_json::json!({
+        "zarr_format": 3,
+        "node_type": "array",
+        "shape": shape,
+        "data_type": dtype.name(),
+        "chunk_grid": {"name": "regular", "configuration": {"chunk_shape": chunks}},
+        "chunk_key_encoding": {"name": "default", "configuration": {"separator": "/"}},
+        "fill_value": fill,
+        "codecs": codecs,
+        "attributes": {},
+    })
+}
+
 pub(crate) fn subset(start: usize, end: usize, tail: &[usize]) -> ArraySubset {
     // The steps on axis 0, every value of the other axes.
     let ranges: Vec<std::ops::Range<u64>> = std::iter::once(start as u64..end as u64)
@@ -279,23 +400,22 @@ pub(crate) fn subset(start: usize, end: usize, tail: &[usize]) -> ArraySubset {
 impl Dataset {
     /// Opens the dataset at `path`; an error if there is none (nothing is created).
     pub fn open_existing(path: &Path) -> Result<Dataset, DatasetError> {
-        if !path.join(".zgroup").is_file() {
-            return Err(err(path, Self::not_a_store(path)));
+        if ZarrFormat::of_store(path).is_none() {
+            return Err(err(path, "not a dataset (no .zgroup or zarr.json)"));
         }
         Self::open(path)
     }
 
-    fn not_a_store(path: &Path) -> String {
-        if path.join("zarr.json").is_file() {
-            "a zarr v3 store; datasets are zarr v2 (Diffusion Policy's layout)".into()
-        } else {
-            "not a dataset (no .zgroup)".into()
-        }
+    /// Opens the dataset at `path`, creating an empty zarr v2 one if there is none (a missing
+    /// or empty folder). Anything else that is not a readable replay buffer is refused
+    /// untouched.
+    pub fn open(path: &Path) -> Result<Dataset, DatasetError> {
+        Self::open_or_create(path, ZarrFormat::V2)
     }
 
-    /// Opens the dataset at `path`, creating an empty one if there is none (a missing or empty
-    /// folder). Anything else that is not a readable replay buffer is refused untouched.
-    pub fn open(path: &Path) -> Result<Dataset, DatasetError> {
+    /// [`Dataset::open`], creating a store of `format` if there is none; an existing store is
+    /// opened in its own format whatever `format` says.
+    pub fn open_or_create(path: &Path, format: ZarrFormat) -> Result<Dataset, DatasetError> {
         let empty = || match std::fs::read_dir(path) {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(true),
             Err(e) => Err(err(path, e)),
@@ -303,55 +423,76 @@ impl Dataset {
                 .flatten()
                 .all(|e| e.file_name() == std::ffi::OsStr::new(LOCK))),
         };
-        let root_group = path.join(".zgroup");
+        let not_a_store = || err(path, "not a dataset (no .zgroup or zarr.json)");
         // A folder holding a lock file but no root group is a store another process is
         // creating (the root group is written last).
-        if !empty()? && !root_group.is_file() && !path.join(LOCK).is_file() {
-            return Err(err(path, Self::not_a_store(path)));
+        if !empty()? && ZarrFormat::of_store(path).is_none() && !path.join(LOCK).is_file() {
+            return Err(not_a_store());
         }
         // Two processes creating one store make it once (an existing store is read as it is,
         // without a lock file added).
         let mut fresh = false;
-        let _lock = match root_group.is_file() {
-            true => None,
-            false => {
+        let _lock = match ZarrFormat::of_store(path) {
+            Some(_) => None,
+            None => {
                 std::fs::create_dir_all(path).map_err(|e| err(path, e))?;
                 let held = lock(path, LOCK_WAIT)?;
                 // The other process may have made it while this one waited.
-                if !root_group.is_file() {
+                if ZarrFormat::of_store(path).is_none() {
                     if !empty()? {
-                        return Err(err(path, Self::not_a_store(path)));
+                        return Err(not_a_store());
                     }
                     fresh = true;
                 }
                 Some(held)
             }
         };
+        let format = match ZarrFormat::of_store(path) {
+            Some(found) => found,
+            None => format,
+        };
         let fs = FilesystemStore::new(path).map_err(|e| err(path, e))?;
         let store = Arc::new(AtomicStore { fs });
         let ends_path = path.join("meta").join("episode_ends");
-        let zgroup = |g: &str| {
-            let f = path.join(g).join(".zgroup");
-            write_atomic(&f, b"{\n    \"zarr_format\": 2\n}").map_err(|e| err(&f, e))
+        let group = |g: &str, attrs: serde_json::Value| {
+            let f = path.join(g).join(format.group_file());
+            let text = match format {
+                ZarrFormat::V2 => serde_json::json!({ "zarr_format": 2 }),
+                ZarrFormat::V3 => serde_json::json!({
+                    "zarr_format": 3, "node_type": "group", "attributes": attrs
+                }),
+            };
+            write_atomic(&f, text.to_string().as_bytes()).map_err(|e| err(&f, e))
         };
         let ends = if fresh {
             for g in ["data", "meta"] {
-                zgroup(g)?;
+                group(g, serde_json::json!({}))?;
             }
-            let f = path.join(".zattrs");
             let attrs = serde_json::json!({ EVERY_CHUNK_STORED: true });
-            write_atomic(&f, attrs.to_string().as_bytes()).map_err(|e| err(&f, e))?;
-            let meta = new_metadata(&[0], &[ENDS_CHUNK], Dtype::Int64, false);
+            if format == ZarrFormat::V2 {
+                let f = path.join(".zattrs");
+                write_atomic(&f, attrs.to_string().as_bytes()).map_err(|e| err(&f, e))?;
+            }
+            let meta = new_metadata_in(format, &[0], &[ENDS_CHUNK], Dtype::Int64, false);
             let ends = Self::create_array(&store, &ends_path, "/meta/episode_ends", meta)?;
-            // Last: a root group says the store is whole.
-            zgroup("")?;
+            // Last: a root group says the store is whole (in v3 it holds the attributes).
+            group("", attrs)?;
             ends
         } else {
+            for g in ["", "data", "meta"] {
+                Self::check_group(&path.join(g), format)?;
+            }
+            if Self::format_of_array(&ends_path) != Some(format) {
+                return Err(err(
+                    &ends_path,
+                    format!(
+                        "no zarr v{format} array ({}), as the store's root group is v{format}",
+                        format.array_file()
+                    ),
+                ));
+            }
             Self::open_array(&store, &ends_path, "/meta/episode_ends")?
         };
-        for g in ["", "data", "meta"] {
-            Self::check_group(&path.join(g))?;
-        }
         if ends.data_type() != &DataType::Int64 || ends.shape().len() != 1 {
             return Err(err(
                 &ends_path,
@@ -386,6 +527,12 @@ impl Dataset {
             episode_ends,
             every_chunk: false,
             lock_wait: LOCK_WAIT,
+            format,
+            consolidated: false,
+        };
+        d.consolidated = match format {
+            ZarrFormat::V2 => path.join(".zmetadata").exists(),
+            ZarrFormat::V3 => !d.root_group()?["consolidated_metadata"].is_null(),
         };
         d.every_chunk = d.attrs()?[EVERY_CHUNK_STORED] == true;
         d.open_arrays()?;
@@ -393,51 +540,78 @@ impl Dataset {
         Ok(d)
     }
 
-    fn check_group(dir: &Path) -> Result<(), DatasetError> {
-        let f = dir.join(".zgroup");
+    fn check_group(dir: &Path, format: ZarrFormat) -> Result<(), DatasetError> {
+        let f = dir.join(format.group_file());
         let text =
             dexforge_io::read_to_string(&f, dexforge_io::METADATA).map_err(|e| err(&f, e))?;
         let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| err(&f, e))?;
-        if v["zarr_format"] != 2 {
+        if v["zarr_format"] != format.number() {
             return Err(err(
                 &f,
-                format!("zarr_format {} (expected 2)", v["zarr_format"]),
+                format!("zarr_format {} (expected {format})", v["zarr_format"]),
+            ));
+        }
+        if format == ZarrFormat::V3 && v["node_type"] != "group" {
+            return Err(err(
+                &f,
+                format!("node_type {} (expected \"group\")", v["node_type"]),
             ));
         }
         Ok(())
     }
 
+    /// The format of the array whose metadata is in `dir`, if it has any.
+    fn format_of_array(dir: &Path) -> Option<ZarrFormat> {
+        if dir.join(".zarray").is_file() {
+            return Some(ZarrFormat::V2);
+        }
+        let text = dexforge_io::read_to_string(&dir.join("zarr.json"), dexforge_io::METADATA);
+        let v: serde_json::Value = serde_json::from_str(&text.ok()?).ok()?;
+        (v["node_type"] == "array").then_some(ZarrFormat::V3)
+    }
+
+    /// Creates the array `key` in `dir` from metadata of either format ([`new_metadata_in`])
+    /// and stores its metadata.
     pub(crate) fn create_array(
         store: &Arc<AtomicStore>,
         dir: &Path,
         key: &str,
         meta: serde_json::Value,
     ) -> Result<Array<AtomicStore>, DatasetError> {
-        let meta: ArrayMetadataV2 = serde_json::from_value(meta).map_err(|e| err(dir, e))?;
-        let a = Array::new_with_metadata(store.clone(), key, ArrayMetadata::V2(meta))
-            .map_err(|e| err(dir, e))?;
+        let meta = if meta["zarr_format"] == 3 {
+            ArrayMetadata::V3(serde_json::from_value(meta).map_err(|e| err(dir, e))?)
+        } else {
+            ArrayMetadata::V2(serde_json::from_value(meta).map_err(|e| err(dir, e))?)
+        };
+        let a = Array::new_with_metadata(store.clone(), key, meta).map_err(|e| err(dir, e))?;
         a.store_metadata().map_err(|e| err(dir, e))?;
         Ok(a)
     }
 
-    /// Opens the zarr v2 array in `dir` (store key `key`). zarr-python 2 writes a boolean
-    /// array's fill value as `false`, which the zarr library reads only as the number 0; the
-    /// value is the same, and the file is not rewritten unless an episode is appended.
+    /// Opens the zarr v2 or v3 array in `dir` (store key `key`). zarr-python 2 writes a
+    /// boolean array's fill value as `false`, which the zarr library reads in v2 only as the
+    /// number 0; the value is the same, and the file is not rewritten unless an episode is
+    /// appended.
     pub(crate) fn open_array(
         store: &Arc<AtomicStore>,
         dir: &Path,
         key: &str,
     ) -> Result<Array<AtomicStore>, DatasetError> {
-        let f = dir.join(".zarray");
+        let format = Self::format_of_array(dir).unwrap_or(ZarrFormat::V2);
+        let f = dir.join(format.array_file());
         let text =
             dexforge_io::read_to_string(&f, dexforge_io::METADATA).map_err(|e| err(&f, e))?;
         let mut v: serde_json::Value = serde_json::from_str(&text).map_err(|e| err(&f, e))?;
-        if let Some(b) = v["fill_value"].as_bool() {
-            v["fill_value"] = serde_json::json!(b as u8);
-        }
-        let meta: ArrayMetadataV2 = serde_json::from_value(v).map_err(|e| err(&f, e))?;
-        Array::new_with_metadata(store.clone(), key, ArrayMetadata::V2(meta))
-            .map_err(|e| err(dir, e))
+        let meta = match format {
+            ZarrFormat::V2 => {
+                if let Some(b) = v["fill_value"].as_bool() {
+                    v["fill_value"] = serde_json::json!(b as u8);
+                }
+                ArrayMetadata::V2(serde_json::from_value(v).map_err(|e| err(&f, e))?)
+            }
+            ZarrFormat::V3 => ArrayMetadata::V3(serde_json::from_value(v).map_err(|e| err(&f, e))?),
+        };
+        Array::new_with_metadata(store.clone(), key, meta).map_err(|e| err(dir, e))
     }
 
     /// Opens every array under `data/`, checking that each can be decoded and covers the
@@ -448,10 +622,18 @@ impl Dataset {
         for entry in std::fs::read_dir(&data).map_err(|e| err(&data, e))? {
             let entry = entry.map_err(|e| err(&data, e))?;
             let name = entry.file_name().to_string_lossy().to_string();
-            if entry.path().join(".zarray").is_file() {
+            let found = Self::format_of_array(&entry.path());
+            if found == Some(self.format) {
                 names.push(name);
             } else if entry.path().is_dir() {
-                return Err(err(&entry.path(), "not a zarr v2 array (no .zarray)"));
+                let what = match found {
+                    Some(other) => format!("a zarr v{other} array"),
+                    None => format!("no {}", self.format.array_file()),
+                };
+                return Err(err(
+                    &entry.path(),
+                    format!("not a zarr v{} array ({what})", self.format),
+                ));
             }
         }
         for name in names {
@@ -506,7 +688,9 @@ impl Dataset {
             .first()
             .map_or(1, |n| n.get() as usize);
         let needed = steps.div_ceil(chunk);
-        let stored = std::fs::read_dir(dir).map_or(0, |d| d.count());
+        // v3 keeps chunks under `c/` (one entry per first index), v2 beside its metadata.
+        let stored = std::fs::read_dir(dir).map_or(0, |d| d.count())
+            + std::fs::read_dir(dir.join("c")).map_or(0, |d| d.count());
         if needed > stored {
             return Err(err(
                 dir,
@@ -544,7 +728,7 @@ impl Dataset {
         if attrs["features"].is_null() {
             return Ok(from_arrays);
         }
-        let p = self.root.join(".zattrs");
+        let p = self.attrs_file();
         let stored = Schema::from_json(&attrs["features"]).map_err(|e| err(&p, e.message))?;
         let plain = |s: &Schema| {
             s.features()
@@ -589,9 +773,39 @@ impl Dataset {
         &self.episode_ends
     }
 
-    /// The store's root attributes (`.zattrs`; `dexforge record` keeps the task and fps there),
-    /// an empty object when there are none.
+    /// The store's zarr format.
+    pub fn format(&self) -> ZarrFormat {
+        self.format
+    }
+
+    /// The v3 root group's metadata (`zarr.json`).
+    fn root_group(&self) -> Result<serde_json::Value, DatasetError> {
+        let p = self.root.join("zarr.json");
+        let text =
+            dexforge_io::read_to_string(&p, dexforge_io::METADATA).map_err(|e| err(&p, e))?;
+        serde_json::from_str(&text).map_err(|e| err(&p, e))
+    }
+
+    /// The file that holds the root attributes.
+    fn attrs_file(&self) -> PathBuf {
+        self.root.join(match self.format {
+            ZarrFormat::V2 => ".zattrs",
+            ZarrFormat::V3 => "zarr.json",
+        })
+    }
+
+    /// The store's root attributes (`.zattrs` in v2, `attributes` of the root `zarr.json` in
+    /// v3; `dexforge record` keeps the task and fps there), an empty object when there are
+    /// none.
     pub fn attrs(&self) -> Result<serde_json::Value, DatasetError> {
+        if self.format == ZarrFormat::V3 {
+            let attrs = self.root_group()?["attributes"].clone();
+            return Ok(if attrs.is_null() {
+                serde_json::json!({})
+            } else {
+                attrs
+            });
+        }
         let p = self.root.join(".zattrs");
         match dexforge_io::read_to_string(&p, dexforge_io::METADATA) {
             Ok(text) => serde_json::from_str(&text).map_err(|e| err(&p, e)),
@@ -600,17 +814,45 @@ impl Dataset {
         }
     }
 
+    /// Refuses to write a store with consolidated metadata (see the module documentation).
+    fn check_writable(&self) -> Result<(), DatasetError> {
+        if self.consolidated {
+            let what = match self.format {
+                ZarrFormat::V2 => ".zmetadata",
+                ZarrFormat::V3 => "consolidated_metadata in zarr.json",
+            };
+            return Err(err(
+                &self.root,
+                format!(
+                    "the store has consolidated metadata ({what}), which writing would leave \
+                     stale; remove it to append here"
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// Replaces the store's root attributes (keeping [`EVERY_CHUNK_STORED`] where the store
     /// has it: it describes the chunks, not the caller's data).
     pub fn set_attrs(&self, attrs: &serde_json::Value) -> Result<(), DatasetError> {
-        let p = self.root.join(".zattrs");
+        self.check_writable()?;
+        let p = self.attrs_file();
         let mut attrs = attrs.clone();
         if self.every_chunk
             && let Some(map) = attrs.as_object_mut()
         {
             map.insert(EVERY_CHUNK_STORED.into(), true.into());
         }
-        write_atomic(&p, attrs.to_string().as_bytes()).map_err(|e| err(&p, e))
+        let text = match self.format {
+            ZarrFormat::V2 => attrs.to_string(),
+            ZarrFormat::V3 => {
+                // The rest of the group's metadata is kept as it is.
+                let mut group = self.root_group()?;
+                group["attributes"] = attrs;
+                group.to_string()
+            }
+        };
+        write_atomic(&p, text.as_bytes()).map_err(|e| err(&p, e))
     }
 
     /// Reads one array (every complete episode) back as a column; reals of any dtype come
@@ -680,6 +922,7 @@ impl Dataset {
         &mut self,
         columns: &BTreeMap<String, Column>,
     ) -> Result<usize, DatasetError> {
+        self.check_writable()?;
         // Before the first episode the columns declare the features.
         if self.arrays.is_empty() && self.schema.is_empty() {
             self.schema = Schema::new(
@@ -721,7 +964,7 @@ impl Dataset {
                 shape.extend(&f.shape);
                 let mut chunks = vec![if image { 1 } else { CHUNK }];
                 chunks.extend(&f.shape);
-                let meta = new_metadata(&shape, &chunks, f.dtype, true);
+                let meta = new_metadata_in(self.format, &shape, &chunks, f.dtype, true);
                 let a = Self::create_array(&self.store, &dir, &format!("/data/{name}"), meta)?;
                 self.arrays.insert(name.clone(), (a, f.dtype));
             }
@@ -840,10 +1083,26 @@ impl Dataset {
                 .max(1);
             let keep = committed.div_ceil(chunk);
             let dir = self.root.join("data").join(name);
+            // v2 names chunks `i.j` beside the metadata; v3 `c/i/j` (or `c.i.j`).
+            let index = |file: &str| {
+                let file = file.strip_prefix("c.").unwrap_or(file);
+                file.split('.').next().and_then(|i| i.parse::<usize>().ok())
+            };
             for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
                 let file = e.file_name().to_string_lossy().to_string();
-                let index = file.split('.').next().and_then(|i| i.parse::<usize>().ok());
-                let stale = file.ends_with(".dexforge-tmp") || index.is_some_and(|i| i >= keep);
+                if file == "c" && e.path().is_dir() {
+                    remove_tmp(&e.path());
+                    for c in std::fs::read_dir(e.path()).into_iter().flatten().flatten() {
+                        let file = c.file_name().to_string_lossy().to_string();
+                        if index(&file).is_some_and(|i| i >= keep) {
+                            let _ = std::fs::remove_dir_all(c.path());
+                            let _ = std::fs::remove_file(c.path());
+                        }
+                    }
+                    continue;
+                }
+                let stale =
+                    file.ends_with(".dexforge-tmp") || index(&file).is_some_and(|i| i >= keep);
                 if stale {
                     let _ = std::fs::remove_file(e.path());
                 }
@@ -881,8 +1140,10 @@ impl Dataset {
     fn object_attrs(&self) -> Result<serde_json::Value, DatasetError> {
         let attrs = self.attrs()?;
         if !attrs.is_object() {
-            let p = self.root.join(".zattrs");
-            return Err(err(&p, "the attributes are not a JSON object"));
+            return Err(err(
+                &self.attrs_file(),
+                "the attributes are not a JSON object",
+            ));
         }
         Ok(attrs)
     }

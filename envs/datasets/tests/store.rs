@@ -1,7 +1,10 @@
-//! Datasets: append without touching completed chunks, survive a recording killed mid-episode.
+//! Datasets: append without touching completed chunks, survive a recording killed mid-episode;
+//! zarr v3 stores as v2 ones, in their own format.
 
+use dexforge_datasets::ZarrFormat;
 use dexforge_datasets::store::{CHUNK, Column, Dataset};
 use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
 fn episode(steps: usize, base: f64) -> BTreeMap<String, Column> {
     let mut m = BTreeMap::new();
@@ -230,6 +233,16 @@ fn the_schema_of_the_first_episode_is_kept_with_its_names_and_binds_later_ones()
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Checks that opening each store fails with the message given and leaves it as it was.
+fn refused_untouched(cases: &[(&PathBuf, &str)]) {
+    for (dir, want) in cases {
+        let before = snapshot(dir);
+        let e = Dataset::open(dir).err().expect("refused").to_string();
+        assert!(e.contains(want), "{}: {e}", dir.display());
+        assert_eq!(snapshot(dir), before, "{} was modified", dir.display());
+    }
+}
+
 /// Every file under `dir` with its bytes.
 fn snapshot(dir: &std::path::Path) -> BTreeMap<String, Vec<u8>> {
     let mut out = BTreeMap::new();
@@ -291,18 +304,13 @@ fn stores_it_cannot_interpret_are_refused_with_the_reason_and_left_untouched() {
     let other = root.join("other");
     std::fs::create_dir_all(&other).unwrap();
     std::fs::write(other.join("notes.txt"), "not a dataset").unwrap();
-    for (dir, want) in [
+    refused_untouched(&[
         (&codec, "data/action"),
         (&short, "fewer steps than meta/episode_ends"),
         (&order, "before the one it follows"),
-        (&v3, "zarr v3"),
-        (&other, "no .zgroup"),
-    ] {
-        let before = snapshot(dir);
-        let e = Dataset::open(dir).err().expect("refused").to_string();
-        assert!(e.contains(want), "{}: {e}", dir.display());
-        assert_eq!(snapshot(dir), before, "{} was modified", dir.display());
-    }
+        (&v3, "v3/data/zarr.json"),
+        (&other, "no .zgroup or zarr.json"),
+    ]);
     std::fs::remove_dir_all(&root).unwrap();
 }
 
@@ -400,29 +408,39 @@ fn appends_from_two_handles_follow_one_another_and_lose_no_episode() {
 
 #[test]
 fn a_failed_append_removes_the_chunks_it_wrote_past_the_committed_steps() {
-    let dir = std::env::temp_dir().join(format!("dexforge-ds-fail-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let mut d = Dataset::open(&dir).unwrap();
-    d.append_episode(&episode(10, 0.0)).unwrap();
-    // The image array's folder turns into a file: the episode's image chunks cannot be
-    // written, after its action chunks (written first) were.
-    std::fs::rename(dir.join("data/img"), dir.join("img.moved")).unwrap();
-    std::fs::write(dir.join("data/img"), b"in the way").unwrap();
-    assert!(d.append_episode(&episode(3 * CHUNK, 1e6)).is_err());
-    let mut chunks: Vec<String> = std::fs::read_dir(dir.join("data/action"))
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-        .filter(|n| !n.starts_with('.'))
-        .collect();
-    chunks.sort();
-    assert_eq!(chunks, ["0.0"], "chunks past the committed steps stay");
-    std::fs::remove_file(dir.join("data/img")).unwrap();
-    std::fs::rename(dir.join("img.moved"), dir.join("data/img")).unwrap();
-    // The dataset goes on from its committed episode.
-    d.append_episode(&episode(2, 5.0)).unwrap();
-    drop(d);
-    let d = Dataset::open_existing(&dir).unwrap();
-    assert_eq!((d.episodes(), d.len()), (2, 12));
+    // v2 keeps chunks beside the metadata, v3 under `c/`.
+    for (format, chunk_dir) in [(ZarrFormat::V2, ""), (ZarrFormat::V3, "c")] {
+        let dir =
+            std::env::temp_dir().join(format!("dexforge-ds-fail-{format}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut d = Dataset::open_or_create(&dir, format).unwrap();
+        d.append_episode(&episode(10, 0.0)).unwrap();
+        // The image array's folder turns into a file: the episode's image chunks cannot be
+        // written, after its action chunks (written first) were.
+        std::fs::rename(dir.join("data/img"), dir.join("img.moved")).unwrap();
+        std::fs::write(dir.join("data/img"), b"in the way").unwrap();
+        assert!(d.append_episode(&episode(3 * CHUNK, 1e6)).is_err());
+        let mut chunks: Vec<String> = std::fs::read_dir(dir.join("data/action").join(chunk_dir))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .filter(|n| !n.starts_with('.') && n != "zarr.json" && n != "c")
+            .collect();
+        chunks.sort();
+        let first = if format == ZarrFormat::V2 { "0.0" } else { "0" };
+        assert_eq!(
+            chunks,
+            [first],
+            "v{format}: chunks past the committed steps stay"
+        );
+        std::fs::remove_file(dir.join("data/img")).unwrap();
+        std::fs::rename(dir.join("img.moved"), dir.join("data/img")).unwrap();
+        // The dataset goes on from its committed episode.
+        d.append_episode(&episode(2, 5.0)).unwrap();
+        drop(d);
+        let d = Dataset::open_existing(&dir).unwrap();
+        assert_eq!((d.episodes(), d.len()), (2, 12));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
 
 #[test]
@@ -580,4 +598,164 @@ fn a_second_writer_is_refused_naming_the_holder_or_waits_for_it() {
     });
     assert_eq!(Dataset::open_existing(&dir).unwrap().episode_ends(), [3, 7]);
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn tmp_v3(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("dexforge-v3-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn actions(dir: &Path) -> Vec<f64> {
+    match Dataset::open_existing(dir).unwrap().read("action").unwrap() {
+        Column::F64 { data, .. } => data,
+        other => panic!("action is {other:?}"),
+    }
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+#[test]
+fn a_v3_store_is_created_on_request_and_keeps_its_format_on_every_append() {
+    let dir = tmp_v3("create");
+    let first = CHUNK + 10;
+    let mut d = Dataset::open_or_create(&dir, ZarrFormat::V3).unwrap();
+    assert_eq!(d.format(), ZarrFormat::V3);
+    d.append_episode(&episode(first, 0.0)).unwrap();
+    assert!(!dir.join(".zgroup").exists() && !dir.join(".zattrs").exists());
+    let root = json(&dir.join("zarr.json"));
+    assert_eq!(
+        (root["zarr_format"].clone(), root["node_type"].clone()),
+        (3.into(), "group".into())
+    );
+    let action = json(&dir.join("data/action/zarr.json"));
+    assert_eq!(action["shape"], serde_json::json!([first, 3]));
+    assert_eq!(action["data_type"], "float64");
+    assert!(dir.join("data/action/c/1/0").is_file(), "v3 chunk keys");
+
+    // A recording killed after its chunks, before its commit: the next open ignores them.
+    d.write_chunks(&episode(50, 1e6)).unwrap();
+    drop(d);
+    // Opening asks for v2, but an existing store keeps its own format.
+    let mut d = Dataset::open_or_create(&dir, ZarrFormat::V2).unwrap();
+    assert_eq!(
+        (d.format(), d.episodes(), d.len()),
+        (ZarrFormat::V3, 1, first)
+    );
+    d.append_episode(&episode(20, 5e5)).unwrap();
+    d.update_attrs(|a| a["task"] = "door".into()).unwrap();
+    drop(d);
+    assert!(!dir.join(".zgroup").exists());
+    let d = Dataset::open_existing(&dir).unwrap();
+    assert_eq!(d.episode_ends(), &[first as i64, first as i64 + 20]);
+    assert_eq!(d.attrs().unwrap()["task"], "door");
+    assert_eq!(
+        json(&dir.join("zarr.json"))["node_type"],
+        "group",
+        "the group's metadata stays"
+    );
+    let mut want: Vec<f64> = (0..first * 3).map(|i| i as f64).collect();
+    want.extend((0..20 * 3).map(|i| 5e5 + i as f64));
+    assert_eq!(actions(&dir), want);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn float32_and_bool_features_are_stored_as_v3_data_types() {
+    use dexforge_datasets::{Dtype, EpisodeBuffer, Feature, Schema, Value};
+    let dir = tmp_v3("dtypes");
+    let schema = Schema::new([
+        Feature::new("action", Dtype::Float32, &[2]),
+        Feature::new("success", Dtype::Bool, &[]),
+    ])
+    .unwrap();
+    let mut ep = EpisodeBuffer::new(&schema);
+    for t in 0..3 {
+        ep.add_frame(&[
+            ("action", Value::F64(&[0.1 * t as f64, -1.0])),
+            ("success", Value::F64(&[(t == 2) as u8 as f64])),
+        ])
+        .unwrap();
+    }
+    let e = ep
+        .add_frame(&[
+            ("action", Value::F64(&[1e39, 0.0])),
+            ("success", Value::F64(&[0.0])),
+        ])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("frame 3") && e.contains("beyond float32's range"),
+        "{e}"
+    );
+    let mut d = Dataset::open_or_create(&dir, ZarrFormat::V3).unwrap();
+    d.append(&ep).unwrap();
+    assert_eq!(
+        json(&dir.join("data/action/zarr.json"))["data_type"],
+        "float32"
+    );
+    assert_eq!(
+        json(&dir.join("data/success/zarr.json"))["data_type"],
+        "bool"
+    );
+    let d = Dataset::open_existing(&dir).unwrap();
+    let Column::F64 { data, .. } = d.read("success").unwrap() else {
+        panic!("success holds reals")
+    };
+    assert_eq!(data, [0.0, 0.0, 1.0]);
+    assert_eq!(d.schema().get("action").unwrap().dtype, Dtype::Float32);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn v3_stores_it_cannot_write_or_interpret_are_refused_and_left_untouched() {
+    let root = tmp_v3("refuse");
+    let make = |name: &str| {
+        let dir = root.join(name);
+        let mut d = Dataset::open_or_create(&dir, ZarrFormat::V3).unwrap();
+        d.append_episode(&episode(4, 0.0)).unwrap();
+        dir
+    };
+    // Consolidated metadata an append would leave stale: read, not written.
+    let consolidated = make("consolidated");
+    let mut group = json(&consolidated.join("zarr.json"));
+    group["consolidated_metadata"] = serde_json::json!({"kind": "inline", "metadata": {}});
+    std::fs::write(consolidated.join("zarr.json"), group.to_string()).unwrap();
+    let before = snapshot(&consolidated);
+    let mut d = Dataset::open_existing(&consolidated).unwrap();
+    assert_eq!(d.len(), 4);
+    let e = d.append_episode(&episode(2, 0.0)).unwrap_err().to_string();
+    assert!(e.contains("consolidated metadata"), "{e}");
+    let e = d
+        .update_attrs(|a| a["x"] = 1.into())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("consolidated metadata"), "{e}");
+    drop(d);
+    assert_eq!(snapshot(&consolidated), before);
+    // A v2 array in a v3 store.
+    let mixed = make("mixed");
+    std::fs::remove_file(mixed.join("data/img/zarr.json")).unwrap();
+    std::fs::write(mixed.join("data/img/.zarray"), "{}").unwrap();
+    // A root group alone.
+    let bare = root.join("bare");
+    std::fs::create_dir_all(&bare).unwrap();
+    std::fs::write(
+        bare.join("zarr.json"),
+        r#"{"zarr_format": 3, "node_type": "group"}"#,
+    )
+    .unwrap();
+    // An array where the root group should be.
+    let node = make("node");
+    let mut g = json(&node.join("zarr.json"));
+    g["node_type"] = "array".into();
+    std::fs::write(node.join("zarr.json"), g.to_string()).unwrap();
+    refused_untouched(&[
+        (&mixed, "data/img: not a zarr v3 array (a zarr v2 array)"),
+        (&bare, "zarr.json"),
+        (&node, "node_type \"array\""),
+    ]);
+    std::fs::remove_dir_all(&root).unwrap();
 }
