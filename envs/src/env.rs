@@ -192,6 +192,19 @@ impl Env {
         })
     }
 
+    /// Rounds every action [`Env::step`] applies to float32, after the noise and clipping (off
+    /// by default). A recording that stores its actions as float32 turns it on: the action
+    /// stored is then exactly the action executed, and replaying it reproduces the episode
+    /// bit for bit.
+    pub fn set_f32_actions(&mut self, on: bool) {
+        self.slot.f32_actions = on;
+    }
+
+    /// Whether applied actions are rounded to float32 (see [`Env::set_f32_actions`]).
+    pub fn f32_actions(&self) -> bool {
+        self.slot.f32_actions
+    }
+
     /// The last action as applied by [`Env::step`]: after the action noise and clipping to
     /// [-1, 1]. Replaying these actions with the noise off reproduces the episode.
     pub fn last_action(&self) -> &[f64] {

@@ -202,6 +202,8 @@ pub(crate) struct Slot {
     pub seeding: Seeding,
     /// The last action as applied: after noise and clipping, in normalised units.
     pub applied: Vec<f64>,
+    /// Round each applied action to float32 (see `Env::set_f32_actions`).
+    pub f32_actions: bool,
 }
 
 /// What one control step produced.
@@ -248,6 +250,7 @@ impl Slot {
             memory: Vec::new(),
             seeding: Seeding::default(),
             applied: vec![0.0; spec.action_dim],
+            f32_actions: false,
         }
     }
 
@@ -510,7 +513,13 @@ impl Slot {
             } else {
                 *a
             };
-            self.applied[i] = if custom { a } else { a.clamp(-1.0, 1.0) };
+            let a = if custom { a } else { a.clamp(-1.0, 1.0) };
+            // A float32 value stays one through the clamp: replaying it changes nothing.
+            self.applied[i] = if self.f32_actions && (a as f32).is_finite() {
+                a as f32 as f64
+            } else {
+                a
+            };
         }
         if custom {
             shared.task.write_ctrl(&self.applied, &mut self.data);
