@@ -765,7 +765,8 @@ fn record_refuses_a_store_it_cannot_interpret_before_the_rollout_and_leaves_it_a
         store.to_str().unwrap(),
     ]);
     assert_eq!(code, 1);
-    assert!(err.contains("v3.zarr") && err.contains("zarr v3"), "{err}");
+    // A v3 root group without the replay buffer's groups.
+    assert!(err.contains("v3.zarr/data/zarr.json"), "{err}");
     let files: Vec<_> = std::fs::read_dir(&store).unwrap().collect();
     assert_eq!(files.len(), 1);
     assert_eq!(
@@ -821,6 +822,57 @@ fn demos_stores_expert_episodes_that_replay_and_needs_an_expert() {
         (true.into(), true.into()),
         "{stdout}"
     );
+}
+
+#[test]
+fn demos_makes_a_zarr_v3_float64_store_on_request_and_appends_keep_its_format_and_dtypes() {
+    let Some((task, _)) = dexforge::demos::EXPERTS.first() else {
+        eprintln!("SKIPPED: no task has an expert");
+        return;
+    };
+    let out = tmp("demos-v3").join("v3.zarr");
+    let path = out.to_str().unwrap();
+    let demos = |extra: &[&str]| {
+        let mut args = vec!["demos", task, "--n", "1", "--out", path];
+        args.extend(extra);
+        dexforge(&args)
+    };
+    let (code, _, err) = demos(&["--zarr-format", "4"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("unknown zarr format '4' (2 or 3)"), "{err}");
+    let (code, _, err) = demos(&["--dtype", "float16"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("unknown dtype 'float16'"), "{err}");
+    assert!(!out.exists(), "refused arguments create nothing");
+    let (code, _, err) = demos(&["--zarr-format", "3", "--dtype", "float64"]);
+    assert_eq!(code, 0, "{err}");
+    let data_type = |key: &str| {
+        let f = out.join("data").join(key).join("zarr.json");
+        let v: serde_json::Value = serde_json::from_slice(&std::fs::read(f).unwrap()).unwrap();
+        v["data_type"].as_str().unwrap().to_string()
+    };
+    assert!(!out.join(".zgroup").exists());
+    // Asked for the defaults (zarr v2, float32), the second run appends in the store's own.
+    let (code, _, err) = demos(&["--seed", "50"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!out.join(".zgroup").exists());
+    for (key, want) in [
+        ("action", "float64"),
+        ("success", "bool"),
+        ("state", "float64"),
+    ] {
+        assert_eq!(data_type(key), want, "{key}");
+    }
+    let (code, stdout, _) = dexforge(&["dataset", "info", path]);
+    assert_eq!(code, 0);
+    assert!(
+        stdout.contains("2 episodes") && stdout.contains("zarr v3"),
+        "{stdout}"
+    );
+    let (code, stdout, err) = dexforge(&["replay", task, path, "--episode", "1"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["reproduced"], true, "{stdout}");
 }
 
 #[test]

@@ -8,9 +8,10 @@ use std::path::Path;
 
 use dexforge_envs::{Env, EnvState};
 
-use crate::frames::{EpisodeMeta, FrameWriter, commit, open_for};
+use crate::frames::{EpisodeMeta, FrameWriter, commit, open_for, reals_of};
 use crate::{Error, Observer};
 use dexforge_datasets::pickle::{self, Value};
+use dexforge_datasets::{Reals, ZarrFormat};
 
 /// One DAPG episode: where it starts and what the glove commanded.
 #[derive(Clone, Debug)]
@@ -129,14 +130,16 @@ pub struct Imported {
     pub successes: usize,
 }
 
-/// Imports the DAPG pickle at `pickle` as episodes of `task` into the dataset at `out`,
-/// with `size` x `size` images from `cameras`; only its first `limit` episodes when given.
-/// `progress` sees each episode's index and meta once it is committed.
+/// Imports the DAPG pickle at `pickle` as episodes of `task` into the dataset at `out`
+/// (created in `store`'s format, its reals in `store`'s dtype unless it exists; see
+/// [`crate::frames`]), with `size` x `size` images from `cameras`; only its first `limit`
+/// episodes when given. `progress` sees each episode's index and meta once it is committed.
 pub fn import(
     pickle: &Path,
     task: &str,
     out: &Path,
     (cameras, size): (&[String], usize),
+    store: (Reals, ZarrFormat),
     limit: Option<usize>,
     progress: &mut dyn FnMut(usize, &EpisodeMeta),
 ) -> Result<Imported, Error> {
@@ -145,14 +148,15 @@ pub fn import(
     let mut env = Env::new(task)?;
     env.set_action_noise(0.0)?;
     let horizon = env.spec().horizon;
-    let writer = FrameWriter::new(&env, cameras, size)?;
-    let mut dataset = open_for(out, &env, writer.schema())?;
+    let writer = FrameWriter::new(&env, cameras, size, store.0)?;
+    let mut dataset = open_for(out, &env, writer.schema(), store.1)?;
+    let reals = reals_of(&dataset, store.0);
     let mut done = Imported::default();
     for (k, ep) in episodes.iter().enumerate() {
         let at = |e: Error| Error::Invalid(format!("{}: episode {k}: {e}", pickle.display()));
         env.set_state(&ep.init_state).map_err(|e| at(e.into()))?;
         let init_state = env.get_state();
-        let mut writer = FrameWriter::new(&env, cameras, size)?;
+        let mut writer = FrameWriter::new(&env, cameras, size, reals)?;
         let (mut last, mut in_horizon) = (None, 0);
         for (t, a) in ep.actions.iter().enumerate() {
             writer.before_step(&mut env)?;

@@ -8,6 +8,14 @@
 //! and `img_<camera>` (H x W x 3 bytes) rendered before the action, the image a policy sees
 //! when it chooses that action.
 //!
+//! Dtypes: `action`, `proprio` and `reward` are float32 by default (as Diffusion Policy and
+//! LeRobot store them) or float64 ([`Reals`]); `goal_achieved` and `success` bool; `state`
+//! float64 always, since replay restores it bit for bit. A float32 recording has the
+//! environment round each applied action to float32 before executing it
+//! ([`Env::set_f32_actions`]), so the stored action is exactly the executed one and replaying
+//! the stored actions reproduces the episode. An existing dataset keeps its own dtypes and zarr
+//! format: [`reals_of`] gives the dtype a recording into it uses.
+//!
 //! Per episode, in the store's attributes under `episodes` (one entry per stored episode, in
 //! order; see [`EpisodeMeta`]): where it came from, its reset seed, its initial state (qpos,
 //! qvel and the task's scene keys, as [`EnvState`]'s JSON) and its outcome. The entry is
@@ -17,14 +25,15 @@
 
 use std::path::Path;
 
-use dexforge_datasets::{Dataset, Dtype, EpisodeBuffer, Feature, Schema, Value};
+use dexforge_datasets::{Dataset, Dtype, EpisodeBuffer, Feature, Reals, Schema, Value, ZarrFormat};
 use dexforge_envs::{Env, EnvState, Family, RenderOptions, StepInfo, names};
 use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase;
 
 use crate::{Error, Observer};
 
-/// The features of an episode of `env`'s task with `size` x `size` images from `cameras`.
-pub fn schema(env: &Env, cameras: &[String], size: usize) -> Result<Schema, Error> {
+/// The features of an episode of `env`'s task with `size` x `size` images from `cameras`, its
+/// reals in `reals`.
+pub fn schema(env: &Env, cameras: &[String], size: usize, reals: Reals) -> Result<Schema, Error> {
     let spec = env.spec();
     for cam in cameras {
         if !spec.cameras.contains(&cam.as_str()) {
@@ -50,11 +59,11 @@ pub fn schema(env: &Env, cameras: &[String], size: usize) -> Result<Schema, Erro
                 .to_string()
         })
         .collect();
-    let mut action = Feature::new("action", Dtype::Float64, &[spec.action_dim]);
+    let mut action = Feature::new("action", reals.dtype(), &[spec.action_dim]);
     if actuators.len() == spec.action_dim {
         action = action.with_names(actuators);
     }
-    let mut proprio = Feature::new("proprio", Dtype::Float64, &[spec.proprio_dim]);
+    let mut proprio = Feature::new("proprio", reals.dtype(), &[spec.proprio_dim]);
     if let Some(names) = env.proprio_names() {
         proprio = proprio.with_names(names);
     }
@@ -65,9 +74,9 @@ pub fn schema(env: &Env, cameras: &[String], size: usize) -> Result<Schema, Erro
         action,
         proprio,
         Feature::new("state", Dtype::Float64, &[state_names.len()]).with_names(state_names),
-        Feature::new("reward", Dtype::Float64, &[]),
-        Feature::new("goal_achieved", Dtype::Float64, &[]),
-        Feature::new("success", Dtype::Float64, &[]),
+        Feature::new("reward", reals.dtype(), &[]),
+        Feature::new("goal_achieved", Dtype::Bool, &[]),
+        Feature::new("success", Dtype::Bool, &[]),
     ];
     for cam in cameras {
         features.push(Feature::new(
@@ -89,6 +98,7 @@ struct Before {
 /// Writes an episode's frames: [`FrameWriter::before_step`] before each action, then
 /// [`FrameWriter::after_step`] after it.
 pub struct FrameWriter {
+    reals: Reals,
     cameras: Vec<String>,
     size: usize,
     episode: EpisodeBuffer,
@@ -97,9 +107,15 @@ pub struct FrameWriter {
 
 impl FrameWriter {
     /// A writer of episodes of `env`'s task (see [`schema`]).
-    pub fn new(env: &Env, cameras: &[String], size: usize) -> Result<FrameWriter, Error> {
+    pub fn new(
+        env: &Env,
+        cameras: &[String],
+        size: usize,
+        reals: Reals,
+    ) -> Result<FrameWriter, Error> {
         Ok(FrameWriter {
-            episode: EpisodeBuffer::new(&schema(env, cameras, size)?),
+            episode: EpisodeBuffer::new(&schema(env, cameras, size, reals)?),
+            reals,
             cameras: cameras.to_vec(),
             size,
             before: None,
@@ -126,6 +142,9 @@ impl Observer for FrameWriter {
     type Error = Error;
 
     fn before_step(&mut self, env: &mut Env) -> Result<(), Error> {
+        // Set before every step, so that no caller can record float32 actions that were
+        // executed in float64 (see the module documentation).
+        env.set_f32_actions(self.reals == Reals::Float32);
         let state = [env.data().qpos(), env.data().qvel()].concat();
         let proprio = env.proprio().to_vec();
         let mut images = Vec::with_capacity(self.cameras.len());
@@ -197,10 +216,25 @@ pub struct EpisodeMeta {
     pub success_in_horizon: Option<bool>,
 }
 
-/// Opens (or creates) the dataset at `out` for episodes of `task` with `schema`: refuses a
-/// dataset of another task or with other features before anything is recorded, and names the
-/// task, control rate and robot in a new one.
-pub fn open_for(out: &Path, env: &Env, schema: &Schema) -> Result<Dataset, Error> {
+/// The dtype of the reals a recording into `d` stores: the dataset's own (that of its
+/// `action`) when it has episodes or features, else `requested`.
+pub fn reals_of(d: &Dataset, requested: Reals) -> Reals {
+    d.schema()
+        .get("action")
+        .and_then(|f| Reals::of(f.dtype))
+        .unwrap_or(requested)
+}
+
+/// Opens (or creates, in `format`) the dataset at `out` for episodes of `task` with `schema`:
+/// refuses a dataset of another task or with other features before anything is recorded, and
+/// names the task, control rate and robot in a new one. An existing dataset keeps its format
+/// and dtypes (see [`reals_of`]).
+pub fn open_for(
+    out: &Path,
+    env: &Env,
+    schema: &Schema,
+    format: ZarrFormat,
+) -> Result<Dataset, Error> {
     let task = env.spec().name;
     if let Ok(d) = Dataset::open_existing(out) {
         if let Some(t) = d.attrs()?["task"].as_str() {
@@ -231,7 +265,7 @@ pub fn open_for(out: &Path, env: &Env, schema: &Schema) -> Result<Dataset, Error
             )));
         }
     }
-    let d = Dataset::open(out)?;
+    let d = Dataset::open_or_create(out, format)?;
     if d.attrs()?["task"].is_null() {
         // Under the store's lock, from the attributes as they are then: another writer may
         // have committed episodes (and their entries) since this one read them.

@@ -11,10 +11,10 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::{Condvar, Mutex, mpsc};
 
-use dexforge_datasets::EpisodeBuffer;
+use dexforge_datasets::{EpisodeBuffer, Reals, ZarrFormat};
 use dexforge_envs::{Batch, Env, EnvError};
 
-use crate::frames::{EpisodeMeta, FrameWriter, commit, open_for};
+use crate::frames::{EpisodeMeta, FrameWriter, commit, open_for, reals_of};
 use crate::{Error, Expert, run_episode_until};
 
 /// Makes an expert for an environment of its task.
@@ -43,11 +43,17 @@ pub struct Options {
     pub action_noise: Option<f64>,
     /// What the episodes' metadata names as their source (`expert`, `dapg-policy`).
     pub source: String,
+    /// The dtype of the stored reals (a dataset that exists keeps its own; see
+    /// [`crate::frames`]).
+    pub reals: Reals,
+    /// The zarr format of a new dataset.
+    pub zarr_format: ZarrFormat,
 }
 
 impl Options {
     /// `n` episodes from seed 0, no cameras, every core, up to `20 n` attempts, each stopped
-    /// at its success step, with the task's own action noise; source `expert`.
+    /// at its success step, with the task's own action noise; source `expert`; float32 reals in
+    /// a zarr v2 dataset.
     pub fn new(n: usize) -> Options {
         Options {
             n,
@@ -60,6 +66,8 @@ impl Options {
             whole_episodes: false,
             action_noise: None,
             source: "expert".into(),
+            reals: Reals::Float32,
+            zarr_format: ZarrFormat::V2,
         }
     }
 }
@@ -98,7 +106,7 @@ struct Done {
 /// Runs attempt `k` in `env`.
 fn attempt(env: &mut Env, make: &ExpertFactory, opts: &Options, k: usize) -> Result<Done, Error> {
     let seed = attempt_seed(opts.seed, k);
-    let mut writer = FrameWriter::new(env, &opts.cameras, opts.size)?;
+    let mut writer = FrameWriter::new(env, &opts.cameras, opts.size, opts.reals)?;
     env.reset(seed);
     let init_state = env.get_state();
     let mut expert = make(env)?;
@@ -149,9 +157,14 @@ pub fn generate(
     progress: &mut dyn FnMut(&Tally),
 ) -> Result<Tally, Error> {
     let env = Env::new(task)?;
-    let writer = FrameWriter::new(&env, &opts.cameras, opts.size)?;
-    let mut dataset = open_for(out, &env, writer.schema())?;
+    let writer = FrameWriter::new(&env, &opts.cameras, opts.size, opts.reals)?;
+    let mut dataset = open_for(out, &env, writer.schema(), opts.zarr_format)?;
     drop(env);
+    // Episodes appended to a dataset are recorded in its dtype.
+    let opts = &Options {
+        reals: reals_of(&dataset, opts.reals),
+        ..opts.clone()
+    };
     let threads = opts.threads.max(1);
     // Finished attempts wait in memory until all before them are judged: bounded.
     let window = 2 * threads;

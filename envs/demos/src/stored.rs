@@ -64,7 +64,7 @@ fn open(
     let meta = episode_meta(&d, path)?;
     let Column::F64 { tail, data } = d.read("action")? else {
         return Err(Error::Invalid(format!(
-            "{}: data/action is not float64",
+            "{}: data/action does not hold reals",
             path.display()
         )));
     };

@@ -24,7 +24,7 @@
 
 use std::path::{Path, PathBuf};
 
-use dexforge_datasets::Dataset;
+use dexforge_datasets::{Dataset, Reals, ZarrFormat};
 use dexforge_envs::{Condition, Env, EnvState, StepInfo};
 use dexforge_retarget::keypoints::Frame;
 use dexforge_retarget::kinematics::Pose;
@@ -32,7 +32,7 @@ use dexforge_retarget::vector::VectorRetargeter;
 use dexforge_retarget::wrist::Rotation;
 
 use crate::command::{Commander, hand_for};
-use crate::frames::{EpisodeMeta, FrameWriter, commit, open_for};
+use crate::frames::{EpisodeMeta, FrameWriter, commit, open_for, reals_of};
 use crate::{Error, Observer};
 
 /// The lock file a session holds in its store for as long as it runs: one live session per
@@ -121,6 +121,11 @@ pub struct SessionOptions {
     pub dropout: f64,
     /// Where the samples come from, stored with each episode (`replay FILE`, `live PORT`).
     pub source: String,
+    /// The dtype of the stored reals (a store that exists keeps its own; see
+    /// [`crate::frames`]).
+    pub reals: Reals,
+    /// The zarr format of a new store.
+    pub zarr_format: ZarrFormat,
 }
 
 impl Default for SessionOptions {
@@ -134,6 +139,8 @@ impl Default for SessionOptions {
             hold_base: false,
             dropout: 0.25,
             source: "unknown".into(),
+            reals: Reals::Float32,
+            zarr_format: ZarrFormat::V2,
         }
     }
 }
@@ -273,7 +280,7 @@ impl Session {
     /// A session on `task` (a name or a task file), reset with `options.seed`. Opens the store
     /// (refusing one of another task or layout before anything is recorded) and takes its
     /// session lock.
-    pub fn new(task: &str, options: SessionOptions) -> Result<Session, Error> {
+    pub fn new(task: &str, mut options: SessionOptions) -> Result<Session, Error> {
         if !(options.scale.is_finite() && options.scale > 0.0) {
             return Err(Error::Invalid(format!(
                 "the wrist translation scale must be positive, got {}",
@@ -309,8 +316,10 @@ impl Session {
         let store = match &options.out {
             None => None,
             Some(path) => {
-                let writer = FrameWriter::new(&env, &options.cameras, options.size)?;
-                let dataset = open_for(path, &env, writer.schema())?;
+                let writer = FrameWriter::new(&env, &options.cameras, options.size, options.reals)?;
+                let dataset = open_for(path, &env, writer.schema(), options.zarr_format)?;
+                // Takes are recorded in the store's own dtype.
+                options.reals = reals_of(&dataset, options.reals);
                 let lock = dexforge_datasets::lockfile::take(
                     &path.join(SESSION_LOCK),
                     std::time::Duration::ZERO,
@@ -572,7 +581,12 @@ impl Session {
         let state = self.env.get_state();
         self.env.set_state(&state)?;
         self.last_info = None;
-        let writer = FrameWriter::new(&self.env, &self.options.cameras, self.options.size)?;
+        let writer = FrameWriter::new(
+            &self.env,
+            &self.options.cameras,
+            self.options.size,
+            self.options.reals,
+        )?;
         self.take = Some(Take {
             writer,
             init_state: state,

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use dexforge_datasets::{Column, Dataset};
+use dexforge_datasets::{Column, Dataset, Reals, ZarrFormat};
 use dexforge_demos::dapg::{import, read_dapg};
 use dexforge_demos::frames::episode_meta;
 use dexforge_demos::stored::{read_episode, replay_episode};
@@ -58,18 +58,34 @@ fn the_door_demonstrations_read_and_import_and_replay_to_their_stored_outcome() 
 
     let out = tmp("door.zarr");
     let cams = ["top".to_string()];
-    let r = import(&pickle, "door", &out, (&cams, 8), Some(1), &mut |_, _| {}).unwrap();
+    let store = (Reals::Float32, ZarrFormat::V2);
+    let r = import(
+        &pickle,
+        "door",
+        &out,
+        (&cams, 8),
+        store,
+        Some(1),
+        &mut |_, _| {},
+    )
+    .unwrap();
     let d = Dataset::open_existing(&out).unwrap();
     assert_eq!((r.episodes, d.episodes()), (1, 1));
     let steps: usize = episodes[..1].iter().map(|e| e.actions.len()).sum();
     assert_eq!((r.steps, d.len()), (steps, steps));
-    // Stored actions are the recorded ones clipped to [-1, 1], as the task applies them.
+    // Stored actions are the recorded ones clipped to [-1, 1], as the task applies them, and
+    // rounded to float32, as they were executed.
     let Column::F64 { data, .. } = d.read("action").unwrap() else {
         panic!("action is f64")
     };
     let clipped: Vec<f64> = episodes[..1]
         .iter()
-        .flat_map(|e| e.actions.iter().flatten().map(|a| a.clamp(-1.0, 1.0)))
+        .flat_map(|e| {
+            e.actions
+                .iter()
+                .flatten()
+                .map(|a| a.clamp(-1.0, 1.0) as f32 as f64)
+        })
         .collect();
     assert_eq!(data, clipped);
     let Column::U8 { tail, data: img } = d.read("img_top").unwrap() else {

@@ -355,3 +355,88 @@ fn an_entry_left_by_a_run_killed_before_its_commit_is_ignored_and_overwritten() 
     assert!(seeds[0] < 300 && seeds[1] >= 300, "{seeds:?}");
     assert_eq!(d.attrs().unwrap()["episodes"].as_array().unwrap().len(), 2);
 }
+
+#[test]
+fn a_default_dataset_stores_float32_reals_and_bool_flags_and_its_episodes_replay_bit_for_bit() {
+    use dexforge_envs::replay::{Demo, replay_observed};
+    setup();
+    let out = tmp("float32.zarr");
+    let opts = options(3, 1);
+    generate(TASK, &make, &out, &opts, &mut |_| {}).unwrap();
+    let d = Dataset::open_existing(&out).unwrap();
+    let dtypes: Vec<(String, String)> = d.arrays().into_iter().map(|(k, _, t)| (k, t)).collect();
+    let want = [
+        ("action", "<f4"),
+        ("goal_achieved", "|b1"),
+        ("img_top", "|u1"),
+        ("proprio", "<f4"),
+        ("reward", "<f4"),
+        ("state", "<f8"),
+        ("success", "|b1"),
+    ];
+    let want: Vec<(String, String)> = want
+        .iter()
+        .map(|(k, t)| (k.to_string(), t.to_string()))
+        .collect();
+    assert_eq!(dtypes, want);
+    let Column::F64 { tail, data: states } = d.read("state").unwrap() else {
+        panic!("state holds reals")
+    };
+    let width = tail[0];
+    let mut env = Env::new(TASK).unwrap();
+    for k in 0..d.episodes() {
+        let ep = read_episode(&out, TASK, k).unwrap();
+        let start = if k == 0 {
+            0
+        } else {
+            d.episode_ends()[k - 1] as usize
+        };
+        // The states the replay passes through, before each action and after the last.
+        let mut seen = Vec::new();
+        let demo = Demo {
+            init_state: ep.meta.init_state.clone(),
+            actions: ep.actions.clone(),
+        };
+        let r = replay_observed(&mut env, &demo, &mut |e| {
+            seen.push([e.data().qpos(), e.data().qvel()].concat());
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(
+            (r.success, r.goal_achieved_steps),
+            (ep.meta.success, ep.meta.goal_steps)
+        );
+        for (t, s) in seen[..ep.meta.steps].iter().enumerate() {
+            let stored = &states[(start + t) * width..(start + t + 1) * width];
+            assert_eq!(
+                s.as_slice(),
+                stored,
+                "episode {k}, step {t}: the replay left the recording"
+            );
+        }
+        // The recording itself, rerun with the task's noise: it ends where the replay ends.
+        let seed = ep.meta.seed.unwrap();
+        let mut original = Env::new(TASK).unwrap();
+        original.set_f32_actions(true);
+        let run = run_episode(&mut original, &mut ToTarget, seed).unwrap();
+        assert_eq!(
+            run.actions, ep.actions,
+            "episode {k}: the stored actions are the executed ones"
+        );
+        let end = [original.data().qpos(), original.data().qvel()].concat();
+        assert_eq!(seen.last().unwrap(), &end, "episode {k}: the final state");
+        // Without the rounding, the float32 actions would not be the ones executed.
+        let mut unrounded = Env::new(TASK).unwrap();
+        let run = run_episode(&mut unrounded, &mut ToTarget, seed).unwrap();
+        let rounded: Vec<Vec<f64>> = run
+            .actions
+            .iter()
+            .map(|a| a.iter().map(|&x| x as f32 as f64).collect())
+            .collect();
+        assert_ne!(
+            rounded, run.actions,
+            "episode {k}: float32 rounds these actions"
+        );
+    }
+    std::fs::remove_dir_all(&out).unwrap();
+}

@@ -4,6 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
+use dexforge_datasets::{Reals, ZarrFormat};
 use dexforge_demos::dapg_policy::DapgPolicy;
 use dexforge_demos::generate::{Options, generate};
 use dexforge_demos::stored::{StoredEpisode, read_episodes};
@@ -13,6 +14,12 @@ use serde::{Deserialize, Serialize};
 use crate::EvalError;
 use crate::features::{FeatureSource, render_options};
 use crate::spec::{DemoKind, EvalSpec, RenderSpec};
+
+/// How the demonstrations made here are stored: float64 in zarr v2, as before float32 became
+/// the default. A resumed run reuses the datasets earlier runs made under the same names, and
+/// float32 actions (executed rounded) would give other episodes than those: every run of a
+/// spec trains on the same demonstrations.
+const KEPT: (Reals, ZarrFormat) = (Reals::Float64, ZarrFormat::V2);
 
 /// The stored episodes of `task` a run trains on: the first `spec.demos.n` successful ones of
 /// the dataset the spec names, or of demonstrations made once into `out/demos/` as
@@ -40,9 +47,15 @@ pub fn episodes(
             let dir = out.join("demos");
             let path = dir.join(format!("{task}-dapg-human.zarr"));
             made_once(&dir, &path, |partial| {
-                dexforge_demos::dapg::import(p, task, partial, (&[], 0), None, &mut |k, _| {
-                    progress(k + 1, n)
-                })?;
+                dexforge_demos::dapg::import(
+                    p,
+                    task,
+                    partial,
+                    (&[], 0),
+                    KEPT,
+                    None,
+                    &mut |k, _| progress(k + 1, n),
+                )?;
                 Ok(())
             })?;
             path
@@ -55,6 +68,7 @@ pub fn episodes(
                 let policy = std::sync::Arc::new(DapgPolicy::shipped(task)?);
                 let mut opts = dexforge_demos::dapg_policy::rollout_options(n);
                 opts.seed = spec.demos.seed;
+                (opts.reals, opts.zarr_format) = KEPT;
                 dexforge_demos::dapg_policy::generate(task, policy, partial, &opts, &mut |t| {
                     progress(t.successes, n)
                 })?;
@@ -82,6 +96,7 @@ pub fn episodes(
                 opts.seed = spec.demos.seed;
                 opts.whole_episodes = spec.demos.whole_episodes;
                 opts.action_noise = spec.demos.expert_noise;
+                (opts.reals, opts.zarr_format) = KEPT;
                 generate(task, make, partial, &opts, &mut |t| {
                     progress(t.successes, n)
                 })?;

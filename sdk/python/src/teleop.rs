@@ -106,6 +106,7 @@ impl PyTeleopSession {
             hold_base,
             dropout,
             source: "python".into(),
+            ..SessionOptions::default()
         };
         Ok(PyTeleopSession {
             session: Session::new(task, options).map_err(err)?,

@@ -64,6 +64,8 @@ pub enum DatasetCmd {
         /// Import only the first N episodes.
         #[arg(long)]
         limit: Option<usize>,
+        #[command(flatten)]
+        store: super::StoreArgs,
     },
 }
 
@@ -164,6 +166,7 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
                 d.len(),
                 d.episode_ends()
             );
+            say!("  zarr v{}", d.format());
             let attrs = d.attrs().map_err(s)?;
             let fps = attrs["fps"]
                 .as_f64()
@@ -234,18 +237,27 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
             cameras,
             size,
             limit,
+            store,
         } => {
             let view = (cameras.as_slice(), size);
-            let r =
-                dexforge::demos::dapg::import(&pickle, &task, &out, view, limit, &mut |k, m| {
+            let store = (store.dtype, store.zarr_format);
+            let r = dexforge::demos::dapg::import(
+                &pickle,
+                &task,
+                &out,
+                view,
+                store,
+                limit,
+                &mut |k, m| {
                     note!(
                         "episode {k}: {} steps, goal on {}, success {}",
                         m.steps,
                         m.goal_steps,
                         m.success
                     )
-                })
-                .map_err(s)?;
+                },
+            )
+            .map_err(s)?;
             say!(
                 "{}: {} episodes of {task} imported from {} ({} steps); {} succeed within the task's horizon, {} over all their steps",
                 out.display(),

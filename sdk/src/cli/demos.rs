@@ -50,6 +50,8 @@ pub struct DemosArgs {
     /// dapg-policy`; default: the one shipped for the task (door, hammer, pen, relocate).
     #[arg(long)]
     pub policy: Option<PathBuf>,
+    #[command(flatten)]
+    pub store: super::StoreArgs,
 }
 
 /// Who generates the demonstrations.
@@ -115,6 +117,8 @@ pub fn run(args: DemosArgs) -> Result<(), CliError> {
     opts.keep_failed = args.keep_failed;
     opts.threads = args.threads.unwrap_or(opts.threads);
     opts.max_attempts = args.max_attempts.unwrap_or(opts.max_attempts);
+    opts.reals = args.store.dtype;
+    opts.zarr_format = args.store.zarr_format;
     let video_camera = match (&args.video, opts.cameras.first()) {
         (Some(v), None) => {
             return Err(CliError::at(

@@ -44,6 +44,8 @@ pub struct RecordArgs {
     /// The video's codec: h264 (plays everywhere) or av1 (LeRobot's).
     #[arg(long, default_value_t = dexforge::datasets::video::Codec::H264)]
     pub codec: dexforge::datasets::video::Codec,
+    #[command(flatten)]
+    pub store: super::StoreArgs,
 }
 
 /// `replay` resampled from `from` to `to` frames per second: output frame k is input time
@@ -232,7 +234,7 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
     );
     use dexforge::demos::Observer;
     use dexforge::demos::command::Commander;
-    use dexforge::demos::frames::{EpisodeMeta, FrameWriter, commit, open_for};
+    use dexforge::demos::frames::{EpisodeMeta, FrameWriter, commit, open_for, reals_of};
     if let (Some(v), true) = (&args.video, cameras.is_empty()) {
         return Err(CliError::at(
             v.display(),
@@ -271,8 +273,11 @@ pub fn run(args: RecordArgs) -> Result<(), CliError> {
     // The recording's features, declared once (every frame is checked against them), and
     // the dataset checked against them before the rollout, so that a wrong folder costs
     // nothing.
-    let mut writer = FrameWriter::new(&env, cameras, size).map_err(s)?;
-    let mut d = open_for(out, &env, writer.schema()).map_err(s)?;
+    let writer = FrameWriter::new(&env, cameras, size, args.store.dtype).map_err(s)?;
+    let mut d = open_for(out, &env, writer.schema(), args.store.zarr_format).map_err(s)?;
+    // Recorded in the dataset's own dtype when it has one.
+    let reals = reals_of(&d, args.store.dtype);
+    let mut writer = FrameWriter::new(&env, cameras, size, reals).map_err(s)?;
     let mut commander = Commander::new(
         &env,
         &names,

@@ -91,6 +91,8 @@ pub struct TeleopArgs {
     /// Write the last frame shown, as PNG, when the session ends.
     #[arg(long)]
     pub screenshot: Option<PathBuf>,
+    #[command(flatten)]
+    pub store: super::StoreArgs,
 }
 
 /// A glove frame as it arrived: its keypoints and when.
@@ -364,6 +366,8 @@ pub fn run(args: TeleopArgs) -> Result<(), CliError> {
             hold_base: args.hold_base,
             dropout: args.dropout,
             source: what,
+            reals: args.store.dtype,
+            zarr_format: args.store.zarr_format,
         },
     )
     .map_err(s)?;
