@@ -1,8 +1,10 @@
 """Replay buffers as Diffusion Policy's tools write and read them: a store written by
 zarr-python 2 with ReplayBuffer's conventions (Blosc lz4) is read by dexforge, appended to by
 `dexforge record`, and read back by zarr 2 and zarr 3 with every earlier value intact; so is
-a zarr v2 store that zarr 3 writes with zstd and gzip. zarr 2 runs in its own virtualenv
-(scripts/test-env-zarr2.sh); this file runs in the main one (zarr 3)."""
+a zarr v2 store that zarr 3 writes with zstd and gzip, and a zarr v3 store that zarr 3 writes
+in its default format. A store dexforge makes (float32 reals, bool flags) loads in zarr 2 as
+ReplayBuffer loads it. zarr 2 runs in its own virtualenv (scripts/test-env-zarr2.sh); this
+file runs in the main one (zarr 3)."""
 import json
 import pathlib
 import subprocess
@@ -39,8 +41,8 @@ def traj(tmp_path):
     return path, steps
 
 
-def record(dexforge_bin, traj, store):
-    r = run(dexforge_bin, "record", "door", traj, "--out", store, "--cameras", "top", "--size", "16")
+def record(dexforge_bin, traj, store, *extra):
+    r = run(dexforge_bin, "record", "door", traj, "--out", store, "--cameras", "top", "--size", "16", *extra)
     assert r.returncode == 0, r.stderr
     return r
 
@@ -111,3 +113,88 @@ def test_a_zarr2_store_written_by_zarr3_with_zstd_and_gzip_is_appended_to(dexfor
     for k, v in values.items():
         np.testing.assert_array_equal(g["data"][k][:9], v, err_msg=k)
         assert g["data"][k].shape[0] == 9 + steps
+
+
+def test_a_zarr3_store_in_its_default_v3_format_is_read_appended_to_and_read_back(dexforge_bin, tmp_path, traj):
+    traj, steps = traj
+    tails = recorded_tails(dexforge_bin, traj, tmp_path)
+    store = tmp_path / "v3.zarr"
+    # zarr 3's defaults: zarr v3, zstd; the dtypes Diffusion Policy and LeRobot store.
+    root = zarr.open_group(str(store), mode="w")
+    data = root.create_group("data")
+    rng = np.random.default_rng(5)
+    values = {}
+    for k, tail in sorted(tails.items()):
+        if k.startswith("img_"):
+            v = rng.integers(0, 256, (9, *tail)).astype(np.uint8)
+        elif k in FLAGS:
+            v = rng.random((9, *tail)) > 0.5
+        else:
+            v = rng.normal(size=(9, *tail)).astype(np.float64 if k == "state" else np.float32)
+        a = data.create_array(k, shape=v.shape, chunks=(4, *tail), dtype=v.dtype)
+        a[:] = v
+        values[k] = v
+    ends = root.create_group("meta").create_array("episode_ends", shape=(2,), chunks=(2,), dtype=np.int64)
+    ends[:] = [4, 9]
+    root.attrs["owner"] = "zarr-python"
+    assert (store / "zarr.json").is_file() and not (store / ".zgroup").exists()
+
+    info = run(dexforge_bin, "dataset", "info", store)
+    assert info.returncode == 0, info.stderr
+    assert "2 episodes, 9 steps" in info.stdout and "zarr v3" in info.stdout, info.stdout
+    # Asked for float64 in zarr v2, the store keeps its own format and dtypes.
+    record(dexforge_bin, traj, store, "--zarr-format", "2", "--dtype", "float64")
+    assert not (store / ".zgroup").exists()
+
+    g = zarr.open_group(str(store), mode="r")
+    assert g.metadata.zarr_format == 3
+    assert list(g["meta/episode_ends"][:]) == [4, 9, 9 + steps]
+    assert g.attrs["owner"] == "zarr-python" and g.attrs["task"] == "door"
+    for k, v in values.items():
+        a = g["data"][k]
+        assert a.metadata.zarr_format == 3 and a.dtype == v.dtype, (k, a.dtype)
+        assert a.shape[0] == 9 + steps, (k, a.shape)
+        np.testing.assert_array_equal(a[:9], v, err_msg=k)
+    # The appended episode is the recording: its actions move, its state is the door's.
+    assert np.abs(g["data/action"][9:]).max() > 0.0
+    assert np.isfinite(g["data/state"][9:]).all()
+
+
+def test_a_default_store_holds_float32_and_bool_that_replay_buffer_loads_and_episodes_replay(
+        dexforge_bin, tmp_path, traj):
+    traj, steps = traj
+    store = tmp_path / "new.zarr"
+    record(dexforge_bin, traj, store)
+    record(dexforge_bin, traj, store, "--seed", "3")
+    out = tmp_path / "loaded.npz"
+    dtypes = json.loads(zarr2("load", store, out))
+    assert dtypes == {
+        "action": "float32", "proprio": "float32", "reward": "float32",
+        "goal_achieved": "bool", "success": "bool", "state": "float64", "img_top": "uint8",
+    }, dtypes
+    loaded = np.load(out)
+    assert list(loaded["episode_ends"]) == [steps, 2 * steps]
+    g = zarr.open_group(str(store), mode="r", zarr_format=2)
+    for k in dtypes:
+        np.testing.assert_array_equal(loaded[k], g["data"][k][:], err_msg=k)
+    # The float32 actions are the ones executed: each episode replays to its stored outcome.
+    for k in (0, 1):
+        r = run(dexforge_bin, "replay", "door", store, "--episode", k)
+        assert r.returncode == 0, r.stderr
+        assert json.loads(r.stdout)["reproduced"] is True, r.stdout
+
+
+def test_a_v3_store_dexforge_makes_is_read_by_zarr3(dexforge_bin, tmp_path, traj):
+    traj, steps = traj
+    store = tmp_path / "made.zarr"
+    record(dexforge_bin, traj, store, "--zarr-format", "3")
+    record(dexforge_bin, traj, store)
+    assert not (store / ".zgroup").exists()
+    g = zarr.open_group(str(store), mode="r")
+    assert g.metadata.zarr_format == 3 and g.attrs["task"] == "door"
+    assert list(g["meta/episode_ends"][:]) == [steps, 2 * steps]
+    dtypes = {k: str(a.dtype) for k, a in g["data"].arrays()}
+    assert dtypes["action"] == "float32" and dtypes["success"] == "bool" and dtypes["state"] == "float64", dtypes
+    # Both recordings replay the same trajectory from the same seed: the same values.
+    for k, a in g["data"].arrays():
+        np.testing.assert_array_equal(a[:steps], a[steps:], err_msg=k)

@@ -5,6 +5,7 @@ chunk with zarr's default compressor).
 
     python zarr2_client.py write STORE SPEC.json   # SPEC: {"ends": [...], "arrays": {key: [dtype, tail, chunk]}}
     python zarr2_client.py check STORE VALUES.npz OLD_EPISODES
+    python zarr2_client.py load STORE OUT.npz       # ReplayBuffer.copy_from_path's reads
 """
 import json
 import sys
@@ -66,8 +67,25 @@ def check(store, values_path, old_episodes):
     print(json.dumps(report))
 
 
+def load(store, out):
+    """What ReplayBuffer.copy_from_path(store) reads on zarr 2: every meta and data array whole
+    into memory (numpy arrays of the stored dtypes), its checks on episode_ends; the arrays are
+    saved to OUT and their dtypes printed."""
+    src = zarr.group(zarr.DirectoryStore(store))
+    meta = {k: v[:] for k, v in src["meta"].items()}
+    data = {k: v[:] for k, v in src["data"].items()}
+    ends = meta["episode_ends"]
+    assert ends.dtype == np.int64 and (np.diff(ends) > 0).all(), ends
+    for key, v in data.items():
+        assert v.shape[0] == ends[-1], (key, v.shape, ends[-1])
+    np.savez(out, episode_ends=ends, **data)
+    print(json.dumps({k: str(v.dtype) for k, v in data.items()}))
+
+
 if __name__ == "__main__":
     if sys.argv[1] == "write":
         write(sys.argv[2], sys.argv[3])
+    elif sys.argv[1] == "load":
+        load(sys.argv[2], sys.argv[3])
     else:
         check(sys.argv[2], sys.argv[3], int(sys.argv[4]))
