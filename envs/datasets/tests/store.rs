@@ -651,6 +651,16 @@ fn a_v3_store_is_created_on_request_and_keeps_its_format_on_every_append() {
     let d = Dataset::open_existing(&dir).unwrap();
     assert_eq!(d.episode_ends(), &[first as i64, first as i64 + 20]);
     assert_eq!(d.attrs().unwrap()["task"], "door");
+    // The feature caches are v2 arrays: refused in a v3 store, before anything is written.
+    let spec = dexforge_datasets::EmbeddingSpec {
+        encoder: "e".into(),
+        camera: "top".into(),
+        copies: 0,
+        seed: 0,
+        augmentation: "none".into(),
+    };
+    let e = d.embeddings(&spec).err().expect("refused").to_string();
+    assert!(e.contains("zarr v2 stores only"), "{e}");
     assert_eq!(
         json(&dir.join("zarr.json"))["node_type"],
         "group",
