@@ -67,8 +67,8 @@ pub fn episodes(
             made_once(&dir, &path, |partial| {
                 let policy = std::sync::Arc::new(DapgPolicy::shipped(task)?);
                 let mut opts = dexforge_demos::dapg_policy::rollout_options(n);
-                opts.seed = spec.demos.seed;
                 (opts.reals, opts.zarr_format) = KEPT;
+                opts.seed = spec.demos.seed;
                 dexforge_demos::dapg_policy::generate(task, policy, partial, &opts, &mut |t| {
                     progress(t.successes, n)
                 })?;
@@ -93,10 +93,10 @@ pub fn episodes(
                     .find(|(name, _)| *name == task)
                     .ok_or_else(|| EvalError::Invalid(format!("task '{task}' has no expert")))?;
                 let mut opts = Options::new(n);
+                (opts.reals, opts.zarr_format) = KEPT;
                 opts.seed = spec.demos.seed;
                 opts.whole_episodes = spec.demos.whole_episodes;
                 opts.action_noise = spec.demos.expert_noise;
-                (opts.reals, opts.zarr_format) = KEPT;
                 generate(task, make, partial, &opts, &mut |t| {
                     progress(t.successes, n)
                 })?;

@@ -65,8 +65,24 @@ pub enum DatasetCmd {
         #[arg(long)]
         limit: Option<usize>,
         #[command(flatten)]
-        store: super::StoreArgs,
+        store: StoreArgs,
     },
+}
+
+/// How a command that records episodes stores them in a new dataset (an existing one keeps
+/// its own format and dtypes).
+#[derive(clap::Args, Clone, Copy, Debug)]
+pub struct StoreArgs {
+    /// The zarr format of a new dataset: 2 (what Diffusion Policy's zarr 2 reads) or 3
+    /// (zarr-python 3's default). An existing dataset keeps its format.
+    #[arg(long, default_value_t = dexforge::datasets::ZarrFormat::V2)]
+    pub zarr_format: dexforge::datasets::ZarrFormat,
+    /// The dtype of a new dataset's actions, observations and rewards: float32 (as Diffusion
+    /// Policy and LeRobot store them; actions are executed rounded to float32, so that they
+    /// replay exactly) or float64. Flags are bool and the simulator state float64 either way;
+    /// an existing dataset keeps its dtypes.
+    #[arg(long, default_value_t = dexforge::datasets::Reals::Float32)]
+    pub dtype: dexforge::datasets::Reals,
 }
 
 /// Arguments of `dexforge dataset`.

@@ -51,7 +51,7 @@ pub struct DemosArgs {
     #[arg(long)]
     pub policy: Option<PathBuf>,
     #[command(flatten)]
-    pub store: super::StoreArgs,
+    pub store: super::dataset::StoreArgs,
 }
 
 /// Who generates the demonstrations.

@@ -45,7 +45,7 @@ pub struct RecordArgs {
     #[arg(long, default_value_t = dexforge::datasets::video::Codec::H264)]
     pub codec: dexforge::datasets::video::Codec,
     #[command(flatten)]
-    pub store: super::StoreArgs,
+    pub store: super::dataset::StoreArgs,
 }
 
 /// `replay` resampled from `from` to `to` frames per second: output frame k is input time

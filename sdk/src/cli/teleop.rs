@@ -92,7 +92,7 @@ pub struct TeleopArgs {
     #[arg(long)]
     pub screenshot: Option<PathBuf>,
     #[command(flatten)]
-    pub store: super::StoreArgs,
+    pub store: super::dataset::StoreArgs,
 }
 
 /// A glove frame as it arrived: its keypoints and when.
