@@ -64,7 +64,25 @@ pub enum DatasetCmd {
         /// Import only the first N episodes.
         #[arg(long)]
         limit: Option<usize>,
+        #[command(flatten)]
+        store: StoreArgs,
     },
+}
+
+/// How a command that records episodes stores them in a new dataset (an existing one keeps
+/// its own format and dtypes).
+#[derive(clap::Args, Clone, Copy, Debug)]
+pub struct StoreArgs {
+    /// The zarr format of a new dataset: 2 (what Diffusion Policy's zarr 2 reads) or 3
+    /// (zarr-python 3's default). An existing dataset keeps its format.
+    #[arg(long, default_value_t = dexforge::datasets::ZarrFormat::V2)]
+    pub zarr_format: dexforge::datasets::ZarrFormat,
+    /// The dtype of a new dataset's actions, observations and rewards: float32 (as Diffusion
+    /// Policy and LeRobot store them; actions are executed rounded to float32, so that they
+    /// replay exactly) or float64. Flags are bool and the simulator state float64 either way;
+    /// an existing dataset keeps its dtypes.
+    #[arg(long, default_value_t = dexforge::datasets::Reals::Float32)]
+    pub dtype: dexforge::datasets::Reals,
 }
 
 /// Arguments of `dexforge dataset`.
@@ -164,6 +182,7 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
                 d.len(),
                 d.episode_ends()
             );
+            say!("  zarr v{}", d.format());
             let attrs = d.attrs().map_err(s)?;
             let fps = attrs["fps"]
                 .as_f64()
@@ -234,18 +253,27 @@ pub fn run(args: DatasetArgs) -> Result<(), CliError> {
             cameras,
             size,
             limit,
+            store,
         } => {
             let view = (cameras.as_slice(), size);
-            let r =
-                dexforge::demos::dapg::import(&pickle, &task, &out, view, limit, &mut |k, m| {
+            let store = (store.dtype, store.zarr_format);
+            let r = dexforge::demos::dapg::import(
+                &pickle,
+                &task,
+                &out,
+                view,
+                store,
+                limit,
+                &mut |k, m| {
                     note!(
                         "episode {k}: {} steps, goal on {}, success {}",
                         m.steps,
                         m.goal_steps,
                         m.success
                     )
-                })
-                .map_err(s)?;
+                },
+            )
+            .map_err(s)?;
             say!(
                 "{}: {} episodes of {task} imported from {} ({} steps); {} succeed within the task's horizon, {} over all their steps",
                 out.display(),
