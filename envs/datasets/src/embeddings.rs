@@ -23,8 +23,9 @@ use sha2::{Digest, Sha256};
 use zarrs::array::Array;
 use zarrs::array_subset::ArraySubset;
 
+use crate::error::{DatasetError, err};
 use crate::schema::Dtype;
-use crate::store::{AtomicStore, CHUNK, Dataset, DatasetError, err, new_metadata, write_atomic};
+use crate::store::{AtomicStore, CHUNK, Dataset, new_metadata, write_atomic};
 
 /// Everything that decides a cache's features.
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -37,9 +37,11 @@ use parquet::file::properties::WriterProperties;
 use parquet::file::writer::{SerializedFileWriter, SerializedRowGroupWriter};
 use parquet::schema::parser::parse_message_type;
 
+use crate::error::DatasetError;
+use crate::schema::Column;
 use crate::schema::Dtype;
 use crate::stats::{NAMES, Stats};
-use crate::store::{Column, Dataset, DatasetError};
+use crate::store::Dataset;
 use crate::video::{self, VideoWriter};
 
 /// What the dataset itself does not record.

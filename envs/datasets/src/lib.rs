@@ -28,6 +28,7 @@
 #![warn(missing_docs)]
 
 pub mod embeddings;
+mod error;
 pub mod lerobot;
 pub mod lockfile;
 pub mod pickle;
@@ -37,5 +38,6 @@ pub mod store;
 pub mod video;
 
 pub use embeddings::{EmbeddingSpec, Embeddings};
-pub use schema::{Dtype, EpisodeBuffer, Feature, Reals, Schema, Value};
-pub use store::{Column, Dataset, DatasetError, ZarrFormat};
+pub use error::DatasetError;
+pub use schema::{Column, Dtype, EpisodeBuffer, Feature, Reals, Schema, Value};
+pub use store::{Dataset, ZarrFormat};

@@ -5,8 +5,7 @@
 
 use std::collections::BTreeMap;
 
-use crate::DatasetError;
-use crate::store::Column;
+use crate::error::DatasetError;
 
 /// Element type of a feature: the numeric dtypes of numpy and zarr.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -429,6 +428,52 @@ impl EpisodeBuffer {
     /// The schema the frames follow.
     pub fn schema(&self) -> &Schema {
         &self.schema
+    }
+}
+
+/// One column of an episode: `steps x tail` values.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Column {
+    /// Values of any dtype but bytes, as reals (stored in the feature's dtype).
+    F64 {
+        /// Shape of one step.
+        tail: Vec<usize>,
+        /// Values, step-major.
+        data: Vec<f64>,
+    },
+    /// Bytes (images, stored as uint8).
+    U8 {
+        /// Shape of one step.
+        tail: Vec<usize>,
+        /// Values, step-major.
+        data: Vec<u8>,
+    },
+}
+
+impl Column {
+    /// Shape of one step.
+    pub fn tail(&self) -> &[usize] {
+        match self {
+            Column::F64 { tail, .. } | Column::U8 { tail, .. } => tail,
+        }
+    }
+    pub(crate) fn step_len(&self) -> usize {
+        self.tail().iter().product::<usize>().max(1)
+    }
+    /// Number of steps held.
+    pub fn steps(&self) -> usize {
+        let n = match self {
+            Column::F64 { data, .. } => data.len(),
+            Column::U8 { data, .. } => data.len(),
+        };
+        n / self.step_len()
+    }
+    /// The dtype a new array for this column gets.
+    pub fn dtype(&self) -> Dtype {
+        match self {
+            Column::F64 { .. } => Dtype::Float64,
+            Column::U8 { .. } => Dtype::Uint8,
+        }
     }
 }
 

@@ -41,6 +41,8 @@ use zarrs::storage::{
     StorePrefix, WritableStorageTraits,
 };
 
+use crate::error::{DatasetError, err};
+use crate::schema::Column;
 use crate::schema::{Dtype, EpisodeBuffer, Feature, Schema};
 
 /// Steps per chunk of the non-image arrays this store creates.
@@ -48,69 +50,6 @@ pub const CHUNK: usize = 256;
 
 /// Episode ends per chunk of `meta/episode_ends` in stores created here.
 const ENDS_CHUNK: usize = 1024;
-
-/// One column of an episode: `steps x tail` values.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Column {
-    /// Values of any dtype but bytes, as reals (stored in the feature's dtype).
-    F64 {
-        /// Shape of one step.
-        tail: Vec<usize>,
-        /// Values, step-major.
-        data: Vec<f64>,
-    },
-    /// Bytes (images, stored as uint8).
-    U8 {
-        /// Shape of one step.
-        tail: Vec<usize>,
-        /// Values, step-major.
-        data: Vec<u8>,
-    },
-}
-
-impl Column {
-    /// Shape of one step.
-    pub fn tail(&self) -> &[usize] {
-        match self {
-            Column::F64 { tail, .. } | Column::U8 { tail, .. } => tail,
-        }
-    }
-    fn step_len(&self) -> usize {
-        self.tail().iter().product::<usize>().max(1)
-    }
-    /// Number of steps held.
-    pub fn steps(&self) -> usize {
-        let n = match self {
-            Column::F64 { data, .. } => data.len(),
-            Column::U8 { data, .. } => data.len(),
-        };
-        n / self.step_len()
-    }
-    /// The dtype a new array for this column gets.
-    pub fn dtype(&self) -> Dtype {
-        match self {
-            Column::F64 { .. } => Dtype::Float64,
-            Column::U8 { .. } => Dtype::Uint8,
-        }
-    }
-}
-
-/// Why a dataset could not be read or written.
-#[derive(Debug, thiserror::Error)]
-#[error("{path}: {message}")]
-pub struct DatasetError {
-    /// The file or folder.
-    pub path: String,
-    /// What went wrong.
-    pub message: String,
-}
-
-pub(crate) fn err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
-    DatasetError {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    }
-}
 
 /// The zarr format of a store: chosen when a store is created, kept by every append.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

@@ -1,8 +1,9 @@
 //! Datasets: append without touching completed chunks, survive a recording killed mid-episode;
 //! zarr v3 stores as v2 ones, in their own format.
 
+use dexforge_datasets::Column;
 use dexforge_datasets::ZarrFormat;
-use dexforge_datasets::store::{CHUNK, Column, Dataset};
+use dexforge_datasets::store::{CHUNK, Dataset};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
