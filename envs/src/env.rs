@@ -198,6 +198,18 @@ impl Env {
         &self.slot.applied
     }
 
+    /// The task's planning cost of the current state, the last step's action and `previous`
+    /// (the action before it), as a sampling planner minimises it
+    /// ([`crate::task::TaskLogic::planning_cost`]); `None` for a task without one.
+    pub fn planning_cost(&self, previous: &[f64]) -> Option<f64> {
+        self.shared.task.planning_cost(&crate::task::CostContext {
+            data: &self.slot.data,
+            memory: &self.slot.memory,
+            action: &self.slot.applied,
+            previous,
+        })
+    }
+
     /// The episode state (see [`EnvState`]).
     pub fn get_state(&self) -> EnvState {
         self.slot.get_state(&self.shared)

@@ -83,6 +83,18 @@ impl RewardContext<'_> {
     }
 }
 
+/// What a task's planning cost sees after a step.
+pub struct CostContext<'a> {
+    /// The simulation state after the step.
+    pub data: &'a Data,
+    /// The episode's memory after the step (see [`TaskLogic::conditions`]).
+    pub memory: &'a [f64],
+    /// The step's action as applied (normalised).
+    pub action: &'a [f64],
+    /// The action of the step before.
+    pub previous: &'a [f64],
+}
+
 /// The reference implementation a task reproduces.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct Reference {
@@ -228,6 +240,12 @@ pub trait TaskLogic: Send + Sync {
     /// never calls it.
     fn dense_reward(&self, r: &RewardContext<'_>) -> f64 {
         r.sparse()
+    }
+    /// The running cost a sampling planner minimises, after a step (lower is better);
+    /// `None` (the default): the task offers none. Task files derive theirs from their
+    /// conditions or name it in `[cost]`.
+    fn planning_cost(&self, _c: &CostContext<'_>) -> Option<f64> {
+        None
     }
     /// True for tasks with their own action interface (an end-effector pose through a
     /// controller, say): the episode core then hands each action, after the action noise and

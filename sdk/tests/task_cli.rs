@@ -169,3 +169,92 @@ fn a_mesh_outside_the_task_files_folder_needs_allow_assets() {
     assert_eq!(code, 0, "{out}{err}");
     assert!(task.join("c.png").exists());
 }
+
+/// The example task file of `examples/tasks/`.
+fn push_block() -> String {
+    concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../examples/tasks/push_block.toml"
+    )
+    .into()
+}
+
+#[test]
+fn the_example_task_file_passes_its_check() {
+    let dir = tmp("example");
+    let (code, out, err) = dexforge(
+        &dir,
+        &[
+            "task",
+            "check",
+            &push_block(),
+            "--seeds",
+            "2",
+            "--cost-steps",
+            "0",
+            "--sheet",
+            "sheet.png",
+        ],
+    );
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(
+        out.contains("task 'push-block'") && out.contains("passed"),
+        "{out}"
+    );
+}
+
+#[test]
+fn demos_plans_a_task_file_with_mpc_into_episodes_that_replay() {
+    let dir = tmp("mpc");
+    let (code, out, err) = dexforge(
+        &dir,
+        &[
+            "demos",
+            &push_block(),
+            "--planner",
+            "mpc",
+            "--n",
+            "1",
+            "--out",
+            "push.zarr",
+            "--threads",
+            "1",
+        ],
+    );
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(
+        out.contains("1 episodes of push-block stored") && out.contains("1 successes"),
+        "{out}"
+    );
+    let (code, out, err) = dexforge(
+        &dir,
+        &["replay", &push_block(), "push.zarr", "--episode", "0"],
+    );
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(
+        out.contains("\"success\":true") && out.contains("\"reproduced\":true"),
+        "{out}"
+    );
+    let (code, out, err) = dexforge(&dir, &["dataset", "info", "push.zarr"]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("episode 0: mpc seed 0"), "{out}");
+    // A planner plans instead of an expert or a policy.
+    let (code, _, err) = dexforge(
+        &dir,
+        &[
+            "demos",
+            &push_block(),
+            "--planner",
+            "mpc",
+            "--source",
+            "dapg-policy",
+            "--out",
+            "x.zarr",
+        ],
+    );
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("--planner: plans instead of an expert"),
+        "{err}"
+    );
+}

@@ -23,6 +23,7 @@ mod error;
 pub mod experts;
 pub mod frames;
 pub mod generate;
+pub mod mpc;
 pub mod planner;
 pub mod stored;
 pub mod teleop;

@@ -10,7 +10,7 @@ use dexforge_envs::rng::Rng;
 use dexforge_envs::{Env, EnvError};
 
 /// Planner settings.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct PlannerConfig {
     /// Rollouts per control step, the unperturbed plan included.
     pub samples: usize,
@@ -24,8 +24,24 @@ pub struct PlannerConfig {
     pub seed: u64,
 }
 
-/// The running cost of a rollout state; lower is better.
-pub type Cost<'a> = &'a dyn Fn(&Env) -> f64;
+/// The running cost of a rollout state after a step, given the action of the step before
+/// (the state's own action is `Env::last_action`); lower is better.
+pub type Cost<'a> = &'a dyn Fn(&Env, &[f64]) -> f64;
+
+/// The normalised action that holds every actuated joint where it is in `env`'s state (each
+/// actuator's target at its joint's position, clipped to its range): a plan's starting point.
+pub fn holding(env: &Env) -> Vec<f64> {
+    let m = env.model();
+    let q = env.data().qpos();
+    (0..m.actuator_ctrlrange().len())
+        .map(|a| {
+            let j = m.actuator_trnid()[a][0] as usize;
+            let r = m.actuator_ctrlrange()[a];
+            let v = q[m.jnt_qposadr()[j] as usize];
+            ((v - 0.5 * (r[0] + r[1])) / (0.5 * (r[1] - r[0]))).clamp(-1.0, 1.0)
+        })
+        .collect()
+}
 
 /// The planner's scratch environment, restored from the real one's state before each plan.
 struct Scratch(Env);
@@ -76,7 +92,21 @@ impl Planner {
         cost: Cost,
         bias: Option<&[f64]>,
     ) -> Result<Vec<f64>, EnvError> {
+        self.replan(env, cost, bias)?;
+        Ok(self.advance())
+    }
+
+    /// Replans from `env`'s current state under `cost` (see [`Planner::act`]), keeping the
+    /// cheapest of the samples (the current plan among them) as the plan.
+    pub fn replan(&mut self, env: &Env, cost: Cost, bias: Option<&[f64]>) -> Result<(), EnvError> {
         let state = env.get_state();
+        // The action before a rollout's first step: the one the real episode applied last
+        // (none yet at its start: the plan's own first action).
+        let before = if env.info().steps > 0 {
+            env.last_action().to_vec()
+        } else {
+            self.plan.first().cloned().unwrap_or_default()
+        };
         let c = &self.config;
         let mut best = (f64::INFINITY, self.plan.clone());
         for s in 0..c.samples {
@@ -91,6 +121,7 @@ impl Planner {
             }
             self.scratch.0.set_state(&state)?;
             let mut total = 0.0;
+            let mut previous = before.clone();
             'roll: for (ki, k) in knots.iter().enumerate() {
                 let hold = if ki == 0 {
                     c.knot_steps - self.offset
@@ -99,11 +130,12 @@ impl Planner {
                 };
                 for _ in 0..hold {
                     let step = self.scratch.0.step(k)?;
-                    total += cost(&self.scratch.0);
+                    total += cost(&self.scratch.0, &previous);
                     if step.info.terminated {
                         total += 1e6;
                         break 'roll;
                     }
+                    previous.clone_from(k);
                 }
             }
             if total < best.0 {
@@ -111,6 +143,12 @@ impl Planner {
             }
         }
         self.plan = best.1;
+        Ok(())
+    }
+
+    /// The plan's next action, the plan moving on by one control step.
+    pub fn advance(&mut self) -> Vec<f64> {
+        let c = &self.config;
         let action = self.plan[0].clone();
         self.offset += 1;
         if self.offset >= c.knot_steps {
@@ -120,6 +158,6 @@ impl Planner {
             self.plan.push(last);
             self.offset = 0;
         }
-        Ok(action)
+        action
     }
 }

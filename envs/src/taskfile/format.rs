@@ -36,6 +36,8 @@ pub struct TaskFile {
     pub success: Spanned<SuccessDef>,
     /// `[check]`: what `dexforge task check` sets up to prove the rule can hold.
     pub check: Option<CheckDef>,
+    /// `[cost]`: what a sampling planner (`dexforge demos --planner mpc`) minimises.
+    pub cost: Option<CostDef>,
 }
 
 /// `[task]`.
@@ -200,6 +202,30 @@ pub struct RewardTermDef {
     pub goal_bonus: Option<f64>,
     /// The measured value of a named condition.
     pub condition_value: Option<Spanned<String>>,
+}
+
+/// `[cost]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CostDef {
+    /// Terms added in order, instead of the ones derived from the conditions.
+    pub terms: Option<Vec<Spanned<CostTermDef>>>,
+    /// Weight of the action's mean square (normalised units).
+    pub effort: Option<Spanned<f64>>,
+    /// Weight of the mean square of the action's change from the step before.
+    pub change: Option<Spanned<f64>>,
+}
+
+/// One cost term: exactly one of `condition` and `distance`, and its weight.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CostTermDef {
+    /// How far a named condition is from holding (m; radians for an orientation).
+    pub condition: Option<Spanned<String>>,
+    /// The distance between two points.
+    pub distance: Option<[Spanned<String>; 2]>,
+    /// Its weight (default 1).
+    pub weight: Option<Spanned<f64>>,
 }
 
 /// A predicate: exactly one of its keys (a top-level `[[condition]]` also has a `name`).

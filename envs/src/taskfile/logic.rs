@@ -9,7 +9,7 @@ use super::predicates::{Point, Pred, Resolver};
 use super::{Plan, Source, TaskFileError};
 use crate::names;
 use crate::rng::Rng;
-use crate::task::{Condition, Data, RewardContext, StateKey, Target, TaskLogic};
+use crate::task::{Condition, CostContext, Data, RewardContext, StateKey, Target, TaskLogic};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 use toml::Spanned;
 
@@ -76,6 +76,34 @@ enum RewardTerm {
     Value(usize),
 }
 
+/// One term of the planning cost, before its weight.
+#[derive(Clone, Debug)]
+enum CostTerm {
+    /// How far a top-level condition is from holding ([`Pred::miss`]).
+    Condition(usize),
+    /// The distance between two points.
+    Distance(Point, Point),
+}
+
+/// What a sampling planner minimises on a task file's task: weighted terms, and the
+/// action's magnitude and change (mean squares, normalised units).
+#[derive(Clone, Debug)]
+struct PlanCost {
+    terms: Vec<(CostTerm, f64)>,
+    effort: f64,
+    change: f64,
+}
+
+/// The hand site the derived cost brings to each object the conditions name: the palm.
+pub(crate) const REACH_SITE: &str = "S_grasp";
+/// Weight (per m) of the derived terms bringing the palm to each object.
+pub(crate) const REACH_WEIGHT: f64 = 0.5;
+/// Default weight of the action's mean square (`[cost] effort`).
+pub(crate) const EFFORT_WEIGHT: f64 = 0.0;
+/// Default weight of the mean square of the action's change from the step before
+/// (`[cost] change`).
+pub(crate) const CHANGE_WEIGHT: f64 = 0.05;
+
 /// A task file's logic.
 #[derive(Clone, Debug)]
 pub(crate) struct FileTask {
@@ -87,6 +115,7 @@ pub(crate) struct FileTask {
     obs_names: Vec<String>,
     pub(crate) conditions: Vec<(&'static str, Pred)>,
     reward: Option<Vec<RewardTerm>>,
+    cost: PlanCost,
     mem: usize,
 }
 
@@ -270,6 +299,7 @@ impl FileTask {
                 Some(terms)
             }
         };
+        let cost = plan_cost(&r, f, &conditions)?;
         Ok(FileTask {
             state_keys,
             fixtures,
@@ -278,9 +308,115 @@ impl FileTask {
             obs_names,
             conditions,
             reward,
+            cost,
             mem: r.mem,
         })
     }
+}
+
+/// The planning cost: the `[cost]` table's terms, or the derived ones (every condition's
+/// distance from holding, weight 1, then the palm's distance to each free object the
+/// conditions measure, at the first point on it they name, weight [`REACH_WEIGHT`]), and
+/// the effort weights.
+fn plan_cost(
+    r: &Resolver<'_>,
+    f: &TaskFile,
+    conditions: &[(&'static str, Pred)],
+) -> Result<PlanCost, TaskFileError> {
+    let src = r.src;
+    let def = f.cost.as_ref();
+    let weight = |v: &Option<Spanned<f64>>, key: &str, default: f64| match v {
+        Some(v) => non_negative(src, v, key),
+        None => Ok(default),
+    };
+    let (effort, change) = match def {
+        Some(c) => (
+            weight(&c.effort, "cost.effort", EFFORT_WEIGHT)?,
+            weight(&c.change, "cost.change", CHANGE_WEIGHT)?,
+        ),
+        None => (EFFORT_WEIGHT, CHANGE_WEIGHT),
+    };
+    let mut terms = Vec::new();
+    if let Some(given) = def.and_then(|c| c.terms.as_ref()) {
+        for t in given {
+            let d = t.get_ref();
+            let key = "cost.terms";
+            if !exactly_one(&[d.condition.is_some(), d.distance.is_some()]) {
+                return Err(src.err(
+                    t.span(),
+                    key,
+                    "each term needs exactly one of condition = NAME, distance = [A, B] (and an optional weight = W)",
+                ));
+            }
+            let term = if let Some(n) = &d.condition {
+                let i = conditions
+                    .iter()
+                    .position(|(c, _)| c == n.get_ref())
+                    .ok_or_else(|| {
+                        let names: Vec<&str> = conditions.iter().map(|(c, _)| *c).collect();
+                        src.err(
+                            n.span(),
+                            format!("{key}.condition"),
+                            format!(
+                                "no condition '{}'; the conditions: {}",
+                                n.get_ref(),
+                                names.join(", ")
+                            ),
+                        )
+                    })?;
+                CostTerm::Condition(i)
+            } else {
+                let [a, b] = d.distance.as_ref().expect("one term is given");
+                CostTerm::Distance(
+                    r.point(a, &format!("{key}.distance"))?,
+                    r.point(b, &format!("{key}.distance"))?,
+                )
+            };
+            terms.push((term, weight(&d.weight, &format!("{key}.weight"), 1.0)?));
+        }
+        return Ok(PlanCost {
+            terms,
+            effort,
+            change,
+        });
+    }
+    terms.extend((0..conditions.len()).map(|i| (CostTerm::Condition(i), 1.0)));
+    let palm = r.model.name_to_id(MjtObjBase::mjOBJ_SITE, REACH_SITE);
+    let mut points = Vec::new();
+    for (_, p) in conditions {
+        p.points(&mut points);
+    }
+    let mut objects = Vec::new();
+    for p in points {
+        if let (Some(palm), Some(body)) = (palm, free_object(r.model, p))
+            && !objects.contains(&body)
+        {
+            objects.push(body);
+            terms.push((
+                CostTerm::Distance(Point::Site(palm), p.clone()),
+                REACH_WEIGHT,
+            ));
+        }
+    }
+    Ok(PlanCost {
+        terms,
+        effort,
+        change,
+    })
+}
+
+/// The free object (the top body, moving on a free joint) a point lies on, if any.
+fn free_object(model: &MjModel, p: &Point) -> Option<usize> {
+    use dexforge_mjcf::mujoco_rs::prelude::MjtJoint;
+    let body = match p {
+        Point::Site(s) => model.site_bodyid()[*s] as usize,
+        Point::Body(b) => *b,
+        Point::Geom(g) => model.geom_bodyid()[*g] as usize,
+        Point::Nearest(..) => return None,
+    };
+    let root = model.body_rootid()[body] as usize;
+    let j = model.body_jntadr()[root];
+    (root != 0 && j >= 0 && model.jnt_type()[j as usize] == MjtJoint::mjJNT_FREE).then_some(root)
 }
 
 /// The names of an observation term's values: the joints' names for `qpos` and `qvel`,
@@ -495,6 +631,38 @@ impl TaskLogic for FileTask {
             out.push(Condition { name, holds, value });
         }
         out
+    }
+
+    /// The `[cost]` terms (or the derived ones) and the effort terms.
+    fn planning_cost(&self, c: &CostContext<'_>) -> Option<f64> {
+        let d = c.data;
+        // Right after a reset the memory is not sized yet: every count is 0.
+        let zeros;
+        let mem = if c.memory.len() >= self.mem {
+            c.memory
+        } else {
+            zeros = vec![0.0; self.mem];
+            &zeros
+        };
+        let mut done: Vec<[f64; 2]> = Vec::with_capacity(self.conditions.len());
+        for (_, p) in &self.conditions {
+            let m = [p.miss(true, d, mem, &done), p.miss(false, d, mem, &done)];
+            done.push(m);
+        }
+        let mut total = 0.0;
+        for (t, w) in &self.cost.terms {
+            total += w * match t {
+                CostTerm::Condition(i) => done[*i][0],
+                CostTerm::Distance(a, b) => crate::math::dist(a.pos(d), b.pos(d)),
+            };
+        }
+        let n = c.action.len().max(1) as f64;
+        let (mut size, mut change) = (0.0, 0.0);
+        for (a, p) in c.action.iter().zip(c.previous) {
+            size += a * a;
+            change += (a - p) * (a - p);
+        }
+        Some(total + (self.cost.effort * size + self.cost.change * change) / n)
     }
 
     /// The file's reward terms, added in order; the sparse reward when it has none.

@@ -216,6 +216,150 @@ impl Pred {
         }
     }
 
+    /// How far the state is from the predicate having the truth value `want`, in the units
+    /// it is judged in (metres; radians for `orientation`): 0 when it has it. A planner's cost
+    /// ([`super::logic::FileTask`]'s `planning_cost`). Reads the memory of the stateful
+    /// predicates (as the step left it) without changing it; what no action can change any
+    /// more (a `once` that held, a count of markers reached) is 0. `done` holds each earlier
+    /// top-level condition's distance from holding and from not holding.
+    pub fn miss(&self, want: bool, d: &Data, mem: &[f64], done: &[[f64; 2]]) -> f64 {
+        let beyond = |v: f64, limit: f64| if want { v - limit } else { limit - v }.max(0.0);
+        match self {
+            Pred::Distance { .. } | Pred::Orientation { .. } => {
+                let (_, v) = self.eval(d, &mut [], &[]);
+                match self {
+                    Pred::Distance { below, .. } => beyond(v, *below),
+                    Pred::Orientation { within, .. } => beyond(v, *within).to_radians(),
+                    _ => unreachable!(),
+                }
+            }
+            Pred::Contact { a, b } => {
+                let (touch, _) = self.eval(d, &mut [], &[]);
+                match (want, touch) {
+                    (true, true) | (false, false) => 0.0,
+                    // The nearest two centres of the groups' geoms.
+                    (true, false) => {
+                        let x = d.geom_xpos();
+                        a.iter()
+                            .flat_map(|&g| b.iter().map(move |&h| crate::math::dist(x[g], x[h])))
+                            .fold(f64::INFINITY, f64::min)
+                    }
+                    // The deepest penetration of the touching pairs, and a millimetre.
+                    (false, true) => {
+                        let pair = |g1: usize, g2: usize| {
+                            (a.contains(&g1) && b.contains(&g2))
+                                || (a.contains(&g2) && b.contains(&g1))
+                        };
+                        let deepest = d
+                            .contact()
+                            .iter()
+                            .filter(|c| pair(c.geom[0] as usize, c.geom[1] as usize))
+                            .map(|c| -c.dist)
+                            .fold(0.0, f64::max);
+                        1e-3 + deepest
+                    }
+                }
+            }
+            Pred::InBox {
+                point,
+                origin,
+                frame,
+                min,
+                max,
+                ..
+            } => {
+                let p = point.pos(d);
+                let c = match frame {
+                    Some(s) => d.site_xpos()[*s],
+                    None => origin.pos(d),
+                };
+                let v = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+                let l = match frame {
+                    Some(s) => {
+                        let r = d.site_xmat()[*s];
+                        std::array::from_fn(|k| r[k] * v[0] + r[3 + k] * v[1] + r[6 + k] * v[2])
+                    }
+                    None => v,
+                };
+                let inside = (0..3).all(|k| min[k] <= l[k] && l[k] <= max[k]);
+                match (want, inside) {
+                    (true, true) | (false, false) => 0.0,
+                    // The distance to the box.
+                    (true, false) => (0..3)
+                        .map(|k| (min[k] - l[k]).max(l[k] - max[k]).max(0.0).powi(2))
+                        .sum::<f64>()
+                        .sqrt(),
+                    // The distance to its nearest bounded side (none: no way out).
+                    (false, true) => {
+                        let side = (0..3)
+                            .flat_map(|k| [l[k] - min[k], max[k] - l[k]])
+                            .fold(f64::INFINITY, f64::min);
+                        if side.is_finite() { side } else { 0.0 }
+                    }
+                }
+            }
+            Pred::Markers {
+                point,
+                sites,
+                within,
+                guard,
+                count,
+                mem: at,
+            } => {
+                let flags = &mem[*at..*at + sites.len()];
+                let visited = flags.iter().filter(|v| **v > 0.0).count();
+                if !want || visited >= *count {
+                    return 0.0;
+                }
+                // The way to the nearest marker not passed yet, and to the guard's holding.
+                let p = point.pos(d);
+                let next = sites
+                    .iter()
+                    .zip(flags)
+                    .filter(|(_, f)| **f <= 0.0)
+                    .map(|(&s, _)| crate::math::dist(p, d.site_xpos()[s]))
+                    .fold(f64::INFINITY, f64::min);
+                beyond(next, *within) + guard.as_ref().map_or(0.0, |g| g.miss(true, d, mem, done))
+            }
+            Pred::Held { of, .. } => of.miss(want, d, mem, done),
+            Pred::Once { of, mem: at } => {
+                if mem[*at] > 0.0 {
+                    0.0
+                } else {
+                    of.miss(want, d, mem, done)
+                }
+            }
+            Pred::All(ps) | Pred::Any(ps) => {
+                let misses = ps.iter().map(|p| p.miss(want, d, mem, done));
+                // All holding and any failing need every member; the others need one.
+                if matches!(self, Pred::All(_)) == want {
+                    misses.sum()
+                } else {
+                    misses.fold(f64::INFINITY, f64::min)
+                }
+            }
+            Pred::Not(p) => p.miss(!want, d, mem, done),
+            Pred::Ref(i) => done[*i][usize::from(!want)],
+        }
+    }
+
+    /// Every point the predicate measures, for finding the objects it is about.
+    pub fn points<'a>(&'a self, out: &mut Vec<&'a Point>) {
+        match self {
+            Pred::Distance { a, b, .. } => out.extend([a, b]),
+            Pred::InBox { point, origin, .. } => out.extend([point, origin]),
+            Pred::Markers { point, guard, .. } => {
+                out.push(point);
+                if let Some(g) = guard {
+                    g.points(out);
+                }
+            }
+            Pred::Held { of, .. } | Pred::Once { of, .. } | Pred::Not(of) => of.points(out),
+            Pred::All(ps) | Pred::Any(ps) => ps.iter().for_each(|p| p.points(out)),
+            _ => {}
+        }
+    }
+
     /// Every point the predicate measures a hand site against, with its threshold: the
     /// reachability check's targets.
     pub fn distances<'a>(&'a self, out: &mut Vec<(&'a Point, &'a Point, f64)>) {

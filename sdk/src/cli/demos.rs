@@ -46,6 +46,13 @@ pub struct DemosArgs {
     /// as the R3M harness collects them).
     #[arg(long, value_enum, default_value_t = Source::Expert)]
     pub source: Source,
+    /// Plan the episodes instead of running the task's expert: `mpc`, sampling-based model
+    /// predictive control on copies of the simulation, minimising the task file's cost (its
+    /// `[cost]` table, or the one its conditions give); any task file, expert or not. Planning
+    /// runs on the --threads workers, one attempt each: the same seed gives the same episodes
+    /// whatever their number.
+    #[arg(long, value_enum)]
+    pub planner: Option<Planner>,
     /// The DAPG policy pickle (mjrl's `MLP`, as hand_dapg ships them) for `--source
     /// dapg-policy`; default: the one shipped for the task (door, hammer, pen, relocate).
     #[arg(long)]
@@ -61,6 +68,13 @@ pub enum Source {
     DapgPolicy,
 }
 
+/// A planner that makes demonstrations of any task file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Planner {
+    /// Predictive sampling (`dexforge_demos::mpc`).
+    Mpc,
+}
+
 /// Generates the demonstrations, with a progress bar, and prints the tally.
 pub fn run(args: DemosArgs) -> Result<(), CliError> {
     use dexforge::demos::generate::{Options, generate};
@@ -68,6 +82,12 @@ pub fn run(args: DemosArgs) -> Result<(), CliError> {
     let task = task.as_str();
     if args.policy.is_some() && args.source != Source::DapgPolicy {
         return Err(CliError::at("--policy", "is for --source dapg-policy"));
+    }
+    if args.planner.is_some() && args.source != Source::Expert {
+        return Err(CliError::at(
+            "--planner",
+            "plans instead of an expert: leave --source out",
+        ));
     }
     let mut opts = Options::new(args.n);
     let policy = match args.source {
@@ -83,7 +103,12 @@ pub fn run(args: DemosArgs) -> Result<(), CliError> {
         }
     };
     let policy_expert;
-    let make: &dexforge::demos::generate::ExpertFactory = if let Some(p) = policy {
+    let mpc = dexforge::demos::mpc::MpcConfig::default();
+    let planned = move |env: &dexforge::envs::Env| dexforge::demos::mpc::make(env, &mpc);
+    let make: &dexforge::demos::generate::ExpertFactory = if args.planner.is_some() {
+        opts.source = dexforge::demos::mpc::SOURCE.into();
+        &planned
+    } else if let Some(p) = policy {
         policy_expert = move |_: &dexforge::envs::Env| -> Result<
             Box<dyn dexforge::demos::Expert>,
             dexforge::envs::EnvError,
@@ -100,7 +125,7 @@ pub fn run(args: DemosArgs) -> Result<(), CliError> {
         return Err(CliError::at(
             format!("task '{task}'"),
             format!(
-                "has no expert; tasks with experts: {}",
+                "has no expert (tasks with experts: {}); plan its demonstrations with --planner mpc",
                 if known.is_empty() {
                     "none yet".to_string()
                 } else {

@@ -66,8 +66,8 @@ fn errors(env: &Env, s: Sites, goal: Option<[f64; 3]>) -> (f64, f64, f64) {
 
 /// The planner's running cost: misalignment (with the target's axis, or with `goal` if
 /// given), distance from home, and a penalty once the pen is dropped.
-fn cost(s: Sites, goal: Option<[f64; 3]>) -> impl Fn(&Env) -> f64 {
-    move |e: &Env| {
+fn cost(s: Sites, goal: Option<[f64; 3]>) -> impl Fn(&Env, &[f64]) -> f64 {
+    move |e: &Env, _: &[f64]| {
         let (mis, dist, z) = errors(e, s, goal);
         ALIGN_WEIGHT * mis + POSITION_WEIGHT * dist + if z < DROP_Z { 10.0 } else { 0.0 }
     }
@@ -170,7 +170,7 @@ impl Pen {
 
     /// The cost of rehearsal `k`'s next step from `env`'s state: rehearsal 0 costs the
     /// alignment with the target itself, later ones with the subgoal.
-    fn cost_at(&self, env: &Env, guided: bool) -> impl Fn(&Env) -> f64 + use<> {
+    fn cost_at(&self, env: &Env, guided: bool) -> impl Fn(&Env, &[f64]) -> f64 + use<> {
         let goal = guided.then(|| subgoal(env, self.sites, SUBGOAL_ANGLE.to_radians()));
         cost(self.sites, goal)
     }
@@ -217,16 +217,7 @@ impl Pen {
 impl Expert for Pen {
     fn reset(&mut self, env: &Env) -> Result<(), EnvError> {
         // Start from the hand's current posture, held.
-        let m = env.model();
-        let q = env.data().qpos();
-        self.hold = (0..m.actuator_ctrlrange().len())
-            .map(|a| {
-                let j = m.actuator_trnid()[a][0] as usize;
-                let r = m.actuator_ctrlrange()[a];
-                let v = q[m.jnt_qposadr()[j] as usize];
-                ((v - 0.5 * (r[0] + r[1])) / (0.5 * (r[1] - r[0]))).clamp(-1.0, 1.0)
-            })
-            .collect();
+        self.hold = crate::planner::holding(env);
         // The seed of the episode only varies the target; the planner's stream follows
         // the target so that every episode explores differently yet reproducibly.
         let t = env.data().site_xpos()[self.sites.target_top];
