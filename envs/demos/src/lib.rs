@@ -6,7 +6,9 @@
 //! scratch environment restored from the episode state, but it never edits the scene, welds,
 //! teleports or changes contacts: it faces the same scene and rules as a policy.
 //!
-//! Each task's expert lives in `experts/<task>.rs`; [`expert_for`] finds it by task name.
+//! Each task's expert lives in `experts/<task>.rs`; [`expert_for`] finds it by task name. A
+//! task without one, any task file, is planned by [`mpc`]: model predictive control by the
+//! predictive sampler of [`planner`] on the cost the task file gives.
 //!
 //! Around the experts: [`generate`] stores successful expert episodes in a dataset, through the
 //! one frame layout of [`frames`] (shared with `dexforge record`); [`stored`] reads an episode

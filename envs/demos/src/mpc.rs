@@ -44,7 +44,7 @@ impl Default for MpcConfig {
 }
 
 /// The MPC demonstrator of one environment's task.
-pub struct Mpc {
+struct Mpc {
     planner: Planner,
     replan_every: usize,
     /// Control steps taken in this episode.
