@@ -51,7 +51,9 @@ def replay(env, meta, frames):
             first = i
         worst = max(worst, d)
         _, reward, _, _, info = env.step(action)
-        worst_reward = max(worst_reward, abs(reward - frames["reward"][i]))
+        # The store keeps rewards in its dtype (float32 by default): compare in that dtype.
+        reward = np.asarray(reward).astype(frames["reward"].dtype)
+        worst_reward = max(worst_reward, abs(float(reward) - float(frames["reward"][i])))
         goals_agree &= bool(info["success"]) == bool(frames["goal_achieved"][i])
     return first, worst, worst_reward, goals_agree
 
