@@ -32,8 +32,10 @@ def test_the_cli_records_the_resampled_joints_and_flange_targets(dexforge_bin, t
     np.save(tmp_path / "traj.npy", joints)
     np.save(tmp_path / "traj.wrist.npy", wrists)
     ds = tmp_path / "rec.zarr"
-    r = subprocess.run([dexforge_bin, "record", TASK, str(tmp_path / "traj.npy"), "--out", str(ds), "--fps", str(fps)],
-                       check=True, capture_output=True, text=True)
+    # float64 storage, so that the stored actions are the computed ones to the last bit (a
+    # default store keeps them as float32, executed rounded).
+    r = subprocess.run([dexforge_bin, "record", TASK, str(tmp_path / "traj.npy"), "--out", str(ds), "--fps", str(fps),
+                        "--dtype", "float64"], check=True, capture_output=True, text=True)
     j, w = rec.resample(joints, fps, rate, wrists=wrists)
     assert j.shape == (11, joints.shape[1]) and w.shape == (11, 7)
     assert f"resampled to {len(j)} control steps" in r.stderr, r.stderr
