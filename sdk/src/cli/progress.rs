@@ -23,7 +23,7 @@ pub fn bar(len: u64, prefix: &str, unit: &str) -> ProgressBar {
     if let Ok(style) = ProgressStyle::with_template(&template) {
         let style = style
             .with_key("rate", |s: &ProgressState, w: &mut dyn std::fmt::Write| {
-                let _ = w.write_str(&rate_eta(s.pos(), s.len(), s.elapsed(), s.eta()));
+                let _ = w.write_str(&rate_eta(s.pos(), s.len(), s.elapsed()));
             })
             .progress_chars("=> ");
         bar.set_style(style);
@@ -36,19 +36,24 @@ pub fn bar(len: u64, prefix: &str, unit: &str) -> ProgressBar {
 }
 
 /// ", 3.2/s, ETA 41s" once the bar has run [`SETTLE`] and counted something; empty before.
-fn rate_eta(pos: u64, len: Option<u64>, elapsed: Duration, eta: Duration) -> String {
+/// The ETA is the rest at the mean rate so far: indicatif's own estimate follows the latest
+/// steps and, with a few slow ones (planned demonstrations of a minute each), read years.
+fn rate_eta(pos: u64, len: Option<u64>, elapsed: Duration) -> String {
     if elapsed < SETTLE || pos == 0 {
         return String::new();
     }
     let rate = pos as f64 / elapsed.as_secs_f64();
-    let rate = if rate >= 10.0 {
+    let eta = |len: u64| Duration::from_secs_f64((len - pos) as f64 / rate);
+    let rate_s = if rate >= 10.0 {
         format!("{rate:.0}")
     } else {
         format!("{rate:.2}")
     };
     match len {
-        Some(len) if len > pos => format!(", {rate}/s, ETA {}", indicatif::HumanDuration(eta)),
-        _ => format!(", {rate}/s"),
+        Some(len) if len > pos => {
+            format!(", {rate_s}/s, ETA {}", indicatif::HumanDuration(eta(len)))
+        }
+        _ => format!(", {rate_s}/s"),
     }
 }
 
@@ -82,7 +87,7 @@ fn log_lines(bar: &ProgressBar, unit: &str, every: Option<Duration>) {
             eprintln!(
                 "{}: {pos}{total} {unit}{}{}{msg}",
                 bar.prefix(),
-                rate_eta(pos, len, bar.elapsed(), bar.eta()),
+                rate_eta(pos, len, bar.elapsed()),
                 if msg.is_empty() { "" } else { " " }
             );
         }
@@ -108,12 +113,11 @@ mod tests {
     #[test]
     fn no_rate_until_it_means_something() {
         let s = Duration::from_secs;
-        assert_eq!(rate_eta(1, Some(10), Duration::from_millis(3), s(0)), "");
-        assert_eq!(rate_eta(0, Some(10), s(60), s(0)), "");
-        assert_eq!(
-            rate_eta(30, Some(100), s(10), s(23)),
-            ", 3.00/s, ETA 23 seconds"
-        );
-        assert_eq!(rate_eta(100, Some(100), s(4), s(0)), ", 25/s");
+        assert_eq!(rate_eta(1, Some(10), Duration::from_millis(3)), "");
+        assert_eq!(rate_eta(0, Some(10), s(60)), "");
+        assert_eq!(rate_eta(30, Some(100), s(10)), ", 3.00/s, ETA 23 seconds");
+        assert_eq!(rate_eta(100, Some(100), s(4)), ", 25/s");
+        // Two slow items of a minute each, 18 to go: 18 minutes at the mean rate.
+        assert_eq!(rate_eta(2, Some(20), s(120)), ", 0.02/s, ETA 18 minutes");
     }
 }
