@@ -131,21 +131,7 @@ impl Pred {
                 max,
                 value,
             } => {
-                let p = point.pos(d);
-                let c = match frame {
-                    Some(s) => d.site_xpos()[*s],
-                    None => origin.pos(d),
-                };
-                let v = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
-                let local = match frame {
-                    // Row-major: the columns are the site's axes in the world.
-                    Some(s) => {
-                        let r = d.site_xmat()[*s];
-                        let l = |k: usize| r[k] * v[0] + r[3 + k] * v[1] + r[6 + k] * v[2];
-                        [l(0), l(1), l(2)]
-                    }
-                    None => v,
-                };
+                let local = box_local(d, point, origin, *frame);
                 let inside = (0..3).all(|k| min[k] <= local[k] && local[k] <= max[k]);
                 let x = local[value.0];
                 (inside, if value.1 < 0.0 { -x } else { x })
@@ -268,19 +254,7 @@ impl Pred {
                 max,
                 ..
             } => {
-                let p = point.pos(d);
-                let c = match frame {
-                    Some(s) => d.site_xpos()[*s],
-                    None => origin.pos(d),
-                };
-                let v = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
-                let l = match frame {
-                    Some(s) => {
-                        let r = d.site_xmat()[*s];
-                        std::array::from_fn(|k| r[k] * v[0] + r[3 + k] * v[1] + r[6 + k] * v[2])
-                    }
-                    None => v,
-                };
+                let l = box_local(d, point, origin, *frame);
                 let inside = (0..3).all(|k| min[k] <= l[k] && l[k] <= max[k]);
                 match (want, inside) {
                     (true, true) | (false, false) => 0.0,
@@ -755,5 +729,23 @@ impl Resolver<'_> {
                 ),
             )),
         }
+    }
+}
+/// `point` in the box's frame: relative to the site `frame` and along its axes, or to `origin`
+/// along the world's axes.
+fn box_local(d: &Data, point: &Point, origin: &Point, frame: Option<usize>) -> [f64; 3] {
+    let p = point.pos(d);
+    let c = match frame {
+        Some(s) => d.site_xpos()[s],
+        None => origin.pos(d),
+    };
+    let v = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+    match frame {
+        // Row-major: the columns are the site's axes in the world.
+        Some(s) => {
+            let r = d.site_xmat()[s];
+            std::array::from_fn(|k| r[k] * v[0] + r[3 + k] * v[1] + r[6 + k] * v[2])
+        }
+        None => v,
     }
 }
