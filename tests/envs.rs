@@ -1,7 +1,9 @@
 //! The environment API: determinism, exact replay from saved states, batches that match
 //! single environments, divergence handling, bad input, success rules, rendering.
 
-use dexforge_envs::{Batch, Env, EnvError, Quality, RenderOptions, Seeding, rng::Rng};
+use dexforge_envs::{
+    Batch, Env, EnvError, Quality, RenderOptions, Seeding, StateProblem, rng::Rng,
+};
 
 fn random_actions(n: usize, dim: usize, seed: u64) -> Vec<Vec<f64>> {
     let mut rng = Rng::new(seed);
@@ -285,7 +287,16 @@ fn a_replay_that_fails_leaves_the_env_s_noise_level_as_it_was() {
         actions: vec![vec![0.0; 24]; 3],
     };
     let e = dexforge_envs::replay::replay(&mut env, &demo).unwrap_err();
-    assert!(matches!(e, EnvError::BadState(_)), "{e}");
+    assert!(
+        matches!(
+            e,
+            EnvError::BadState {
+                problem: StateProblem::Sizes { .. },
+                ..
+            }
+        ),
+        "{e}"
+    );
     assert_eq!(env.action_noise(), 0.1);
 }
 
@@ -420,7 +431,10 @@ fn gymnasium_seeding_is_offered_by_the_dapg_tasks_alone() {
     for task in ["pan", "orca-bottle"] {
         let mut env = Env::new(task).unwrap();
         let err = env.set_seeding(Seeding::Gymnasium).unwrap_err();
-        assert!(matches!(err, EnvError::Unsupported(_)), "{task}: {err}");
+        assert!(
+            matches!(err, EnvError::NoGymnasiumSeeding { task: t, .. } if t == task),
+            "{task}: {err}"
+        );
         assert!(
             err.to_string().contains("door, hammer, pen, relocate"),
             "{err}"

@@ -47,9 +47,11 @@ impl Batch {
     /// `n` environments of task `name`, stepped on `threads` threads (default: all cores).
     pub fn new(name: &str, n: usize, threads: Option<usize>) -> Result<Self, EnvError> {
         if n == 0 {
-            return Err(EnvError::BadAction(
-                "a batch needs at least one environment".into(),
-            ));
+            return Err(EnvError::BadSetting {
+                setting: "a batch's environment count",
+                must: "at least 1",
+                got: n.to_string(),
+            });
         }
         let shared = Arc::new(Shared::of(crate::registry::get(name)?)?);
         let threads = threads
@@ -184,7 +186,7 @@ impl Batch {
     /// Chooses how every environment's seeded resets draw (see [`crate::Env::set_seeding`]);
     /// environment `i` of a reset with `s` is still seeded [`Batch::env_seed`]`(s, i)`.
     pub fn set_seeding(&mut self, seeding: Seeding) -> Result<(), EnvError> {
-        check_seeding(&self.shared, seeding)?;
+        check_seeding(&self.shared, seeding, crate::reference::tasks)?;
         self.slots.iter_mut().for_each(|s| s.seeding = seeding);
         Ok(())
     }
@@ -253,21 +255,22 @@ impl Batch {
         let all = vec![true; self.slots.len()];
         let active = active.unwrap_or(&all);
         if active.len() != self.slots.len() {
-            return Err(EnvError::BadAction(format!(
-                "{}: mask has {} entries for {} environments",
-                spec.name,
-                active.len(),
-                self.slots.len()
-            )));
+            return Err(EnvError::MaskLen {
+                task: spec.name,
+                got: active.len(),
+                envs: self.slots.len(),
+            });
         }
         let a = spec.action_dim;
         if actions.len() != a * self.slots.len() {
-            return Err(EnvError::BadAction(format!(
-                "{}: {} action values for {} environments of {a} actuators",
-                spec.name,
-                actions.len(),
-                self.slots.len()
-            )));
+            return Err(EnvError::ActionLen {
+                task: spec.name,
+                at: ActionAt::Batch {
+                    envs: self.slots.len(),
+                },
+                got: actions.len(),
+                expected: a * self.slots.len(),
+            });
         }
         for (i, chunk) in actions.chunks(a).enumerate() {
             if active[i] {

@@ -99,7 +99,7 @@ impl Env {
     /// Chooses how later [`Env::reset`]s draw the task's randomisation from their seed:
     /// [`Seeding::Dexforge`] (the default) or [`Seeding::Gymnasium`], the start
     /// gymnasium-robotics' `reset(seed=k)` gives (tasks with that reference only; otherwise
-    /// an [`EnvError::Unsupported`] naming the tasks that offer it).
+    /// an [`EnvError::NoGymnasiumSeeding`] naming the tasks that offer it).
     ///
     /// ```no_run
     /// use dexforge_envs::{Env, Seeding};
@@ -109,7 +109,7 @@ impl Env {
     /// # let _ = obs;
     /// ```
     pub fn set_seeding(&mut self, seeding: Seeding) -> Result<(), EnvError> {
-        check_seeding(&self.shared, seeding)?;
+        check_seeding(&self.shared, seeding, crate::reference::tasks)?;
         self.slot.seeding = seeding;
         Ok(())
     }

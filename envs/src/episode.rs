@@ -10,6 +10,8 @@
 //! modified.
 
 use crate::EnvError;
+pub(crate) use crate::error::ActionAt;
+use crate::error::StateProblem;
 use crate::rng::Rng;
 use crate::task::TaskEntry;
 use crate::task::{
@@ -70,7 +72,13 @@ pub enum Seeding {
 }
 
 /// Whether `task` can be reset with `seeding` (gymnasium seeding needs the task's hook).
-pub(crate) fn check_seeding(shared: &Shared, seeding: Seeding) -> Result<(), EnvError> {
+/// `tasks_offering` lists the tasks that offer it, for the error: the registry that knows them is
+/// above this file.
+pub(crate) fn check_seeding(
+    shared: &Shared,
+    seeding: Seeding,
+    tasks_offering: impl FnOnce() -> Vec<&'static str>,
+) -> Result<(), EnvError> {
     let offered = match seeding {
         Seeding::Dexforge => true,
         Seeding::Gymnasium => shared
@@ -81,12 +89,10 @@ pub(crate) fn check_seeding(shared: &Shared, seeding: Seeding) -> Result<(), Env
     if offered {
         Ok(())
     } else {
-        Err(EnvError::Unsupported(format!(
-            "task '{}' has no gymnasium-robotics reference to seed its resets as; \
-             gymnasium seeding is offered by: {}",
-            shared.spec().name,
-            crate::reference::tasks().join(", ")
-        )))
+        Err(EnvError::NoGymnasiumSeeding {
+            task: shared.spec().name,
+            offered: tasks_offering(),
+        })
     }
 }
 
@@ -128,10 +134,12 @@ impl Shared {
         let spec = &entry.spec;
         let nu = model.ffi().nu as usize;
         if !task.custom_actions() && nu != spec.action_dim {
-            return Err(EnvError::Model(format!(
-                "{}: the scene has {nu} actuators, the task expects {}",
-                spec.name, spec.action_dim
-            )));
+            return Err(EnvError::Count {
+                user: format!("task '{}'", spec.name),
+                what: "actuators",
+                expected: spec.action_dim,
+                found: nu,
+            });
         }
         Ok(Shared {
             entry,
@@ -354,37 +362,37 @@ impl Slot {
     ) -> Result<(), EnvError> {
         let (nq, nv) = (self.data.qpos().len(), self.data.qvel().len());
         let task = shared.spec().name;
-        let at = env.map(|i| format!(": env {i}")).unwrap_or_default();
-        let bad = |what: String| EnvError::BadState(format!("{task}{at}: {what}"));
+        let bad = |problem| EnvError::BadState { task, env, problem };
         if state.qpos.len() != nq || state.qvel.len() != nv {
-            return Err(bad(format!(
-                "qpos/qvel have {}/{} values, the scene needs {nq}/{nv}",
-                state.qpos.len(),
-                state.qvel.len()
-            )));
+            return Err(bad(StateProblem::Sizes {
+                qpos: state.qpos.len(),
+                qvel: state.qvel.len(),
+                nq,
+                nv,
+            }));
         }
         let mut params = Vec::new();
         for k in shared.state_keys() {
             let v = state
                 .scene
                 .get(k.key)
-                .ok_or_else(|| bad(format!("missing key '{}'", k.key)))?;
+                .ok_or_else(|| bad(StateProblem::MissingKey { key: k.key }))?;
             if v.len() != k.target.len() {
-                return Err(bad(format!(
-                    "'{}' has {} values, expected {}",
-                    k.key,
-                    v.len(),
-                    k.target.len()
-                )));
+                return Err(bad(StateProblem::Len {
+                    key: k.key,
+                    got: v.len(),
+                    expected: k.target.len(),
+                }));
             }
             params.push(v.clone());
         }
         let warm = match &state.qacc_warmstart {
             Some(w) if w.len() != nv => {
-                return Err(bad(format!(
-                    "qacc_warmstart has {} values, expected {nv}",
-                    w.len()
-                )));
+                return Err(bad(StateProblem::Len {
+                    key: "qacc_warmstart",
+                    got: w.len(),
+                    expected: nv,
+                }));
             }
             Some(w) => w.clone(),
             None => vec![0.0; nv],
@@ -396,7 +404,7 @@ impl Slot {
             .chain(&warm)
             .chain(params.iter().flatten());
         if let Some(i) = all.clone().position(|x| !x.is_finite()) {
-            return Err(bad(format!("value {i} of the state is not finite")));
+            return Err(bad(StateProblem::NotFinite { index: i }));
         }
         // Positions, velocities and scene parameters beyond this are not a scene any task
         // builds; the observations they give are as meaningless as NaN.
@@ -406,29 +414,25 @@ impl Slot {
             .chain(&state.qvel)
             .chain(params.iter().flatten());
         if let Some((i, x)) = sized.enumerate().find(|(_, x)| x.abs() > MAX_STATE_VALUE) {
-            return Err(bad(format!(
-                "value {i} of the state ({x}) is beyond {MAX_STATE_VALUE:e}"
-            )));
+            return Err(bad(StateProblem::Beyond {
+                index: i,
+                value: *x,
+                limit: MAX_STATE_VALUE,
+            }));
         }
         let mut memory = Vec::new();
         shared.task.conditions(&self.data, &mut memory);
         let m = &state.task_memory;
-        if (!m.is_empty() && m.len() != memory.len()) || m.iter().any(|x| !x.is_finite()) {
-            return Err(bad(format!(
-                "task_memory has {} values{}, the task keeps {}",
-                m.len(),
-                if m.iter().any(|x| !x.is_finite()) {
-                    " (not all finite)"
-                } else {
-                    ""
-                },
-                memory.len()
-            )));
+        let finite = m.iter().all(|x| x.is_finite());
+        if (!m.is_empty() && m.len() != memory.len()) || !finite {
+            return Err(bad(StateProblem::Memory {
+                got: m.len(),
+                finite,
+                expected: memory.len(),
+            }));
         }
         if state.noise_state == Some([0; 4]) {
-            return Err(bad(
-                "noise_state is all zero (the noise generator would repeat one value)".into(),
-            ));
+            return Err(bad(StateProblem::NoiseStateZero));
         }
         self.params = params;
         self.apply(shared, physics);
@@ -601,39 +605,23 @@ fn noise_seed(seed: u64) -> u64 {
     Rng::derive(seed, 0x6e6f_6973_65)
 }
 
-/// Which action an action error is about.
-#[derive(Clone, Copy, Debug)]
-pub(crate) enum ActionAt {
-    /// The action of a single environment.
-    One,
-    /// The action of environment `i` of a batch.
-    Env(usize),
-    /// Action `i` of a recorded sequence.
-    Step(usize),
-}
-
 /// The action rule of every task: `action_dim` values, all finite.
 pub(crate) fn check_action(spec: &TaskSpec, action: &[f64], at: ActionAt) -> Result<(), EnvError> {
-    // Built only on error: batches check every environment's action on every step.
-    let what = || match at {
-        ActionAt::One => format!("{}: action", spec.name),
-        ActionAt::Env(i) => format!("{}: env {i}: action", spec.name),
-        ActionAt::Step(i) => format!("{}: action {i}", spec.name),
-    };
     if action.len() != spec.action_dim {
-        return Err(EnvError::BadAction(format!(
-            "{} has {} values, the task has {} actuators",
-            what(),
-            action.len(),
-            spec.action_dim
-        )));
+        return Err(EnvError::ActionLen {
+            task: spec.name,
+            at,
+            got: action.len(),
+            expected: spec.action_dim,
+        });
     }
-    if let Some(i) = action.iter().position(|a| !a.is_finite()) {
-        return Err(EnvError::BadAction(format!(
-            "{} value {i} is {}",
-            what(),
-            action[i]
-        )));
+    if let Some(index) = action.iter().position(|a| !a.is_finite()) {
+        return Err(EnvError::ActionNotFinite {
+            task: spec.name,
+            at,
+            index,
+            value: action[index],
+        });
     }
     Ok(())
 }
@@ -643,18 +631,22 @@ pub(crate) fn check_noise(sigma: f64) -> Result<(), EnvError> {
     if sigma.is_finite() && sigma >= 0.0 {
         Ok(())
     } else {
-        Err(EnvError::BadAction(format!(
-            "action noise must be a finite sigma >= 0, got {sigma}"
-        )))
+        Err(EnvError::BadSetting {
+            setting: "action noise",
+            must: "a finite sigma >= 0",
+            got: sigma.to_string(),
+        })
     }
 }
 
 /// The episode length rule: at least one control step.
 pub(crate) fn check_horizon(horizon: usize) -> Result<(), EnvError> {
     if horizon == 0 {
-        Err(EnvError::BadAction(
-            "the horizon must be at least 1 step".into(),
-        ))
+        Err(EnvError::BadSetting {
+            setting: "the horizon",
+            must: "at least 1 step",
+            got: horizon.to_string(),
+        })
     } else {
         Ok(())
     }

@@ -53,7 +53,7 @@ pub mod tool_references;
 pub use batch::{Batch, BatchStep};
 pub use env::{Env, EnvState, Step};
 pub use episode::{Seeding, StepInfo};
-pub use error::{EnvError, TaskFileError};
+pub use error::{ActionAt, EnvError, GlProbeError, RenderError, StateProblem, TaskFileError};
 pub use registry::{scene, scene_for_seed, spec, task_names};
 pub use render::{Image, Quality, RenderOptions};
 pub use task::{Condition, Family, RewardKind, SuccessRule, TaskEntry, TaskSpec};

@@ -17,11 +17,11 @@ pub fn available() -> Option<u64> {
 /// refused where the kernel does not say).
 pub(crate) fn check(what: &str, bytes: u64) -> Result<(), EnvError> {
     match available() {
-        Some(free) if bytes > free => Err(EnvError::TooLarge(format!(
-            "{what} needs about {:.1} GB of memory, {:.1} GB is available",
-            bytes as f64 / 1e9,
-            free as f64 / 1e9
-        ))),
+        Some(free) if bytes > free => Err(EnvError::OutOfMemory {
+            what: what.to_string(),
+            needed: bytes,
+            available: free,
+        }),
         _ => Ok(()),
     }
 }

@@ -8,6 +8,7 @@
 //!   shadow map, 8x MSAA and a 3024x1680 offscreen buffer), the look of the reference renders.
 
 use crate::EnvError;
+use crate::error::{GlProbeError, RenderError};
 use dexforge_mjcf::messages;
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjvCamera};
 use dexforge_mjcf::mujoco_rs::renderer::MjRenderer;
@@ -158,9 +159,7 @@ impl Renderer {
         options: RenderOptions,
     ) -> Result<Self, EnvError> {
         if width == 0 || height == 0 {
-            return Err(EnvError::Render(format!(
-                "image size {width}x{height} is empty"
-            )));
+            return Err(RenderError::EmptySize { width, height }.into());
         }
         let mut visual = model.clone();
         check_size(&visual, width, height, options)?;
@@ -193,13 +192,19 @@ impl Renderer {
                     .build(&visual)
             },
         )
-        .map_err(|e| EnvError::Render(format!("cannot open an offscreen EGL context: {e}")))?;
+        .map_err(|source| RenderError::Context {
+            width,
+            height,
+            source,
+        })?;
         let warnings = messages::take_warnings();
         if !warnings.is_empty() {
-            return Err(EnvError::Render(format!(
-                "{width}x{height} context: MuJoCo: {}",
-                warnings.join("; ")
-            )));
+            return Err(RenderError::Warnings {
+                width,
+                height,
+                warnings,
+            }
+            .into());
         }
         Ok(Renderer {
             inner,
@@ -231,11 +236,9 @@ impl Renderer {
         data: &mut crate::task::Data,
         camera: MjvCamera,
     ) -> Result<Image, EnvError> {
-        let err =
-            |e: dexforge_mjcf::mujoco_rs::renderer::RendererError| EnvError::Render(e.to_string());
         self.inner.set_camera(camera);
-        self.inner.sync_data(data).map_err(err)?;
-        self.inner.render().map_err(err)?;
+        self.inner.sync_data(data).map_err(RenderError::Frame)?;
+        self.inner.render().map_err(RenderError::Frame)?;
         Ok(Image {
             width: self.width,
             height: self.height,
@@ -280,14 +283,14 @@ impl GlDevice {
     }
 }
 
-type GlQuery = Result<(GlLimits, GlDevice), String>;
+type GlQuery = Result<(GlLimits, GlDevice), GlProbeError>;
 
 fn gl_query() -> Result<&'static (GlLimits, GlDevice), EnvError> {
     static QUERY: std::sync::OnceLock<GlQuery> = std::sync::OnceLock::new();
     QUERY
         .get_or_init(query_gl_limits)
         .as_ref()
-        .map_err(|e| EnvError::Render(format!("cannot open an offscreen EGL context: {e}")))
+        .map_err(|e| RenderError::Probe(e.clone()).into())
 }
 
 /// The limits of the EGL device rendering uses, read once per process from a 1 x 1 context.
@@ -309,39 +312,43 @@ fn query_gl_limits() -> GlQuery {
     use glutin::surface::{PbufferSurface, SurfaceAttributesBuilder};
     use std::num::NonZero;
     let one = NonZero::new(1).expect("1 is not zero");
-    let mut last = String::from("no EGL device");
-    for device in Device::query_devices().map_err(|e| e.to_string())? {
+    let egl = |what| move |source| GlProbeError::Egl { what, source };
+    let mut last = GlProbeError::NoDevice;
+    for device in Device::query_devices().map_err(egl("listing EGL devices"))? {
         // SAFETY: as the renderer does: a device from query_devices, a config and a context of
         // that display, a 1 x 1 pbuffer; GetIntegerv is GL 1.0's, called with the context
         // current and arrays large enough for each query; GetString is GL 1.0's too and returns
         // a static NUL-terminated string (or null).
         let limits = unsafe {
             (|| -> GlQuery {
-                let display = Display::with_device(&device, None).map_err(|e| e.to_string())?;
+                let display =
+                    Display::with_device(&device, None).map_err(egl("opening a display"))?;
                 let template = ConfigTemplateBuilder::new()
                     .with_surface_type(ConfigSurfaceTypes::PBUFFER)
                     .build();
                 let config = display
                     .find_configs(template)
-                    .map_err(|e| e.to_string())?
+                    .map_err(egl("listing configs"))?
                     .next()
-                    .ok_or("no pbuffer config")?;
+                    .ok_or(GlProbeError::NoPbufferConfig)?;
                 let attrs = ContextAttributesBuilder::new()
                     .with_context_api(ContextApi::OpenGl(Some(Version::new(2, 0))))
                     .build(None);
                 let context = display
                     .create_context(&config, &attrs)
-                    .map_err(|e| e.to_string())?;
+                    .map_err(egl("creating a context"))?;
                 let surface = display
                     .create_pbuffer_surface(
                         &config,
                         &SurfaceAttributesBuilder::<PbufferSurface>::new().build(one, one),
                     )
-                    .map_err(|e| e.to_string())?;
-                let context = context.make_current(&surface).map_err(|e| e.to_string())?;
+                    .map_err(egl("creating a pbuffer"))?;
+                let context = context
+                    .make_current(&surface)
+                    .map_err(egl("making the context current"))?;
                 let get = display.get_proc_address(c"glGetIntegerv");
                 if get.is_null() {
-                    return Err("no glGetIntegerv".into());
+                    return Err(GlProbeError::NoFunction("glGetIntegerv"));
                 }
                 let get: unsafe extern "C" fn(u32, *mut i32) = std::mem::transmute(get);
                 let query = |name: u32| {
@@ -393,10 +400,14 @@ fn check_size(
     height: usize,
     options: RenderOptions,
 ) -> Result<(), EnvError> {
-    let too_large = |what: String| {
-        Err(EnvError::TooLarge(format!(
-            "render size {width}x{height}: {what}"
-        )))
+    let too_large = |what, got, limit| {
+        Err(EnvError::PastGlLimit {
+            width,
+            height,
+            what,
+            got,
+            limit,
+        })
     };
     // MuJoCo's own quality settings apply only to the reference preset.
     let vis = &model.ffi().vis;
@@ -416,18 +427,12 @@ fn check_size(
         + (off[0] as u64 * off[1] as u64).saturating_mul(8 * (samples as u64 + 1));
     crate::memory::check(&format!("a {width}x{height} render"), bytes)?;
     let gl = gl_limits()?;
-    let side = gl.renderbuffer.min(gl.viewport[0]).min(gl.viewport[1]) as usize;
-    if off[0] > side || off[1] > side {
-        return too_large(format!(
-            "the offscreen buffer ({}x{}) passes this GL device's limit of {side} per side",
-            off[0], off[1]
-        ));
+    let side = gl.renderbuffer.min(gl.viewport[0]).min(gl.viewport[1]);
+    if off[0].max(off[1]) > side as usize {
+        return too_large("offscreen buffer's side", off[0].max(off[1]), side);
     }
     if shadow > gl.texture as usize {
-        return too_large(format!(
-            "the shadow map ({shadow}) passes this GL device's texture limit of {}",
-            gl.texture
-        ));
+        return too_large("shadow map", shadow, gl.texture);
     }
     Ok(())
 }

@@ -287,7 +287,32 @@ pub fn id(
 ) -> Result<usize, crate::EnvError> {
     model
         .name_to_id(ty, name)
-        .ok_or_else(|| crate::EnvError::Model(format!("the scene has no {ty:?} named '{name}'")))
+        .ok_or_else(|| crate::EnvError::MissingElement {
+            kind: kind_name(ty),
+            name: name.to_string(),
+        })
+}
+
+/// The word for an element kind in messages (`body`, `site`, `joint`, ...).
+pub fn kind_name(ty: dexforge_mjcf::mujoco_rs::prelude::MjtObjBase) -> &'static str {
+    use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase as O;
+    match ty {
+        O::mjOBJ_BODY | O::mjOBJ_XBODY => "body",
+        O::mjOBJ_JOINT => "joint",
+        O::mjOBJ_DOF => "dof",
+        O::mjOBJ_GEOM => "geom",
+        O::mjOBJ_SITE => "site",
+        O::mjOBJ_CAMERA => "camera",
+        O::mjOBJ_LIGHT => "light",
+        O::mjOBJ_MESH => "mesh",
+        O::mjOBJ_MATERIAL => "material",
+        O::mjOBJ_TEXTURE => "texture",
+        O::mjOBJ_TENDON => "tendon",
+        O::mjOBJ_ACTUATOR => "actuator",
+        O::mjOBJ_SENSOR => "sensor",
+        O::mjOBJ_KEY => "keyframe",
+        _ => "element",
+    }
 }
 
 /// Builds a task's scene.

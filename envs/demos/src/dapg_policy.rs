@@ -253,15 +253,14 @@ impl Expert for PolicyExpert {
     fn reset(&mut self, env: &Env) -> Result<(), EnvError> {
         let spec = env.spec();
         if spec.obs_dim != self.policy.obs_dim() || spec.action_dim != self.policy.action_dim() {
-            return Err(EnvError::Model(format!(
-                "{}: the policy maps {} observation values to {} actions, task '{}' has {} and {}",
-                self.policy.source,
-                self.policy.obs_dim(),
-                self.policy.action_dim(),
-                spec.name,
-                spec.obs_dim,
-                spec.action_dim
-            )));
+            return Err(EnvError::PolicyShape {
+                policy: self.policy.source.clone(),
+                obs: self.policy.obs_dim(),
+                actions: self.policy.action_dim(),
+                task: spec.name.to_string(),
+                task_obs: spec.obs_dim,
+                task_actions: spec.action_dim,
+            });
         }
         Ok(())
     }
@@ -270,7 +269,10 @@ impl Expert for PolicyExpert {
         let a = self
             .policy
             .mean_action(env.observation())
-            .map_err(|e| EnvError::Model(e.to_string()))?;
+            .map_err(|e| EnvError::Expert {
+                expert: SOURCE.to_string(),
+                source: Box::new(e),
+            })?;
         Ok(a.into_iter().map(|x| x.clamp(-1.0, 1.0)).collect())
     }
 }

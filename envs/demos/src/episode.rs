@@ -93,12 +93,9 @@ pub fn run_episode_until<O: Observer>(
 /// The expert of `env`'s task, or an error naming the tasks that have one.
 fn expert_of(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
     let task = env.spec().name;
-    expert_for(task, env).ok_or_else(|| {
-        let known: Vec<&str> = EXPERTS.iter().map(|(n, _)| *n).collect();
-        EnvError::Model(format!(
-            "task '{task}' has no expert yet; tasks with experts: {}",
-            known.join(", ")
-        ))
+    expert_for(task, env).ok_or_else(|| EnvError::NoExpert {
+        task: task.to_string(),
+        known: EXPERTS.iter().map(|(n, _)| *n).collect(),
     })?
 }
 

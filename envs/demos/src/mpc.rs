@@ -54,19 +54,20 @@ struct Mpc {
 /// Makes the MPC demonstrator for `env`'s task; an error for a task without a planning cost.
 pub fn make(env: &Env, config: &MpcConfig) -> Result<Box<dyn Expert>, EnvError> {
     if env.planning_cost(env.last_action()).is_none() {
-        return Err(EnvError::Unsupported(format!(
-            "task '{}' has no planning cost: the MPC planner plans task files (a [cost] table, or the cost their conditions give)",
-            env.spec().name
-        )));
+        return Err(EnvError::NoPlanningCost {
+            task: env.spec().name,
+        });
     }
     if config.replan_every == 0
         || config.planner.samples == 0
         || config.planner.knots == 0
         || config.planner.knot_steps == 0
     {
-        return Err(EnvError::Unsupported(format!(
-            "MPC settings need at least one sample, knot, step per knot and step between replans: {config:?}"
-        )));
+        return Err(EnvError::BadSetting {
+            setting: "the MPC settings",
+            must: "at least one sample, knot, step per knot and step between replans",
+            got: format!("{config:?}"),
+        });
     }
     Ok(Box::new(Mpc {
         planner: Planner::new(env, config.planner.clone())?,

@@ -49,9 +49,7 @@ pub fn track_circle(env: &mut Env, steps: usize) -> Result<(Vec<f64>, Vec<f64>),
         let action = circle_action(&hold, k);
         let s = env.step(&action)?;
         if let Some(why) = s.info.abort {
-            return Err(EnvError::Model(format!(
-                "tracking run aborted at step {k}: {why}"
-            )));
+            return Err(EnvError::TrackingAborted { step: k, why });
         }
         if k as f64 >= CONTROL_HZ {
             let (p, q) = arm.ee_pose(env.data());

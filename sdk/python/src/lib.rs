@@ -24,11 +24,15 @@ fn err(e: EnvError) -> PyErr {
     match e {
         EnvError::UnknownTask { .. }
         | EnvError::UnknownCamera { .. }
-        | EnvError::BadAction(_)
-        | EnvError::BadState(_)
+        | EnvError::ActionLen { .. }
+        | EnvError::ActionNotFinite { .. }
+        | EnvError::MaskLen { .. }
+        | EnvError::BadSetting { .. }
+        | EnvError::BadState { .. }
         | EnvError::NoSuchEnv { .. }
         | EnvError::TaskFile(_)
-        | EnvError::TooLarge(_) => PyValueError::new_err(e.to_string()),
+        | EnvError::OutOfMemory { .. }
+        | EnvError::PastGlLimit { .. } => PyValueError::new_err(e.to_string()),
         _ => PyRuntimeError::new_err(e.to_string()),
     }
 }

@@ -51,7 +51,7 @@ impl Servo {
         for a in 0..n {
             let j = m.actuator_trnid()[a][0];
             if j < 0 {
-                return Err(EnvError::Model(format!("actuator {a} drives no joint")));
+                return Err(EnvError::NoJoint { actuator: a });
             }
             let j = j as usize;
             let (g, b) = (m.actuator_gainprm()[a], m.actuator_biasprm()[a]);
@@ -86,7 +86,9 @@ impl Servo {
         self.names
             .iter()
             .position(|n| n == name)
-            .ok_or_else(|| EnvError::Model(format!("no actuator drives joint '{name}'")))
+            .ok_or_else(|| EnvError::NotActuated {
+                joint: name.to_string(),
+            })
     }
 
     /// Sets the targets of the named joints (a name no actuator drives is skipped, so one

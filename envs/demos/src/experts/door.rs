@@ -76,7 +76,10 @@ pub fn make(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
     let m = env.model();
     let joint = |n: &str| {
         m.name_to_id(MjtObjBase::mjOBJ_JOINT, n)
-            .ok_or_else(|| EnvError::Model(format!("the scene has no joint '{n}'")))
+            .ok_or_else(|| EnvError::MissingElement {
+                kind: "joint",
+                name: n.to_string(),
+            })
     };
     let (hinge, latch) = (joint("door_hinge")?, joint("latch")?);
     Ok(Box::new(Door {

@@ -72,10 +72,13 @@ impl IronExpert {
             .map_while(|k| m.name_to_id(O::mjOBJ_SITE, &format!("leg_marker_{k}")))
             .collect();
         if markers.len() <= ROUTE.iter().copied().max().unwrap_or(0) {
-            return Err(EnvError::Model(format!(
-                "the iron expert passes over leg markers {ROUTE:?}; the scene has {}",
-                markers.len()
-            )));
+            // It passes over the markers of ROUTE, so it needs the highest-numbered one.
+            return Err(EnvError::Count {
+                user: "the iron expert".into(),
+                what: "leg markers",
+                expected: ROUTE.iter().copied().max().unwrap_or(0) + 1,
+                found: markers.len(),
+            });
         }
         Ok(IronExpert {
             base: Base::new(env)?,

@@ -29,7 +29,13 @@ pub struct OrcaHand {
 pub fn find(env: &Env, who: &str, ty: MjtObjBase, name: &str) -> Result<usize, EnvError> {
     env.model()
         .name_to_id(ty, name)
-        .ok_or_else(|| EnvError::Model(format!("{who} expert: no '{name}'")))
+        .ok_or_else(|| EnvError::Expert {
+            expert: who.to_string(),
+            source: Box::new(EnvError::MissingElement {
+                kind: dexforge_envs::task::kind_name(ty),
+                name: name.to_string(),
+            }),
+        })
 }
 
 impl OrcaHand {

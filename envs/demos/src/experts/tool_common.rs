@@ -135,10 +135,12 @@ impl Base {
         }
         let range = model.actuator_ctrlrange();
         if range.len() != BASE_DOF + 24 {
-            return Err(EnvError::Model(format!(
-                "a tool-task expert needs 30 actuators, the scene has {}",
-                range.len()
-            )));
+            return Err(EnvError::Count {
+                user: "a tool-task expert".into(),
+                what: "actuators",
+                expected: BASE_DOF + 24,
+                found: range.len(),
+            });
         }
         Ok(Base {
             scratch: MjData::new(env.data().model_clone()),
