@@ -37,7 +37,7 @@ use parquet::file::properties::WriterProperties;
 use parquet::file::writer::{SerializedFileWriter, SerializedRowGroupWriter};
 use parquet::schema::parser::parse_message_type;
 
-use crate::error::DatasetError;
+use crate::error::{DatasetError, ExportError, err};
 use crate::schema::Column;
 use crate::schema::Dtype;
 use crate::stats::{NAMES, Stats};
@@ -118,13 +118,6 @@ fn lerobot_name(key: &str) -> String {
             Some(cam) => format!("observation.images.{cam}"),
             None => k.to_string(),
         },
-    }
-}
-
-fn perr(path: &Path, e: impl std::fmt::Display) -> DatasetError {
-    DatasetError {
-        path: path.display().to_string(),
-        message: e.to_string(),
     }
 }
 
@@ -254,22 +247,19 @@ fn export_into(
     progress: &mut dyn FnMut(usize),
 ) -> Result<ExportSummary, DatasetError> {
     if ds.is_empty() {
-        return Err(perr(out, "the dataset holds no episode"));
+        return Err(err(out, ExportError::NoEpisode));
     }
     if opts.fps == 0 {
-        return Err(perr(out, "fps must be positive"));
+        return Err(err(out, ExportError::Fps));
     }
     if out.join("meta").join("info.json").exists() {
-        return Err(perr(
-            out,
-            "already holds a LeRobot dataset; choose a new folder",
-        ));
+        return Err(err(out, ExportError::Exists));
     }
     let features = features_of(ds, out, opts.video, &opts.rename)?;
     let ends: Vec<usize> = ds.episode_ends().iter().map(|&e| e as usize).collect();
     let starts: Vec<usize> = std::iter::once(0).chain(ends.iter().copied()).collect();
 
-    let schema = Arc::new(parse_message_type(&data_schema(&features)).map_err(|e| perr(out, e))?);
+    let schema = Arc::new(parse_message_type(&data_schema(&features)).map_err(|e| err(out, e))?);
     let props = Arc::new(
         WriterProperties::builder()
             .set_compression(Compression::SNAPPY)
@@ -280,7 +270,7 @@ fn export_into(
         if let Kind::Video(h, w) = f.kind {
             let path = out.join(rel_path(&format!("videos/{}", f.name), 0, "mp4"));
             let v = VideoWriter::create(&path, w, h, opts.fps, video::Codec::Av1)
-                .map_err(|e| perr(&path, e))?;
+                .map_err(|e| err(&path, e))?;
             videos.push((f.name.clone(), v));
         }
     }
@@ -293,16 +283,16 @@ fn export_into(
             .is_some_and(|(_, bytes)| *bytes > FILE_MB << 20)
         {
             let (w, _) = writer.take().expect("open");
-            w.close().map_err(|e| perr(out, e))?;
+            w.close().map_err(|e| err(out, e))?;
             file_no += 1;
         }
         let path = out.join(rel_path("data", file_no, "parquet"));
         if writer.is_none() {
             std::fs::create_dir_all(path.parent().expect("has parent"))
-                .map_err(|e| perr(&path, e))?;
-            let f = std::fs::File::create(&path).map_err(|e| perr(&path, e))?;
+                .map_err(|e| err(&path, e))?;
+            let f = std::fs::File::create(&path).map_err(|e| err(&path, e))?;
             let w = SerializedFileWriter::new(f, schema.clone(), props.clone())
-                .map_err(|e| perr(&path, e))?;
+                .map_err(|e| err(&path, e))?;
             writer = Some((w, 0));
         }
         // This episode's values only.
@@ -315,10 +305,10 @@ fn export_into(
         }
         let index = index_values(ep, a, b, opts.fps);
         let (w, bytes) = writer.as_mut().expect("open");
-        let mut rg = w.next_row_group().map_err(|e| perr(&path, e))?;
-        *bytes += write_episode(&mut rg, &features, &values, &index, b - a)
-            .map_err(|e| perr(&path, e))?;
-        rg.close().map_err(|e| perr(&path, e))?;
+        let mut rg = w.next_row_group().map_err(|e| err(&path, e))?;
+        *bytes +=
+            write_episode(&mut rg, &features, &values, &index, b - a).map_err(|e| err(&path, e))?;
+        rg.close().map_err(|e| err(&path, e))?;
         for (name, v) in videos.iter_mut() {
             let k = features
                 .iter()
@@ -329,7 +319,7 @@ fn export_into(
             };
             let from = v.frames;
             let vpath = out.join(format!("videos/{name}"));
-            v.write(px).map_err(|e| perr(&vpath, e))?;
+            v.write(px).map_err(|e| err(&vpath, e))?;
             let fps = opts.fps as f64;
             rows.int(&format!("videos/{name}/chunk_index"), 0);
             rows.int(&format!("videos/{name}/file_index"), 0);
@@ -374,12 +364,12 @@ fn export_into(
         progress(b - a);
     }
     if let Some((w, _)) = writer {
-        w.close().map_err(|e| perr(out, e))?;
+        w.close().map_err(|e| err(out, e))?;
     }
     let video_files = videos.len();
     for (name, v) in videos {
         let vpath = out.join(format!("videos/{name}"));
-        v.finish().map_err(|e| perr(&vpath, e))?;
+        v.finish().map_err(|e| err(&vpath, e))?;
     }
 
     write_episodes(out, &rows, ends.len(), &opts.task)?;
@@ -389,8 +379,8 @@ fn export_into(
     let info = info_json(&features, ds, opts);
     for (name, v) in [("info.json", info.clone()), ("stats.json", stats)] {
         let p = meta.join(name);
-        let text = serde_json::to_string_pretty(&v).map_err(|e| perr(&p, e))?;
-        std::fs::write(&p, text).map_err(|e| perr(&p, e))?;
+        let text = serde_json::to_string_pretty(&v).map_err(|e| err(&p, e))?;
+        std::fs::write(&p, text).map_err(|e| err(&p, e))?;
     }
     Ok(ExportSummary {
         episodes: ends.len(),
@@ -416,19 +406,19 @@ fn features_of(
 ) -> Result<Vec<Feature>, DatasetError> {
     for (key, _) in rename {
         if !ds.schema().features().any(|f| &f.key == key) {
-            return Err(perr(
-                out,
-                format!("cannot rename '{key}': the dataset has no such key"),
-            ));
+            return Err(err(out, ExportError::NoSuchKey { key: key.clone() }));
         }
     }
     let mut features = Vec::new();
     for f in ds.schema().features() {
         let kind = if f.dtype == Dtype::Uint8 {
             if f.shape.len() != 3 || f.shape[2] != 3 {
-                return Err(perr(
+                return Err(err(
                     out,
-                    format!("'{}': images must be H x W x 3, got {:?}", f.key, f.shape),
+                    ExportError::NotAnImage {
+                        key: f.key.clone(),
+                        shape: f.shape.clone(),
+                    },
                 ));
             }
             if video {
@@ -438,10 +428,7 @@ fn features_of(
             }
         } else if f.key == "success" || f.dtype == Dtype::Bool {
             if f.step_len() != 1 {
-                return Err(perr(
-                    out,
-                    format!("'{}': flags must be one value per step", f.key),
-                ));
+                return Err(err(out, ExportError::NotAFlag { key: f.key.clone() }));
             }
             Kind::Bool
         } else {
@@ -452,21 +439,22 @@ fn features_of(
             None => lerobot_name(&f.key),
         };
         if INDEX_COLUMNS.contains(&name.as_str()) || name == "next.done" {
-            return Err(perr(
+            return Err(err(
                 out,
-                format!(
-                    "'{}' cannot be exported as '{name}', a column LeRobot's layout keeps for itself",
-                    f.key
-                ),
+                ExportError::Reserved {
+                    key: f.key.clone(),
+                    name,
+                },
             ));
         }
         if let Some(other) = features.iter().find(|o: &&Feature| o.name == name) {
-            return Err(perr(
+            return Err(err(
                 out,
-                format!(
-                    "'{}' and '{}' would both be exported as '{name}'; rename one",
-                    other.key, f.key
-                ),
+                ExportError::Collision {
+                    first: other.key.clone(),
+                    second: f.key.clone(),
+                    name,
+                },
             ));
         }
         features.push(Feature {
@@ -631,7 +619,7 @@ fn write_episodes(
     task: &str,
 ) -> Result<(), DatasetError> {
     let path = out.join(rel_path("meta/episodes", 0, "parquet"));
-    std::fs::create_dir_all(path.parent().expect("has parent")).map_err(|e| perr(&path, e))?;
+    std::fs::create_dir_all(path.parent().expect("has parent")).map_err(|e| err(&path, e))?;
     let int = |name: &str| {
         rows.ints
             .iter()
@@ -767,18 +755,18 @@ fn write_table(
     meta: Option<(&str, String)>,
     fill: impl FnOnce(&mut SerializedRowGroupWriter<'_, std::fs::File>) -> parquet::errors::Result<()>,
 ) -> Result<(), DatasetError> {
-    let schema = Arc::new(parse_message_type(schema).map_err(|e| perr(path, e))?);
+    let schema = Arc::new(parse_message_type(schema).map_err(|e| err(path, e))?);
     let mut props = WriterProperties::builder().set_compression(Compression::SNAPPY);
     if let Some((k, v)) = meta {
         props = props.set_key_value_metadata(Some(vec![KeyValue::new(k.to_string(), v)]));
     }
-    let f = std::fs::File::create(path).map_err(|e| perr(path, e))?;
+    let f = std::fs::File::create(path).map_err(|e| err(path, e))?;
     let mut w =
-        SerializedFileWriter::new(f, schema, Arc::new(props.build())).map_err(|e| perr(path, e))?;
-    let mut rg = w.next_row_group().map_err(|e| perr(path, e))?;
-    fill(&mut rg).map_err(|e| perr(path, e))?;
-    rg.close().map_err(|e| perr(path, e))?;
-    w.close().map_err(|e| perr(path, e))?;
+        SerializedFileWriter::new(f, schema, Arc::new(props.build())).map_err(|e| err(path, e))?;
+    let mut rg = w.next_row_group().map_err(|e| err(path, e))?;
+    fill(&mut rg).map_err(|e| err(path, e))?;
+    rg.close().map_err(|e| err(path, e))?;
+    w.close().map_err(|e| err(path, e))?;
     Ok(())
 }
 

@@ -38,6 +38,9 @@ pub mod store;
 pub mod video;
 
 pub use embeddings::{EmbeddingSpec, Embeddings};
-pub use error::DatasetError;
+pub use error::{
+    DatasetError, DtypeError, ExportError, FrameError, NotStorable, SchemaError, UnknownChoice,
+    VideoError,
+};
 pub use schema::{Column, Dtype, EpisodeBuffer, Feature, Reals, Schema, Value};
 pub use store::{Dataset, ZarrFormat};

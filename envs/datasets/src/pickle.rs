@@ -26,6 +26,7 @@
 //! `numpy.dtype('f8', 0, 1)` a dtype whose `BUILD` state gives the byte order. Python 2
 //! strings (`BINSTRING`) read as latin-1, as `pickle.load(f, encoding='latin1')` reads them.
 
+use crate::error::DtypeError;
 use std::collections::HashMap;
 
 /// Why a pickle could not be read: what, and at which byte of the file.
@@ -51,7 +52,7 @@ pub struct NdArray {
 
 impl NdArray {
     /// The elements as f64 (floats of 4 or 8 bytes, integers, booleans).
-    pub fn to_f64(&self) -> Result<Vec<f64>, String> {
+    pub fn to_f64(&self) -> Result<Vec<f64>, DtypeError> {
         let (order, kind, size) = split_dtype(&self.dtype)?;
         let big = order == '>';
         let mut out = Vec::with_capacity(self.data.len() / size.max(1));
@@ -74,7 +75,7 @@ impl NdArray {
                 ('f', 4) => f32::from_le_bytes(b[..4].try_into().expect("4")) as f64,
                 ('i', n) => sign_extend(8 * n as u32),
                 ('u', _) | ('b', 1) => u64::from_le_bytes(b) as f64,
-                _ => return Err(format!("dtype '{}' is not numeric", self.dtype)),
+                _ => return Err(DtypeError::NotNumeric(self.dtype.clone())),
             });
         }
         Ok(out)
@@ -288,23 +289,24 @@ enum Item {
 }
 
 /// Splits `<f8` into ('<', 'f', 8); `?` (bool) is `b1`.
-fn split_dtype(t: &str) -> Result<(char, char, usize), String> {
+fn split_dtype(t: &str) -> Result<(char, char, usize), DtypeError> {
     let mut c = t.chars();
-    let order = c.next().ok_or("an empty dtype")?;
+    let order = c.next().ok_or(DtypeError::Empty)?;
     let rest: String = c.collect();
     let rest = if rest == "?" { "b1".to_string() } else { rest };
-    let kind = rest.chars().next().ok_or(format!("dtype '{t}'"))?;
+    let kind = rest
+        .chars()
+        .next()
+        .ok_or_else(|| DtypeError::NoKind(t.to_string()))?;
     let size: usize = rest[kind.len_utf8()..]
         .parse()
-        .map_err(|_| format!("dtype '{t}' has no element size"))?;
+        .map_err(|_| DtypeError::NoSize(t.to_string()))?;
     let ok = matches!(
         (kind, size),
         ('f', 4 | 8) | ('i' | 'u', 1 | 2 | 4 | 8) | ('b', 1)
     );
     if !ok {
-        return Err(format!(
-            "dtype '{t}' is refused: only numeric arrays (float32/64, integers, bool) are read"
-        ));
+        return Err(DtypeError::NotNumeric(t.to_string()));
     }
     Ok((order, kind, size))
 }
@@ -531,7 +533,7 @@ impl<'a> Reader<'a> {
             (Global::Dtype, [descr, ..]) => {
                 let descr = self.str_of(*descr, "numpy.dtype's type")?;
                 // Checked here so that a refused dtype is named where it appears.
-                split_dtype(&format!("|{descr}")).map_err(|m| self.err(m))?;
+                split_dtype(&format!("|{descr}")).map_err(|m| self.err(m.to_string()))?;
                 Node::Dtype { descr, order: '|' }
             }
             (Global::Scalar, [dtype, data]) => {
@@ -617,7 +619,7 @@ impl<'a> Reader<'a> {
                 "tensor size {shape:?} and stride {strides:?} differ in length"
             )));
         }
-        let (_, _, elem) = split_dtype(&st.dtype).map_err(|m| self.err(m))?;
+        let (_, _, elem) = split_dtype(&st.dtype).map_err(|m| self.err(m.to_string()))?;
         let have = st.data.len() / elem;
         let n: usize = shape.iter().product();
         if n > 0 {
@@ -717,7 +719,7 @@ impl<'a> Reader<'a> {
         data: Vec<u8>,
         fortran: bool,
     ) -> Result<Node, PickleError> {
-        let (_, _, size) = split_dtype(&dtype).map_err(|m| self.err(m))?;
+        let (_, _, size) = split_dtype(&dtype).map_err(|m| self.err(m.to_string()))?;
         let n: usize = shape.iter().product();
         if data.len() != n * size {
             return Err(self.err(format!(
@@ -1151,7 +1153,7 @@ fn legacy_storage(blob: &[u8]) -> Result<NdArray, PickleError> {
             "storage '{key}' holds {count} elements, its persistent id says {len}"
         )));
     }
-    let (_, _, elem) = split_dtype(dtype).map_err(|m| r.err(m))?;
+    let (_, _, elem) = split_dtype(dtype).map_err(|m| r.err(m.to_string()))?;
     let n = count
         .checked_mul(elem)
         .ok_or_else(|| r.err("storage size overflows"))?;

@@ -5,7 +5,7 @@
 
 use std::collections::BTreeMap;
 
-use crate::error::DatasetError;
+use crate::error::{DatasetError, FrameError, NotStorable, SchemaError, UnknownChoice};
 
 /// Element type of a feature: the numeric dtypes of numpy and zarr.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -78,19 +78,22 @@ impl Dtype {
 
     /// Whether `x` can be stored in this dtype without changing its meaning: booleans are 0
     /// or 1, integers whole and in range, reals finite (float32 rounds, within its range).
-    pub fn check(self, x: f64) -> Result<(), String> {
+    pub fn check(self, x: f64) -> Result<(), NotStorable> {
         let whole = |lo: f64, hi: f64| {
             if x.fract() == 0.0 && x >= lo && x <= hi {
                 Ok(())
             } else {
-                Err(format!(
-                    "{x} is not a {self:?} value (whole, in [{lo}, {hi}])"
-                ))
+                Err(NotStorable::NotWhole {
+                    value: x,
+                    dtype: self.name(),
+                    lo,
+                    hi,
+                })
             }
         };
         match self {
             Dtype::Bool if x == 0.0 || x == 1.0 => Ok(()),
-            Dtype::Bool => Err(format!("{x} is not a boolean (0 or 1)")),
+            Dtype::Bool => Err(NotStorable::NotBool(x)),
             Dtype::Int8 => whole(i8::MIN as f64, i8::MAX as f64),
             Dtype::Int16 => whole(i16::MIN as f64, i16::MAX as f64),
             Dtype::Int32 => whole(i32::MIN as f64, i32::MAX as f64),
@@ -100,9 +103,9 @@ impl Dtype {
             Dtype::Uint32 => whole(0.0, u32::MAX as f64),
             Dtype::Uint64 => whole(0.0, 2f64.powi(64) - 2048.0),
             Dtype::Float32 if x.is_finite() && (x as f32).is_finite() => Ok(()),
-            Dtype::Float32 if x.is_finite() => Err(format!("{x} is beyond float32's range")),
+            Dtype::Float32 if x.is_finite() => Err(NotStorable::BeyondFloat32(x)),
             Dtype::Float32 | Dtype::Float64 if x.is_finite() => Ok(()),
-            Dtype::Float32 | Dtype::Float64 => Err(format!("{x} is not finite")),
+            Dtype::Float32 | Dtype::Float64 => Err(NotStorable::NotFinite(x)),
         }
     }
 }
@@ -140,12 +143,16 @@ impl Reals {
 }
 
 impl std::str::FromStr for Reals {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownChoice;
+    fn from_str(s: &str) -> Result<Self, UnknownChoice> {
         match s {
             "float32" => Ok(Reals::Float32),
             "float64" => Ok(Reals::Float64),
-            _ => Err(format!("unknown dtype '{s}' (float32 or float64)")),
+            _ => Err(UnknownChoice {
+                what: "dtype",
+                got: s.to_string(),
+                choices: "float32 or float64",
+            }),
         }
     }
 }
@@ -199,11 +206,9 @@ pub struct Schema {
     features: BTreeMap<String, Feature>,
 }
 
-fn bad(what: impl std::fmt::Display) -> DatasetError {
-    DatasetError {
-        path: "schema".into(),
-        message: what.to_string(),
-    }
+/// A schema error that names no file yet ([`DatasetError::at`] places it).
+fn bad(source: SchemaError) -> DatasetError {
+    DatasetError::Schema { path: None, source }
 }
 
 impl Schema {
@@ -231,23 +236,19 @@ impl Schema {
         let mut map = BTreeMap::new();
         for f in features {
             if f.key.is_empty() || f.key.contains('/') {
-                return Err(bad(format!(
-                    "feature key '{}' is empty or has a '/'",
-                    f.key
-                )));
+                return Err(bad(SchemaError::BadKey { key: f.key }));
             }
             if let Some(n) = &f.names {
                 if n.len() != f.step_len() {
-                    return Err(bad(format!(
-                        "feature '{}': {} names for {} values per step",
-                        f.key,
-                        n.len(),
-                        f.step_len()
-                    )));
+                    return Err(bad(SchemaError::NamesLen {
+                        names: n.len(),
+                        per_step: f.step_len(),
+                        key: f.key,
+                    }));
                 }
             }
             if let Some(old) = map.insert(f.key.clone(), f) {
-                return Err(bad(format!("feature '{}' declared twice", old.key)));
+                return Err(bad(SchemaError::Twice { key: old.key }));
             }
         }
         Ok(Schema { features: map })
@@ -276,7 +277,7 @@ impl Schema {
     /// The schema from [`Schema::to_json`]'s form.
     pub fn from_json(v: &serde_json::Value) -> Result<Schema, DatasetError> {
         let list: Vec<Feature> =
-            serde_json::from_value(v.clone()).map_err(|e| bad(format!("features: {e}")))?;
+            serde_json::from_value(v.clone()).map_err(|e| bad(SchemaError::Parse(e)))?;
         Schema::new(list)
     }
 
@@ -284,36 +285,39 @@ impl Schema {
     /// per-step shape, all with the same number of steps (returned).
     pub fn check_columns(&self, columns: &BTreeMap<String, Column>) -> Result<usize, DatasetError> {
         if self.features.keys().ne(columns.keys()) {
-            return Err(bad(format!(
-                "episode keys {:?} differ from the dataset's {:?}",
-                columns.keys().collect::<Vec<_>>(),
-                self.features.keys().collect::<Vec<_>>()
-            )));
+            return Err(bad(SchemaError::Keys {
+                got: columns.keys().cloned().collect(),
+                expected: self.features.keys().cloned().collect(),
+            }));
         }
         let mut steps = None;
         for (key, col) in columns {
             let f = &self.features[key];
             if f.dtype.is_real() != col.dtype().is_real() || f.shape != col.tail() {
-                return Err(bad(format!(
-                    "column '{key}' is {:?} {:?} per step, the dataset's is {:?} {:?} (it changes shape or dtype)",
-                    col.dtype(),
-                    col.tail(),
-                    f.dtype,
-                    f.shape
-                )));
+                return Err(bad(SchemaError::Column {
+                    key: key.clone(),
+                    got_dtype: col.dtype().name(),
+                    got_shape: col.tail().to_vec(),
+                    dtype: f.dtype.name(),
+                    shape: f.shape.clone(),
+                }));
             }
             let n = col.steps();
             match steps {
                 None => steps = Some(n),
                 Some(s) if s != n => {
-                    return Err(bad(format!("column '{key}' has {n} steps, others {s}")));
+                    return Err(bad(SchemaError::Steps {
+                        key: key.clone(),
+                        steps: n,
+                        others: s,
+                    }));
                 }
                 _ => {}
             }
         }
         match steps {
             Some(s) if s > 0 => Ok(s),
-            _ => Err(bad("an episode needs at least one step")),
+            _ => Err(bad(SchemaError::Empty)),
         }
     }
 }
@@ -365,39 +369,50 @@ impl EpisodeBuffer {
     /// Adds one frame: every feature of the schema exactly once, with its dtype and its number
     /// of values per step. On an error nothing is added; the error names the frame and key.
     pub fn add_frame(&mut self, frame: &[(&str, Value<'_>)]) -> Result<(), DatasetError> {
-        let at = |m: String| bad(format!("frame {}: {m}", self.frames));
+        let at = |source| DatasetError::BadFrame {
+            frame: self.frames,
+            source,
+        };
         for (i, (key, value)) in frame.iter().enumerate() {
             let f = self.schema.get(key).ok_or_else(|| {
-                at(format!(
-                    "unknown feature '{key}'; the schema has {:?}",
-                    self.schema.features.keys().collect::<Vec<_>>()
-                ))
+                at(FrameError::Unknown {
+                    key: key.to_string(),
+                    known: self.schema.features.keys().cloned().collect(),
+                })
             })?;
             if frame[..i].iter().any(|(k, _)| k == key) {
-                return Err(at(format!("feature '{key}' given twice")));
+                return Err(at(FrameError::Twice {
+                    key: key.to_string(),
+                }));
             }
             let (dtype, len) = match value {
                 Value::F64(v) => (Dtype::Float64, v.len()),
                 Value::U8(v) => (Dtype::Uint8, v.len()),
             };
             if dtype.is_real() != f.dtype.is_real() {
-                return Err(at(format!(
-                    "'{key}' is {dtype:?}, the schema says {:?}",
-                    f.dtype
-                )));
+                return Err(at(FrameError::Kind {
+                    key: key.to_string(),
+                    got: dtype.name(),
+                    expected: f.dtype.name(),
+                }));
             }
             if len != f.step_len() {
-                return Err(at(format!(
-                    "'{key}' has {len} values, the schema's shape {:?} holds {}",
-                    f.shape,
-                    f.step_len()
-                )));
+                return Err(at(FrameError::Len {
+                    key: key.to_string(),
+                    got: len,
+                    shape: f.shape.clone(),
+                    expected: f.step_len(),
+                }));
             }
             if let Value::F64(v) = value {
                 for (j, &x) in v.iter().enumerate() {
-                    f.dtype
-                        .check(x)
-                        .map_err(|m| at(format!("'{key}'[{j}]: {m}")))?;
+                    f.dtype.check(x).map_err(|source| {
+                        at(FrameError::Value {
+                            key: key.to_string(),
+                            index: j,
+                            source,
+                        })
+                    })?;
                 }
             }
         }
@@ -407,7 +422,9 @@ impl EpisodeBuffer {
             .keys()
             .find(|k| !frame.iter().any(|(f, _)| f == k))
         {
-            return Err(at(format!("feature '{missing}' is missing")));
+            return Err(at(FrameError::Missing {
+                key: missing.clone(),
+            }));
         }
         for (key, value) in frame {
             match (self.columns.get_mut(*key).expect("checked"), value) {
@@ -506,7 +523,7 @@ mod tests {
             ),
             (
                 &[("action", Value::U8(&[0, 1])), ("img_top", Value::U8(&img))],
-                "the schema says Float64",
+                "'action' is uint8, the schema says float64",
             ),
             (
                 &[
@@ -527,6 +544,14 @@ mod tests {
             let e = ep.add_frame(frame).unwrap_err().to_string();
             assert!(e.contains(want) && e.contains("frame 1"), "{e}");
         }
+        // The frame and key are the error's own fields, not only its message.
+        let e = ep
+            .add_frame(&[("action", Value::F64(&[0.0, 1.0]))])
+            .unwrap_err();
+        assert!(
+            matches!(&e, DatasetError::BadFrame { frame: 1, source: FrameError::Missing { key } } if key == "img_top"),
+            "{e:?}"
+        );
         assert_eq!(ep.frames(), 1);
         let Column::F64 { data, .. } = &ep.columns()["action"] else {
             panic!("action is f64")

@@ -41,7 +41,7 @@ use zarrs::storage::{
     StorePrefix, WritableStorageTraits,
 };
 
-use crate::error::{DatasetError, err};
+use crate::error::{DatasetError, UnknownChoice, err};
 use crate::schema::Column;
 use crate::schema::{Dtype, EpisodeBuffer, Feature, Schema};
 
@@ -96,12 +96,16 @@ impl ZarrFormat {
 }
 
 impl std::str::FromStr for ZarrFormat {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownChoice;
+    fn from_str(s: &str) -> Result<Self, UnknownChoice> {
         match s {
             "2" => Ok(ZarrFormat::V2),
             "3" => Ok(ZarrFormat::V3),
-            _ => Err(format!("unknown zarr format '{s}' (2 or 3)")),
+            _ => Err(UnknownChoice {
+                what: "zarr format",
+                got: s.to_string(),
+                choices: "2 or 3",
+            }),
         }
     }
 }
@@ -139,13 +143,11 @@ pub const LOCK_WAIT: std::time::Duration = std::time::Duration::from_secs(60);
 fn lock(store: &Path, wait: std::time::Duration) -> Result<std::fs::File, DatasetError> {
     let p = store.join(LOCK);
     crate::lockfile::take(&p, wait).map_err(|e| match e {
-        crate::lockfile::LockError::Busy(holder) => err(
-            store,
-            format!(
-                "the dataset is in use by {holder} (waited {:.1} s); try again when it has finished",
-                wait.as_secs_f64()
-            ),
-        ),
+        crate::lockfile::LockError::Busy(holder) => DatasetError::Busy {
+            path: store.to_path_buf(),
+            holder,
+            waited_s: wait.as_secs_f64(),
+        },
         crate::lockfile::LockError::Io(e) => err(&p, e),
     })
 }
@@ -662,13 +664,13 @@ impl Dataset {
                 .iter()
                 .map(|(k, (a, dtype))| Feature::new(k, *dtype, &Self::tail(a))),
         )
-        .map_err(|e| err(&self.root, e.message))?;
+        .map_err(|e| e.at(&self.root))?;
         let attrs = self.attrs()?;
         if attrs["features"].is_null() {
             return Ok(from_arrays);
         }
         let p = self.attrs_file();
-        let stored = Schema::from_json(&attrs["features"]).map_err(|e| err(&p, e.message))?;
+        let stored = Schema::from_json(&attrs["features"]).map_err(|e| e.at(&p))?;
         let plain = |s: &Schema| {
             s.features()
                 .map(|f| (f.key.clone(), f.dtype, f.shape.clone()))
@@ -869,27 +871,23 @@ impl Dataset {
                     .iter()
                     .map(|(k, c)| Feature::new(k, c.dtype(), c.tail())),
             )
-            .map_err(|e| err(&self.root, e.message))?;
+            .map_err(|e| e.at(&self.root))?;
         }
         let steps = self
             .schema
             .check_columns(columns)
-            .map_err(|e| err(&self.root, e.message))?;
+            .map_err(|e| e.at(&self.root))?;
         let start = self.len();
         // Every value is checked against its dtype before anything is written.
         for (name, col) in columns {
             if let Column::F64 { data, .. } = col {
                 let dtype = self.schema.get(name).expect("checked").dtype;
                 for (i, &x) in data.iter().enumerate() {
-                    dtype.check(x).map_err(|m| {
-                        err(
-                            &self.root.join("data").join(name),
-                            format!(
-                                "step {}, value {}: {m}",
-                                start + i / col.step_len(),
-                                i % col.step_len()
-                            ),
-                        )
+                    dtype.check(x).map_err(|source| DatasetError::BadValue {
+                        path: self.root.join("data").join(name),
+                        step: start + i / col.step_len(),
+                        index: i % col.step_len(),
+                        source,
                     })?;
                 }
             }

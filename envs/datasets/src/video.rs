@@ -7,6 +7,7 @@
 //! ones go through ffmpeg's other AV1 encoder, libaom, at the same CRF. Rollout videos, made
 //! to be watched, default to H.264 (libx264, yuv420p), which every player and browser opens.
 
+use crate::error::{UnknownChoice, VideoError};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
@@ -51,12 +52,16 @@ impl Codec {
 }
 
 impl std::str::FromStr for Codec {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownChoice;
+    fn from_str(s: &str) -> Result<Self, UnknownChoice> {
         match s {
             "h264" => Ok(Codec::H264),
             "av1" => Ok(Codec::Av1),
-            _ => Err(format!("unknown video codec '{s}' (h264 or av1)")),
+            _ => Err(UnknownChoice {
+                what: "video codec",
+                got: s.to_string(),
+                choices: "h264 or av1",
+            }),
         }
     }
 }
@@ -91,14 +96,16 @@ impl VideoWriter {
         height: usize,
         fps: u32,
         codec: Codec,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, VideoError> {
         if width % 2 != 0 || height % 2 != 0 {
-            return Err(format!(
-                "{width}x{height} frames: {PIX_FMT} video needs an even width and height"
-            ));
+            return Err(VideoError::OddSize {
+                width,
+                height,
+                pix_fmt: PIX_FMT,
+            });
         }
         if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
+            std::fs::create_dir_all(dir).map_err(VideoError::Folder)?;
         }
         let mut child = Command::new("ffmpeg")
             .args(["-hide_banner", "-loglevel", "error", "-nostdin", "-y"])
@@ -152,9 +159,7 @@ impl VideoWriter {
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
             .spawn()
-            .map_err(|e| {
-                format!("cannot run ffmpeg ({e}); install it (scripts/setup.sh installs Debian's)")
-            })?;
+            .map_err(VideoError::NoFfmpeg)?;
         let stdin = child.stdin.take();
         Ok(VideoWriter {
             path: path.to_path_buf(),
@@ -166,13 +171,12 @@ impl VideoWriter {
     }
 
     /// Appends frames (`n x height x width x 3` bytes).
-    pub fn write(&mut self, rgb: &[u8]) -> Result<(), String> {
+    pub fn write(&mut self, rgb: &[u8]) -> Result<(), VideoError> {
         if rgb.len() % self.frame_bytes != 0 {
-            return Err(format!(
-                "{} bytes are not whole frames of {} bytes",
-                rgb.len(),
-                self.frame_bytes
-            ));
+            return Err(VideoError::PartialFrames {
+                bytes: rgb.len(),
+                frame_bytes: self.frame_bytes,
+            });
         }
         let stdin = self.stdin.as_mut().expect("open until finish");
         if stdin.write_all(rgb).is_err() {
@@ -183,18 +187,24 @@ impl VideoWriter {
         Ok(())
     }
 
-    fn wait_error(&mut self) -> String {
+    fn wait_error(&mut self) -> VideoError {
         self.stdin.take();
-        let (_, msg) = exit(&mut self.child);
-        format!("ffmpeg writing {}: {msg}", self.path.display())
+        let (_, how) = exit(&mut self.child);
+        VideoError::Ffmpeg {
+            path: self.path.clone(),
+            how,
+        }
     }
 
     /// Closes the stream and waits for ffmpeg to finish the file; the frames written.
-    pub fn finish(mut self) -> Result<usize, String> {
+    pub fn finish(mut self) -> Result<usize, VideoError> {
         self.stdin.take();
         match exit(&mut self.child) {
             (true, _) => Ok(self.frames),
-            (false, msg) => Err(format!("ffmpeg writing {}: {msg}", self.path.display())),
+            (false, how) => Err(VideoError::Ffmpeg {
+                path: self.path.clone(),
+                how,
+            }),
         }
     }
 }

@@ -352,7 +352,7 @@ fn any_numeric_dtype_is_read_and_appended_in_its_own_dtype() {
                 ("done", &[1.0]),
                 ("count", &[1e6]),
             ],
-            "not a Int16 value",
+            "1000000 is not a value of int16",
         ),
     ] {
         let frame: Vec<(&str, Value)> = frame.iter().map(|(k, v)| (*k, Value::F64(v))).collect();

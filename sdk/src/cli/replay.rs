@@ -72,7 +72,7 @@ impl Recorder {
         let img = env.render(&self.camera, self.size, self.size, Default::default())?;
         self.video
             .write(&img.rgb)
-            .map_err(|e| dexforge::envs::EnvError::Render(format!("video: {e}")))
+            .map_err(|e| dexforge::envs::EnvError::Observer(Box::new(e)))
     }
 }
 
