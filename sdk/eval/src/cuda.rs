@@ -6,6 +6,7 @@
 //! driver how many GPUs it sees, so that a spec naming `cuda:N` is refused up front with the
 //! reason (no driver, no GPU, no GPU N, a missing library) instead.
 
+use crate::error::{CudaError, LibraryNotLoaded};
 use std::ffi::{CStr, c_char, c_int, c_uint};
 use std::sync::OnceLock;
 
@@ -42,7 +43,7 @@ fn candidates(stem: &str) -> Vec<String> {
 
 /// Opens the first of `names` that loads, kept loaded for the process (the driver must never
 /// be unloaded under a live context). The error lists what was tried and the last reason.
-fn open(names: &[String]) -> Result<&'static libloading::Library, String> {
+fn open(names: &[String]) -> Result<&'static libloading::Library, LibraryNotLoaded> {
     let mut last = String::new();
     for name in names {
         // SAFETY: loading a CUDA library runs its initialisers, which have no preconditions.
@@ -51,27 +52,28 @@ fn open(names: &[String]) -> Result<&'static libloading::Library, String> {
             Err(e) => last = e.to_string(),
         }
     }
-    Err(format!("tried {}; last: {last}", names.join(", ")))
+    Err(LibraryNotLoaded {
+        tried: names.to_vec(),
+        last,
+    })
 }
 
 type CuInit = unsafe extern "C" fn(c_uint) -> c_int;
 type CuCount = unsafe extern "C" fn(*mut c_int) -> c_int;
 type CuErrorName = unsafe extern "C" fn(c_int, *mut *const c_char) -> c_int;
 
-fn driver() -> Result<CudaDriver, String> {
-    let lib = open(&candidates("cuda")).map_err(|e| {
-        format!("no CUDA driver on this machine (libcuda could not be loaded: {e})")
-    })?;
+fn driver() -> Result<CudaDriver, CudaError> {
+    let lib = open(&candidates("cuda")).map_err(CudaError::NoDriver)?;
     // SAFETY: the symbols are the driver API's, with these C signatures since CUDA 2.
     unsafe {
-        let sym = |name: &str| format!("the CUDA driver has no {name}");
-        let init = lib.get::<CuInit>(b"cuInit\0").map_err(|_| sym("cuInit"))?;
+        let sym = |name| move |_| CudaError::MissingSymbol(name);
+        let init = lib.get::<CuInit>(b"cuInit\0").map_err(sym("cuInit"))?;
         let version = lib
             .get::<CuCount>(b"cuDriverGetVersion\0")
-            .map_err(|_| sym("cuDriverGetVersion"))?;
+            .map_err(sym("cuDriverGetVersion"))?;
         let count = lib
             .get::<CuCount>(b"cuDeviceGetCount\0")
-            .map_err(|_| sym("cuDeviceGetCount"))?;
+            .map_err(sym("cuDeviceGetCount"))?;
         let name_of = lib.get::<CuErrorName>(b"cuGetErrorName\0").ok();
         let describe = |code: c_int| {
             let mut p: *const c_char = std::ptr::null();
@@ -85,29 +87,23 @@ fn driver() -> Result<CudaDriver, String> {
         let mut v: c_int = 0;
         let code = version(&mut v);
         if code != 0 {
-            return Err(format!(
-                "the CUDA driver did not report its version ({})",
-                describe(code)
-            ));
+            return Err(CudaError::NoVersion {
+                why: describe(code),
+            });
         }
         let code = init(0);
         if code != 0 {
-            let why = describe(code);
-            let hint = if why == "CUDA_ERROR_NO_DEVICE" {
-                "no GPU is visible"
-            } else {
-                "the driver could not start"
-            };
-            return Err(format!(
-                "{hint} (cuInit: {why}; driver for CUDA {}.{})",
-                v / 1000,
-                (v % 1000) / 10
-            ));
+            return Err(CudaError::Init {
+                why: describe(code),
+                version: v,
+            });
         }
         let mut n: c_int = 0;
         let code = count(&mut n);
         if code != 0 {
-            return Err(format!("cuDeviceGetCount failed ({})", describe(code)));
+            return Err(CudaError::Count {
+                why: describe(code),
+            });
         }
         Ok(CudaDriver {
             version: v,
@@ -118,27 +114,23 @@ fn driver() -> Result<CudaDriver, String> {
 
 /// Checks that GPU `ordinal` can be opened: the driver and candle's CUDA libraries load and the
 /// driver sees that GPU. Cheap after the first call (the driver's answer is kept).
-pub fn probe(ordinal: usize) -> Result<CudaDriver, String> {
-    static DRIVER: OnceLock<Result<CudaDriver, String>> = OnceLock::new();
+pub fn probe(ordinal: usize) -> Result<CudaDriver, CudaError> {
+    static DRIVER: OnceLock<Result<CudaDriver, CudaError>> = OnceLock::new();
     let d = DRIVER.get_or_init(driver).clone()?;
     if ordinal >= d.devices {
         return Err(match d.devices {
-            0 => format!("the CUDA driver (CUDA {}) sees no GPU", d.version_string()),
-            n => format!(
-                "the CUDA driver (CUDA {}) sees {n} GPU(s): cuda:0 to cuda:{}",
-                d.version_string(),
-                n - 1
-            ),
+            0 => CudaError::NoGpu { version: d.version },
+            devices => CudaError::NoSuchGpu {
+                ordinal,
+                devices,
+                version: d.version,
+            },
         });
     }
-    static LIBS: OnceLock<Result<(), String>> = OnceLock::new();
+    static LIBS: OnceLock<Result<(), CudaError>> = OnceLock::new();
     LIBS.get_or_init(|| {
         for (what, stem) in LIBRARIES {
-            open(&candidates(stem)).map_err(|e| {
-                format!(
-                    "the GPU is there but {what} could not be loaded ({e}); put the CUDA libraries' folder on LD_LIBRARY_PATH"
-                )
-            })?;
+            open(&candidates(stem)).map_err(|source| CudaError::Library { what, source })?;
         }
         Ok(())
     })
@@ -161,16 +153,34 @@ mod tests {
     #[test]
     fn a_missing_library_says_what_was_tried() {
         let e = open(&candidates("dexforge-no-such-library")).unwrap_err();
-        assert!(e.contains("libdexforge-no-such-library.so.13"), "{e}");
+        assert!(
+            e.tried
+                .contains(&"libdexforge-no-such-library.so.13".to_string()),
+            "{e}"
+        );
+        assert!(
+            e.to_string().contains("libdexforge-no-such-library.so.13"),
+            "{e}"
+        );
     }
 
     #[test]
     fn the_probe_answers_without_panicking() {
-        // On a machine without a GPU it says why; with one, GPU 0 is there.
+        // On a machine without a GPU it says why, and says it again from its cache; with
+        // one, GPU 0 is there and a number past the last is refused naming the count.
         match probe(0) {
-            Ok(d) => assert!(d.devices >= 1 && d.version >= 1000, "{d:?}"),
-            Err(e) => assert!(!e.is_empty()),
+            Ok(d) => {
+                assert!(d.devices >= 1 && d.version >= 1000, "{d:?}");
+                let e = probe(usize::MAX).unwrap_err();
+                assert!(
+                    matches!(e, CudaError::NoSuchGpu { devices, .. } if devices == d.devices),
+                    "{e}"
+                );
+            }
+            Err(e) => {
+                assert!(!e.to_string().is_empty());
+                assert_eq!(probe(usize::MAX).unwrap_err(), e);
+            }
         }
-        assert!(probe(usize::MAX).is_err());
     }
 }

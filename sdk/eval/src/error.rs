@@ -54,3 +54,85 @@ impl From<candle_core::Error> for EvalError {
         EvalError::Policy(e.into())
     }
 }
+
+/// A shared library none of whose names loaded: the names tried, newest first, and the
+/// loader's last reason. The reason is kept as text because the CUDA probe caches its answer
+/// for the process and hands every caller a copy, and the loader's error cannot be cloned.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("tried {}; last: {last}", tried.join(", "))]
+pub struct LibraryNotLoaded {
+    /// The file names tried.
+    pub tried: Vec<String>,
+    /// What the loader said of the last one.
+    pub last: String,
+}
+
+/// Why this machine cannot run a CUDA spec (`cuda` feature): no driver, no GPU, not the GPU
+/// asked for, or a library candle needs is missing. `Clone`: the probe's answer is kept for the
+/// process.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum CudaError {
+    /// The CUDA driver library could not be loaded.
+    #[error("no CUDA driver on this machine (libcuda could not be loaded: {0})")]
+    NoDriver(#[source] LibraryNotLoaded),
+    /// The driver lacks a function of its API.
+    #[error("the CUDA driver has no {0}")]
+    MissingSymbol(&'static str),
+    /// `cuDriverGetVersion` failed.
+    #[error("the CUDA driver did not report its version ({why})")]
+    NoVersion {
+        /// The driver's name for its error (`CUDA_ERROR_...`, or `error N`).
+        why: String,
+    },
+    /// `cuInit` failed: no GPU is visible, or the driver could not start.
+    #[error(
+        "{} (cuInit: {why}; driver for CUDA {}.{})",
+        if why == "CUDA_ERROR_NO_DEVICE" { "no GPU is visible" } else { "the driver could not start" },
+        version / 1000,
+        (version % 1000) / 10
+    )]
+    Init {
+        /// The driver's name for its error.
+        why: String,
+        /// The driver's CUDA version (`major * 1000 + minor * 10`).
+        version: i32,
+    },
+    /// `cuDeviceGetCount` failed.
+    #[error("cuDeviceGetCount failed ({why})")]
+    Count {
+        /// The driver's name for its error.
+        why: String,
+    },
+    /// The driver sees no GPU.
+    #[error("the CUDA driver (CUDA {}.{}) sees no GPU", version / 1000, (version % 1000) / 10)]
+    NoGpu {
+        /// The driver's CUDA version.
+        version: i32,
+    },
+    /// A GPU number past those the driver sees.
+    #[error(
+        "the CUDA driver (CUDA {}.{}) sees {devices} GPU(s): cuda:0 to cuda:{}",
+        version / 1000,
+        (version % 1000) / 10,
+        devices - 1
+    )]
+    NoSuchGpu {
+        /// The number asked for.
+        ordinal: usize,
+        /// GPUs the driver sees (at least one).
+        devices: usize,
+        /// The driver's CUDA version.
+        version: i32,
+    },
+    /// A library candle's CUDA backend opens could not be loaded.
+    #[error(
+        "the GPU is there but {what} could not be loaded ({source}); put the CUDA libraries' folder on LD_LIBRARY_PATH"
+    )]
+    Library {
+        /// The library (`cuBLAS`, `NVRTC`).
+        what: &'static str,
+        /// The names tried and why the last failed.
+        #[source]
+        source: LibraryNotLoaded,
+    },
+}

@@ -30,7 +30,7 @@ pub mod rollout;
 pub mod runner;
 pub mod spec;
 
-pub use error::EvalError;
+pub use error::{CudaError, EvalError, LibraryNotLoaded};
 pub use evaluation::Evaluation;
 pub use features::Supplied;
 pub use report::Report;

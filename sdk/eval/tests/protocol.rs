@@ -421,7 +421,10 @@ fn the_device_is_the_cpu_unless_named_and_is_checked() {
             Ok(_) => assert_eq!(spec(&format!("device = \"cuda\"\n{base}")).device, "cuda"),
             Err(why) => {
                 let e = err(format!("device = \"cuda\"\n{base}"));
-                assert!(e.contains(&why) && e.contains("device = \"cpu\""), "{e}");
+                assert!(
+                    e.contains(&why.to_string()) && e.contains("device = \"cpu\""),
+                    "{e}"
+                );
             }
         }
         let e = err(format!("device = \"cuda:4096\"\n{base}"));
