@@ -76,6 +76,10 @@ fn run_spec(path: PathBuf, out: Option<PathBuf>) -> Result<(), CliError> {
         Event::Prepare { what, done, total } => {
             let label = format!("{current}: {what}");
             if prep.as_ref().map(|(l, _)| l) != Some(&label) {
+                // The work before (the demonstrations, before their features) has ended.
+                if let Some((_, b)) = prep.take() {
+                    b.finish_and_clear();
+                }
                 prep = Some((
                     label.clone(),
                     super::progress::bar(total as u64, &label, "episodes"),
@@ -83,6 +87,10 @@ fn run_spec(path: PathBuf, out: Option<PathBuf>) -> Result<(), CliError> {
             }
             if let Some((_, b)) = &prep {
                 b.set_position(done as u64);
+                // Training follows: an unfinished bar would keep logging this line through it.
+                if done >= total {
+                    b.finish_and_clear();
+                }
             }
         }
         Event::RunStart {
