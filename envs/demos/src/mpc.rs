@@ -64,8 +64,8 @@ pub fn make(env: &Env, config: &MpcConfig) -> Result<Box<dyn Expert>, EnvError> 
         || config.planner.knot_steps == 0
     {
         return Err(EnvError::BadSetting {
-            setting: "the MPC settings",
-            must: "at least one sample, knot, step per knot and step between replans",
+            setting: "each of the MPC settings' samples, knots, steps per knot and steps between replans",
+            must: "at least 1",
             got: format!("{config:?}"),
         });
     }

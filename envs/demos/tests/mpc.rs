@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 use dexforge_demos::generate::{Options, generate};
 use dexforge_demos::mpc::{self, MpcConfig};
 use dexforge_demos::stored::{read_episode, read_episodes, replay_episode};
-use dexforge_envs::Env;
 use dexforge_envs::taskfile::template::starting_file;
+use dexforge_envs::{Env, EnvError};
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("dexforge-mpc-{}-{name}", std::process::id()));
@@ -130,4 +130,17 @@ fn a_task_without_a_planning_cost_is_refused() {
         .unwrap()
         .to_string();
     assert!(err.contains("task 'door' has no planning cost"), "{err}");
+}
+
+#[test]
+fn settings_of_zero_samples_or_steps_are_refused() {
+    let dir = tmp("zero-settings");
+    let env = Env::new(&cup_saucer(&dir, "cup-saucer-zero")).unwrap();
+    let mut config = MpcConfig::default();
+    config.replan_every = 0;
+    let err = mpc::make(&env, &config).err().unwrap();
+    assert!(
+        matches!(err, EnvError::BadSetting { must: "at least 1", ref got, .. } if got.contains("replan_every: 0")),
+        "{err}"
+    );
 }
