@@ -321,18 +321,22 @@ impl Embeddings {
         }
         let a = self.array.as_mut().expect("created above");
         let dir = &self.dir;
-        let e = |x: &dyn std::fmt::Display| err(dir, format!("episode {ep}: {x}"));
+        let e = |x: Box<dyn std::error::Error + Send + Sync>| DatasetError::Episode {
+            path: dir.clone(),
+            episode: ep,
+            source: x,
+        };
         let shape = (a.shape()[1] as usize).max(end as usize);
         a.set_shape(vec![copies as u64, shape as u64, dim as u64])
-            .map_err(|x| e(&x))?;
+            .map_err(|x| e(x.into()))?;
         let sub = ArraySubset::new_with_ranges(&[
             0..copies as u64,
             start as u64..end as u64,
             0..dim as u64,
         ]);
         a.store_array_subset_elements(&sub, features)
-            .map_err(|x| e(&x))?;
-        a.store_metadata().map_err(|x| e(&x))?;
+            .map_err(|x| e(x.into()))?;
+        a.store_metadata().map_err(|x| e(x.into()))?;
         self.ends.push(end);
         let mut attrs = self.spec.attrs();
         attrs["episode_ends"] = serde_json::json!(self.ends);

@@ -36,6 +36,17 @@ pub enum DatasetError {
         #[source]
         source: Box<dyn std::error::Error + Send + Sync>,
     },
+    /// An episode's values could not be stored in a zarr array.
+    #[error("{}: episode {episode}: {source}", path.display())]
+    Episode {
+        /// The array.
+        path: PathBuf,
+        /// The episode.
+        episode: usize,
+        /// What zarrs said.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
     /// A Parquet file could not be written.
     #[error("{}: {source}", path.display())]
     Parquet {
