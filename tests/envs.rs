@@ -2,7 +2,7 @@
 //! single environments, divergence handling, bad input, success rules, rendering.
 
 use dexforge_envs::{
-    Batch, Env, EnvError, Quality, RenderOptions, Seeding, StateProblem, rng::Rng,
+    ActionAt, Batch, Env, EnvError, Quality, RenderOptions, Seeding, StateProblem, rng::Rng,
 };
 
 fn random_actions(n: usize, dim: usize, seed: u64) -> Vec<Vec<f64>> {
@@ -175,11 +175,29 @@ fn bad_input_gives_clear_errors() {
         "{e}"
     );
     let mut env = Env::new("hammer").unwrap();
-    let e = env.step(&[0.0; 3]).unwrap_err().to_string();
+    let e = env.step(&[0.0; 3]).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            EnvError::ActionLen {
+                task: "hammer",
+                at: ActionAt::One,
+                got: 3,
+                expected: 26
+            }
+        ),
+        "{e:?}"
+    );
+    let e = e.to_string();
     assert!(e.contains("3 values") && e.contains("26 actuators"), "{e}");
     let mut a = vec![0.0; 26];
     a[4] = f64::NAN;
-    let e = env.step(&a).unwrap_err().to_string();
+    let e = env.step(&a).unwrap_err();
+    assert!(
+        matches!(e, EnvError::ActionNotFinite { index: 4, value, .. } if value.is_nan()),
+        "{e:?}"
+    );
+    let e = e.to_string();
     assert!(e.contains("value 4 is NaN"), "{e}");
     let mut s = env.get_state();
     s.scene.clear();
@@ -334,8 +352,25 @@ fn one_action_rule_everywhere_names_env_and_index() {
     let mut batch = Batch::new("door", 2, Some(1)).unwrap();
     let mut acts = vec![0.0; 56];
     acts[28 + 5] = f64::NEG_INFINITY;
-    let e = batch.step(&acts).unwrap_err().to_string();
+    let e = batch.step(&acts).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            EnvError::ActionNotFinite {
+                at: ActionAt::Env(1),
+                index: 5,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    let e = e.to_string();
     assert!(e.contains("env 1: action value 5 is -inf"), "{e}");
+    let e = batch.step(&acts[..30]).unwrap_err().to_string();
+    assert!(
+        e.contains("door: 30 action values for 2 environments of 28 actuators"),
+        "{e}"
+    );
     let demo = dexforge_envs::replay::Demo {
         init_state: env.get_state(),
         actions: vec![vec![0.0; 28], a],
