@@ -3,6 +3,7 @@
 //!
 //! Every figure is the median of `--rounds` timed rounds, after one warm-up round.
 
+use super::CliError;
 use clap::{Args, Subcommand};
 use dexforge::envs::rng::Rng;
 use dexforge::envs::{Batch, Env, Quality, RenderOptions};
@@ -87,8 +88,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn rate(
     rounds: usize,
     units: usize,
-    mut f: impl FnMut() -> Result<(), String>,
-) -> Result<f64, String> {
+    mut f: impl FnMut() -> Result<(), CliError>,
+) -> Result<f64, CliError> {
     f()?; // warm-up
     let mut rates = Vec::new();
     for _ in 0..rounds.max(1) {
@@ -104,9 +105,9 @@ fn rate(
 fn rates_interleaved(
     rounds: usize,
     units: usize,
-    mut f: impl FnMut() -> Result<(), String>,
-    mut g: impl FnMut() -> Result<(), String>,
-) -> Result<(f64, f64), String> {
+    mut f: impl FnMut() -> Result<(), CliError>,
+    mut g: impl FnMut() -> Result<(), CliError>,
+) -> Result<(f64, f64), CliError> {
     f()?;
     g()?;
     let (mut a, mut b) = (Vec::new(), Vec::new());
@@ -154,7 +155,7 @@ fn cell(x: Option<f64>) -> String {
     x.map_or("-".into(), |v| format!("{v:.0}"))
 }
 
-pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
+pub fn run(args: BenchArgs) -> Result<(), CliError> {
     let s = |e: dexforge::envs::EnvError| e.to_string();
     let rounds = args.rounds;
     match args.what {
@@ -194,7 +195,7 @@ pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
                             if i % spec.horizon == 0 {
                                 env.reset(0);
                             }
-                            env.step(a).map_err(|e| e.to_string())?;
+                            env.step(a).map_err(s)?;
                         }
                         Ok(())
                     },
@@ -243,7 +244,7 @@ pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
             let single = rate(rounds, steps, || {
                 env.reset(0);
                 for a in &acts {
-                    env.step(a).map_err(|e| e.to_string())?;
+                    env.step(a).map_err(s)?;
                 }
                 Ok(())
             })?;
@@ -257,10 +258,10 @@ pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
                 // The same N environments (same seeds, same actions) on all cores and on one.
                 let mut all = Batch::new(&task, n, None).map_err(s)?;
                 let mut one = Batch::new(&task, n, Some(1)).map_err(s)?;
-                let run = |batch: &mut Batch| -> Result<(), String> {
+                let run = |batch: &mut Batch| -> Result<(), CliError> {
                     batch.reset(0);
                     for a in &flat {
-                        batch.step(a).map_err(|e| e.to_string())?;
+                        batch.step(a).map_err(s)?;
                     }
                     Ok(())
                 };
@@ -344,8 +345,7 @@ pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
                 };
                 rate(rounds, frames, || {
                     for _ in 0..frames {
-                        env.render(&camera, 224, 224, opts)
-                            .map_err(|e| e.to_string())?;
+                        env.render(&camera, 224, 224, opts).map_err(s)?;
                     }
                     bar.inc(frames as u64);
                     Ok(())
