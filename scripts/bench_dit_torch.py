@@ -1,12 +1,15 @@
-"""Inference latency of one 8-step DDIM chunk of the full-size DiT policy: dexforge (candle)
-against the same model with the same weights in PyTorch (scripts/dit_torch.py + diffusers'
-DDIMScheduler), side by side, rounds alternating.
+"""The full-size DiT policy in dexforge (candle) against the same model with the same weights
+in PyTorch (scripts/dit_torch.py + diffusers' DDIMScheduler), side by side, rounds alternating:
+the inference latency of one 8-step DDIM chunk, or with `--train` the wall time of one
+training step at batch 64 (random timesteps, noise, forward with dropout, MSE, backward, Adam).
 
-    .dexforge/refvenv/bin/python scripts/bench_dit_torch.py [--rounds 5] [--iters 10] [--threads N]
+    .dexforge/refvenv/bin/python scripts/bench_dit_torch.py [--train] [--rounds 5] [--iters 10] [--threads N]
 
-Builds and runs `cargo run --release -p dexforge-policies --example bench_dit`, which writes the
-weights and inputs it uses; each round times `iters` chunks in each implementation; prints the
-per-round medians, the median of the rounds, and the largest difference between the two chunks.
+Builds and runs `cargo run --release -p dexforge-policies --example bench_dit` (with `--train`
+passed on), which writes the weights and inputs it uses; each round times
+`iters` chunks (or steps) in each implementation after one warm-up; prints the per-round
+medians, the median of the rounds, and for inference the largest difference between the two
+chunks, for training the two first losses.
 """
 
 import argparse
@@ -20,6 +23,7 @@ import tempfile
 import time
 
 import torch
+import torch.nn.functional as F
 from safetensors.torch import load_file
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
@@ -38,8 +42,54 @@ def rust(args):
     return json.loads(out.strip().splitlines()[-1])
 
 
+def train(a):
+    """Training steps side by side; the same weights and minibatch, each side's own generator."""
+    with tempfile.TemporaryDirectory() as tmp:
+        first = rust(["--train", "--save", tmp, "--iters", "1"])
+        cfg = json.loads((pathlib.Path(tmp) / "config.json").read_text())["config"]
+        model = DiT(cfg).train()
+        model.load_state_dict(load_file(str(pathlib.Path(tmp) / "model.safetensors")))
+        batch = load_file(str(pathlib.Path(tmp) / "batch.safetensors"))
+        obs, actions = batch["obs"], batch["actions"]
+        ac = ddim_scheduler(cfg["ddim"]).alphas_cumprod
+        n_t = cfg["ddim"]["num_train_timesteps"]
+        # As DitTrainConfig's defaults: Adam (AdamW without decay), lr 1e-4, betas 0.9 / 0.999.
+        opt = torch.optim.AdamW(model.parameters(), lr=1e-4, betas=(0.9, 0.999), eps=1e-8, weight_decay=0.0)
+        torch.manual_seed(0)
+
+        def step():
+            t = torch.randint(0, n_t, (obs.shape[0],))
+            eps = torch.randn_like(actions)
+            al = ac[t].view(-1, 1, 1)
+            noisy = al.sqrt() * actions + (1 - al).sqrt() * eps
+            loss = F.mse_loss(model(obs, noisy, t), eps)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            return loss.item()
+
+        losses = [step()]
+        rows = []
+        for r in range(a.rounds):
+            rs = rust(["--train", "--iters", str(a.iters)])["median_ms"]
+            ms = []
+            for _ in range(a.iters):
+                t0 = time.perf_counter()
+                losses.append(step())
+                ms.append((time.perf_counter() - t0) * 1e3)
+            pt = statistics.median(ms)
+            rows.append((rs, pt))
+            print(f"round {r + 1}: dexforge {rs:.1f} ms, PyTorch {pt:.1f} ms", flush=True)
+    rs = statistics.median(r[0] for r in rows)
+    pt = statistics.median(r[1] for r in rows)
+    print(f"torch {torch.__version__}, threads {torch.get_num_threads()}; first losses: dexforge "
+          f"{first['loss'][0]:.4f}, PyTorch {losses[0]:.4f}")
+    print(f"median over rounds: dexforge {rs:.1f} ms, PyTorch {pt:.1f} ms, PyTorch / dexforge {pt / rs:.2f}x")
+
+
 def main():
     ap = argparse.ArgumentParser()
+    ap.add_argument("--train", action="store_true", help="time training steps (batch 64) instead of chunks")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--iters", type=int, default=10)
     ap.add_argument("--threads", type=int, default=0, help="threads for both (0: each library's default)")
@@ -48,6 +98,8 @@ def main():
     THREADS = a.threads
     if a.threads:
         torch.set_num_threads(a.threads)
+    if a.train:
+        return train(a)
     with tempfile.TemporaryDirectory() as tmp:
         first = rust(["--save", tmp, "--iters", "1"])
         cfg = json.loads((pathlib.Path(tmp) / "config.json").read_text())["config"]

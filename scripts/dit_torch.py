@@ -2,7 +2,9 @@
 
 Same architecture, parameter names and shapes as the Rust model, so one safetensors file of
 weights runs in both. Used by gen_policy_fixtures.py (parity fixtures) and bench_dit_torch.py
-(inference latency). Evaluation mode only (no dropout).
+(inference latency and, in training mode, the training step). Dropout acts where the Rust
+model's does (after the attention output, after the feed-forward's GELU and after the
+feed-forward); in evaluation mode it is the identity, as there.
 """
 
 import math
@@ -28,26 +30,28 @@ class Attention(nn.Module):
 
 
 class FeedForward(nn.Module):
-    def __init__(self, d, ff):
+    def __init__(self, d, ff, p=0.0):
         super().__init__()
         self.fc1 = nn.Linear(d, ff)
         self.fc2 = nn.Linear(ff, d)
+        self.drop = nn.Dropout(p)
 
     def forward(self, x):
-        return self.fc2(F.gelu(self.fc1(x)))
+        return self.fc2(self.drop(F.gelu(self.fc1(x))))
 
 
 class EncoderBlock(nn.Module):
-    def __init__(self, d, heads, ff):
+    def __init__(self, d, heads, ff, p=0.0):
         super().__init__()
         self.ln1 = nn.LayerNorm(d)
         self.attn = Attention(d, heads)
         self.ln2 = nn.LayerNorm(d)
-        self.ff = FeedForward(d, ff)
+        self.ff = FeedForward(d, ff, p)
+        self.drop = nn.Dropout(p)
 
     def forward(self, x):
-        x = x + self.attn(self.ln1(x))
-        return x + self.ff(self.ln2(x))
+        x = x + self.drop(self.attn(self.ln1(x)))
+        return x + self.drop(self.ff(self.ln2(x)))
 
 
 def modulate(x, shift, scale):
@@ -55,20 +59,21 @@ def modulate(x, shift, scale):
 
 
 class DecoderBlock(nn.Module):
-    def __init__(self, d, heads, ff):
+    def __init__(self, d, heads, ff, p=0.0):
         super().__init__()
         self.mod = nn.Linear(d, 4 * d)
         self.gate = nn.Linear(d, 2 * d)
         self.attn = Attention(d, heads)
-        self.ff = FeedForward(d, ff)
+        self.ff = FeedForward(d, ff, p)
+        self.drop = nn.Dropout(p)
         self.d = d
 
     def forward(self, h, c):
         s1, k1, s2, k2 = self.mod(c).chunk(4, dim=-1)
         g1, g2 = self.gate(c).chunk(2, dim=-1)
         ln = lambda x: F.layer_norm(x, (self.d,))
-        h = h + g1.unsqueeze(1) * self.attn(modulate(ln(h), s1, k1))
-        return h + g2.unsqueeze(1) * self.ff(modulate(ln(h), s2, k2))
+        h = h + g1.unsqueeze(1) * self.drop(self.attn(modulate(ln(h), s1, k1)))
+        return h + g2.unsqueeze(1) * self.drop(self.ff(modulate(ln(h), s2, k2)))
 
 
 class Time(nn.Module):
@@ -108,8 +113,9 @@ class DiT(nn.Module):
         self.time = Time(cfg["time_dim"], d)
         self.act_proj = nn.Linear(cfg["action_dim"], d)
         self.act_pos = nn.Parameter(torch.zeros(cfg["chunk"], d))
-        self.enc = nn.ModuleList(EncoderBlock(d, cfg["heads"], cfg["ff"]) for _ in range(cfg["blocks"]))
-        self.dec = nn.ModuleList(DecoderBlock(d, cfg["heads"], cfg["ff"]) for _ in range(cfg["blocks"]))
+        p = cfg.get("dropout", 0.0)
+        self.enc = nn.ModuleList(EncoderBlock(d, cfg["heads"], cfg["ff"], p) for _ in range(cfg["blocks"]))
+        self.dec = nn.ModuleList(DecoderBlock(d, cfg["heads"], cfg["ff"], p) for _ in range(cfg["blocks"]))
         setattr(self, "final", Final(d, cfg["action_dim"]))
 
     def encode(self, obs):

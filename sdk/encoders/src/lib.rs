@@ -17,7 +17,6 @@
 
 pub mod augment;
 pub mod checkpoint;
-mod cpu;
 pub mod embed;
 mod encoder;
 mod error;
@@ -30,9 +29,9 @@ pub mod vit;
 /// The candle version the encoders run on (for `Device` and `Tensor`).
 pub use candle_core;
 pub use checkpoint::Checkpoint;
-#[doc(hidden)]
-pub use cpu::vit_linear_matmul;
 pub use encoder::{Encoder, Frames};
 pub use error::Error;
 pub use native::{Arch, ENCODER_NAMES, EncoderSpec, NativeEncoder};
 pub use preprocess::Preprocess;
+#[doc(hidden)]
+pub use vit::vit_linear_matmul;

@@ -15,8 +15,8 @@ use rayon::prelude::*;
 
 use crate::Error;
 use crate::checkpoint::Params;
-use crate::cpu::{Kernels, matmul_into};
 use crate::error::cerr;
+use dexforge_kernels::{Kernels, matmul_into};
 
 /// torchvision's BatchNorm epsilon.
 const BN_EPS: f64 = 1e-5;

@@ -16,11 +16,11 @@ use candle_nn::ops::{layer_norm, softmax_last_dim};
 
 use crate::Error;
 use crate::checkpoint::Params;
-use crate::cpu::{
-    Kernels, attention_into, bias_gelu_in_place, layer_norm_rows, matmul_into, with_f32,
-};
 use crate::error::cerr;
 use crate::resample::{Interp, interpolate_f32};
+use dexforge_kernels::{
+    Kernels, attention_into, bias_gelu_in_place, layer_norm_rows, matmul_into, with_f32,
+};
 
 /// Which checkpoint layout (and so which forward details) a [`Vit`] follows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -815,4 +815,18 @@ fn scale(x: Tensor, gamma: &Option<Tensor>) -> candle_core::Result<Tensor> {
         Some(g) => x.broadcast_mul(g),
         None => Ok(x),
     }
+}
+
+/// `dst = lhs (m x k) x rhs (k x n)`, row-major, on the kernels the ViT's linear layers use on
+/// the CPU: for the throughput benchmark's GEMM figure, not a supported interface.
+#[doc(hidden)]
+pub fn vit_linear_matmul(dst: &mut [f32], lhs: &[f32], rhs: &[f32], mkn: (usize, usize, usize)) {
+    dexforge_kernels::matmul_into(
+        dst,
+        lhs,
+        rhs,
+        mkn,
+        false,
+        dexforge_kernels::Kernels::PreferBlas,
+    );
 }

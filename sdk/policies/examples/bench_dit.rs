@@ -6,8 +6,13 @@
 //! `--save DIR` also writes the weights (a checkpoint) and the inputs (`inputs.safetensors`)
 //! and `--load DIR` times that checkpoint on those inputs, printing one JSON line
 //! (`scripts/bench_dit_torch.py` runs the same model in PyTorch side by side this way).
+//!
+//! `--train` times training steps instead (batch 64 unless `--batch N`, dropout 0.1: noise at
+//! random timesteps, forward, MSE, backward, Adam), printing the median and each step's
+//! milliseconds and the losses; with `--save DIR` it first writes the initial weights and the
+//! minibatch (`batch.safetensors`) for `scripts/bench_dit_torch.py --train`.
 
-use dexforge_policies::{Device, DitConfig, DitPolicy, Rng, Tensor};
+use dexforge_policies::{Device, DitConfig, DitPolicy, DitTrainConfig, DitTrainer, Rng, Tensor};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -24,6 +29,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .transpose()?
         .unwrap_or(20);
     let dev = Device::Cpu;
+    if args.iter().any(|a| a == "--train") {
+        let batch: usize = flag("--batch")
+            .map(|s| s.parse())
+            .transpose()?
+            .unwrap_or(64);
+        return train(iters, batch, flag("--save").map(PathBuf::from));
+    }
     let (policy, obs, noise) = match flag("--load") {
         Some(dir) => {
             let dir = PathBuf::from(dir);
@@ -57,13 +69,55 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         std::hint::black_box(policy.sample(&obs, &noise)?);
         ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
-    let mut sorted = ms.clone();
-    sorted.sort_by(f64::total_cmp);
-    let median = sorted[sorted.len() / 2];
     let first: Vec<f32> = chunk.flatten_all()?.to_vec1()?;
     println!(
         "{}",
-        serde_json::json!({"median_ms": median, "ms": ms, "chunk": first})
+        serde_json::json!({"median_ms": median(&ms), "ms": ms, "chunk": first})
+    );
+    Ok(())
+}
+
+fn median(ms: &[f64]) -> f64 {
+    let mut sorted = ms.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    sorted[sorted.len() / 2]
+}
+
+fn train(
+    iters: usize,
+    batch: usize,
+    save: Option<PathBuf>,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let dev = Device::Cpu;
+    let cfg = DitConfig::new(768 + 30, 30);
+    let policy = DitPolicy::new(cfg.clone(), 0, &dev)?;
+    let mut r = Rng::new(1);
+    let obs = r.normal_tensor(&[batch, cfg.obs_window, cfg.obs_dim], &dev)?;
+    // Expert chunks lie in [-1, 1], as dexforge's normalised actions do.
+    let actions = r
+        .normal_tensor(&[batch, cfg.chunk, cfg.action_dim], &dev)?
+        .tanh()?;
+    if let Some(dir) = save {
+        policy.save(&dir)?;
+        let io: std::collections::HashMap<String, Tensor> = [
+            ("obs".to_string(), obs.clone()),
+            ("actions".to_string(), actions.clone()),
+        ]
+        .into();
+        candle_core::safetensors::save(&io, dir.join("batch.safetensors"))?;
+    }
+    let mut trainer = DitTrainer::new(policy, DitTrainConfig::default(), 0)?;
+    // Warm-up (allocations, thread pool).
+    let mut losses = vec![trainer.train_step(&obs, &actions)?];
+    let mut ms = Vec::with_capacity(iters);
+    for _ in 0..iters {
+        let t = Instant::now();
+        losses.push(trainer.train_step(&obs, &actions)?);
+        ms.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    println!(
+        "{}",
+        serde_json::json!({"median_ms": median(&ms), "ms": ms, "loss": losses, "batch": batch})
     );
     Ok(())
 }

@@ -21,141 +21,16 @@
 //! `[-1, 1]` (dexforge's normalised actions), as `clip_sample` assumes.
 
 use crate::checkpoint::{self, CheckpointKind};
-use crate::ddim::{DdimConfig, DdimScheduler};
+use crate::ddim::DdimScheduler;
+pub use crate::dit_config::DitConfig;
 use crate::error::expect_shape;
 use crate::lr::cosine_with_warmup;
-use crate::nn::{Init, ParamSpec, Params, layer_norm, linear, linear_spec, push, softmax};
+use crate::nn::{Params, layer_norm, linear, softmax};
 use crate::optim::{Adam, AdamParams};
 use crate::{PolicyError, Result, Rng};
 use candle_core::{D, Device, Tensor};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-
-/// Sizes of the DiT policy and its diffusion schedule; the defaults are the paper's.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DitConfig {
-    /// Length of one observation (encoder features then proprioception).
-    pub obs_dim: usize,
-    /// Length of one action.
-    pub action_dim: usize,
-    /// Observations the policy sees (the current one and those before it).
-    pub obs_window: usize,
-    /// Actions per predicted chunk.
-    pub chunk: usize,
-    /// Model width.
-    pub hidden: usize,
-    /// Attention heads.
-    pub heads: usize,
-    /// Encoder blocks, and as many decoder blocks.
-    pub blocks: usize,
-    /// Feed-forward width.
-    pub ff: usize,
-    /// Dropout probability while training.
-    pub dropout: f32,
-    /// Width of the sinusoidal timestep embedding.
-    pub time_dim: usize,
-    /// The diffusion schedule.
-    pub ddim: DdimConfig,
-}
-
-impl DitConfig {
-    /// The paper's configuration (window 2, chunk 10, width 512, 8 heads, 6 + 6 blocks,
-    /// feed-forward 2048, dropout 0.1, DDIM 100 / 8 steps) for these observation and action sizes.
-    pub fn new(obs_dim: usize, action_dim: usize) -> Self {
-        DitConfig {
-            obs_dim,
-            action_dim,
-            obs_window: 2,
-            chunk: 10,
-            hidden: 512,
-            heads: 8,
-            blocks: 6,
-            ff: 2048,
-            dropout: 0.1,
-            time_dim: 256,
-            ddim: DdimConfig::default(),
-        }
-    }
-
-    fn validate(&self) -> Result<()> {
-        let bad = |m: String| Err(PolicyError::BadInput(format!("DiT config: {m}")));
-        let sizes = [
-            ("obs_dim", self.obs_dim),
-            ("action_dim", self.action_dim),
-            ("obs_window", self.obs_window),
-            ("chunk", self.chunk),
-            ("hidden", self.hidden),
-            ("heads", self.heads),
-            ("blocks", self.blocks),
-            ("ff", self.ff),
-        ];
-        if let Some((k, _)) = sizes.iter().find(|(_, v)| *v == 0) {
-            return bad(format!("{k} must be positive"));
-        }
-        if self.hidden % self.heads != 0 {
-            return bad(format!(
-                "hidden {} is not divisible by heads {}",
-                self.hidden, self.heads
-            ));
-        }
-        if self.time_dim < 2 || self.time_dim % 2 != 0 {
-            return bad(format!(
-                "time_dim {} must be even and at least 2",
-                self.time_dim
-            ));
-        }
-        if !(0.0..1.0).contains(&self.dropout) {
-            return bad(format!("dropout {} must be in [0, 1)", self.dropout));
-        }
-        Ok(())
-    }
-
-    fn specs(&self) -> Vec<ParamSpec> {
-        let (d, ff) = (self.hidden, self.ff);
-        let mut s = Vec::new();
-        linear_spec(&mut s, "obs_proj", self.obs_dim, d);
-        push(&mut s, "obs_pos", &[self.obs_window, d], Init::Normal(0.02));
-        linear_spec(&mut s, "time.fc1", self.time_dim, d);
-        linear_spec(&mut s, "time.fc2", d, d);
-        linear_spec(&mut s, "act_proj", self.action_dim, d);
-        push(&mut s, "act_pos", &[self.chunk, d], Init::Normal(0.02));
-        let block = |s: &mut Vec<ParamSpec>, p: &str| {
-            linear_spec(s, &format!("{p}.attn.qkv"), d, 3 * d);
-            linear_spec(s, &format!("{p}.attn.out"), d, d);
-            linear_spec(s, &format!("{p}.ff.fc1"), d, ff);
-            linear_spec(s, &format!("{p}.ff.fc2"), ff, d);
-        };
-        for i in 0..self.blocks {
-            let p = format!("enc.{i}");
-            for ln in ["ln1", "ln2"] {
-                push(&mut s, &format!("{p}.{ln}.weight"), &[d], Init::Const(1.0));
-                push(&mut s, &format!("{p}.{ln}.bias"), &[d], Init::Const(0.0));
-            }
-            block(&mut s, &p);
-        }
-        for i in 0..self.blocks {
-            let p = format!("dec.{i}");
-            linear_spec(&mut s, &format!("{p}.mod"), d, 4 * d);
-            push(
-                &mut s,
-                &format!("{p}.gate.weight"),
-                &[2 * d, d],
-                Init::Const(0.0),
-            );
-            push(
-                &mut s,
-                &format!("{p}.gate.bias"),
-                &[2 * d],
-                Init::Const(0.0),
-            );
-            block(&mut s, &p);
-        }
-        linear_spec(&mut s, "final.mod", d, 2 * d);
-        linear_spec(&mut s, "final.out", d, self.action_dim);
-        s
-    }
-}
 
 /// The DiT policy: the denoiser network and its DDIM schedule.
 #[derive(Debug, Clone)]
@@ -289,13 +164,7 @@ impl DitPolicy {
 
     /// The timestep embedding `[B, hidden]` of diffusion timesteps `t`.
     fn time_embed(&self, t: &[usize]) -> Result<Tensor> {
-        let half = self.cfg.time_dim / 2;
-        let mut v = Vec::with_capacity(t.len() * self.cfg.time_dim);
-        for &ti in t {
-            let f = |k: usize| (ti as f32) * (-(10000f32.ln()) * k as f32 / half as f32).exp();
-            v.extend((0..half).map(|k| f(k).cos()));
-            v.extend((0..half).map(|k| f(k).sin()));
-        }
+        let v = crate::fused::time_features(t, self.cfg.time_dim);
         let e = Tensor::from_vec(v, (t.len(), self.cfg.time_dim), &self.device)?;
         let h = candle_nn::ops::silu(&self.lin(&e, "time.fc1")?)?;
         self.lin(&h, "time.fc2")
@@ -467,6 +336,9 @@ pub struct DitTrainer {
 impl DitTrainer {
     /// A trainer for `policy`; `seed` drives timesteps, noise and dropout.
     pub fn new(policy: DitPolicy, cfg: DitTrainConfig, seed: u64) -> Result<Self> {
+        if crate::fused::on_cpu(&policy.device) {
+            dexforge_kernels::retain_freed_memory();
+        }
         let opt = Adam::new(&policy.params, Self::adam(&cfg))?;
         Ok(DitTrainer {
             policy,
@@ -536,12 +408,27 @@ impl DitTrainer {
         let c = &self.policy.cfg;
         let b = obs.dim(0)?;
         expect_shape(actions, &[b, c.chunk, c.action_dim], "action chunks")?;
+        expect_shape(obs, &[b, c.obs_window, c.obs_dim], "observation window")?;
         let t = self.rng.indices(b, c.ddim.num_train_timesteps);
         let noise = self
             .rng
             .normal_tensor(&[b, c.chunk, c.action_dim], &self.policy.device)?;
         let noisy = self.policy.sched.add_noise(actions, &noise, &t)?;
         let p = c.dropout;
+        self.opt.params.lr = self.learning_rate();
+        if crate::fused::on_cpu(&self.policy.device) && obs.dtype() == candle_core::DType::F32 {
+            let (loss, grads) = crate::dit_cpu::loss_and_grads(
+                c,
+                &self.policy.params,
+                (obs, &noisy, &noise),
+                &t,
+                &mut self.rng,
+                p,
+            )?;
+            self.opt.step_with(&grads)?;
+            self.steps += 1;
+            return Ok(loss);
+        }
         let mut drop = Some(Drop {
             rng: &mut self.rng,
             p,
@@ -549,7 +436,6 @@ impl DitTrainer {
         let conds = self.policy.encode_inner(obs, &mut drop)?;
         let pred = self.policy.decode_inner(&noisy, &t, &conds, &mut drop)?;
         let loss = candle_nn::loss::mse(&pred, &noise)?;
-        self.opt.params.lr = self.learning_rate();
         self.opt.backward_step(&loss)?;
         self.steps += 1;
         Ok(loss.to_scalar::<f32>()?)
@@ -610,3 +496,7 @@ impl ObsWindow {
         Ok(Tensor::from_vec(v, (1, self.window, self.obs_dim), device)?)
     }
 }
+
+#[cfg(test)]
+#[path = "../tests/unit/dit_cpu.rs"]
+mod cpu_step_tests;

@@ -14,7 +14,10 @@
 pub mod checkpoint;
 pub mod ddim;
 pub mod dit;
+mod dit_config;
+mod dit_cpu;
 mod error;
+mod fused;
 pub mod lr;
 pub mod mlp;
 pub mod nn;

@@ -92,8 +92,14 @@ impl Rng {
         device: &Device,
     ) -> candle_core::Result<Tensor> {
         let n: usize = shape.iter().product();
+        Tensor::from_vec(self.dropout_values(n, p), shape, device)
+    }
+
+    /// `n` dropout multipliers: 0 with probability `p`, else `1 / (1 - p)` (the values of
+    /// [`Rng::dropout_mask`], drawn the same way).
+    pub fn dropout_values(&mut self, n: usize, p: f32) -> Vec<f32> {
         let keep = 1.0 / (1.0 - p);
-        let v = (0..n)
+        (0..n)
             .map(|_| {
                 if self.0.random::<f32>() < p {
                     0.0
@@ -101,7 +107,6 @@ impl Rng {
                     keep
                 }
             })
-            .collect();
-        Tensor::from_vec(v, shape, device)
+            .collect()
     }
 }

@@ -14,7 +14,7 @@ fn main() {
     {
         println!(
             "cargo:warning=pkg-config found no `openblas`; linking -lopenblas (install libopenblas-dev, \
-             as scripts/setup.sh does, or build dexforge-encoders with --no-default-features)"
+             as scripts/setup.sh does, or build dexforge-kernels with --no-default-features)"
         );
         println!("cargo:rustc-link-lib=openblas");
     }

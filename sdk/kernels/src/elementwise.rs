@@ -1,150 +1,15 @@
-//! The CPU paths' kernels: one GEMM (OpenBLAS's, or gemm's) written straight into its destination, and
-//! zero-copy access to a tensor's floats, so that a layer's epilogue (bias, BatchNorm, residual,
-//! activation) is one parallel pass over the GEMM's output instead of one candle op per step.
+//! Element-wise and row kernels on float slices: GELU, softmax rows, LayerNorm rows, the
+//! attention of a qkv projection, and zero-copy access to a tensor's floats.
 
 use candle_core::{Storage, Tensor};
 use wide::f32x8;
-
-/// Which kernels a product runs on, chosen per network from measurements on an AVX2 machine
-/// (BENCHMARKS.md, "Throughput").
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) enum Kernels {
-    /// OpenBLAS's `sgemm` where dexforge-encoders is built with its `openblas` feature (the
-    /// default), else gemm's: the ViT's linear layers (tokens x 768/3072), where OpenBLAS ran
-    /// 3-18 % faster than gemm alone and the whole ViT-B/16 a quarter faster.
-    PreferBlas,
-    /// gemm's kernels (those of candle's own CPU matmul): the ResNet's convolutions, where
-    /// OpenBLAS was up to twice as slow at 64-256 channels and ResNet-50 a sixth slower.
-    Gemm,
-}
-
-/// `dst (m x n) = [dst +] lhs (m x k) * rhs (k x n)`, all row-major and contiguous, on as many
-/// threads as rayon's pool has. With `accumulate` the product is added to what `dst` holds, as
-/// BLAS's `beta = 1` does (torch's `addmm` adds a linear layer's bias that way).
-///
-/// Like torch's, the result is reproducible for the same shapes and thread count, not across
-/// them: a row's last bits can depend on the number of rows multiplied with it.
-pub(crate) fn matmul_into(
-    dst: &mut [f32],
-    lhs: &[f32],
-    rhs: &[f32],
-    (m, k, n): (usize, usize, usize),
-    accumulate: bool,
-    kernels: Kernels,
-) {
-    assert!(dst.len() == m * n && lhs.len() == m * k && rhs.len() == k * n);
-    if m == 0 || n == 0 {
-        return;
-    }
-    // BLAS takes 32-bit dimensions; a product beyond them (never a real encoder's) runs on gemm.
-    #[cfg(feature = "openblas")]
-    if kernels == Kernels::PreferBlas && [m, k, n].iter().all(|&d| i32::try_from(d).is_ok()) {
-        openblas::sgemm(dst, lhs, rhs, (m, k, n), accumulate);
-        return;
-    }
-    #[cfg(not(feature = "openblas"))]
-    let _ = kernels;
-    gemm_kernels(dst, lhs, rhs, (m, k, n), accumulate);
-}
-
-fn gemm_kernels(
-    dst: &mut [f32],
-    lhs: &[f32],
-    rhs: &[f32],
-    (m, k, n): (usize, usize, usize),
-    accumulate: bool,
-) {
-    let threads = rayon::current_num_threads();
-    let par = if threads > 1 {
-        gemm::Parallelism::Rayon(threads)
-    } else {
-        gemm::Parallelism::None
-    };
-    // SAFETY: the three slices hold exactly the m x n, m x k and k x n row-major matrices that
-    // the strides below describe, and `dst` is borrowed mutably, so nothing else aliases it.
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            dst.as_mut_ptr(),
-            1,
-            n as isize,
-            accumulate,
-            lhs.as_ptr(),
-            1,
-            k as isize,
-            rhs.as_ptr(),
-            1,
-            n as isize,
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            par,
-        );
-    }
-}
-
-#[cfg(feature = "openblas")]
-mod openblas {
-    use std::sync::atomic::{AtomicUsize, Ordering};
-
-    unsafe extern "C" {
-        // OpenBLAS's own (not CBLAS) call; sets the size of its thread pool.
-        fn openblas_set_num_threads(n: std::ffi::c_int);
-    }
-
-    /// The thread count last given to OpenBLAS (0: none yet), so that it follows rayon's pool
-    /// (`RAYON_NUM_THREADS`, the CLI's thread options) without a call on every product.
-    static THREADS: AtomicUsize = AtomicUsize::new(0);
-
-    pub(super) fn sgemm(
-        dst: &mut [f32],
-        lhs: &[f32],
-        rhs: &[f32],
-        (m, k, n): (usize, usize, usize),
-        accumulate: bool,
-    ) {
-        let threads = rayon::current_num_threads().max(1);
-        if THREADS.swap(threads, Ordering::Relaxed) != threads {
-            // SAFETY: a plain setter of OpenBLAS's pool size, safe to call at any time.
-            unsafe { openblas_set_num_threads(threads.min(i32::MAX as usize) as std::ffi::c_int) };
-        }
-        // In range: the caller only comes here when every dimension fits an i32.
-        let dim = |v: usize| v as i32;
-        use cblas_sys::{CBLAS_LAYOUT::CblasRowMajor, CBLAS_TRANSPOSE::CblasNoTrans};
-        // SAFETY: the slices hold exactly the row-major m x k, k x n and m x n matrices that the
-        // dimensions and leading dimensions describe (checked by the caller), and `dst`
-        // is borrowed mutably, so nothing else aliases it.
-        unsafe {
-            cblas_sys::cblas_sgemm(
-                CblasRowMajor,
-                CblasNoTrans,
-                CblasNoTrans,
-                dim(m),
-                dim(n),
-                dim(k),
-                1.0,
-                lhs.as_ptr(),
-                dim(k),
-                rhs.as_ptr(),
-                dim(n),
-                if accumulate { 1.0 } else { 0.0 },
-                dst.as_mut_ptr(),
-                dim(n),
-            );
-        }
-    }
-}
 
 /// Multi-head self-attention straight from a qkv projection's output, one task per image and
 /// head: `qkv` is `(n, t, 3, heads, hd)` row-major (timm's and CLIP's layout) and `out`,
 /// `(n, t, heads * hd)`, receives `softmax(q k^T / sqrt(hd)) v` per head. The strided products read q,
 /// k and v where the projection wrote them, so the five copies of a head-split attention (q, k
 /// transposed, v, the output transpose and its reshape) never happen.
-pub(crate) fn attention_into(
+pub fn attention_into(
     qkv: &[f32],
     (n, t, heads, hd): (usize, usize, usize, usize),
     out: &mut [f32],
@@ -220,7 +85,7 @@ pub(crate) fn attention_into(
 
 /// LayerNorm of each row of `x` (rows `w.len()` wide) into `out`, as torch computes it: the
 /// mean, then the biased variance about it, `(x - mean) / sqrt(var + eps) * w + b`.
-pub(crate) fn layer_norm_rows(x: &[f32], out: &mut [f32], w: &[f32], b: &[f32], eps: f32) {
+pub fn layer_norm_rows(x: &[f32], out: &mut [f32], w: &[f32], b: &[f32], eps: f32) {
     use rayon::prelude::*;
     let c = w.len();
     assert!(x.len() == out.len() && b.len() == c && x.len() % c == 0);
@@ -238,7 +103,7 @@ pub(crate) fn layer_norm_rows(x: &[f32], out: &mut [f32], w: &[f32], b: &[f32], 
 
 /// A sum in eight running partial sums, then those eight: shorter chains of rounding than one
 /// running sum.
-fn lane_sum(values: impl Iterator<Item = f32>) -> f32 {
+pub fn lane_sum(values: impl Iterator<Item = f32>) -> f32 {
     let mut acc = [0f32; 8];
     for (i, v) in values.enumerate() {
         acc[i % 8] += v;
@@ -262,7 +127,7 @@ impl SharedOut {
 
 /// Runs `f` on the floats of a contiguous `f32` CPU tensor, without copying them; `None` for
 /// any other tensor (another device or dtype, or strided).
-pub(crate) fn with_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Option<R> {
+pub fn with_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Option<R> {
     let (storage, layout) = t.storage_and_layout();
     let (start, end) = layout.contiguous_offsets()?;
     match &*storage {
@@ -279,12 +144,43 @@ pub(crate) fn with_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Option<R> 
 /// seventh of a ViT-B/16 forward, this about a twentieth. On the negative side `1 + erf` is the
 /// formula's `poly(t) exp(-a^2)` itself, so no cancellation. Adding the bias here rather than
 /// before the product saves the pass that filled the output with it.
-pub(crate) fn bias_gelu_in_place(xs: &mut [f32], bias: Option<&[f32]>) {
+pub fn bias_gelu_in_place(xs: &mut [f32], bias: Option<&[f32]>) {
     use rayon::prelude::*;
     const CHUNK: usize = 1 << 14;
     let row = bias.map_or(CHUNK, <[f32]>::len).max(1);
     xs.par_chunks_mut((CHUNK / row).max(1) * row)
         .for_each(|c| c.chunks_mut(row).for_each(|r| gelu_row(r, bias)));
+}
+
+/// The GELU's backward pass in place: `dy[i] *= gelu'(x[i])`, where `gelu'(x) = (1 + erf(x /
+/// sqrt 2)) / 2 + x phi(x)` with the same erf as [`bias_gelu_in_place`] and `phi` the standard
+/// normal density (whose `exp(-x^2 / 2)` is the erf's own `exp(-a^2)`), in parallel.
+pub fn gelu_grad_in_place(dy: &mut [f32], x: &[f32]) {
+    use rayon::prelude::*;
+    assert_eq!(dy.len(), x.len());
+    const CHUNK: usize = 1 << 14;
+    dy.par_chunks_mut(CHUNK)
+        .zip(x.par_chunks(CHUNK))
+        .for_each(|(d, x)| gelu_grad_row(d, x));
+}
+
+fn gelu_grad_row(d: &mut [f32], x: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if avx2_fma() {
+        // SAFETY: the CPU has both features the function is compiled for (checked just above).
+        return unsafe { avx2::gelu_grad_row(d, x) };
+    }
+    d.iter_mut()
+        .zip(x)
+        .for_each(|(d, &x)| *d *= gelu_grad_lane(x));
+}
+
+/// One value's GELU derivative (see [`gelu_grad_in_place`]).
+#[inline(always)]
+fn gelu_grad_lane(x: f32) -> f32 {
+    const INV_SQRT_2PI: f32 = 0.398_942_3;
+    let (one_plus_erf, e) = one_plus_erf_lane(x);
+    0.5 * one_plus_erf + x * e * INV_SQRT_2PI
 }
 
 const GELU_P: f32 = 0.327_591_1;
@@ -341,6 +237,12 @@ fn gelu_row_sse2(r: &mut [f32], bias: Option<&[f32]>) {
 /// where the compiler vectorises it (a plain call would run `mul_add` in software).
 #[inline(always)]
 fn gelu_lane(x: f32) -> f32 {
+    0.5 * x * one_plus_erf_lane(x).0
+}
+
+/// `1 + erf(x / sqrt 2)` of one value, and the `exp(-x^2 / 2)` it was computed with.
+#[inline(always)]
+fn one_plus_erf_lane(x: f32) -> (f32, f32) {
     let z = x * std::f32::consts::FRAC_1_SQRT_2;
     let a = z.abs();
     let t = 1.0 / a.mul_add(GELU_P, 1.0);
@@ -348,8 +250,9 @@ fn gelu_lane(x: f32) -> f32 {
     for &c in GELU_A[..4].iter().rev() {
         poly = poly.mul_add(t, c);
     }
-    let q = poly * t * exp_lane(-(a * a));
-    0.5 * x * if z < 0.0 { q } else { 2.0 - q }
+    let e = exp_lane(-(a * a));
+    let q = poly * t * e;
+    (if z < 0.0 { q } else { 2.0 - q }, e)
 }
 
 /// e^x for x <= 0, one value, as `exp_nonpositive` computes each lane.
@@ -371,7 +274,14 @@ fn exp_lane(x: f32) -> f32 {
 /// The element-wise kernels compiled for AVX2 and FMA; callers check `avx2_fma()` first.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{exp_lane, gelu_lane};
+    use super::{exp_lane, gelu_grad_lane, gelu_lane};
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn gelu_grad_row(d: &mut [f32], x: &[f32]) {
+        d.iter_mut()
+            .zip(x)
+            .for_each(|(d, &x)| *d *= gelu_grad_lane(x));
+    }
 
     #[target_feature(enable = "avx2,fma")]
     pub(super) fn gelu_row(r: &mut [f32], bias: Option<&[f32]>) {
@@ -410,7 +320,7 @@ fn map8(xs: &mut [f32], add: Option<&[f32]>, f: impl Fn(f32x8, f32x8) -> f32x8) 
 
 /// Each row of `scores` (rows `t` long) replaced by its softmax, exp eight lanes at a time:
 /// the subtracted row maximum keeps every exponent at or below zero, as candle's and torch's do.
-fn softmax_rows_in_place(scores: &mut [f32], t: usize) {
+pub fn softmax_rows_in_place(scores: &mut [f32], t: usize) {
     #[cfg(target_arch = "x86_64")]
     if avx2_fma() {
         for row in scores.chunks_exact_mut(t) {
@@ -472,6 +382,35 @@ fn exp_nonpositive(x: f32x8) -> f32x8 {
 
 #[cfg(test)]
 mod tests {
+    /// The GELU's backward kernel against candle's autograd through its exact-erf GELU, over
+    /// the range where the derivative is neither 0 nor 1 in float32, with a random upstream
+    /// gradient: within 1e-5 of the largest gradient.
+    #[test]
+    fn gelu_grad_matches_candles_backward() -> candle_core::Result<()> {
+        use candle_core::{Device, Tensor, Var};
+        let n = 60_001;
+        let xs: Vec<f32> = (0..n).map(|i| -9.0 + i as f32 * 3e-4).collect();
+        let dy: Vec<f32> = (0..n)
+            .map(|i| ((i * 7919) % 1000) as f32 / 500.0 - 1.0)
+            .collect();
+        let x = Var::from_vec(xs.clone(), n, &Device::Cpu)?;
+        let up = Tensor::from_vec(dy.clone(), n, &Device::Cpu)?;
+        let grads = (x.as_tensor().gelu_erf()? * &up)?.sum_all()?.backward()?;
+        let reference: Vec<f32> = grads.get(&x).expect("a gradient").to_vec1()?;
+        let mut ours = dy;
+        super::gelu_grad_in_place(&mut ours, &xs);
+        let scale = reference.iter().fold(0f32, |m, v| m.max(v.abs()));
+        let worst = ours
+            .iter()
+            .zip(&reference)
+            .fold(0f32, |m, (a, b)| m.max((a - b).abs()));
+        assert!(
+            worst / scale < 1e-5,
+            "largest difference {worst:e} of {scale}"
+        );
+        Ok(())
+    }
+
     /// Both GELU kernels (the one this CPU dispatches to, and the SSE2 one) against the erf of
     /// the platform's libm, over the range where GELU is neither 0 nor x in float32, every lane
     /// position and the tail included, with and without a bias.
@@ -623,11 +562,4 @@ mod tests {
         assert!(worst < 1e-6, "attention off by {worst}");
         Ok(())
     }
-}
-
-/// `dst = lhs (m x k) x rhs (k x n)`, row-major, on the kernels the ViT's linear layers use on
-/// the CPU: for the throughput benchmark's GEMM figure, not a supported interface.
-#[doc(hidden)]
-pub fn vit_linear_matmul(dst: &mut [f32], lhs: &[f32], rhs: &[f32], mkn: (usize, usize, usize)) {
-    matmul_into(dst, lhs, rhs, mkn, false, Kernels::PreferBlas);
 }
