@@ -108,40 +108,68 @@ fn a_saved_state_replays_the_episode_exactly() {
     }
 }
 
+/// What `run` gives with a batch on 1, 2 and 3 threads, checked to be the same each time.
+fn same_on_thread_counts<T: PartialEq + std::fmt::Debug>(run: impl Fn(usize) -> T) -> T {
+    let one = run(1);
+    for threads in [2, 3] {
+        assert_eq!(run(threads), one, "{threads} threads against 1");
+    }
+    one
+}
+
 #[test]
 fn a_batch_matches_single_environments_on_any_thread_count() {
     let n = 5;
     let task = "relocate";
     let spec = dexforge_envs::spec(task).unwrap();
     let acts = random_actions(25, spec.action_dim * n, 21);
-    let mut results = Vec::new();
-    for threads in [1, 2, 3] {
+    let results = same_on_thread_counts(|threads| {
         let mut batch = Batch::new(task, n, Some(threads)).unwrap();
         let obs0 = batch.reset(77);
         let mut steps = vec![obs0];
         for a in &acts {
             steps.push(batch.step(a).unwrap().obs);
         }
-        results.push(steps);
-    }
-    assert_eq!(results[0], results[1]);
-    assert_eq!(results[0], results[2]);
+        steps
+    });
     for i in 0..n {
         let mut env = Env::new(task).unwrap();
         env.reset(Batch::env_seed(77, i));
         let d = spec.obs_dim;
-        assert_eq!(env.observation(), &results[0][0][i * d..(i + 1) * d]);
+        assert_eq!(env.observation(), &results[0][i * d..(i + 1) * d]);
         for (k, a) in acts.iter().enumerate() {
             let s = env
                 .step(&a[i * spec.action_dim..(i + 1) * spec.action_dim])
                 .unwrap();
             assert_eq!(
                 s.obs,
-                results[0][k + 1][i * d..(i + 1) * d],
+                results[k + 1][i * d..(i + 1) * d],
                 "env {i} step {k}"
             );
         }
     }
+}
+
+#[test]
+fn masked_steps_match_on_any_thread_count() {
+    // As in an evaluation: environments drop out of the mask one by one, so the ones still
+    // stepped are spread unevenly over the threads.
+    let n = 7;
+    let task = "relocate";
+    let spec = dexforge_envs::spec(task).unwrap();
+    let acts = random_actions(14, spec.action_dim * n, 5);
+    same_on_thread_counts(|threads| {
+        let mut batch = Batch::new(task, n, Some(threads)).unwrap();
+        batch.reset(9);
+        acts.iter()
+            .enumerate()
+            .map(|(k, a)| {
+                let active: Vec<bool> = (0..n).map(|i| i % 3 == 0 || k < 2 * i).collect();
+                let s = batch.step_masked(a, Some(&active)).unwrap();
+                (s.obs, s.reward, s.info)
+            })
+            .collect::<Vec<_>>()
+    });
 }
 
 #[test]

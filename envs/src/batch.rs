@@ -14,7 +14,7 @@ use crate::episode::{
 use crate::pool::Pool;
 use crate::task::{RewardKind, TaskSpec};
 use dexforge_mjcf::mujoco_rs::prelude::MjModel;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 /// The outputs of one batched step, as contiguous arrays (env-major).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -274,42 +274,59 @@ impl Batch {
                 check_action(spec, chunk, ActionAt::Env(i))?;
             }
         }
-        let per = self.slots.len().div_ceil(self.physics.len());
+        // Environments are handed out one at a time to whichever thread is free: their costs
+        // differ (contacts), and in an evaluation the ones still running are unevenly spread,
+        // so fixed shares would leave one thread waiting for the other. Each thread writes
+        // the environment's own parameters into its physics copy before stepping it, so
+        // which thread steps which environment does not change any result.
         let shared = &self.shared;
-        let step_chunk = |(slots, model): (&mut [Slot], &mut MjModel),
-                          (acts, on): (&[f64], &[bool])| {
-            slots
+        let queue = Mutex::new(
+            self.slots
                 .iter_mut()
-                .zip(acts.chunks(a))
-                .zip(on)
-                .map(|((s, act), on)| {
-                    if *on {
-                        s.step(shared, model, act)
-                    } else {
-                        s.idle_info(shared)
-                    }
-                })
-                .collect::<Vec<_>>()
+                .zip(actions.chunks(a))
+                .zip(active)
+                .enumerate(),
+        );
+        let step_queued = |model: &mut MjModel| {
+            let mut done = Vec::new();
+            loop {
+                // Taking the next environment cannot panic, so the lock is never poisoned.
+                let next = queue.lock().unwrap_or_else(|e| e.into_inner()).next();
+                let Some((i, ((slot, act), on))) = next else {
+                    return done;
+                };
+                let info = if *on {
+                    slot.step(shared, model, act)
+                } else {
+                    slot.idle_info(shared)
+                };
+                done.push((i, info));
+            }
         };
-        let mut work: Vec<_> = self
-            .slots
-            .chunks_mut(per)
-            .zip(self.physics.iter_mut())
-            .zip(actions.chunks(per * a).zip(active.chunks(per)))
-            .collect();
-        // The calling thread steps the first chunk itself, the pool's workers the others.
-        let first = work.remove(0);
-        let mut outs: Vec<Vec<StepInfo>> = (0..work.len()).map(|_| Vec::new()).collect();
+        let (first, rest) = self
+            .physics
+            .split_first_mut()
+            .expect("a batch has at least one thread");
+        let mut outs: Vec<Vec<(usize, StepInfo)>> = (0..rest.len()).map(|_| Vec::new()).collect();
         let mut mine = Vec::new();
-        let jobs: Vec<Box<dyn FnOnce() + Send + '_>> = work
-            .into_iter()
+        let jobs: Vec<Box<dyn FnOnce() + Send + '_>> = rest
+            .iter_mut()
             .zip(outs.iter_mut())
-            .map(|((chunk, acts), out)| {
-                Box::new(move || *out = step_chunk(chunk, acts)) as Box<dyn FnOnce() + Send + '_>
+            .map(|(model, out)| {
+                let step_queued = &step_queued;
+                Box::new(move || *out = step_queued(model)) as Box<dyn FnOnce() + Send + '_>
             })
             .collect();
-        self.pool.run(jobs, || mine = step_chunk(first.0, first.1));
-        let infos: Vec<StepInfo> = std::iter::once(mine).chain(outs).flatten().collect();
+        // The calling thread takes environments from the queue too.
+        self.pool.run(jobs, || mine = step_queued(first));
+        let mut infos: Vec<Option<StepInfo>> = vec![None; self.slots.len()];
+        for (i, info) in std::iter::once(mine).chain(outs).flatten() {
+            infos[i] = Some(info);
+        }
+        let infos: Vec<StepInfo> = infos
+            .into_iter()
+            .map(|i| i.expect("the queue hands out every environment once"))
+            .collect();
         Ok(BatchStep {
             obs: self.observations(),
             reward: infos.iter().map(|i| i.reward).collect(),
