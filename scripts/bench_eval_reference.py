@@ -35,6 +35,8 @@ import timm
 import torch
 from torchvision import transforms
 
+from bench_timing import serial_rollouts
+
 
 def reference_loop(weights, rollouts, steps, size, camera, threads, device):
     torch.set_num_threads(threads)
@@ -51,20 +53,15 @@ def reference_loop(weights, rollouts, steps, size, camera, threads, device):
     prep = transforms.Compose([transforms.ToPILImage(), transforms.Resize(256), transforms.CenterCrop(224),
                                transforms.ToTensor(),
                                transforms.Normalize([0.485, 0.456, 0.406], [0.229, 0.224, 0.225])])
-    n = 0
+    def act(obs):
+        frame = env.render()
+        feat = vit(prep(frame.copy()).unsqueeze(0).to(dev))
+        x = torch.cat([feat, torch.as_tensor(obs[:proprio], dtype=torch.float32, device=dev)[None]], 1)
+        return mlp(x)[0].cpu().numpy()
+
     t0 = time.perf_counter()
     with torch.no_grad():
-        for r in range(rollouts):
-            obs, _ = env.reset(seed=r)
-            for _ in range(steps):
-                frame = env.render()
-                feat = vit(prep(frame.copy()).unsqueeze(0).to(dev))
-                x = torch.cat([feat, torch.as_tensor(obs[:proprio], dtype=torch.float32, device=dev)[None]], 1)
-                act = mlp(x)[0].cpu().numpy()
-                obs, _, term, trunc, _ = env.step(act)
-                n += 1
-                if term or trunc:
-                    break
+        n = serial_rollouts(env, rollouts, steps, act)
     secs = time.perf_counter() - t0
     return {"side": "reference serial loop (torch, gymnasium-robotics)", "steps": n, "seconds": secs,
             "steps_per_second": n / secs}

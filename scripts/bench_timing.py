@@ -43,3 +43,17 @@ def vector_loop(envs, actions):
         for a in actions:
             envs.step(a)
     return run
+
+
+def serial_rollouts(env, rollouts, steps, act):
+    """`rollouts` episodes of at most `steps` control steps through one env, episode r from
+    seed r, `act(obs)` choosing each action; returns the control steps run."""
+    n = 0
+    for r in range(rollouts):
+        obs, _ = env.reset(seed=r)
+        for _ in range(steps):
+            obs, _, term, trunc, _ = env.step(act(obs))
+            n += 1
+            if term or trunc:
+                break
+    return n

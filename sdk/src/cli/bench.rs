@@ -46,6 +46,24 @@ enum What {
         #[arg(long, default_value_t = 100)]
         steps: usize,
     },
+    /// One protocol evaluation of a state policy (the protocol's MLP, freshly initialised):
+    /// seconds of `dexforge eval`'s batched rollouts, of the same environment steps as raw
+    /// mj_step calls on as many threads (the floor), and, with --python (gymnasium-robotics
+    /// and torch), of the R3M harness's serial loop over one environment; rounds alternate.
+    Eval {
+        /// Task.
+        #[arg(long, default_value = "relocate")]
+        task: String,
+        /// Rollouts per evaluation.
+        #[arg(long, default_value_t = 50)]
+        rollouts: usize,
+        /// Control steps per rollout (its horizon).
+        #[arg(long, default_value_t = 200)]
+        steps: usize,
+        /// Seed of the policy's initial weights.
+        #[arg(long, default_value_t = 0)]
+        policy_seed: u64,
+    },
     /// Retargeting: ms per frame of dexforge's vector retargeting of a keypoint sequence onto
     /// a URDF hand with a dex-retargeting config; writes the joint trajectory (.npy) and the
     /// joint names (.json beside it) for the side-by-side comparison (scripts/bench_retarget.py).
@@ -285,6 +303,19 @@ pub fn run(args: BenchArgs) -> Result<(), super::CliError> {
                 );
             }
         }
+        What::Eval {
+            task,
+            rollouts,
+            steps,
+            policy_seed,
+        } => super::bench_eval::run(super::bench_eval::EvalBench {
+            task,
+            rollouts,
+            steps,
+            policy_seed,
+            rounds,
+            python: args.python,
+        })?,
         What::Retarget {
             urdf,
             config,

@@ -23,6 +23,7 @@ macro_rules! note {
 
 pub mod asset;
 pub mod bench;
+pub mod bench_eval;
 pub mod command;
 pub mod contact_sheet;
 pub mod dataset;
