@@ -11,11 +11,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     scene
         .worldbody()
         .add(Body::new("table").add(Geom::cuboid([0.45, 0.45, 0.025]).pos([0.0, 0.0, -0.025])));
-    scene.worldbody().add(
-        Body::new("mount")
-            .pos([0.0, -0.7, 0.2])
-            .euler([-1.57, 0.0, 3.14]),
-    );
+    // The DAPG scenes' mount, as their XML writes it.
+    #[allow(clippy::approx_constant)]
+    let mount = Body::new("mount")
+        .pos([0.0, -0.7, 0.2])
+        .euler([-1.57, 0.0, 3.14]);
+    scene.worldbody().add(mount);
     scene.attach(&hand, "hand", Some("mount"))?;
     let model = scene.compile()?;
     println!("compiled: {}", ModelSummary::of(&model));

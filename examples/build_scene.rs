@@ -33,7 +33,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     .range([0.0, 0.3])
                     .damping(5.0),
             )
-            .add(Geom::capsule(0.01, 0.05).euler([0.0, 1.5708, 0.0])),
+            .add(Geom::capsule(0.01, 0.05).euler([0.0, std::f64::consts::FRAC_PI_2, 0.0])),
     );
     m.actuator()
         .add(Actuator::position("push", "push", 50.0).ctrlrange([0.0, 0.3]));

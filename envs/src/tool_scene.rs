@@ -58,8 +58,10 @@ pub(crate) fn robot_scene(
     }
     m.worldbody().add(scene::table());
     let arm: &[ArmJoint] = if free_base { &ARM } else { &[] };
-    m.worldbody()
-        .add(scene::forearm(FOREARM_POS, [-1.57, 0.0, 3.14], arm));
+    // The DAPG scenes' forearm orientation, literals as the reference XML writes them.
+    #[allow(clippy::approx_constant)]
+    let forearm = scene::forearm(FOREARM_POS, [-1.57, 0.0, 3.14], arm);
+    m.worldbody().add(forearm);
     for j in arm {
         let (kp, kv, f) = if j.slide {
             (SLIDE_KP, SLIDE_KV, SLIDE_FORCE)

@@ -432,7 +432,12 @@ mod tests {
             "{e}"
         );
         let mirror = mat3_from_rows(&[[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
-        assert!(check_rotation(&mirror).unwrap_err().contains("determinant"));
+        assert!(
+            check_rotation(&mirror)
+                .unwrap_err()
+                .to_string()
+                .contains("determinant")
+        );
         let stretched = mat3_from_rows(&[[2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
         assert!(check_rotation(&stretched).is_err());
     }

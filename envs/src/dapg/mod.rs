@@ -2,6 +2,9 @@
 //! API around the Adroit hand parsed from the gymnasium-robotics assets. Each task module holds
 //! its scene, its randomisation, its observation and its success rule; `base` holds what
 //! they share: the table, lights, cameras, the forearm with its arm joints, and the hand.
+// The reference XML and reward write 3.14 and 1.57, not pi and pi / 2; the scenes and rewards
+// keep those literals to stay bit-exact with gymnasium-robotics.
+#![allow(clippy::approx_constant)]
 
 mod base;
 pub mod door;

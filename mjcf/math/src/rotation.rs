@@ -220,19 +220,50 @@ pub fn rotation_vector(from: &UnitQuat, to: &UnitQuat) -> Vec3 {
     v / s * (2.0 * s.atan2(q.w))
 }
 
+/// Why a matrix is not a rotation ([`check_rotation`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum NotARotation {
+    /// Rows `rows.0` and `rows.1` are not orthonormal: their dot product is `dot`.
+    NotOrthonormal {
+        /// The two rows (the same row twice: its length is not 1).
+        rows: (usize, usize),
+        /// Their dot product.
+        dot: f64,
+    },
+    /// The determinant is -1: a mirror.
+    Mirror,
+}
+
+impl std::fmt::Display for NotARotation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            NotARotation::NotOrthonormal { rows: (r, c), dot } => {
+                write!(
+                    f,
+                    "rows {r} and {c} are not orthonormal (dot product {dot})"
+                )
+            }
+            NotARotation::Mirror => write!(f, "its determinant is -1 (a mirror, not a rotation)"),
+        }
+    }
+}
+
+impl std::error::Error for NotARotation {}
+
 /// Checks that `m` is a rotation (orthonormal rows, determinant +1) to within 1e-6; the error
 /// says what is wrong.
-pub fn check_rotation(m: &Mat3) -> Result<(), String> {
+pub fn check_rotation(m: &Mat3) -> Result<(), NotARotation> {
     for r in 0..3 {
         for c in 0..3 {
             let want = if r == c { 1.0 } else { 0.0 };
-            if (m.row(r).dot(&m.row(c)) - want).abs() > 1e-6 {
-                return Err(format!("rows {r} and {c} are not orthonormal"));
+            let dot = m.row(r).dot(&m.row(c));
+            if (dot - want).abs() > 1e-6 {
+                return Err(NotARotation::NotOrthonormal { rows: (r, c), dot });
             }
         }
     }
     if m.determinant() < 0.0 {
-        return Err("its determinant is -1 (a mirror, not a rotation)".into());
+        return Err(NotARotation::Mirror);
     }
     Ok(())
 }
@@ -316,11 +347,25 @@ mod tests {
     fn check_rotation_explains_what_is_wrong() {
         assert!(check_rotation(&rot_z(0.3)).is_ok());
         let mirror = Mat3::from_diagonal(&Vec3::new(-1.0, 1.0, 1.0));
-        assert!(check_rotation(&mirror).unwrap_err().contains("determinant"));
+        assert_eq!(check_rotation(&mirror), Err(NotARotation::Mirror));
+        assert!(
+            check_rotation(&mirror)
+                .unwrap_err()
+                .to_string()
+                .contains("determinant")
+        );
         let stretched = Mat3::from_diagonal(&Vec3::new(2.0, 1.0, 1.0));
+        assert_eq!(
+            check_rotation(&stretched),
+            Err(NotARotation::NotOrthonormal {
+                rows: (0, 0),
+                dot: 4.0
+            })
+        );
         assert!(
             check_rotation(&stretched)
                 .unwrap_err()
+                .to_string()
                 .contains("rows 0 and 0")
         );
     }
