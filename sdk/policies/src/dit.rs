@@ -336,9 +336,7 @@ pub struct DitTrainer {
 impl DitTrainer {
     /// A trainer for `policy`; `seed` drives timesteps, noise and dropout.
     pub fn new(policy: DitPolicy, cfg: DitTrainConfig, seed: u64) -> Result<Self> {
-        if crate::fused::on_cpu(&policy.device) {
-            dexforge_kernels::retain_freed_memory();
-        }
+        Self::prepare(&policy.device);
         let opt = Adam::new(&policy.params, Self::adam(&cfg))?;
         Ok(DitTrainer {
             policy,
@@ -347,6 +345,14 @@ impl DitTrainer {
             rng: Rng::new(seed),
             steps: 0,
         })
+    }
+
+    /// On the CPU, keeps freed memory in the process: a step allocates and frees the same
+    /// activations every time ([`dexforge_kernels::retain_freed_memory`]).
+    fn prepare(device: &Device) {
+        if crate::fused::on_cpu(device) {
+            dexforge_kernels::retain_freed_memory();
+        }
     }
 
     fn adam(cfg: &DitTrainConfig) -> AdamParams {
@@ -368,6 +374,7 @@ impl DitTrainer {
 
     /// Continues a run saved by [`DitTrainer::save_state`].
     pub fn load_state(dir: &Path, device: &Device) -> Result<Self> {
+        Self::prepare(device);
         let policy = DitPolicy::load(dir, device)?;
         let mut opt = Adam::new(&policy.params, Self::adam(&DitTrainConfig::default()))?;
         let (steps, rng, cfg): (usize, Rng, DitTrainConfig) =
