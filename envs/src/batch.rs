@@ -277,26 +277,37 @@ impl Batch {
                 check_action(spec, chunk, ActionAt::Env(i))?;
             }
         }
-        // Environments are handed out one at a time to whichever thread is free: their costs
-        // differ (contacts), and in an evaluation the ones still running are unevenly spread,
-        // so fixed shares would leave one thread waiting for the other. Each thread writes
-        // the environment's own parameters into its physics copy before stepping it, so
-        // which thread steps which environment does not change any result.
+        // Each thread steps its own contiguous block of environments, so an environment's data
+        // stays in one core's cache from step to step; a thread whose block is done takes from
+        // the back of the block with the most left. Their costs differ (contacts), and in an
+        // evaluation the ones still running are unevenly spread, so fixed shares alone would
+        // leave one thread waiting for the other. Each thread writes the environment's own
+        // parameters into its physics copy before stepping it, so which thread steps which
+        // environment does not change any result.
         let shared = &self.shared;
-        let queue = Mutex::new(
-            self.slots
-                .iter_mut()
-                .zip(actions.chunks(a))
-                .zip(active)
-                .enumerate(),
-        );
-        let step_queued = |model: &mut MjModel| {
+        let threads = self.physics.len();
+        let items: Vec<Mutex<Option<_>>> = self
+            .slots
+            .iter_mut()
+            .zip(actions.chunks(a))
+            .zip(active)
+            .map(|x| Mutex::new(Some(x)))
+            .collect();
+        let blocks = Mutex::new(Blocks::new(items.len(), threads));
+        let step_queued = |thread: usize, model: &mut MjModel| {
             let mut done = Vec::new();
             loop {
-                // Taking the next environment cannot panic, so the lock is never poisoned.
-                let next = queue.lock().unwrap_or_else(|e| e.into_inner()).next();
-                let Some((i, ((slot, act), on))) = next else {
+                // Nothing panics while these locks are held, so they are never poisoned.
+                let next = blocks
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .take(thread);
+                let Some(i) = next else {
                     return done;
+                };
+                let item = items[i].lock().unwrap_or_else(|e| e.into_inner()).take();
+                let Some(((slot, act), on)) = item else {
+                    continue;
                 };
                 let info = if *on {
                     slot.step(shared, model, act)
@@ -315,13 +326,14 @@ impl Batch {
         let jobs: Vec<Box<dyn FnOnce() + Send + '_>> = rest
             .iter_mut()
             .zip(outs.iter_mut())
-            .map(|(model, out)| {
+            .enumerate()
+            .map(|(t, (model, out))| {
                 let step_queued = &step_queued;
-                Box::new(move || *out = step_queued(model)) as Box<dyn FnOnce() + Send + '_>
+                Box::new(move || *out = step_queued(t + 1, model)) as Box<dyn FnOnce() + Send + '_>
             })
             .collect();
-        // The calling thread takes environments from the queue too.
-        self.pool.run(jobs, || mine = step_queued(first));
+        // The calling thread steps the first block.
+        self.pool.run(jobs, || mine = step_queued(0, first));
         let mut infos: Vec<Option<StepInfo>> = vec![None; self.slots.len()];
         for (i, info) in std::iter::once(mine).chain(outs).flatten() {
             infos[i] = Some(info);
@@ -339,5 +351,73 @@ impl Batch {
             success: infos.iter().map(|i| i.success).collect(),
             info: infos,
         })
+    }
+}
+
+/// Which environment each thread steps next: thread `t` walks its own contiguous block of the
+/// `n` environments from the front, then takes from the back of the block with the most left.
+#[derive(Debug)]
+struct Blocks {
+    /// Per thread, the next environment of its block and the end of the block.
+    cursors: Vec<(usize, usize)>,
+}
+
+impl Blocks {
+    fn new(n: usize, threads: usize) -> Blocks {
+        let threads = threads.max(1);
+        let cursors = (0..threads)
+            .map(|t| (t * n / threads, (t + 1) * n / threads))
+            .collect();
+        Blocks { cursors }
+    }
+
+    fn take(&mut self, thread: usize) -> Option<usize> {
+        match self.cursors.get_mut(thread) {
+            Some((next, end)) if *next < *end => {
+                *next += 1;
+                Some(*next - 1)
+            }
+            _ => {
+                let (_, end) = self
+                    .cursors
+                    .iter_mut()
+                    .filter(|(n, e)| n < e)
+                    .max_by_key(|(n, e)| *e - *n)?;
+                *end -= 1;
+                Some(*end)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Blocks;
+
+    /// Every environment is handed out once; a thread walks its own block first, then takes
+    /// from the back of the fullest other block.
+    #[test]
+    fn blocks_hand_out_every_environment_once_own_block_first() {
+        for (n, threads) in [(50, 2), (7, 3), (2, 4), (0, 2), (9, 1)] {
+            let mut b = Blocks::new(n, threads);
+            let mut seen = vec![0; n];
+            let mut t = 0;
+            while let Some(i) = b.take(t % threads) {
+                seen[i] += 1;
+                t += 1;
+            }
+            assert!(seen.iter().all(|&c| c == 1), "{n} over {threads}: {seen:?}");
+        }
+        let mut b = Blocks::new(10, 2);
+        assert_eq!(
+            [b.take(0), b.take(1), b.take(1)],
+            [Some(0), Some(5), Some(6)]
+        );
+        for _ in 0..3 {
+            b.take(1);
+        }
+        // Thread 1's block (5-9) is done: it takes from the back of thread 0's.
+        assert_eq!(b.take(1), Some(4));
+        assert_eq!(b.take(0), Some(1));
     }
 }
