@@ -120,16 +120,32 @@ pub fn check_units(file: &str, frames: &[Frame]) -> Result<(), GloveError> {
     Ok(())
 }
 
+/// A recording's text, read within the keypoint files' size limit, and the file's name as its
+/// errors give it.
+fn read_recording(path: &Path) -> Result<(String, String), GloveError> {
+    let file = path.display().to_string();
+    match dexforge_io::read_to_string(path, dexforge_io::KEYPOINTS) {
+        Ok(text) => Ok((file, text)),
+        Err(e) => Err(GloveError {
+            message: e.to_string(),
+            file,
+        }),
+    }
+}
+
+/// Makes the errors of one file's reader: each names the file.
+fn error_in(file: &str) -> impl Fn(String) -> GloveError + '_ {
+    move |message| GloveError {
+        file: file.to_string(),
+        message,
+    }
+}
+
 /// Reads a Rokoko Studio JSON recording: one packet, an array of packets, or one packet per
 /// line. Takes the first actor (or the one named `actor`) and the given hand.
 pub fn read_rokoko(path: &Path, side: Side, actor: Option<&str>) -> Result<Vec<Frame>, GloveError> {
-    let file = path.display().to_string();
-    let err = |message: String| GloveError {
-        file: file.clone(),
-        message,
-    };
-    let text = dexforge_io::read_to_string(path, dexforge_io::KEYPOINTS)
-        .map_err(|e| err(e.to_string()))?;
+    let (file, text) = read_recording(path)?;
+    let err = error_in(&file);
     let packets: Vec<serde_json::Value> = match serde_json::from_str::<serde_json::Value>(&text) {
         Ok(serde_json::Value::Array(a)) => a,
         Ok(v) => vec![v],
@@ -270,13 +286,8 @@ const MAX_CHANNELS: usize = 6;
 /// and builds the given hand's keypoints from bones named like Rokoko's (`RightHand`,
 /// `RightIndexProximal`, ...; the case of the first letter is ignored).
 pub fn read_bvh(path: &Path, side: Side, scale: f64) -> Result<Vec<Frame>, GloveError> {
-    let file = path.display().to_string();
-    let err = |message: String| GloveError {
-        file: file.clone(),
-        message,
-    };
-    let text = dexforge_io::read_to_string(path, dexforge_io::KEYPOINTS)
-        .map_err(|e| err(e.to_string()))?;
+    let (file, text) = read_recording(path)?;
+    let err = error_in(&file);
     let mut tokens = text.split_whitespace().peekable();
     let mut joints: Vec<BvhJoint> = Vec::new();
     let mut stack: Vec<Option<usize>> = Vec::new();
