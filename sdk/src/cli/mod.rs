@@ -32,6 +32,7 @@ pub mod demo;
 pub mod demos;
 mod error;
 pub mod eval;
+pub mod live;
 pub mod model;
 mod output;
 pub mod progress;

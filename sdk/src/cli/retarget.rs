@@ -4,22 +4,26 @@
 use clap::Args;
 use std::path::{Path, PathBuf};
 
+use super::live::LiveArgs;
 use super::{CliError, s};
 
 /// Arguments of `dexforge retarget`.
 #[derive(Args)]
+// The stream stands in for the file here, and the help says what that means for this command.
+#[command(mut_arg("live", |a| a
+    .help("Retarget Rokoko Studio's live stream received on this UDP port (Studio's default \
+        is 14043; 0 picks a free port) instead of a file, until --seconds or --frames")
+    .conflicts_with_all(["input", "mano"])))]
+#[command(mut_arg("bind", |a| a
+    .help("With --live: the address to listen on (this machine only by default; 0.0.0.0 takes \
+        packets from every network the machine is on)")))]
 pub struct RetargetArgs {
     /// The keypoint file (or --live PORT).
     #[arg(required_unless_present = "live")]
     pub input: Option<PathBuf>,
-    /// Retarget Rokoko Studio's live stream received on this UDP port (Studio's default
-    /// is 14043; 0 picks a free port) instead of a file, until --seconds or --frames.
-    #[arg(long, value_name = "PORT", conflicts_with_all = ["input", "mano"])]
-    pub live: Option<u16>,
-    /// With --live: the address to listen on (this machine only by default; 0.0.0.0 takes
-    /// packets from every network the machine is on).
-    #[arg(long, default_value = "127.0.0.1", requires = "live")]
-    pub bind: String,
+    /// The live stream instead of the file.
+    #[command(flatten)]
+    pub stream: LiveArgs,
     /// With --live: stop after this many seconds.
     #[arg(long, requires = "live")]
     pub seconds: Option<f64>,
@@ -60,7 +64,7 @@ pub fn run(args: RetargetArgs) -> Result<(), CliError> {
     let (kin, config) = dexforge::retarget::hand::load_hand(hand, config).map_err(s)?;
     let dof = kin.dof();
     let names: Vec<String> = kin.joints.iter().map(|j| j.name.clone()).collect();
-    let seq = match (&args.input, args.live) {
+    let seq = match (&args.input, args.stream.live) {
         (_, Some(port)) => retarget_live(&args, port, kin, &config)?,
         (Some(input), None) => retarget_file(input, kin, &config, args.mano)?,
         (None, None) => return Err("give a keypoint file or --live PORT".into()),
@@ -166,8 +170,8 @@ fn retarget_live(
     mut kin: dexforge::retarget::kinematics::Kinematics,
     config: &dexforge::retarget::config::Config,
 ) -> Result<dexforge::retarget::vector::Sequence, CliError> {
-    use dexforge::retarget::live::{ErrorRecord, Fault, RokokoReceiver};
-    use dexforge::retarget::{glove::Side, vector::Sequence, vector::VectorRetargeter};
+    use dexforge::retarget::live::{ErrorRecord, Fault};
+    use dexforge::retarget::vector::{Sequence, VectorRetargeter};
     use std::time::{Duration, Instant};
     // Up to a year: the end must be a representable instant.
     if let Some(t) = args
@@ -189,10 +193,7 @@ fn retarget_live(
         kin.freeze_except(names).map_err(s)?;
     }
     let mut solver = VectorRetargeter::new(kin, config.vector.clone()).map_err(s)?;
-    let place = format!("{}:{port}", args.bind);
-    let mut rx = RokokoReceiver::bind((args.bind.as_str(), port), Side::Right, 1024)
-        .map_err(|e| CliError::at(&place, e))?;
-    let addr = rx.local_addr().map_err(|e| CliError::at(&place, e))?;
+    let (mut rx, addr) = args.stream.listen(port)?;
     say!("listening on {addr} for Rokoko Studio's stream (right hand)");
     let end = args
         .seconds

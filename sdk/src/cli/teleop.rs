@@ -11,25 +11,20 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use super::live::LiveArgs;
 use super::render::{QualityArg, parse_size};
 use super::{CliError, s};
 
 /// Arguments of `dexforge teleop`.
 #[derive(Args)]
+// The glove is the live stream or a replayed recording: one of them, never both.
+#[command(mut_arg("live", |a| a.required_unless_present("replay").conflicts_with("replay")))]
 pub struct TeleopArgs {
     /// Task name, or a task file (.toml).
     pub task: String,
-    /// Rokoko Studio's live stream on this UDP port (Studio's default is 14043).
-    #[arg(
-        long,
-        value_name = "PORT",
-        required_unless_present = "replay",
-        conflicts_with = "replay"
-    )]
-    pub live: Option<u16>,
-    /// With --live: the address to listen on (this machine only by default).
-    #[arg(long, default_value = "127.0.0.1", requires = "live")]
-    pub bind: String,
+    /// The glove's live stream.
+    #[command(flatten)]
+    pub stream: LiveArgs,
     /// A recording played as if it were live, at its own frame rate: Rokoko Studio JSON, BVH
     /// or a keypoint file (whatever `dexforge record` reads).
     #[arg(long, value_name = "FILE")]
@@ -309,13 +304,13 @@ pub fn run(args: TeleopArgs) -> Result<(), CliError> {
             "needs a store to record into: --out STORE",
         ));
     }
-    if args.headless && args.live.is_some() && args.seconds.is_none() && !args.record {
+    if args.headless && args.stream.live.is_some() && args.seconds.is_none() && !args.record {
         return Err(
             "--headless --live needs --seconds S (or --record) to know when to stop".into(),
         );
     }
     let start = Instant::now();
-    let (mut source, what): (Box<dyn Source>, String) = match (&args.replay, args.live) {
+    let (mut source, what): (Box<dyn Source>, String) = match (&args.replay, args.stream.live) {
         (Some(file), _) => {
             use dexforge::retarget::glove;
             let frames = glove::read_any(file, glove::Side::Right, 0.01)
@@ -342,14 +337,7 @@ pub fn run(args: TeleopArgs) -> Result<(), CliError> {
             (Box::new(src), format!("replay {}", file.display()))
         }
         (None, Some(port)) => {
-            let place = format!("{}:{port}", args.bind);
-            let rx = dexforge::retarget::live::RokokoReceiver::bind(
-                (args.bind.as_str(), port),
-                dexforge::retarget::glove::Side::Right,
-                1024,
-            )
-            .map_err(|e| CliError::at(&place, e))?;
-            let addr = rx.local_addr().map_err(|e| CliError::at(&place, e))?;
+            let (rx, addr) = args.stream.listen(port)?;
             note!("listening on {addr} for Rokoko Studio's stream (right hand)");
             (Box::new(LiveSource::start(rx)), format!("live {addr}"))
         }
