@@ -181,6 +181,23 @@ impl PyMlp {
     }
 }
 
+/// A fresh DiT trainer of `p` (a new policy, or a checkpoint without trainer state): its training
+/// noise is seeded apart from the weights (`seed`) and from `act`'s sampling noise.
+fn trainer(p: DitPolicy, seed: u64, lr: f64, warmup: usize, total: usize) -> PyResult<DitTrainer> {
+    let tc = DitTrainConfig {
+        lr,
+        warmup_steps: warmup,
+        total_steps: total,
+        ..Default::default()
+    };
+    DitTrainer::new(p, tc, seed.wrapping_add(1)).map_err(err)
+}
+
+/// The generator of `act`'s sampling noise, seeded apart from the weights and the training noise.
+fn sampling_rng(seed: u64) -> Rng {
+    Rng::new(seed.wrapping_add(2))
+}
+
 /// The DiT diffusion policy: observation windows [B, window, obs_dim] to action chunks
 /// [B, chunk, action_dim] by 8-step DDIM; trained by noise prediction with Adam and a cosine
 /// warm-up schedule.
@@ -224,15 +241,9 @@ impl PyDit {
             ..DitConfig::new(obs_dim, action_dim)
         };
         let p = DitPolicy::new(cfg, seed, &Device::Cpu).map_err(err)?;
-        let tc = DitTrainConfig {
-            lr,
-            warmup_steps,
-            total_steps,
-            ..Default::default()
-        };
         Ok(PyDit {
-            trainer: DitTrainer::new(p, tc, seed.wrapping_add(1)).map_err(err)?,
-            rng: Rng::new(seed.wrapping_add(2)),
+            trainer: trainer(p, seed, lr, warmup_steps, total_steps)?,
+            rng: sampling_rng(seed),
         })
     }
 
@@ -252,17 +263,11 @@ impl PyDit {
             DitTrainer::load_state(&path, &Device::Cpu).map_err(err)?
         } else {
             let p = DitPolicy::load(&path, &Device::Cpu).map_err(err)?;
-            let tc = DitTrainConfig {
-                lr,
-                warmup_steps,
-                total_steps,
-                ..Default::default()
-            };
-            DitTrainer::new(p, tc, seed.wrapping_add(1)).map_err(err)?
+            trainer(p, seed, lr, warmup_steps, total_steps)?
         };
         Ok(PyDit {
             trainer,
-            rng: Rng::new(seed.wrapping_add(2)),
+            rng: sampling_rng(seed),
         })
     }
 
