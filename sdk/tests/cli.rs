@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{dexforge, tmp};
+use common::{dexforge, record, tmp};
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -570,15 +570,7 @@ fn record_moves_the_base_as_the_wrist_moved() {
     let json: Vec<Vec<[f64; 3]>> = frames.iter().map(|f| f.to_vec()).collect();
     std::fs::write(&input, serde_json::to_string(&json).unwrap()).unwrap();
     let wrist_travel = |ds: &std::path::Path, extra: &[&str]| {
-        let mut args = vec![
-            "record",
-            "relocate",
-            input.to_str().unwrap(),
-            "--out",
-            ds.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        let (code, stdout, err) = dexforge(&args);
+        let (code, stdout, err) = record("relocate", &input, ds, extra);
         assert_eq!(code, 0, "{err}");
         let d = Dataset::open_existing(ds).unwrap();
         let Column::F64 { tail, data } = d.read("state").unwrap() else {

@@ -3,12 +3,13 @@
 
 mod common;
 
+use std::path::Path;
 use std::process::{Command, Stdio};
 
-use common::{dexforge, tmp};
+use common::{dexforge, record, tmp};
 
 /// A `.npy` file of float64 `rows x cols` values.
-fn npy(path: &std::path::Path, rows: usize, cols: usize, f: impl Fn(usize, usize) -> f64) {
+fn npy(path: &Path, rows: usize, cols: usize, f: impl Fn(usize, usize) -> f64) {
     let v: Vec<f64> = (0..rows * cols).map(|k| f(k / cols, k % cols)).collect();
     std::fs::write(
         path,
@@ -89,13 +90,7 @@ fn record_refuses_targets_far_outside_the_joint_ranges_and_reports_near_ones() {
         24,
         |t, j| if t == 2 && j == 5 { 50.0 } else { 0.0 },
     );
-    let (code, _, err) = dexforge(&[
-        "record",
-        "door",
-        traj.to_str().unwrap(),
-        "--out",
-        ds.to_str().unwrap(),
-    ]);
+    let (code, _, err) = record("door", &traj, &ds, &[]);
     assert_eq!(code, 1);
     assert!(
         err.contains("frame 2, joint") && err.contains("target 50"),
@@ -104,13 +99,7 @@ fn record_refuses_targets_far_outside_the_joint_ranges_and_reports_near_ones() {
     assert!(!ds.exists(), "nothing is recorded");
     // A little beyond a range: recorded, and said.
     npy(&traj, 4, 24, |_, _| 0.4);
-    let (code, _, err) = dexforge(&[
-        "record",
-        "door",
-        traj.to_str().unwrap(),
-        "--out",
-        ds.to_str().unwrap(),
-    ]);
+    let (code, _, err) = record("door", &traj, &ds, &[]);
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("outside their joint's range"), "{err}");
 }
@@ -127,15 +116,7 @@ fn record_fps_resamples_the_input_to_the_control_rate() {
         24,
         |t, j| if j >= 2 { 0.01 * t as f64 } else { 0.0 },
     );
-    let (code, out, err) = dexforge(&[
-        "record",
-        "door",
-        traj.to_str().unwrap(),
-        "--out",
-        ds.to_str().unwrap(),
-        "--fps",
-        "30",
-    ]);
+    let (code, out, err) = record("door", &traj, &ds, &["--fps", "30"]);
     assert_eq!(code, 0, "{err}");
     assert!(
         err.contains("31 frames at 30 fps resampled to 101 control steps"),
@@ -166,7 +147,7 @@ fn decompose_writes_an_mjcf_model_of_its_hulls_that_compiles() {
     let mesh = dexforge::assets::mesh::Mesh::prism(&outline, 0.0, 0.02);
     let stl = dir.join("part.stl");
     std::fs::write(&stl, mesh.to_stl()).unwrap();
-    let decompose = |mesh: &std::path::Path, out: &std::path::Path| {
+    let decompose = |mesh: &Path, out: &Path| {
         dexforge(&[
             "decompose",
             mesh.to_str().unwrap(),

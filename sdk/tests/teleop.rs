@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{Xvfb, dexforge, tmp};
+use common::{Notes, Xvfb, dexforge, tmp};
 use dexforge::demos::stored::read_episode;
 use dexforge::demos::teleop::read_extras;
 use dexforge::envs::Env;
@@ -28,6 +28,21 @@ fn data(name: &str) -> String {
 fn summary(stdout: &str) -> serde_json::Value {
     let line = stdout.lines().last().expect("a summary line");
     serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}"))
+}
+
+/// `dexforge teleop TASK --replay glove.json --headless --record --out STORE`: the shipped
+/// glove recording played on the simulation's clock, recorded into `store`.
+fn record_glove(task: &str, store: &Path) -> (i32, String, String) {
+    dexforge(&[
+        "teleop",
+        task,
+        "--replay",
+        &data("glove.json"),
+        "--headless",
+        "--record",
+        "--out",
+        store.to_str().unwrap(),
+    ])
 }
 
 /// Asserts that episode `k` of `store` replays from its stored initial state to the stored
@@ -79,17 +94,7 @@ fn a_replayed_glove_recording_records_episodes_that_replay_to_the_same_outcome()
         ("orca-pan", 20),
     ] {
         let store = dir.join(format!("{}.zarr", task.len()));
-        let args = [
-            "teleop",
-            task,
-            "--replay",
-            &data("glove.json"),
-            "--headless",
-            "--record",
-            "--out",
-            store.to_str().unwrap(),
-        ];
-        let (code, out, err) = dexforge(&args);
+        let (code, out, err) = record_glove(task, &store);
         assert_eq!(code, 0, "{task}: {err}");
         let s = summary(&out);
         assert_eq!(s["episodes"], serde_json::json!([0]), "{task}: {out}");
@@ -111,12 +116,7 @@ fn a_replayed_glove_recording_records_episodes_that_replay_to_the_same_outcome()
         );
         // The same seed and recording give the same episode.
         let again = dir.join(format!("{}-again.zarr", task.len()));
-        let args2: Vec<&str> = args[..7]
-            .iter()
-            .copied()
-            .chain([again.to_str().unwrap()])
-            .collect();
-        let (code, _, err) = dexforge(&args2);
+        let (code, _, err) = record_glove(task, &again);
         assert_eq!(code, 0, "{err}");
         assert_eq!(
             read_episode(&again, name, 0).unwrap().actions,
@@ -294,27 +294,9 @@ fn bad_input_says_what_and_where() {
         assert!(!err.contains("panicked"), "{err}");
     }
     // A store of another task is refused before anything runs.
-    let (code, _, err) = dexforge(&[
-        "teleop",
-        "door",
-        "--replay",
-        &data("glove.json"),
-        "--headless",
-        "--record",
-        "--out",
-        store.to_str().unwrap(),
-    ]);
+    let (code, _, err) = record_glove("door", &store);
     assert_eq!(code, 0, "{err}");
-    let (code, _, err) = dexforge(&[
-        "teleop",
-        "pan",
-        "--replay",
-        &data("glove.json"),
-        "--headless",
-        "--record",
-        "--out",
-        store.to_str().unwrap(),
-    ]);
+    let (code, _, err) = record_glove("pan", &store);
     assert_eq!(code, 1);
     assert!(err.contains("records task 'door'"), "{err}");
 }
@@ -324,7 +306,8 @@ fn keys_start_stop_discard_reset_pause_and_calibrate_under_xvfb() {
     let Some(x) = Xvfb::start() else { return };
     let dir = tmp("teleop-keys");
     let store = dir.join("keys.zarr");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_dexforge"))
+    let mut child = x
+        .dexforge()
         .args([
             "teleop",
             "door",
@@ -336,34 +319,12 @@ fn keys_start_stop_discard_reset_pause_and_calibrate_under_xvfb() {
             "--out",
         ])
         .arg(&store)
-        .env("DISPLAY", &x.display)
-        .stdin(Stdio::null())
         .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let (send, notes) = std::sync::mpsc::channel();
-    let stderr = child.stderr.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines() {
-            let _ = send.send(line.unwrap());
-        }
-    });
-    let next = || {
-        notes
-            .recv_timeout(Duration::from_secs(60))
-            .expect("no note from dexforge teleop")
-    };
-    assert!(next().contains("played as live"));
-    assert!(next().contains("S start/stop recording"));
-    let press = |key: &str| {
-        let status = Command::new("xdotool")
-            .args(["key", key])
-            .env("DISPLAY", &x.display)
-            .status()
-            .expect("xdotool (scripts/setup.sh installs it)");
-        assert!(status.success(), "xdotool key {key}");
-    };
+    let notes = Notes::of(&mut child, "dexforge teleop");
+    assert!(notes.next().contains("played as live"));
+    assert!(notes.next().contains("S start/stop recording"));
     for (key, note, wait) in [
         ("o", "wrist origin set", 0),
         ("s", "recording", 500),
@@ -376,12 +337,12 @@ fn keys_start_stop_discard_reset_pause_and_calibrate_under_xvfb() {
         ("s", "recording", 300),
         ("s", "stored episode 1 (", 0),
     ] {
-        press(key);
-        let got = next();
+        x.press(key);
+        let got = notes.next();
         assert!(got.starts_with(note), "after key {key}: {got}");
         std::thread::sleep(Duration::from_millis(wait));
     }
-    press("q");
+    x.press("q");
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success());
     let s = summary(&String::from_utf8_lossy(&out.stdout));

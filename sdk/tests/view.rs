@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{Xvfb, dexforge, read_png, tmp};
+use common::{Notes, Xvfb, dexforge, read_png, tmp};
 use dexforge::envs::rng::Rng;
 use dexforge::envs::{Env, Image, RenderOptions};
 use dexforge::mjcf::mujoco_rs::prelude::MjvCamera;
@@ -239,40 +239,15 @@ fn without_a_display_view_says_why() {
 #[test]
 fn the_keys_step_reset_switch_actions_and_cameras_pause_and_quit() {
     let Some(x) = Xvfb::start() else { return };
-    let mut view = Command::new(env!("CARGO_BIN_EXE_dexforge"))
+    let mut view = x
+        .dexforge()
         .args(["view", "relocate", "--size", "160x120", "--paused"])
-        .env("DISPLAY", &x.display)
-        .stdin(Stdio::null())
         .stdout(Stdio::null())
-        .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Read on a thread, so that a key the window never gets fails the test instead of
-    // hanging it.
-    let (send, notes) = std::sync::mpsc::channel();
-    let stderr = view.stderr.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines() {
-            let _ = send.send(line.unwrap());
-        }
-    });
-    let next = || {
-        notes
-            .recv_timeout(std::time::Duration::from_secs(60))
-            .expect("no note from dexforge view")
-    };
+    let notes = Notes::of(&mut view, "dexforge view");
     // Printed once the first frame is up: keys typed from then on reach the window.
-    assert!(next().contains("space pause/run"));
-    // Typed through XTEST, as a keyboard would; the window is under the pointer, which the
-    // X server gives the keyboard when no window manager runs.
-    let press = |key: &str| {
-        let status = Command::new("xdotool")
-            .args(["key", key])
-            .env("DISPLAY", &x.display)
-            .status()
-            .expect("xdotool (scripts/setup.sh installs it)");
-        assert!(status.success(), "xdotool key {key}");
-    };
+    assert!(notes.next().contains("space pause/run"));
     for (key, note) in [
         ("n", "step 1"),
         ("n", "step 2"),
@@ -284,9 +259,9 @@ fn the_keys_step_reset_switch_actions_and_cameras_pause_and_quit() {
         ("space", "paused"),
         ("z", "zero actions"),
     ] {
-        press(key);
-        assert_eq!(next(), note, "after key {key}");
+        x.press(key);
+        assert_eq!(notes.next(), note, "after key {key}");
     }
-    press("q");
+    x.press("q");
     assert!(view.wait().unwrap().success());
 }

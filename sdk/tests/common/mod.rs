@@ -1,8 +1,10 @@
 //! What the command-line tests share: running the binary, and a fresh scratch folder.
 
 use std::io::{BufRead, BufReader};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::Receiver;
+use std::time::Duration;
 
 /// Runs `dexforge ARGS`: exit code, stdout, stderr.
 pub fn dexforge(args: &[&str]) -> (i32, String, String) {
@@ -17,6 +19,20 @@ pub fn dexforge(args: &[&str]) -> (i32, String, String) {
     )
 }
 
+/// Runs `dexforge record TASK INPUT --out STORE EXTRA...`: exit code, stdout, stderr.
+#[allow(dead_code)] // not every test file records
+pub fn record(task: &str, input: &Path, store: &Path, extra: &[&str]) -> (i32, String, String) {
+    let mut args = vec![
+        "record",
+        task,
+        input.to_str().unwrap(),
+        "--out",
+        store.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    dexforge(&args)
+}
+
 /// An empty folder for one test.
 pub fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("dexforge-cli-{}-{name}", std::process::id()));
@@ -27,7 +43,7 @@ pub fn tmp(name: &str) -> PathBuf {
 
 /// An 8-bit RGB PNG file: width, height and its pixels, top row first.
 #[allow(dead_code)] // not every test file reads images
-pub fn read_png(path: &std::path::Path) -> (u32, u32, Vec<u8>) {
+pub fn read_png(path: &Path) -> (u32, u32, Vec<u8>) {
     let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut reader = png::Decoder::new(std::io::BufReader::new(file))
         .read_info()
@@ -83,6 +99,57 @@ impl Xvfb {
             child,
             display: format!(":{number}"),
         })
+    }
+
+    /// `dexforge` to be run on this display, its standard input closed and its standard error
+    /// piped (for [`Notes`]).
+    pub fn dexforge(&self) -> Command {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_dexforge"));
+        cmd.env("DISPLAY", &self.display)
+            .stdin(Stdio::null())
+            .stderr(Stdio::piped());
+        cmd
+    }
+
+    /// Types `key` with xdotool. It goes through XTEST, as a keyboard would; the window is
+    /// under the pointer, which the X server gives the keyboard when no window manager runs.
+    pub fn press(&self, key: &str) {
+        let status = Command::new("xdotool")
+            .args(["key", key])
+            .env("DISPLAY", &self.display)
+            .status()
+            .expect("xdotool (scripts/setup.sh installs it)");
+        assert!(status.success(), "xdotool key {key}");
+    }
+}
+
+/// The lines a program writes to its standard error, read on a thread so that a line that
+/// never comes (a key the window never gets) fails the test instead of hanging it.
+#[allow(dead_code)] // not every test file reads them
+pub struct Notes {
+    lines: Receiver<String>,
+    from: &'static str,
+}
+
+#[allow(dead_code)]
+impl Notes {
+    /// Takes `child`'s piped standard error; `from` names the program when a line is missing.
+    pub fn of(child: &mut Child, from: &'static str) -> Notes {
+        let (send, lines) = std::sync::mpsc::channel();
+        let stderr = child.stderr.take().expect("standard error piped");
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines() {
+                let _ = send.send(line.unwrap());
+            }
+        });
+        Notes { lines, from }
+    }
+
+    /// The next line, waiting a minute at most.
+    pub fn next(&self) -> String {
+        self.lines
+            .recv_timeout(Duration::from_secs(60))
+            .unwrap_or_else(|e| panic!("no note from {}: {e:?}", self.from))
     }
 }
 
