@@ -22,6 +22,25 @@ def reference_scene(task: str) -> pathlib.Path:
     return ADROIT / dexforge.spec(task)["reference"]["scene"]
 
 
+def short_run() -> dict:
+    """The shortest protocol run the evaluation tests make (2 evaluations of 2 short rollouts, on
+    one demonstration): a spec adds its tasks and encoders, and may replace any of these. A new
+    dict each call, so no test sees another's changes."""
+    return {
+        "seeds": [0],
+        "train_steps": 20,
+        "eval_every": 10,
+        "rollouts": 2,
+        "horizon": 10,
+        "demos": {"n": 1},
+    }
+
+
+def outcome(report: dict) -> list[dict]:
+    """A protocol report's evaluations without their wall times, which differ from run to run."""
+    return [{k: v for k, v in e.items() if k != "seconds"} for e in report["evaluations"]]
+
+
 @pytest.fixture(scope="session")
 def dexforge_bin() -> str:
     path = os.environ.get("DEXFORGE_BIN", str(ROOT / "target" / "release" / "dexforge"))

@@ -6,19 +6,11 @@ import pytest
 
 import dexforge
 import dexforge.eval
+from conftest import outcome, short_run
 
 
 def test_run_from_a_dict_writes_the_report(tmp_path):
-    spec = {
-        "tasks": ["relocate"],
-        "encoders": [{"name": "state"}],
-        "seeds": [0],
-        "train_steps": 20,
-        "eval_every": 10,
-        "rollouts": 2,
-        "horizon": 10,
-        "demos": {"n": 1},
-    }
+    spec = {"tasks": ["relocate"], "encoders": [{"name": "state"}], **short_run()}
     report = dexforge.eval.run(spec, tmp_path / "out")
     assert [e["step"] for e in report["evaluations"]] == [10, 20]
     assert report["cells"][0]["task"] == "relocate" and report["cells"][0]["runs"] == 1
@@ -60,16 +52,7 @@ def test_sweep_on_a_local_ray_cluster_equals_the_local_run(tmp_path, monkeypatch
     import subprocess
     import sys
 
-    spec = {
-        "tasks": ["relocate"],
-        "encoders": [{"name": "state"}],
-        "seeds": [0, 1],
-        "train_steps": 20,
-        "eval_every": 10,
-        "rollouts": 2,
-        "horizon": 10,
-        "demos": {"n": 1},
-    }
+    spec = {"tasks": ["relocate"], "encoders": [{"name": "state"}], **short_run(), "seeds": [0, 1]}
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
@@ -88,10 +71,6 @@ def test_sweep_on_a_local_ray_cluster_equals_the_local_run(tmp_path, monkeypatch
     finally:
         subprocess.run(ray_cli + ["stop", "--force"], capture_output=True, timeout=120)
     local = dexforge.eval.run(spec, tmp_path / "local")
-
-    def outcome(report):
-        return [{k: v for k, v in e.items() if k != "seconds"} for e in report["evaluations"]]
-
     assert len(outcome(swept)) == 4
     assert outcome(swept) == outcome(local)
     assert swept["cells"] == local["cells"]

@@ -13,6 +13,7 @@ import pytest
 
 import dexforge
 import dexforge.eval
+from conftest import outcome, short_run
 
 TASK = "relocate"
 VIEW = dexforge.spec(TASK)["cameras"][0]
@@ -56,18 +57,9 @@ def spec(encoders):
         "tasks": [TASK],
         "views": [VIEW],
         "encoders": encoders,
-        "seeds": [0],
-        "train_steps": 20,
-        "eval_every": 10,
-        "rollouts": 2,
-        "horizon": 10,
-        "demos": {"n": 1},
+        **short_run(),
         "render": {"quality": "fast", "size": SIZE},
     }
-
-
-def outcome(report):
-    return [{k: v for k, v in e.items() if k != "seconds"} for e in report["evaluations"]]
 
 
 def test_a_callable_is_scored_and_its_id_recorded(tmp_path, module_dir):
