@@ -24,7 +24,7 @@ pub mod dapg_policy;
 mod episode;
 mod error;
 mod expert;
-pub mod experts;
+mod experts;
 pub mod frames;
 pub mod generate;
 pub mod mpc;
@@ -39,4 +39,4 @@ pub use episode::{
 };
 pub use error::Error;
 pub use expert::Expert;
-pub use experts::{EXPERTS, expert_for};
+pub use experts::{EXPERTS, MakeExpert, expert_for};

@@ -1,9 +1,13 @@
 //! The twin's scripted experts solve their tasks through the action interface.
 
-use dexforge_demos::experts::{orca_bottle::OrcaBottle, orca_pan::OrcaPan};
-use dexforge_demos::{Expert, experts::orca_sponge::OrcaSponge, run_episode, success_stats};
+use dexforge_demos::{Expert, expert_for, run_episode, success_stats};
 use dexforge_envs::Env;
 use dexforge_envs::twin::control::ControlConfig;
+
+/// The expert of task `name` on `env`.
+fn expert(name: &str, env: &Env) -> Box<dyn Expert> {
+    expert_for(name, env).unwrap().unwrap()
+}
 
 /// Asserts that `expert` solves `env` from every seed of `seeds`, and that the first seed
 /// replays to the same episode.
@@ -27,18 +31,18 @@ fn solves(env: &mut Env, expert: &mut dyn Expert, seeds: &[u64]) {
 #[test]
 fn the_sponge_expert_solves_orca_sponge_on_a_few_seeds() {
     let mut env = dexforge_envs::twin::sponge_env(ControlConfig::default(), false).unwrap();
-    let mut expert = OrcaSponge::new(&env).unwrap();
+    let mut expert = expert("orca-sponge", &env);
     // Not every seed: the expert's rate is in BENCHMARKS.md (seeds 0, 1 and 8 are among its failures),
     // and it rarely solves the unseen variant's round sponge.
     for seed in [2, 3, 4] {
-        let ep = run_episode(&mut env, &mut expert, seed).unwrap();
+        let ep = run_episode(&mut env, &mut *expert, seed).unwrap();
         assert!(
             ep.success,
             "seed {seed}: {} steps, goal on {}",
             ep.steps, ep.goal_steps
         );
         // The same seed replays to the same episode.
-        let again = run_episode(&mut env, &mut expert, seed).unwrap();
+        let again = run_episode(&mut env, &mut *expert, seed).unwrap();
         assert_eq!(again.actions, ep.actions, "seed {seed}");
     }
 }
@@ -46,16 +50,16 @@ fn the_sponge_expert_solves_orca_sponge_on_a_few_seeds() {
 #[test]
 fn the_bottle_expert_opens_the_cap_on_a_few_seeds() {
     let mut env = dexforge_envs::twin::bottle_env(ControlConfig::default()).unwrap();
-    let mut expert = OrcaBottle::new(&env).unwrap();
-    solves(&mut env, &mut expert, &[0, 1, 2]);
+    let mut expert = expert("orca-bottle", &env);
+    solves(&mut env, &mut *expert, &[0, 1, 2]);
 }
 
 #[test]
 fn the_pan_expert_places_the_pan_on_the_stove_on_a_few_seeds() {
     let mut env = dexforge_envs::twin::pan_env(ControlConfig::default(), false).unwrap();
-    let mut expert = OrcaPan::new(&env).unwrap();
+    let mut expert = expert("orca-pan", &env);
     // Not every seed: its rate is in BENCHMARKS.md (seeds 0 and 5 are among its failures).
-    solves(&mut env, &mut expert, &[1, 2, 3]);
+    solves(&mut env, &mut *expert, &[1, 2, 3]);
 }
 
 /// Success rate of a twin task's expert over seeds 0..N: the task from the environment

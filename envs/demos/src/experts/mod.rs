@@ -1,19 +1,21 @@
-//! One expert per task, found by name.
+//! One expert per task, found by name. Each expert's phases and tuning numbers are private to
+//! its module: a user reaches an expert only through [`expert_for`] and the [`crate::Expert`]
+//! trait.
 
-pub mod brush;
+mod brush;
 mod dapg_common;
-pub mod door;
-pub mod drill;
-pub mod hammer;
-pub mod iron;
-pub mod orca_bottle;
-pub mod orca_common;
-pub mod orca_pan;
-pub mod orca_sponge;
-pub mod pan;
-pub mod pen;
-pub mod relocate;
-pub mod tool_common;
+mod door;
+mod drill;
+mod hammer;
+mod iron;
+mod orca_bottle;
+mod orca_common;
+mod orca_pan;
+mod orca_sponge;
+mod pan;
+mod pen;
+mod relocate;
+mod tool_common;
 
 use crate::Expert;
 use dexforge_envs::{Env, EnvError};
