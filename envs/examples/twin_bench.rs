@@ -3,7 +3,9 @@
 //! raw `mj_step` (50 per control step, controls held), and the IK tracking error over the test
 //! trajectory. `cargo run --release -p dexforge-envs --example twin_bench -- [STEPS] [RUNS]`.
 
-use dexforge_envs::twin::{self, CAMERAS, FRAME_SKIP, IMAGE_SIZE, bottle, control, pan, sponge};
+use dexforge_envs::twin::{
+    self, Arm, CAMERAS, ControlConfig, FRAME_SKIP, IMAGE_SIZE, circle_action,
+};
 use dexforge_envs::{Env, RenderOptions};
 use dexforge_mjcf::mujoco_rs::mujoco_c::mj_step;
 use dexforge_mjcf::mujoco_rs::prelude::MjData;
@@ -19,7 +21,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let steps: usize = args.get(1).map_or(Ok(100), |s| s.parse())?;
     let runs: usize = args.get(2).map_or(Ok(3), |s| s.parse())?;
-    let c = control::ControlConfig::default();
+    let c = ControlConfig::default();
     let tasks: Vec<(
         &str,
         Box<dyn Fn() -> Result<Env, dexforge_envs::EnvError>>,
@@ -28,17 +30,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         (
             "orca-bottle",
             Box::new(move || twin::bottle_env(c)),
-            bottle::scene()?,
+            dexforge_envs::scene("orca-bottle")?,
         ),
         (
             "orca-pan",
             Box::new(move || twin::pan_env(c, false)),
-            pan::scene()?,
+            dexforge_envs::scene("orca-pan")?,
         ),
         (
             "orca-sponge",
             Box::new(move || twin::sponge_env(c, false)),
-            sponge::scene()?,
+            dexforge_envs::scene("orca-sponge")?,
         ),
     ];
     println!(
@@ -52,7 +54,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for _ in 0..runs {
             // Raw: the same scene from the same start, ctrl held at the start's command.
             env.reset(0);
-            let arm = control::Arm::bind(env.model(), c)?;
+            let arm = Arm::bind(env.model(), c)?;
             let hold = arm.hold_action(env.data());
             env.step(&hold)?;
             let model = Arc::new(scene.compile()?);
@@ -69,13 +71,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             env.reset(0);
             let t = Instant::now();
             for k in 0..steps {
-                env.step(&control::circle_action(&hold, k))?;
+                env.step(&circle_action(&hold, k))?;
             }
             plain.push(steps as f64 / t.elapsed().as_secs_f64());
             env.reset(0);
             let t = Instant::now();
             for k in 0..steps {
-                env.step(&control::circle_action(&hold, k))?;
+                env.step(&circle_action(&hold, k))?;
                 for cam in CAMERAS {
                     std::hint::black_box(env.render(cam, w, h, RenderOptions::default())?);
                 }

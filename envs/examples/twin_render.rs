@@ -2,7 +2,7 @@
 //! `cargo run --release -p dexforge-envs --example twin_render -- OUT_DIR`.
 
 use dexforge_envs::RenderOptions;
-use dexforge_envs::twin::{self, control::ControlConfig};
+use dexforge_envs::twin::{self, ControlConfig};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out =

@@ -2,7 +2,7 @@
 //! `cargo run --release -p dexforge-envs --example twin_render_cost -- [FRAMES]`.
 
 use dexforge_envs::RenderOptions;
-use dexforge_envs::twin::{CAMERAS, IMAGE_SIZE, control::ControlConfig};
+use dexforge_envs::twin::{CAMERAS, ControlConfig, IMAGE_SIZE};
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -1101,7 +1101,7 @@ fn a_rokoko_recording_drives_the_twin_end_to_end() {
     let names: Vec<String> =
         serde_json::from_str(&std::fs::read_to_string(dir.join("traj.joints.json")).unwrap())
             .unwrap();
-    assert_eq!(names, dexforge::envs::twin::control::HAND_JOINTS);
+    assert_eq!(names, dexforge::envs::twin::HAND_JOINTS);
     // Recorded straight from the glove file and from the trajectory: the same episode.
     for (input, ds) in [(&glove, "glove.zarr"), (&traj, "traj.zarr")] {
         let out = dir.join(ds);

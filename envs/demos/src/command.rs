@@ -38,7 +38,7 @@ pub fn hand_for(env: &Env) -> Result<(Kinematics, Config), Error> {
 
 /// The twin's wrist-to-flange mapping: the end effector (flange) moves as the wrist has moved
 /// since its origin (the first frame, or the calibrated one), expressed in the hand's base
-/// frame (the wrist tower, [`twin::robot::MOUNT_POS`] from the flange), from where the flange
+/// frame (the wrist tower, [`twin::mount`] from the flange), from where the flange
 /// was when the map was made.
 ///
 /// ```no_run
@@ -65,7 +65,7 @@ impl FlangeMap {
     /// The map for a flange at `flange` now (world frame); `wrist_to_robot` is the retargeting
     /// config's rotation from the recording's wrist frame to the robot hand's base frame.
     pub fn from_flange(flange: &Pose, wrist_to_robot: Rotation) -> FlangeMap {
-        let mount = Pose::from_quat(twin::robot::MOUNT_POS, twin::robot::MOUNT_QUAT);
+        let mount = twin::mount();
         FlangeMap {
             start: flange.then(&mount),
             mount,
@@ -82,10 +82,10 @@ impl FlangeMap {
                 env.spec().name
             )));
         }
-        let arm = twin::control::Arm::bind(env.model(), Default::default()).map_err(invalid)?;
+        let arm = twin::Arm::bind(env.model(), Default::default()).map_err(invalid)?;
         let (p, q) = arm.ee_pose(env.data());
         Ok(FlangeMap::from_flange(
-            &Pose::from_quat(p, q),
+            &Pose::from_quat(p, dexforge_mjcf::math::quat_to_wxyz(&q)),
             wrist_to_robot,
         ))
     }
@@ -116,7 +116,7 @@ impl FlangeMap {
 /// How a recording drives a twin task: its action is the end-effector (flange) target pose
 /// ([`FlangeMap`]) and the hand's 17 joint targets.
 struct TwinPose {
-    arm: twin::control::Arm,
+    arm: twin::Arm,
     map: FlangeMap,
     first: Option<Pose>,
     /// The flange's pose at the reset, for a held arm.
@@ -128,8 +128,8 @@ struct TwinPose {
 
 impl TwinPose {
     fn new(env: &Env, names: &[String], to_robot: Rotation, held: bool) -> Result<TwinPose, Error> {
-        let arm = twin::control::Arm::bind(env.model(), Default::default()).map_err(invalid)?;
-        let columns = twin::control::HAND_JOINTS
+        let arm = twin::Arm::bind(env.model(), Default::default()).map_err(invalid)?;
+        let columns = twin::HAND_JOINTS
             .iter()
             .map(|j| {
                 names.iter().position(|n| n == j).ok_or_else(|| {
@@ -138,7 +138,10 @@ impl TwinPose {
             })
             .collect::<Result<Vec<_>, _>>()?;
         let (p, q) = arm.ee_pose(env.data());
-        let map = FlangeMap::from_flange(&Pose::from_quat(p, q), to_robot);
+        let map = FlangeMap::from_flange(
+            &Pose::from_quat(p, dexforge_mjcf::math::quat_to_wxyz(&q)),
+            to_robot,
+        );
         let hold = arm.hold_action(env.data());
         Ok(TwinPose {
             arm,
@@ -167,9 +170,10 @@ impl TwinPose {
     /// Distance (mm) and angle (deg) between the flange's pose and the one `action` commands.
     fn error(&self, env: &Env, action: &[f64]) -> (f64, f64) {
         let (p, q) = self.arm.ee_pose(env.data());
-        let mm = 1e3 * dexforge_mjcf::math::dist(p, [action[0], action[1], action[2]]);
-        let target = [action[3], action[4], action[5], action[6]];
-        (mm, twin::control::quat_angle(q, target).to_degrees())
+        let mm = 1e3 * dexforge_mjcf::math::dist(p.into(), [action[0], action[1], action[2]]);
+        let target =
+            dexforge_mjcf::math::quat_from_wxyz([action[3], action[4], action[5], action[6]]);
+        (mm, twin::quat_angle(&q, &target).to_degrees())
     }
 }
 
@@ -329,20 +333,14 @@ mod tests {
             pos: first.pos + d,
             ..first
         };
-        let start = flange.then(&Pose::from_quat(
-            twin::robot::MOUNT_POS,
-            twin::robot::MOUNT_QUAT,
-        ));
+        let start = flange.then(&twin::mount());
         let want = start.rot * to_robot * first.rot.transpose() * d;
         let got = map.flange(&first, &shifted).pos - flange.pos;
         assert!((got - want).norm() < 1e-12, "{got:?} {want:?}");
         // Turned rather than shifted: the flange turns, the hand's base frame stays put.
         let turned = first.then(&Pose::rotation(rot_z(0.3)));
         let f = map.flange(&first, &turned);
-        let base = f.then(&Pose::from_quat(
-            twin::robot::MOUNT_POS,
-            twin::robot::MOUNT_QUAT,
-        ));
+        let base = f.then(&twin::mount());
         assert!((base.pos - start.pos).norm() < 1e-12);
         assert!((dexforge_mjcf::math::angle_between(&f.rot, &flange.rot) - 0.3).abs() < 1e-12);
         // Rows as the actions carry them, the first the origin.

@@ -2,7 +2,7 @@
 
 use dexforge_demos::{Expert, expert_for, run_episode, success_stats};
 use dexforge_envs::Env;
-use dexforge_envs::twin::control::ControlConfig;
+use dexforge_envs::twin::ControlConfig;
 
 /// The expert of task `name` on `env`.
 fn expert(name: &str, env: &Env) -> Box<dyn Expert> {

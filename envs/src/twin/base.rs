@@ -138,8 +138,8 @@ impl Twin {
         put(&self.arm.arm_qpos(d));
         put(&self.arm.hand_qpos(d));
         let (p, q) = self.arm.ee_pose(d);
-        put(&p);
-        put(&q);
+        put(p.as_slice());
+        put(&dexforge_mjcf::math::quat_to_wxyz(&q));
         put(&d.site_xpos()[self.palm]);
         let o = d.xpos()[self.object];
         put(&o);
@@ -178,7 +178,7 @@ impl Twin {
         if memory.len() < MEMORY_LEN {
             memory.resize(MEMORY_LEN, 0.0);
         }
-        let (p, _) = self.arm.ee_pose(d);
+        let p: [f64; 3] = self.arm.ee_pose(d).0.into();
         let prev = failure::TRACKER_LEN;
         let speed = if memory[failure::TRACKER_LEN..MEMORY_LEN]
             .iter()

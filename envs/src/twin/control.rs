@@ -25,7 +25,7 @@ use crate::EnvError;
 use crate::task::{Data, id};
 use dexforge_assets::{orca, panda};
 use dexforge_mjcf::math::nalgebra::{SMatrix, SVector};
-use dexforge_mjcf::math::{self, DampedLeastSquares, UnitQuat, Vec3};
+use dexforge_mjcf::math::{self, DampedLeastSquares, Quat, UnitQuat, Vec3};
 use dexforge_mjcf::mujoco_rs::mujoco_c::{mj_comPos, mj_jacSite, mj_kinematics};
 use dexforge_mjcf::mujoco_rs::prelude::{MjModel, MjtObjBase};
 
@@ -40,15 +40,15 @@ pub const FRAME_SKIP: usize = 50;
 pub use dexforge_assets::orca::JOINTS as HAND_JOINTS;
 
 /// Arm joints.
-pub const ARM_DIM: usize = 7;
+pub(crate) const ARM_DIM: usize = 7;
 /// Hand joints.
-pub const HAND_DIM: usize = 17;
+pub(crate) const HAND_DIM: usize = 17;
 /// Action length: pose (7) + hand (17).
-pub const ACTION_DIM: usize = 7 + HAND_DIM;
+pub(crate) const ACTION_DIM: usize = 7 + HAND_DIM;
 
 /// The Panda's reach (m) from its base axis, the radius of the action box's position part
 /// (its shoulder sits 0.333 m above the base).
-pub const REACH: f64 = 0.855;
+pub(crate) const REACH: f64 = 0.855;
 /// Default IK speed: fraction of each joint's velocity limit one control step may use.
 pub(crate) const VELOCITY_SCALE: f64 = 0.4;
 /// Default Gauss-Newton iterations of the IK per control step.
@@ -192,7 +192,7 @@ impl Arm {
     }
 
     /// The qpos addresses of the arm's joints, then the hand's (the observation's order).
-    pub fn joint_qpos_adr(&self) -> Vec<usize> {
+    pub(crate) fn joint_qpos_adr(&self) -> Vec<usize> {
         [&self.qadr[..], &self.hand_qadr[..]].concat()
     }
 
@@ -207,7 +207,7 @@ impl Arm {
     }
 
     /// Commanded hand joint positions.
-    pub fn hand_ctrl(&self, d: &Data) -> [f64; HAND_DIM] {
+    pub(crate) fn hand_ctrl(&self, d: &Data) -> [f64; HAND_DIM] {
         self.hand_act.map(|a| d.ctrl()[a])
     }
 
@@ -216,14 +216,17 @@ impl Arm {
         &self.hand_range
     }
 
-    /// The end-effector pose: position and quaternion (w, x, y, z) of site `S_flange`.
-    pub fn ee_pose(&self, d: &Data) -> ([f64; 3], [f64; 4]) {
+    /// The end-effector pose: position and unit quaternion of site `S_flange`.
+    pub fn ee_pose(&self, d: &Data) -> (Vec3, Quat) {
         let r = math::mat3_from_row_major(&d.site_xmat()[self.site]);
-        (d.site_xpos()[self.site], math::mat_to_quat(&r))
+        (
+            Vec3::from(d.site_xpos()[self.site]),
+            math::quat_from_wxyz(math::mat_to_quat(&r)),
+        )
     }
 
     /// Puts the arm at `ARM_HOME` (the hand stays at the model's reference pose).
-    pub fn home(&self, qpos: &mut [f64]) {
+    pub(crate) fn home(&self, qpos: &mut [f64]) {
         for (a, q) in self.qadr.iter().zip(ARM_HOME) {
             qpos[*a] = q;
         }
@@ -234,15 +237,15 @@ impl Arm {
     pub fn hold_action(&self, d: &Data) -> Vec<f64> {
         let (p, q) = self.ee_pose(d);
         let mut a = Vec::with_capacity(ACTION_DIM);
-        a.extend_from_slice(&p);
-        a.extend_from_slice(&q);
+        a.extend_from_slice(p.as_slice());
+        a.extend_from_slice(&math::quat_to_wxyz(&q));
         a.extend_from_slice(&self.hand_qpos(d));
         a
     }
 
     /// Writes the servos' targets for `action` (see the module docs). The state `d` holds
     /// afterwards is the one it had, derived quantities included.
-    pub fn write_ctrl(&self, action: &[f64], d: &mut Data) {
+    pub(crate) fn write_ctrl(&self, action: &[f64], d: &mut Data) {
         // Commands start from the measured joints, so the controller is a function of the
         // saved state (episodes replay exactly from a restored state).
         let start = self.arm_qpos(d);
@@ -282,9 +285,9 @@ impl Arm {
                 );
             }
             let (p, cur) = self.ee_pose(d);
-            let ep = target_p - Vec3::from(p);
+            let ep = target_p - p;
             // mat_to_quat's quaternion is unit already.
-            let cur = UnitQuat::new_unchecked(math::quat_from_wxyz(cur));
+            let cur = UnitQuat::new_unchecked(cur);
             let er = target_q.map_or(Vec3::zeros(), |t| math::rotation_vector(&cur, &t));
             let e = SVector::<f64, 6>::from([ep[0], ep[1], ep[2], er[0], er[1], er[2]]);
             let mut j = SMatrix::<f64, 6, ARM_DIM>::zeros();
@@ -345,7 +348,7 @@ impl Arm {
 
     /// The action box: the end-effector position within [`REACH`] m of the arm's base (z from
     /// the table top up), quaternion components in [-1, 1], the hand joints in their ranges.
-    pub fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+    pub(crate) fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
         let b = robot::BASE_POS;
         let mut low = vec![b[0] - REACH, b[1] - REACH, 0.0, -1.0, -1.0, -1.0, -1.0];
         let mut high = vec![
@@ -363,7 +366,7 @@ impl Arm {
     }
 
     /// The real system's safety aborts on the current state (see the module docs).
-    pub fn abort(&self, d: &Data) -> Option<String> {
+    pub(crate) fn abort(&self, d: &Data) -> Option<String> {
         let c = &self.config;
         for i in 0..ARM_DIM {
             let q = d.qpos()[self.qadr[i]];
@@ -401,20 +404,20 @@ impl Arm {
     }
 }
 
-/// The angle (rad) between two orientations given as unit quaternions (w, x, y, z).
-pub fn quat_angle(a: [f64; 4], b: [f64; 4]) -> f64 {
+/// The angle (rad) between two orientations given as unit quaternions.
+pub fn quat_angle(a: &Quat, b: &Quat) -> f64 {
     // Taken as unit, not normalised again: the tracking figures stay as they were.
-    let u = |q| UnitQuat::new_unchecked(math::quat_from_wxyz(q));
+    let u = |q: &Quat| UnitQuat::new_unchecked(*q);
     math::rotation_vector(&u(b), &u(a)).norm()
 }
 
 /// Period (s) of [`circle_action`]'s test trajectory.
 pub(crate) const CIRCLE_PERIOD: f64 = 4.0;
 /// Radius (m) of [`circle_action`]'s test trajectory.
-pub const CIRCLE_RADIUS: f64 = 0.1;
+pub(crate) const CIRCLE_RADIUS: f64 = 0.1;
 
 /// The IK test trajectory at control step `k` from the pose of `hold` (an action, see
-/// [`Arm::hold_action`]): a [`CIRCLE_RADIUS`] circle in the horizontal plane through the start,
+/// [`Arm::hold_action`]): a `CIRCLE_RADIUS` (0.1 m) circle in the horizontal plane through the start,
 /// bobbing 0.05 m vertically, the orientation rocking +-0.2 rad about world x, one lap per
 /// `CIRCLE_PERIOD`; the hand targets stay those of `hold`.
 pub fn circle_action(hold: &[f64], k: usize) -> Vec<f64> {

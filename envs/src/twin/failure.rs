@@ -157,16 +157,6 @@ impl Tracker {
     pub fn lifted(memory: &[f64]) -> bool {
         memory.get(LIFTED).is_some_and(|x| *x != 0.0)
     }
-
-    /// Hand closings that did not touch the object (grasp attempts that missed).
-    pub fn misses(memory: &[f64]) -> usize {
-        memory.get(MISSES).copied().unwrap_or(0.0) as usize
-    }
-
-    /// Whether the hand touched the object at some step.
-    pub fn touched(memory: &[f64]) -> bool {
-        memory.get(TOUCHED).is_some_and(|x| *x != 0.0)
-    }
 }
 
 /// Whether any geom of the hand (bodies `first_hand_body..` up to the end of the robot's

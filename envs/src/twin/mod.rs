@@ -1,15 +1,18 @@
 //! The digital twin of the real-world setup: an ORCA v1 right hand on a Franka Emika Panda,
 //! driven as the real robot is, with three tasks (`orca-bottle`, `orca-pan`, `orca-sponge`).
 //!
-//! - [`robot`]: the arm and hand joined with dexforge's MJCF attach; the mount transform,
-//!   home pose and sites.
-//! - [`control`]: the real robot's interface. An action is a 7-D end-effector target pose
-//!   (x, y, z, quaternion w, x, y, z) plus 17 hand joint targets (rad), at 10 Hz; the arm follows
-//!   the pose through differential IK on MuJoCo's Jacobians; safety aborts end an episode.
-//! - [`failure`]: the failure classes of a failed episode, from the simulator state.
-//! - [`bottle`], [`pan`], [`sponge`]: the tasks (DESIGN: no public scene files exist), on the
-//!   shared scene, observation and controller binding of `base.rs`; `run.rs` makes
-//!   environments with other controller settings and labels a failed episode.
+//! What a user reaches: the environments with their own controller settings
+//! ([`bottle_env`], [`pan_env`], [`sponge_env`], [`ControlConfig`]); the real robot's
+//! interface ([`Arm`]: an action is a 7-D end-effector target pose (x, y, z, quaternion w, x,
+//! y, z) plus 17 hand joint targets (rad), at [`CONTROL_HZ`]; the arm follows the pose through
+//! differential IK on MuJoCo's Jacobians; safety aborts end an episode); the failure class of
+//! a failed episode ([`failure_class`]); the cameras, image size and evaluation seeds.
+//!
+//! Inside: `robot.rs` joins the arm and hand with dexforge's MJCF attach; `control.rs` is the
+//! controller; `failure.rs` labels failures from the simulator state; `bottle.rs`, `pan.rs`,
+//! `sponge.rs` are the tasks (DESIGN: no public scene files exist), each with its success rule
+//! and tuning numbers, on the shared scene, observation and controller binding of `base.rs`;
+//! `run.rs` makes environments with other controller settings.
 
 /// The three [`crate::task::TaskLogic`] hooks every twin task shares: the pose + hand action
 /// interface and the safety aborts of its `twin: Twin` field's controller.
@@ -34,19 +37,20 @@ macro_rules! robot_hooks {
 }
 
 mod base;
-pub mod bottle;
-pub mod control;
-pub mod failure;
-pub mod pan;
-pub mod robot;
+pub(crate) mod bottle;
+mod control;
+mod failure;
+pub(crate) mod pan;
+mod robot;
 mod run;
-pub mod sponge;
+pub(crate) mod sponge;
 
-pub use base::{
-    CAMERAS, EVAL_SEEDS, FRONT_CAMERA, IMAGE_SIZE, IMPRATIO, OBS_DIM, PROPRIO_DIM, base_scene,
-    subtree,
+pub use base::{CAMERAS, EVAL_SEEDS, IMAGE_SIZE};
+pub use control::{
+    Arm, CONTROL_HZ, ControlConfig, FRAME_SKIP, HAND_JOINTS, TIMESTEP, circle_action, quat_angle,
 };
-pub use control::{CONTROL_HZ, FRAME_SKIP, TIMESTEP};
+pub use failure::FailureClass;
+pub use robot::mount;
 pub use run::{bottle_env, failure_class, pan_env, sponge_env, track_circle};
 
 #[cfg(test)]

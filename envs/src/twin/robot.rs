@@ -10,6 +10,7 @@
 //! pose action commands) and `S_wrist_cam` (the wrist camera's mount).
 
 use dexforge_assets::{orca, panda};
+use dexforge_mjcf::math::Pose;
 use dexforge_mjcf::{Camera, Kind, Mjcf, Result, Site, Value};
 
 /// Prefix of every name of the attached hand.
@@ -22,18 +23,21 @@ pub(crate) const BASE_POS: [f64; 3] = [-0.55, 0.0, 0.0];
 /// origin is the bottom of its wrist tower, whose centre lies 0.0805 m along the model's x; the
 /// offset centres the tower on the flange axis. The hand's fingers point along the flange's
 /// z axis (away from the arm) and its palm faces the flange's +y axis (rotation identity).
-pub const MOUNT_POS: [f64; 3] = [-0.0805, 0.0, 0.0];
+pub(crate) const MOUNT_POS: [f64; 3] = [-0.0805, 0.0, 0.0];
 /// DESIGN: the mount rotation (w, x, y, z), flange frame to hand frame; see [`MOUNT_POS`].
-pub const MOUNT_QUAT: [f64; 4] = [1.0, 0.0, 0.0, 0.0];
+pub(crate) const MOUNT_QUAT: [f64; 4] = [1.0, 0.0, 0.0, 0.0];
+
+/// The hand's mount: the transform from the flange frame (site `S_flange`) to the hand
+/// model's frame, its wrist tower centred on the flange axis, the fingers along the flange's
+/// z axis and the palm facing its +y axis.
+pub fn mount() -> Pose {
+    Pose::from_quat(MOUNT_POS, MOUNT_QUAT)
+}
 
 /// The arm's home joint positions (rad): the flange 0.5 m above the table top, pointing
 /// down, the palm centre 0.24 m above the table, palm facing world -y (this chain's joint 6 and 7 zeros differ from the
 /// datasheet's by the rotations its file writes into links 6 and 7).
 pub(crate) const ARM_HOME: [f64; 7] = [0.0, -0.3, 0.0, -2.2, 0.0, 0.33, 0.0];
-
-/// Fingertip sites (Adroit names), their bodies and positions: the hand's own, from
-/// [`orca::TIPS`]; the palm centre `S_grasp` at [`orca::PALM_CENTRE`].
-pub use dexforge_assets::orca::{PALM_CENTRE, TIPS};
 
 /// DESIGN: the wrist camera in the flange frame: below the hand (on its palm side, +y, 0.075 m
 /// off the flange axis, 0.15 m down, where the wrist tower ends), looking along the fingers.

@@ -7,6 +7,7 @@ use super::failure::{FailureClass, Tracker};
 use super::{bottle, pan, sponge};
 use crate::task::TaskEntry;
 use crate::{Env, EnvError};
+use dexforge_mjcf::math;
 
 /// An environment of a twin task with its own controller settings. The entry is kept for the
 /// program's life, as registered ones are.
@@ -53,12 +54,9 @@ pub fn track_circle(env: &mut Env, steps: usize) -> Result<(Vec<f64>, Vec<f64>),
         }
         if k as f64 >= CONTROL_HZ {
             let (p, q) = arm.ee_pose(env.data());
-            pe.push(dexforge_mjcf::math::dist(
-                p,
-                [action[0], action[1], action[2]],
-            ));
-            let target = [action[3], action[4], action[5], action[6]];
-            oe.push(quat_angle(q, target));
+            pe.push(math::dist(p.into(), [action[0], action[1], action[2]]));
+            let target = math::quat_from_wxyz([action[3], action[4], action[5], action[6]]);
+            oe.push(quat_angle(&q, &target));
         }
     }
     Ok((pe, oe))

@@ -16,7 +16,7 @@ fn robot_bodies(env: &Env) -> Vec<bool> {
         .model()
         .name_to_id(O::mjOBJ_BODY, "panda0_link0")
         .unwrap();
-    super::subtree(env.model(), base)
+    super::base::subtree(env.model(), base)
 }
 
 fn robot_hand(env: &Env) -> Vec<bool> {
@@ -24,7 +24,7 @@ fn robot_hand(env: &Env) -> Vec<bool> {
         .model()
         .name_to_id(O::mjOBJ_BODY, &robot::hand_joint("right_tower"))
         .unwrap();
-    super::subtree(env.model(), tower)
+    super::base::subtree(env.model(), tower)
 }
 
 #[test]
@@ -137,7 +137,7 @@ fn the_servos_hold_a_static_pose() {
         .zip(h0)
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
-    let (p, _) = arm.ee_pose(env.data());
+    let p: [f64; 3] = arm.ee_pose(env.data()).0.into();
     let p0 = [hold[0], hold[1], hold[2]];
     assert!(drift < 2e-3, "arm drift {drift} rad over 3 s");
     assert!(hdrift < 2e-2, "hand drift {hdrift} rad over 3 s");
@@ -180,9 +180,10 @@ fn a_reached_pose_is_held_exactly() {
         env.step(&a).unwrap();
     }
     let (p, q) = arm.ee_pose(env.data());
-    let e = dexforge_mjcf::math::dist(p, [a[0], a[1], a[2]]);
+    let e = dexforge_mjcf::math::dist(p.into(), [a[0], a[1], a[2]]);
     assert!(e < 2e-3, "static position error {e}");
-    assert!(quat_angle(q, [a[3], a[4], a[5], a[6]]) < 0.01);
+    let target = dexforge_mjcf::math::quat_from_wxyz([a[3], a[4], a[5], a[6]]);
+    assert!(quat_angle(&q, &target) < 0.01);
 }
 
 fn run_until_abort(env: &mut Env, action: &[f64], steps: usize) -> Option<String> {

@@ -2,7 +2,7 @@
 //! orientations they command, and the one action that puts the palm centre (site `S_grasp`)
 //! at a target with the flange at a given orientation.
 
-use dexforge_envs::twin::control::{Arm, ControlConfig, HAND_JOINTS};
+use dexforge_envs::twin::{Arm, ControlConfig, HAND_JOINTS};
 use dexforge_envs::{Env, EnvError};
 use dexforge_math::{Mat3, Vec3, mat_to_quat, mat3_from_row_major, quat_to_mat, rot_x, rot_z};
 use dexforge_mjcf::mujoco_rs::prelude::MjtObjBase;

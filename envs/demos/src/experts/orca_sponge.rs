@@ -84,7 +84,7 @@ impl Expert for OrcaSponge {
 
     fn act(&mut self, env: &Env) -> Result<Vec<f64>, EnvError> {
         let d = env.data();
-        let (ee, _) = self.hand.arm.ee_pose(d);
+        let ee: [f64; 3] = self.hand.arm.ee_pose(d).0.into();
         let palm = self.hand.palm(env);
         let s = d.xpos()[self.sponge];
         let c = d.site_xpos()[self.plate];
