@@ -2,7 +2,10 @@
 //!
 //! - The four DAPG Adroit tasks, built with dexforge's MJCF builder: [`dapg`]. Each task's
 //!   success rule lives in its module (`dapg::door`, `dapg::hammer`, ...), with its thresholds
-//!   as named constants.
+//!   as named constants. The tool tasks (pan, brush, drill, iron) are task files
+//!   (`envs/tasks/*.toml`, read by [`taskfile`]), their success rules in the files; the
+//!   digital twin's tasks are in [`twin`].
+//! - [`registry`]: every task by name, and tasks added by other code.
 //! - [`Env`]: reset / step / state / render for one environment; [`Batch`]: N environments
 //!   stepped in parallel; [`replay`]: run a recorded action sequence.
 //! - [`reference`](mod@reference): the unmodified gymnasium-robotics scenes, as a baseline.
@@ -21,13 +24,13 @@
 
 #![warn(missing_docs)]
 
-pub mod batch;
+mod batch;
 mod builtins;
 pub mod dapg;
-pub mod env;
-pub mod episode;
+mod env;
+mod episode;
 mod error;
-pub mod memory;
+mod memory;
 pub mod names;
 mod pool;
 pub mod reference;

@@ -203,8 +203,8 @@ impl Condition {
 pub type Data = MjData<Arc<MjModel>>;
 
 /// A task's logic, bound to the ids of one compiled model: the hooks the one episode loop
-/// ([`crate::episode`]) calls. Only [`TaskLogic::observe`] and [`TaskLogic::conditions`] have
-/// no default.
+/// (`episode.rs`, behind [`crate::Env::step`]) calls. Only [`TaskLogic::observe`] and
+/// [`TaskLogic::conditions`] have no default.
 pub trait TaskLogic: Send + Sync {
     /// The scene quantities a reset randomises (and an episode state records); none by
     /// default (tasks whose randomisation is all in joint positions).

@@ -8,7 +8,7 @@ use dexforge_mjcf::{
 };
 
 /// Cameras every DAPG task has (tasks.md): name, position, orientation.
-pub const CAMERAS: [(&str, [f64; 3], Orientation); 5] = [
+pub(crate) const CAMERAS: [(&str, [f64; 3], Orientation); 5] = [
     (
         "fixed",
         [0.0, -0.7, 0.7],
@@ -33,7 +33,7 @@ pub const CAMERAS: [(&str, [f64; 3], Orientation); 5] = [
 ];
 
 /// The cameras of door, hammer and relocate (pen adds its own views).
-pub const TASK_CAMERAS: &[&str] = &["fixed", "vil_camera", "view_1", "view_4", "top"];
+pub(crate) const TASK_CAMERAS: &[&str] = &["fixed", "vil_camera", "view_1", "view_4", "top"];
 
 /// A DAPG task's numbers: what differs between the four is the name, summary, dimensions,
 /// horizon, success count, cameras and the reference environment (tasks.md); every DAPG task

@@ -26,7 +26,7 @@ pub const SPEC: TaskSpec = super::base::dapg_spec(
 );
 
 /// The door task's registry entry.
-pub fn entry() -> crate::task::TaskEntry {
+pub(crate) fn entry() -> crate::task::TaskEntry {
     crate::task::TaskEntry::new(SPEC, || Ok(scene()?), Door::bind)
 }
 
@@ -43,7 +43,7 @@ const ARM: [ArmJoint; 4] = [
 ];
 
 /// The door scene.
-pub fn scene() -> Result<Mjcf> {
+pub(crate) fn scene() -> Result<Mjcf> {
     let mut m = base_scene("dexforge-door", [-1.57, 0.0, 3.14], &ARM, &[])?;
     let post = |x: f64| {
         Geom::cylinder(0.05, 0.25)
@@ -141,7 +141,7 @@ pub fn scene() -> Result<Mjcf> {
 }
 
 /// Door logic bound to a compiled scene.
-pub struct Door {
+pub(crate) struct Door {
     hinge: usize,
     latch: usize,
     grasp: usize,
@@ -150,7 +150,7 @@ pub struct Door {
 
 impl Door {
     /// Resolves the ids the task reads.
-    pub fn bind(model: &MjModel) -> Result<Self, EnvError> {
+    pub(crate) fn bind(model: &MjModel) -> Result<Self, EnvError> {
         let jnt =
             |n| id(model, MjtObjBase::mjOBJ_JOINT, n).map(|j| model.jnt_qposadr()[j] as usize);
         Ok(Door {

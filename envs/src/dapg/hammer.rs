@@ -29,7 +29,7 @@ pub const SPEC: TaskSpec = super::base::dapg_spec(
 );
 
 /// The hammer task's registry entry.
-pub fn entry() -> crate::task::TaskEntry {
+pub(crate) fn entry() -> crate::task::TaskEntry {
     crate::task::TaskEntry::new(SPEC, || Ok(scene()?), Hammer::bind)
 }
 
@@ -51,7 +51,7 @@ const BUILTIN_FRICTION: [f64; 3] = [1.0, 0.005, 0.0001];
 const BOARD_POS: [f64; 3] = [0.05, 0.0, 0.185245];
 
 /// The hammer scene.
-pub fn scene() -> Result<Mjcf> {
+pub(crate) fn scene() -> Result<Mjcf> {
     let mut m = base_scene("dexforge-hammer", [-1.57, 0.0, 3.14], &ARM, &[])?;
     // The reference XML declares class `board` before it includes the hand's defaults, and
     // MuJoCo copies a class's parent when it reads the class: the board keeps MuJoCo's
@@ -166,7 +166,7 @@ pub fn scene() -> Result<Mjcf> {
 }
 
 /// Hammer logic bound to a compiled scene.
-pub struct Hammer {
+pub(crate) struct Hammer {
     object: usize,
     grasp: usize,
     nail: usize,
@@ -177,7 +177,7 @@ pub struct Hammer {
 
 impl Hammer {
     /// Resolves the ids the task reads.
-    pub fn bind(model: &MjModel) -> Result<Self, EnvError> {
+    pub(crate) fn bind(model: &MjModel) -> Result<Self, EnvError> {
         let sensor = id(model, MjtObjBase::mjOBJ_SENSOR, "S_nail")?;
         Ok(Hammer {
             object: id(model, MjtObjBase::mjOBJ_BODY, "Object")?,

@@ -41,7 +41,7 @@ pub const SPEC: TaskSpec = super::base::dapg_spec(
 );
 
 /// The pen task's registry entry.
-pub fn entry() -> crate::task::TaskEntry {
+pub(crate) fn entry() -> crate::task::TaskEntry {
     crate::task::TaskEntry::new(SPEC, || Ok(scene()?), Pen::bind)
 }
 
@@ -51,7 +51,7 @@ const STATE_KEYS: &[StateKey] = &[StateKey {
 }];
 
 /// The pen scene (the forearm has no arm joints: 24 actuated hand joints).
-pub fn scene() -> Result<Mjcf> {
+pub(crate) fn scene() -> Result<Mjcf> {
     let views = [
         (
             "view_1",
@@ -165,7 +165,7 @@ pub fn scene() -> Result<Mjcf> {
 }
 
 /// Pen logic bound to a compiled scene.
-pub struct Pen {
+pub(crate) struct Pen {
     object: usize,
     eps_ball: usize,
     obj_top: usize,
@@ -176,7 +176,7 @@ pub struct Pen {
 
 impl Pen {
     /// Resolves the ids the task reads.
-    pub fn bind(model: &MjModel) -> Result<Self, EnvError> {
+    pub(crate) fn bind(model: &MjModel) -> Result<Self, EnvError> {
         let site = |n| id(model, MjtObjBase::mjOBJ_SITE, n);
         Ok(Pen {
             object: id(model, MjtObjBase::mjOBJ_BODY, "Object")?,

@@ -13,7 +13,7 @@ use dexforge_mjcf::{Body, Geom, Inertial, Mjcf, Result, Site};
 /// Ball-to-target distance (m) below which the ball counts as delivered.
 pub const TARGET_TOLERANCE: f64 = 0.1;
 /// Ball radius (m).
-pub const BALL_RADIUS: f64 = 0.035;
+pub(crate) const BALL_RADIUS: f64 = 0.035;
 
 /// The relocate task's numbers.
 pub const SPEC: TaskSpec = super::base::dapg_spec(
@@ -28,7 +28,7 @@ pub const SPEC: TaskSpec = super::base::dapg_spec(
 );
 
 /// The relocate task's registry entry.
-pub fn entry() -> crate::task::TaskEntry {
+pub(crate) fn entry() -> crate::task::TaskEntry {
     crate::task::TaskEntry::new(SPEC, || Ok(scene()?), Relocate::bind)
 }
 
@@ -53,7 +53,7 @@ const ARM: [ArmJoint; 6] = [
 ];
 
 /// The relocate scene.
-pub fn scene() -> Result<Mjcf> {
+pub(crate) fn scene() -> Result<Mjcf> {
     let mut m = base_scene("dexforge-relocate", [-1.57, 0.0, 3.14], &ARM, &[])?;
     m.worldbody().add(
         Site::new("target")
@@ -75,7 +75,7 @@ pub fn scene() -> Result<Mjcf> {
 }
 
 /// Relocate logic bound to a compiled scene.
-pub struct Relocate {
+pub(crate) struct Relocate {
     object: usize,
     grasp: usize,
     target: usize,
@@ -83,7 +83,7 @@ pub struct Relocate {
 
 impl Relocate {
     /// Resolves the ids the task reads.
-    pub fn bind(model: &MjModel) -> Result<Self, EnvError> {
+    pub(crate) fn bind(model: &MjModel) -> Result<Self, EnvError> {
         Ok(Relocate {
             object: id(model, MjtObjBase::mjOBJ_BODY, "Object")?,
             grasp: id(model, MjtObjBase::mjOBJ_SITE, "S_grasp")?,

@@ -29,9 +29,9 @@ pub(crate) const SETTLE_STEPS: usize = 200;
 pub(crate) const GOAL_SETTLE_STEPS: usize = 50;
 /// Remaining distance (m) within which a reached site counts as at its target, when the
 /// predicate's own threshold is looser.
-pub const REACH: f64 = 0.02;
+pub(crate) const REACH: f64 = 0.02;
 /// Drop (m) past which an object that left its goal place is said to fall rather than sink.
-pub const FALL: f64 = 0.02;
+pub(crate) const FALL: f64 = 0.02;
 
 /// What `task check` does besides the checks.
 #[derive(Clone, Debug, Default)]

@@ -15,7 +15,7 @@
 
 pub mod check;
 mod compile;
-pub mod format;
+mod format;
 mod logic;
 mod objects;
 mod predicates;
@@ -25,6 +25,7 @@ pub mod template;
 
 pub use crate::error::TaskFileError;
 pub use compile::compile;
+pub use shipped::is_path;
 pub(crate) use shipped::shipped;
-pub use shipped::{SHIPPED, entry_from_str, is_path, shipped_name};
-pub use source::{ALLOW_ASSETS_VAR, allow_assets_under, parse, parse_toml};
+pub(crate) use shipped::{entry_from_str, shipped_name};
+pub use source::{ALLOW_ASSETS_VAR, allow_assets_under, parse_toml};
