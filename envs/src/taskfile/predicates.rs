@@ -132,7 +132,7 @@ impl Pred {
                 value,
             } => {
                 let local = box_local(d, point, origin, *frame);
-                let inside = (0..3).all(|k| min[k] <= local[k] && local[k] <= max[k]);
+                let inside = in_box(&local, min, max);
                 let x = local[value.0];
                 (inside, if value.1 < 0.0 { -x } else { x })
             }
@@ -255,7 +255,7 @@ impl Pred {
                 ..
             } => {
                 let l = box_local(d, point, origin, *frame);
-                let inside = (0..3).all(|k| min[k] <= l[k] && l[k] <= max[k]);
+                let inside = in_box(&l, min, max);
                 match (want, inside) {
                     (true, true) | (false, false) => 0.0,
                     // The distance to the box.
@@ -731,6 +731,13 @@ impl Resolver<'_> {
         }
     }
 }
+
+/// Whether box coordinates `local` lie in `[min, max]` on every axis, edges included: the one
+/// test that `eval` and `miss` both take, so success and the cost agree on the box.
+fn in_box(local: &[f64; 3], min: &[f64; 3], max: &[f64; 3]) -> bool {
+    (0..3).all(|k| min[k] <= local[k] && local[k] <= max[k])
+}
+
 /// `point` in the box's frame: relative to the site `frame` and along its axes, or to `origin`
 /// along the world's axes.
 fn box_local(d: &Data, point: &Point, origin: &Point, frame: Option<usize>) -> [f64; 3] {
