@@ -126,6 +126,7 @@ seed = 2
 source = "expert"
 whole_episodes = true
 expert_noise = 0.1
+labels = "expert"
 paths = { door = "door.zarr" }
 [[encoders]]
 name = "mine"

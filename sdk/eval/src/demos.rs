@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::EvalError;
 use crate::features::{FeatureSource, render_options};
-use crate::spec::{DemoKind, EvalSpec, RenderSpec};
+use crate::spec::{DemoKind, EvalSpec, Labels, RenderSpec};
 
 /// How the demonstrations made here are stored: float64 in zarr v2, as before float32 became
 /// the default. A resumed run reuses the datasets earlier runs made under the same names, and
@@ -297,7 +297,9 @@ pub fn state_part<'a>(source: &FeatureSource, obs: &'a [f64], proprio_dim: usize
 }
 
 /// Replays `episodes` in an environment of `task` and returns every step's features (from
-/// `view`, rendered as `render` says, for an image encoder), proprioception and action.
+/// `view`, rendered as `render` says, for an image encoder), proprioception and label: the
+/// stored action, or with [`Labels::Expert`] the task's scripted expert's action at that
+/// state (the expert runs alongside the replay, reset where each episode starts).
 /// `progress` sees (episodes done, episodes).
 pub fn samples(
     task: &str,
@@ -305,10 +307,20 @@ pub fn samples(
     source: &FeatureSource,
     view: &str,
     render: &RenderSpec,
+    labels: Labels,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Samples, EvalError> {
     let mut env = Env::new(task)?;
     env.set_action_noise(0.0)?;
+    let mut expert = match labels {
+        Labels::Stored => None,
+        Labels::Expert => Some(dexforge_demos::expert_for(task, &env).ok_or_else(|| {
+            EvalError::Invalid(format!(
+                "{task}: demos.labels is \"expert\", but the task has no scripted expert"
+            ))
+        })??),
+    };
+    let (lo, hi) = env.action_bounds();
     let spec = env.spec();
     let (p, a) = (spec.proprio_dim, spec.action_dim);
     let mut out = Samples {
@@ -357,6 +369,9 @@ pub fn samples(
     };
     for (e, ep) in episodes.iter().enumerate() {
         env.set_state(&ep.meta.init_state)?;
+        if let Some(x) = expert.as_mut() {
+            x.reset(&env)?;
+        }
         let mut last = None;
         for action in &ep.actions {
             let o = env.observation();
@@ -370,7 +385,16 @@ pub fn samples(
             if pending == ENCODE_BATCH {
                 flush(&mut rgb, &mut obs, &mut pending, &mut out)?;
             }
-            out.actions.extend(action.iter().map(|&x| x as f32));
+            match expert.as_mut() {
+                // Asked before the step, as while the episode was made.
+                Some(x) => {
+                    let want = x.act(&env)?;
+                    let clipped = want.iter().zip(lo.iter().zip(&hi));
+                    out.actions
+                        .extend(clipped.map(|(&w, (&l, &h))| w.clamp(l, h) as f32));
+                }
+                None => out.actions.extend(action.iter().map(|&x| x as f32)),
+            }
             last = Some(env.step(action)?.info);
         }
         // A replay that does not end as the episode was stored would train on other states.
@@ -399,6 +423,9 @@ pub struct CacheKey {
     /// SHA-256 of the episodes trained on (their initial states and actions): the same
     /// demonstrations wherever the dataset lies.
     pub demos: String,
+    /// What the steps are labelled with (absent in caches made before labels could differ).
+    #[serde(default)]
+    pub labels: Labels,
 }
 
 /// The fingerprint of `episodes` for a [`CacheKey`]: SHA-256 over each episode's initial

@@ -212,6 +212,7 @@ pub fn run_with(
                 view: key.view.clone(),
                 render: spec.render.clone(),
                 demos: demos::fingerprint(eps),
+                labels: spec.demos.labels,
             };
             let s = demos::cached(&sdir, &cache_key, || {
                 demos::samples(
@@ -220,6 +221,7 @@ pub fn run_with(
                     source,
                     &key.view,
                     &spec.render,
+                    spec.demos.labels,
                     &mut |done, total| {
                         progress(Event::Prepare {
                             what: "demonstration features",

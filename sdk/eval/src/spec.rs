@@ -245,6 +245,30 @@ impl DemoKind {
     }
 }
 
+/// Which action a demonstration step is labelled with for training.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Labels {
+    /// The action as stored: as it was applied, after the action noise it was made with.
+    #[default]
+    Stored,
+    /// The task's scripted expert's own action at each stored state, clipped to the action
+    /// bounds: the expert runs alongside the replay of each stored episode, so it sees the
+    /// states it saw while making it. With `expert_noise` this is DART's rule (the executed
+    /// action carries the noise, the label does not).
+    Expert,
+}
+
+impl Labels {
+    /// The name a spec uses.
+    pub fn name(self) -> &'static str {
+        match self {
+            Labels::Stored => "stored",
+            Labels::Expert => "expert",
+        }
+    }
+}
+
 /// Where the demonstrations come from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -274,6 +298,15 @@ pub struct DemoSource {
     /// task's own).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub expert_noise: Option<f64>,
+    /// What each step is labelled with for training: `stored` (the action as applied, the
+    /// default) or `expert` (the scripted expert's own action at that state; the task needs a
+    /// scripted expert).
+    #[serde(default, skip_serializing_if = "is_stored")]
+    pub labels: Labels,
+}
+
+fn is_stored(l: &Labels) -> bool {
+    *l == Labels::Stored
 }
 
 impl DemoSource {
@@ -301,6 +334,7 @@ impl Default for DemoSource {
             source: None,
             whole_episodes: false,
             expert_noise: None,
+            labels: Labels::Stored,
         }
     }
 }
@@ -796,6 +830,13 @@ impl EvalSpec {
                     ));
                 }
                 _ => {}
+            }
+            if self.demos.labels == Labels::Expert
+                && dexforge_demos::EXPERTS.iter().all(|(n, _)| n != t)
+            {
+                return bad(format!(
+                    "demos.labels is \"expert\", but task '{t}' has no scripted expert to label its demonstrations: use `labels = \"stored\"`"
+                ));
             }
         }
         for t in self.demos.paths.keys() {

@@ -741,3 +741,81 @@ fn the_demonstrators_success_is_kept_with_its_demonstrations_and_reported() {
     assert!(table.contains("unknown"), "{table}");
     assert!(old.join("curves/door.png").exists());
 }
+
+/// `demos.labels = "expert"`: the scripted expert, run alongside the replay, labels each step
+/// with its own action. Without noise that is the stored action to the bit (so it saw the
+/// states it saw while making the episode); with noise the label leaves out the noise the
+/// executed action carried.
+#[test]
+fn expert_labels_are_the_experts_own_action_at_each_stored_state() {
+    use dexforge_eval::demos::{episodes, samples};
+    use dexforge_eval::features::FeatureSource;
+    use dexforge_eval::spec::{Labels, RenderSpec};
+    let task = "door";
+    let dim = dexforge_envs::spec(task).unwrap().obs_dim;
+    let source = FeatureSource::State { dim };
+    let labelled = |noise: f64, labels: Labels| {
+        let s = spec(&format!(
+            "tasks = [\"{task}\"]\n[demos]\nn = 2\nsource = \"expert\"\nexpert_noise = {noise}\n[[encoders]]\nname = \"state\"\n"
+        ));
+        let out = tmp(&format!("labels-{noise}"));
+        let (_, eps) = episodes(&s, task, &out, &mut |_, _| {}).unwrap();
+        let got = samples(
+            task,
+            &eps,
+            &source,
+            "-",
+            &RenderSpec::default(),
+            labels,
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let stored: Vec<f32> = eps
+            .iter()
+            .flat_map(|e| e.actions.iter().flatten().map(|&x| x as f32))
+            .collect();
+        (stored, got.actions)
+    };
+    let (stored, as_stored) = labelled(0.0, Labels::Stored);
+    assert_eq!(as_stored, stored);
+    let (stored, by_expert) = labelled(0.0, Labels::Expert);
+    assert_eq!(
+        by_expert, stored,
+        "noise off: the expert's labels are its stored actions"
+    );
+    let (stored, by_expert) = labelled(0.1, Labels::Expert);
+    assert_eq!(by_expert.len(), stored.len());
+    assert!(by_expert.iter().all(|x| (-1.0..=1.0).contains(x)));
+    let rms = (by_expert
+        .iter()
+        .zip(&stored)
+        .map(|(a, b)| ((a - b) as f64).powi(2))
+        .sum::<f64>()
+        / stored.len() as f64)
+        .sqrt();
+    // The noise's sigma, less what clipping at the bounds takes off.
+    assert!((0.04..=0.11).contains(&rms), "rms label - applied {rms}");
+}
+
+#[test]
+fn expert_labels_need_a_scripted_expert() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let task = root
+        .join("examples/tasks/push_block.toml")
+        .display()
+        .to_string();
+    let text = format!(
+        "tasks = [\"{task}\"]\n[demos]\nlabels = \"expert\"\npaths = {{ \"{task}\" = \"b.zarr\" }}\n[[encoders]]\nname = \"state\"\n"
+    );
+    let e = EvalSpec::from_toml(&text).unwrap_err().to_string();
+    assert!(
+        e.contains("demos.labels") && e.contains("no scripted expert"),
+        "{e}"
+    );
+    let e = EvalSpec::from_toml(
+        "tasks = [\"door\"]\n[demos]\nlabels = \"teacher\"\n[[encoders]]\nname = \"state\"\n",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("teacher") && e.contains("spec:3:"), "{e}");
+}
