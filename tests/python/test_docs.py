@@ -128,6 +128,7 @@ whole_episodes = true
 expert_noise = 0.1
 labels = "expert"
 paths = { door = "door.zarr" }
+prepared = { door = "door-made.zarr" }
 [[encoders]]
 name = "mine"
 python = "my_package.encoders:make"
@@ -146,13 +147,13 @@ supplied = true
 
 def keys(value, prefix=""):
     """Every key of a serialized spec, as dotted paths (`demos.n`; `encoders.name` for a key of
-    each `[[encoders]]` table); the free-form `demos.paths` and `encoders.kwargs` tables count as
-    one key each."""
+    each `[[encoders]]` table); the free-form `demos.paths`, `demos.prepared` and
+    `encoders.kwargs` tables count as one key each."""
     out = set()
     for k, v in value.items():
         path = prefix + k
         out.add(path)
-        if path in ("demos.paths", "encoders.kwargs"):
+        if path in ("demos.paths", "demos.prepared", "encoders.kwargs"):
             continue
         if isinstance(v, dict):
             out |= keys(v, path + ".")

@@ -21,21 +21,23 @@ use crate::spec::{DemoKind, EvalSpec, Labels, RenderSpec};
 /// spec trains on the same demonstrations.
 const KEPT: (Reals, ZarrFormat) = (Reals::Float64, ZarrFormat::V2);
 
-/// The stored episodes of `task` a run trains on: the first `spec.demos.n` successful ones of
-/// the dataset the spec names, or of demonstrations made once into `out/demos/` as
-/// `spec.demos.kind_of(task)` says (kept, so a resumed run does not make them again):
+/// The stored episodes of `task` a run trains on: the first `n` successful ones of the
+/// dataset the spec names, or of demonstrations made once into `out/demos/` as
+/// `spec.demos.for_task(task)` says (kept, so a resumed run does not make them again):
 /// rollouts of the DAPG policy (`<task>-dapg-policy.zarr`), the scripted expert's episodes
-/// (`<task>.zarr`), or the DAPG human demonstrations imported from the pickle the spec names
-/// (`<task>-dapg-human.zarr`).
+/// (`<task>.zarr`, `-whole` and `-noise<sigma>` added to the name with those settings, so
+/// `expert-dart`'s are `<task>-whole-noise0.1.zarr`), or the DAPG human demonstrations
+/// imported from the pickle the spec names (`<task>-dapg-human.zarr`).
 pub fn episodes(
     spec: &EvalSpec,
     task: &str,
     out: &Path,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<(PathBuf, Vec<StoredEpisode>), EvalError> {
-    let n = spec.demos.n;
-    let kind = spec.demos.kind_of(task);
-    let named = spec.demos.paths.get(task);
+    let plan = spec.demos.for_task(task);
+    let (n, kind) = (plan.n, plan.kind);
+    // Made by `prepare` for a sweep, or a dataset of the user's: read, not made.
+    let named = spec.demos.paths.get(task).or(spec.demos.prepared.get(task));
     let path = match (kind, named) {
         (DemoKind::DapgHuman, None) => {
             return Err(EvalError::Invalid(format!(
@@ -80,14 +82,14 @@ pub fn episodes(
             })?;
             path
         }
-        (DemoKind::Expert, None) => {
+        (DemoKind::Expert | DemoKind::ExpertDart, None) => {
             let dir = out.join("demos");
             // The default settings keep the name earlier runs used.
             let mut name = task.to_string();
-            if spec.demos.whole_episodes {
+            if plan.whole_episodes {
                 name.push_str("-whole");
             }
-            if let Some(sigma) = spec.demos.expert_noise {
+            if let Some(sigma) = plan.expert_noise {
                 name.push_str(&format!("-noise{sigma}"));
             }
             let path = dir.join(format!("{name}.zarr"));
@@ -99,8 +101,8 @@ pub fn episodes(
                 let mut opts = Options::new(n);
                 (opts.reals, opts.zarr_format) = KEPT;
                 opts.seed = spec.demos.seed;
-                opts.whole_episodes = spec.demos.whole_episodes;
-                opts.action_noise = spec.demos.expert_noise;
+                opts.whole_episodes = plan.whole_episodes;
+                opts.action_noise = plan.expert_noise;
                 let tally = generate(task, make, partial, &opts, &mut |t| {
                     progress(t.successes, n)
                 })?;

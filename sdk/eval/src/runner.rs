@@ -98,10 +98,16 @@ pub fn run_with(
             ok.map_err(|err| EvalError::io(w, format!("encoder '{}': weights: {err}", e.label())))?;
         }
     }
-    // And every dataset or pickle `demos.paths` names is there.
-    for (task, path) in &spec.demos.paths {
-        std::fs::metadata(path)
-            .map_err(|err| EvalError::io(path, format!("demos.paths for task '{task}': {err}")))?;
+    // And every dataset or pickle `demos.paths` (or `prepare`) names is there.
+    for (key, named) in [
+        ("paths", &spec.demos.paths),
+        ("prepared", &spec.demos.prepared),
+    ] {
+        for (task, path) in named {
+            std::fs::metadata(path).map_err(|err| {
+                EvalError::io(path, format!("demos.{key} for task '{task}': {err}"))
+            })?;
+        }
     }
     // Every external encoder is at hand before anything is generated (loading one only
     // looks it up).
@@ -212,7 +218,7 @@ pub fn run_with(
                 view: key.view.clone(),
                 render: spec.render.clone(),
                 demos: demos::fingerprint(eps),
-                labels: spec.demos.labels,
+                labels: spec.demos.for_task(&key.task).labels,
             };
             let s = demos::cached(&sdir, &cache_key, || {
                 demos::samples(
@@ -221,7 +227,7 @@ pub fn run_with(
                     source,
                     &key.view,
                     &spec.render,
-                    spec.demos.labels,
+                    spec.demos.for_task(&key.task).labels,
                     &mut |done, total| {
                         progress(Event::Prepare {
                             what: "demonstration features",
@@ -312,7 +318,7 @@ pub fn run_with(
 }
 
 /// Generates (or finds) every task's demonstrations into `out/demos/` and returns the spec
-/// with each task's dataset named in `demos.paths`: what the runs of a sweep share, so that
+/// with each task's dataset named in `demos.prepared`: what the runs of a sweep share, so that
 /// separate workers train on the same episodes without generating them again.
 pub fn prepare(
     spec: &EvalSpec,
@@ -329,7 +335,7 @@ pub fn prepare(
                 total,
             })
         })?;
-        shared.demos.paths.insert(task.clone(), path);
+        shared.demos.prepared.insert(task.clone(), path);
     }
     Ok(shared)
 }

@@ -226,9 +226,15 @@ pub enum DemoKind {
     /// horizons, the mean action, noise off, as the R3M harness trains on. The default for
     /// the DAPG tasks.
     DapgPolicy,
-    /// The task's scripted expert, each episode cut at its success step. The default for the
-    /// other tasks.
+    /// The task's scripted expert, each episode cut at its success step (unless
+    /// `whole_episodes`), made with the task's own action noise (unless `expert_noise`).
     Expert,
+    /// The task's scripted expert, DART's way (Laskey et al., 2017): episodes to the horizon
+    /// with noise of standard deviation [`DART_NOISE`] (or `expert_noise`) in the executed
+    /// action, each step labelled with the expert's own action at that state, and
+    /// [`DART_EPISODES`] of them unless `n` says. The default for the tasks without a DAPG
+    /// policy: the tool tasks and the twin's.
+    ExpertDart,
     /// The DAPG human demonstrations: `demos.paths` names the task's pickle
     /// (`<task>-v0_demos.pickle` of hand_dapg), imported and replayed.
     DapgHuman,
@@ -240,6 +246,7 @@ impl DemoKind {
         match self {
             DemoKind::DapgPolicy => "dapg-policy",
             DemoKind::Expert => "expert",
+            DemoKind::ExpertDart => "expert-dart",
             DemoKind::DapgHuman => "dapg-human",
         }
     }
@@ -273,9 +280,10 @@ impl Labels {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DemoSource {
-    /// Demonstrations per task.
-    #[serde(default = "default_demos")]
-    pub n: usize,
+    /// Demonstrations per task (default: [`DEFAULT_DEMOS`], or [`DART_EPISODES`] for
+    /// `expert-dart`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub n: Option<usize>,
     /// Seed of the expert's first attempt (attempt k resets with `seed + k`).
     #[serde(default)]
     pub seed: u64,
@@ -286,27 +294,57 @@ pub struct DemoSource {
     #[serde(default)]
     pub paths: BTreeMap<String, PathBuf>,
     /// How demonstrations are made for the tasks `paths` does not name: `dapg-policy`,
-    /// `expert` or `dapg-human`. Default: `dapg-policy` for the tasks with a DAPG policy,
-    /// `expert` for the others.
+    /// `expert`, `expert-dart` or `dapg-human`. Default: `dapg-policy` for the tasks with a
+    /// DAPG policy, `expert-dart` for the others.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<DemoKind>,
-    /// Scripted-expert episodes run on past their success step to the horizon, as the DAPG
-    /// policy rollouts do (default: cut at the success step).
+    /// `expert` episodes run on past their success step to the horizon, as the DAPG policy
+    /// rollouts do (default: cut at the success step; `expert-dart`'s always are).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub whole_episodes: bool,
     /// The action noise the scripted expert's episodes are generated with (default: the
-    /// task's own).
+    /// task's own for `expert`, [`DART_NOISE`] for `expert-dart`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub expert_noise: Option<f64>,
     /// What each step is labelled with for training: `stored` (the action as applied, the
     /// default) or `expert` (the scripted expert's own action at that state; the task needs a
-    /// scripted expert).
+    /// scripted expert). `expert-dart` always labels with the expert's action.
     #[serde(default, skip_serializing_if = "is_stored")]
     pub labels: Labels,
+    /// Written by [`crate::prepare`] for a sweep's workers: the dataset each task's
+    /// demonstrations were made into, by this spec's own settings, so that every worker
+    /// trains on them instead of making them again. Unlike `paths`, the datasets are the
+    /// spec's own: its `source`'s defaults apply to them.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub prepared: BTreeMap<String, PathBuf>,
 }
 
 fn is_stored(l: &Labels) -> bool {
     *l == Labels::Stored
+}
+
+/// Demonstrations per task unless `demos.n` says: the R3M harness's 25.
+pub const DEFAULT_DEMOS: usize = 25;
+/// `expert-dart`'s episodes per task unless `demos.n` says: with 25 the learnt tool-task
+/// policies stayed near zero between lucky evaluations (BENCHMARKS.md).
+pub const DART_EPISODES: usize = 100;
+/// `expert-dart`'s action noise unless `demos.expert_noise` says: at 0.15 the drill expert
+/// succeeded on one attempt in six.
+pub const DART_NOISE: f64 = 0.1;
+
+/// One task's demonstrations as the spec makes them, its defaults filled in.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TaskDemos {
+    /// Where they come from.
+    pub kind: DemoKind,
+    /// How many are trained on.
+    pub n: usize,
+    /// Scripted-expert episodes run to the horizon.
+    pub whole_episodes: bool,
+    /// The scripted expert's action noise (None: the task's own).
+    pub expert_noise: Option<f64>,
+    /// What each step is labelled with.
+    pub labels: Labels,
 }
 
 impl DemoSource {
@@ -319,22 +357,40 @@ impl DemoSource {
             if has_policy {
                 DemoKind::DapgPolicy
             } else {
-                DemoKind::Expert
+                DemoKind::ExpertDart
             }
         })
+    }
+
+    /// How `task`'s demonstrations are made and labelled, with the defaults of its kind.
+    pub fn for_task(&self, task: &str) -> TaskDemos {
+        let kind = self.kind_of(task);
+        // A dataset `paths` names is trained on as the spec's own settings say: expert-dart's
+        // defaults are for the episodes it makes.
+        let dart = kind == DemoKind::ExpertDart && !self.paths.contains_key(task);
+        TaskDemos {
+            kind,
+            n: self
+                .n
+                .unwrap_or(if dart { DART_EPISODES } else { DEFAULT_DEMOS }),
+            whole_episodes: self.whole_episodes || dart,
+            expert_noise: self.expert_noise.or(dart.then_some(DART_NOISE)),
+            labels: if dart { Labels::Expert } else { self.labels },
+        }
     }
 }
 
 impl Default for DemoSource {
     fn default() -> Self {
         DemoSource {
-            n: default_demos(),
+            n: None,
             seed: 0,
             paths: BTreeMap::new(),
             source: None,
             whole_episodes: false,
             expert_noise: None,
             labels: Labels::Stored,
+            prepared: BTreeMap::new(),
         }
     }
 }
@@ -397,9 +453,6 @@ fn default_rollouts() -> usize {
 }
 fn default_eval_seed() -> u64 {
     1_000_000
-}
-fn default_demos() -> usize {
-    25
 }
 fn default_size() -> usize {
     256
@@ -537,7 +590,12 @@ impl EvalSpec {
                 *w = resolve(w);
             }
         }
-        for p in spec.demos.paths.values_mut() {
+        for p in spec
+            .demos
+            .paths
+            .values_mut()
+            .chain(spec.demos.prepared.values_mut())
+        {
             *p = resolve(p);
         }
         // A task file is named relative to the spec, like every other file it names; the
@@ -545,8 +603,10 @@ impl EvalSpec {
         for t in &mut spec.tasks {
             if dexforge_envs::taskfile::is_path(t) {
                 let resolved = resolve(Path::new(t.as_str())).display().to_string();
-                if let Some(d) = spec.demos.paths.remove(t.as_str()) {
-                    spec.demos.paths.insert(resolved.clone(), d);
+                for named in [&mut spec.demos.paths, &mut spec.demos.prepared] {
+                    if let Some(d) = named.remove(t.as_str()) {
+                        named.insert(resolved.clone(), d);
+                    }
                 }
                 *t = resolved;
             }
@@ -649,7 +709,7 @@ impl EvalSpec {
             ("eval_every", self.eval_every, MAX_STEPS),
             ("rollouts", self.rollouts, 100_000),
             ("horizon", self.horizon.unwrap_or(1), 1_000_000),
-            ("demos.n", self.demos.n, 100_000),
+            ("demos.n", self.demos.n.unwrap_or(1), 100_000),
             ("seeds (their number)", self.seeds.len(), 10_000),
             ("tasks (their number)", self.tasks.len(), 1_000),
             ("encoders (their number)", self.encoders.len(), 1_000),
@@ -701,7 +761,7 @@ impl EvalSpec {
         {
             return bad("`dit`: obs_window, chunk, batch_size and heads must be at least 1 and hidden a multiple of heads".into());
         }
-        if self.demos.n == 0 {
+        if self.demos.n == Some(0) {
             return bad("`demos.n` must be at least 1".into());
         }
         if self.render.size == 0 || self.render.size > 4096 {
@@ -805,7 +865,7 @@ impl EvalSpec {
                 }
             }
             let kind = self.demos.kind_of(t);
-            let named = self.demos.paths.contains_key(t);
+            let named = self.demos.paths.contains_key(t) || self.demos.prepared.contains_key(t);
             match kind {
                 DemoKind::DapgHuman if !named => {
                     return bad(format!(
@@ -822,7 +882,7 @@ impl EvalSpec {
                         "demos.source is \"dapg-policy\", but task '{t}' has no DAPG policy (door, hammer, pen and relocate have): give a dataset in `demos.paths` or another source"
                     ));
                 }
-                DemoKind::Expert
+                DemoKind::Expert | DemoKind::ExpertDart
                     if !named && dexforge_demos::EXPERTS.iter().all(|(n, _)| n != t) =>
                 {
                     return bad(format!(
@@ -831,7 +891,7 @@ impl EvalSpec {
                 }
                 _ => {}
             }
-            if self.demos.labels == Labels::Expert
+            if self.demos.for_task(t).labels == Labels::Expert
                 && dexforge_demos::EXPERTS.iter().all(|(n, _)| n != t)
             {
                 return bad(format!(
@@ -839,9 +899,14 @@ impl EvalSpec {
                 ));
             }
         }
-        for t in self.demos.paths.keys() {
-            if !self.tasks.contains(t) {
-                return bad(format!("demos.paths names '{t}', which is not in `tasks`"));
+        for (key, named) in [
+            ("paths", &self.demos.paths),
+            ("prepared", &self.demos.prepared),
+        ] {
+            for t in named.keys() {
+                if !self.tasks.contains(t) {
+                    return bad(format!("demos.{key} names '{t}', which is not in `tasks`"));
+                }
             }
         }
         Ok(())
@@ -924,6 +989,7 @@ impl EvalSpec {
                 }
                 one.seeds = vec![key.seed];
                 one.demos.paths.retain(|t, _| *t == key.task);
+                one.demos.prepared.retain(|t, _| *t == key.task);
                 (key, one)
             })
             .collect()

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use dexforge_eval::spec::{DemoKind, DitSpec, EvalScenes, PolicyKind};
+use dexforge_eval::spec::{DemoKind, DitSpec, EvalScenes, Labels, PolicyKind, TaskDemos};
 use dexforge_eval::{EvalSpec, Evaluation, Event, run};
 
 fn tmp(name: &str) -> PathBuf {
@@ -146,7 +146,7 @@ fn demonstrations_default_to_the_dapg_policy_for_dapg_tasks_and_stay_selectable(
     for t in ["door", "hammer", "pen", "relocate"] {
         assert_eq!(s.demos.kind_of(t), DemoKind::DapgPolicy, "{t}");
     }
-    assert_eq!(s.demos.kind_of("pan"), DemoKind::Expert);
+    assert_eq!(s.demos.kind_of("pan"), DemoKind::ExpertDart);
     let expert =
         spec("tasks = [\"door\"]\n[demos]\nsource = \"expert\"\n[[encoders]]\nname = \"state\"\n");
     assert_eq!(expert.demos.kind_of("door"), DemoKind::Expert);
@@ -457,8 +457,36 @@ fn the_device_is_the_cpu_unless_named_and_is_checked() {
 fn the_default_spec_is_the_published_protocol() {
     let s = spec("tasks = [\"pan\"]\n[[encoders]]\nname = \"state\"\n");
     assert_eq!(
-        (s.train_steps, s.eval_every, s.rollouts, s.demos.n),
+        (
+            s.train_steps,
+            s.eval_every,
+            s.rollouts,
+            s.demos.for_task("door").n
+        ),
         (20_000, 1_000, 50, 25)
+    );
+    // The tool tasks' (and the twin's) default: their scripted expert, DART's way.
+    let dart = TaskDemos {
+        kind: DemoKind::ExpertDart,
+        n: 100,
+        whole_episodes: true,
+        expert_noise: Some(0.1),
+        labels: Labels::Expert,
+    };
+    assert_eq!(s.demos.for_task("pan"), dart);
+    assert_eq!(s.demos.for_task("orca-bottle"), dart);
+    // Each of its settings can be changed; `expert` is the scripted expert as it was.
+    let s = spec(
+        "tasks = [\"pan\"]\n[demos]\nn = 30\nexpert_noise = 0.2\n[[encoders]]\nname = \"state\"\n",
+    );
+    let pan = s.demos.for_task("pan");
+    assert_eq!((pan.n, pan.expert_noise), (30, Some(0.2)));
+    let s =
+        spec("tasks = [\"pan\"]\n[demos]\nsource = \"expert\"\n[[encoders]]\nname = \"state\"\n");
+    let pan = s.demos.for_task("pan");
+    assert_eq!(
+        (pan.n, pan.whole_episodes, pan.expert_noise, pan.labels),
+        (25, false, None, Labels::Stored)
     );
     assert_eq!(s.seeds, vec![0, 1, 2]);
     assert_eq!(s.eval_steps().len(), 20);
@@ -750,7 +778,7 @@ fn the_demonstrators_success_is_kept_with_its_demonstrations_and_reported() {
 fn expert_labels_are_the_experts_own_action_at_each_stored_state() {
     use dexforge_eval::demos::{episodes, samples};
     use dexforge_eval::features::FeatureSource;
-    use dexforge_eval::spec::{Labels, RenderSpec};
+    use dexforge_eval::spec::RenderSpec;
     let task = "door";
     let dim = dexforge_envs::spec(task).unwrap().obs_dim;
     let source = FeatureSource::State { dim };
@@ -818,4 +846,59 @@ fn expert_labels_need_a_scripted_expert() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("teacher") && e.contains("spec:3:"), "{e}");
+}
+
+/// A sweep's shared spec names the demonstrations `prepare` made as the spec's own, so its
+/// workers train on them as the spec says (for the tool tasks: DART's labels), not as a
+/// dataset of the user's.
+#[test]
+fn prepared_demonstrations_keep_their_sources_settings() {
+    let s =
+        spec("tasks = [\"pan\"]\nseeds = [0, 1]\n[demos]\nn = 1\n[[encoders]]\nname = \"state\"\n");
+    let out = tmp("prepared");
+    let shared = dexforge_eval::prepare(&s, &out, &mut |_| {}).unwrap();
+    assert!(shared.demos.paths.is_empty());
+    assert_eq!(
+        shared.demos.prepared["pan"],
+        out.join("demos/pan-whole-noise0.1.zarr")
+    );
+    assert_eq!(shared.demos.for_task("pan"), s.demos.for_task("pan"));
+    assert_eq!(shared.demos.for_task("pan").labels, Labels::Expert);
+    // Through the workers' spec files and back.
+    let text = toml::to_string(&shared).unwrap();
+    assert_eq!(spec(&text), shared);
+    for (_, one) in shared.split() {
+        assert_eq!(one.demos.prepared, shared.demos.prepared);
+    }
+    // Found made: the run reads them and does not make them again.
+    let made = std::fs::metadata(&shared.demos.prepared["pan"])
+        .unwrap()
+        .modified()
+        .unwrap();
+    let again = dexforge_eval::prepare(&shared, &out, &mut |_| {}).unwrap();
+    assert_eq!(again.demos.prepared, shared.demos.prepared);
+    let now = std::fs::metadata(&shared.demos.prepared["pan"])
+        .unwrap()
+        .modified()
+        .unwrap();
+    assert_eq!(made, now);
+}
+
+/// The example specs the docs and BENCHMARKS.md give as commands are specs this version reads.
+#[test]
+fn every_example_spec_parses() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/eval");
+    let mut read = 0;
+    for entry in std::fs::read_dir(&root).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            EvalSpec::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+            read += 1;
+        }
+    }
+    assert!(read >= 9, "{read} specs in {}", root.display());
+    let tools = EvalSpec::from_file(&root.join("bc-state-tools.toml")).unwrap();
+    assert_eq!(tools.tasks, ["pan", "brush", "drill", "iron"]);
+    let pan = EvalSpec::from_file(&root.join("bc-state-pan.toml")).unwrap();
+    assert_eq!(pan.demos.for_task("pan").kind, DemoKind::Expert);
 }

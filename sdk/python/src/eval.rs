@@ -86,7 +86,7 @@ fn eval_spec_file(path: std::path::PathBuf) -> PyResult<String> {
 }
 
 /// A sweep's first step: generates every task's demonstrations into `out/demos/` and returns
-/// the spec (JSON) with them named in `demos.paths`, then one spec per run (JSON list).
+/// the spec (JSON) with them named in `demos.prepared`, then one spec per run (JSON list).
 #[pyfunction]
 fn eval_prepare(
     py: Python<'_>,
