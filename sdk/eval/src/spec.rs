@@ -5,6 +5,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use dexforge_envs::Family;
 use dexforge_policies::Device;
 use serde::{Deserialize, Serialize};
 
@@ -232,8 +233,9 @@ pub enum DemoKind {
     /// The task's scripted expert, DART's way (Laskey et al., 2017): episodes to the horizon
     /// with noise of standard deviation [`DART_NOISE`] (or `expert_noise`) in the executed
     /// action, each step labelled with the expert's own action at that state, and
-    /// [`DART_EPISODES`] of them unless `n` says. The default for the tasks without a DAPG
-    /// policy: the tool tasks and the twin's.
+    /// [`DART_EPISODES`] of them unless `n` says. The default for the tool tasks. (Not the
+    /// twin's: with noise 0.03 in its executed action the twin's pan expert made 3
+    /// successful whole episodes in 2.5 minutes, too few for 100.)
     ExpertDart,
     /// The DAPG human demonstrations: `demos.paths` names the task's pickle
     /// (`<task>-v0_demos.pickle` of hand_dapg), imported and replayed.
@@ -295,7 +297,7 @@ pub struct DemoSource {
     pub paths: BTreeMap<String, PathBuf>,
     /// How demonstrations are made for the tasks `paths` does not name: `dapg-policy`,
     /// `expert`, `expert-dart` or `dapg-human`. Default: `dapg-policy` for the tasks with a
-    /// DAPG policy, `expert-dart` for the others.
+    /// DAPG policy, `expert-dart` for the tool tasks, `expert` for the others.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<DemoKind>,
     /// `expert` episodes run on past their success step to the horizon, as the DAPG policy
@@ -354,10 +356,13 @@ impl DemoSource {
             let has_policy = dexforge_demos::dapg_policy::SHIPPED
                 .iter()
                 .any(|(t, _)| *t == task);
+            let tool = dexforge_envs::spec(task).is_ok_and(|s| s.family == Family::Tool);
             if has_policy {
                 DemoKind::DapgPolicy
-            } else {
+            } else if tool {
                 DemoKind::ExpertDart
+            } else {
+                DemoKind::Expert
             }
         })
     }

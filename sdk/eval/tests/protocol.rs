@@ -465,7 +465,7 @@ fn the_default_spec_is_the_published_protocol() {
         ),
         (20_000, 1_000, 50, 25)
     );
-    // The tool tasks' (and the twin's) default: their scripted expert, DART's way.
+    // The tool tasks' default: their scripted expert, DART's way.
     let dart = TaskDemos {
         kind: DemoKind::ExpertDart,
         n: 100,
@@ -474,7 +474,12 @@ fn the_default_spec_is_the_published_protocol() {
         labels: Labels::Expert,
     };
     assert_eq!(s.demos.for_task("pan"), dart);
-    assert_eq!(s.demos.for_task("orca-bottle"), dart);
+    for t in ["brush", "drill", "iron"] {
+        assert_eq!(s.demos.for_task(t), dart, "{t}");
+    }
+    // The twin's stays its scripted expert's episodes as they are made for `dexforge demos`.
+    assert_eq!(s.demos.kind_of("orca-bottle"), DemoKind::Expert);
+    assert_eq!(s.demos.for_task("orca-bottle").n, 25);
     // Each of its settings can be changed; `expert` is the scripted expert as it was.
     let s = spec(
         "tasks = [\"pan\"]\n[demos]\nn = 30\nexpert_noise = 0.2\n[[encoders]]\nname = \"state\"\n",
