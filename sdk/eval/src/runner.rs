@@ -213,12 +213,13 @@ pub fn run_with(
         let (_, eps) = &episodes[&key.task];
         let sdir = out.join("features").join(key.samples_dir());
         if samples.as_ref().map(|(d, _)| d) != Some(&sdir) {
+            let labels = spec.demos.for_task(&key.task).labels;
             let cache_key = CacheKey {
                 encoder: source.id(),
                 view: key.view.clone(),
                 render: spec.render.clone(),
                 demos: demos::fingerprint(eps),
-                labels: spec.demos.for_task(&key.task).labels,
+                labels,
             };
             let s = demos::cached(&sdir, &cache_key, || {
                 demos::samples(
@@ -227,7 +228,7 @@ pub fn run_with(
                     source,
                     &key.view,
                     &spec.render,
-                    spec.demos.for_task(&key.task).labels,
+                    labels,
                     &mut |done, total| {
                         progress(Event::Prepare {
                             what: "demonstration features",

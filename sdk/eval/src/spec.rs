@@ -268,16 +268,6 @@ pub enum Labels {
     Expert,
 }
 
-impl Labels {
-    /// The name a spec uses.
-    pub fn name(self) -> &'static str {
-        match self {
-            Labels::Stored => "stored",
-            Labels::Expert => "expert",
-        }
-    }
-}
-
 /// Where the demonstrations come from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
