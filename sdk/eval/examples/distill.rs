@@ -8,9 +8,9 @@
 //! recorded as the label, the learner's is executed), adds those samples and trains on.
 
 use dexforge_demos::expert_for;
-use dexforge_envs::Env;
-use dexforge_policies::Device;
+use dexforge_envs::{Env, Family};
 use dexforge_policies::mlp::{BcDataset, MlpConfig, MlpPolicy, MlpTrainer};
+use dexforge_policies::{ActionNorm, Device};
 
 struct Data {
     features: Vec<f32>,
@@ -27,8 +27,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut env = Env::new(task)?;
     let spec = env.spec();
     let (p, a) = (spec.proprio_dim, spec.action_dim);
-    let cfg = MlpConfig::new(spec.obs_dim - p, p, a);
-    let mut trainer = MlpTrainer::new(MlpPolicy::new(cfg.clone(), 0, &Device::Cpu)?, 0)?;
+    let mut cfg = MlpConfig::new(spec.obs_dim - p, p, a);
+    // The twin's actions, in mixed units, standardised (as `mlp_actions = "standard"` does).
+    let standard = spec.family == Family::Twin;
+    let (lo, hi) = env.action_bounds();
+    // Made on the first round's samples, which fix the action map.
+    let mut trainer: Option<MlpTrainer> = None;
     let mut data = Data {
         features: Vec::new(),
         proprio: Vec::new(),
@@ -51,7 +55,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let label: Vec<f64> = expert
                     .act(&env)?
                     .iter()
-                    .map(|x| x.clamp(-1.0, 1.0))
+                    .zip(lo.iter().zip(&hi))
+                    .map(|(x, (l, h))| x.clamp(*l, *h))
                     .collect();
                 let (f, pr): (Vec<f32>, Vec<f32>) = (
                     obs[p..].iter().map(|&x| x as f32).collect(),
@@ -61,6 +66,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     label.clone()
                 } else {
                     trainer
+                        .as_ref()
+                        .ok_or("trained after round 0")?
                         .policy()
                         .act(&f, &pr)?
                         .iter()
@@ -89,6 +96,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
             }
         }
+        if trainer.is_none() {
+            if standard {
+                cfg.action_norm = Some(ActionNorm::standard(&data.actions, a)?);
+            }
+            trainer = Some(MlpTrainer::new(
+                MlpPolicy::new(cfg.clone(), 0, &Device::Cpu)?,
+                0,
+            )?);
+        }
+        let trainer = trainer.as_mut().ok_or("made above")?;
         let ds = BcDataset::new(
             &cfg,
             &data.features,

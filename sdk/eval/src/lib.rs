@@ -35,4 +35,4 @@ pub use evaluation::Evaluation;
 pub use features::Supplied;
 pub use report::Report;
 pub use runner::{Event, merge, prepare, run, run_with};
-pub use spec::{EncoderEntry, EvalSpec, RunKey};
+pub use spec::{ActionScaling, EncoderEntry, EvalSpec, RunKey};

@@ -6,13 +6,13 @@ use std::collections::VecDeque;
 use std::path::Path;
 
 use dexforge_policies::{
-    Device, DitConfig, DitPolicy, DitTrainConfig, DitTrainer, MlpConfig, MlpPolicy, MlpTrainer,
-    ObsWindow, Rng, RngState, Tensor, mlp::BcDataset,
+    ActionNorm, Device, DitConfig, DitPolicy, DitTrainConfig, DitTrainer, MlpConfig, MlpPolicy,
+    MlpTrainer, ObsWindow, Rng, RngState, Tensor, mlp::BcDataset,
 };
 
 use crate::EvalError;
 use crate::demos::Samples;
-use crate::spec::{DitSpec, EvalSpec, PolicyKind};
+use crate::spec::{ActionScaling, DitSpec, EvalSpec, PolicyKind};
 
 /// A policy being trained.
 pub enum Trainer {
@@ -176,7 +176,11 @@ impl Trainer {
         let device = spec.candle_device()?;
         match spec.policy {
             PolicyKind::Mlp => {
-                let cfg = MlpConfig::new(samples.dim, samples.proprio_dim, samples.action_dim);
+                let mut cfg = MlpConfig::new(samples.dim, samples.proprio_dim, samples.action_dim);
+                if spec.mlp_actions() == ActionScaling::Standard {
+                    cfg.action_norm =
+                        Some(ActionNorm::standard(&samples.actions, samples.action_dim)?);
+                }
                 let data = bc_data(&cfg, samples, &device)?;
                 let trainer = MlpTrainer::new(MlpPolicy::new(cfg, seed, &device)?, seed)?;
                 Ok(Trainer::Mlp {

@@ -38,6 +38,12 @@ pub struct EvalSpec {
     /// The DiT's settings (when `policy = "dit"`).
     #[serde(default)]
     pub dit: DitSpec,
+    /// What the MLP learns to output (with `policy = "mlp"`): `raw` (the default, the R3M
+    /// harness's), the actions themselves, or `standard`, each action dimension standardised
+    /// by its mean and standard deviation over the demonstrations, the policy mapping its
+    /// output back: for actions in mixed units, as the twin's (metres, a quaternion, radians).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mlp_actions: Option<ActionScaling>,
     /// Gradient steps per run.
     #[serde(default = "default_train_steps")]
     pub train_steps: usize,
@@ -151,6 +157,16 @@ pub enum PolicyKind {
     Mlp,
     /// The DiT diffusion policy (sizes and optimisation in [`DitSpec`]).
     Dit,
+}
+
+/// What the MLP policy's network outputs (`mlp_actions`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ActionScaling {
+    /// The actions themselves.
+    Raw,
+    /// Each action dimension standardised over the demonstrations trained on.
+    Standard,
 }
 
 /// The most gradient steps (and steps between evaluations, and warm-up steps) a spec may ask
@@ -559,6 +575,11 @@ fn sanitize(s: &str) -> String {
 }
 
 impl EvalSpec {
+    /// What the MLP learns to output: `mlp_actions`, `raw` unless it says.
+    pub fn mlp_actions(&self) -> ActionScaling {
+        self.mlp_actions.unwrap_or(ActionScaling::Raw)
+    }
+
     /// Reads and checks a spec file; relative weight and dataset paths are taken from the
     /// file's folder.
     pub fn from_file(path: &Path) -> Result<EvalSpec, EvalError> {
@@ -681,6 +702,11 @@ impl EvalSpec {
                 msg,
             })
         };
+        if self.mlp_actions.is_some() && self.policy != PolicyKind::Mlp {
+            return bad(
+                "`mlp_actions` is for `policy = \"mlp\"`: the DiT standardises its own data".into(),
+            );
+        }
         if let Err(msg) = self.device_ordinal() {
             return bad(msg);
         }

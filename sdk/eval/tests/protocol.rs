@@ -907,3 +907,50 @@ fn every_example_spec_parses() {
     let pan = EvalSpec::from_file(&root.join("bc-state-pan.toml")).unwrap();
     assert_eq!(pan.demos.for_task("pan").kind, DemoKind::Expert);
 }
+
+/// `mlp_actions`: the MLP trains on the actions themselves (the harness's) unless the spec
+/// asks for `standard`; then the map is applied when the policy acts (an untrained policy,
+/// whose output layer starts near 0, acts near the demonstrations' mean action). It is
+/// refused with the DiT.
+#[test]
+fn standardised_actions_are_mapped_back_when_the_policy_acts() {
+    use dexforge_eval::demos::Samples;
+    use dexforge_eval::policy::Trainer;
+    use dexforge_eval::spec::ActionScaling;
+    let base = "tasks = [\"orca-bottle\"]\nseeds = [0]\n[[encoders]]\nname = \"state\"\n";
+    let raw = spec(base);
+    assert_eq!(raw.mlp_actions(), ActionScaling::Raw);
+    let standard = spec(&format!("mlp_actions = \"standard\"\n{base}"));
+    assert_eq!(standard.mlp_actions(), ActionScaling::Standard);
+    let e = EvalSpec::from_toml(&format!(
+        "policy = \"dit\"\nmlp_actions = \"standard\"\n{base}"
+    ))
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("`mlp_actions` is for `policy = \"mlp\"`"), "{e}");
+
+    // Two actions in metres round (0.31, -0.23) m, varying by centimetres.
+    let n = 64;
+    let samples = Samples {
+        dim: 2,
+        proprio_dim: 1,
+        action_dim: 2,
+        features: (0..2 * n).map(|i| (i % 7) as f32).collect(),
+        proprio: (0..n).map(|i| (i % 5) as f32).collect(),
+        actions: (0..n)
+            .flat_map(|i| [0.3 + 0.01 * (i % 3) as f32, -0.2 - 0.02 * (i % 4) as f32])
+            .collect(),
+        episode_ends: vec![n],
+    };
+    let first_action = |s: &EvalSpec| {
+        let t = Trainer::new(s, &samples, 0).unwrap();
+        t.actor(1, 0).act(&[0], &[1.0, 2.0], &[3.0]).unwrap()
+    };
+    let a = first_action(&standard);
+    assert!(
+        (a[0] - 0.31).abs() < 0.01 && (a[1] + 0.23).abs() < 0.01,
+        "{a:?}"
+    );
+    let a = first_action(&raw);
+    assert!(a.iter().all(|x| x.abs() < 0.01), "{a:?}");
+}

@@ -51,6 +51,71 @@ pub struct MlpConfig {
     /// Minibatch size.
     #[serde(default = "default_batch")]
     pub batch_size: usize,
+    /// The affine map from the network's output to an action, when the network is trained on
+    /// standardised actions (none, the R3M harness's: the network outputs actions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub action_norm: Option<ActionNorm>,
+}
+
+/// Per-dimension standardisation of actions: the network learns `(action - offset) / scale`
+/// and acts `output * scale + offset`. With actions in mixed units (metres beside radians)
+/// a plain MSE is dominated by the dimensions that vary most; standardised, each counts by
+/// how far it moves in the demonstrations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActionNorm {
+    /// Per action dimension, the value the network's 0 stands for.
+    pub offset: Vec<f32>,
+    /// Per action dimension, the size of the network's 1.
+    pub scale: Vec<f32>,
+}
+
+/// Scales below this leave a dimension unscaled (a constant in the demonstrations).
+const MIN_SCALE: f64 = 1e-6;
+
+impl ActionNorm {
+    /// The mean and standard deviation of each dimension of `actions` (row-major, `dim` per
+    /// row); a dimension that does not vary keeps a scale of 1.
+    pub fn standard(actions: &[f32], dim: usize) -> Result<Self> {
+        if dim == 0 || actions.is_empty() || actions.len() % dim != 0 {
+            return Err(PolicyError::BadInput(format!(
+                "action standardisation: {} values are not whole rows of {dim}",
+                actions.len()
+            )));
+        }
+        let n = (actions.len() / dim) as f64;
+        let mut mean = vec![0.0f64; dim];
+        for row in actions.chunks(dim) {
+            for (m, a) in mean.iter_mut().zip(row) {
+                *m += f64::from(*a) / n;
+            }
+        }
+        let mut var = vec![0.0f64; dim];
+        for row in actions.chunks(dim) {
+            for ((v, m), a) in var.iter_mut().zip(&mean).zip(row) {
+                *v += (f64::from(*a) - m).powi(2) / n;
+            }
+        }
+        Ok(ActionNorm {
+            offset: mean.iter().map(|&m| m as f32).collect(),
+            scale: var
+                .iter()
+                .map(|v| {
+                    let s = v.sqrt();
+                    if s < MIN_SCALE { 1.0 } else { s as f32 }
+                })
+                .collect(),
+        })
+    }
+
+    fn normalise(&self, actions: &[f32]) -> Vec<f32> {
+        let d = self.offset.len();
+        actions
+            .iter()
+            .enumerate()
+            .map(|(i, a)| (a - self.offset[i % d]) / self.scale[i % d])
+            .collect()
+    }
 }
 
 fn default_hidden() -> Vec<usize> {
@@ -85,6 +150,7 @@ impl MlpConfig {
             bn_eps: default_eps(),
             lr: default_lr(),
             batch_size: default_batch(),
+            action_norm: None,
         }
     }
 
@@ -106,6 +172,19 @@ impl MlpConfig {
         }
         if !(0.0..=1.0).contains(&self.bn_momentum) || self.bn_eps < 0.0 {
             return bad("bn_momentum must be in [0, 1] and bn_eps non-negative");
+        }
+        if let Some(n) = &self.action_norm {
+            let sizes = n.offset.len() == self.action_dim && n.scale.len() == self.action_dim;
+            if !sizes {
+                return bad("action_norm needs one offset and one scale per action dimension");
+            }
+            if !n.offset.iter().all(|x| x.is_finite())
+                || !n.scale.iter().all(|x| *x > 0.0 && x.is_finite())
+            {
+                return bad(
+                    "action_norm's offsets must be finite and its scales finite and positive",
+                );
+            }
         }
         Ok(())
     }
@@ -251,9 +330,19 @@ impl MlpPolicy {
         Ok(h)
     }
 
-    /// Actions `[B, action_dim]` for a batch of observations (evaluation mode).
+    /// Actions `[B, action_dim]` for a batch of observations (evaluation mode): the network's
+    /// output, mapped back through the config's `action_norm` when it has one.
     pub fn act_batch(&self, features: &Tensor, proprio: &Tensor) -> Result<Tensor> {
-        self.forward(&self.input(features, proprio)?, false)
+        let out = self.forward(&self.input(features, proprio)?, false)?;
+        match &self.cfg.action_norm {
+            None => Ok(out),
+            Some(n) => {
+                let d = n.scale.len();
+                let scale = Tensor::from_slice(&n.scale, (1, d), &self.device)?;
+                let offset = Tensor::from_slice(&n.offset, (1, d), &self.device)?;
+                Ok(out.broadcast_mul(&scale)?.broadcast_add(&offset)?)
+            }
+        }
     }
 
     /// The action for one observation: `features` (`feature_dim` values) and the task's
@@ -302,6 +391,7 @@ impl BcDataset {
         actions: &[f32],
         device: &Device,
     ) -> Result<Self> {
+        cfg.validate()?;
         let n = actions.len() / cfg.action_dim.max(1);
         let check = |what: &str, got: usize, per: usize| {
             if got != n * per || n == 0 {
@@ -327,7 +417,11 @@ impl BcDataset {
         let p =
             Tensor::from_slice(proprio, (n, proprio_len), device)?.narrow(1, 0, cfg.proprio_dim)?;
         let inputs = Tensor::cat(&[&f, &p], 1)?.contiguous()?;
-        let actions = Tensor::from_slice(actions, (n, cfg.action_dim), device)?;
+        // The network learns actions in its own units (see `MlpConfig::action_norm`).
+        let actions = match &cfg.action_norm {
+            None => Tensor::from_slice(actions, (n, cfg.action_dim), device)?,
+            Some(norm) => Tensor::from_vec(norm.normalise(actions), (n, cfg.action_dim), device)?,
+        };
         Ok(BcDataset { inputs, actions })
     }
 

@@ -3,7 +3,9 @@
 
 mod common;
 use common::{max_abs, max_abs_diff};
-use dexforge_policies::{BcDataset, Device, MlpConfig, MlpPolicy, MlpTrainer, Rng, Tensor};
+use dexforge_policies::{
+    ActionNorm, BcDataset, Device, MlpConfig, MlpPolicy, MlpTrainer, Rng, Tensor,
+};
 
 /// A smooth nonlinear map from 6 features + 2 proprio values to 3 actions in [-1, 1].
 fn synthetic(n: usize, seed: u64) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
@@ -179,4 +181,112 @@ fn dataset_lengths_are_checked() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("fewer than the policy's proprio_dim 2"), "{e}");
+}
+
+/// The synthetic map's actions in mixed units, as the twin's are: the first dimension moves
+/// by centimetres round 0.3 (a position in metres), the second by radians, the third is a
+/// constant (a quaternion component that never changes).
+fn mixed_units(a: &[f32]) -> Vec<f32> {
+    a.chunks(3)
+        .flat_map(|r| [0.3 + 0.02 * r[0], 2.0 * r[1], 0.7])
+        .collect()
+}
+
+#[test]
+fn standardised_actions_fit_a_small_dimension_that_raw_ones_neglect() {
+    let dev = Device::Cpu;
+    let (f, p, a) = synthetic(512, 11);
+    let a = mixed_units(&a);
+    let norm = ActionNorm::standard(&a, 3).unwrap();
+    // Offsets and scales are each dimension's mean and standard deviation; the constant
+    // dimension keeps a scale of 1.
+    let col = |k: usize| a.iter().skip(k).step_by(3).map(|&x| f64::from(x));
+    let mean0 = col(0).sum::<f64>() / 512.0;
+    let std0 = (col(0).map(|x| (x - mean0).powi(2)).sum::<f64>() / 512.0).sqrt();
+    assert!((f64::from(norm.offset[0]) - mean0).abs() < 1e-6);
+    assert!((f64::from(norm.scale[0]) - std0).abs() < 1e-6);
+    assert_eq!((norm.offset[2], norm.scale[2]), (0.7, 1.0));
+
+    // Per dimension, the RMS error of a trained policy's actions relative to the spread of
+    // that dimension's actions.
+    let relative_errors = |cfg: MlpConfig| {
+        let data = BcDataset::new(&cfg, &f, &p, 4, &a, &dev).unwrap();
+        let mut tr = MlpTrainer::new(MlpPolicy::new(cfg, 2, &dev).unwrap(), 3).unwrap();
+        tr.fit(&data, 1500).unwrap();
+        let ft = Tensor::from_slice(&f, (512, 6), &dev).unwrap();
+        let pt = Tensor::from_slice(&p, (512, 4), &dev).unwrap();
+        let got: Vec<f32> = tr
+            .policy()
+            .act_batch(&ft, &pt)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        (0..2)
+            .map(|k| {
+                let se: f64 = got
+                    .iter()
+                    .zip(&a)
+                    .skip(k)
+                    .step_by(3)
+                    .map(|(g, t)| f64::from(g - t).powi(2))
+                    .sum();
+                (se / 512.0).sqrt() / f64::from(norm.scale[k])
+            })
+            .collect::<Vec<f64>>()
+    };
+    let raw = relative_errors(cfg());
+    let mut c = cfg();
+    c.action_norm = Some(norm.clone());
+    let standard = relative_errors(c.clone());
+    println!("relative RMS error, raw {raw:?}, standardised {standard:?}");
+    // Raw, the MSE is all the radians' and the centimetres are left near their spread;
+    // standardised, both are fitted, and the policy acts in the task's units.
+    // (measured: raw 0.46 and 0.11 of the spread, standardised 0.07 and 0.09)
+    assert!(raw[0] > 0.3, "raw {raw:?}");
+    assert!(
+        standard[0] < 0.15 && standard[1] < 0.15,
+        "standardised {standard:?}"
+    );
+
+    // The map travels with the checkpoint.
+    let dir = std::env::temp_dir().join(format!("dexforge-mlp-norm-{}", std::process::id()));
+    let policy = MlpPolicy::new(c, 4, &dev).unwrap();
+    policy.save(&dir).unwrap();
+    let back = MlpPolicy::load(&dir, &dev).unwrap();
+    assert_eq!(back.config().action_norm, Some(norm));
+    let x = (&f[..6], &p[..4]);
+    assert_eq!(policy.act(x.0, x.1).unwrap(), back.act(x.0, x.1).unwrap());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_bad_action_map_is_refused_with_its_reason() {
+    let dev = Device::Cpu;
+    let mut c = cfg();
+    c.action_norm = Some(ActionNorm {
+        offset: vec![0.0; 2],
+        scale: vec![1.0; 2],
+    });
+    let e = MlpPolicy::new(c.clone(), 0, &dev).unwrap_err().to_string();
+    assert!(
+        e.contains("one offset and one scale per action dimension"),
+        "{e}"
+    );
+    let e = BcDataset::new(&c, &[0.0; 6], &[0.0; 2], 2, &[0.0; 3], &dev)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("one offset and one scale per action dimension"),
+        "{e}"
+    );
+    c.action_norm = Some(ActionNorm {
+        offset: vec![0.0; 3],
+        scale: vec![1.0, 0.0, 1.0],
+    });
+    let e = MlpPolicy::new(c, 0, &dev).unwrap_err().to_string();
+    assert!(e.contains("scales finite and positive"), "{e}");
+    let e = ActionNorm::standard(&[0.0; 5], 3).unwrap_err().to_string();
+    assert!(e.contains("5 values are not whole rows of 3"), "{e}");
 }
