@@ -32,9 +32,10 @@ fn solves(env: &mut Env, expert: &mut dyn Expert, seeds: &[u64]) {
 fn the_sponge_expert_solves_orca_sponge_on_a_few_seeds() {
     let mut env = dexforge_envs::twin::sponge_env(ControlConfig::default(), false).unwrap();
     let mut expert = expert("orca-sponge", &env);
-    // Not every seed: the expert's rate is in BENCHMARKS.md (seeds 0, 1 and 8 are among its failures),
-    // and it rarely solves the unseen variant's round sponge.
-    for seed in [2, 3, 4] {
+    // Not every seed: the expert's rate is in BENCHMARKS.md (seeds 10, 15 and 16 are among its
+    // failures), and it rarely solves the unseen variant's round sponge. On seed 1 its first
+    // grasp leaves the sponge on the table and it grasps again.
+    for seed in [1, 2, 3] {
         let ep = run_episode(&mut env, &mut *expert, seed).unwrap();
         assert!(
             ep.success,

@@ -1,7 +1,10 @@
 //! Scripted expert for `orca-sponge` (and `orca-sponge-unseen`), through the twin's action
 //! interface only (end-effector pose + hand joint targets): turn the palm down, come down over
 //! the sponge with the hand open, close the fingers round it, lift it over the plate, set it
-//! down, then carry it round the plate's centre until the rule counts three turns.
+//! down, then carry it round the plate's centre until the rule counts three turns. The circle
+//! is steered by where the sponge is now (the target leads its angle round the plate by
+//! [`LEAD`]), and a sponge that did not come up with the hand, or slipped out of it, is
+//! grasped again: each command is a function of the state and the phase, not of a clock alone.
 
 use super::orca_common::{OrcaHand, find};
 use crate::Expert;
@@ -23,10 +26,22 @@ pub const CLOSE: f64 = 0.8;
 pub const CLOSE_RISE: f64 = 0.03;
 /// Control steps over which the fingers close.
 pub const CLOSE_STEPS: usize = 15;
-/// Radius (m) of the circles round the plate's centre.
+/// Radius (m) of the sponge's circles.
 pub const CIRCLE_RADIUS: f64 = 0.04;
-/// Control steps per circle.
-pub const STEPS_PER_CIRCLE: usize = 16;
+/// Distance (m) from the plate's centre, towards the arm's base, of the centre of the
+/// sponge's circles (which still go round the plate's centre): at 0 the far side of the
+/// circle was out of the low arm's reach on one more of seeds 0-19.
+pub const SHIFT: f64 = 0.015;
+/// Angle (rad) by which the circling target leads the sponge's angle round the plate.
+pub const LEAD: f64 = std::f64::consts::FRAC_PI_3;
+/// Height (m) above its start the sponge must have risen by the end of the transfer's first
+/// [`CHECK_STEPS`], else it is grasped again.
+pub const LIFTED: f64 = 0.03;
+/// Control steps into the transfer after which the lift is checked.
+pub const CHECK_STEPS: usize = 10;
+/// Horizontal distance (m) of the sponge from the palm beyond which it has slipped out of
+/// the hand (while lowered or circling), and is grasped again.
+pub const SLIPPED: f64 = 0.06;
 /// Control steps of the descent onto the sponge.
 pub const DOWN_STEPS: usize = 15;
 /// Control steps after which a phase moves on even if its waypoint is not reached.
@@ -52,6 +67,8 @@ pub struct OrcaSponge {
     quat: [f64; 4],
     phase: Phase,
     t: usize,
+    /// The arm's base (world).
+    base: [f64; 3],
     /// Where the sponge was when the descent began (the grasp height stays there).
     grasp: [f64; 3],
 }
@@ -67,6 +84,10 @@ impl OrcaSponge {
             phase: Phase::Above,
             t: 0,
             grasp: [0.0; 3],
+            base: {
+                let b = find(env, "orca-sponge", MjtObjBase::mjOBJ_BODY, "panda0_link0")?;
+                env.data().xpos()[b]
+            },
         })
     }
 }
@@ -84,12 +105,19 @@ impl Expert for OrcaSponge {
 
     fn act(&mut self, env: &Env) -> Result<Vec<f64>, EnvError> {
         let d = env.data();
-        let ee: [f64; 3] = self.hand.arm.ee_pose(d).0.into();
         let palm = self.hand.palm(env);
         let s = d.xpos()[self.sponge];
         let c = d.site_xpos()[self.plate];
         let low = c[2] + PLATE_HEIGHT;
-        let angle = self.t as f64 / STEPS_PER_CIRCLE as f64 * std::f64::consts::TAU;
+        // The sponge circles a point short of the plate's centre on the arm's side, round
+        // the centre still, so that the far side of the circle stays within reach; the palm
+        // is steered by where the sponge sits in the hand.
+        let ee = self.hand.arm.ee_pose(d).0;
+        let out = horizontal(ee - Vec3::from(self.base))
+            .try_normalize(1e-9)
+            .unwrap_or_else(Vec3::zeros);
+        let o = Vec3::from(c) - SHIFT * out;
+        let angle = (s[1] - o[1]).atan2(s[0] - o[0]) + LEAD;
         let target = match self.phase {
             Phase::Above => [s[0], s[1], s[2] + CLEARANCE],
             Phase::Down => [s[0], s[1], self.grasp[2] + GRASP_HEIGHT],
@@ -101,8 +129,8 @@ impl Expert for OrcaSponge {
             Phase::Transfer => [c[0], c[1], c[2] + CLEARANCE],
             Phase::Lower => [c[0], c[1], low],
             Phase::Circle => [
-                c[0] + CIRCLE_RADIUS * angle.cos(),
-                c[1] + CIRCLE_RADIUS * angle.sin(),
+                o[0] + CIRCLE_RADIUS * angle.cos() + palm[0] - s[0],
+                o[1] + CIRCLE_RADIUS * angle.sin() + palm[1] - s[1],
                 low,
             ],
         };
@@ -136,6 +164,14 @@ impl Expert for OrcaSponge {
             Phase::Lower if self.t > 10 => Some(Phase::Circle),
             _ => None,
         };
+        // A sponge left behind, or out of the hand, is grasped again from where it lies.
+        let apart = horizontal(Vec3::from(s) - palm).norm();
+        let dropped = match self.phase {
+            Phase::Transfer => self.t == CHECK_STEPS && s[2] - self.grasp[2] < LIFTED,
+            Phase::Lower | Phase::Circle => apart > SLIPPED,
+            _ => false,
+        };
+        let next = if dropped { Some(Phase::Above) } else { next };
         if let Some(p) = next {
             if p == Phase::Down {
                 self.grasp = s;
@@ -145,6 +181,11 @@ impl Expert for OrcaSponge {
         }
         Ok(action)
     }
+}
+
+/// `v` without its vertical part.
+fn horizontal(v: Vec3) -> Vec3 {
+    Vec3::new(v[0], v[1], 0.0)
 }
 
 /// Makes the expert for `env` (the expert table's constructor).
