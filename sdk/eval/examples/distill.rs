@@ -10,7 +10,7 @@
 use dexforge_demos::expert_for;
 use dexforge_envs::{Env, Family};
 use dexforge_policies::mlp::{BcDataset, MlpConfig, MlpPolicy, MlpTrainer};
-use dexforge_policies::{ActionNorm, Device};
+use dexforge_policies::{Device, Standardisation};
 
 struct Data {
     features: Vec<f32>,
@@ -98,7 +98,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         if trainer.is_none() {
             if standard {
-                cfg.action_norm = Some(ActionNorm::standard(&data.actions, a)?);
+                cfg.action_norm = Some(Standardisation::of(&data.actions, a)?);
             }
             trainer = Some(MlpTrainer::new(
                 MlpPolicy::new(cfg.clone(), 0, &Device::Cpu)?,

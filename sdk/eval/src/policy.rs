@@ -6,8 +6,8 @@ use std::collections::VecDeque;
 use std::path::Path;
 
 use dexforge_policies::{
-    ActionNorm, Device, DitConfig, DitPolicy, DitTrainConfig, DitTrainer, MlpConfig, MlpPolicy,
-    MlpTrainer, ObsWindow, Rng, RngState, Tensor, mlp::BcDataset,
+    Device, DitConfig, DitPolicy, DitTrainConfig, DitTrainer, MlpConfig, MlpPolicy, MlpTrainer,
+    ObsWindow, Rng, RngState, Standardisation, Tensor, mlp::BcDataset,
 };
 
 use crate::EvalError;
@@ -51,12 +51,11 @@ pub struct DitData {
     bounds: Vec<(usize, usize)>,
     obs_dim: usize,
     action_dim: usize,
-    mean: Vec<f32>,
-    std: Vec<f32>,
+    norm: Standardisation,
 }
 
 impl DitData {
-    fn new(s: &Samples) -> DitData {
+    fn new(s: &Samples) -> Result<DitData, EvalError> {
         let n = s.len();
         let d = s.dim + s.proprio_dim;
         let mut obs = Vec::with_capacity(n * d);
@@ -64,44 +63,23 @@ impl DitData {
             obs.extend_from_slice(&s.features[i * s.dim..(i + 1) * s.dim]);
             obs.extend_from_slice(&s.proprio[i * s.proprio_dim..(i + 1) * s.proprio_dim]);
         }
-        let mut mean = vec![0.0f64; d];
-        let mut var = vec![0.0f64; d];
-        for row in obs.chunks(d) {
-            for (m, &x) in mean.iter_mut().zip(row) {
-                *m += x as f64 / n as f64;
-            }
-        }
-        for row in obs.chunks(d) {
-            for ((v, m), &x) in var.iter_mut().zip(&mean).zip(row) {
-                *v += (x as f64 - m).powi(2) / n as f64;
-            }
-        }
         // A constant input (a joint that never moves in the demonstrations) is centred only.
-        let std: Vec<f32> = var
-            .iter()
-            .map(|v| if *v > 1e-12 { v.sqrt() as f32 } else { 1.0 })
-            .collect();
-        let mean: Vec<f32> = mean.iter().map(|&m| m as f32).collect();
-        for row in obs.chunks_mut(d) {
-            for ((x, m), sd) in row.iter_mut().zip(&mean).zip(&std) {
-                *x = (*x - m) / sd;
-            }
-        }
+        let norm = Standardisation::of(&obs, d)?;
+        norm.apply(&mut obs);
         let mut bounds = Vec::with_capacity(n);
         let mut start = 0;
         for &end in &s.episode_ends {
             bounds.extend(std::iter::repeat_n((start, end), end - start));
             start = end;
         }
-        DitData {
+        Ok(DitData {
             obs,
             actions: s.actions.clone(),
             bounds,
             obs_dim: d,
             action_dim: s.action_dim,
-            mean,
-            std,
-        }
+            norm,
+        })
     }
 
     /// Observation windows `[B, window, obs_dim]` and action chunks `[B, chunk, action_dim]`
@@ -137,12 +115,9 @@ impl DitData {
 
     /// Standardises an observation (features then proprioception) as the training data were.
     fn normalise(&self, features: &[f32], proprio: &[f32]) -> Vec<f32> {
-        features
-            .iter()
-            .chain(proprio)
-            .zip(self.mean.iter().zip(&self.std))
-            .map(|(x, (m, s))| (x - m) / s)
-            .collect()
+        let mut o: Vec<f32> = features.iter().chain(proprio).copied().collect();
+        self.norm.apply(&mut o);
+        o
     }
 }
 
@@ -179,7 +154,7 @@ impl Trainer {
                 let mut cfg = MlpConfig::new(samples.dim, samples.proprio_dim, samples.action_dim);
                 if spec.mlp_actions() == ActionScaling::Standard {
                     cfg.action_norm =
-                        Some(ActionNorm::standard(&samples.actions, samples.action_dim)?);
+                        Some(Standardisation::of(&samples.actions, samples.action_dim)?);
                 }
                 let data = bc_data(&cfg, samples, &device)?;
                 let trainer = MlpTrainer::new(MlpPolicy::new(cfg, seed, &device)?, seed)?;
@@ -190,7 +165,7 @@ impl Trainer {
                 })
             }
             PolicyKind::Dit => {
-                let data = DitData::new(samples);
+                let data = DitData::new(samples)?;
                 let cfg = dit_config(&spec.dit, data.obs_dim, data.action_dim);
                 let policy = DitPolicy::new(cfg, seed, &device)?;
                 Ok(Trainer::Dit {
@@ -229,7 +204,7 @@ impl Trainer {
                     .ok_or_else(|| EvalError::io(&p, "not a generator state"))?;
                 Ok(Trainer::Dit {
                     trainer: DitTrainer::load_state(dir, &device)?,
-                    data: DitData::new(samples),
+                    data: DitData::new(samples)?,
                     sampler,
                     batch: spec.dit.batch_size,
                     execute: spec.dit.execute.unwrap_or(spec.dit.chunk),

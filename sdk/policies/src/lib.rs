@@ -29,5 +29,5 @@ pub use checkpoint::CheckpointKind;
 pub use ddim::{DdimConfig, DdimScheduler};
 pub use dit::{DitConfig, DitPolicy, DitTrainConfig, DitTrainer, ObsWindow};
 pub use error::{PolicyError, Result};
-pub use mlp::{ActionNorm, BcDataset, MlpConfig, MlpPolicy, MlpTrainer};
+pub use mlp::{BcDataset, MlpConfig, MlpPolicy, MlpTrainer, Standardisation};
 pub use rng::{Rng, RngState};

@@ -54,67 +54,72 @@ pub struct MlpConfig {
     /// The affine map from the network's output to an action, when the network is trained on
     /// standardised actions (none, the R3M harness's: the network outputs actions).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub action_norm: Option<ActionNorm>,
+    pub action_norm: Option<Standardisation>,
 }
 
-/// Per-dimension standardisation of actions: the network learns `(action - offset) / scale`
-/// and acts `output * scale + offset`. With actions in mixed units (metres beside radians)
-/// a plain MSE is dominated by the dimensions that vary most; standardised, each counts by
-/// how far it moves in the demonstrations.
+/// Per-dimension standardisation of row-major values (actions, observations): `(x - offset)
+/// / scale` and back. For the MLP's actions: the network learns standardised actions and acts
+/// `output * scale + offset`; with actions in mixed units (metres beside radians) a plain MSE
+/// is dominated by the dimensions that vary most, standardised each counts by how far it
+/// moves in the demonstrations.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ActionNorm {
-    /// Per action dimension, the value the network's 0 stands for.
+pub struct Standardisation {
+    /// Per dimension, the value that standardises to 0.
     pub offset: Vec<f32>,
-    /// Per action dimension, the size of the network's 1.
+    /// Per dimension, the size of a standardised 1.
     pub scale: Vec<f32>,
 }
 
-/// Scales below this leave a dimension unscaled (a constant in the demonstrations).
-const MIN_SCALE: f64 = 1e-6;
+/// Variances at or below this leave a dimension unscaled, centred only (a joint that never
+/// moves in the demonstrations).
+const MIN_VARIANCE: f64 = 1e-12;
 
-impl ActionNorm {
-    /// The mean and standard deviation of each dimension of `actions` (row-major, `dim` per
-    /// row); a dimension that does not vary keeps a scale of 1.
-    pub fn standard(actions: &[f32], dim: usize) -> Result<Self> {
-        if dim == 0 || actions.is_empty() || actions.len() % dim != 0 {
+impl Standardisation {
+    /// The mean and (population) standard deviation of each dimension of `values`
+    /// (row-major, `dim` per row).
+    pub fn of(values: &[f32], dim: usize) -> Result<Self> {
+        if dim == 0 || values.is_empty() || values.len() % dim != 0 {
             return Err(PolicyError::BadInput(format!(
-                "action standardisation: {} values are not whole rows of {dim}",
-                actions.len()
+                "standardisation: {} values are not whole rows of {dim}",
+                values.len()
             )));
         }
-        let n = (actions.len() / dim) as f64;
+        let n = (values.len() / dim) as f64;
         let mut mean = vec![0.0f64; dim];
-        for row in actions.chunks(dim) {
-            for (m, a) in mean.iter_mut().zip(row) {
-                *m += f64::from(*a) / n;
+        for row in values.chunks(dim) {
+            for (m, &x) in mean.iter_mut().zip(row) {
+                *m += x as f64 / n;
             }
         }
         let mut var = vec![0.0f64; dim];
-        for row in actions.chunks(dim) {
-            for ((v, m), a) in var.iter_mut().zip(&mean).zip(row) {
-                *v += (f64::from(*a) - m).powi(2) / n;
+        for row in values.chunks(dim) {
+            for ((v, m), &x) in var.iter_mut().zip(&mean).zip(row) {
+                *v += (x as f64 - m).powi(2) / n;
             }
         }
-        Ok(ActionNorm {
+        Ok(Standardisation {
             offset: mean.iter().map(|&m| m as f32).collect(),
             scale: var
                 .iter()
                 .map(|v| {
-                    let s = v.sqrt();
-                    if s < MIN_SCALE { 1.0 } else { s as f32 }
+                    if *v > MIN_VARIANCE {
+                        v.sqrt() as f32
+                    } else {
+                        1.0
+                    }
                 })
                 .collect(),
         })
     }
 
-    fn normalise(&self, actions: &[f32]) -> Vec<f32> {
-        let d = self.offset.len();
-        actions
-            .iter()
-            .enumerate()
-            .map(|(i, a)| (a - self.offset[i % d]) / self.scale[i % d])
-            .collect()
+    /// Standardises `values` (rows of this standardisation's width) in place.
+    pub fn apply(&self, values: &mut [f32]) {
+        for row in values.chunks_mut(self.offset.len().max(1)) {
+            for ((x, m), sd) in row.iter_mut().zip(&self.offset).zip(&self.scale) {
+                *x = (*x - m) / sd;
+            }
+        }
     }
 }
 
@@ -420,7 +425,11 @@ impl BcDataset {
         // The network learns actions in its own units (see `MlpConfig::action_norm`).
         let actions = match &cfg.action_norm {
             None => Tensor::from_slice(actions, (n, cfg.action_dim), device)?,
-            Some(norm) => Tensor::from_vec(norm.normalise(actions), (n, cfg.action_dim), device)?,
+            Some(norm) => {
+                let mut a = actions.to_vec();
+                norm.apply(&mut a);
+                Tensor::from_vec(a, (n, cfg.action_dim), device)?
+            }
         };
         Ok(BcDataset { inputs, actions })
     }

@@ -4,7 +4,7 @@
 mod common;
 use common::{max_abs, max_abs_diff};
 use dexforge_policies::{
-    ActionNorm, BcDataset, Device, MlpConfig, MlpPolicy, MlpTrainer, Rng, Tensor,
+    BcDataset, Device, MlpConfig, MlpPolicy, MlpTrainer, Rng, Standardisation, Tensor,
 };
 
 /// A smooth nonlinear map from 6 features + 2 proprio values to 3 actions in [-1, 1].
@@ -197,7 +197,7 @@ fn standardised_actions_fit_a_small_dimension_that_raw_ones_neglect() {
     let dev = Device::Cpu;
     let (f, p, a) = synthetic(512, 11);
     let a = mixed_units(&a);
-    let norm = ActionNorm::standard(&a, 3).unwrap();
+    let norm = Standardisation::of(&a, 3).unwrap();
     // Offsets and scales are each dimension's mean and standard deviation; the constant
     // dimension keeps a scale of 1.
     let col = |k: usize| a.iter().skip(k).step_by(3).map(|&x| f64::from(x));
@@ -265,7 +265,7 @@ fn standardised_actions_fit_a_small_dimension_that_raw_ones_neglect() {
 fn a_bad_action_map_is_refused_with_its_reason() {
     let dev = Device::Cpu;
     let mut c = cfg();
-    c.action_norm = Some(ActionNorm {
+    c.action_norm = Some(Standardisation {
         offset: vec![0.0; 2],
         scale: vec![1.0; 2],
     });
@@ -281,12 +281,12 @@ fn a_bad_action_map_is_refused_with_its_reason() {
         e.contains("one offset and one scale per action dimension"),
         "{e}"
     );
-    c.action_norm = Some(ActionNorm {
+    c.action_norm = Some(Standardisation {
         offset: vec![0.0; 3],
         scale: vec![1.0, 0.0, 1.0],
     });
     let e = MlpPolicy::new(c, 0, &dev).unwrap_err().to_string();
     assert!(e.contains("scales finite and positive"), "{e}");
-    let e = ActionNorm::standard(&[0.0; 5], 3).unwrap_err().to_string();
+    let e = Standardisation::of(&[0.0; 5], 3).unwrap_err().to_string();
     assert!(e.contains("5 values are not whole rows of 3"), "{e}");
 }
