@@ -123,7 +123,7 @@ impl Adam {
     }
 
     /// One step with gradients given as floats by parameter name (those of a CPU training
-    /// step written out by hand, [`crate::dit_cpu`]); a parameter without one is left as is.
+    /// step written out by hand, the crate's `dit_cpu` module); a parameter without one is left as is.
     pub fn step_with(&mut self, grads: &HashMap<String, Vec<f32>>) -> Result<()> {
         self.step_by(|_, name| grads.get(name).map(|g| Grad::Floats(g)))
     }
