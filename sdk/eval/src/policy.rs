@@ -152,7 +152,7 @@ impl Trainer {
         match spec.policy {
             PolicyKind::Mlp => {
                 let mut cfg = MlpConfig::new(samples.dim, samples.proprio_dim, samples.action_dim);
-                if spec.mlp_actions() == ActionScaling::Standard {
+                if spec.mlp_actions == ActionScaling::Standard {
                     cfg.action_norm =
                         Some(Standardisation::of(&samples.actions, samples.action_dim)?);
                 }

@@ -42,8 +42,8 @@ pub struct EvalSpec {
     /// harness's), the actions themselves, or `standard`, each action dimension standardised
     /// by its mean and standard deviation over the demonstrations, the policy mapping its
     /// output back: for actions in mixed units, as the twin's (metres, a quaternion, radians).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mlp_actions: Option<ActionScaling>,
+    #[serde(default, skip_serializing_if = "ActionScaling::is_raw")]
+    pub mlp_actions: ActionScaling,
     /// Gradient steps per run.
     #[serde(default = "default_train_steps")]
     pub train_steps: usize,
@@ -160,13 +160,20 @@ pub enum PolicyKind {
 }
 
 /// What the MLP policy's network outputs (`mlp_actions`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ActionScaling {
     /// The actions themselves.
+    #[default]
     Raw,
     /// Each action dimension standardised over the demonstrations trained on.
     Standard,
+}
+
+impl ActionScaling {
+    fn is_raw(&self) -> bool {
+        *self == ActionScaling::Raw
+    }
 }
 
 /// The most gradient steps (and steps between evaluations, and warm-up steps) a spec may ask
@@ -575,11 +582,6 @@ fn sanitize(s: &str) -> String {
 }
 
 impl EvalSpec {
-    /// What the MLP learns to output: `mlp_actions`, `raw` unless it says.
-    pub fn mlp_actions(&self) -> ActionScaling {
-        self.mlp_actions.unwrap_or(ActionScaling::Raw)
-    }
-
     /// Reads and checks a spec file; relative weight and dataset paths are taken from the
     /// file's folder.
     pub fn from_file(path: &Path) -> Result<EvalSpec, EvalError> {
@@ -702,7 +704,7 @@ impl EvalSpec {
                 msg,
             })
         };
-        if self.mlp_actions.is_some() && self.policy != PolicyKind::Mlp {
+        if self.mlp_actions != ActionScaling::Raw && self.policy != PolicyKind::Mlp {
             return bad(
                 "`mlp_actions` is for `policy = \"mlp\"`: the DiT standardises its own data".into(),
             );

@@ -919,9 +919,9 @@ fn standardised_actions_are_mapped_back_when_the_policy_acts() {
     use dexforge_eval::spec::ActionScaling;
     let base = "tasks = [\"orca-bottle\"]\nseeds = [0]\n[[encoders]]\nname = \"state\"\n";
     let raw = spec(base);
-    assert_eq!(raw.mlp_actions(), ActionScaling::Raw);
+    assert_eq!(raw.mlp_actions, ActionScaling::Raw);
     let standard = spec(&format!("mlp_actions = \"standard\"\n{base}"));
-    assert_eq!(standard.mlp_actions(), ActionScaling::Standard);
+    assert_eq!(standard.mlp_actions, ActionScaling::Standard);
     let e = EvalSpec::from_toml(&format!(
         "policy = \"dit\"\nmlp_actions = \"standard\"\n{base}"
     ))

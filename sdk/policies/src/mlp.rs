@@ -243,6 +243,23 @@ pub struct MlpPolicy {
     cfg: MlpConfig,
     params: Params,
     device: Device,
+    /// The config's `action_norm` as `[1, action_dim]` scale and offset tensors, made once
+    /// rather than at every action.
+    action_map: Option<(Tensor, Tensor)>,
+}
+
+/// The tensors of `cfg`'s action map on `device`.
+fn action_map(cfg: &MlpConfig, device: &Device) -> Result<Option<(Tensor, Tensor)>> {
+    cfg.action_norm
+        .as_ref()
+        .map(|n| {
+            let d = n.scale.len();
+            Ok((
+                Tensor::from_slice(&n.scale, (1, d), device)?,
+                Tensor::from_slice(&n.offset, (1, d), device)?,
+            ))
+        })
+        .transpose()
 }
 
 impl MlpPolicy {
@@ -251,6 +268,7 @@ impl MlpPolicy {
         cfg.validate()?;
         let params = Params::init(cfg.specs(), &mut Rng::new(seed), device)?;
         Ok(MlpPolicy {
+            action_map: action_map(&cfg, device)?,
             cfg,
             params,
             device: device.clone(),
@@ -339,14 +357,9 @@ impl MlpPolicy {
     /// output, mapped back through the config's `action_norm` when it has one.
     pub fn act_batch(&self, features: &Tensor, proprio: &Tensor) -> Result<Tensor> {
         let out = self.forward(&self.input(features, proprio)?, false)?;
-        match &self.cfg.action_norm {
+        match &self.action_map {
             None => Ok(out),
-            Some(n) => {
-                let d = n.scale.len();
-                let scale = Tensor::from_slice(&n.scale, (1, d), &self.device)?;
-                let offset = Tensor::from_slice(&n.offset, (1, d), &self.device)?;
-                Ok(out.broadcast_mul(&scale)?.broadcast_add(&offset)?)
-            }
+            Some((scale, offset)) => Ok(out.broadcast_mul(scale)?.broadcast_add(offset)?),
         }
     }
 
@@ -370,6 +383,7 @@ impl MlpPolicy {
         let (tensors, origin) = checkpoint::read_weights(dir, device)?;
         let params = Params::from_tensors(cfg.specs(), tensors, &origin)?;
         Ok(MlpPolicy {
+            action_map: action_map(&cfg, device)?,
             cfg,
             params,
             device: device.clone(),
