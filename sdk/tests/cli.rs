@@ -754,7 +754,7 @@ fn record_refuses_a_store_it_cannot_interpret_before_the_rollout_and_leaves_it_a
 #[test]
 fn demos_stores_expert_episodes_that_replay_and_needs_an_expert() {
     let dir = tmp("demos");
-    let experts: Vec<&str> = dexforge::demos::EXPERTS.iter().map(|(n, _)| *n).collect();
+    let experts = dexforge::demos::expert_tasks();
     if let Some(t) = dexforge::envs::task_names()
         .into_iter()
         .find(|t| !experts.contains(t))
@@ -819,7 +819,7 @@ fn demos_stores_expert_episodes_that_replay_and_needs_an_expert() {
 
 #[test]
 fn demos_makes_a_zarr_v3_float64_store_on_request_and_appends_keep_its_format_and_dtypes() {
-    let Some((task, _)) = dexforge::demos::EXPERTS.first() else {
+    let Some(&dexforge::demos::ExpertEntry { task, .. }) = dexforge::demos::EXPERTS.first() else {
         eprintln!("SKIPPED: no task has an expert");
         return;
     };

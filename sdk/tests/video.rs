@@ -94,7 +94,7 @@ fn replay_video_shows_the_initial_state_and_every_step() {
 
 #[test]
 fn demos_video_holds_the_stored_episodes_frames() {
-    let Some((task, _)) = dexforge::demos::EXPERTS.first() else {
+    let Some(&dexforge::demos::ExpertEntry { task, .. }) = dexforge::demos::EXPERTS.first() else {
         eprintln!("SKIPPED: no task has an expert");
         return;
     };

@@ -3,7 +3,7 @@
 //! success over many seeds ([`success_stats`]).
 
 use crate::Expert;
-use crate::experts::{EXPERTS, expert_for};
+use crate::experts::{expert_for, expert_tasks};
 use dexforge_envs::{Env, EnvError, StepInfo};
 
 /// The outcome of one expert episode.
@@ -95,7 +95,7 @@ fn expert_of(env: &Env) -> Result<Box<dyn Expert>, EnvError> {
     let task = env.spec().name;
     expert_for(task, env).ok_or_else(|| EnvError::NoExpert {
         task: task.to_string(),
-        known: EXPERTS.iter().map(|(n, _)| *n).collect(),
+        known: expert_tasks(),
     })?
 }
 

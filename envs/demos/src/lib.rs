@@ -39,4 +39,4 @@ pub use episode::{
 };
 pub use error::Error;
 pub use expert::Expert;
-pub use experts::{EXPERTS, MakeExpert, expert_for};
+pub use experts::{EXPERTS, ExpertEntry, MakeExpert, entry_for, expert_for, expert_tasks};

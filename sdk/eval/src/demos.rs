@@ -94,16 +94,15 @@ pub fn episodes(
             }
             let path = dir.join(format!("{name}.zarr"));
             made_once(&dir, &path, |partial| {
-                let (_, make) = dexforge_demos::EXPERTS
-                    .iter()
-                    .find(|(name, _)| *name == task)
-                    .ok_or_else(|| EvalError::Invalid(format!("task '{task}' has no expert")))?;
+                let make = dexforge_demos::entry_for(task)
+                    .ok_or_else(|| EvalError::Invalid(format!("task '{task}' has no expert")))?
+                    .make;
                 let mut opts = Options::new(n);
                 (opts.reals, opts.zarr_format) = KEPT;
                 opts.seed = spec.demos.seed;
                 opts.whole_episodes = plan.whole_episodes;
                 opts.action_noise = plan.expert_noise;
-                let tally = generate(task, make, partial, &opts, &mut |t| {
+                let tally = generate(task, &make, partial, &opts, &mut |t| {
                     progress(t.successes, n)
                 })?;
                 keep_tally(partial, &tally)

@@ -5,7 +5,6 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use dexforge_envs::Family;
 use dexforge_policies::Device;
 use serde::{Deserialize, Serialize};
 
@@ -256,9 +255,10 @@ pub enum DemoKind {
     /// The task's scripted expert, DART's way (Laskey et al., 2017): episodes to the horizon
     /// with noise of standard deviation [`DART_NOISE`] (or `expert_noise`) in the executed
     /// action, each step labelled with the expert's own action at that state, and
-    /// [`DART_EPISODES`] of them unless `n` says. The default for the tool tasks. (Not the
-    /// twin's: with noise 0.03 in its executed action the twin's pan expert made 3
-    /// successful whole episodes in 2.5 minutes, too few for 100.)
+    /// [`DART_EPISODES`] of them unless `n` says. The default for the tasks whose expert
+    /// entry says so ([`dexforge_demos::ExpertEntry::dart`]): the tool tasks and orca-bottle.
+    /// (Not the other twin tasks': with noise 0.03 in its executed action the twin's pan
+    /// expert made 3 successful whole episodes in 2.5 minutes, too few for 100.)
     ExpertDart,
     /// The DAPG human demonstrations: `demos.paths` names the task's pickle
     /// (`<task>-v0_demos.pickle` of hand_dapg), imported and replayed.
@@ -310,7 +310,7 @@ pub struct DemoSource {
     pub paths: BTreeMap<String, PathBuf>,
     /// How demonstrations are made for the tasks `paths` does not name: `dapg-policy`,
     /// `expert`, `expert-dart` or `dapg-human`. Default: `dapg-policy` for the tasks with a
-    /// DAPG policy, `expert-dart` for the tool tasks, `expert` for the others.
+    /// DAPG policy, `expert-dart` for the tool tasks and orca-bottle, `expert` for the others.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<DemoKind>,
     /// `expert` episodes run on past their success step to the horizon, as the DAPG policy
@@ -369,10 +369,9 @@ impl DemoSource {
             let has_policy = dexforge_demos::dapg_policy::SHIPPED
                 .iter()
                 .any(|(t, _)| *t == task);
-            let tool = dexforge_envs::spec(task).is_ok_and(|s| s.family == Family::Tool);
             if has_policy {
                 DemoKind::DapgPolicy
-            } else if tool {
+            } else if dexforge_demos::entry_for(task).is_some_and(|e| e.dart) {
                 DemoKind::ExpertDart
             } else {
                 DemoKind::Expert
@@ -906,7 +905,7 @@ impl EvalSpec {
                     ));
                 }
                 DemoKind::Expert | DemoKind::ExpertDart
-                    if !named && dexforge_demos::EXPERTS.iter().all(|(n, _)| n != t) =>
+                    if !named && dexforge_demos::entry_for(t).is_none() =>
                 {
                     return bad(format!(
                         "task '{t}' has no expert to generate demonstrations: give a dataset in `demos.paths`"
@@ -915,7 +914,7 @@ impl EvalSpec {
                 _ => {}
             }
             if self.demos.for_task(t).labels == Labels::Expert
-                && dexforge_demos::EXPERTS.iter().all(|(n, _)| n != t)
+                && dexforge_demos::entry_for(t).is_none()
             {
                 return bad(format!(
                     "demos.labels is \"expert\", but task '{t}' has no scripted expert to label its demonstrations: use `labels = \"stored\"`"

@@ -147,6 +147,10 @@ fn demonstrations_default_to_the_dapg_policy_for_dapg_tasks_and_stay_selectable(
         assert_eq!(s.demos.kind_of(t), DemoKind::DapgPolicy, "{t}");
     }
     assert_eq!(s.demos.kind_of("pan"), DemoKind::ExpertDart);
+    // The twin: DART's episodes where its expert recovers from the noise, plain ones elsewhere.
+    assert_eq!(s.demos.kind_of("orca-bottle"), DemoKind::ExpertDart);
+    assert_eq!(s.demos.kind_of("orca-sponge"), DemoKind::Expert);
+    assert_eq!(s.demos.kind_of("orca-pan"), DemoKind::Expert);
     let expert =
         spec("tasks = [\"door\"]\n[demos]\nsource = \"expert\"\n[[encoders]]\nname = \"state\"\n");
     assert_eq!(expert.demos.kind_of("door"), DemoKind::Expert);

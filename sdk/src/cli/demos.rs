@@ -120,10 +120,10 @@ pub fn run(args: DemosArgs) -> Result<(), CliError> {
             )))
         };
         &policy_expert
-    } else if let Some((_, make)) = dexforge::demos::EXPERTS.iter().find(|(n, _)| *n == task) {
-        make
+    } else if let Some(e) = dexforge::demos::entry_for(task) {
+        &e.make
     } else {
-        let known: Vec<&str> = dexforge::demos::EXPERTS.iter().map(|(n, _)| *n).collect();
+        let known = dexforge::demos::expert_tasks();
         return Err(CliError::at(
             format!("task '{task}'"),
             format!(

@@ -23,27 +23,54 @@ use dexforge_envs::{Env, EnvError};
 /// Makes the expert of a task for an environment of that task.
 pub type MakeExpert = fn(&Env) -> Result<Box<dyn Expert>, EnvError>;
 
-/// Every task that has an expert, with its constructor.
-pub const EXPERTS: &[(&str, MakeExpert)] = &[
-    ("door", door::make),
-    ("hammer", hammer::make),
-    ("pen", pen::make),
-    ("relocate", relocate::make),
-    ("orca-bottle", orca_bottle::make),
-    ("orca-pan", orca_pan::make),
-    ("orca-pan-distractor", orca_pan::make),
-    ("orca-sponge", orca_sponge::make),
-    ("orca-sponge-unseen", orca_sponge::make),
-    ("pan", pan::make),
-    ("brush", brush::make),
-    ("drill", drill::make),
-    ("iron", iron::make),
+/// One task's expert.
+#[derive(Clone, Copy, Debug)]
+pub struct ExpertEntry {
+    /// The task's name.
+    pub task: &'static str,
+    /// Makes the expert.
+    pub make: MakeExpert,
+    /// Whether the task's default demonstrations for behaviour cloning are this expert's
+    /// made DART's way (noise in the executed action, the expert's own action as the label):
+    /// true where the expert recovers from that noise and the protocol's MLP learnt more
+    /// from such episodes than from the plain ones (BENCHMARKS.md, the DART section).
+    pub dart: bool,
+}
+
+const fn entry(task: &'static str, make: MakeExpert, dart: bool) -> ExpertEntry {
+    ExpertEntry { task, make, dart }
+}
+
+/// Every task that has an expert.
+pub const EXPERTS: &[ExpertEntry] = &[
+    entry("door", door::make, false),
+    entry("hammer", hammer::make, false),
+    entry("pen", pen::make, false),
+    entry("relocate", relocate::make, false),
+    // The bottle's 5,000-step learners did better on DART's episodes; the pan expert, steering
+    // a swinging pan, fails almost every episode with noise in its commands.
+    entry("orca-bottle", orca_bottle::make, true),
+    entry("orca-pan", orca_pan::make, false),
+    entry("orca-pan-distractor", orca_pan::make, false),
+    entry("orca-sponge", orca_sponge::make, false),
+    entry("orca-sponge-unseen", orca_sponge::make, false),
+    entry("pan", pan::make, true),
+    entry("brush", brush::make, true),
+    entry("drill", drill::make, true),
+    entry("iron", iron::make, true),
 ];
+
+/// The entry of task `name`, if it has an expert.
+pub fn entry_for(name: &str) -> Option<&'static ExpertEntry> {
+    EXPERTS.iter().find(|e| e.task == name)
+}
 
 /// The expert of task `name`, if it has one.
 pub fn expert_for(name: &str, env: &Env) -> Option<Result<Box<dyn Expert>, EnvError>> {
-    EXPERTS
-        .iter()
-        .find(|(n, _)| *n == name)
-        .map(|(_, make)| make(env))
+    entry_for(name).map(|e| (e.make)(env))
+}
+
+/// The names of the tasks that have an expert.
+pub fn expert_tasks() -> Vec<&'static str> {
+    EXPERTS.iter().map(|e| e.task).collect()
 }
