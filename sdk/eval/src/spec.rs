@@ -343,7 +343,8 @@ pub const DEFAULT_DEMOS: usize = 25;
 /// `expert-dart`'s episodes per task unless `demos.n` says: with 25 the learnt tool-task
 /// policies stayed near zero between lucky evaluations (BENCHMARKS.md).
 pub const DART_EPISODES: usize = 100;
-/// `expert-dart`'s action noise unless `demos.expert_noise` says: at 0.15 the drill expert
+/// `expert-dart`'s action noise unless `demos.expert_noise` says, in the task's action units
+/// (normalised for the Adroit tasks, the twin's metres and radians): at 0.15 the drill expert
 /// succeeded on one attempt in six.
 pub const DART_NOISE: f64 = 0.1;
 
