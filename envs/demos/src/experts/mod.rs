@@ -47,8 +47,9 @@ pub const EXPERTS: &[ExpertEntry] = &[
     entry("hammer", hammer::make, false),
     entry("pen", pen::make, false),
     entry("relocate", relocate::make, false),
-    // The bottle's 5,000-step learners did better on DART's episodes; the pan expert, steering
-    // a swinging pan, fails almost every episode with noise in its commands.
+    // The bottle's learners did better on DART's episodes; the pan expert, steering a swinging
+    // pan, fails almost every episode with noise in its commands, and the sponge's learners
+    // did no better on DART's episodes at noise 0.005 (BENCHMARKS.md).
     entry("orca-bottle", orca_bottle::make, true),
     entry("orca-pan", orca_pan::make, false),
     entry("orca-pan-distractor", orca_pan::make, false),
