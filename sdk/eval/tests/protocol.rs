@@ -478,12 +478,15 @@ fn the_default_spec_is_the_published_protocol() {
         labels: Labels::Expert,
     };
     assert_eq!(s.demos.for_task("pan"), dart);
-    for t in ["brush", "drill", "iron"] {
+    for t in ["brush", "drill", "iron", "orca-bottle"] {
         assert_eq!(s.demos.for_task(t), dart, "{t}");
     }
-    // The twin's stays its scripted expert's episodes as they are made for `dexforge demos`.
-    assert_eq!(s.demos.kind_of("orca-bottle"), DemoKind::Expert);
-    assert_eq!(s.demos.for_task("orca-bottle").n, 25);
+    // The twin's sponge and pan stay their scripted experts' episodes as they are made for
+    // `dexforge demos`.
+    for t in ["orca-sponge", "orca-pan"] {
+        assert_eq!(s.demos.kind_of(t), DemoKind::Expert, "{t}");
+        assert_eq!(s.demos.for_task(t).n, 25, "{t}");
+    }
     // Each of its settings can be changed; `expert` is the scripted expert as it was.
     let s = spec(
         "tasks = [\"pan\"]\n[demos]\nn = 30\nexpert_noise = 0.2\n[[encoders]]\nname = \"state\"\n",
