@@ -146,13 +146,18 @@ fn dit_train_config(spec: &EvalSpec) -> DitTrainConfig {
 const SAMPLER: &str = "sampler.json";
 
 impl Trainer {
-    /// A fresh policy for `samples`, initialised and sampled from `seed`.
-    pub fn new(spec: &EvalSpec, samples: &Samples, seed: u64) -> Result<Trainer, EvalError> {
+    /// A fresh policy for `task`'s `samples`, initialised and sampled from `seed`.
+    pub fn new(
+        spec: &EvalSpec,
+        task: &str,
+        samples: &Samples,
+        seed: u64,
+    ) -> Result<Trainer, EvalError> {
         let device = spec.candle_device()?;
         match spec.policy {
             PolicyKind::Mlp => {
                 let mut cfg = MlpConfig::new(samples.dim, samples.proprio_dim, samples.action_dim);
-                if spec.mlp_actions == ActionScaling::Standard {
+                if spec.mlp_actions_for(task) == ActionScaling::Standard {
                     cfg.action_norm =
                         Some(Standardisation::of(&samples.actions, samples.action_dim)?);
                 }

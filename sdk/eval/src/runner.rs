@@ -249,7 +249,7 @@ pub fn run_with(
         let envs = &mut rollouts.as_mut().expect("set above").1;
         let run_dir = out.join("runs").join(key.dir());
         let mut trainer = if from_step == 0 {
-            Trainer::new(spec, data, key.seed)?
+            Trainer::new(spec, &key.task, data, key.seed)?
         } else {
             Trainer::load(spec, data, &checkpoint(&run_dir, from_step))?
         };

@@ -37,12 +37,12 @@ pub struct EvalSpec {
     /// The DiT's settings (when `policy = "dit"`).
     #[serde(default)]
     pub dit: DitSpec,
-    /// What the MLP learns to output (with `policy = "mlp"`): `raw` (the default, the R3M
-    /// harness's), the actions themselves, or `standard`, each action dimension standardised
-    /// by its mean and standard deviation over the demonstrations, the policy mapping its
-    /// output back: for actions in mixed units, as the twin's (metres, a quaternion, radians).
-    #[serde(default, skip_serializing_if = "ActionScaling::is_raw")]
-    pub mlp_actions: ActionScaling,
+    /// What the MLP learns to output (with `policy = "mlp"`), for every task: `raw`, the
+    /// actions themselves (the R3M harness's), or `standard`, each action dimension
+    /// standardised by its mean and standard deviation over the demonstrations, the policy
+    /// mapping its output back. Unset, each task's default ([`EvalSpec::mlp_actions_for`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mlp_actions: Option<ActionScaling>,
     /// Gradient steps per run.
     #[serde(default = "default_train_steps")]
     pub train_steps: usize,
@@ -169,11 +169,11 @@ pub enum ActionScaling {
     Standard,
 }
 
-impl ActionScaling {
-    fn is_raw(&self) -> bool {
-        *self == ActionScaling::Raw
-    }
-}
+/// The tasks whose MLP learns standardised actions unless the spec's `mlp_actions` says: the
+/// twin's sponge, whose actions mix metres, a quaternion and radians and whose raw-trained
+/// policies trip the twin's safety aborts, and iron, whose learners from state reached more
+/// with them (BENCHMARKS.md). Every other task keeps the harness's raw actions.
+pub const STANDARD_ACTIONS: &[&str] = &["iron", "orca-sponge", "orca-sponge-unseen"];
 
 /// The most gradient steps (and steps between evaluations, and warm-up steps) a spec may ask
 /// for: 100 times the published protocol's longest run.
@@ -704,7 +704,7 @@ impl EvalSpec {
                 msg,
             })
         };
-        if self.mlp_actions != ActionScaling::Raw && self.policy != PolicyKind::Mlp {
+        if self.mlp_actions == Some(ActionScaling::Standard) && self.policy != PolicyKind::Mlp {
             return bad(
                 "`mlp_actions` is for `policy = \"mlp\"`: the DiT standardises its own data".into(),
             );
@@ -933,6 +933,17 @@ impl EvalSpec {
             }
         }
         Ok(())
+    }
+
+    /// What the MLP learns to output on `task`: the spec's `mlp_actions` if set, else
+    /// `standard` for the tasks of [`STANDARD_ACTIONS`] and `raw` for the others.
+    pub fn mlp_actions_for(&self, task: &str) -> ActionScaling {
+        self.mlp_actions
+            .unwrap_or(if STANDARD_ACTIONS.contains(&task) {
+                ActionScaling::Standard
+            } else {
+                ActionScaling::Raw
+            })
     }
 
     /// The views of `task` a pixel encoder is scored from.

@@ -916,19 +916,42 @@ fn every_example_spec_parses() {
 }
 
 /// `mlp_actions`: the MLP trains on the actions themselves (the harness's) unless the spec
-/// asks for `standard`; then the map is applied when the policy acts (an untrained policy,
-/// whose output layer starts near 0, acts near the demonstrations' mean action). It is
-/// refused with the DiT.
+/// asks for `standard` or, unset, the task's default is `standard` (iron and the twin's
+/// sponge); then the map is applied when the policy acts (an untrained policy, whose output
+/// layer starts near 0, acts near the demonstrations' mean action). It is refused with the
+/// DiT.
 #[test]
 fn standardised_actions_are_mapped_back_when_the_policy_acts() {
     use dexforge_eval::demos::Samples;
     use dexforge_eval::policy::Trainer;
     use dexforge_eval::spec::ActionScaling;
     let base = "tasks = [\"orca-bottle\"]\nseeds = [0]\n[[encoders]]\nname = \"state\"\n";
-    let raw = spec(base);
-    assert_eq!(raw.mlp_actions, ActionScaling::Raw);
+    let default = spec(base);
+    assert_eq!(default.mlp_actions, None);
+    let per_task = |s: &EvalSpec| {
+        [
+            "door",
+            "pan",
+            "brush",
+            "drill",
+            "iron",
+            "orca-bottle",
+            "orca-sponge",
+            "orca-pan",
+        ]
+        .map(|t| s.mlp_actions_for(t) == ActionScaling::Standard)
+    };
+    assert_eq!(
+        per_task(&default),
+        [false, false, false, false, true, false, true, false]
+    );
     let standard = spec(&format!("mlp_actions = \"standard\"\n{base}"));
-    assert_eq!(standard.mlp_actions, ActionScaling::Standard);
+    assert_eq!(per_task(&standard), [true; 8]);
+    let raw = spec(&format!("mlp_actions = \"raw\"\n{base}"));
+    assert_eq!(per_task(&raw), [false; 8]);
+    // With the DiT the default applies to no task, and the raw setting is accepted.
+    spec(&format!("policy = \"dit\"\nmlp_actions = \"raw\"\n{base}"));
+    spec(&format!("policy = \"dit\"\n{base}"));
     let e = EvalSpec::from_toml(&format!(
         "policy = \"dit\"\nmlp_actions = \"standard\"\n{base}"
     ))
@@ -949,15 +972,17 @@ fn standardised_actions_are_mapped_back_when_the_policy_acts() {
             .collect(),
         episode_ends: vec![n],
     };
-    let first_action = |s: &EvalSpec| {
-        let t = Trainer::new(s, &samples, 0).unwrap();
+    let first_action = |s: &EvalSpec, task: &str| {
+        let t = Trainer::new(s, task, &samples, 0).unwrap();
         t.actor(1, 0).act(&[0], &[1.0, 2.0], &[3.0]).unwrap()
     };
-    let a = first_action(&standard);
-    assert!(
-        (a[0] - 0.31).abs() < 0.01 && (a[1] + 0.23).abs() < 0.01,
-        "{a:?}"
-    );
-    let a = first_action(&raw);
-    assert!(a.iter().all(|x| x.abs() < 0.01), "{a:?}");
+    let near_mean = |a: &[f32]| (a[0] - 0.31).abs() < 0.01 && (a[1] + 0.23).abs() < 0.01;
+    let a = first_action(&standard, "orca-bottle");
+    assert!(near_mean(&a), "{a:?}");
+    let a = first_action(&default, "orca-sponge");
+    assert!(near_mean(&a), "the sponge's default: {a:?}");
+    for (s, task) in [(&default, "orca-bottle"), (&raw, "orca-sponge")] {
+        let a = first_action(s, task);
+        assert!(a.iter().all(|x| x.abs() < 0.01), "{task}: {a:?}");
+    }
 }
