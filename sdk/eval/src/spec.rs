@@ -295,8 +295,8 @@ pub enum Labels {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DemoSource {
-    /// Demonstrations per task (default: [`DEFAULT_DEMOS`], or [`DART_EPISODES`] for
-    /// `expert-dart`).
+    /// Demonstrations per task (default: [`DEFAULT_DEMOS`], [`DART_EPISODES`] for
+    /// `expert-dart`, and [`EXPERT_EPISODES`]' counts for those tasks' `expert` episodes).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub n: Option<usize>,
     /// Seed of the expert's first attempt (attempt k resets with `seed + k`).
@@ -343,6 +343,9 @@ pub const DEFAULT_DEMOS: usize = 25;
 /// `expert-dart`'s episodes per task unless `demos.n` says: with 25 the learnt tool-task
 /// policies stayed near zero between lucky evaluations (BENCHMARKS.md).
 pub const DART_EPISODES: usize = 100;
+/// The scripted expert's plain episodes (`expert`) per task where not [`DEFAULT_DEMOS`]: the
+/// twin's sponge, whose learners from state did better on 50 (BENCHMARKS.md).
+pub const EXPERT_EPISODES: &[(&str, usize)] = &[("orca-sponge", 50), ("orca-sponge-unseen", 50)];
 /// `expert-dart`'s action noise unless `demos.expert_noise` says, in the task's action units
 /// (normalised for the Adroit tasks, the twin's metres and radians): at 0.15 the drill expert
 /// succeeded on one attempt in six.
@@ -385,12 +388,19 @@ impl DemoSource {
         let kind = self.kind_of(task);
         // A dataset `paths` names is trained on as the spec's own settings say: expert-dart's
         // defaults are for the episodes it makes.
-        let dart = kind == DemoKind::ExpertDart && !self.paths.contains_key(task);
+        let made = !self.paths.contains_key(task);
+        let dart = kind == DemoKind::ExpertDart && made;
+        let plain = EXPERT_EPISODES
+            .iter()
+            .find(|(t, _)| *t == task && kind == DemoKind::Expert && made)
+            .map(|(_, n)| *n);
         TaskDemos {
             kind,
-            n: self
-                .n
-                .unwrap_or(if dart { DART_EPISODES } else { DEFAULT_DEMOS }),
+            n: self.n.unwrap_or(if dart {
+                DART_EPISODES
+            } else {
+                plain.unwrap_or(DEFAULT_DEMOS)
+            }),
             whole_episodes: self.whole_episodes || dart,
             expert_noise: self.expert_noise.or(dart.then_some(DART_NOISE)),
             labels: if dart { Labels::Expert } else { self.labels },

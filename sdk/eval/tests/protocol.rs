@@ -482,11 +482,27 @@ fn the_default_spec_is_the_published_protocol() {
         assert_eq!(s.demos.for_task(t), dart, "{t}");
     }
     // The twin's sponge and pan stay their scripted experts' episodes as they are made for
-    // `dexforge demos`.
-    for t in ["orca-sponge", "orca-pan"] {
+    // `dexforge demos`: 25 for the pan, as the harness, and 50 for the sponge.
+    for (t, n) in [
+        ("orca-sponge", 50),
+        ("orca-sponge-unseen", 50),
+        ("orca-pan", 25),
+    ] {
         assert_eq!(s.demos.kind_of(t), DemoKind::Expert, "{t}");
-        assert_eq!(s.demos.for_task(t).n, 25, "{t}");
+        assert_eq!(s.demos.for_task(t).n, n, "{t}");
     }
+    // The sponge's 50 are for the episodes a spec makes: a named dataset, or another
+    // source, keeps its own default.
+    let s = spec(
+        "tasks = [\"orca-sponge\"]\n[demos.paths]\norca-sponge = \"s.zarr\"\n[[encoders]]\nname = \"state\"\n",
+    );
+    assert_eq!(s.demos.for_task("orca-sponge").n, 25);
+    let s = spec(
+        "tasks = [\"orca-sponge\"]\n[demos]\nsource = \"expert-dart\"\n[[encoders]]\nname = \"state\"\n",
+    );
+    assert_eq!(s.demos.for_task("orca-sponge").n, 100);
+    let s = spec("tasks = [\"orca-sponge\"]\n[demos]\nn = 25\n[[encoders]]\nname = \"state\"\n");
+    assert_eq!(s.demos.for_task("orca-sponge").n, 25);
     // Each of its settings can be changed; `expert` is the scripted expert as it was.
     let s = spec(
         "tasks = [\"pan\"]\n[demos]\nn = 30\nexpert_noise = 0.2\n[[encoders]]\nname = \"state\"\n",
