@@ -169,12 +169,6 @@ pub enum ActionScaling {
     Standard,
 }
 
-/// The tasks whose MLP learns standardised actions unless the spec's `mlp_actions` says: the
-/// twin's sponge, whose actions mix metres, a quaternion and radians and whose raw-trained
-/// policies trip the twin's safety aborts, and iron, whose learners from state reached more
-/// with them (BENCHMARKS.md). Every other task keeps the harness's raw actions.
-pub const STANDARD_ACTIONS: &[&str] = &["iron", "orca-sponge", "orca-sponge-unseen"];
-
 /// The most gradient steps (and steps between evaluations, and warm-up steps) a spec may ask
 /// for: 100 times the published protocol's longest run.
 pub const MAX_STEPS: usize = 100_000_000;
@@ -296,7 +290,8 @@ pub enum Labels {
 #[serde(deny_unknown_fields)]
 pub struct DemoSource {
     /// Demonstrations per task (default: [`DEFAULT_DEMOS`], [`DART_EPISODES`] for
-    /// `expert-dart`, and [`EXPERT_EPISODES`]' counts for those tasks' `expert` episodes).
+    /// `expert-dart`, and the count of the task's expert entry for its `expert` episodes
+    /// where it has one: [`dexforge_demos::ExpertEntry::episodes`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub n: Option<usize>,
     /// Seed of the expert's first attempt (attempt k resets with `seed + k`).
@@ -343,9 +338,6 @@ pub const DEFAULT_DEMOS: usize = 25;
 /// `expert-dart`'s episodes per task unless `demos.n` says: with 25 the learnt tool-task
 /// policies stayed near zero between lucky evaluations (BENCHMARKS.md).
 pub const DART_EPISODES: usize = 100;
-/// The scripted expert's plain episodes (`expert`) per task where not [`DEFAULT_DEMOS`]: the
-/// twin's sponge, whose learners from state did better on 50 (BENCHMARKS.md).
-pub const EXPERT_EPISODES: &[(&str, usize)] = &[("orca-sponge", 50), ("orca-sponge-unseen", 50)];
 /// `expert-dart`'s action noise unless `demos.expert_noise` says, in the task's action units
 /// (normalised for the Adroit tasks, the twin's metres and radians): at 0.15 the drill expert
 /// succeeded on one attempt in six.
@@ -390,10 +382,12 @@ impl DemoSource {
         // defaults are for the episodes it makes.
         let made = !self.paths.contains_key(task);
         let dart = kind == DemoKind::ExpertDart && made;
-        let plain = EXPERT_EPISODES
-            .iter()
-            .find(|(t, _)| *t == task && kind == DemoKind::Expert && made)
-            .map(|(_, n)| *n);
+        // The expert's own count of plain episodes, for the ones the spec makes.
+        let plain = if kind == DemoKind::Expert && made {
+            dexforge_demos::entry_for(task).and_then(|e| e.episodes)
+        } else {
+            None
+        };
         TaskDemos {
             kind,
             n: self.n.unwrap_or(if dart {
@@ -946,14 +940,16 @@ impl EvalSpec {
     }
 
     /// What the MLP learns to output on `task`: the spec's `mlp_actions` if set, else
-    /// `standard` for the tasks of [`STANDARD_ACTIONS`] and `raw` for the others.
+    /// `standard` where the task's expert entry says so
+    /// ([`dexforge_demos::ExpertEntry::standard_actions`]) and `raw` for the others.
     pub fn mlp_actions_for(&self, task: &str) -> ActionScaling {
-        self.mlp_actions
-            .unwrap_or(if STANDARD_ACTIONS.contains(&task) {
+        self.mlp_actions.unwrap_or(
+            if dexforge_demos::entry_for(task).is_some_and(|e| e.standard_actions) {
                 ActionScaling::Standard
             } else {
                 ActionScaling::Raw
-            })
+            },
+        )
     }
 
     /// The views of `task` a pixel encoder is scored from.

@@ -23,7 +23,8 @@ use dexforge_envs::{Env, EnvError};
 /// Makes the expert of a task for an environment of that task.
 pub type MakeExpert = fn(&Env) -> Result<Box<dyn Expert>, EnvError>;
 
-/// One task's expert.
+/// One task's expert, and the defaults its task's demonstrations and learners take from it:
+/// the one record per task that the evaluation's defaults read.
 #[derive(Clone, Copy, Debug)]
 pub struct ExpertEntry {
     /// The task's name.
@@ -35,30 +36,76 @@ pub struct ExpertEntry {
     /// true where the expert recovers from that noise and the protocol's MLP learnt more
     /// from such episodes than from the plain ones (BENCHMARKS.md, the DART section).
     pub dart: bool,
+    /// How many of this expert's plain episodes (`demos.source = "expert"`) the task trains
+    /// on by default, where not the harness's 25 (None).
+    pub episodes: Option<usize>,
+    /// Whether the protocol's MLP learns this task's actions standardised (each dimension by
+    /// its mean and spread over the demonstrations) unless a spec says: true where the
+    /// learners from state reached more with it (BENCHMARKS.md).
+    pub standard_actions: bool,
 }
 
-const fn entry(task: &'static str, make: MakeExpert, dart: bool) -> ExpertEntry {
-    ExpertEntry { task, make, dart }
+/// A task's entry with the plain defaults: the expert's own episodes, the harness's 25 of
+/// them, raw actions.
+const fn entry(task: &'static str, make: MakeExpert) -> ExpertEntry {
+    ExpertEntry {
+        task,
+        make,
+        dart: false,
+        episodes: None,
+        standard_actions: false,
+    }
+}
+
+impl ExpertEntry {
+    /// The same entry with DART's episodes as the default demonstrations.
+    const fn dart(self) -> Self {
+        ExpertEntry { dart: true, ..self }
+    }
+
+    /// The same entry training on `n` plain episodes by default.
+    const fn episodes(self, n: usize) -> Self {
+        ExpertEntry {
+            episodes: Some(n),
+            ..self
+        }
+    }
+
+    /// The same entry with standardised actions as the MLP's default.
+    const fn standard_actions(self) -> Self {
+        ExpertEntry {
+            standard_actions: true,
+            ..self
+        }
+    }
 }
 
 /// Every task that has an expert.
 pub const EXPERTS: &[ExpertEntry] = &[
-    entry("door", door::make, false),
-    entry("hammer", hammer::make, false),
-    entry("pen", pen::make, false),
-    entry("relocate", relocate::make, false),
+    entry("door", door::make),
+    entry("hammer", hammer::make),
+    entry("pen", pen::make),
+    entry("relocate", relocate::make),
     // The bottle's learners did better on DART's episodes; the pan expert, steering a swinging
     // pan, fails almost every episode with noise in its commands, and the sponge's learners
     // did no better on DART's episodes at noise 0.005 (BENCHMARKS.md).
-    entry("orca-bottle", orca_bottle::make, true),
-    entry("orca-pan", orca_pan::make, false),
-    entry("orca-pan-distractor", orca_pan::make, false),
-    entry("orca-sponge", orca_sponge::make, false),
-    entry("orca-sponge-unseen", orca_sponge::make, false),
-    entry("pan", pan::make, true),
-    entry("brush", brush::make, true),
-    entry("drill", drill::make, true),
-    entry("iron", iron::make, true),
+    entry("orca-bottle", orca_bottle::make).dart(),
+    entry("orca-pan", orca_pan::make),
+    entry("orca-pan-distractor", orca_pan::make),
+    // The sponge's learners from state did better on 50 plain episodes than on 25, and with
+    // standardised actions: its actions mix metres, a quaternion and radians, and raw-trained
+    // policies trip the twin's safety aborts. The unseen sponge shares the expert and takes
+    // the same defaults by analogy; they were not measured on it.
+    entry("orca-sponge", orca_sponge::make)
+        .episodes(50)
+        .standard_actions(),
+    entry("orca-sponge-unseen", orca_sponge::make)
+        .episodes(50)
+        .standard_actions(),
+    entry("pan", pan::make).dart(),
+    entry("brush", brush::make).dart(),
+    entry("drill", drill::make).dart(),
+    entry("iron", iron::make).dart().standard_actions(),
 ];
 
 /// The entry of task `name`, if it has an expert.
