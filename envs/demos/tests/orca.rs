@@ -79,3 +79,26 @@ fn expert_rate() {
         s.successes, s.mean_steps
     );
 }
+
+#[test]
+fn the_pan_expert_reads_what_to_do_off_the_state_alone() {
+    // A learner of the observation can only copy a rule of the state: the pan expert keeps
+    // no phase or clock, so an expert that sat out the first steps of an episode commands
+    // what the one that ran them does, at every stage of the task.
+    let mut env = dexforge_envs::twin::pan_env(ControlConfig::default(), false).unwrap();
+    let mut ran = expert("orca-pan", &env);
+    let ep = run_episode(&mut env, &mut *ran, 1).unwrap();
+    assert!(ep.success, "seed 1: goal on {}", ep.goal_steps);
+    for k in [0, ep.steps / 4, ep.steps / 2, ep.steps - 1] {
+        env.reset(1);
+        let mut ran = expert("orca-pan", &env);
+        let mut late = expert("orca-pan", &env);
+        ran.reset(&env).unwrap();
+        late.reset(&env).unwrap();
+        for _ in 0..k {
+            let a = ran.act(&env).unwrap();
+            env.step(&a).unwrap();
+        }
+        assert_eq!(late.act(&env).unwrap(), ran.act(&env).unwrap(), "step {k}");
+    }
+}
