@@ -482,11 +482,12 @@ fn the_default_spec_is_the_published_protocol() {
         assert_eq!(s.demos.for_task(t), dart, "{t}");
     }
     // The twin's sponge and pan stay their scripted experts' episodes as they are made for
-    // `dexforge demos`: 25 for the pan, as the harness, and 50 for the sponge.
+    // `dexforge demos`: 50 for the sponge and 100 for the pan.
     for (t, n) in [
         ("orca-sponge", 50),
         ("orca-sponge-unseen", 50),
-        ("orca-pan", 25),
+        ("orca-pan", 100),
+        ("orca-pan-distractor", 100),
     ] {
         assert_eq!(s.demos.kind_of(t), DemoKind::Expert, "{t}");
         assert_eq!(s.demos.for_task(t).n, n, "{t}");
@@ -959,7 +960,7 @@ fn standardised_actions_are_mapped_back_when_the_policy_acts() {
     };
     assert_eq!(
         per_task(&default),
-        [false, false, false, false, true, false, true, false]
+        [false, false, false, false, true, false, true, true]
     );
     let standard = spec(&format!("mlp_actions = \"standard\"\n{base}"));
     assert_eq!(per_task(&standard), [true; 8]);

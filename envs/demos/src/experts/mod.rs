@@ -86,12 +86,19 @@ pub const EXPERTS: &[ExpertEntry] = &[
     entry("hammer", hammer::make),
     entry("pen", pen::make),
     entry("relocate", relocate::make),
-    // The bottle's learners did better on DART's episodes; the pan expert, steering a swinging
-    // pan, fails almost every episode with noise in its commands, and the sponge's learners
-    // did no better on DART's episodes at noise 0.005 (BENCHMARKS.md).
+    // The bottle's learners did better on DART's episodes; the pan expert fails most episodes
+    // with noise in its commands, and the sponge's learners did no better on DART's episodes
+    // at noise 0.005 (BENCHMARKS.md).
     entry("orca-bottle", orca_bottle::make).dart(),
-    entry("orca-pan", orca_pan::make),
-    entry("orca-pan-distractor", orca_pan::make),
+    // The pan's learners from state reached more on 100 plain episodes with standardised
+    // actions than on 25 raw (one policy seed, BENCHMARKS.md); the distractor variant shares
+    // the expert and takes the same defaults by analogy, unmeasured.
+    entry("orca-pan", orca_pan::make)
+        .episodes(100)
+        .standard_actions(),
+    entry("orca-pan-distractor", orca_pan::make)
+        .episodes(100)
+        .standard_actions(),
     // The sponge's learners from state did better on 50 plain episodes than on 25, and with
     // standardised actions: its actions mix metres, a quaternion and radians, and raw-trained
     // policies trip the twin's safety aborts. The unseen sponge shares the expert and takes
